@@ -1,0 +1,338 @@
+//! The backend trait, typed selection, status and errors shared by all backends.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::nlp::{projected_gradient_norm, Nlp};
+use crate::{Lbfgs, LbfgsSettings, NelderMead, NelderMeadSettings, Sqp, SqpSettings};
+
+/// Which backend to use. Strings appear only at the CLI and file boundary.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendKind {
+    /// Sequential quadratic programming with Clarabel QP subproblems.
+    Sqp,
+    /// argmin L-BFGS with a sine reparameterisation of the box.
+    Lbfgs,
+    /// argmin Nelder–Mead with projection and a penalty.
+    NelderMead,
+}
+
+impl BackendKind {
+    /// Every backend, in a fixed order.
+    pub const ALL: [BackendKind; 3] = [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::NelderMead];
+
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Sqp => "sqp",
+            BackendKind::Lbfgs => "lbfgs",
+            BackendKind::NelderMead => "nelder-mead",
+        }
+    }
+}
+
+impl fmt::Display for BackendKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for BackendKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        BackendKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead)"))
+    }
+}
+
+/// Why a backend stopped without a usable optimum.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind", content = "detail")]
+#[non_exhaustive]
+pub enum FailReason {
+    /// The objective or gradient was not finite at a trial point.
+    NonFinite,
+    /// The line search found no decrease along a descent direction.
+    LineSearch,
+    /// The QP subproblem solver did not return a usable step.
+    QpSolver(String),
+    /// The method reported convergence at a point whose projected gradient is large.
+    NotStationary,
+    /// The wrapped library returned an error.
+    Library(String),
+}
+
+impl fmt::Display for FailReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FailReason::NonFinite => f.write_str("non-finite objective or gradient"),
+            FailReason::LineSearch => f.write_str("line search failed"),
+            FailReason::QpSolver(s) => write!(f, "QP subproblem: {s}"),
+            FailReason::NotStationary => f.write_str("stopped at a non-stationary point"),
+            FailReason::Library(s) => write!(f, "library error: {s}"),
+        }
+    }
+}
+
+/// How a solve ended. A solve that ran always returns a status and its best point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum SolveStatus {
+    /// The stopping test of the method was met.
+    Converged,
+    /// The iteration limit was reached first.
+    IterationLimit,
+    /// The evaluation cap was reached first.
+    EvaluationLimit,
+    /// The method failed; the best point seen is returned.
+    Failed(FailReason),
+}
+
+impl SolveStatus {
+    /// Short, stable label for reports and counts (`converged`, `iteration-limit`, …).
+    pub fn label(&self) -> &'static str {
+        match self {
+            SolveStatus::Converged => "converged",
+            SolveStatus::IterationLimit => "iteration-limit",
+            SolveStatus::EvaluationLimit => "evaluation-limit",
+            SolveStatus::Failed(_) => "failed",
+        }
+    }
+
+    /// Whether the method's own stopping test was met.
+    pub fn is_converged(&self) -> bool {
+        matches!(self, SolveStatus::Converged)
+    }
+}
+
+impl fmt::Display for SolveStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SolveStatus::Failed(r) => write!(f, "failed ({r})"),
+            s => f.write_str(s.label()),
+        }
+    }
+}
+
+/// What a solve did: status, objective at the returned point and effort.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolveStats {
+    /// How the solve ended.
+    pub status: SolveStatus,
+    /// Objective at the returned point.
+    pub objective: f64,
+    /// Infinity norm of the projected gradient at the returned point.
+    pub projected_gradient: f64,
+    /// Outer iterations of the method.
+    pub iterations: u64,
+    /// Objective evaluations (including those made together with a gradient).
+    pub cost_evals: u64,
+    /// Gradient evaluations.
+    pub gradient_evals: u64,
+    /// Hessian evaluations.
+    pub hessian_evals: u64,
+    /// QP subproblems solved (SQP only).
+    pub qp_solves: u64,
+}
+
+impl SolveStats {
+    pub(crate) fn new(status: SolveStatus) -> Self {
+        SolveStats {
+            status,
+            objective: f64::NAN,
+            projected_gradient: f64::NAN,
+            iterations: 0,
+            cost_evals: 0,
+            gradient_evals: 0,
+            hessian_evals: 0,
+            qp_solves: 0,
+        }
+    }
+}
+
+/// Why a backend could not run at all (as opposed to a [`SolveStatus`]).
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SolverError {
+    /// A buffer has the wrong length.
+    #[error("dimension mismatch: {what} has length {got}, expected {expected}")]
+    Dimension {
+        /// Which buffer.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Actual length.
+        got: usize,
+    },
+    /// A bound pair is empty or not a number.
+    #[error("invalid bounds at index {index}: lower {lower} > upper {upper} or NaN")]
+    Bounds {
+        /// Variable index.
+        index: usize,
+        /// Lower bound.
+        lower: f64,
+        /// Upper bound.
+        upper: f64,
+    },
+    /// The starting point is not finite.
+    #[error("starting point is not finite at index {index}")]
+    NonFiniteStart {
+        /// Variable index.
+        index: usize,
+    },
+    /// A setting is out of range.
+    #[error("invalid setting `{field}`: {reason}")]
+    Settings {
+        /// The setting's name.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The backend cannot handle this problem (e.g. needs finite bounds).
+    #[error("unsupported problem: {0}")]
+    Unsupported(String),
+}
+
+/// A solver for any [`Nlp`]. Implementations keep their workspace between calls, so solving a
+/// sequence of problems of one dimension allocates only on the first call.
+pub trait Backend {
+    /// Which backend this is.
+    fn kind(&self) -> BackendKind;
+    /// How this backend honours the box bounds, in words (for reports).
+    fn bounds_handling(&self) -> &'static str;
+    /// Solves `nlp` from `x0`, writing the returned point into `x` (always within the bounds).
+    ///
+    /// `Err` only when the backend could not run (bad dimensions, bounds or start); a run that
+    /// fails numerically returns `Ok` with a [`SolveStatus::Failed`] status and its best point.
+    fn solve(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<SolveStats, SolverError>;
+}
+
+/// Typed settings of any backend.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "backend")]
+pub enum BackendSettings {
+    /// SQP settings.
+    Sqp(SqpSettings),
+    /// L-BFGS settings.
+    Lbfgs(LbfgsSettings),
+    /// Nelder–Mead settings.
+    NelderMead(NelderMeadSettings),
+}
+
+impl BackendSettings {
+    /// Default settings of a backend.
+    pub fn default_for(kind: BackendKind) -> Self {
+        match kind {
+            BackendKind::Sqp => BackendSettings::Sqp(SqpSettings::default()),
+            BackendKind::Lbfgs => BackendSettings::Lbfgs(LbfgsSettings::default()),
+            BackendKind::NelderMead => BackendSettings::NelderMead(NelderMeadSettings::default()),
+        }
+    }
+
+    /// Which backend these settings belong to.
+    pub fn kind(&self) -> BackendKind {
+        match self {
+            BackendSettings::Sqp(_) => BackendKind::Sqp,
+            BackendSettings::Lbfgs(_) => BackendKind::Lbfgs,
+            BackendSettings::NelderMead(_) => BackendKind::NelderMead,
+        }
+    }
+}
+
+/// Builds a backend from validated settings.
+pub fn make_backend(settings: &BackendSettings) -> Result<Box<dyn Backend + Send>, SolverError> {
+    Ok(match settings {
+        BackendSettings::Sqp(s) => Box::new(Sqp::new(s.clone())?),
+        BackendSettings::Lbfgs(s) => Box::new(Lbfgs::new(s.clone())?),
+        BackendSettings::NelderMead(s) => Box::new(NelderMead::new(s.clone())?),
+    })
+}
+
+/// Checks the buffers and bounds of a solve; shared by every backend.
+pub fn check_problem(nlp: &dyn Nlp, x0: &[f64], x: &[f64]) -> Result<(), SolverError> {
+    let n = nlp.dim();
+    for (what, got) in [
+        ("lower bounds", nlp.lower().len()),
+        ("upper bounds", nlp.upper().len()),
+        ("x0", x0.len()),
+        ("x", x.len()),
+    ] {
+        if got != n {
+            return Err(SolverError::Dimension { what, expected: n, got });
+        }
+    }
+    for (index, (&lower, &upper)) in nlp.lower().iter().zip(nlp.upper()).enumerate() {
+        if lower.is_nan() || upper.is_nan() || lower > upper {
+            return Err(SolverError::Bounds { index, lower, upper });
+        }
+    }
+    if let Some(index) = x0.iter().position(|v| !v.is_finite()) {
+        return Err(SolverError::NonFiniteStart { index });
+    }
+    Ok(())
+}
+
+/// Clamps `x` into the box of `nlp`, in place.
+pub(crate) fn clamp_into(nlp: &dyn Nlp, x: &mut [f64]) {
+    for ((xi, &lo), &hi) in x.iter_mut().zip(nlp.lower()).zip(nlp.upper()) {
+        *xi = xi.clamp(lo, hi);
+    }
+}
+
+/// Evaluates the objective and gradient at `x` (counted) and then applies [`finish_at`].
+pub(crate) fn finish(
+    nlp: &dyn Nlp,
+    x: &[f64],
+    grad: &mut [f64],
+    stats: &mut SolveStats,
+    stationarity_tol: f64,
+) {
+    let f = nlp.cost_gradient(x, grad);
+    stats.cost_evals += 1;
+    stats.gradient_evals += 1;
+    finish_at(nlp, x, f, grad, stats, stationarity_tol);
+}
+
+/// Records the objective `f` and projected gradient (from `grad`, both at `x`) in `stats`, and
+/// downgrades a `Converged` status to `Failed(NotStationary)` when the projected gradient
+/// exceeds `stationarity_tol · (1 + |f|)`: a backend's own stopping test is never trusted alone.
+pub(crate) fn finish_at(
+    nlp: &dyn Nlp,
+    x: &[f64],
+    f: f64,
+    grad: &[f64],
+    stats: &mut SolveStats,
+    stationarity_tol: f64,
+) {
+    stats.objective = f;
+    stats.projected_gradient = projected_gradient_norm(x, grad, nlp.lower(), nlp.upper());
+    if !f.is_finite() || grad.iter().any(|g| !g.is_finite()) {
+        stats.status = SolveStatus::Failed(FailReason::NonFinite);
+    } else if stats.status.is_converged()
+        && stats.projected_gradient > stationarity_tol * (1.0 + f.abs())
+    {
+        stats.status = SolveStatus::Failed(FailReason::NotStationary);
+    }
+}
+
+pub(crate) fn positive(field: &'static str, v: f64) -> Result<(), SolverError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(SolverError::Settings { field, reason: format!("must be a finite number > 0, got {v}") })
+    }
+}
+
+pub(crate) fn at_least_one(field: &'static str, v: u64) -> Result<(), SolverError> {
+    if v >= 1 {
+        Ok(())
+    } else {
+        Err(SolverError::Settings { field, reason: "must be at least 1".into() })
+    }
+}

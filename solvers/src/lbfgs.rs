@@ -1,0 +1,298 @@
+//! argmin's L-BFGS on a sine reparameterisation of the box.
+//!
+//! argmin's L-BFGS is unconstrained. Each bounded variable is written as
+//! `u = c + r·sin(z)` with `c = (lower + upper)/2`, `r = (upper − lower)/2`, so every `z` maps
+//! into the box and an active bound is an ordinary, non-degenerate minimum in `z`
+//! (`z = ±π/2`). A `tanh` map, tried before, reports convergence far from the optimum when bounds
+//! are active (its derivative vanishes only asymptotically). Variables with one infinite bound use
+//! `u = lower + z²` (or `upper − z²`); free variables are used as they are. The start is pulled a
+//! relative margin inside the box, since `sin` is stationary at the bounds themselves. Returned
+//! points are clamped into the box, so they lie within the bounds exactly.
+
+use std::cell::{Cell, RefCell};
+
+use argmin::core::{CostFunction, Error, Executor, Gradient, State, TerminationReason};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use serde::{Deserialize, Serialize};
+
+use crate::backend::{
+    at_least_one, check_problem, clamp_into, finish, positive, Backend, BackendKind, FailReason,
+    SolveStats, SolveStatus, SolverError,
+};
+use crate::nlp::Nlp;
+
+/// Settings of [`Lbfgs`]. Build with `LbfgsSettings::default()` and the validating `with_*` methods.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LbfgsSettings {
+    /// Number of stored correction pairs (default 10).
+    pub memory: usize,
+    /// Maximum iterations (default 1000).
+    pub max_iter: u64,
+    /// Gradient tolerance in `z`, relative to 1 + |f(x0)| (default 1e-11).
+    pub tol_grad: f64,
+    /// Absolute change of the objective between iterations that counts as converged (default 0:
+    /// only an unchanged objective).
+    pub tol_cost: f64,
+    /// Relative margin by which a start on a bound is pulled inside (default 1e-3).
+    pub start_margin: f64,
+    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
+    pub stationarity_tol: f64,
+}
+
+impl Default for LbfgsSettings {
+    fn default() -> Self {
+        LbfgsSettings {
+            memory: 10,
+            max_iter: 1000,
+            tol_grad: 1e-11,
+            tol_cost: 0.0,
+            start_margin: 1e-3,
+            stationarity_tol: 1e-6,
+        }
+    }
+}
+
+impl LbfgsSettings {
+    /// Sets the memory (≥ 1).
+    pub fn with_memory(mut self, m: usize) -> Result<Self, SolverError> {
+        at_least_one("memory", m as u64)?;
+        self.memory = m;
+        Ok(self)
+    }
+    /// Sets the iteration limit (≥ 1).
+    pub fn with_max_iter(mut self, v: u64) -> Result<Self, SolverError> {
+        at_least_one("max_iter", v)?;
+        self.max_iter = v;
+        Ok(self)
+    }
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), SolverError> {
+        at_least_one("memory", self.memory as u64)?;
+        at_least_one("max_iter", self.max_iter)?;
+        positive("tol_grad", self.tol_grad)?;
+        positive("stationarity_tol", self.stationarity_tol)?;
+        if !(self.tol_cost >= 0.0 && self.tol_cost.is_finite()) {
+            return Err(SolverError::Settings { field: "tol_cost", reason: "must be finite and ≥ 0".into() });
+        }
+        if !(self.start_margin > 0.0 && self.start_margin < 0.5) {
+            return Err(SolverError::Settings { field: "start_margin", reason: "must lie in (0, 0.5)".into() });
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Map {
+    Sine { c: f64, r: f64 },
+    Lower(f64),
+    Upper(f64),
+    Free,
+}
+
+impl Map {
+    fn new(lo: f64, hi: f64) -> Self {
+        match (lo.is_finite(), hi.is_finite()) {
+            (true, true) => Map::Sine { c: 0.5 * (lo + hi), r: 0.5 * (hi - lo) },
+            (true, false) => Map::Lower(lo),
+            (false, true) => Map::Upper(hi),
+            (false, false) => Map::Free,
+        }
+    }
+    fn forward(self, z: f64) -> f64 {
+        match self {
+            Map::Sine { c, r } => c + r * z.sin(),
+            Map::Lower(l) => l + z * z,
+            Map::Upper(u) => u - z * z,
+            Map::Free => z,
+        }
+    }
+    fn derivative(self, z: f64) -> f64 {
+        match self {
+            Map::Sine { r, .. } => r * z.cos(),
+            Map::Lower(_) => 2.0 * z,
+            Map::Upper(_) => -2.0 * z,
+            Map::Free => 1.0,
+        }
+    }
+    fn inverse(self, u: f64, margin: f64) -> f64 {
+        match self {
+            Map::Sine { c, r } if r > 0.0 => ((u - c) / r).clamp(-1.0 + margin, 1.0 - margin).asin(),
+            Map::Sine { .. } => 0.0,
+            Map::Lower(l) => (u - l).max(margin).sqrt(),
+            Map::Upper(h) => (h - u).max(margin).sqrt(),
+            Map::Free => u,
+        }
+    }
+}
+
+/// The problem seen by argmin: `z ↦ f(u(z))`, tracking the best point evaluated.
+struct Reparam<'a> {
+    nlp: &'a dyn Nlp,
+    maps: &'a [Map],
+    u: RefCell<Vec<f64>>,
+    g: RefCell<Vec<f64>>,
+    best_u: RefCell<Vec<f64>>,
+    best_f: Cell<f64>,
+    cost_evals: Cell<u64>,
+    grad_evals: Cell<u64>,
+    non_finite: Cell<bool>,
+}
+
+impl Reparam<'_> {
+    fn map_into(&self, z: &[f64]) {
+        let mut u = self.u.borrow_mut();
+        for ((ui, &zi), m) in u.iter_mut().zip(z).zip(self.maps) {
+            *ui = m.forward(zi);
+        }
+        clamp_into(self.nlp, &mut u);
+    }
+    fn record(&self, f: f64) -> Result<f64, Error> {
+        if !f.is_finite() {
+            self.non_finite.set(true);
+            return Err(Error::msg("non-finite objective"));
+        }
+        if f < self.best_f.get() {
+            self.best_f.set(f);
+            self.best_u.borrow_mut().copy_from_slice(&self.u.borrow());
+        }
+        Ok(f)
+    }
+}
+
+impl CostFunction for &Reparam<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, z: &Vec<f64>) -> Result<f64, Error> {
+        self.map_into(z);
+        self.cost_evals.set(self.cost_evals.get() + 1);
+        let f = self.nlp.cost(&self.u.borrow());
+        self.record(f)
+    }
+}
+
+impl Gradient for &Reparam<'_> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+    fn gradient(&self, z: &Vec<f64>) -> Result<Vec<f64>, Error> {
+        self.map_into(z);
+        self.cost_evals.set(self.cost_evals.get() + 1);
+        self.grad_evals.set(self.grad_evals.get() + 1);
+        let f = {
+            let u = self.u.borrow();
+            self.nlp.cost_gradient(&u, &mut self.g.borrow_mut())
+        };
+        self.record(f)?;
+        let g = self.g.borrow();
+        if g.iter().any(|v| !v.is_finite()) {
+            self.non_finite.set(true);
+            return Err(Error::msg("non-finite gradient"));
+        }
+        Ok(z.iter().zip(g.iter()).zip(self.maps).map(|((&zi, &gi), m)| gi * m.derivative(zi)).collect())
+    }
+}
+
+/// argmin L-BFGS backend; see the module documentation.
+pub struct Lbfgs {
+    settings: LbfgsSettings,
+    maps: Vec<Map>,
+    grad: Vec<f64>,
+}
+
+impl Lbfgs {
+    /// Creates the backend after validating `settings`.
+    pub fn new(settings: LbfgsSettings) -> Result<Self, SolverError> {
+        settings.validate()?;
+        Ok(Lbfgs { settings, maps: Vec::new(), grad: Vec::new() })
+    }
+    /// The settings in use.
+    pub fn settings(&self) -> &LbfgsSettings {
+        &self.settings
+    }
+}
+
+impl Backend for Lbfgs {
+    fn kind(&self) -> BackendKind {
+        BackendKind::Lbfgs
+    }
+
+    fn bounds_handling(&self) -> &'static str {
+        "reparameterised: u = c + r·sin(z) per bounded variable, start pulled 1e-3 inside; result clamped"
+    }
+
+    fn solve(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<SolveStats, SolverError> {
+        check_problem(nlp, x0, x)?;
+        let n = nlp.dim();
+        let set = &self.settings;
+        self.maps.clear();
+        self.maps.extend(nlp.lower().iter().zip(nlp.upper()).map(|(&l, &h)| Map::new(l, h)));
+        self.grad.resize(n, 0.0);
+        let mut start = x0.to_vec();
+        clamp_into(nlp, &mut start);
+        let z0: Vec<f64> = start.iter().zip(&self.maps).map(|(&u, m)| m.inverse(u, set.start_margin)).collect();
+
+        let problem = Reparam {
+            nlp,
+            maps: &self.maps,
+            u: RefCell::new(vec![0.0; n]),
+            g: RefCell::new(vec![0.0; n]),
+            best_u: RefCell::new(start.clone()),
+            best_f: Cell::new(f64::INFINITY),
+            cost_evals: Cell::new(0),
+            grad_evals: Cell::new(0),
+            non_finite: Cell::new(false),
+        };
+        // the start itself is a candidate
+        problem.u.borrow_mut().copy_from_slice(&start);
+        let f0 = nlp.cost(&start);
+        problem.cost_evals.set(1);
+        if f0.is_finite() {
+            problem.best_f.set(f0);
+        }
+        let tol_grad = set.tol_grad * (1.0 + if f0.is_finite() { f0.abs() } else { 0.0 });
+
+        let solver = LBFGS::new(MoreThuenteLineSearch::new(), set.memory)
+            .with_tolerance_grad(tol_grad)
+            .and_then(|s| s.with_tolerance_cost(set.tol_cost))
+            .map_err(|e| SolverError::Settings { field: "tol_grad", reason: e.to_string() })?;
+        let outcome = Executor::new(&problem, solver)
+            .configure(|state| state.param(z0).max_iters(set.max_iter))
+            .timer(false)
+            .run();
+
+        let mut stats = SolveStats::new(SolveStatus::IterationLimit);
+        match outcome {
+            Ok(res) => {
+                let state = res.state();
+                stats.iterations = state.get_iter();
+                stats.status = match state.get_termination_reason() {
+                    Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
+                    Some(TerminationReason::MaxItersReached) => SolveStatus::IterationLimit,
+                    Some(other) => SolveStatus::Failed(FailReason::Library(other.text().to_string())),
+                    None => SolveStatus::Failed(FailReason::Library("no termination reason".into())),
+                };
+            }
+            Err(e) => {
+                stats.iterations = problem.grad_evals.get();
+                stats.status = if problem.non_finite.get() {
+                    SolveStatus::Failed(FailReason::NonFinite)
+                } else {
+                    SolveStatus::Failed(FailReason::Library(e.to_string()))
+                };
+            }
+        }
+        stats.cost_evals = problem.cost_evals.get();
+        stats.gradient_evals = problem.grad_evals.get();
+        x.copy_from_slice(&problem.best_u.borrow());
+        clamp_into(nlp, x);
+        let library_error = matches!(stats.status, SolveStatus::Failed(FailReason::Library(_)));
+        finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
+        // argmin stops with an error when its line search can make no more progress; if the best
+        // point passes the stationarity check that is convergence, verified independently.
+        if library_error && stats.projected_gradient <= set.stationarity_tol * (1.0 + stats.objective.abs()) {
+            stats.status = SolveStatus::Converged;
+        }
+        Ok(stats)
+    }
+}

@@ -1,0 +1,30 @@
+//! Box-constrained nonlinear programming backends for mpcrl.
+//!
+//! This crate knows nothing about robots. A problem implements [`Nlp`]: a dimension, box bounds, a
+//! cost, a gradient written into a caller's buffer and, optionally, a dense Hessian. A backend
+//! implements [`Backend`] and solves any such problem:
+//!
+//! | backend | method | bounds |
+//! |---|---|---|
+//! | [`Sqp`] | sequential quadratic programming, QP subproblems solved by Clarabel | native (box rows of the QP) |
+//! | [`Lbfgs`] | argmin's L-BFGS with a Moré–Thuente line search | `u = c + r·sin(z)` reparameterisation |
+//! | [`NelderMead`] | argmin's Nelder–Mead simplex with restarts | projection plus a quadratic penalty outside the box |
+//!
+//! How a backend ended ([`SolveStatus`]) is kept apart from why it could not run at all
+//! ([`SolverError`]). Every backend reuses its workspace between calls.
+#![warn(missing_docs)]
+
+mod backend;
+mod lbfgs;
+mod nelder_mead;
+mod nlp;
+mod sqp;
+
+pub use backend::{
+    check_problem, make_backend, Backend, BackendKind, BackendSettings, FailReason, SolveStats,
+    SolveStatus, SolverError,
+};
+pub use lbfgs::{Lbfgs, LbfgsSettings};
+pub use nelder_mead::{NelderMead, NelderMeadSettings};
+pub use nlp::{projected_gradient_norm, Nlp};
+pub use sqp::{HessianMode, Sqp, SqpSettings};

@@ -1,0 +1,271 @@
+//! Every backend on the same analytic problems, status and solution checked.
+
+use mpcrl_solvers::{
+    make_backend, Backend, BackendKind, BackendSettings, HessianMode, LbfgsSettings, Nlp,
+    NelderMeadSettings, SolveStatus, SolverError, Sqp, SqpSettings,
+};
+
+/// f = Σ aᵢ (xᵢ − cᵢ)², with some cᵢ outside the box: the optimum is clamp(c).
+struct Quadratic {
+    a: Vec<f64>,
+    c: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl Nlp for Quadratic {
+    fn dim(&self) -> usize {
+        self.a.len()
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lo
+    }
+    fn upper(&self) -> &[f64] {
+        &self.hi
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        (0..x.len()).map(|i| self.a[i] * (x[i] - self.c[i]).powi(2)).sum()
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        for i in 0..x.len() {
+            g[i] = 2.0 * self.a[i] * (x[i] - self.c[i]);
+        }
+        self.cost(x)
+    }
+    fn has_hessian(&self) -> bool {
+        true
+    }
+    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
+        let n = x.len();
+        h.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..n {
+            h[i * n + i] = 2.0 * self.a[i];
+        }
+        true
+    }
+}
+
+/// Rosenbrock in the box [−1.5, 0.8] × [−0.5, 2]: the optimum (0.8, 0.64) has x on its bound.
+struct Rosenbrock {
+    lo: [f64; 2],
+    hi: [f64; 2],
+}
+
+impl Nlp for Rosenbrock {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lo
+    }
+    fn upper(&self) -> &[f64] {
+        &self.hi
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2)
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        g[0] = -2.0 * (1.0 - x[0]) - 400.0 * x[0] * (x[1] - x[0] * x[0]);
+        g[1] = 200.0 * (x[1] - x[0] * x[0]);
+        self.cost(x)
+    }
+    fn has_hessian(&self) -> bool {
+        true
+    }
+    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
+        h[0] = 2.0 - 400.0 * (x[1] - x[0] * x[0]) + 800.0 * x[0] * x[0];
+        h[1] = -400.0 * x[0];
+        h[2] = -400.0 * x[0];
+        h[3] = 200.0;
+        true
+    }
+}
+
+/// Non-convex: f = Σ (xᵢ² − 1)² + 0.3 xᵢ − 0.5·x₀x₁ … on [−2, 2]ⁿ, plus a concave coordinate
+/// (−x²) on [−1, 2] whose optimum lies on a bound.
+struct DoubleWell {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl Nlp for DoubleWell {
+    fn dim(&self) -> usize {
+        self.lo.len()
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lo
+    }
+    fn upper(&self) -> &[f64] {
+        &self.hi
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        let n = x.len();
+        let mut f = -x[n - 1] * x[n - 1];
+        for &xi in &x[..n - 1] {
+            f += (xi * xi - 1.0).powi(2) + 0.3 * xi;
+        }
+        f
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        let n = x.len();
+        for i in 0..n - 1 {
+            g[i] = 4.0 * x[i] * (x[i] * x[i] - 1.0) + 0.3;
+        }
+        g[n - 1] = -2.0 * x[n - 1];
+        self.cost(x)
+    }
+    fn has_hessian(&self) -> bool {
+        true
+    }
+    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
+        let n = x.len();
+        h.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..n - 1 {
+            h[i * n + i] = 12.0 * x[i] * x[i] - 4.0;
+        }
+        h[n * n - 1] = -2.0;
+        true
+    }
+}
+
+fn backends() -> Vec<(String, Box<dyn Backend + Send>)> {
+    let mut out: Vec<(String, Box<dyn Backend + Send>)> = BackendKind::ALL
+        .iter()
+        .map(|&k| (k.name().to_string(), make_backend(&BackendSettings::default_for(k)).unwrap()))
+        .collect();
+    let bfgs = SqpSettings::default().with_hessian(HessianMode::DampedBfgs);
+    out.push(("sqp-bfgs".into(), Box::new(Sqp::new(bfgs).unwrap())));
+    out
+}
+
+fn tolerance(name: &str) -> f64 {
+    if name == "nelder-mead" {
+        1e-4
+    } else {
+        1e-6
+    }
+}
+
+fn within(nlp: &dyn Nlp, x: &[f64]) -> bool {
+    x.iter().zip(nlp.lower().iter().zip(nlp.upper())).all(|(v, (l, h))| *l <= *v && v <= h)
+}
+
+#[test]
+fn convex_quadratic_with_active_bounds() {
+    let p = Quadratic {
+        a: vec![1.0, 2.0, 0.5, 3.0, 1.0, 10.0],
+        c: vec![2.0, -3.0, 0.3, 0.9, -0.2, 5.0],
+        lo: vec![-1.0; 6],
+        hi: vec![1.0; 6],
+    };
+    let expected = [1.0, -1.0, 0.3, 0.9, -0.2, 1.0];
+    for (name, mut b) in backends() {
+        let mut x = vec![0.0; 6];
+        let st = b.solve(&p, &[0.0; 6], &mut x).unwrap();
+        assert_eq!(st.status, SolveStatus::Converged, "{name}: {st:?}");
+        assert!(within(&p, &x), "{name}: {x:?} outside the box");
+        for (xi, ei) in x.iter().zip(expected) {
+            assert!((xi - ei).abs() < 10.0 * tolerance(&name), "{name}: x = {x:?}");
+        }
+    }
+}
+
+#[test]
+fn rosenbrock_in_a_box() {
+    let p = Rosenbrock { lo: [-1.5, -0.5], hi: [0.8, 2.0] };
+    for (name, mut b) in backends() {
+        let mut x = [0.0; 2];
+        let st = b.solve(&p, &[-1.2, 1.0], &mut x).unwrap();
+        assert!(within(&p, &x), "{name}: {x:?} outside the box");
+        assert!(matches!(st.status, SolveStatus::Converged), "{name}: {st:?}");
+        assert!((st.objective - 0.04).abs() < tolerance(&name), "{name}: f = {}", st.objective);
+        assert!((x[0] - 0.8).abs() < 1e-3 && (x[1] - 0.64).abs() < 1e-2, "{name}: x = {x:?}");
+    }
+}
+
+#[test]
+fn non_convex_reaches_a_local_minimum() {
+    let n = 4;
+    let mut lo = vec![-2.0; n];
+    let mut hi = vec![2.0; n];
+    lo[n - 1] = -1.0;
+    hi[n - 1] = 2.0;
+    let p = DoubleWell { lo, hi };
+    // the two local minimisers of (x² − 1)² + 0.3x: roots of 4x³ − 4x + 0.3 = 0 near ±1
+    let newton = |mut r: f64| {
+        for _ in 0..50 {
+            r -= (4.0 * r * r * r - 4.0 * r + 0.3) / (12.0 * r * r - 4.0);
+        }
+        r
+    };
+    let minima = [newton(1.0), newton(-1.0)];
+    let start = [0.5, 0.8, 1.5, 0.1];
+    for (name, mut b) in backends() {
+        let mut x = vec![0.0; n];
+        let st = b.solve(&p, &start, &mut x).unwrap();
+        assert!(within(&p, &x), "{name}: {x:?} outside the box");
+        assert_eq!(st.status, SolveStatus::Converged, "{name}: {st:?}");
+        // the concave coordinate runs to its upper bound; each well coordinate settles in a
+        // well (Nelder–Mead may change well, so compare the objective against both minima)
+        assert!((x[n - 1] - 2.0).abs() < 1e-6, "{name}: x = {x:?}");
+        let mut g = vec![0.0; n];
+        p.cost_gradient(&x, &mut g);
+        for i in 0..n - 1 {
+            assert!(g[i].abs() < 100.0 * tolerance(&name), "{name}: not stationary, x = {x:?}");
+            assert!(12.0 * x[i] * x[i] - 4.0 > 0.0, "{name}: x[{i}] = {} is not a minimum", x[i]);
+        }
+        if name != "nelder-mead" {
+            for xi in &x[..n - 1] {
+                assert!(minima.iter().any(|m| (xi - m).abs() < 1e-6), "{name}: x = {x:?}, minima {minima:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_status() {
+    let p = Quadratic { a: vec![1.0; 2], c: vec![0.0; 2], lo: vec![-1.0; 2], hi: vec![1.0; 2] };
+    for (name, mut b) in backends() {
+        let mut x = vec![0.0; 2];
+        assert!(
+            matches!(b.solve(&p, &[0.0; 3], &mut x), Err(SolverError::Dimension { what: "x0", .. })),
+            "{name}"
+        );
+        assert!(matches!(b.solve(&p, &[f64::NAN, 0.0], &mut x), Err(SolverError::NonFiniteStart { index: 0 })));
+        let bad = Quadratic { a: vec![1.0; 2], c: vec![0.0; 2], lo: vec![1.0, -1.0], hi: vec![-1.0, 1.0] };
+        assert!(matches!(b.solve(&bad, &[0.0; 2], &mut x), Err(SolverError::Bounds { index: 0, .. })));
+    }
+}
+
+#[test]
+fn settings_are_validated() {
+    assert!(SqpSettings::default().with_max_iter(0).is_err());
+    assert!(SqpSettings::default().with_tol(-1.0).is_err());
+    assert!(SqpSettings::default().with_tol(f64::NAN).is_err());
+    assert!(LbfgsSettings::default().with_memory(0).is_err());
+    assert!(NelderMeadSettings::default().with_max_evals(0).is_err());
+    let bad = SqpSettings { armijo: 0.7, ..SqpSettings::default() };
+    assert!(matches!(Sqp::new(bad), Err(SolverError::Settings { field: "armijo", .. })));
+    let bad = NelderMeadSettings { initial_step: 2.0, ..NelderMeadSettings::default() };
+    assert!(make_backend(&BackendSettings::NelderMead(bad)).is_err());
+}
+
+#[test]
+fn evaluation_cap_is_reported() {
+    let p = Rosenbrock { lo: [-1.5, -0.5], hi: [0.8, 2.0] };
+    let s = NelderMeadSettings::default().with_max_evals(20).unwrap();
+    let mut b = make_backend(&BackendSettings::NelderMead(s)).unwrap();
+    let mut x = [0.0; 2];
+    let st = b.solve(&p, &[-1.2, 1.0], &mut x).unwrap();
+    assert_eq!(st.status, SolveStatus::EvaluationLimit);
+    assert!(st.cost_evals <= 22, "{st:?}");
+    assert!(within(&p, &x));
+}
+
+#[test]
+fn backends_are_send() {
+    fn is_send<T: Send>() {}
+    is_send::<mpcrl_solvers::Sqp>();
+    is_send::<mpcrl_solvers::Lbfgs>();
+    is_send::<mpcrl_solvers::NelderMead>();
+}
