@@ -1,1 +1,19 @@
-//! mpcrl
+//! mpcrl: a benchmark harness for predictive controllers of a differential-drive robot.
+//!
+//! The actor problems of MPC, rollout Q-learning (RQL) and stacked Q-learning (SQL) are written
+//! once ([`actor::ActorProblem`], an [`mpcrl_solvers::Nlp`]) and solved by interchangeable
+//! backends from [`mpcrl_solvers`]. The episode runner ([`episode`]) closes the loop over a
+//! plant ([`plant`]) with a TD critic ([`critic`]).
+#![warn(missing_docs)]
+
+pub mod actor;
+pub mod cost;
+pub mod critic;
+pub mod dual;
+pub mod episode;
+pub mod model;
+pub mod plant;
+pub mod problem;
+pub mod stats;
+
+pub use mpcrl_solvers as solvers;

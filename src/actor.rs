@@ -1,0 +1,309 @@
+//! The actor problem of all three controllers, written once.
+//!
+//! Decision variables are the N actions `u₀ … u_{N−1}` laid out stage-major
+//! (`[v₀, ω₀, v₁, ω₁, …]`). The prediction starts at the current state in the goal frame,
+//! `x̂₀`, and runs the Euler model `x̂ₖ₊₁ = x̂ₖ + h·f(x̂ₖ, uₖ)` on the unwrapped heading. Every
+//! stage adds one quadratic form of χₖ = [x̂ₖ, uₖ]:
+//!
+//! | controller | stage k < N−1 | stage N−1 |
+//! |---|---|---|
+//! | MPC | γᵏ ρ(χₖ) | γᴺ⁻¹ ρ(χ_{N−1}) |
+//! | RQL | γᵏ ρ(χₖ) | Q̂(χ_{N−1}) |
+//! | SQL | Q̂(χₖ) | Q̂(χ_{N−1}) |
+//!
+//! [`Controller::stage_term`] is the only place the controllers differ. One forward rollout and
+//! one reverse (adjoint) pass, generic over [`Real`], give the objective and its exact gradient;
+//! run on dual numbers, the same pass gives exact Hessian columns (forward over reverse).
+
+use std::cell::RefCell;
+use std::fmt;
+use std::str::FromStr;
+
+use mpcrl_solvers::Nlp;
+use serde::{Deserialize, Serialize};
+
+use crate::cost::{Critic, CHI};
+use crate::dual::{Dual, Real};
+use crate::model::{Limits, Pose};
+
+/// The three predictive controllers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Controller {
+    /// Model predictive control: discounted running costs over the horizon.
+    Mpc,
+    /// Rollout Q-learning: running costs, then the critic at the last stage.
+    Rql,
+    /// Stacked Q-learning: the critic at every stage.
+    Sql,
+}
+
+impl Controller {
+    /// Every controller.
+    pub const ALL: [Controller; 3] = [Controller::Mpc, Controller::Rql, Controller::Sql];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Controller::Mpc => "mpc",
+            Controller::Rql => "rql",
+            Controller::Sql => "sql",
+        }
+    }
+
+    /// Whether the controller uses a critic.
+    pub fn uses_critic(self) -> bool {
+        !matches!(self, Controller::Mpc)
+    }
+
+    /// The term stage `k` of an `n`-stage horizon adds.
+    pub fn stage_term(self, k: usize, n: usize, gamma: f64) -> StageTerm {
+        match self {
+            Controller::Mpc => StageTerm::Running(gamma.powi(k as i32)),
+            Controller::Rql if k + 1 < n => StageTerm::Running(gamma.powi(k as i32)),
+            Controller::Rql | Controller::Sql => StageTerm::Critic,
+        }
+    }
+}
+
+impl fmt::Display for Controller {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Controller {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Controller::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| format!("unknown controller `{s}` (expected one of: mpc, rql, sql)"))
+    }
+}
+
+/// What one stage adds to the objective.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StageTerm {
+    /// The running cost ρ(χ) times the given discount factor.
+    Running(f64),
+    /// The critic Q̂(χ).
+    Critic,
+}
+
+/// Everything that defines an actor problem except the current state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActorSpec {
+    /// Which controller's objective.
+    pub controller: Controller,
+    /// Number of actions N (≥ 1).
+    pub horizon_steps: usize,
+    /// Euler prediction step h [s].
+    pub pred_step: f64,
+    /// Diagonal R of the running cost over [x, y, θ, v, ω].
+    pub weights: [f64; CHI],
+    /// Discount factor γ per stage.
+    pub gamma: f64,
+    /// Action bounds.
+    pub limits: Limits,
+    /// Critic (RQL and SQL).
+    pub critic: Option<Critic>,
+}
+
+struct Scratch {
+    xs: Vec<[f64; 3]>,
+    dual_u: Vec<Dual>,
+    dual_xs: Vec<[Dual; 3]>,
+    dual_g: Vec<Dual>,
+}
+
+/// The actor problem at one state, implementing [`Nlp`]. Build once, then move it from state to
+/// state with [`ActorProblem::set_state`] and [`ActorProblem::set_critic`]: evaluation does not
+/// allocate.
+pub struct ActorProblem {
+    spec: ActorSpec,
+    state: Pose,
+    terms: Vec<StageTerm>,
+    critic_m: [[f64; CHI]; CHI],
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    scratch: RefCell<Scratch>,
+}
+
+impl ActorProblem {
+    /// Builds the problem at `state` (goal frame). `spec.horizon_steps` must be ≥ 1, and RQL/SQL
+    /// need a critic; the caller validates the numbers (see [`crate::problem`]).
+    pub fn new(spec: ActorSpec, state: Pose) -> Self {
+        let n = spec.horizon_steps.max(1);
+        let terms = (0..n).map(|k| spec.controller.stage_term(k, n, spec.gamma)).collect();
+        let critic_m = spec.critic.as_ref().map_or([[0.0; CHI]; CHI], |c| c.features.matrix(&c.theta));
+        let lim = spec.limits;
+        let lower = (0..n).flat_map(|_| [-lim.v_max, -lim.omega_max]).collect();
+        let upper = (0..n).flat_map(|_| [lim.v_max, lim.omega_max]).collect();
+        ActorProblem {
+            spec,
+            state,
+            terms,
+            critic_m,
+            lower,
+            upper,
+            scratch: RefCell::new(Scratch {
+                xs: vec![[0.0; 3]; n],
+                dual_u: vec![Dual::default(); 2 * n],
+                dual_xs: vec![[Dual::default(); 3]; n],
+                dual_g: vec![Dual::default(); 2 * n],
+            }),
+        }
+    }
+
+    /// The specification.
+    pub fn spec(&self) -> &ActorSpec {
+        &self.spec
+    }
+
+    /// Number of actions N.
+    pub fn horizon_steps(&self) -> usize {
+        self.terms.len()
+    }
+
+    /// The current state (goal frame).
+    pub fn state(&self) -> Pose {
+        self.state
+    }
+
+    /// Moves the problem to a new current state (goal frame).
+    pub fn set_state(&mut self, state: Pose) {
+        self.state = state;
+    }
+
+    /// Replaces the critic weights (same feature map).
+    pub fn set_critic_weights(&mut self, theta: &[f64]) {
+        if let Some(c) = self.spec.critic.as_mut() {
+            c.theta.copy_from_slice(theta);
+            self.critic_m = c.features.matrix(&c.theta);
+        }
+    }
+
+    /// The predicted states x̂₀ … x̂_{N−1} for the actions `u`.
+    pub fn predict(&self, u: &[f64]) -> Vec<[f64; 3]> {
+        let mut xs = vec![[0.0; 3]; self.terms.len()];
+        rollout_adjoint(self, [self.state[0], self.state[1], self.state[2]], u, &mut xs, None);
+        xs
+    }
+}
+
+/// Value and gradient (with respect to χ) of one stage term.
+#[inline(always)]
+fn stage<T: Real>(term: StageTerm, w: &[f64; CHI], m: &[[f64; CHI]; CHI], chi: &[T; CHI], ds: &mut [T; CHI]) -> T {
+    let mut val = T::cst(0.0);
+    match term {
+        StageTerm::Running(disc) => {
+            for i in 0..CHI {
+                let wi = chi[i].scale(w[i] * disc);
+                val += chi[i] * wi;
+                ds[i] = wi.scale(2.0);
+            }
+        }
+        StageTerm::Critic => {
+            for i in 0..CHI {
+                let mut mi = T::cst(0.0);
+                for j in 0..CHI {
+                    mi += chi[j].scale(m[i][j]);
+                }
+                val += chi[i] * mi;
+                ds[i] = mi.scale(2.0);
+            }
+        }
+    }
+    val
+}
+
+/// The one rollout and the one adjoint pass. Returns the objective; writes the gradient into
+/// `grad` when given. `xs` receives the predicted states x̂₀ … x̂_{N−1}.
+fn rollout_adjoint<T: Real>(p: &ActorProblem, x0: [T; 3], u: &[T], xs: &mut [[T; 3]], grad: Option<&mut [T]>) -> T {
+    let n = p.terms.len();
+    let h = p.spec.pred_step;
+    let w = &p.spec.weights;
+    let mut ds = [T::cst(0.0); CHI];
+    let mut x = x0;
+    let mut total = T::cst(0.0);
+    for k in 0..n {
+        xs[k] = x;
+        let (v, om) = (u[2 * k], u[2 * k + 1]);
+        let chi = [x[0], x[1], x[2], v, om];
+        total += stage(p.terms[k], w, &p.critic_m, &chi, &mut ds);
+        let (s, c) = x[2].sin_cos();
+        x = [x[0] + (v * c).scale(h), x[1] + (v * s).scale(h), x[2] + om.scale(h)];
+    }
+    if let Some(g) = grad {
+        // λ = ∂J/∂x̂ₖ₊₁ (total derivative through later stages); x̂_N enters no term
+        let mut lam = [T::cst(0.0); 3];
+        for k in (0..n).rev() {
+            let xk = xs[k];
+            let (v, om) = (u[2 * k], u[2 * k + 1]);
+            let chi = [xk[0], xk[1], xk[2], v, om];
+            stage(p.terms[k], w, &p.critic_m, &chi, &mut ds);
+            let (s, c) = xk[2].sin_cos();
+            g[2 * k] = ds[3] + (c * lam[0] + s * lam[1]).scale(h);
+            g[2 * k + 1] = ds[4] + lam[2].scale(h);
+            let lam_theta = ds[2] + lam[2] + (v * (c * lam[1] - s * lam[0])).scale(h);
+            lam = [ds[0] + lam[0], ds[1] + lam[1], lam_theta];
+        }
+    }
+    total
+}
+
+impl Nlp for ActorProblem {
+    fn dim(&self) -> usize {
+        2 * self.terms.len()
+    }
+
+    fn lower(&self) -> &[f64] {
+        &self.lower
+    }
+
+    fn upper(&self) -> &[f64] {
+        &self.upper
+    }
+
+    fn cost(&self, u: &[f64]) -> f64 {
+        let mut s = self.scratch.borrow_mut();
+        rollout_adjoint(self, self.state, u, &mut s.xs, None)
+    }
+
+    fn cost_gradient(&self, u: &[f64], grad: &mut [f64]) -> f64 {
+        let mut s = self.scratch.borrow_mut();
+        rollout_adjoint(self, self.state, u, &mut s.xs, Some(grad))
+    }
+
+    fn has_hessian(&self) -> bool {
+        true
+    }
+
+    fn hessian(&self, u: &[f64], hess: &mut [f64]) -> bool {
+        let dim = self.dim();
+        let mut guard = self.scratch.borrow_mut();
+        let s = &mut *guard;
+        let x0 = self.state.map(Dual::cst);
+        for (d, &v) in s.dual_u.iter_mut().zip(u) {
+            *d = Dual::cst(v);
+        }
+        for j in 0..dim {
+            s.dual_u[j].du = 1.0;
+            rollout_adjoint(self, x0, &s.dual_u, &mut s.dual_xs, Some(&mut s.dual_g));
+            s.dual_u[j].du = 0.0;
+            for i in 0..dim {
+                hess[i * dim + j] = s.dual_g[i].du;
+            }
+        }
+        // symmetrise against round-off
+        for i in 0..dim {
+            for j in 0..i {
+                let a = 0.5 * (hess[i * dim + j] + hess[j * dim + i]);
+                hess[i * dim + j] = a;
+                hess[j * dim + i] = a;
+            }
+        }
+        true
+    }
+}

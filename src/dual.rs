@@ -1,0 +1,92 @@
+//! A scalar trait over `f64` and forward-mode dual numbers, so that the one adjoint gradient
+//! pass, evaluated on dual numbers, yields exact Hessian-vector products (forward over reverse).
+
+use std::ops::{Add, AddAssign, Mul, Neg, Sub};
+
+/// The operations the rollout and its adjoint need.
+pub trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Neg<Output = Self> + AddAssign
+{
+    /// A constant.
+    fn cst(v: f64) -> Self;
+    /// `(sin x, cos x)`.
+    fn sin_cos(self) -> (Self, Self);
+    /// Multiplies by a plain number.
+    fn scale(self, s: f64) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn cst(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        f64::sin_cos(self)
+    }
+    #[inline(always)]
+    fn scale(self, s: f64) -> Self {
+        self * s
+    }
+}
+
+/// `re + du·ε` with ε² = 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Dual {
+    /// Value.
+    pub re: f64,
+    /// Directional derivative.
+    pub du: f64,
+}
+
+impl Add for Dual {
+    type Output = Dual;
+    #[inline(always)]
+    fn add(self, o: Dual) -> Dual {
+        Dual { re: self.re + o.re, du: self.du + o.du }
+    }
+}
+impl Sub for Dual {
+    type Output = Dual;
+    #[inline(always)]
+    fn sub(self, o: Dual) -> Dual {
+        Dual { re: self.re - o.re, du: self.du - o.du }
+    }
+}
+impl Mul for Dual {
+    type Output = Dual;
+    #[inline(always)]
+    fn mul(self, o: Dual) -> Dual {
+        Dual { re: self.re * o.re, du: self.re * o.du + self.du * o.re }
+    }
+}
+impl Neg for Dual {
+    type Output = Dual;
+    #[inline(always)]
+    fn neg(self) -> Dual {
+        Dual { re: -self.re, du: -self.du }
+    }
+}
+impl AddAssign for Dual {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Dual) {
+        self.re += o.re;
+        self.du += o.du;
+    }
+}
+
+impl Real for Dual {
+    #[inline(always)]
+    fn cst(v: f64) -> Self {
+        Dual { re: v, du: 0.0 }
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.re.sin_cos();
+        (Dual { re: s, du: c * self.du }, Dual { re: c, du: -s * self.du })
+    }
+    #[inline(always)]
+    fn scale(self, s: f64) -> Self {
+        Dual { re: self.re * s, du: self.du * s }
+    }
+}

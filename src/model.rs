@@ -1,0 +1,179 @@
+//! The differential-drive (unicycle) model, robot limit profiles and the goal frame.
+
+use std::f64::consts::PI;
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+/// A robot's action limits: |v| ≤ `v_max`, |ω| ≤ `omega_max`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
+    /// Linear speed limit [m/s].
+    pub v_max: f64,
+    /// Angular speed limit [rad/s].
+    pub omega_max: f64,
+}
+
+impl Limits {
+    /// Saturates an action to the limits; a non-finite component becomes 0.
+    pub fn saturate(&self, u: [f64; 2]) -> [f64; 2] {
+        let s = |v: f64, m: f64| if v.is_finite() { v.clamp(-m, m) } else { 0.0 };
+        [s(u[0], self.v_max), s(u[1], self.omega_max)]
+    }
+
+    /// Whether an action is finite and within the limits.
+    pub fn admits(&self, u: [f64; 2]) -> bool {
+        u[0].is_finite() && u[1].is_finite() && u[0].abs() <= self.v_max && u[1].abs() <= self.omega_max
+    }
+}
+
+/// Named robot limit profiles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Profile {
+    /// The seed paper's limits: 0.22 m/s, 2.48 rad/s.
+    Paper,
+    /// TurtleBot3 Burger per ROBOTIS' specification: 0.22 m/s, 2.84 rad/s.
+    Burger,
+    /// TurtleBot3 Waffle (Pi) per ROBOTIS' specification: 0.26 m/s, 1.82 rad/s.
+    Waffle,
+}
+
+impl Profile {
+    /// Every profile.
+    pub const ALL: [Profile; 3] = [Profile::Paper, Profile::Burger, Profile::Waffle];
+
+    /// The profile's limits.
+    pub fn limits(self) -> Limits {
+        match self {
+            Profile::Paper => Limits { v_max: 0.22, omega_max: 2.48 },
+            Profile::Burger => Limits { v_max: 0.22, omega_max: 2.84 },
+            Profile::Waffle => Limits { v_max: 0.26, omega_max: 1.82 },
+        }
+    }
+
+    /// The profile's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Paper => "paper",
+            Profile::Burger => "burger",
+            Profile::Waffle => "waffle",
+        }
+    }
+}
+
+impl fmt::Display for Profile {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Profile {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Profile::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("unknown profile `{s}` (expected one of: paper, burger, waffle)"))
+    }
+}
+
+/// A planar pose `[x, y, θ]` (m, m, rad).
+pub type Pose = [f64; 3];
+
+/// Moves an angle into [−π, π] by adding or subtracting 2π only when it lies outside
+/// (so −π stays −π and π stays π).
+pub fn wrap_heading(mut a: f64) -> f64 {
+    if !a.is_finite() {
+        return a;
+    }
+    if a > PI || a < -PI {
+        a = (a + PI).rem_euclid(2.0 * PI) - PI;
+    }
+    a
+}
+
+/// Expresses a world-frame pose in the goal frame: translate by the goal position, rotate by
+/// −θ_g, and wrap the heading error θ − θ_g into [−π, π].
+pub fn to_goal_frame(pose: Pose, goal: Pose) -> Pose {
+    let (s, c) = goal[2].sin_cos();
+    let (dx, dy) = (pose[0] - goal[0], pose[1] - goal[1]);
+    [c * dx + s * dy, -s * dx + c * dy, wrap_heading(pose[2] - goal[2])]
+}
+
+/// Inverse of [`to_goal_frame`] (up to the 2π wrap of the heading).
+pub fn from_goal_frame(local: Pose, goal: Pose) -> Pose {
+    let (s, c) = goal[2].sin_cos();
+    [goal[0] + c * local[0] - s * local[1], goal[1] + s * local[0] + c * local[1], local[2] + goal[2]]
+}
+
+/// The unicycle vector field `[v cos θ, v sin θ, ω]`.
+pub fn unicycle(pose: Pose, u: [f64; 2]) -> [f64; 3] {
+    let (s, c) = pose[2].sin_cos();
+    [u[0] * c, u[0] * s, u[1]]
+}
+
+/// One explicit Euler step of length `h`: the prediction model of the actors.
+pub fn euler_step(pose: Pose, u: [f64; 2], h: f64) -> Pose {
+    let f = unicycle(pose, u);
+    [pose[0] + h * f[0], pose[1] + h * f[1], pose[2] + h * f[2]]
+}
+
+/// Exact integration of the unicycle over `dt` with the action held constant (zero-order hold).
+pub fn zoh_step(pose: Pose, u: [f64; 2], dt: f64) -> Pose {
+    let [x, y, th] = pose;
+    let [v, w] = u;
+    let th1 = th + w * dt;
+    if (w * dt).abs() < 1e-6 {
+        // second-order series of the arc, accurate to O((ω dt)³)
+        let mid = th + 0.5 * w * dt;
+        let (s, c) = mid.sin_cos();
+        [x + v * dt * c, y + v * dt * s, th1]
+    } else {
+        [x + v / w * (th1.sin() - th.sin()), y - v / w * (th1.cos() - th.cos()), th1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_moves_only_outside_values() {
+        assert_eq!(wrap_heading(-PI), -PI);
+        assert_eq!(wrap_heading(PI), PI);
+        assert_eq!(wrap_heading(1.0), 1.0);
+        assert!((wrap_heading(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-15);
+        assert!((wrap_heading(-3.0 * PI / 2.0) - PI / 2.0).abs() < 1e-15);
+        assert!((wrap_heading(7.0 * PI + 0.1) - (-PI + 0.1)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn goal_frame_round_trip() {
+        let goal = [1.0, -2.0, 2.5];
+        for pose in [[0.3, 0.4, 0.1], [-5.0, 2.0, -3.0], [1.0, -2.0, 2.5]] {
+            let back = from_goal_frame(to_goal_frame(pose, goal), goal);
+            assert!((back[0] - pose[0]).abs() < 1e-12 && (back[1] - pose[1]).abs() < 1e-12);
+            assert!((wrap_heading(back[2] - pose[2])).abs() < 1e-12);
+        }
+        // the goal itself is the origin of its frame
+        assert_eq!(to_goal_frame(goal, goal), [0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn zoh_matches_fine_euler() {
+        let (p, u) = ([0.1, -0.2, 0.7], [0.2, 1.3]);
+        let mut q = p;
+        let m = 100_000;
+        for _ in 0..m {
+            q = euler_step(q, u, 0.1 / m as f64);
+        }
+        let z = zoh_step(p, u, 0.1);
+        for i in 0..3 {
+            assert!((z[i] - q[i]).abs() < 1e-6, "{z:?} vs {q:?}");
+        }
+        let z0 = zoh_step(p, [0.2, 1e-9], 0.1);
+        assert!((z0[0] - (0.1 + 0.02 * 0.7_f64.cos())).abs() < 1e-9);
+    }
+}
