@@ -1,1 +1,204 @@
-//! critic
+//! The temporal-difference critic with a replay buffer.
+//!
+//! The buffer holds the last M samples χⱼ = [xⱼ, uⱼ] (state as the controller saw it, applied
+//! action). An update minimises, over the weights ϑ,
+//!
+//! ```text
+//! J_c(ϑ) = ½ Σⱼ eⱼ² + ½ λ ‖ϑ − ϑ⁻‖²,   eⱼ = ϑ·φ(χⱼ₋₁) − γ ϑ⁻·φ(χⱼ) − ρ(χⱼ₋₁)
+//! ```
+//!
+//! with ϑ⁻ the previous update's result (value-iteration form). J_c is a linear least-squares
+//! problem in ϑ, solved in closed form through the normal equations
+//! `(ΦᵀΦ + λI) ϑ = Φᵀy + λϑ⁻` by a Cholesky factorisation. With M samples there are only M − 1
+//! residuals but 15 weights, so the system is underdetermined; the small ridge λ toward ϑ⁻
+//! makes it definite and picks, among the minimisers, the one closest to the previous weights.
+//! rcognita instead bounds the weights to [0, 10³] and calls a numerical optimiser; the bound
+//! makes every critic positive semi-definite on the diagonal but biases the fit. Here the
+//! weights are unbounded, so a critic may be indefinite; an update that yields non-finite
+//! weights, or weights beyond `max_weight`, is rejected (the previous weights stay) and counted.
+
+use std::collections::VecDeque;
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::cost::{running_cost, Features, CHI};
+
+/// Settings of the TD critic.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TdSettings {
+    /// Feature map.
+    pub features: Features,
+    /// Replay buffer size M (samples; M − 1 TD residuals), ≥ 2.
+    pub buffer: usize,
+    /// Discount γ of the TD target.
+    pub gamma: f64,
+    /// Ridge λ toward the previous weights (> 0).
+    pub ridge: f64,
+    /// Largest accepted |ϑᵢ|.
+    pub max_weight: f64,
+}
+
+/// A TD critic and its replay buffer.
+#[derive(Clone, Debug)]
+pub struct TdCritic {
+    settings: TdSettings,
+    weights: [f64; CHI],
+    theta: Vec<f64>,
+    buffer: VecDeque<[f64; CHI]>,
+    updates: u64,
+    rejected: u64,
+    last_td_rms: f64,
+}
+
+impl TdCritic {
+    /// A critic with initial weights `theta` (length `settings.features.len()`); `weights` are the
+    /// running-cost weights ρ uses in the TD target.
+    pub fn new(settings: TdSettings, weights: [f64; CHI], theta: Vec<f64>) -> Self {
+        let cap = settings.buffer;
+        TdCritic {
+            settings,
+            weights,
+            theta,
+            buffer: VecDeque::with_capacity(cap),
+            updates: 0,
+            rejected: 0,
+            last_td_rms: f64::NAN,
+        }
+    }
+
+    /// Current weights ϑ.
+    pub fn theta(&self) -> &[f64] {
+        &self.theta
+    }
+
+    /// Settings.
+    pub fn settings(&self) -> &TdSettings {
+        &self.settings
+    }
+
+    /// Number of accepted updates.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Number of rejected updates.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// RMS TD residual of the last update, at the new weights.
+    pub fn last_td_rms(&self) -> f64 {
+        self.last_td_rms
+    }
+
+    /// Appends a sample, dropping the oldest beyond M.
+    pub fn push(&mut self, chi: [f64; CHI]) {
+        if self.buffer.len() == self.settings.buffer {
+            self.buffer.pop_front();
+        }
+        self.buffer.push_back(chi);
+    }
+
+    /// One TD update over the buffer. Returns `false` when there is nothing to fit (fewer than
+    /// two samples) or the result was rejected.
+    pub fn update(&mut self) -> bool {
+        let m = self.buffer.len();
+        if m < 2 {
+            return false;
+        }
+        let nf = self.settings.features.len();
+        let prev = DVector::from_column_slice(&self.theta);
+        let mut ata = DMatrix::<f64>::identity(nf, nf) * self.settings.ridge;
+        let mut atb = &prev * self.settings.ridge;
+        let (mut phi0, mut phi1) = (vec![0.0; nf], vec![0.0; nf]);
+        let mut rows = Vec::with_capacity(m - 1);
+        for j in 1..m {
+            self.settings.features.eval(&self.buffer[j - 1], &mut phi0);
+            self.settings.features.eval(&self.buffer[j], &mut phi1);
+            let target = self.settings.gamma * dot(&self.theta, &phi1) + running_cost(&self.weights, &self.buffer[j - 1]);
+            for a in 0..nf {
+                atb[a] += phi0[a] * target;
+                for b in 0..nf {
+                    ata[(a, b)] += phi0[a] * phi0[b];
+                }
+            }
+            rows.push((phi0.clone(), target));
+        }
+        let new = match ata.cholesky() {
+            Some(ch) => ch.solve(&atb),
+            None => {
+                self.rejected += 1;
+                return false;
+            }
+        };
+        if new.iter().any(|v| !v.is_finite() || v.abs() > self.settings.max_weight) {
+            self.rejected += 1;
+            return false;
+        }
+        self.theta.copy_from_slice(new.as_slice());
+        let sq: f64 = rows.iter().map(|(phi, t)| (dot(&self.theta, phi) - t).powi(2)).sum();
+        self.last_td_rms = (sq / rows.len() as f64).sqrt();
+        self.updates += 1;
+        true
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(buffer: usize) -> TdSettings {
+        TdSettings { features: Features::Quadratic, buffer, gamma: 0.9, ridge: 1e-6, max_weight: 1e6 }
+    }
+
+    #[test]
+    fn update_zeroes_the_td_residuals_when_it_can() {
+        // with 3 samples (2 residuals) and 15 weights the residuals can be made ~0
+        let w = [1.0, 10.0, 1.0, 0.0, 0.0];
+        let mut c = TdCritic::new(settings(3), w, vec![0.5; 15]);
+        let samples = [[1.0, 0.5, 0.2, 0.1, -0.3], [0.9, 0.45, 0.15, 0.1, -0.2], [0.8, 0.4, 0.1, 0.05, 0.0]];
+        for s in samples {
+            c.push(s);
+        }
+        let prev = c.theta().to_vec();
+        assert!(c.update());
+        let f = Features::Quadratic;
+        let (mut p0, mut p1) = (vec![0.0; 15], vec![0.0; 15]);
+        for j in 1..3 {
+            f.eval(&samples[j - 1], &mut p0);
+            f.eval(&samples[j], &mut p1);
+            let e = dot(c.theta(), &p0) - 0.9 * dot(&prev, &p1) - running_cost(&w, &samples[j - 1]);
+            assert!(e.abs() < 1e-4, "residual {e}");
+        }
+        assert!(c.last_td_rms() < 1e-4);
+    }
+
+    #[test]
+    fn buffer_keeps_the_last_m_samples() {
+        let mut c = TdCritic::new(settings(2), [1.0; 5], vec![0.0; 15]);
+        assert!(!c.update());
+        for i in 0..5 {
+            c.push([i as f64; 5]);
+        }
+        assert_eq!(c.buffer.len(), 2);
+        assert_eq!(c.buffer[0][0], 3.0);
+    }
+
+    #[test]
+    fn diverging_update_is_rejected() {
+        let mut s = settings(3);
+        s.max_weight = 1e-3;
+        let mut c = TdCritic::new(s, [1.0, 10.0, 1.0, 0.0, 0.0], vec![0.0; 15]);
+        for s in [[1.0, 0.5, 0.2, 0.1, -0.3], [0.9, 0.45, 0.15, 0.1, -0.2], [0.8, 0.4, 0.1, 0.05, 0.0]] {
+            c.push(s);
+        }
+        assert!(!c.update());
+        assert_eq!(c.rejected(), 1);
+        assert_eq!(c.theta(), &[0.0; 15][..]);
+    }
+}

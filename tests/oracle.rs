@@ -44,6 +44,9 @@ fn check(kind: BackendKind, rel_tol: f64, only_n: Option<usize>) {
         }
         // the reported objective is the objective of the returned actions
         assert!((p.cost(&x) - st.objective).abs() <= 1e-12 * (1.0 + st.objective.abs()));
+        if kind != BackendKind::NelderMead && !st.status.is_converged() {
+            failures.push(format!("case {i}: status {}", st.status));
+        }
         let rel = (st.objective - case.best_objective) / case.best_objective.abs().max(1.0);
         if rel.abs() > rel_tol {
             failures.push(format!(

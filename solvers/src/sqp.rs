@@ -130,6 +130,7 @@ struct Workspace {
     s: Vec<f64>,
     y: Vec<f64>,
     bs: Vec<f64>,
+    free: Vec<usize>,
 }
 
 impl Workspace {
@@ -148,6 +149,7 @@ impl Workspace {
             s: vec![0.0; n],
             y: vec![0.0; n],
             bs: vec![0.0; n],
+            free: Vec::with_capacity(n),
         }
     }
 }
@@ -214,26 +216,62 @@ fn box_rows(n: usize) -> CscMatrix<f64> {
     CscMatrix::new(2 * n, n, colptr, rowval, nzval)
 }
 
-/// Replaces the eigenvalues λ of the symmetric row-major `h` by max(|λ|, δ), writing `out`.
-fn regularise(n: usize, h: &[f64], rel_floor: f64, out: &mut [f64]) -> bool {
-    let m = DMatrix::from_fn(n, n, |i, j| 0.5 * (h[i * n + j] + h[j * n + i]));
-    if m.iter().any(|v| !v.is_finite()) {
+/// Builds a positive-definite model of the symmetric row-major Hessian `h` at `x` into `out`.
+///
+/// Variables held at a bound by the gradient (the active set) get a diagonal row of their own,
+/// `max(|hᵢᵢ|, δ)`; the block of the other (free) variables has its eigenvalues λ replaced by
+/// `max(|λ|, δ)`. Regularising the whole matrix instead would let curvature along active
+/// directions distort the Newton step of the free ones. δ is `rel_floor` times the largest |λ|
+/// (at least 1). `free` is scratch of length n. Returns `false` on a non-finite Hessian.
+fn regularise(
+    n: usize,
+    h: &[f64],
+    x: &[f64],
+    g: &[f64],
+    (lo, hi): (&[f64], &[f64]),
+    rel_floor: f64,
+    free: &mut Vec<usize>,
+    out: &mut [f64],
+) -> bool {
+    if h.iter().any(|v| !v.is_finite()) {
         return false;
     }
-    let eig = SymmetricEigen::new(m);
-    let scale = eig.eigenvalues.iter().fold(1.0_f64, |a, l| a.max(l.abs()));
-    let floor = rel_floor * scale;
-    let lam: Vec<f64> = eig.eigenvalues.iter().map(|l| l.abs().max(floor)).collect();
-    let v = &eig.eigenvectors;
+    free.clear();
+    out.iter_mut().for_each(|v| *v = 0.0);
+    let mut active_diag = Vec::new();
     for i in 0..n {
-        for j in 0..=i {
-            let mut acc = 0.0;
-            for (k, l) in lam.iter().enumerate() {
-                acc += v[(i, k)] * l * v[(j, k)];
-            }
-            out[i * n + j] = acc;
-            out[j * n + i] = acc;
+        let eps = 1e-9 * (hi[i] - lo[i]).max(1.0);
+        let active = (x[i] <= lo[i] + eps && g[i] > 0.0) || (x[i] >= hi[i] - eps && g[i] < 0.0);
+        if active {
+            active_diag.push(i);
+        } else {
+            free.push(i);
         }
+    }
+    let nf = free.len();
+    let mut scale = 1.0_f64;
+    if nf > 0 {
+        let m = DMatrix::from_fn(nf, nf, |a, b| {
+            let (i, j) = (free[a], free[b]);
+            0.5 * (h[i * n + j] + h[j * n + i])
+        });
+        let eig = SymmetricEigen::new(m);
+        scale = eig.eigenvalues.iter().fold(scale, |acc, l| acc.max(l.abs()));
+        let floor = rel_floor * scale;
+        let lam: Vec<f64> = eig.eigenvalues.iter().map(|l| l.abs().max(floor)).collect();
+        let v = &eig.eigenvectors;
+        for a in 0..nf {
+            for b in 0..=a {
+                let acc: f64 = lam.iter().enumerate().map(|(k, l)| v[(a, k)] * l * v[(b, k)]).sum();
+                let (i, j) = (free[a], free[b]);
+                out[i * n + j] = acc;
+                out[j * n + i] = acc;
+            }
+        }
+    }
+    let floor = rel_floor * scale;
+    for &i in &active_diag {
+        out[i * n + i] = h[i * n + i].abs().max(floor);
     }
     true
 }
@@ -319,7 +357,7 @@ impl Backend for Sqp {
                     break;
                 }
                 stats.hessian_evals += 1;
-                if !regularise(n, &ws.hess, set.min_curvature, &mut ws.model) {
+                if !regularise(n, &ws.hess, x, &ws.g, (lo, hi), set.min_curvature, &mut ws.free, &mut ws.model) {
                     stats.status = SolveStatus::Failed(FailReason::NonFinite);
                     break;
                 }
@@ -393,7 +431,7 @@ impl Backend for Sqp {
                 }
                 let ft = nlp.cost(&ws.trial);
                 stats.cost_evals += 1;
-                if ft.is_finite() && ft <= f + set.armijo * alpha * slope {
+                if ft.is_finite() && ft < f && ft <= f + set.armijo * alpha * slope {
                     accepted = true;
                     break;
                 }
