@@ -58,6 +58,8 @@ pub struct SqpSettings {
     pub armijo: f64,
     /// Maximum step halvings in the line search (default 40).
     pub max_backtracks: u32,
+    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
+    pub stationarity_tol: f64,
     /// Clarabel's gap and feasibility tolerances (default 1e-10).
     pub qp_tol: f64,
     /// Clarabel's iteration limit per QP (default 100).
@@ -73,6 +75,7 @@ impl Default for SqpSettings {
             min_curvature: 1e-8,
             armijo: 1e-4,
             max_backtracks: 40,
+            stationarity_tol: 1e-6,
             qp_tol: 1e-10,
             qp_max_iter: 100,
         }
@@ -103,6 +106,7 @@ impl SqpSettings {
         positive("tol", self.tol)?;
         positive("min_curvature", self.min_curvature)?;
         positive("qp_tol", self.qp_tol)?;
+        positive("stationarity_tol", self.stationarity_tol)?;
         at_least_one("max_backtracks", self.max_backtracks as u64)?;
         at_least_one("qp_max_iter", self.qp_max_iter as u64)?;
         if !(self.armijo > 0.0 && self.armijo < 0.5) {
@@ -438,7 +442,13 @@ impl Backend for Sqp {
                 alpha *= 0.5;
             }
             if !accepted {
-                stats.status = SolveStatus::Failed(FailReason::LineSearch);
+                // No decrease is representable when the predicted one is below round-off of f:
+                // the point is stationary to machine precision (verified below by `finish_at`).
+                stats.status = if slope.abs() <= 1e-12 * (1.0 + f.abs()) {
+                    SolveStatus::Converged
+                } else {
+                    SolveStatus::Failed(FailReason::LineSearch)
+                };
                 break;
             }
             let f_new = nlp.cost_gradient(&ws.trial, &mut ws.g_new);
@@ -455,7 +465,7 @@ impl Backend for Sqp {
             ws.g.copy_from_slice(&ws.g_new);
             f = f_new;
         }
-        finish_at(nlp, x, f, &ws.g, &mut stats, set.tol);
+        finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
         Ok(stats)
     }
 }
