@@ -75,7 +75,7 @@ pub struct RawEpisode {
     pub critic_features: Option<Features>,
     /// Critic update period in control steps (default 1).
     pub critic_period: Option<usize>,
-    /// Ridge toward the previous critic weights (default 1e-3).
+    /// Ridge toward the previous critic weights (default 100).
     pub critic_ridge: Option<f64>,
     /// Initial critic weights (default `running-cost`).
     pub critic_init: Option<CriticInit>,
@@ -138,7 +138,7 @@ impl RawEpisode {
         if critic_period == 0 {
             return Err(err("critic_period", "must be at least 1".into()));
         }
-        let critic_ridge = problem::positive(origin, "critic_ridge", Some(self.critic_ridge.unwrap_or(1e-3)))?;
+        let critic_ridge = problem::positive(origin, "critic_ridge", Some(self.critic_ridge.unwrap_or(100.0)))?;
         Ok(EpisodeConfig {
             controller,
             backend,

@@ -140,7 +140,7 @@ struct EpisodeArgs {
     /// Critic update period in control steps (default 1).
     #[arg(long)]
     critic_period: Option<usize>,
-    /// Ridge toward the previous critic weights (default 1e-3).
+    /// Ridge toward the previous critic weights (default 100).
     #[arg(long, allow_hyphen_values = true)]
     critic_ridge: Option<f64>,
     /// Initial critic weights (default running-cost).

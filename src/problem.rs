@@ -61,17 +61,29 @@ pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, InputError> {
 
 /// Parses JSON text (see [`read_json`]); `origin` names the source in errors.
 pub fn parse_json<T: DeserializeOwned>(origin: &str, text: &str) -> Result<T, InputError> {
-    match serde_json::from_str::<T>(text) {
-        Ok(v) => Ok(v),
-        Err(e) if e.is_syntax() => match json5::from_str::<T>(text) {
-            Ok(v) => Ok(v),
-            Err(_) => Err(InputError::Syntax { path: origin.to_string(), msg: format!("invalid JSON: {e}") }),
-        },
-        Err(e) if e.is_eof() => {
-            Err(InputError::Syntax { path: origin.to_string(), msg: format!("truncated JSON: {e}") })
+    let syntax = |inner: &serde_json::Error| -> InputError {
+        let what = if inner.is_eof() { "truncated or empty JSON" } else { "invalid JSON" };
+        InputError::Syntax { path: origin.to_string(), msg: format!("{what}: {inner}") }
+    };
+    let mut de = serde_json::Deserializer::from_str(text);
+    let value = match serde_path_to_error::deserialize::<_, T>(&mut de) {
+        Ok(v) => v,
+        Err(e) => {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            if inner.is_syntax() || inner.is_eof() {
+                // NaN and Infinity are not JSON: read them as JSON5 so validation can name the field
+                return json5::from_str::<T>(text).map_err(|_| syntax(&inner));
+            }
+            return Err(if path == "." || path.is_empty() {
+                InputError::Syntax { path: origin.to_string(), msg: inner.to_string() }
+            } else {
+                InputError::field(origin, path, inner.to_string())
+            });
         }
-        Err(e) => Err(InputError::Syntax { path: origin.to_string(), msg: e.to_string() }),
-    }
+    };
+    de.end().map_err(|e| syntax(&e))?;
+    Ok(value)
 }
 
 /// A critic as written in a problem file.

@@ -1,0 +1,68 @@
+//! Closed-loop episodes on the model plant.
+
+use mpcrl::actor::Controller;
+use mpcrl::episode::{run, RawEpisode};
+use mpcrl::solvers::BackendKind;
+
+fn episode(controller: Controller, backend: BackendKind, n: f64, pred_step: f64, duration: f64) -> RawEpisode {
+    RawEpisode {
+        controller: Some(controller),
+        backend: Some(backend),
+        horizon_steps: Some(n),
+        pred_step: Some(pred_step),
+        start: Some(vec![-2.0, -2.0, 0.0]),
+        goal: Some(vec![0.0, 0.0, 0.0]),
+        duration: Some(duration),
+        ..RawEpisode::default()
+    }
+}
+
+/// N = 12 actions with a 0.2 s prediction step (2.4 s look-ahead). With h = 0.1 s the same MPC
+/// ends in a two-step limit cycle about 0.1 m from the goal (README, "What MPC does").
+#[test]
+fn mpc_n12_reaches_the_goal_with_sqp_and_lbfgs() {
+    for backend in [BackendKind::Sqp, BackendKind::Lbfgs] {
+        let cfg = episode(Controller::Mpc, backend, 12.0, 0.2, 30.0).validate("test").unwrap();
+        let res = run(&cfg).unwrap();
+        assert_eq!(res.steps, 300);
+        assert!(res.final_distance < 0.05, "{backend}: final distance {} m", res.final_distance);
+        assert_eq!(res.fallbacks, 0);
+        // the accumulated cost is Σ ρ(xₖ, uₖ)·dt over the records
+        let acc: f64 = res.records.iter().map(|r| r.stage_cost * cfg.dt).sum();
+        assert!((acc - res.accumulated_cost).abs() < 1e-9 * acc.max(1.0));
+        // the first stage cost is ρ at the start: 1·4 + 10·4 + 0
+        assert!((res.records[0].stage_cost - 44.0).abs() < 1e-9);
+        for r in &res.records {
+            assert!(r.action[0].abs() <= 0.22 && r.action[1].abs() <= 2.48);
+        }
+    }
+}
+
+#[test]
+fn every_controller_runs_with_every_backend() {
+    for controller in Controller::ALL {
+        for backend in BackendKind::ALL {
+            let cfg = episode(controller, backend, 2.0, 0.1, 1.0).validate("test").unwrap();
+            let res = run(&cfg).unwrap();
+            assert_eq!(res.records.len(), 10);
+            assert!(res.accumulated_cost.is_finite());
+            assert_eq!(res.critic.is_some(), controller != Controller::Mpc);
+            let total: u64 = res.status_counts.values().sum();
+            assert_eq!(total, 10);
+        }
+    }
+}
+
+#[test]
+fn noise_is_seeded() {
+    let mut raw = episode(Controller::Mpc, BackendKind::Lbfgs, 6.0, 0.1, 2.0);
+    raw.noise_std = Some(vec![0.01, 0.02]);
+    raw.actuator_lag = Some(0.2);
+    raw.seed = Some(5);
+    let a = run(&raw.clone().validate("t").unwrap()).unwrap();
+    let b = run(&raw.clone().validate("t").unwrap()).unwrap();
+    assert_eq!(a.accumulated_cost, b.accumulated_cost);
+    raw.seed = Some(6);
+    let c = run(&raw.validate("t").unwrap()).unwrap();
+    assert_ne!(a.accumulated_cost, c.accumulated_cost);
+}
