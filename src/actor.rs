@@ -27,7 +27,19 @@ use crate::dual::{Dual, Real};
 use crate::model::{Limits, Pose};
 
 /// The three predictive controllers.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Controller {
     /// Model predictive control: discounted running costs over the horizon.
@@ -135,8 +147,13 @@ impl ActorProblem {
     /// need a critic; the caller validates the numbers (see [`crate::problem`]).
     pub fn new(spec: ActorSpec, state: Pose) -> Self {
         let n = spec.horizon_steps.max(1);
-        let terms = (0..n).map(|k| spec.controller.stage_term(k, n, spec.gamma)).collect();
-        let critic_m = spec.critic.as_ref().map_or([[0.0; CHI]; CHI], |c| c.features.matrix(&c.theta));
+        let terms = (0..n)
+            .map(|k| spec.controller.stage_term(k, n, spec.gamma))
+            .collect();
+        let critic_m = spec
+            .critic
+            .as_ref()
+            .map_or([[0.0; CHI]; CHI], |c| c.features.matrix(&c.theta));
         let lim = spec.limits;
         let lower = (0..n).flat_map(|_| [-lim.v_max, -lim.omega_max]).collect();
         let upper = (0..n).flat_map(|_| [lim.v_max, lim.omega_max]).collect();
@@ -187,14 +204,26 @@ impl ActorProblem {
     /// The predicted states x̂₀ … x̂_{N−1} for the actions `u`.
     pub fn predict(&self, u: &[f64]) -> Vec<[f64; 3]> {
         let mut xs = vec![[0.0; 3]; self.terms.len()];
-        rollout_adjoint(self, [self.state[0], self.state[1], self.state[2]], u, &mut xs, None);
+        rollout_adjoint(
+            self,
+            [self.state[0], self.state[1], self.state[2]],
+            u,
+            &mut xs,
+            None,
+        );
         xs
     }
 }
 
 /// Value and gradient (with respect to χ) of one stage term.
 #[inline(always)]
-fn stage<T: Real>(term: StageTerm, w: &[f64; CHI], m: &[[f64; CHI]; CHI], chi: &[T; CHI], ds: &mut [T; CHI]) -> T {
+fn stage<T: Real>(
+    term: StageTerm,
+    w: &[f64; CHI],
+    m: &[[f64; CHI]; CHI],
+    chi: &[T; CHI],
+    ds: &mut [T; CHI],
+) -> T {
     let mut val = T::cst(0.0);
     match term {
         StageTerm::Running(disc) => {
@@ -220,7 +249,13 @@ fn stage<T: Real>(term: StageTerm, w: &[f64; CHI], m: &[[f64; CHI]; CHI], chi: &
 
 /// The one rollout and the one adjoint pass. Returns the objective; writes the gradient into
 /// `grad` when given. `xs` receives the predicted states x̂₀ … x̂_{N−1}.
-fn rollout_adjoint<T: Real>(p: &ActorProblem, x0: [T; 3], u: &[T], xs: &mut [[T; 3]], grad: Option<&mut [T]>) -> T {
+fn rollout_adjoint<T: Real>(
+    p: &ActorProblem,
+    x0: [T; 3],
+    u: &[T],
+    xs: &mut [[T; 3]],
+    grad: Option<&mut [T]>,
+) -> T {
     let n = p.terms.len();
     let h = p.spec.pred_step;
     let w = &p.spec.weights;
@@ -233,7 +268,11 @@ fn rollout_adjoint<T: Real>(p: &ActorProblem, x0: [T; 3], u: &[T], xs: &mut [[T;
         let chi = [x[0], x[1], x[2], v, om];
         total += stage(p.terms[k], w, &p.critic_m, &chi, &mut ds);
         let (s, c) = x[2].sin_cos();
-        x = [x[0] + (v * c).scale(h), x[1] + (v * s).scale(h), x[2] + om.scale(h)];
+        x = [
+            x[0] + (v * c).scale(h),
+            x[1] + (v * s).scale(h),
+            x[2] + om.scale(h),
+        ];
     }
     if let Some(g) = grad {
         // λ = ∂J/∂x̂ₖ₊₁ (total derivative through later stages); x̂_N enters no term

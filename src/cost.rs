@@ -130,7 +130,9 @@ impl FromStr for Features {
         match s {
             "quadratic" => Ok(Features::Quadratic),
             "quad-nomix" => Ok(Features::QuadNomix),
-            _ => Err(format!("unknown critic features `{s}` (expected quadratic or quad-nomix)")),
+            _ => Err(format!(
+                "unknown critic features `{s}` (expected quadratic or quad-nomix)"
+            )),
         }
     }
 }
@@ -148,7 +150,9 @@ impl Critic {
     /// Q̂(χ).
     pub fn value(&self, chi: &[f64; CHI]) -> f64 {
         let m = self.features.matrix(&self.theta);
-        (0..CHI).map(|i| chi[i] * (0..CHI).map(|j| m[i][j] * chi[j]).sum::<f64>()).sum()
+        (0..CHI)
+            .map(|i| chi[i] * (0..CHI).map(|j| m[i][j] * chi[j]).sum::<f64>())
+            .sum()
     }
 }
 
@@ -180,7 +184,10 @@ mod tests {
         let w = [1.0, 10.0, 1.0, 0.5, 0.2];
         let chi = [0.3, -1.2, 0.7, 0.1, -2.0];
         for f in [Features::Quadratic, Features::QuadNomix] {
-            let c = Critic { features: f, theta: f.weights_of_running_cost(&w) };
+            let c = Critic {
+                features: f,
+                theta: f.weights_of_running_cost(&w),
+            };
             assert!((c.value(&chi) - running_cost(&w, &chi)).abs() < 1e-12);
         }
     }

@@ -116,7 +116,8 @@ impl TdCritic {
         for j in 1..m {
             self.settings.features.eval(&self.buffer[j - 1], &mut phi0);
             self.settings.features.eval(&self.buffer[j], &mut phi1);
-            let target = self.settings.gamma * dot(&self.theta, &phi1) + running_cost(&self.weights, &self.buffer[j - 1]);
+            let target = self.settings.gamma * dot(&self.theta, &phi1)
+                + running_cost(&self.weights, &self.buffer[j - 1]);
             for a in 0..nf {
                 atb[a] += phi0[a] * target;
                 for b in 0..nf {
@@ -132,12 +133,18 @@ impl TdCritic {
                 return false;
             }
         };
-        if new.iter().any(|v| !v.is_finite() || v.abs() > self.settings.max_weight) {
+        if new
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > self.settings.max_weight)
+        {
             self.rejected += 1;
             return false;
         }
         self.theta.copy_from_slice(new.as_slice());
-        let sq: f64 = rows.iter().map(|(phi, t)| (dot(&self.theta, phi) - t).powi(2)).sum();
+        let sq: f64 = rows
+            .iter()
+            .map(|(phi, t)| (dot(&self.theta, phi) - t).powi(2))
+            .sum();
         self.last_td_rms = (sq / rows.len() as f64).sqrt();
         self.updates += 1;
         true
@@ -153,7 +160,13 @@ mod tests {
     use super::*;
 
     fn settings(buffer: usize) -> TdSettings {
-        TdSettings { features: Features::Quadratic, buffer, gamma: 0.9, ridge: 1e-6, max_weight: 1e6 }
+        TdSettings {
+            features: Features::Quadratic,
+            buffer,
+            gamma: 0.9,
+            ridge: 1e-6,
+            max_weight: 1e6,
+        }
     }
 
     #[test]
@@ -161,7 +174,11 @@ mod tests {
         // with 3 samples (2 residuals) and 15 weights the residuals can be made ~0
         let w = [1.0, 10.0, 1.0, 0.0, 0.0];
         let mut c = TdCritic::new(settings(3), w, vec![0.5; 15]);
-        let samples = [[1.0, 0.5, 0.2, 0.1, -0.3], [0.9, 0.45, 0.15, 0.1, -0.2], [0.8, 0.4, 0.1, 0.05, 0.0]];
+        let samples = [
+            [1.0, 0.5, 0.2, 0.1, -0.3],
+            [0.9, 0.45, 0.15, 0.1, -0.2],
+            [0.8, 0.4, 0.1, 0.05, 0.0],
+        ];
         for s in samples {
             c.push(s);
         }
@@ -194,7 +211,11 @@ mod tests {
         let mut s = settings(3);
         s.max_weight = 1e-3;
         let mut c = TdCritic::new(s, [1.0, 10.0, 1.0, 0.0, 0.0], vec![0.0; 15]);
-        for s in [[1.0, 0.5, 0.2, 0.1, -0.3], [0.9, 0.45, 0.15, 0.1, -0.2], [0.8, 0.4, 0.1, 0.05, 0.0]] {
+        for s in [
+            [1.0, 0.5, 0.2, 0.1, -0.3],
+            [0.9, 0.45, 0.15, 0.1, -0.2],
+            [0.8, 0.4, 0.1, 0.05, 0.0],
+        ] {
             c.push(s);
         }
         assert!(!c.update());

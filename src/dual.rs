@@ -43,28 +43,40 @@ impl Add for Dual {
     type Output = Dual;
     #[inline(always)]
     fn add(self, o: Dual) -> Dual {
-        Dual { re: self.re + o.re, du: self.du + o.du }
+        Dual {
+            re: self.re + o.re,
+            du: self.du + o.du,
+        }
     }
 }
 impl Sub for Dual {
     type Output = Dual;
     #[inline(always)]
     fn sub(self, o: Dual) -> Dual {
-        Dual { re: self.re - o.re, du: self.du - o.du }
+        Dual {
+            re: self.re - o.re,
+            du: self.du - o.du,
+        }
     }
 }
 impl Mul for Dual {
     type Output = Dual;
     #[inline(always)]
     fn mul(self, o: Dual) -> Dual {
-        Dual { re: self.re * o.re, du: self.re * o.du + self.du * o.re }
+        Dual {
+            re: self.re * o.re,
+            du: self.re * o.du + self.du * o.re,
+        }
     }
 }
 impl Neg for Dual {
     type Output = Dual;
     #[inline(always)]
     fn neg(self) -> Dual {
-        Dual { re: -self.re, du: -self.du }
+        Dual {
+            re: -self.re,
+            du: -self.du,
+        }
     }
 }
 impl AddAssign for Dual {
@@ -83,10 +95,22 @@ impl Real for Dual {
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         let (s, c) = self.re.sin_cos();
-        (Dual { re: s, du: c * self.du }, Dual { re: c, du: -s * self.du })
+        (
+            Dual {
+                re: s,
+                du: c * self.du,
+            },
+            Dual {
+                re: c,
+                du: -s * self.du,
+            },
+        )
     }
     #[inline(always)]
     fn scale(self, s: f64) -> Self {
-        Dual { re: self.re * s, du: self.du * s }
+        Dual {
+            re: self.re * s,
+            du: self.du * s,
+        }
     }
 }

@@ -85,8 +85,14 @@ impl RawEpisode {
     /// Reads a TOML file.
     pub fn load(path: &Path) -> Result<Self, InputError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| InputError::Io { path: p.clone(), source })?;
-        toml::from_str(&text).map_err(|e| InputError::Syntax { path: p, msg: e.to_string() })
+        let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|e| InputError::Syntax {
+            path: p,
+            msg: e.to_string(),
+        })
     }
 
     /// Fields set in `over` replace those of `self`.
@@ -95,8 +101,25 @@ impl RawEpisode {
             ($($f:ident),*) => { RawEpisode { $($f: over.$f.or(self.$f)),* } };
         }
         pick!(
-            controller, backend, horizon_steps, horizon, dt, pred_step, weights, gamma, start, goal, duration,
-            profile, seed, noise_std, actuator_lag, critic_buffer, critic_features, critic_period, critic_ridge,
+            controller,
+            backend,
+            horizon_steps,
+            horizon,
+            dt,
+            pred_step,
+            weights,
+            gamma,
+            start,
+            goal,
+            duration,
+            profile,
+            seed,
+            noise_std,
+            actuator_lag,
+            critic_buffer,
+            critic_features,
+            critic_period,
+            critic_ridge,
             critic_init
         )
     }
@@ -104,41 +127,77 @@ impl RawEpisode {
     /// Applies defaults and validates; `origin` names the source in errors.
     pub fn validate(self, origin: &str) -> Result<EpisodeConfig, InputError> {
         let err = |f: &str, m: String| InputError::field(origin, f, m);
-        let controller = self.controller.ok_or_else(|| err("controller", "missing".into()))?;
-        let backend = self.backend.ok_or_else(|| err("backend", "missing".into()))?;
+        let controller = self
+            .controller
+            .ok_or_else(|| err("controller", "missing".into()))?;
+        let backend = self
+            .backend
+            .ok_or_else(|| err("backend", "missing".into()))?;
         let dt = problem::positive(origin, "dt", Some(self.dt.unwrap_or(0.1)))?;
         let pred_step = problem::positive(origin, "pred_step", Some(self.pred_step.unwrap_or(dt)))?;
-        let horizon_steps = problem::horizon_steps(origin, self.horizon_steps, self.horizon, pred_step)?;
-        let weights =
-            problem::weights(origin, "weights", Some(self.weights.as_deref().unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0])))?;
+        let horizon_steps =
+            problem::horizon_steps(origin, self.horizon_steps, self.horizon, pred_step)?;
+        let weights = problem::weights(
+            origin,
+            "weights",
+            Some(
+                self.weights
+                    .as_deref()
+                    .unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0]),
+            ),
+        )?;
         let gamma = self.gamma.unwrap_or(1.0);
         if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1.0) {
             return Err(err("gamma", format!("must lie in (0, 1], got {gamma}")));
         }
-        let start = problem::pose(origin, "start", Some(self.start.as_deref().unwrap_or(&[-2.0, -2.0, 0.0])))?;
-        let goal = problem::pose(origin, "goal", Some(self.goal.as_deref().unwrap_or(&[0.0; 3])))?;
+        let start = problem::pose(
+            origin,
+            "start",
+            Some(self.start.as_deref().unwrap_or(&[-2.0, -2.0, 0.0])),
+        )?;
+        let goal = problem::pose(
+            origin,
+            "goal",
+            Some(self.goal.as_deref().unwrap_or(&[0.0; 3])),
+        )?;
         let duration = problem::positive(origin, "duration", Some(self.duration.unwrap_or(20.0)))?;
         let steps = (duration / dt).round();
-        if steps < 1.0 || steps > 1e8 {
-            return Err(err("duration", format!("{duration} s at dt {dt} s gives {steps} steps (1 to 1e8 allowed)")));
+        if !(1.0..=1e8).contains(&steps) {
+            return Err(err(
+                "duration",
+                format!("{duration} s at dt {dt} s gives {steps} steps (1 to 1e8 allowed)"),
+            ));
         }
         let noise = self.noise_std.unwrap_or_else(|| vec![0.0, 0.0]);
         if noise.len() != 2 || noise.iter().any(|v| !v.is_finite() || *v < 0.0) {
-            return Err(err("noise_std", format!("expected two finite numbers ≥ 0 [m, rad], got {noise:?}")));
+            return Err(err(
+                "noise_std",
+                format!("expected two finite numbers ≥ 0 [m, rad], got {noise:?}"),
+            ));
         }
         let actuator_lag = self.actuator_lag.unwrap_or(0.0);
         if !(actuator_lag.is_finite() && actuator_lag >= 0.0) {
-            return Err(err("actuator_lag", format!("must be a finite number ≥ 0, got {actuator_lag}")));
+            return Err(err(
+                "actuator_lag",
+                format!("must be a finite number ≥ 0, got {actuator_lag}"),
+            ));
         }
         let critic_buffer = self.critic_buffer.unwrap_or(10);
         if !(2..=100_000).contains(&critic_buffer) {
-            return Err(err("critic_buffer", format!("must lie in 2 ..= 100000, got {critic_buffer}")));
+            return Err(err(
+                "critic_buffer",
+                format!("must lie in 2 ..= 100000, got {critic_buffer}"),
+            ));
         }
         let critic_period = self.critic_period.unwrap_or(1);
         if critic_period == 0 {
             return Err(err("critic_period", "must be at least 1".into()));
         }
-        let critic_ridge = problem::positive(origin, "critic_ridge", Some(self.critic_ridge.unwrap_or(100.0)))?;
+        let critic_ridge = problem::positive(
+            origin,
+            "critic_ridge",
+            Some(self.critic_ridge.unwrap_or(100.0)),
+        )?;
         Ok(EpisodeConfig {
             controller,
             backend,
@@ -293,7 +352,13 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
             CriticInit::Zeros => vec![0.0; f.len()],
         };
         TdCritic::new(
-            TdSettings { features: f, buffer: cfg.critic_buffer, gamma: cfg.gamma, ridge: cfg.critic_ridge, max_weight: 1e6 },
+            TdSettings {
+                features: f,
+                buffer: cfg.critic_buffer,
+                gamma: cfg.gamma,
+                ridge: cfg.critic_ridge,
+                max_weight: 1e6,
+            },
             cfg.weights,
             theta,
         )
@@ -305,7 +370,10 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
         weights: cfg.weights,
         gamma: cfg.gamma,
         limits,
-        critic: critic.as_ref().map(|c| Critic { features: cfg.critic_features, theta: c.theta().to_vec() }),
+        critic: critic.as_ref().map(|c| Critic {
+            features: cfg.critic_features,
+            theta: c.theta().to_vec(),
+        }),
     };
     let mut problem = ActorProblem::new(spec, to_goal_frame(plant.pose(), cfg.goal));
     let mut backend = make_backend(&BackendSettings::default_for(cfg.backend))
@@ -339,7 +407,8 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
         };
         *status_counts.entry(status.clone()).or_insert(0) += 1;
         let proposed = [sol[0], sol[1]];
-        let usable = outcome.is_ok() && limits.admits(proposed) && sol.iter().all(|v| v.is_finite());
+        let usable =
+            outcome.is_ok() && limits.admits(proposed) && sol.iter().all(|v| v.is_finite());
         let action = if usable {
             prev.copy_from_slice(&sol);
             proposed

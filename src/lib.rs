@@ -5,6 +5,8 @@
 //! backends from [`mpcrl_solvers`]. The episode runner ([`episode`]) closes the loop over a
 //! plant ([`plant`]) with a TD critic ([`critic`]).
 #![warn(missing_docs)]
+// index loops mirror the formulas in numerical kernels
+#![allow(clippy::needless_range_loop)]
 
 pub mod actor;
 pub mod cost;

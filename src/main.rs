@@ -16,7 +16,11 @@ use mpcrl::stats::median;
 use serde::Serialize;
 
 #[derive(Parser)]
-#[command(name = "mpcrl", version, about = "Benchmark harness for MPC, RQL and SQL actors of a differential-drive robot")]
+#[command(
+    name = "mpcrl",
+    version,
+    about = "Benchmark harness for MPC, RQL and SQL actors of a differential-drive robot"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -73,10 +77,17 @@ struct Nums(Vec<f64>);
 fn list<const N: usize>(s: &str) -> Result<Nums, String> {
     let v: Vec<f64> = s
         .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{p}` is not a number"))
+        })
         .collect::<Result<_, _>>()?;
     if v.len() != N {
-        return Err(format!("expected {N} comma-separated numbers, got {}", v.len()));
+        return Err(format!(
+            "expected {N} comma-separated numbers, got {}",
+            v.len()
+        ));
     }
     Ok(Nums(v))
 }
@@ -212,7 +223,9 @@ fn solve(args: &SolveArgs) -> Result<()> {
     let mut stats = None;
     for _ in 0..args.repeat {
         let t0 = Instant::now();
-        let st = backend.solve(&p, &x0, &mut x).context("solver could not run")?;
+        let st = backend
+            .solve(&p, &x0, &mut x)
+            .context("solver could not run")?;
         times.push(t0.elapsed().as_secs_f64());
         stats = Some(st);
     }
@@ -238,11 +251,20 @@ fn solve(args: &SolveArgs) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("problem      {} ({} N={}, backend {})", out.problem, out.controller, n, kind);
+        println!(
+            "problem      {} ({} N={}, backend {})",
+            out.problem, out.controller, n, kind
+        );
         println!("objective    {:.12}", out.objective);
-        println!("status       {} ({} iterations, {} cost / {} gradient evaluations)", out.status_detail, out.iterations, out.cost_evals, out.gradient_evals);
+        println!(
+            "status       {} ({} iterations, {} cost / {} gradient evaluations)",
+            out.status_detail, out.iterations, out.cost_evals, out.gradient_evals
+        );
         println!("proj. grad.  {:.3e}", out.projected_gradient);
-        println!("solve_time_s {:.6e} (median of {})", out.solve_time_s, out.repeat);
+        println!(
+            "solve_time_s {:.6e} (median of {})",
+            out.solve_time_s, out.repeat
+        );
         println!("actions      [v, omega]");
         for (k, a) in out.actions.iter().enumerate() {
             println!("  u{k:<3} {:+.6} {:+.6}", a[0], a[1]);
@@ -278,10 +300,21 @@ fn run_episode(args: &EpisodeArgs) -> Result<()> {
             "latency_s         median {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e}",
             l.median, l.p95, l.p99, l.max
         );
-        let counts: Vec<String> = res.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
-        println!("status            {}; fallbacks {}", counts.join(", "), res.fallbacks);
+        let counts: Vec<String> = res
+            .status_counts
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
+        println!(
+            "status            {}; fallbacks {}",
+            counts.join(", "),
+            res.fallbacks
+        );
         if let Some(cr) = &res.critic {
-            println!("critic            {} updates, {} rejected, last TD rms {:?}", cr.updates, cr.rejected, cr.td_rms_last);
+            println!(
+                "critic            {} updates, {} rejected, last TD rms {:?}",
+                cr.updates, cr.rejected, cr.td_rms_last
+            );
         }
     }
     Ok(())

@@ -24,7 +24,10 @@ impl Limits {
 
     /// Whether an action is finite and within the limits.
     pub fn admits(&self, u: [f64; 2]) -> bool {
-        u[0].is_finite() && u[1].is_finite() && u[0].abs() <= self.v_max && u[1].abs() <= self.omega_max
+        u[0].is_finite()
+            && u[1].is_finite()
+            && u[0].abs() <= self.v_max
+            && u[1].abs() <= self.omega_max
     }
 }
 
@@ -47,9 +50,18 @@ impl Profile {
     /// The profile's limits.
     pub fn limits(self) -> Limits {
         match self {
-            Profile::Paper => Limits { v_max: 0.22, omega_max: 2.48 },
-            Profile::Burger => Limits { v_max: 0.22, omega_max: 2.84 },
-            Profile::Waffle => Limits { v_max: 0.26, omega_max: 1.82 },
+            Profile::Paper => Limits {
+                v_max: 0.22,
+                omega_max: 2.48,
+            },
+            Profile::Burger => Limits {
+                v_max: 0.22,
+                omega_max: 2.84,
+            },
+            Profile::Waffle => Limits {
+                v_max: 0.26,
+                omega_max: 1.82,
+            },
         }
     }
 
@@ -75,7 +87,9 @@ impl FromStr for Profile {
         Profile::ALL
             .into_iter()
             .find(|p| p.name() == s)
-            .ok_or_else(|| format!("unknown profile `{s}` (expected one of: paper, burger, waffle)"))
+            .ok_or_else(|| {
+                format!("unknown profile `{s}` (expected one of: paper, burger, waffle)")
+            })
     }
 }
 
@@ -88,7 +102,7 @@ pub fn wrap_heading(mut a: f64) -> f64 {
     if !a.is_finite() {
         return a;
     }
-    if a > PI || a < -PI {
+    if !(-PI..=PI).contains(&a) {
         a = (a + PI).rem_euclid(2.0 * PI) - PI;
     }
     a
@@ -99,13 +113,21 @@ pub fn wrap_heading(mut a: f64) -> f64 {
 pub fn to_goal_frame(pose: Pose, goal: Pose) -> Pose {
     let (s, c) = goal[2].sin_cos();
     let (dx, dy) = (pose[0] - goal[0], pose[1] - goal[1]);
-    [c * dx + s * dy, -s * dx + c * dy, wrap_heading(pose[2] - goal[2])]
+    [
+        c * dx + s * dy,
+        -s * dx + c * dy,
+        wrap_heading(pose[2] - goal[2]),
+    ]
 }
 
 /// Inverse of [`to_goal_frame`] (up to the 2π wrap of the heading).
 pub fn from_goal_frame(local: Pose, goal: Pose) -> Pose {
     let (s, c) = goal[2].sin_cos();
-    [goal[0] + c * local[0] - s * local[1], goal[1] + s * local[0] + c * local[1], local[2] + goal[2]]
+    [
+        goal[0] + c * local[0] - s * local[1],
+        goal[1] + s * local[0] + c * local[1],
+        local[2] + goal[2],
+    ]
 }
 
 /// The unicycle vector field `[v cos θ, v sin θ, ω]`.
@@ -131,7 +153,11 @@ pub fn zoh_step(pose: Pose, u: [f64; 2], dt: f64) -> Pose {
         let (s, c) = mid.sin_cos();
         [x + v * dt * c, y + v * dt * s, th1]
     } else {
-        [x + v / w * (th1.sin() - th.sin()), y - v / w * (th1.cos() - th.cos()), th1]
+        [
+            x + v / w * (th1.sin() - th.sin()),
+            y - v / w * (th1.cos() - th.cos()),
+            th1,
+        ]
     }
 }
 

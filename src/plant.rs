@@ -40,7 +40,13 @@ impl ModelPlant {
                 Normal::new(0.0, noise_std[1].max(0.0)).expect("validated noise"),
             )
         });
-        ModelPlant { pose, actual: [0.0; 2], lag_s, noise, rng: Xoshiro256PlusPlus::seed_from_u64(seed) }
+        ModelPlant {
+            pose,
+            actual: [0.0; 2],
+            lag_s,
+            noise,
+            rng: Xoshiro256PlusPlus::seed_from_u64(seed),
+        }
     }
 }
 
@@ -89,7 +95,11 @@ mod tests {
         a.apply([0.2, 0.0], 0.1);
         b.apply([0.2, 0.0], 0.1);
         assert!((a.pose()[0] - 0.02).abs() < 1e-12);
-        assert!(b.pose()[0] > 0.0 && b.pose()[0] < 0.01 * 0.5, "{:?}", b.pose());
+        assert!(
+            b.pose()[0] > 0.0 && b.pose()[0] < 0.01 * 0.5,
+            "{:?}",
+            b.pose()
+        );
         let mut n1 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
         let mut n2 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
         assert_eq!(n1.observe(), n2.observe());

@@ -47,7 +47,11 @@ pub enum InputError {
 impl InputError {
     /// A field error.
     pub fn field(path: &str, field: impl Into<String>, msg: impl Into<String>) -> Self {
-        InputError::Field { path: path.to_string(), field: field.into(), msg: msg.into() }
+        InputError::Field {
+            path: path.to_string(),
+            field: field.into(),
+            msg: msg.into(),
+        }
     }
 }
 
@@ -55,15 +59,25 @@ impl InputError {
 /// that validation can name the field that holds them.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, InputError> {
     let p = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io { path: p.clone(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
+        path: p.clone(),
+        source,
+    })?;
     parse_json(&p, &text)
 }
 
 /// Parses JSON text (see [`read_json`]); `origin` names the source in errors.
 pub fn parse_json<T: DeserializeOwned>(origin: &str, text: &str) -> Result<T, InputError> {
     let syntax = |inner: &serde_json::Error| -> InputError {
-        let what = if inner.is_eof() { "truncated or empty JSON" } else { "invalid JSON" };
-        InputError::Syntax { path: origin.to_string(), msg: format!("{what}: {inner}") }
+        let what = if inner.is_eof() {
+            "truncated or empty JSON"
+        } else {
+            "invalid JSON"
+        };
+        InputError::Syntax {
+            path: origin.to_string(),
+            msg: format!("{what}: {inner}"),
+        }
     };
     let mut de = serde_json::Deserializer::from_str(text);
     let value = match serde_path_to_error::deserialize::<_, T>(&mut de) {
@@ -76,7 +90,10 @@ pub fn parse_json<T: DeserializeOwned>(origin: &str, text: &str) -> Result<T, In
                 return json5::from_str::<T>(text).map_err(|_| syntax(&inner));
             }
             return Err(if path == "." || path.is_empty() {
-                InputError::Syntax { path: origin.to_string(), msg: inner.to_string() }
+                InputError::Syntax {
+                    path: origin.to_string(),
+                    msg: inner.to_string(),
+                }
             } else {
                 InputError::field(origin, path, inner.to_string())
             });
@@ -162,10 +179,14 @@ impl ProblemFile {
             Some(g) => return Err(err("gamma", format!("must lie in (0, 1], got {g}"))),
         };
         let limits = match (raw.v_max, raw.omega_max, raw.profile.as_deref()) {
-            (None, None, Some(p)) => p.parse::<Profile>().map_err(|e| err("profile", e))?.limits(),
-            (v, w, _) => {
-                Limits { v_max: positive(origin, "v_max", v)?, omega_max: positive(origin, "omega_max", w)? }
-            }
+            (None, None, Some(p)) => p
+                .parse::<Profile>()
+                .map_err(|e| err("profile", e))?
+                .limits(),
+            (v, w, _) => Limits {
+                v_max: positive(origin, "v_max", v)?,
+                omega_max: positive(origin, "omega_max", w)?,
+            },
         };
         let critic = if controller.uses_critic() {
             Some(critic(origin, raw.critic.as_ref())?)
@@ -173,7 +194,15 @@ impl ProblemFile {
             None
         };
         Ok(ProblemFile {
-            spec: ActorSpec { controller, horizon_steps, pred_step, weights, gamma, limits, critic },
+            spec: ActorSpec {
+                controller,
+                horizon_steps,
+                pred_step,
+                weights,
+                gamma,
+                limits,
+                critic,
+            },
             state,
             goal,
         })
@@ -185,13 +214,26 @@ impl ProblemFile {
     }
 }
 
-fn finite_list(origin: &str, field: &str, v: Option<&[f64]>, len: usize) -> Result<Vec<f64>, InputError> {
+fn finite_list(
+    origin: &str,
+    field: &str,
+    v: Option<&[f64]>,
+    len: usize,
+) -> Result<Vec<f64>, InputError> {
     let v = v.ok_or_else(|| InputError::field(origin, field, "missing"))?;
     if v.len() != len {
-        return Err(InputError::field(origin, field, format!("expected {len} numbers, got {}", v.len())));
+        return Err(InputError::field(
+            origin,
+            field,
+            format!("expected {len} numbers, got {}", v.len()),
+        ));
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(InputError::field(origin, format!("{field}[{i}]"), format!("not a finite number ({})", v[i])));
+        return Err(InputError::field(
+            origin,
+            format!("{field}[{i}]"),
+            format!("not a finite number ({})", v[i]),
+        ));
     }
     Ok(v.to_vec())
 }
@@ -206,7 +248,11 @@ pub fn pose(origin: &str, field: &str, v: Option<&[f64]>) -> Result<Pose, InputE
 pub fn weights(origin: &str, field: &str, v: Option<&[f64]>) -> Result<[f64; CHI], InputError> {
     let v = finite_list(origin, field, v, CHI)?;
     if let Some(i) = v.iter().position(|x| *x < 0.0) {
-        return Err(InputError::field(origin, format!("{field}[{i}]"), format!("must be ≥ 0, got {}", v[i])));
+        return Err(InputError::field(
+            origin,
+            format!("{field}[{i}]"),
+            format!("must be ≥ 0, got {}", v[i]),
+        ));
     }
     Ok([v[0], v[1], v[2], v[3], v[4]])
 }
@@ -216,25 +262,38 @@ pub fn positive(origin: &str, field: &str, v: Option<f64>) -> Result<f64, InputE
     match v {
         None => Err(InputError::field(origin, field, "missing")),
         Some(x) if x.is_finite() && x > 0.0 => Ok(x),
-        Some(x) => Err(InputError::field(origin, field, format!("must be a finite number > 0, got {x}"))),
+        Some(x) => Err(InputError::field(
+            origin,
+            field,
+            format!("must be a finite number > 0, got {x}"),
+        )),
     }
 }
 
 /// Resolves `horizon_steps` or `horizon` (seconds) into N ≥ 1.
-pub fn horizon_steps(origin: &str, steps: Option<f64>, seconds: Option<f64>, pred_step: f64) -> Result<usize, InputError> {
+pub fn horizon_steps(
+    origin: &str,
+    steps: Option<f64>,
+    seconds: Option<f64>,
+    pred_step: f64,
+) -> Result<usize, InputError> {
     const MAX: f64 = 10_000.0;
     let from_steps = match steps {
         None => None,
         Some(s) if s.is_finite() && s >= 1.0 && s.fract() == 0.0 && s <= MAX => Some(s as usize),
         Some(s) => {
-            return Err(InputError::field(origin, "horizon_steps", format!("must be a whole number from 1 to {MAX}, got {s}")))
+            return Err(InputError::field(
+                origin,
+                "horizon_steps",
+                format!("must be a whole number from 1 to {MAX}, got {s}"),
+            ))
         }
     };
     let from_seconds = match seconds {
         None => None,
         Some(t) if t.is_finite() && t > 0.0 => {
             let n = (t / pred_step).round();
-            if n < 1.0 || n > MAX || (n * pred_step - t).abs() > 1e-9 * t.max(1.0) {
+            if !(1.0..=MAX).contains(&n) || (n * pred_step - t).abs() > 1e-9 * t.max(1.0) {
                 return Err(InputError::field(
                     origin,
                     "horizon",
@@ -243,7 +302,13 @@ pub fn horizon_steps(origin: &str, steps: Option<f64>, seconds: Option<f64>, pre
             }
             Some(n as usize)
         }
-        Some(t) => return Err(InputError::field(origin, "horizon", format!("must be a finite number > 0, got {t}"))),
+        Some(t) => {
+            return Err(InputError::field(
+                origin,
+                "horizon",
+                format!("must be a finite number > 0, got {t}"),
+            ))
+        }
     };
     match (from_steps, from_seconds) {
         (Some(a), Some(b)) if a != b => Err(InputError::field(
@@ -252,12 +317,18 @@ pub fn horizon_steps(origin: &str, steps: Option<f64>, seconds: Option<f64>, pre
             format!("{b} steps disagrees with horizon_steps {a}"),
         )),
         (Some(a), _) | (None, Some(a)) => Ok(a),
-        (None, None) => Err(InputError::field(origin, "horizon_steps", "missing (give horizon_steps or horizon)")),
+        (None, None) => Err(InputError::field(
+            origin,
+            "horizon_steps",
+            "missing (give horizon_steps or horizon)",
+        )),
     }
 }
 
 fn critic(origin: &str, raw: Option<&RawCritic>) -> Result<Critic, InputError> {
-    let raw = raw.ok_or_else(|| InputError::field(origin, "critic", "missing (rql and sql need a critic)"))?;
+    let raw = raw.ok_or_else(|| {
+        InputError::field(origin, "critic", "missing (rql and sql need a critic)")
+    })?;
     let features: Features = raw
         .features
         .as_deref()
@@ -284,12 +355,20 @@ pub fn load_init(path: &Path, n: usize) -> Result<Vec<f64>, InputError> {
         RawInit::Pairs(v) | RawInit::Object { actions: v } => v,
     };
     if pairs.len() != n {
-        return Err(InputError::field(&p, "actions", format!("expected {n} actions, got {}", pairs.len())));
+        return Err(InputError::field(
+            &p,
+            "actions",
+            format!("expected {n} actions, got {}", pairs.len()),
+        ));
     }
     let mut out = Vec::with_capacity(2 * n);
     for (k, a) in pairs.iter().enumerate() {
         if a.len() != 2 {
-            return Err(InputError::field(&p, format!("actions[{k}]"), "expected [v, omega]"));
+            return Err(InputError::field(
+                &p,
+                format!("actions[{k}]"),
+                "expected [v, omega]",
+            ));
         }
         if a.iter().any(|x| !x.is_finite()) {
             return Err(InputError::field(&p, format!("actions[{k}]"), "not finite"));

@@ -8,7 +8,10 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn mpcrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl")).args(args).output().expect("run mpcrl")
+    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+        .args(args)
+        .output()
+        .expect("run mpcrl")
 }
 
 const GOOD: &str = r#"{
@@ -35,7 +38,10 @@ fn fails_naming(args: &[&str], needle: &str) {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{args:?} succeeded");
     assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    assert!(err.contains(needle), "{args:?}: stderr does not name `{needle}`:\n{err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: stderr does not name `{needle}`:\n{err}"
+    );
 }
 
 #[test]
@@ -43,10 +49,29 @@ fn solve_prints_the_contract_keys() {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "p.json", GOOD);
     for backend in ["sqp", "lbfgs", "nelder-mead"] {
-        let out = mpcrl(&["solve", "--problem", p.to_str().unwrap(), "--backend", backend, "--repeat", "3", "--json"]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = mpcrl(&[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            backend,
+            "--repeat",
+            "3",
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-        for key in ["objective", "actions", "status", "iterations", "solve_time_s"] {
+        for key in [
+            "objective",
+            "actions",
+            "status",
+            "iterations",
+            "solve_time_s",
+        ] {
             assert!(v.get(key).is_some(), "{backend}: no `{key}`");
         }
         assert_eq!(v["actions"].as_array().unwrap().len(), 2);
@@ -62,42 +87,140 @@ fn solve_accepts_a_horizon_in_seconds_and_an_initial_guess() {
     let text = GOOD.replace("\"horizon_steps\": 2,", "\"horizon\": 0.2,");
     let p = write(dir.path(), "p.json", &text);
     let init = write(dir.path(), "init.json", "[[0.1, 0.0], [0.1, 0.0]]");
-    let out = mpcrl(&["solve", "--problem", p.to_str().unwrap(), "--backend", "sqp", "--init", init.to_str().unwrap(), "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = mpcrl(&[
+        "solve",
+        "--problem",
+        p.to_str().unwrap(),
+        "--backend",
+        "sqp",
+        "--init",
+        init.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["horizon_steps"], 2);
     let bad_init = write(dir.path(), "bad_init.json", "[[0.1, 0.0]]");
-    fails_naming(&["solve", "--problem", p.to_str().unwrap(), "--backend", "sqp", "--init", bad_init.to_str().unwrap()], "actions");
+    fails_naming(
+        &[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            "sqp",
+            "--init",
+            bad_init.to_str().unwrap(),
+        ],
+        "actions",
+    );
 }
 
 #[test]
 fn bad_problem_files_name_the_field() {
     let dir = tempfile::tempdir().unwrap();
     let cases: Vec<(&str, String, &str)> = vec![
-        ("missing_state", GOOD.replace("\"state\": [-2.0, 2.0, -1.5707963267948966],", ""), "state"),
-        ("missing_controller", GOOD.replace("\"controller\": \"rql\",", ""), "controller"),
-        ("short_theta", GOOD.replace("0.5, 0.0, 0.05]", "0.5, 0.0]"), "critic.theta"),
+        (
+            "missing_state",
+            GOOD.replace("\"state\": [-2.0, 2.0, -1.5707963267948966],", ""),
+            "state",
+        ),
+        (
+            "missing_controller",
+            GOOD.replace("\"controller\": \"rql\",", ""),
+            "controller",
+        ),
+        (
+            "short_theta",
+            GOOD.replace("0.5, 0.0, 0.05]", "0.5, 0.0]"),
+            "critic.theta",
+        ),
         ("nan", GOOD.replace("[-2.0, 2.0,", "[NaN, 2.0,"), "state[0]"),
-        ("infinity", GOOD.replace("\"gamma\": 1.0", "\"gamma\": Infinity"), "gamma"),
-        ("huge", GOOD.replace("\"pred_step\": 0.1", "\"pred_step\": 1e999"), "pred_step"),
-        ("zero_horizon", GOOD.replace("\"horizon_steps\": 2", "\"horizon_steps\": 0"), "horizon_steps"),
-        ("negative_horizon", GOOD.replace("\"horizon_steps\": 2,", "\"horizon\": -0.5,"), "horizon"),
-        ("fractional_horizon", GOOD.replace("\"horizon_steps\": 2", "\"horizon_steps\": 2.5"), "horizon_steps"),
-        ("unknown_controller", GOOD.replace("\"rql\"", "\"lqr\""), "controller"),
-        ("zero_v_max", GOOD.replace("\"v_max\": 0.22", "\"v_max\": 0"), "v_max"),
-        ("negative_omega_max", GOOD.replace("\"omega_max\": 2.48", "\"omega_max\": -2.48"), "omega_max"),
-        ("unknown_features", GOOD.replace("\"quadratic\"", "\"cubic\""), "critic.features"),
-        ("state_length", GOOD.replace("[-2.0, 2.0, -1.5707963267948966]", "[-2.0, 2.0]"), "state"),
-        ("text_in_number", GOOD.replace("\"pred_step\": 0.1", "\"pred_step\": \"fast\""), "pred_step"),
+        (
+            "infinity",
+            GOOD.replace("\"gamma\": 1.0", "\"gamma\": Infinity"),
+            "gamma",
+        ),
+        (
+            "huge",
+            GOOD.replace("\"pred_step\": 0.1", "\"pred_step\": 1e999"),
+            "pred_step",
+        ),
+        (
+            "zero_horizon",
+            GOOD.replace("\"horizon_steps\": 2", "\"horizon_steps\": 0"),
+            "horizon_steps",
+        ),
+        (
+            "negative_horizon",
+            GOOD.replace("\"horizon_steps\": 2,", "\"horizon\": -0.5,"),
+            "horizon",
+        ),
+        (
+            "fractional_horizon",
+            GOOD.replace("\"horizon_steps\": 2", "\"horizon_steps\": 2.5"),
+            "horizon_steps",
+        ),
+        (
+            "unknown_controller",
+            GOOD.replace("\"rql\"", "\"lqr\""),
+            "controller",
+        ),
+        (
+            "zero_v_max",
+            GOOD.replace("\"v_max\": 0.22", "\"v_max\": 0"),
+            "v_max",
+        ),
+        (
+            "negative_omega_max",
+            GOOD.replace("\"omega_max\": 2.48", "\"omega_max\": -2.48"),
+            "omega_max",
+        ),
+        (
+            "unknown_features",
+            GOOD.replace("\"quadratic\"", "\"cubic\""),
+            "critic.features",
+        ),
+        (
+            "state_length",
+            GOOD.replace("[-2.0, 2.0, -1.5707963267948966]", "[-2.0, 2.0]"),
+            "state",
+        ),
+        (
+            "text_in_number",
+            GOOD.replace("\"pred_step\": 0.1", "\"pred_step\": \"fast\""),
+            "pred_step",
+        ),
         ("truncated", GOOD[..GOOD.len() / 2].to_string(), "p.json"),
         ("empty", String::new(), "p.json"),
     ];
     for (name, text, needle) in cases {
         let p = write(dir.path(), "p.json", &text);
         eprintln!("case {name}");
-        fails_naming(&["solve", "--problem", p.to_str().unwrap(), "--backend", "sqp"], needle);
+        fails_naming(
+            &[
+                "solve",
+                "--problem",
+                p.to_str().unwrap(),
+                "--backend",
+                "sqp",
+            ],
+            needle,
+        );
     }
-    fails_naming(&["solve", "--problem", "/nonexistent/p.json", "--backend", "sqp"], "/nonexistent/p.json");
+    fails_naming(
+        &[
+            "solve",
+            "--problem",
+            "/nonexistent/p.json",
+            "--backend",
+            "sqp",
+        ],
+        "/nonexistent/p.json",
+    );
 }
 
 #[test]
@@ -105,29 +228,115 @@ fn bad_flags_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "p.json", GOOD);
     let ps = p.to_str().unwrap();
-    fails_naming(&["solve", "--problem", ps, "--backend", "ipopt"], "--backend");
-    fails_naming(&["solve", "--problem", ps, "--backend", "sqp", "--repeat", "0"], "--repeat");
-    let ep = ["episode", "--backend", "sqp", "--horizon-steps", "2", "--duration", "1"];
-    fails_naming(&[&ep[..], &["--controller", "pid"]].concat(), "--controller");
-    fails_naming(&[&ep[..], &["--controller", "mpc", "--start", "-2,-2"]].concat(), "--start");
-    fails_naming(&[&ep[..], &["--controller", "mpc", "--dt", "-0.1"]].concat(), "dt");
-    fails_naming(&[&ep[..], &["--controller", "mpc", "--duration", "0"]].concat(), "duration");
-    fails_naming(&["episode", "--controller", "mpc", "--backend", "sqp", "--horizon-steps", "0"], "horizon_steps");
-    fails_naming(&["episode", "--controller", "mpc", "--backend", "sqp"], "horizon_steps");
-    fails_naming(&["episode", "--controller", "mpc", "--horizon-steps", "2"], "backend");
+    fails_naming(
+        &["solve", "--problem", ps, "--backend", "ipopt"],
+        "--backend",
+    );
+    fails_naming(
+        &[
+            "solve",
+            "--problem",
+            ps,
+            "--backend",
+            "sqp",
+            "--repeat",
+            "0",
+        ],
+        "--repeat",
+    );
+    let ep = [
+        "episode",
+        "--backend",
+        "sqp",
+        "--horizon-steps",
+        "2",
+        "--duration",
+        "1",
+    ];
+    fails_naming(
+        &[&ep[..], &["--controller", "pid"]].concat(),
+        "--controller",
+    );
+    fails_naming(
+        &[&ep[..], &["--controller", "mpc", "--start", "-2,-2"]].concat(),
+        "--start",
+    );
+    fails_naming(
+        &[&ep[..], &["--controller", "mpc", "--dt", "-0.1"]].concat(),
+        "dt",
+    );
+    fails_naming(
+        &[&ep[..], &["--controller", "mpc", "--duration", "0"]].concat(),
+        "duration",
+    );
+    fails_naming(
+        &[
+            "episode",
+            "--controller",
+            "mpc",
+            "--backend",
+            "sqp",
+            "--horizon-steps",
+            "0",
+        ],
+        "horizon_steps",
+    );
+    fails_naming(
+        &["episode", "--controller", "mpc", "--backend", "sqp"],
+        "horizon_steps",
+    );
+    fails_naming(
+        &["episode", "--controller", "mpc", "--horizon-steps", "2"],
+        "backend",
+    );
 }
 
 #[test]
 fn episode_takes_negative_values_and_prints_the_contract_keys() {
     let out = mpcrl(&[
-        "episode", "--controller", "sql", "--backend", "lbfgs", "--horizon-steps", "3", "--dt", "0.1",
-        "--pred-step", "0.1", "--weights", "1,10,1,0,0", "--start", "-2,-2,0", "--goal", "0.5,-0.5,-1.0",
-        "--duration", "2", "--profile", "burger", "--seed", "3", "--critic-buffer", "5",
-        "--critic-features", "quadratic", "--json",
+        "episode",
+        "--controller",
+        "sql",
+        "--backend",
+        "lbfgs",
+        "--horizon-steps",
+        "3",
+        "--dt",
+        "0.1",
+        "--pred-step",
+        "0.1",
+        "--weights",
+        "1,10,1,0,0",
+        "--start",
+        "-2,-2,0",
+        "--goal",
+        "0.5,-0.5,-1.0",
+        "--duration",
+        "2",
+        "--profile",
+        "burger",
+        "--seed",
+        "3",
+        "--critic-buffer",
+        "5",
+        "--critic-features",
+        "quadratic",
+        "--json",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in ["accumulated_cost", "final_state", "final_distance", "steps", "latency_s", "records"] {
+    for key in [
+        "accumulated_cost",
+        "final_state",
+        "final_distance",
+        "steps",
+        "latency_s",
+        "records",
+    ] {
         assert!(v.get(key).is_some(), "no `{key}`");
     }
     for key in ["median", "p95", "p99", "max"] {
@@ -136,7 +345,16 @@ fn episode_takes_negative_values_and_prints_the_contract_keys() {
     assert_eq!(v["steps"], 20);
     assert_eq!(v["config"]["start"][0], -2.0);
     let rec = &v["records"][0];
-    for key in ["t", "state", "action", "stage_cost", "objective", "solve_time_s", "status", "iterations"] {
+    for key in [
+        "t",
+        "state",
+        "action",
+        "stage_cost",
+        "objective",
+        "solve_time_s",
+        "status",
+        "iterations",
+    ] {
         assert!(rec.get(key).is_some(), "record has no `{key}`");
     }
     // start (−2, −2, 0) seen from goal (0.5, −0.5, −1): ρ of the first record is computable by hand
@@ -157,7 +375,11 @@ fn episode_reads_a_toml_config_and_flags_override_it() {
     );
     let c = cfg.to_str().unwrap();
     let out = mpcrl(&["episode", "--config", c, "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["config"]["horizon_steps"], 4);
     assert_eq!(v["steps"], 10);
@@ -165,19 +387,34 @@ fn episode_reads_a_toml_config_and_flags_override_it() {
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["config"]["horizon_steps"], 3);
     let bad = write(dir.path(), "bad.toml", "controller = \"mpc\"\nbackend = \"sqp\"\nhorizon_steps = 4\nweights = [1, 10, nan, 0, 0]\n");
-    fails_naming(&["episode", "--config", bad.to_str().unwrap()], "weights[2]");
+    fails_naming(
+        &["episode", "--config", bad.to_str().unwrap()],
+        "weights[2]",
+    );
     let typo = write(dir.path(), "typo.toml", "controler = \"mpc\"\n");
-    fails_naming(&["episode", "--config", typo.to_str().unwrap()], "controler");
+    fails_naming(
+        &["episode", "--config", typo.to_str().unwrap()],
+        "controler",
+    );
 }
 
 #[test]
 fn solve_matches_the_oracle_on_a_shared_case() {
-    let Some(path) = common::shared("oracle/cases.json") else { return };
+    let Some(path) = common::shared("oracle/cases.json") else {
+        return;
+    };
     let all: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let case = &all["cases"][0];
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "case0.json", &case["problem"].to_string());
-    let out = mpcrl(&["solve", "--problem", p.to_str().unwrap(), "--backend", "sqp", "--json"]);
+    let out = mpcrl(&[
+        "solve",
+        "--problem",
+        p.to_str().unwrap(),
+        "--backend",
+        "sqp",
+        "--json",
+    ]);
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     let best = case["best_objective"].as_f64().unwrap();
     assert!((v["objective"].as_f64().unwrap() - best).abs() / best < 1e-6);

@@ -4,7 +4,13 @@ use mpcrl::actor::Controller;
 use mpcrl::episode::{run, RawEpisode};
 use mpcrl::solvers::BackendKind;
 
-fn episode(controller: Controller, backend: BackendKind, n: f64, pred_step: f64, duration: f64) -> RawEpisode {
+fn episode(
+    controller: Controller,
+    backend: BackendKind,
+    n: f64,
+    pred_step: f64,
+    duration: f64,
+) -> RawEpisode {
     RawEpisode {
         controller: Some(controller),
         backend: Some(backend),
@@ -22,10 +28,16 @@ fn episode(controller: Controller, backend: BackendKind, n: f64, pred_step: f64,
 #[test]
 fn mpc_n12_reaches_the_goal_with_sqp_and_lbfgs() {
     for backend in [BackendKind::Sqp, BackendKind::Lbfgs] {
-        let cfg = episode(Controller::Mpc, backend, 12.0, 0.2, 30.0).validate("test").unwrap();
+        let cfg = episode(Controller::Mpc, backend, 12.0, 0.2, 30.0)
+            .validate("test")
+            .unwrap();
         let res = run(&cfg).unwrap();
         assert_eq!(res.steps, 300);
-        assert!(res.final_distance < 0.05, "{backend}: final distance {} m", res.final_distance);
+        assert!(
+            res.final_distance < 0.05,
+            "{backend}: final distance {} m",
+            res.final_distance
+        );
         assert_eq!(res.fallbacks, 0);
         // the accumulated cost is Σ ρ(xₖ, uₖ)·dt over the records
         let acc: f64 = res.records.iter().map(|r| r.stage_cost * cfg.dt).sum();
@@ -42,7 +54,9 @@ fn mpc_n12_reaches_the_goal_with_sqp_and_lbfgs() {
 fn every_controller_runs_with_every_backend() {
     for controller in Controller::ALL {
         for backend in BackendKind::ALL {
-            let cfg = episode(controller, backend, 2.0, 0.1, 1.0).validate("test").unwrap();
+            let cfg = episode(controller, backend, 2.0, 0.1, 1.0)
+                .validate("test")
+                .unwrap();
             let res = run(&cfg).unwrap();
             assert_eq!(res.records.len(), 10);
             assert!(res.accumulated_cost.is_finite());

@@ -8,25 +8,41 @@ use mpcrl::solvers::Nlp;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
-fn random_problem(rng: &mut Xoshiro256PlusPlus, controller: Controller, n: usize, features: Features) -> ActorProblem {
+fn random_problem(
+    rng: &mut Xoshiro256PlusPlus,
+    controller: Controller,
+    n: usize,
+    features: Features,
+) -> ActorProblem {
     let weights = [0.0; 5].map(|_| rng.random_range(0.0..10.0));
     // indefinite critics, as TD learning can produce
-    let theta: Vec<f64> = (0..features.len()).map(|_| rng.random_range(-5.0..5.0)).collect();
+    let theta: Vec<f64> = (0..features.len())
+        .map(|_| rng.random_range(-5.0..5.0))
+        .collect();
     let spec = ActorSpec {
         controller,
         horizon_steps: n,
         pred_step: rng.random_range(0.05..0.3),
         weights,
         gamma: rng.random_range(0.8..1.0),
-        limits: Limits { v_max: 0.22, omega_max: 2.84 },
+        limits: Limits {
+            v_max: 0.22,
+            omega_max: 2.84,
+        },
         critic: Some(Critic { features, theta }),
     };
-    let state = [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0), rng.random_range(-3.1..3.1)];
+    let state = [
+        rng.random_range(-3.0..3.0),
+        rng.random_range(-3.0..3.0),
+        rng.random_range(-3.1..3.1),
+    ];
     ActorProblem::new(spec, state)
 }
 
 fn random_actions(rng: &mut Xoshiro256PlusPlus, p: &ActorProblem) -> Vec<f64> {
-    (0..p.dim()).map(|i| rng.random_range(p.lower()[i]..p.upper()[i])).collect()
+    (0..p.dim())
+        .map(|i| rng.random_range(p.lower()[i]..p.upper()[i]))
+        .collect()
 }
 
 #[test]
@@ -51,7 +67,11 @@ fn gradient_matches_central_differences() {
                         let fd = (p.cost(&up) - p.cost(&dn)) / (2.0 * eps);
                         let rel = (g[i] - fd).abs() / scale;
                         worst = worst.max(rel);
-                        assert!(rel < 1e-6, "{controller} {features} N={n} i={i}: {} vs fd {fd} (rel {rel:.1e})", g[i]);
+                        assert!(
+                            rel < 1e-6,
+                            "{controller} {features} N={n} i={i}: {} vs fd {fd} (rel {rel:.1e})",
+                            g[i]
+                        );
                     }
                 }
             }
@@ -81,7 +101,11 @@ fn hessian_matches_differences_of_the_gradient() {
                 p.cost_gradient(&dn, &mut gm);
                 for i in 0..d {
                     let fd = (gp[i] - gm[i]) / (2.0 * eps);
-                    assert!((h[i * d + j] - fd).abs() / scale < 1e-6, "{controller} N={n} H[{i},{j}] = {} vs {fd}", h[i * d + j]);
+                    assert!(
+                        (h[i * d + j] - fd).abs() / scale < 1e-6,
+                        "{controller} N={n} H[{i},{j}] = {} vs {fd}",
+                        h[i * d + j]
+                    );
                 }
             }
         }
@@ -96,7 +120,11 @@ fn direct_objective(p: &ActorProblem, u: &[f64]) -> f64 {
     let mut xs = Vec::new();
     for k in 0..n {
         xs.push(x);
-        x = [x[0] + s.pred_step * u[2 * k] * x[2].cos(), x[1] + s.pred_step * u[2 * k] * x[2].sin(), x[2] + s.pred_step * u[2 * k + 1]];
+        x = [
+            x[0] + s.pred_step * u[2 * k] * x[2].cos(),
+            x[1] + s.pred_step * u[2 * k] * x[2].sin(),
+            x[2] + s.pred_step * u[2 * k + 1],
+        ];
     }
     let chi = |k: usize| [xs[k][0], xs[k][1], xs[k][2], u[2 * k], u[2 * k + 1]];
     let rho = |k: usize| running_cost(&s.weights, &chi(k));
@@ -109,7 +137,12 @@ fn direct_objective(p: &ActorProblem, u: &[f64]) -> f64 {
     };
     match s.controller {
         Controller::Mpc => (0..n).map(|k| s.gamma.powi(k as i32) * rho(k)).sum(),
-        Controller::Rql => (0..n - 1).map(|k| s.gamma.powi(k as i32) * rho(k)).sum::<f64>() + q(n - 1),
+        Controller::Rql => {
+            (0..n - 1)
+                .map(|k| s.gamma.powi(k as i32) * rho(k))
+                .sum::<f64>()
+                + q(n - 1)
+        }
         Controller::Sql => (0..n).map(q).sum(),
     }
 }
@@ -122,7 +155,10 @@ fn objective_matches_the_formulas() {
             let p = random_problem(&mut rng, controller, n, Features::Quadratic);
             let u = random_actions(&mut rng, &p);
             let (a, b) = (p.cost(&u), direct_objective(&p, &u));
-            assert!((a - b).abs() <= 1e-10 * (1.0 + b.abs()), "{controller} N={n}: {a} vs {b}");
+            assert!(
+                (a - b).abs() <= 1e-10 * (1.0 + b.abs()),
+                "{controller} N={n}: {a} vs {b}"
+            );
         }
     }
 }

@@ -40,7 +40,10 @@ fn check(kind: BackendKind, rel_tol: f64, only_n: Option<usize>) {
         let mut x = vec![0.0; p.dim()];
         let st = backend.solve(&p, &x0, &mut x).unwrap();
         for (j, v) in x.iter().enumerate() {
-            assert!(*v >= p.lower()[j] && *v <= p.upper()[j], "{kind} case {i}: action {j} = {v} out of bounds");
+            assert!(
+                *v >= p.lower()[j] && *v <= p.upper()[j],
+                "{kind} case {i}: action {j} = {v} out of bounds"
+            );
         }
         // the reported objective is the objective of the returned actions
         assert!((p.cost(&x) - st.objective).abs() <= 1e-12 * (1.0 + st.objective.abs()));
@@ -51,13 +54,22 @@ fn check(kind: BackendKind, rel_tol: f64, only_n: Option<usize>) {
         if rel.abs() > rel_tol {
             failures.push(format!(
                 "case {i} ({} N={}): {} vs oracle {} (rel {rel:.2e}, {})",
-                file.spec.controller, file.spec.horizon_steps, st.objective, case.best_objective, st.status
+                file.spec.controller,
+                file.spec.horizon_steps,
+                st.objective,
+                case.best_objective,
+                st.status
             ));
         }
         checked += 1;
     }
     assert!(checked > 0);
-    assert!(failures.is_empty(), "{kind}: {} of {checked} cases off:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{kind}: {} of {checked} cases off:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]

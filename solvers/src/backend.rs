@@ -22,7 +22,11 @@ pub enum BackendKind {
 
 impl BackendKind {
     /// Every backend, in a fixed order.
-    pub const ALL: [BackendKind; 3] = [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::NelderMead];
+    pub const ALL: [BackendKind; 3] = [
+        BackendKind::Sqp,
+        BackendKind::Lbfgs,
+        BackendKind::NelderMead,
+    ];
 
     /// The name used on the command line and in reports.
     pub fn name(self) -> &'static str {
@@ -46,7 +50,9 @@ impl FromStr for BackendKind {
         BackendKind::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead)"))
+            .ok_or_else(|| {
+                format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead)")
+            })
     }
 }
 
@@ -210,7 +216,12 @@ pub trait Backend {
     ///
     /// `Err` only when the backend could not run (bad dimensions, bounds or start); a run that
     /// fails numerically returns `Ok` with a [`SolveStatus::Failed`] status and its best point.
-    fn solve(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<SolveStats, SolverError>;
+    fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        x0: &[f64],
+        x: &mut [f64],
+    ) -> Result<SolveStats, SolverError>;
 }
 
 /// Typed settings of any backend.
@@ -264,12 +275,20 @@ pub fn check_problem(nlp: &dyn Nlp, x0: &[f64], x: &[f64]) -> Result<(), SolverE
         ("x", x.len()),
     ] {
         if got != n {
-            return Err(SolverError::Dimension { what, expected: n, got });
+            return Err(SolverError::Dimension {
+                what,
+                expected: n,
+                got,
+            });
         }
     }
     for (index, (&lower, &upper)) in nlp.lower().iter().zip(nlp.upper()).enumerate() {
         if lower.is_nan() || upper.is_nan() || lower > upper {
-            return Err(SolverError::Bounds { index, lower, upper });
+            return Err(SolverError::Bounds {
+                index,
+                lower,
+                upper,
+            });
         }
     }
     if let Some(index) = x0.iter().position(|v| !v.is_finite()) {
@@ -325,7 +344,10 @@ pub(crate) fn positive(field: &'static str, v: f64) -> Result<(), SolverError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(SolverError::Settings { field, reason: format!("must be a finite number > 0, got {v}") })
+        Err(SolverError::Settings {
+            field,
+            reason: format!("must be a finite number > 0, got {v}"),
+        })
     }
 }
 
@@ -333,6 +355,9 @@ pub(crate) fn at_least_one(field: &'static str, v: u64) -> Result<(), SolverErro
     if v >= 1 {
         Ok(())
     } else {
-        Err(SolverError::Settings { field, reason: "must be at least 1".into() })
+        Err(SolverError::Settings {
+            field,
+            reason: "must be at least 1".into(),
+        })
     }
 }

@@ -74,10 +74,16 @@ impl LbfgsSettings {
         positive("tol_grad", self.tol_grad)?;
         positive("stationarity_tol", self.stationarity_tol)?;
         if !(self.tol_cost >= 0.0 && self.tol_cost.is_finite()) {
-            return Err(SolverError::Settings { field: "tol_cost", reason: "must be finite and ≥ 0".into() });
+            return Err(SolverError::Settings {
+                field: "tol_cost",
+                reason: "must be finite and ≥ 0".into(),
+            });
         }
         if !(self.start_margin > 0.0 && self.start_margin < 0.5) {
-            return Err(SolverError::Settings { field: "start_margin", reason: "must lie in (0, 0.5)".into() });
+            return Err(SolverError::Settings {
+                field: "start_margin",
+                reason: "must lie in (0, 0.5)".into(),
+            });
         }
         Ok(())
     }
@@ -94,7 +100,10 @@ enum Map {
 impl Map {
     fn new(lo: f64, hi: f64) -> Self {
         match (lo.is_finite(), hi.is_finite()) {
-            (true, true) => Map::Sine { c: 0.5 * (lo + hi), r: 0.5 * (hi - lo) },
+            (true, true) => Map::Sine {
+                c: 0.5 * (lo + hi),
+                r: 0.5 * (hi - lo),
+            },
             (true, false) => Map::Lower(lo),
             (false, true) => Map::Upper(hi),
             (false, false) => Map::Free,
@@ -118,7 +127,9 @@ impl Map {
     }
     fn inverse(self, u: f64, margin: f64) -> f64 {
         match self {
-            Map::Sine { c, r } if r > 0.0 => ((u - c) / r).clamp(-1.0 + margin, 1.0 - margin).asin(),
+            Map::Sine { c, r } if r > 0.0 => {
+                ((u - c) / r).clamp(-1.0 + margin, 1.0 - margin).asin()
+            }
             Map::Sine { .. } => 0.0,
             Map::Lower(l) => (u - l).max(margin).sqrt(),
             Map::Upper(h) => (h - u).max(margin).sqrt(),
@@ -189,7 +200,11 @@ impl Gradient for &Reparam<'_> {
             self.non_finite.set(true);
             return Err(Error::msg("non-finite gradient"));
         }
-        Ok(z.iter().zip(g.iter()).zip(self.maps).map(|((&zi, &gi), m)| gi * m.derivative(zi)).collect())
+        Ok(z.iter()
+            .zip(g.iter())
+            .zip(self.maps)
+            .map(|((&zi, &gi), m)| gi * m.derivative(zi))
+            .collect())
     }
 }
 
@@ -204,7 +219,11 @@ impl Lbfgs {
     /// Creates the backend after validating `settings`.
     pub fn new(settings: LbfgsSettings) -> Result<Self, SolverError> {
         settings.validate()?;
-        Ok(Lbfgs { settings, maps: Vec::new(), grad: Vec::new() })
+        Ok(Lbfgs {
+            settings,
+            maps: Vec::new(),
+            grad: Vec::new(),
+        })
     }
     /// The settings in use.
     pub fn settings(&self) -> &LbfgsSettings {
@@ -221,16 +240,30 @@ impl Backend for Lbfgs {
         "reparameterised: u = c + r·sin(z) per bounded variable, start pulled 1e-3 inside; result clamped"
     }
 
-    fn solve(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<SolveStats, SolverError> {
+    fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        x0: &[f64],
+        x: &mut [f64],
+    ) -> Result<SolveStats, SolverError> {
         check_problem(nlp, x0, x)?;
         let n = nlp.dim();
         let set = &self.settings;
         self.maps.clear();
-        self.maps.extend(nlp.lower().iter().zip(nlp.upper()).map(|(&l, &h)| Map::new(l, h)));
+        self.maps.extend(
+            nlp.lower()
+                .iter()
+                .zip(nlp.upper())
+                .map(|(&l, &h)| Map::new(l, h)),
+        );
         self.grad.resize(n, 0.0);
         let mut start = x0.to_vec();
         clamp_into(nlp, &mut start);
-        let z0: Vec<f64> = start.iter().zip(&self.maps).map(|(&u, m)| m.inverse(u, set.start_margin)).collect();
+        let z0: Vec<f64> = start
+            .iter()
+            .zip(&self.maps)
+            .map(|(&u, m)| m.inverse(u, set.start_margin))
+            .collect();
 
         let problem = Reparam {
             nlp,
@@ -255,7 +288,10 @@ impl Backend for Lbfgs {
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), set.memory)
             .with_tolerance_grad(tol_grad)
             .and_then(|s| s.with_tolerance_cost(set.tol_cost))
-            .map_err(|e| SolverError::Settings { field: "tol_grad", reason: e.to_string() })?;
+            .map_err(|e| SolverError::Settings {
+                field: "tol_grad",
+                reason: e.to_string(),
+            })?;
         let outcome = Executor::new(&problem, solver)
             .configure(|state| state.param(z0).max_iters(set.max_iter))
             .timer(false)
@@ -269,8 +305,12 @@ impl Backend for Lbfgs {
                 stats.status = match state.get_termination_reason() {
                     Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
                     Some(TerminationReason::MaxItersReached) => SolveStatus::IterationLimit,
-                    Some(other) => SolveStatus::Failed(FailReason::Library(other.text().to_string())),
-                    None => SolveStatus::Failed(FailReason::Library("no termination reason".into())),
+                    Some(other) => {
+                        SolveStatus::Failed(FailReason::Library(other.text().to_string()))
+                    }
+                    None => {
+                        SolveStatus::Failed(FailReason::Library("no termination reason".into()))
+                    }
                 };
             }
             Err(e) => {
@@ -290,7 +330,9 @@ impl Backend for Lbfgs {
         finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
         // argmin stops with an error when its line search can make no more progress; if the best
         // point passes the stationarity check that is convergence, verified independently.
-        if library_error && stats.projected_gradient <= set.stationarity_tol * (1.0 + stats.objective.abs()) {
+        if library_error
+            && stats.projected_gradient <= set.stationarity_tol * (1.0 + stats.objective.abs())
+        {
             stats.status = SolveStatus::Converged;
         }
         Ok(stats)

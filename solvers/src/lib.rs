@@ -13,6 +13,8 @@
 //! How a backend ended ([`SolveStatus`]) is kept apart from why it could not run at all
 //! ([`SolverError`]). Every backend reuses its workspace between calls.
 #![warn(missing_docs)]
+// index loops mirror the formulas in numerical kernels
+#![allow(clippy::needless_range_loop)]
 
 mod backend;
 mod lbfgs;

@@ -75,7 +75,10 @@ impl NelderMeadSettings {
         positive("penalty", self.penalty)?;
         positive("stationarity_tol", self.stationarity_tol)?;
         if self.initial_step > 1.0 {
-            return Err(SolverError::Settings { field: "initial_step", reason: "must be ≤ 1".into() });
+            return Err(SolverError::Settings {
+                field: "initial_step",
+                reason: "must be ≤ 1".into(),
+            });
         }
         Ok(())
     }
@@ -127,7 +130,10 @@ impl NelderMead {
     /// Creates the backend after validating `settings`.
     pub fn new(settings: NelderMeadSettings) -> Result<Self, SolverError> {
         settings.validate()?;
-        Ok(NelderMead { settings, grad: Vec::new() })
+        Ok(NelderMead {
+            settings,
+            grad: Vec::new(),
+        })
     }
     /// The settings in use.
     pub fn settings(&self) -> &NelderMeadSettings {
@@ -139,7 +145,11 @@ fn simplex(nlp: &dyn Nlp, centre: &[f64], frac: f64) -> Vec<Vec<f64>> {
     let mut vertices = vec![centre.to_vec()];
     for i in 0..centre.len() {
         let (lo, hi) = (nlp.lower()[i], nlp.upper()[i]);
-        let range = if lo.is_finite() && hi.is_finite() { hi - lo } else { centre[i].abs().max(1.0) };
+        let range = if lo.is_finite() && hi.is_finite() {
+            hi - lo
+        } else {
+            centre[i].abs().max(1.0)
+        };
         let mut step = frac * range;
         if step == 0.0 {
             step = frac;
@@ -164,7 +174,12 @@ impl Backend for NelderMead {
         "projected: f(P(x)) + 1e3·‖x − P(x)‖² outside the box; best projected point returned"
     }
 
-    fn solve(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<SolveStats, SolverError> {
+    fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        x0: &[f64],
+        x: &mut [f64],
+    ) -> Result<SolveStats, SolverError> {
         check_problem(nlp, x0, x)?;
         let n = nlp.dim();
         let set = &self.settings;
@@ -189,7 +204,10 @@ impl Backend for NelderMead {
         for round in 0..=set.restarts {
             let solver = ArgminNelderMead::new(simplex(nlp, &centre, set.initial_step))
                 .with_sd_tolerance(sd_tol)
-                .map_err(|e| SolverError::Settings { field: "sd_tol", reason: e.to_string() })?;
+                .map_err(|e| SolverError::Settings {
+                    field: "sd_tol",
+                    reason: e.to_string(),
+                })?;
             let outcome = Executor::new(&problem, solver)
                 .configure(|state| state.max_iters(u64::MAX))
                 .timer(false)
@@ -199,8 +217,12 @@ impl Backend for NelderMead {
                     stats.iterations += res.state().get_iter();
                     stats.status = match res.state().get_termination_reason() {
                         Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
-                        Some(other) => SolveStatus::Failed(FailReason::Library(other.text().to_string())),
-                        None => SolveStatus::Failed(FailReason::Library("no termination reason".into())),
+                        Some(other) => {
+                            SolveStatus::Failed(FailReason::Library(other.text().to_string()))
+                        }
+                        None => {
+                            SolveStatus::Failed(FailReason::Library("no termination reason".into()))
+                        }
                     };
                 }
                 Err(e) => {
@@ -214,7 +236,7 @@ impl Backend for NelderMead {
             }
             let best = problem.best_f.get();
             // stop restarting once a round no longer improves the objective
-            if round > 0 && !(best < last_best - sd_tol) {
+            if round > 0 && best >= last_best - sd_tol {
                 break;
             }
             last_best = best;

@@ -26,8 +26,8 @@ use nalgebra::{DMatrix, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish_at, positive, Backend, BackendKind,
-    FailReason, SolveStats, SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish_at, positive, Backend, BackendKind, FailReason,
+    SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::{projected_gradient_norm, Nlp};
 
@@ -227,6 +227,7 @@ fn box_rows(n: usize) -> CscMatrix<f64> {
 /// `max(|λ|, δ)`. Regularising the whole matrix instead would let curvature along active
 /// directions distort the Newton step of the free ones. δ is `rel_floor` times the largest |λ|
 /// (at least 1). `free` is scratch of length n. Returns `false` on a non-finite Hessian.
+#[allow(clippy::too_many_arguments)]
 fn regularise(
     n: usize,
     h: &[f64],
@@ -260,13 +261,20 @@ fn regularise(
             0.5 * (h[i * n + j] + h[j * n + i])
         });
         let eig = SymmetricEigen::new(m);
-        scale = eig.eigenvalues.iter().fold(scale, |acc, l| acc.max(l.abs()));
+        scale = eig
+            .eigenvalues
+            .iter()
+            .fold(scale, |acc, l| acc.max(l.abs()));
         let floor = rel_floor * scale;
         let lam: Vec<f64> = eig.eigenvalues.iter().map(|l| l.abs().max(floor)).collect();
         let v = &eig.eigenvectors;
         for a in 0..nf {
             for b in 0..=a {
-                let acc: f64 = lam.iter().enumerate().map(|(k, l)| v[(a, k)] * l * v[(b, k)]).sum();
+                let acc: f64 = lam
+                    .iter()
+                    .enumerate()
+                    .map(|(k, l)| v[(a, k)] * l * v[(b, k)])
+                    .sum();
                 let (i, j) = (free[a], free[b]);
                 out[i * n + j] = acc;
                 out[j * n + i] = acc;
@@ -287,15 +295,19 @@ fn damped_bfgs(n: usize, b: &mut [f64], s: &[f64], y: &mut [f64], bs: &mut [f64]
     }
     let sbs: f64 = s.iter().zip(bs.iter()).map(|(a, c)| a * c).sum();
     let sy: f64 = s.iter().zip(y.iter()).map(|(a, c)| a * c).sum();
-    if !(sbs > 0.0) || !sbs.is_finite() {
+    if sbs.is_nan() || sbs <= 0.0 || !sbs.is_finite() {
         return;
     }
-    let theta = if sy >= 0.2 * sbs { 1.0 } else { 0.8 * sbs / (sbs - sy) };
+    let theta = if sy >= 0.2 * sbs {
+        1.0
+    } else {
+        0.8 * sbs / (sbs - sy)
+    };
     for i in 0..n {
         y[i] = theta * y[i] + (1.0 - theta) * bs[i];
     }
     let r_s: f64 = s.iter().zip(y.iter()).map(|(a, c)| a * c).sum();
-    if !(r_s > 0.0) {
+    if r_s.is_nan() || r_s <= 0.0 {
         return;
     }
     for i in 0..n {
@@ -314,10 +326,20 @@ impl Backend for Sqp {
         "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds"
     }
 
-    fn solve(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<SolveStats, SolverError> {
+    fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        x0: &[f64],
+        x: &mut [f64],
+    ) -> Result<SolveStats, SolverError> {
         check_problem(nlp, x0, x)?;
         let n = nlp.dim();
-        if nlp.lower().iter().chain(nlp.upper()).any(|v| !v.is_finite()) {
+        if nlp
+            .lower()
+            .iter()
+            .chain(nlp.upper())
+            .any(|v| !v.is_finite())
+        {
             return Err(SolverError::Unsupported("sqp needs finite bounds".into()));
         }
         let set = &self.settings;
@@ -361,7 +383,16 @@ impl Backend for Sqp {
                     break;
                 }
                 stats.hessian_evals += 1;
-                if !regularise(n, &ws.hess, x, &ws.g, (lo, hi), set.min_curvature, &mut ws.free, &mut ws.model) {
+                if !regularise(
+                    n,
+                    &ws.hess,
+                    x,
+                    &ws.g,
+                    (lo, hi),
+                    set.min_curvature,
+                    &mut ws.free,
+                    &mut ws.model,
+                ) {
                     stats.status = SolveStatus::Failed(FailReason::NonFinite);
                     break;
                 }
@@ -383,7 +414,14 @@ impl Backend for Sqp {
             if !reused {
                 let p = dense_upper_csc(n, ws.p_upper.clone());
                 let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
-                match DefaultSolver::new(&p, &ws.g, &box_rows(n), &ws.b, &cones, clarabel_settings(set)) {
+                match DefaultSolver::new(
+                    &p,
+                    &ws.g,
+                    &box_rows(n),
+                    &ws.b,
+                    &cones,
+                    clarabel_settings(set),
+                ) {
                     Ok(qp) => ws.qp = Some(qp),
                     Err(e) => {
                         stats.status = SolveStatus::Failed(FailReason::QpSolver(e.to_string()));
@@ -397,7 +435,9 @@ impl Backend for Sqp {
             let qs = qp.solution.status;
             if !matches!(
                 qs,
-                SolverStatus::Solved | SolverStatus::AlmostSolved | SolverStatus::InsufficientProgress
+                SolverStatus::Solved
+                    | SolverStatus::AlmostSolved
+                    | SolverStatus::InsufficientProgress
             ) {
                 stats.status = SolveStatus::Failed(FailReason::QpSolver(format!("{qs:?}")));
                 break;

@@ -1,8 +1,8 @@
 //! Every backend on the same analytic problems, status and solution checked.
 
 use mpcrl_solvers::{
-    make_backend, Backend, BackendKind, BackendSettings, HessianMode, LbfgsSettings, Nlp,
-    NelderMeadSettings, SolveStatus, SolverError, Sqp, SqpSettings,
+    make_backend, Backend, BackendKind, BackendSettings, HessianMode, LbfgsSettings,
+    NelderMeadSettings, Nlp, SolveStatus, SolverError, Sqp, SqpSettings,
 };
 
 /// f = Σ aᵢ (xᵢ − cᵢ)², with some cᵢ outside the box: the optimum is clamp(c).
@@ -24,7 +24,9 @@ impl Nlp for Quadratic {
         &self.hi
     }
     fn cost(&self, x: &[f64]) -> f64 {
-        (0..x.len()).map(|i| self.a[i] * (x[i] - self.c[i]).powi(2)).sum()
+        (0..x.len())
+            .map(|i| self.a[i] * (x[i] - self.c[i]).powi(2))
+            .sum()
     }
     fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
         for i in 0..x.len() {
@@ -131,7 +133,12 @@ impl Nlp for DoubleWell {
 fn backends() -> Vec<(String, Box<dyn Backend + Send>)> {
     let mut out: Vec<(String, Box<dyn Backend + Send>)> = BackendKind::ALL
         .iter()
-        .map(|&k| (k.name().to_string(), make_backend(&BackendSettings::default_for(k)).unwrap()))
+        .map(|&k| {
+            (
+                k.name().to_string(),
+                make_backend(&BackendSettings::default_for(k)).unwrap(),
+            )
+        })
         .collect();
     let bfgs = SqpSettings::default().with_hessian(HessianMode::DampedBfgs);
     out.push(("sqp-bfgs".into(), Box::new(Sqp::new(bfgs).unwrap())));
@@ -147,7 +154,9 @@ fn tolerance(name: &str) -> f64 {
 }
 
 fn within(nlp: &dyn Nlp, x: &[f64]) -> bool {
-    x.iter().zip(nlp.lower().iter().zip(nlp.upper())).all(|(v, (l, h))| *l <= *v && v <= h)
+    x.iter()
+        .zip(nlp.lower().iter().zip(nlp.upper()))
+        .all(|(v, (l, h))| *l <= *v && v <= h)
 }
 
 #[test]
@@ -165,21 +174,37 @@ fn convex_quadratic_with_active_bounds() {
         assert_eq!(st.status, SolveStatus::Converged, "{name}: {st:?}");
         assert!(within(&p, &x), "{name}: {x:?} outside the box");
         for (xi, ei) in x.iter().zip(expected) {
-            assert!((xi - ei).abs() < 10.0 * tolerance(&name), "{name}: x = {x:?}");
+            assert!(
+                (xi - ei).abs() < 10.0 * tolerance(&name),
+                "{name}: x = {x:?}"
+            );
         }
     }
 }
 
 #[test]
 fn rosenbrock_in_a_box() {
-    let p = Rosenbrock { lo: [-1.5, -0.5], hi: [0.8, 2.0] };
+    let p = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
     for (name, mut b) in backends() {
         let mut x = [0.0; 2];
         let st = b.solve(&p, &[-1.2, 1.0], &mut x).unwrap();
         assert!(within(&p, &x), "{name}: {x:?} outside the box");
-        assert!(matches!(st.status, SolveStatus::Converged), "{name}: {st:?}");
-        assert!((st.objective - 0.04).abs() < tolerance(&name), "{name}: f = {}", st.objective);
-        assert!((x[0] - 0.8).abs() < 1e-3 && (x[1] - 0.64).abs() < 1e-2, "{name}: x = {x:?}");
+        assert!(
+            matches!(st.status, SolveStatus::Converged),
+            "{name}: {st:?}"
+        );
+        assert!(
+            (st.objective - 0.04).abs() < tolerance(&name),
+            "{name}: f = {}",
+            st.objective
+        );
+        assert!(
+            (x[0] - 0.8).abs() < 1e-3 && (x[1] - 0.64).abs() < 1e-2,
+            "{name}: x = {x:?}"
+        );
     }
 }
 
@@ -211,12 +236,22 @@ fn non_convex_reaches_a_local_minimum() {
         let mut g = vec![0.0; n];
         p.cost_gradient(&x, &mut g);
         for i in 0..n - 1 {
-            assert!(g[i].abs() < 100.0 * tolerance(&name), "{name}: not stationary, x = {x:?}");
-            assert!(12.0 * x[i] * x[i] - 4.0 > 0.0, "{name}: x[{i}] = {} is not a minimum", x[i]);
+            assert!(
+                g[i].abs() < 100.0 * tolerance(&name),
+                "{name}: not stationary, x = {x:?}"
+            );
+            assert!(
+                12.0 * x[i] * x[i] - 4.0 > 0.0,
+                "{name}: x[{i}] = {} is not a minimum",
+                x[i]
+            );
         }
         if name != "nelder-mead" {
             for xi in &x[..n - 1] {
-                assert!(minima.iter().any(|m| (xi - m).abs() < 1e-6), "{name}: x = {x:?}, minima {minima:?}");
+                assert!(
+                    minima.iter().any(|m| (xi - m).abs() < 1e-6),
+                    "{name}: x = {x:?}, minima {minima:?}"
+                );
             }
         }
     }
@@ -224,16 +259,35 @@ fn non_convex_reaches_a_local_minimum() {
 
 #[test]
 fn bad_input_is_an_error_not_a_status() {
-    let p = Quadratic { a: vec![1.0; 2], c: vec![0.0; 2], lo: vec![-1.0; 2], hi: vec![1.0; 2] };
+    let p = Quadratic {
+        a: vec![1.0; 2],
+        c: vec![0.0; 2],
+        lo: vec![-1.0; 2],
+        hi: vec![1.0; 2],
+    };
     for (name, mut b) in backends() {
         let mut x = vec![0.0; 2];
         assert!(
-            matches!(b.solve(&p, &[0.0; 3], &mut x), Err(SolverError::Dimension { what: "x0", .. })),
+            matches!(
+                b.solve(&p, &[0.0; 3], &mut x),
+                Err(SolverError::Dimension { what: "x0", .. })
+            ),
             "{name}"
         );
-        assert!(matches!(b.solve(&p, &[f64::NAN, 0.0], &mut x), Err(SolverError::NonFiniteStart { index: 0 })));
-        let bad = Quadratic { a: vec![1.0; 2], c: vec![0.0; 2], lo: vec![1.0, -1.0], hi: vec![-1.0, 1.0] };
-        assert!(matches!(b.solve(&bad, &[0.0; 2], &mut x), Err(SolverError::Bounds { index: 0, .. })));
+        assert!(matches!(
+            b.solve(&p, &[f64::NAN, 0.0], &mut x),
+            Err(SolverError::NonFiniteStart { index: 0 })
+        ));
+        let bad = Quadratic {
+            a: vec![1.0; 2],
+            c: vec![0.0; 2],
+            lo: vec![1.0, -1.0],
+            hi: vec![-1.0, 1.0],
+        };
+        assert!(matches!(
+            b.solve(&bad, &[0.0; 2], &mut x),
+            Err(SolverError::Bounds { index: 0, .. })
+        ));
     }
 }
 
@@ -244,15 +298,30 @@ fn settings_are_validated() {
     assert!(SqpSettings::default().with_tol(f64::NAN).is_err());
     assert!(LbfgsSettings::default().with_memory(0).is_err());
     assert!(NelderMeadSettings::default().with_max_evals(0).is_err());
-    let bad = SqpSettings { armijo: 0.7, ..SqpSettings::default() };
-    assert!(matches!(Sqp::new(bad), Err(SolverError::Settings { field: "armijo", .. })));
-    let bad = NelderMeadSettings { initial_step: 2.0, ..NelderMeadSettings::default() };
+    let bad = SqpSettings {
+        armijo: 0.7,
+        ..SqpSettings::default()
+    };
+    assert!(matches!(
+        Sqp::new(bad),
+        Err(SolverError::Settings {
+            field: "armijo",
+            ..
+        })
+    ));
+    let bad = NelderMeadSettings {
+        initial_step: 2.0,
+        ..NelderMeadSettings::default()
+    };
     assert!(make_backend(&BackendSettings::NelderMead(bad)).is_err());
 }
 
 #[test]
 fn evaluation_cap_is_reported() {
-    let p = Rosenbrock { lo: [-1.5, -0.5], hi: [0.8, 2.0] };
+    let p = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
     let s = NelderMeadSettings::default().with_max_evals(20).unwrap();
     let mut b = make_backend(&BackendSettings::NelderMead(s)).unwrap();
     let mut x = [0.0; 2];
