@@ -11,7 +11,9 @@ use mpcrl::model::Profile;
 use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp};
 
 fn problem(controller: Controller, n: usize) -> ActorProblem {
-    let theta = vec![2.0, 0.0, 0.0, 1.6, 0.0, 12.0, 2.4, -0.6, 0.0, 1.5, 0.0, 0.2, 0.5, 0.0, 0.05];
+    let theta = vec![
+        2.0, 0.0, 0.0, 1.6, 0.0, 12.0, 2.4, -0.6, 0.0, 1.5, 0.0, 0.2, 0.5, 0.0, 0.05,
+    ];
     let spec = ActorSpec {
         controller,
         horizon_steps: n,
@@ -19,7 +21,10 @@ fn problem(controller: Controller, n: usize) -> ActorProblem {
         weights: [1.0, 10.0, 1.0, 0.0, 0.0],
         gamma: 1.0,
         limits: Profile::Paper.limits(),
-        critic: controller.uses_critic().then(|| Critic { features: Features::Quadratic, theta }),
+        critic: controller.uses_critic().then(|| Critic {
+            features: Features::Quadratic,
+            theta,
+        }),
     };
     ActorProblem::new(spec, [-2.0, -2.0, 0.0])
 }
@@ -29,7 +34,9 @@ fn cost_gradient(c: &mut Criterion) {
     for controller in Controller::ALL {
         for n in [2, 6, 12, 24] {
             let p = problem(controller, n);
-            let u: Vec<f64> = (0..p.dim()).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
+            let u: Vec<f64> = (0..p.dim())
+                .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+                .collect();
             let mut grad = vec![0.0; p.dim()];
             g.bench_with_input(BenchmarkId::new(controller.name(), n), &n, |b, _| {
                 b.iter(|| black_box(p.cost_gradient(black_box(&u), &mut grad)))
@@ -47,9 +54,11 @@ fn solve_cold(c: &mut Criterion) {
             let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
             let x0 = vec![0.0; p.dim()];
             let mut x = vec![0.0; p.dim()];
-            g.bench_with_input(BenchmarkId::new(kind.name(), controller.name()), &0, |b, _| {
-                b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap()))
-            });
+            g.bench_with_input(
+                BenchmarkId::new(kind.name(), controller.name()),
+                &0,
+                |b, _| b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap())),
+            );
         }
     }
     g.finish();
