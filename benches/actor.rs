@@ -21,7 +21,7 @@ fn problem(controller: Controller, n: usize) -> ActorProblem {
         weights: [1.0, 10.0, 1.0, 0.0, 0.0],
         gamma: 1.0,
         limits: Profile::Paper.limits(),
-        critic: controller.uses_critic().then(|| Critic {
+        critic: controller.uses_critic().then_some(Critic {
             features: Features::Quadratic,
             theta,
         }),
