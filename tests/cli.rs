@@ -33,6 +33,16 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     p
 }
 
+/// Asserts that `out` is a success and parses its standard output as JSON.
+fn ok_json(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+}
+
 fn fails_naming(args: &[&str], needle: &str) {
     let out = mpcrl(args);
     let err = String::from_utf8_lossy(&out.stderr);
@@ -59,12 +69,7 @@ fn solve_prints_the_contract_keys() {
             "3",
             "--json",
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let v = ok_json(&out);
         for key in [
             "objective",
             "actions",
@@ -97,12 +102,7 @@ fn solve_accepts_a_horizon_in_seconds_and_an_initial_guess() {
         init.to_str().unwrap(),
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = ok_json(&out);
     assert_eq!(v["horizon_steps"], 2);
     let bad_init = write(dir.path(), "bad_init.json", "[[0.1, 0.0]]");
     fails_naming(
@@ -323,12 +323,7 @@ fn episode_takes_negative_values_and_prints_the_contract_keys() {
         "quadratic",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = ok_json(&out);
     for key in [
         "accumulated_cost",
         "final_state",
@@ -375,12 +370,7 @@ fn episode_reads_a_toml_config_and_flags_override_it() {
     );
     let c = cfg.to_str().unwrap();
     let out = mpcrl(&["episode", "--config", c, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = ok_json(&out);
     assert_eq!(v["config"]["horizon_steps"], 4);
     assert_eq!(v["steps"], 10);
     let out = mpcrl(&["episode", "--config", c, "--horizon-steps", "3", "--json"]);
