@@ -12,8 +12,9 @@
 //! every trial point `x + αd` is a convex combination of two feasible points, so iterates stay
 //! within the bounds (they are clamped as well, against round-off in the QP solution).
 //!
-//! The Hessian model is either the problem's exact Hessian with its eigenvalues `λ` replaced by
-//! `max(|λ|, δ)` (δ relative to the largest |λ|), or a damped (Powell) BFGS update. The QP
+//! The Hessian model is either the problem's exact Hessian made positive definite (active
+//! variables on their own diagonal, the free block shifted until its smallest eigenvalue is δ,
+//! δ relative to the largest |λ|), or a damped (Powell) BFGS update. The QP
 //! keeps one dense upper-triangular sparsity pattern with structural zeros, so after the first
 //! QP of a given dimension Clarabel's solver is reused through `update_P`, `update_q` and
 //! `update_b` instead of being rebuilt.
@@ -223,8 +224,10 @@ fn box_rows(n: usize) -> CscMatrix<f64> {
 /// Builds a positive-definite model of the symmetric row-major Hessian `h` at `x` into `out`.
 ///
 /// Variables held at a bound by the gradient (the active set) get a diagonal row of their own,
-/// `max(|hᵢᵢ|, δ)`; the block of the other (free) variables has its eigenvalues λ replaced by
-/// `max(|λ|, δ)`. Regularising the whole matrix instead would let curvature along active
+/// `max(|hᵢᵢ|, δ)`; the block of the other (free) variables is shifted by a multiple of the
+/// identity until its smallest eigenvalue is δ (IPOPT's inertia correction; replacing λ by
+/// max(|λ|, δ) instead ended in worse local optima more often, see mpcrl's
+/// `examples/local_optima.rs`). Regularising the whole matrix instead would let curvature along active
 /// directions distort the Newton step of the free ones. δ is `rel_floor` times the largest |λ|
 /// (at least 1). `free` is scratch of length n. Returns `false` on a non-finite Hessian.
 #[allow(clippy::too_many_arguments)]
@@ -266,7 +269,10 @@ fn regularise(
             .iter()
             .fold(scale, |acc, l| acc.max(l.abs()));
         let floor = rel_floor * scale;
-        let lam: Vec<f64> = eig.eigenvalues.iter().map(|l| l.abs().max(floor)).collect();
+        // inertia correction as in IPOPT: shift the whole spectrum until λ_min ≥ δ
+        let lmin = eig.eigenvalues.iter().fold(f64::INFINITY, |a, l| a.min(*l));
+        let shift = if lmin < floor { floor - lmin } else { 0.0 };
+        let lam: Vec<f64> = eig.eigenvalues.iter().map(|l| l + shift).collect();
         let v = &eig.eigenvectors;
         for a in 0..nf {
             for b in 0..=a {
