@@ -3,6 +3,8 @@
 //!
 //! `cargo run --release --example local_optima`
 
+use std::f64::consts::PI;
+
 use mpcrl::actor::{ActorProblem, ActorSpec, Controller};
 use mpcrl::cost::{Critic, Features};
 use mpcrl::model::Limits;
@@ -47,7 +49,7 @@ fn main() {
         let state = [
             rng.random_range(-3.0..3.0),
             rng.random_range(-3.0..3.0),
-            rng.random_range(-3.14..3.14),
+            rng.random_range(-PI..PI),
         ];
         let p = ActorProblem::new(spec, state);
         let x0 = vec![0.0; p.dim()];
