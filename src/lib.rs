@@ -11,6 +11,7 @@
 pub mod actor;
 pub mod cost;
 pub mod critic;
+pub mod dataset;
 pub mod dual;
 pub mod episode;
 pub mod model;

@@ -32,6 +32,34 @@ pub enum InputError {
         /// Parser message (with line and column).
         msg: String,
     },
+    /// A line of a text file is bad.
+    #[error("{path}: line {line}: {msg}")]
+    Line {
+        /// File path.
+        path: String,
+        /// 1-based line number.
+        line: u64,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A record of a binary file (a bag message) is bad.
+    #[error("{path}: record {record}: {msg}")]
+    Record {
+        /// File path.
+        path: String,
+        /// Record number or id.
+        record: u64,
+        /// What is wrong.
+        msg: String,
+    },
+    /// The file as a whole is unusable (wrong format, empty, corrupt).
+    #[error("{path}: {msg}")]
+    File {
+        /// File path.
+        path: String,
+        /// What is wrong.
+        msg: String,
+    },
     /// A field is missing or has a bad value.
     #[error("{path}: field `{field}`: {msg}")]
     Field {

@@ -1,0 +1,189 @@
+//! Every recording in ../shared/datasets/turtlebot3 loads; raw files agree with their converted
+//! CSVs; the known faults are found and counted.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use mpcrl::dataset::{findings, load, FindingKind, Format, LoadOptions, QualityLimits, Trajectory};
+
+struct Row {
+    name: String,
+    csv: PathBuf,
+    raw: PathBuf,
+    member: Option<String>,
+    samples: usize,
+}
+
+fn rows(root: &Path) -> Vec<Row> {
+    let mut rdr = csv::Reader::from_path(root.join("csv/index.csv")).unwrap();
+    let h = rdr.headers().unwrap().clone();
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let (ci, si, ri, ni, ki) = (
+        col("csv"),
+        col("source"),
+        col("raw"),
+        col("name"),
+        col("samples"),
+    );
+    rdr.records()
+        .map(|r| {
+            let r = r.unwrap();
+            let raws: Vec<String> = serde_json::from_str(&r[ri]).unwrap();
+            let base = root.join("raw").join(r[si].replace('/', "__"));
+            let first = base.join(&raws[0]);
+            // a bag kept as a folder is named by its metadata.yaml
+            let raw = if raws[0].ends_with("metadata.yaml") {
+                first.parent().unwrap().to_path_buf()
+            } else {
+                first
+            };
+            let name = r[ni].to_string();
+            // corto.zip holds two bags: pick the one this recording was converted from
+            let member = raws[0].ends_with("corto.zip").then(|| {
+                let stamp = &name[name.len() - 19..]; // 2023-09-25_16-03-43
+                format!(
+                    "rosbag2_{}-{}",
+                    stamp[..10].replace('-', "_"),
+                    stamp[11..].replace('-', "_")
+                )
+            });
+            Row {
+                name,
+                csv: root.join(&r[ci]),
+                raw,
+                member,
+                samples: r[ki].parse().unwrap(),
+            }
+        })
+        .collect()
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+fn compare(name: &str, raw: &Trajectory, conv: &Trajectory, pos_tol: f64) {
+    assert_eq!(raw.len(), conv.len(), "{name}: sample counts differ");
+    for k in 0..raw.len() {
+        assert!(
+            close(raw.t[k], conv.t[k], 1.5e-6),
+            "{name}[{k}]: t {} vs {}",
+            raw.t[k],
+            conv.t[k]
+        );
+        assert!(
+            close(raw.x[k], conv.x[k], pos_tol) && close(raw.y[k], conv.y[k], pos_tol),
+            "{name}[{k}]: position"
+        );
+        if !raw.heading_derived {
+            assert!(
+                close(raw.yaw[k], conv.yaw[k], 1.5e-6),
+                "{name}[{k}]: yaw {} vs {}",
+                raw.yaw[k],
+                conv.yaw[k]
+            );
+        }
+    }
+    match (&raw.cmd, &conv.cmd) {
+        (Some(a), Some(b)) => {
+            for k in 0..a.len() {
+                assert!(
+                    close(a[k][0], b[k][0], 1.5e-6) && close(a[k][1], b[k][1], 1.5e-6),
+                    "{name}[{k}]: command"
+                );
+            }
+        }
+        (None, None) => {}
+        _ => panic!("{name}: command presence differs"),
+    }
+    assert_eq!(
+        raw.twist.is_some(),
+        conv.twist.is_some(),
+        "{name}: twist presence differs"
+    );
+}
+
+#[test]
+fn every_recording_loads_and_matches_its_converted_csv() {
+    let Some(root) = common::shared("datasets/turtlebot3") else {
+        return;
+    };
+    let rows = rows(&root);
+    assert_eq!(rows.len(), 371);
+    let mut formats = std::collections::BTreeMap::new();
+    for r in &rows {
+        let (fc, conv) = load(&r.csv, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(fc, Format::Csv);
+        assert_eq!(conv.len(), r.samples, "{}: samples", r.name);
+        let opts = LoadOptions {
+            format: None,
+            member: r.member.clone(),
+        };
+        let (fr, raw) = load(&r.raw, &opts).unwrap_or_else(|e| panic!("{}: {e}", r.name));
+        *formats.entry(fr.name()).or_insert(0) += 1;
+        // bags and the ROS 1 export: six printed decimals; Waffle logs: the same 4-decimal values
+        compare(&r.name, &raw, &conv, 5.01e-7);
+    }
+    assert_eq!(formats.get("ros2-bag"), Some(&10));
+    assert_eq!(formats.get("ros1-csv"), Some(&1));
+    assert_eq!(formats.get("waffle-log"), Some(&360));
+}
+
+fn finding(tr: &Trajectory, kind: FindingKind) -> Option<mpcrl::dataset::Finding> {
+    findings(tr, &QualityLimits::default())
+        .into_iter()
+        .find(|f| f.kind == kind)
+}
+
+#[test]
+fn known_faults_are_found_and_counted() {
+    let Some(root) = common::shared("datasets/turtlebot3") else {
+        return;
+    };
+    let rows = rows(&root);
+    let get = |name: &str| {
+        let r = rows.iter().find(|r| r.name == name).unwrap();
+        load(
+            &r.raw,
+            &LoadOptions {
+                format: None,
+                member: r.member.clone(),
+            },
+        )
+        .unwrap()
+        .1
+    };
+    // the outlier 1.3 km away, at data row 115
+    let tr = get("ir2121_al415491_real_2023-10-06_08-51-29");
+    let f = finding(&tr, FindingKind::Outlier).expect("outlier");
+    assert_eq!(f.count, 1);
+    assert_eq!(f.first_indices, vec![115]);
+    assert!(f.worst.unwrap() > 1000.0);
+    assert!(
+        finding(&tr, FindingKind::PositionJump).is_none(),
+        "the spike is not also a jump"
+    );
+    assert!(
+        finding(&tr, FindingKind::ZeroTwist).is_some(),
+        "2023 Burger bags have an all-zero twist"
+    );
+    // the 44 s gap and the 125 rad/s wrap spikes of the driver's twist
+    let tr = get("ir2121_danivfr_real_2025-09-24_16-18-01");
+    let g = finding(&tr, FindingKind::Gap).expect("gap");
+    assert!(g.worst.unwrap() > 44.0 && g.worst.unwrap() < 44.5, "{g:?}");
+    let h = finding(&tr, FindingKind::TurnRateSpike).expect("turn-rate spikes");
+    assert_eq!(h.count, 27, "{h:?}");
+    assert!(h.worst.unwrap() > 120.0);
+    assert!(finding(&tr, FindingKind::ZeroTwist).is_none());
+    // ROS 1 export: 7 wrap spikes up to 190 rad/s, one 8.1 s gap, time going backwards 3 times
+    let tr = get("saut_afonsov21_real_2025-05-13");
+    assert_eq!(finding(&tr, FindingKind::TurnRateSpike).unwrap().count, 7);
+    let g = finding(&tr, FindingKind::Gap).unwrap();
+    assert!((g.worst.unwrap() - 8.1).abs() < 0.1, "{g:?}");
+    assert!(finding(&tr, FindingKind::NonIncreasingTime).unwrap().count >= 3);
+    // Waffle MPC runs: the node sleeps (gaps) and callbacks burst (non-increasing stamps)
+    let tr = get("compuesta_mpc_20251112_152503");
+    assert!(tr.heading_derived && tr.cmd.is_some());
+    assert!(finding(&tr, FindingKind::NonIncreasingTime).is_some());
+}
