@@ -223,3 +223,114 @@ mod tests {
         assert_eq!(c.theta(), &[0.0; 15][..]);
     }
 }
+
+/// One logged transition: χ = [state, action] and the next state's χ (None at a recording's end,
+/// which is treated as terminal: Q̂ = ρ there).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Transition {
+    /// χⱼ.
+    pub chi: [f64; CHI],
+    /// χⱼ₊₁, or None when j is the last sample of its recording.
+    pub next: Option<[f64; CHI]>,
+}
+
+/// The result of an offline fit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OfflineFit {
+    /// Features.
+    pub features: Features,
+    /// Fitted weights.
+    pub theta: Vec<f64>,
+    /// Discount used.
+    pub gamma: f64,
+    /// Transitions used.
+    pub transitions: usize,
+    /// Value-iteration sweeps run.
+    pub sweeps: usize,
+    /// Whether the weights settled (relative change ≤ 1e-9) before the sweep limit.
+    pub converged: bool,
+    /// RMS TD residual at the fitted weights.
+    pub td_rms: f64,
+}
+
+/// Fits the critic offline by fitted value iteration over logged transitions: each sweep solves
+/// the same least-squares problem as an online update, over all transitions at once, with the
+/// previous sweep's weights as ϑ⁻, until the weights settle. The normal matrix is factorised once.
+pub fn fit_offline(
+    transitions: &[Transition],
+    features: Features,
+    weights: &[f64; CHI],
+    gamma: f64,
+    ridge: f64,
+    max_sweeps: usize,
+) -> Option<OfflineFit> {
+    let nf = features.len();
+    if transitions.is_empty() {
+        return None;
+    }
+    let mut phi = vec![0.0; nf];
+    let mut phis = Vec::with_capacity(transitions.len());
+    let mut next_phis = Vec::with_capacity(transitions.len());
+    let mut ata = DMatrix::<f64>::zeros(nf, nf);
+    for tr in transitions {
+        features.eval(&tr.chi, &mut phi);
+        for a in 0..nf {
+            for b in 0..nf {
+                ata[(a, b)] += phi[a] * phi[b];
+            }
+        }
+        phis.push(phi.clone());
+        next_phis.push(tr.next.map(|n| {
+            let mut p = vec![0.0; nf];
+            features.eval(&n, &mut p);
+            p
+        }));
+    }
+    let scale = (0..nf).map(|i| ata[(i, i)]).sum::<f64>() / nf as f64;
+    let lambda = ridge * scale.max(1e-12);
+    for i in 0..nf {
+        ata[(i, i)] += lambda;
+    }
+    let chol = ata.cholesky()?;
+    let rho: Vec<f64> = transitions.iter().map(|t| running_cost(weights, &t.chi)).collect();
+    let mut theta = DVector::from_column_slice(&features.weights_of_running_cost(weights));
+    let (mut sweeps, mut converged) = (0, false);
+    for _ in 0..max_sweeps {
+        sweeps += 1;
+        let mut atb = &theta * lambda;
+        for (j, p) in phis.iter().enumerate() {
+            let next = next_phis[j].as_ref().map_or(0.0, |q| dot(theta.as_slice(), q));
+            let y = rho[j] + gamma * next;
+            for a in 0..nf {
+                atb[a] += p[a] * y;
+            }
+        }
+        let new = chol.solve(&atb);
+        if new.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let change = (&new - &theta).amax();
+        theta = new;
+        if change <= 1e-9 * (1.0 + theta.amax()) {
+            converged = true;
+            break;
+        }
+    }
+    let sq: f64 = phis
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let next = next_phis[j].as_ref().map_or(0.0, |q| dot(theta.as_slice(), q));
+            (dot(theta.as_slice(), p) - rho[j] - gamma * next).powi(2)
+        })
+        .sum();
+    Some(OfflineFit {
+        features,
+        theta: theta.as_slice().to_vec(),
+        gamma,
+        transitions: transitions.len(),
+        sweeps,
+        converged,
+        td_rms: (sq / transitions.len() as f64).sqrt(),
+    })
+}

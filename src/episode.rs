@@ -79,6 +79,9 @@ pub struct RawEpisode {
     pub critic_ridge: Option<f64>,
     /// Initial critic weights (default `running-cost`).
     pub critic_init: Option<CriticInit>,
+    /// A critic file (`mpcrl critic fit`) with the initial weights; overrides `critic_init` and
+    /// `critic_features`.
+    pub critic: Option<String>,
 }
 
 impl RawEpisode {
@@ -120,7 +123,7 @@ impl RawEpisode {
             critic_features,
             critic_period,
             critic_ridge,
-            critic_init
+            critic_init, critic
         )
     }
 
@@ -193,6 +196,13 @@ impl RawEpisode {
         if critic_period == 0 {
             return Err(err("critic_period", "must be at least 1".into()));
         }
+        let critic_file = match &self.critic {
+            Some(path) => Some(
+                crate::replay::load_critic(Path::new(path))
+                    .map_err(|e| InputError::field(origin, "critic", e.to_string()))?,
+            ),
+            None => None,
+        };
         let critic_ridge = problem::positive(
             origin,
             "critic_ridge",
@@ -215,10 +225,16 @@ impl RawEpisode {
             noise_std: [noise[0], noise[1]],
             actuator_lag,
             critic_buffer,
-            critic_features: self.critic_features.unwrap_or(Features::Quadratic),
+            critic_features: critic_file
+                .as_ref()
+                .map(|c| c.features)
+                .or(self.critic_features)
+                .unwrap_or(Features::Quadratic),
             critic_period,
             critic_ridge,
             critic_init: self.critic_init.unwrap_or(CriticInit::RunningCost),
+            critic_file: self.critic.clone(),
+            critic_initial: critic_file,
         })
     }
 }
@@ -266,6 +282,10 @@ pub struct EpisodeConfig {
     pub critic_ridge: f64,
     /// Initial critic weights.
     pub critic_init: CriticInit,
+    /// The critic file the initial weights came from, if any.
+    pub critic_file: Option<String>,
+    /// Initial weights from `critic_file` (overrides `critic_init`).
+    pub critic_initial: Option<Critic>,
 }
 
 /// One control step.
@@ -347,9 +367,10 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
     let n = cfg.horizon_steps;
     let mut critic = cfg.controller.uses_critic().then(|| {
         let f = cfg.critic_features;
-        let theta = match cfg.critic_init {
-            CriticInit::RunningCost => f.weights_of_running_cost(&cfg.weights),
-            CriticInit::Zeros => vec![0.0; f.len()],
+        let theta = match (&cfg.critic_initial, cfg.critic_init) {
+            (Some(c), _) => c.theta.clone(),
+            (None, CriticInit::RunningCost) => f.weights_of_running_cost(&cfg.weights),
+            (None, CriticInit::Zeros) => vec![0.0; f.len()],
         };
         TdCritic::new(
             TdSettings {

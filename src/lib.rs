@@ -17,6 +17,8 @@ pub mod episode;
 pub mod model;
 pub mod plant;
 pub mod problem;
+pub mod replay;
+pub mod report;
 pub mod stats;
 
 pub use mpcrl_solvers as solvers;

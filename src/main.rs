@@ -10,7 +10,10 @@ use mpcrl::actor::Controller;
 use mpcrl::cost::Features;
 use mpcrl::episode::{self, CriticInit, RawEpisode};
 use mpcrl::model::Profile;
+use mpcrl::dataset::{actions_of, prepare, LoadOptions, PrepareOptions, QualityLimits};
+use mpcrl::dataset::Format;
 use mpcrl::problem::{load_init, ProblemFile};
+use mpcrl::replay::Goal;
 use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp};
 use mpcrl::stats::median;
 use serde::Serialize;
@@ -32,6 +35,151 @@ enum Command {
     Solve(SolveArgs),
     /// Run one closed-loop episode on the model plant.
     Episode(Box<EpisodeArgs>),
+    /// Logged trajectories: inspect one, or record a simulated one.
+    #[command(subcommand)]
+    Dataset(DatasetCommand),
+    /// Solve the actor problem at every logged state with one or more backends.
+    Replay(Box<ReplayArgs>),
+    /// The TD critic.
+    #[command(subcommand)]
+    Critic(CriticCommand),
+}
+
+#[derive(Subcommand)]
+enum DatasetCommand {
+    /// Format, samples, duration, rate, fields and quality findings of a recording.
+    Inspect(InspectArgs),
+}
+
+#[derive(Subcommand)]
+enum CriticCommand {
+    /// Fit the TD critic offline on logged transitions (state, logged command, next state).
+    Fit(FitArgs),
+}
+
+#[derive(Args, Clone)]
+struct ReadArgs {
+    /// Force a format instead of detecting it.
+    #[arg(long, value_enum)]
+    format: Option<Format>,
+    /// For a zip holding several bags: the bag's folder name.
+    #[arg(long)]
+    member: Option<String>,
+    /// Remove isolated outlier samples.
+    #[arg(long)]
+    drop_outliers: bool,
+    /// Split the recording into segments at gaps.
+    #[arg(long)]
+    split_at_gaps: bool,
+    /// A time step longer than this is a gap [s].
+    #[arg(long, default_value_t = 0.5)]
+    gap: f64,
+}
+
+impl ReadArgs {
+    fn options(&self) -> Result<PrepareOptions> {
+        if !(self.gap.is_finite() && self.gap > 0.0) {
+            anyhow::bail!("invalid value for --gap: must be a finite number > 0, got {}", self.gap);
+        }
+        Ok(PrepareOptions {
+            load: LoadOptions { format: self.format, member: self.member.clone() },
+            drop_outliers: self.drop_outliers,
+            split_at_gaps: self.split_at_gaps,
+            limits: QualityLimits { gap_s: self.gap, ..QualityLimits::default() },
+        })
+    }
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    /// Recording: a CSV, a ROS 2 bag folder, .db3 or zip, a ROS 1 CSV export, a Waffle log.
+    path: PathBuf,
+    #[command(flatten)]
+    read: ReadArgs,
+    /// Controller period for the resampled sample count [s].
+    #[arg(long, default_value_t = 0.1)]
+    dt: f64,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct ReplayArgs {
+    /// Recording to replay.
+    #[arg(long)]
+    dataset: PathBuf,
+    #[command(flatten)]
+    read: ReadArgs,
+    /// Goal pose X,Y,THETA (odometry frame), or `final`: the recording's last pose.
+    #[arg(long, allow_hyphen_values = true, default_value = "final", value_parser = mpcrl::replay::parse_goal)]
+    goal: Goal,
+    /// Controller.
+    #[arg(long, value_enum)]
+    controller: Controller,
+    /// Backends, comma-separated.
+    #[arg(long, value_enum, value_delimiter = ',', required = true)]
+    backend: Vec<BackendArg>,
+    /// Number of actions N.
+    #[arg(long)]
+    horizon_steps: u32,
+    /// Controller period: the recording is resampled to it [s].
+    #[arg(long, default_value_t = 0.1)]
+    dt: f64,
+    /// Euler prediction step [s] (default: dt).
+    #[arg(long)]
+    pred_step: Option<f64>,
+    /// Running-cost weights (default 1,10,1,0,0).
+    #[arg(long, allow_hyphen_values = true, value_parser = list::<5>)]
+    weights: Option<Nums>,
+    /// Discount factor.
+    #[arg(long, default_value_t = 1.0)]
+    gamma: f64,
+    /// Robot limit profile.
+    #[arg(long, value_enum, default_value = "paper")]
+    profile: Profile,
+    /// Critic file for RQL/SQL (default Q̂ = ρ).
+    #[arg(long)]
+    critic: Option<PathBuf>,
+    /// Replay at most this many states.
+    #[arg(long)]
+    max_steps: Option<usize>,
+    /// Print JSON (with every state).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct FitArgs {
+    /// Recordings, comma-separated; a folder that is not a bag stands for every file in it.
+    #[arg(long, value_delimiter = ',', required = true)]
+    dataset: Vec<PathBuf>,
+    #[command(flatten)]
+    read: ReadArgs,
+    /// Goal pose X,Y,THETA for every recording, or `final` (each recording's last pose).
+    #[arg(long, allow_hyphen_values = true, default_value = "final", value_parser = mpcrl::replay::parse_goal)]
+    goal: Goal,
+    /// Features.
+    #[arg(long, value_enum, default_value = "quadratic")]
+    features: Features,
+    /// Running-cost weights (default 1,10,1,0,0).
+    #[arg(long, allow_hyphen_values = true, value_parser = list::<5>)]
+    weights: Option<Nums>,
+    /// Discount factor of the TD target.
+    #[arg(long, default_value_t = 1.0)]
+    gamma: f64,
+    /// Controller period: recordings are resampled to it [s].
+    #[arg(long, default_value_t = 0.1)]
+    dt: f64,
+    /// Ridge toward the previous sweep, relative to the mean feature energy.
+    #[arg(long, default_value_t = 1e-6)]
+    ridge: f64,
+    /// Most value-iteration sweeps.
+    #[arg(long, default_value_t = 5000)]
+    max_sweeps: usize,
+    /// Output file.
+    #[arg(short, long)]
+    output: PathBuf,
 }
 
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -157,6 +305,9 @@ struct EpisodeArgs {
     /// Initial critic weights (default running-cost).
     #[arg(long, value_enum)]
     critic_init: Option<CriticInit>,
+    /// Critic file from `mpcrl critic fit` (initial weights; overrides --critic-init).
+    #[arg(long)]
+    critic: Option<PathBuf>,
     /// Print JSON (with the per-step records).
     #[arg(long)]
     json: bool,
@@ -185,6 +336,7 @@ impl EpisodeArgs {
             critic_period: self.critic_period,
             critic_ridge: self.critic_ridge,
             critic_init: self.critic_init,
+            critic: self.critic.as_ref().map(|p| p.display().to_string()),
         }
     }
 }
@@ -320,11 +472,243 @@ fn run_episode(args: &EpisodeArgs) -> Result<()> {
     Ok(())
 }
 
+fn positive_arg(name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        anyhow::bail!("invalid value for --{name}: must be a finite number > 0, got {v}")
+    }
+}
+
+#[derive(Serialize)]
+struct InspectOutput {
+    path: String,
+    source: String,
+    format: Format,
+    samples: usize,
+    duration_s: f64,
+    rate_hz_median: f64,
+    rate_hz_mean: f64,
+    fields: Fields,
+    findings: Vec<mpcrl::dataset::Finding>,
+    findings_by_kind: std::collections::BTreeMap<String, usize>,
+    cleaning: mpcrl::dataset::Cleaning,
+    resampled_dt_s: f64,
+    resampled_samples: usize,
+}
+
+#[derive(Serialize)]
+struct Fields {
+    pose: bool,
+    yaw: &'static str,
+    twist: bool,
+    twist_all_zero: bool,
+    cmd: bool,
+}
+
+fn inspect(a: &InspectArgs) -> Result<()> {
+    let dt = positive_arg("dt", a.dt)?;
+    let prep = prepare(&a.path, &a.read.options()?, dt)?;
+    let tr = &prep.raw;
+    let steps: Vec<f64> = tr.t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+    let out = InspectOutput {
+        path: a.path.display().to_string(),
+        source: tr.source.clone(),
+        format: prep.format,
+        samples: tr.len(),
+        duration_s: tr.duration(),
+        rate_hz_median: 1.0 / median(&steps),
+        rate_hz_mean: (tr.len().saturating_sub(1)) as f64 / tr.duration(),
+        fields: Fields {
+            pose: true,
+            yaw: if tr.heading_derived { "derived from the path (not logged)" } else { "logged" },
+            twist: tr.twist.is_some(),
+            twist_all_zero: tr.twist_all_zero,
+            cmd: tr.cmd.is_some(),
+        },
+        findings_by_kind: prep.findings.iter().map(|f| (serde_json::to_value(f.kind).unwrap().as_str().unwrap_or("").to_string(), f.count)).collect(),
+        findings: prep.findings.clone(),
+        cleaning: prep.cleaning.clone(),
+        resampled_dt_s: dt,
+        resampled_samples: prep.segments.iter().map(|s| s.len()).sum(),
+    };
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("{} ({})", out.path, out.format);
+        println!("samples      {} over {:.3} s, {:.2} Hz median / {:.2} Hz mean", out.samples, out.duration_s, out.rate_hz_median, out.rate_hz_mean);
+        println!(
+            "fields       pose; yaw {}; twist {}; command {}",
+            out.fields.yaw,
+            if out.fields.twist { "yes" } else if out.fields.twist_all_zero { "all zero (dropped)" } else { "no" },
+            if out.fields.cmd { "yes" } else { "no" }
+        );
+        if out.findings.is_empty() {
+            println!("findings     none");
+        }
+        for f in &out.findings {
+            let worst = f.worst.map_or(String::new(), |w| format!(", worst {w:.4}"));
+            println!("finding      {:>6} × {} (first at t = {:?} s{worst})", f.count, f.description, f.first_times.iter().map(|t| (t * 1000.0).round() / 1000.0).collect::<Vec<_>>());
+        }
+        let c = &out.cleaning;
+        println!("cleaning     {} outliers dropped, {} non-increasing samples skipped, {} segment(s)", c.outliers_dropped, c.non_increasing_dropped, c.segments);
+        println!("resampled    {} samples at dt {} s", out.resampled_samples, dt);
+    }
+    Ok(())
+}
+
+fn replay(a: &ReplayArgs) -> Result<()> {
+    let dt = positive_arg("dt", a.dt)?;
+    let pred_step = positive_arg("pred-step", a.pred_step.unwrap_or(dt))?;
+    if a.horizon_steps == 0 {
+        anyhow::bail!("invalid value for --horizon-steps: must be at least 1");
+    }
+    let weights = mpcrl::problem::weights(
+        "command line",
+        "weights",
+        Some(a.weights.as_ref().map(|w| w.0.as_slice()).unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0])),
+    )?;
+    if !(a.gamma.is_finite() && a.gamma > 0.0 && a.gamma <= 1.0) {
+        anyhow::bail!("invalid value for --gamma: must lie in (0, 1]");
+    }
+    let critic = a.critic.as_deref().map(mpcrl::replay::load_critic).transpose()?;
+    let mut backends: Vec<BackendKind> = a.backend.iter().map(|b| (*b).into()).collect();
+    backends.dedup();
+    let cfg = mpcrl::replay::ReplayConfig {
+        controller: a.controller,
+        backends,
+        horizon_steps: a.horizon_steps as usize,
+        dt,
+        pred_step,
+        weights,
+        gamma: a.gamma,
+        profile: a.profile,
+        goal: a.goal,
+        critic,
+        prepare: a.read.options()?,
+        max_steps: a.max_steps,
+    };
+    let res = mpcrl::replay::run(&a.dataset, &cfg)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&res)?);
+    } else {
+        let d = &res.dataset;
+        println!("replay     {} ({}), {} samples -> {} states at dt {} s", d.source, d.format, d.samples, d.states, d.dt);
+        println!(
+            "controller {} N={} (h {} s), profile {}, goal [{:.3}, {:.3}, {:.3}]",
+            res.controller, res.horizon_steps, res.pred_step, res.profile, d.goal[0], d.goal[1], d.goal[2]
+        );
+        println!("{:<12} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}  status", "backend", "median_s", "p95_s", "max_s", "gap_mean", "gap_max", "best");
+        for (name, s) in &res.summary {
+            let counts: Vec<String> = s.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+            println!(
+                "{:<12} {:>12.3e} {:>12.3e} {:>12.3e} {:>12.3e} {:>10.2e} {:>10}  {}",
+                name, s.latency_s.median, s.latency_s.p95, s.latency_s.max, s.gap_mean, s.gap_max, s.best_count, counts.join(", ")
+            );
+        }
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct FitOutput {
+    #[serde(flatten)]
+    fit: mpcrl::critic::OfflineFit,
+    weights: [f64; 5],
+    dt: f64,
+    sources: Vec<String>,
+    actions_from: Vec<String>,
+}
+
+/// Expands folders that are not bags into the files they hold (sorted).
+fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() && !p.join("metadata.yaml").exists() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("{}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.is_file())
+                .collect();
+            files.sort();
+            if files.is_empty() {
+                anyhow::bail!("{}: folder holds no recordings", p.display());
+            }
+            out.extend(files);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+fn fit(a: &FitArgs) -> Result<()> {
+    let dt = positive_arg("dt", a.dt)?;
+    let weights = mpcrl::problem::weights(
+        "command line",
+        "weights",
+        Some(a.weights.as_ref().map(|w| w.0.as_slice()).unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0])),
+    )?;
+    if !(a.gamma.is_finite() && a.gamma > 0.0 && a.gamma <= 1.0) {
+        anyhow::bail!("invalid value for --gamma: must lie in (0, 1]");
+    }
+    let ridge = positive_arg("ridge", a.ridge)?;
+    let opts = a.read.options()?;
+    let mut transitions = Vec::new();
+    let (mut sources, mut from) = (Vec::new(), Vec::new());
+    for path in expand(&a.dataset)? {
+        let prep = prepare(&path, &opts, dt)?;
+        for seg in &prep.segments {
+            let goal = match a.goal {
+                Goal::Final => seg.pose(seg.len() - 1),
+                Goal::Pose(g) => g,
+            };
+            let (acts, how) = actions_of(seg);
+            let chis: Vec<Option<[f64; 5]>> = (0..seg.len())
+                .map(|k| {
+                    let s = mpcrl::model::to_goal_frame(seg.pose(k), goal);
+                    let u = acts[k];
+                    (u[0].is_finite() && u[1].is_finite()).then_some([s[0], s[1], s[2], u[0], u[1]])
+                })
+                .collect();
+            for k in 0..chis.len() {
+                if let Some(chi) = chis[k] {
+                    let next = chis.get(k + 1).copied().flatten();
+                    transitions.push(mpcrl::critic::Transition { chi, next });
+                }
+            }
+            from.push(how.to_string());
+        }
+        sources.push(prep.raw.source.clone());
+    }
+    let fit = mpcrl::critic::fit_offline(&transitions, a.features, &weights, a.gamma, ridge, a.max_sweeps)
+        .ok_or_else(|| anyhow::anyhow!("the critic fit failed (no transitions, or a singular or diverging least-squares problem)"))?;
+    from.sort();
+    from.dedup();
+    let out = FitOutput { fit, weights, dt, sources, actions_from: from };
+    let text = serde_json::to_string_pretty(&out)?;
+    mpcrl::report::write_atomic(&a.output, text.as_bytes())?;
+    eprintln!(
+        "fitted {} weights on {} transitions from {} recording(s): {} sweeps{}, TD rms {:.4e} -> {}",
+        out.fit.theta.len(),
+        out.fit.transitions,
+        out.sources.len(),
+        out.fit.sweeps,
+        if out.fit.converged { "" } else { " (not settled)" },
+        out.fit.td_rms,
+        a.output.display()
+    );
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Solve(a) => solve(a),
         Command::Episode(a) => run_episode(a),
+        Command::Dataset(DatasetCommand::Inspect(a)) => inspect(a),
+        Command::Replay(a) => replay(a),
+        Command::Critic(CriticCommand::Fit(a)) => fit(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -106,3 +106,54 @@ mod tests {
         assert_ne!(n1.observe(), [0.0; 3]);
     }
 }
+
+/// Presents logged poses in order, whatever the action: every controller and backend replayed
+/// over it solves the identical sequence of states.
+pub struct ReplayPlant {
+    poses: Vec<Pose>,
+    k: usize,
+}
+
+impl ReplayPlant {
+    /// A plant over `poses` (world frame), at the first one. `poses` must not be empty.
+    pub fn new(poses: Vec<Pose>) -> Self {
+        assert!(!poses.is_empty(), "a replay needs at least one pose");
+        ReplayPlant { poses, k: 0 }
+    }
+
+    /// Index of the current pose.
+    pub fn index(&self) -> usize {
+        self.k
+    }
+
+    /// Number of poses.
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    /// Always false: a replay plant holds at least one pose.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Whether the last pose has been reached.
+    pub fn finished(&self) -> bool {
+        self.k + 1 >= self.poses.len()
+    }
+}
+
+impl Plant for ReplayPlant {
+    fn pose(&self) -> Pose {
+        self.poses[self.k]
+    }
+
+    fn observe(&mut self) -> Pose {
+        self.poses[self.k]
+    }
+
+    fn apply(&mut self, _u: [f64; 2], _dt: f64) {
+        if self.k + 1 < self.poses.len() {
+            self.k += 1;
+        }
+    }
+}

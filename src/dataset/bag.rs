@@ -19,8 +19,9 @@ use crate::problem::InputError;
 const MAX_ZIP_ENTRIES: usize = 10_000;
 /// Most bytes the chosen bag may uncompress to.
 const MAX_UNCOMPRESSED: u64 = 4 << 30;
-/// Largest ratio of uncompressed to compressed size accepted for an entry.
-const MAX_RATIO: u64 = 1_000;
+/// Largest ratio of uncompressed to compressed size accepted for a `.db3` entry (the bags here
+/// compress at most 30×).
+const MAX_RATIO: u64 = 200;
 
 fn file_err(path: &str, msg: impl Into<String>) -> InputError {
     InputError::File {

@@ -312,3 +312,73 @@ pub fn unwrap_angles(a: &mut [f64]) {
 pub fn quaternion_yaw(x: f64, y: f64, z: f64, w: f64) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
+
+/// How to turn a recording into controller-period samples.
+#[derive(Clone, Debug, Default)]
+pub struct PrepareOptions {
+    /// Reading.
+    pub load: LoadOptions,
+    /// Remove outlier samples first.
+    pub drop_outliers: bool,
+    /// Split into segments at gaps.
+    pub split_at_gaps: bool,
+    /// Thresholds.
+    pub limits: QualityLimits,
+}
+
+/// A recording read, optionally cleaned, and resampled to the controller period.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// Detected or forced format.
+    pub format: Format,
+    /// The recording as read.
+    pub raw: Trajectory,
+    /// Quality findings of the recording as read.
+    pub findings: Vec<Finding>,
+    /// What cleaning did.
+    pub cleaning: Cleaning,
+    /// Resampled segments (one unless split at gaps).
+    pub segments: Vec<Trajectory>,
+}
+
+/// Reads, checks, optionally cleans, and resamples `path` to period `dt`.
+pub fn prepare(path: &Path, opts: &PrepareOptions, dt: f64) -> Result<Prepared, InputError> {
+    let (format, raw) = load(path, &opts.load)?;
+    let found = findings(&raw, &opts.limits);
+    let (segs, mut cleaning) = clean(&raw, &opts.limits, opts.drop_outliers, opts.split_at_gaps);
+    let mut segments = Vec::with_capacity(segs.len());
+    for s in segs {
+        let (r, skipped) = s.resample(dt);
+        cleaning.non_increasing_dropped += skipped;
+        if !r.is_empty() {
+            segments.push(r);
+        }
+    }
+    Ok(Prepared { format, raw, findings: found, cleaning, segments })
+}
+
+/// The actions of a trajectory for transitions: the logged command where present, else the
+/// measured twist, else velocities differentiated from the pose (projected on the heading).
+/// Returns the actions and where they came from.
+pub fn actions_of(tr: &Trajectory) -> (Vec<[f64; 2]>, &'static str) {
+    if let Some(c) = &tr.cmd {
+        return (c.clone(), "logged command");
+    }
+    if let Some(t) = &tr.twist {
+        return (t.clone(), "measured twist");
+    }
+    let n = tr.len();
+    let mut out = vec![[0.0; 2]; n];
+    for k in 0..n.saturating_sub(1) {
+        let dt = tr.t[k + 1] - tr.t[k];
+        if dt > 0.0 {
+            let (dx, dy) = (tr.x[k + 1] - tr.x[k], tr.y[k + 1] - tr.y[k]);
+            let (s, c) = tr.yaw[k].sin_cos();
+            out[k] = [(c * dx + s * dy) / dt, (tr.yaw[k + 1] - tr.yaw[k]) / dt];
+        }
+    }
+    if n >= 2 {
+        out[n - 1] = out[n - 2];
+    }
+    (out, "differentiated from the pose")
+}

@@ -1,0 +1,329 @@
+//! Replaying logged states: every backend solves the actor problem at the identical sequence of
+//! logged states (a [`ReplayPlant`]), each warm-started from its own previous solution shifted by
+//! one stage, as in closed loop. The critic of RQL/SQL stays fixed during a replay so that all
+//! backends face the same problems; the controller's action is recorded beside the logged command.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+use mpcrl_solvers::{make_backend, Backend, BackendKind, BackendSettings, SolverError};
+use serde::{Deserialize, Serialize};
+
+use crate::actor::{ActorProblem, ActorSpec, Controller};
+use crate::cost::{Critic, Features, CHI};
+use crate::dataset::{prepare, Cleaning, Finding, Format, PrepareOptions};
+use crate::model::{to_goal_frame, Pose, Profile};
+use crate::plant::{Plant, ReplayPlant};
+use crate::problem::{self, read_json, InputError};
+use crate::stats::{median, Latency};
+
+/// Where the goal frame of a replay sits.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Goal {
+    /// The recording's last pose.
+    Final,
+    /// A given pose, world (odometry) frame.
+    Pose(Pose),
+}
+
+/// Replay settings.
+#[derive(Clone, Debug)]
+pub struct ReplayConfig {
+    /// Controller.
+    pub controller: Controller,
+    /// Backends, each solving every state.
+    pub backends: Vec<BackendKind>,
+    /// Number of actions N.
+    pub horizon_steps: usize,
+    /// Controller period; the recording is resampled to it [s].
+    pub dt: f64,
+    /// Euler prediction step [s].
+    pub pred_step: f64,
+    /// diag R.
+    pub weights: [f64; CHI],
+    /// Discount.
+    pub gamma: f64,
+    /// Limits.
+    pub profile: Profile,
+    /// Goal.
+    pub goal: Goal,
+    /// Critic for RQL/SQL (default Q̂ = ρ in quadratic features).
+    pub critic: Option<Critic>,
+    /// Reading and cleaning.
+    pub prepare: PrepareOptions,
+    /// Replay at most this many states (None: all).
+    pub max_steps: Option<usize>,
+}
+
+/// One backend at one state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BackendStep {
+    /// Objective at the returned actions.
+    pub objective: f64,
+    /// Wall time [s].
+    pub solve_time_s: f64,
+    /// Status label.
+    pub status: String,
+    /// Iterations.
+    pub iterations: u64,
+    /// First action [v, ω].
+    pub action: [f64; 2],
+    /// (J − J_best) / max(1, |J_best|) over the backends at this state.
+    pub gap: f64,
+}
+
+/// One replayed state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplayStep {
+    /// Time [s] in the resampled recording.
+    pub t: f64,
+    /// State in the goal frame.
+    pub state: Pose,
+    /// The logged command at this time, when the recording has one.
+    pub logged_cmd: Option<[f64; 2]>,
+    /// Per backend.
+    pub backends: BTreeMap<String, BackendStep>,
+}
+
+/// Per-backend summary of a replay.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BackendSummary {
+    /// How the backend honoured the bounds.
+    pub bounds_handling: String,
+    /// Solve times.
+    pub latency_s: Latency,
+    /// Status counts.
+    pub status_counts: BTreeMap<String, u64>,
+    /// Mean of the per-state objective gap to the best backend.
+    pub gap_mean: f64,
+    /// Median gap.
+    pub gap_median: f64,
+    /// Largest gap.
+    pub gap_max: f64,
+    /// States at which this backend had the best objective (ties count for each).
+    pub best_count: usize,
+    /// Mean objective.
+    pub objective_mean: f64,
+}
+
+/// The dataset side of a replay.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplayDataset {
+    /// Source.
+    pub source: String,
+    /// Format.
+    pub format: Format,
+    /// Samples as read.
+    pub samples: usize,
+    /// States replayed (after resampling, cleaning and `max_steps`).
+    pub states: usize,
+    /// Resampling period [s].
+    pub dt: f64,
+    /// Heading derived from the path.
+    pub heading_derived: bool,
+    /// Quality findings of the recording.
+    pub findings: Vec<Finding>,
+    /// What cleaning did.
+    pub cleaning: Cleaning,
+    /// Goal pose used (world frame).
+    pub goal: Pose,
+}
+
+/// A replay's result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplayResult {
+    /// Dataset.
+    pub dataset: ReplayDataset,
+    /// Controller.
+    pub controller: Controller,
+    /// N.
+    pub horizon_steps: usize,
+    /// Prediction step.
+    pub pred_step: f64,
+    /// Profile.
+    pub profile: Profile,
+    /// Per backend.
+    pub summary: BTreeMap<String, BackendSummary>,
+    /// Per state.
+    pub steps: Vec<ReplayStep>,
+}
+
+/// Reads a critic file (the output of `mpcrl critic fit`: `features` and `theta`).
+pub fn load_critic(path: &Path) -> Result<Critic, InputError> {
+    #[derive(Deserialize)]
+    struct Raw {
+        features: Option<String>,
+        theta: Option<Vec<f64>>,
+    }
+    let p = path.display().to_string();
+    let raw: Raw = read_json(path)?;
+    let features: Features = raw
+        .features
+        .as_deref()
+        .ok_or_else(|| InputError::field(&p, "features", "missing"))?
+        .parse()
+        .map_err(|e: String| InputError::field(&p, "features", e))?;
+    let theta = raw.theta.ok_or_else(|| InputError::field(&p, "theta", "missing"))?;
+    if theta.len() != features.len() {
+        return Err(InputError::field(&p, "theta", format!("expected {} numbers, got {}", features.len(), theta.len())));
+    }
+    if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
+        return Err(InputError::field(&p, format!("theta[{i}]"), "not a finite number"));
+    }
+    Ok(Critic { features, theta })
+}
+
+/// Replays the recording at `path`.
+pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> {
+    let prep = prepare(path, &cfg.prepare, cfg.dt)?;
+    let mut poses: Vec<Pose> = Vec::new();
+    let mut cmds: Vec<Option<[f64; 2]>> = Vec::new();
+    let mut times = Vec::new();
+    let mut starts = vec![0usize]; // first state of each segment: warm starts reset there
+    for seg in &prep.segments {
+        if !poses.is_empty() {
+            starts.push(poses.len());
+        }
+        for k in 0..seg.len() {
+            poses.push(seg.pose(k));
+            times.push(seg.t[k]);
+            cmds.push(seg.cmd.as_ref().map(|c| c[k]).filter(|c| c[0].is_finite() && c[1].is_finite()));
+        }
+    }
+    if let Some(m) = cfg.max_steps {
+        poses.truncate(m);
+    }
+    let p = path.display().to_string();
+    if poses.is_empty() {
+        return Err(InputError::File { path: p, msg: "no states to replay".into() });
+    }
+    let goal = match cfg.goal {
+        Goal::Final => *poses.last().expect("non-empty"),
+        Goal::Pose(g) => g,
+    };
+    let n = cfg.horizon_steps;
+    let critic = cfg.controller.uses_critic().then(|| {
+        cfg.critic.clone().unwrap_or_else(|| Critic {
+            features: Features::Quadratic,
+            theta: Features::Quadratic.weights_of_running_cost(&cfg.weights),
+        })
+    });
+    let spec = ActorSpec {
+        controller: cfg.controller,
+        horizon_steps: n,
+        pred_step: cfg.pred_step,
+        weights: cfg.weights,
+        gamma: cfg.gamma,
+        limits: cfg.profile.limits(),
+        critic,
+    };
+    let mut steps: Vec<ReplayStep> = (0..poses.len())
+        .map(|k| ReplayStep {
+            t: times[k],
+            state: to_goal_frame(poses[k], goal),
+            logged_cmd: cmds[k],
+            backends: BTreeMap::new(),
+        })
+        .collect();
+    let mut handling = BTreeMap::new();
+    for &kind in &cfg.backends {
+        let mut backend: Box<dyn Backend + Send> = make_backend(&BackendSettings::default_for(kind))
+            .map_err(|e: SolverError| InputError::field("replay", "backend", e.to_string()))?;
+        handling.insert(kind.name().to_string(), backend.bounds_handling().to_string());
+        let mut plant = ReplayPlant::new(poses.clone());
+        let mut problem = ActorProblem::new(spec.clone(), to_goal_frame(plant.pose(), goal));
+        let (mut prev, mut warm, mut sol) = (vec![0.0; 2 * n], vec![0.0; 2 * n], vec![0.0; 2 * n]);
+        for (k, step) in steps.iter_mut().enumerate() {
+            if starts.contains(&k) {
+                prev.iter_mut().for_each(|v| *v = 0.0);
+            }
+            problem.set_state(to_goal_frame(plant.observe(), goal));
+            warm[..2 * n - 2].copy_from_slice(&prev[2..]);
+            warm[2 * n - 2..].copy_from_slice(&prev[2 * n - 2..]);
+            let t0 = Instant::now();
+            let out = backend.solve(&problem, &warm, &mut sol);
+            let elapsed = t0.elapsed().as_secs_f64();
+            let (objective, status, iterations) = match &out {
+                Ok(s) => (s.objective, s.status.label().to_string(), s.iterations),
+                Err(e) => (f64::NAN, format!("error: {e}"), 0),
+            };
+            if out.is_ok() && sol.iter().all(|v| v.is_finite()) {
+                prev.copy_from_slice(&sol);
+            }
+            step.backends.insert(
+                kind.name().to_string(),
+                BackendStep { objective, solve_time_s: elapsed, status, iterations, action: [sol[0], sol[1]], gap: f64::NAN },
+            );
+            plant.apply([sol[0], sol[1]], cfg.dt);
+        }
+    }
+    // gaps to the best backend at each state
+    for step in steps.iter_mut() {
+        let best = step.backends.values().map(|b| b.objective).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+        for b in step.backends.values_mut() {
+            b.gap = if b.objective.is_finite() && best.is_finite() {
+                (b.objective - best) / best.abs().max(1.0)
+            } else {
+                f64::INFINITY
+            };
+        }
+    }
+    let mut summary = BTreeMap::new();
+    for (name, h) in handling {
+        let col: Vec<&BackendStep> = steps.iter().map(|s| &s.backends[&name]).collect();
+        let times: Vec<f64> = col.iter().map(|b| b.solve_time_s).collect();
+        let gaps: Vec<f64> = col.iter().map(|b| b.gap).collect();
+        let mut counts = BTreeMap::new();
+        for b in &col {
+            *counts.entry(b.status.clone()).or_insert(0) += 1;
+        }
+        let finite: Vec<f64> = col.iter().map(|b| b.objective).filter(|v| v.is_finite()).collect();
+        summary.insert(
+            name,
+            BackendSummary {
+                bounds_handling: h,
+                latency_s: Latency::of(&times),
+                status_counts: counts,
+                gap_mean: gaps.iter().sum::<f64>() / gaps.len() as f64,
+                gap_median: median(&gaps),
+                gap_max: gaps.iter().copied().fold(0.0, f64::max),
+                best_count: gaps.iter().filter(|g| **g <= 1e-9).count(),
+                objective_mean: finite.iter().sum::<f64>() / finite.len().max(1) as f64,
+            },
+        );
+    }
+    Ok(ReplayResult {
+        dataset: ReplayDataset {
+            source: prep.raw.source.clone(),
+            format: prep.format,
+            samples: prep.raw.len(),
+            states: steps.len(),
+            dt: cfg.dt,
+            heading_derived: prep.raw.heading_derived,
+            findings: prep.findings,
+            cleaning: prep.cleaning,
+            goal,
+        },
+        controller: cfg.controller,
+        horizon_steps: n,
+        pred_step: cfg.pred_step,
+        profile: cfg.profile,
+        summary,
+        steps,
+    })
+}
+
+/// Parses `final` or `X,Y,THETA`.
+pub fn parse_goal(s: &str) -> Result<Goal, String> {
+    if s == "final" {
+        return Ok(Goal::Final);
+    }
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))
+        .collect::<Result<_, _>>()?;
+    let pose = problem::pose("command line", "goal", Some(&v)).map_err(|e| e.to_string())?;
+    Ok(Goal::Pose(pose))
+}

@@ -1,0 +1,266 @@
+//! Dataset readers on files made here: a bag written with its CDR bytes, bad files of every
+//! kind (an error naming file and line or record, non-zero exit, no panic), zip limits.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use mpcrl::dataset::{load, FindingKind, LoadOptions};
+
+fn mpcrl(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcrl")).args(args).output().unwrap()
+}
+
+fn fails_naming(path: &Path, needles: &[&str]) {
+    let out = mpcrl(&["dataset", "inspect", path.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{} was accepted", path.display());
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{}: `{n}` not in: {err}", path.display());
+    }
+}
+
+const HEADER: &str = "t,x,y,yaw,v,omega,cmd_v,cmd_omega\n";
+
+fn csv_rows(n: usize) -> String {
+    let mut s = String::from(HEADER);
+    for k in 0..n {
+        let t = k as f64 * 0.05;
+        s.push_str(&format!("{t:.6},{:.6},0.000000,0.100000,0.2,0.0,0.2,0.0\n", 0.01 * k as f64));
+    }
+    s
+}
+
+#[test]
+fn bad_csv_files_name_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let w = |name: &str, text: &str| -> PathBuf {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let good = csv_rows(10);
+    let lines: Vec<&str> = good.lines().collect();
+    // truncated: the last row cut in the middle
+    let cut = &good[..good.len() - 20];
+    fails_naming(&w("truncated.csv", cut), &["truncated.csv", "line 11"]);
+    fails_naming(&w("empty.csv", ""), &["empty.csv", "empty"]);
+    fails_naming(&w("header_only.csv", HEADER), &["header_only.csv", "no data rows"]);
+    fails_naming(&w("wrong_header.csv", &good.replacen("t,x,y,yaw", "time,px,py,heading", 1)), &["wrong_header.csv", "line 1"]);
+    let missing = good.replace("t,x,y,yaw,v,omega,cmd_v,cmd_omega", "t,x,y,yaw,v,omega,cmd_v");
+    let missing: String = missing.lines().enumerate().map(|(i, l)| if i == 0 { format!("{l}\n") } else { format!("{}\n", l.rsplit_once(',').unwrap().0) }).collect();
+    fails_naming(&w("missing_column.csv", &missing), &["missing_column.csv", "cmd_omega"]);
+    let nan = good.replace(&lines[4][..8], "nan");
+    fails_naming(&w("nan.csv", &nan), &["nan.csv", "line 5", "`t`"]);
+    let text = good.replacen(",0.030000,", ",three,", 1);
+    fails_naming(&w("text.csv", &text), &["text.csv", "line 5", "`x`", "three"]);
+    let mut rev: Vec<&str> = lines[1..].to_vec();
+    rev.reverse();
+    let unsorted = format!("{HEADER}{}\n", rev.join("\n"));
+    fails_naming(&w("unsorted.csv", &unsorted), &["unsorted.csv", "not sorted"]);
+    // the other text formats
+    fails_naming(&w("ros1.csv", "%time,field.header.stamp,field.pose.pose.position.x\n1,2,3\n"), &["ros1.csv", "line 1", "field.pose.pose.position.y"]);
+    fails_naming(&w("waffle.csv", "t,x,y,ref_x,ref_y,err,v,w\n0.0,0,0,0,0,0,0.1,x\n"), &["waffle.csv", "line 2", "`w`"]);
+    fails_naming(&w("unknown.csv", "a,b,c\n1,2,3\n"), &["unknown.csv", "unrecognised header"]);
+    // a good file loads
+    let (_, tr) = load(&w("good.csv", &good), &LoadOptions::default()).unwrap();
+    assert_eq!(tr.len(), 10);
+}
+
+/// CDR bytes of a nav_msgs/msg/Odometry (little endian).
+fn odometry_cdr(sec: i32, nsec: u32, x: f64, y: f64, yaw: f64, v: f64, w: f64) -> Vec<u8> {
+    let mut b = vec![0u8, 1, 0, 0];
+    let align = |b: &mut Vec<u8>, a: usize| {
+        while (b.len() - 4) % a != 0 {
+            b.push(0);
+        }
+    };
+    b.extend(sec.to_le_bytes());
+    b.extend(nsec.to_le_bytes());
+    for s in ["odom", "base_footprint"] {
+        align(&mut b, 4);
+        b.extend((s.len() as u32 + 1).to_le_bytes());
+        b.extend(s.as_bytes());
+        b.push(0);
+    }
+    let f = |b: &mut Vec<u8>, v: f64| {
+        align(b, 8);
+        b.extend(v.to_le_bytes());
+    };
+    for v in [x, y, 0.0, 0.0, 0.0, (yaw / 2.0).sin(), (yaw / 2.0).cos()] {
+        f(&mut b, v);
+    }
+    for _ in 0..36 {
+        f(&mut b, 0.0);
+    }
+    for v in [v, 0.0, 0.0, 0.0, 0.0, w] {
+        f(&mut b, v);
+    }
+    for _ in 0..36 {
+        f(&mut b, 0.0);
+    }
+    b
+}
+
+fn twist_cdr(v: f64, w: f64) -> Vec<u8> {
+    let mut b = vec![0u8, 1, 0, 0];
+    for x in [v, 0.0, 0.0, 0.0, 0.0, w] {
+        b.extend(x.to_le_bytes());
+    }
+    b
+}
+
+fn write_bag(dir: &Path, n: usize) -> PathBuf {
+    let bag = dir.join("bag");
+    std::fs::create_dir_all(&bag).unwrap();
+    std::fs::write(bag.join("metadata.yaml"), "rosbag2_bagfile_information:\n  version: 4\n").unwrap();
+    let conn = rusqlite::Connection::open(bag.join("bag_0.db3")).unwrap();
+    conn.execute_batch(
+        "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, serialization_format TEXT, offered_qos_profiles TEXT);
+         CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp INTEGER, data BLOB);
+         INSERT INTO topics VALUES (1, '/odom', 'nav_msgs/msg/Odometry', 'cdr', '');
+         INSERT INTO topics VALUES (2, '/cmd_vel', 'geometry_msgs/msg/Twist', 'cdr', '');",
+    )
+    .unwrap();
+    for k in 0..n {
+        let t_ns = 1_000_000_000i64 * 100 + k as i64 * 50_000_000;
+        let yaw = 3.0 + 0.05 * k as f64; // crosses +π: read back unwrapped
+        let data = odometry_cdr((t_ns / 1_000_000_000) as i32, (t_ns % 1_000_000_000) as u32, 0.01 * k as f64, -0.5, yaw, 0.2, 1.0);
+        conn.execute("INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?1, ?2)", rusqlite::params![t_ns + 1000, data]).unwrap();
+        conn.execute("INSERT INTO messages (topic_id, timestamp, data) VALUES (2, ?1, ?2)", rusqlite::params![t_ns, twist_cdr(0.1 * k as f64, -0.3)]).unwrap();
+    }
+    bag
+}
+
+#[test]
+fn a_bag_written_here_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = write_bag(dir.path(), 20);
+    let (_, tr) = load(&bag, &LoadOptions::default()).unwrap();
+    assert_eq!(tr.len(), 20);
+    assert!((tr.t[19] - 0.95).abs() < 1e-9);
+    assert!((tr.x[7] - 0.07).abs() < 1e-12 && tr.y[7] == -0.5);
+    // the heading passes +π continuously: 3.0 + 0.05 k
+    for k in 0..20 {
+        assert!((tr.yaw[k] - (3.0 + 0.05 * k as f64)).abs() < 1e-9, "yaw[{k}] = {}", tr.yaw[k]);
+    }
+    assert_eq!(tr.twist.as_ref().unwrap()[3], [0.2, 1.0]);
+    // the command received at or before each odometry sample
+    assert!((tr.cmd.as_ref().unwrap()[5][0] - 0.5).abs() < 1e-12);
+    // a zip of the folder reads the same
+    let zpath = dir.path().join("bag.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&zpath).unwrap());
+    let o = zip::write::SimpleFileOptions::default();
+    for name in ["metadata.yaml", "bag_0.db3"] {
+        z.start_file(format!("bag/{name}"), o).unwrap();
+        z.write_all(&std::fs::read(bag.join(name)).unwrap()).unwrap();
+    }
+    z.finish().unwrap();
+    let (_, tz) = load(&zpath, &LoadOptions::default()).unwrap();
+    assert_eq!(tz.x, tr.x);
+    // a Burger bag with a zero twist: dropped and reported
+    let out = mpcrl(&["dataset", "inspect", bag.to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["samples"], 20);
+    assert_eq!(v["format"], "ros2-bag");
+    assert_eq!(v["fields"]["cmd"], true);
+    // ω = 1 rad/s everywhere: no turn-rate spike
+    assert!(v["findings"].as_array().unwrap().iter().all(|f| f["kind"] != "turn-rate-spike"));
+}
+
+#[test]
+fn corrupt_bags_and_zips_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = write_bag(dir.path(), 5);
+    let db = bag.join("bag_0.db3");
+    // a message whose CDR bytes are cut short: names the record
+    let conn = rusqlite::Connection::open(&db).unwrap();
+    conn.execute("UPDATE messages SET data = substr(data, 1, 40) WHERE id = 3", []).unwrap();
+    drop(conn);
+    fails_naming(&bag, &["bag", "record 3", "truncated"]);
+    // a corrupted sqlite file
+    let mut bytes = std::fs::read(&db).unwrap();
+    for b in bytes.iter_mut().skip(16).take(200) {
+        *b = 0xAB;
+    }
+    std::fs::write(&db, &bytes).unwrap();
+    fails_naming(&bag, &["bag", "sqlite"]);
+    std::fs::write(&db, b"SQLite format 3\0garbage").unwrap();
+    fails_naming(&bag, &["sqlite"]);
+    // a zip bomb: 64 MiB of zeros in a "db3"
+    let zpath = dir.path().join("bomb.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&zpath).unwrap());
+    let o = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    z.start_file("b/metadata.yaml", o).unwrap();
+    z.write_all(b"x").unwrap();
+    z.start_file("b/b_0.db3", o).unwrap();
+    let zeros = vec![0u8; 1 << 20];
+    for _ in 0..64 {
+        z.write_all(&zeros).unwrap();
+    }
+    z.finish().unwrap();
+    fails_naming(&zpath, &["bomb.zip", "refused"]);
+    // path traversal in entry names cannot write outside the temporary folder
+    let zpath = dir.path().join("evil.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&zpath).unwrap());
+    let o = zip::write::SimpleFileOptions::default();
+    z.start_file("../../evil/metadata.yaml", o).unwrap();
+    z.write_all(b"x").unwrap();
+    z.start_file("../../evil/x.db3", o).unwrap();
+    z.write_all(b"SQLite format 3\0garbage").unwrap();
+    z.finish().unwrap();
+    let out = mpcrl(&["dataset", "inspect", zpath.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(!dir.path().join("..").join("..").join("evil").exists());
+    // a truncated zip
+    let good = dir.path().join("good.zip");
+    std::fs::copy(&zpath, &good).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    std::fs::write(&good, &bytes[..bytes.len() / 2]).unwrap();
+    fails_naming(&good, &["good.zip", "zip"]);
+}
+
+#[test]
+fn findings_on_a_made_up_fault_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = String::from(HEADER);
+    for k in 0..100 {
+        let t = if k < 50 { k as f64 * 0.05 } else { 10.0 + k as f64 * 0.05 }; // a 7.5 s gap
+        let x = if k == 20 { 500.0 } else { 0.001 * k as f64 }; // an outlier
+        s.push_str(&format!("{t:.6},{x:.6},0.0,0.0,0.0,0.0,,\n"));
+    }
+    let p = dir.path().join("faults.csv");
+    std::fs::write(&p, s).unwrap();
+    let out = mpcrl(&["dataset", "inspect", p.to_str().unwrap(), "--json", "--drop-outliers", "--split-at-gaps"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["samples"], 100);
+    assert_eq!(v["findings_by_kind"]["outlier"], 1);
+    assert_eq!(v["findings_by_kind"]["gap"], 1);
+    assert_eq!(v["findings_by_kind"]["zero-twist"], 100);
+    assert_eq!(v["cleaning"]["outliers_dropped"], 1);
+    assert_eq!(v["cleaning"]["segments"], 2);
+    let descriptions: Vec<&str> = v["findings"].as_array().unwrap().iter().map(|f| f["description"].as_str().unwrap()).collect();
+    assert!(descriptions.iter().any(|d| d.starts_with("outlier")) && descriptions.iter().any(|d| d.starts_with("gap")));
+    let _ = FindingKind::Gap;
+}
+
+#[test]
+fn resampling_interpolates_the_unwrapped_heading() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = String::from(HEADER);
+    // heading passes π between samples: 3.1 → 3.2 (unwrapped), sampled at 0.15 s
+    for k in 0..5 {
+        s.push_str(&format!("{:.6},{:.6},0,{:.6},,,,\n", 0.15 * k as f64, 0.03 * k as f64, 3.1 + 0.1 * k as f64));
+    }
+    let p = dir.path().join("r.csv");
+    std::fs::write(&p, s).unwrap();
+    let (_, tr) = load(&p, &LoadOptions::default()).unwrap();
+    let (r, skipped) = tr.resample(0.1);
+    assert_eq!(skipped, 0);
+    assert_eq!(r.len(), 7); // 0, 0.1, …, 0.6
+    assert!((r.yaw[1] - (3.1 + 0.1 * (0.1 / 0.15))).abs() < 1e-12);
+    assert!((r.x[3] - 0.06).abs() < 1e-12);
+}
