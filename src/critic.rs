@@ -334,3 +334,24 @@ pub fn fit_offline(
         td_rms: (sq / transitions.len() as f64).sqrt(),
     })
 }
+
+/// The transitions of one logged trajectory, in the frame of `goal`: χⱼ = [state, action] with
+/// the action from [`crate::dataset::actions_of`]; samples whose action is unknown are left out
+/// (and end the transition before them). Returns the transitions and where the actions came from.
+pub fn transitions(tr: &crate::dataset::Trajectory, goal: crate::model::Pose) -> (Vec<Transition>, &'static str) {
+    let (acts, how) = crate::dataset::actions_of(tr);
+    let chis: Vec<Option<[f64; CHI]>> = (0..tr.len())
+        .map(|k| {
+            let s = crate::model::to_goal_frame(tr.pose(k), goal);
+            let u = acts[k];
+            (u[0].is_finite() && u[1].is_finite()).then_some([s[0], s[1], s[2], u[0], u[1]])
+        })
+        .collect();
+    let mut out = Vec::with_capacity(chis.len());
+    for k in 0..chis.len() {
+        if let Some(chi) = chis[k] {
+            out.push(Transition { chi, next: chis.get(k + 1).copied().flatten() });
+        }
+    }
+    (out, how)
+}

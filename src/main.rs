@@ -10,7 +10,7 @@ use mpcrl::actor::Controller;
 use mpcrl::cost::Features;
 use mpcrl::episode::{self, CriticInit, RawEpisode};
 use mpcrl::model::Profile;
-use mpcrl::dataset::{actions_of, prepare, LoadOptions, PrepareOptions, QualityLimits};
+use mpcrl::dataset::{prepare, LoadOptions, PrepareOptions, QualityLimits};
 use mpcrl::dataset::Format;
 use mpcrl::problem::{load_init, ProblemFile};
 use mpcrl::replay::Goal;
@@ -49,6 +49,18 @@ enum Command {
 enum DatasetCommand {
     /// Format, samples, duration, rate, fields and quality findings of a recording.
     Inspect(InspectArgs),
+    /// Record a simulated dataset (model plant with noise and lag) with a manifest.
+    Simulate(Box<SimulateArgs>),
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// Output folder (gets states.csv and manifest.json).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Episode settings; defaults: mpc, sqp, N 12, h 0.2 s, 30 s, noise 0.005 m / 0.01 rad, lag 0.1 s, seed 1.
+    #[command(flatten)]
+    episode: EpisodeArgs,
 }
 
 #[derive(Subcommand)]
@@ -165,8 +177,8 @@ struct FitArgs {
     /// Running-cost weights (default 1,10,1,0,0).
     #[arg(long, allow_hyphen_values = true, value_parser = list::<5>)]
     weights: Option<Nums>,
-    /// Discount factor of the TD target.
-    #[arg(long, default_value_t = 1.0)]
+    /// Discount factor of the TD target (with 1 the fit on the Waffle runs does not settle).
+    #[arg(long, default_value_t = 0.95)]
     gamma: f64,
     /// Controller period: recordings are resampled to it [s].
     #[arg(long, default_value_t = 0.1)]
@@ -240,7 +252,7 @@ fn list<const N: usize>(s: &str) -> Result<Nums, String> {
     Ok(Nums(v))
 }
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 struct EpisodeArgs {
     /// TOML file with the same settings (command-line flags override it).
     #[arg(long)]
@@ -472,6 +484,31 @@ fn run_episode(args: &EpisodeArgs) -> Result<()> {
     Ok(())
 }
 
+fn simulate(a: &SimulateArgs) -> Result<()> {
+    let defaults = RawEpisode {
+        controller: Some(Controller::Mpc),
+        backend: Some(BackendKind::Sqp),
+        horizon_steps: Some(12.0),
+        pred_step: Some(0.2),
+        duration: Some(30.0),
+        noise_std: Some(vec![0.005, 0.01]),
+        actuator_lag: Some(0.1),
+        seed: Some(1),
+        ..RawEpisode::default()
+    };
+    let (base, origin) = match &a.episode.config {
+        Some(path) => (defaults.overlay(RawEpisode::load(path)?), path.display().to_string()),
+        None => (defaults, "command line".to_string()),
+    };
+    let cfg = base.overlay(a.episode.raw()).validate(&origin)?;
+    let tr = mpcrl::dataset::simulate(&cfg)?;
+    let command = format!("mpcrl {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
+    let m = mpcrl::dataset::write_dataset(&a.output, &tr, &cfg, &command)
+        .with_context(|| format!("writing {}", a.output.display()))?;
+    eprintln!("wrote {} samples ({} s at dt {} s) to {}", m.samples, cfg.duration, cfg.dt, a.output.display());
+    Ok(())
+}
+
 fn positive_arg(name: &str, v: f64) -> Result<f64> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
@@ -663,20 +700,8 @@ fn fit(a: &FitArgs) -> Result<()> {
                 Goal::Final => seg.pose(seg.len() - 1),
                 Goal::Pose(g) => g,
             };
-            let (acts, how) = actions_of(seg);
-            let chis: Vec<Option<[f64; 5]>> = (0..seg.len())
-                .map(|k| {
-                    let s = mpcrl::model::to_goal_frame(seg.pose(k), goal);
-                    let u = acts[k];
-                    (u[0].is_finite() && u[1].is_finite()).then_some([s[0], s[1], s[2], u[0], u[1]])
-                })
-                .collect();
-            for k in 0..chis.len() {
-                if let Some(chi) = chis[k] {
-                    let next = chis.get(k + 1).copied().flatten();
-                    transitions.push(mpcrl::critic::Transition { chi, next });
-                }
-            }
+            let (t, how) = mpcrl::critic::transitions(seg, goal);
+            transitions.extend(t);
             from.push(how.to_string());
         }
         sources.push(prep.raw.source.clone());
@@ -707,6 +732,7 @@ fn main() -> ExitCode {
         Command::Solve(a) => solve(a),
         Command::Episode(a) => run_episode(a),
         Command::Dataset(DatasetCommand::Inspect(a)) => inspect(a),
+        Command::Dataset(DatasetCommand::Simulate(a)) => simulate(a),
         Command::Replay(a) => replay(a),
         Command::Critic(CriticCommand::Fit(a)) => fit(a),
     };

@@ -50,6 +50,13 @@ impl ModelPlant {
     }
 }
 
+impl ModelPlant {
+    /// The velocities the robot has now (equal to the last command without lag).
+    pub fn velocity(&self) -> [f64; 2] {
+        self.actual
+    }
+}
+
 impl Plant for ModelPlant {
     fn pose(&self) -> Pose {
         self.pose

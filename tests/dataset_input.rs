@@ -264,3 +264,19 @@ fn resampling_interpolates_the_unwrapped_heading() {
     assert!((r.yaw[1] - (3.1 + 0.1 * (0.1 / 0.15))).abs() < 1e-12);
     assert!((r.x[3] - 0.06).abs() < 1e-12);
 }
+
+#[test]
+fn the_embedded_dataset_loads_and_is_what_its_command_makes() {
+    let (_, tr) = load(Path::new("default"), &LoadOptions::default()).unwrap();
+    assert_eq!(tr.len(), 300);
+    assert!(tr.cmd.is_some() && tr.twist.is_some());
+    let manifest: serde_json::Value = serde_json::from_str(mpcrl::dataset::EMBEDDED_MANIFEST).unwrap();
+    assert_eq!(manifest["simulated"], true);
+    assert_eq!(manifest["samples"], 300);
+    // regenerate with the default settings of `dataset simulate`: byte-identical
+    let dir = tempfile::tempdir().unwrap();
+    let out = mpcrl(&["dataset", "simulate", "-o", dir.path().to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let made = std::fs::read_to_string(dir.path().join("states.csv")).unwrap();
+    assert_eq!(made, mpcrl::dataset::EMBEDDED_CSV);
+}

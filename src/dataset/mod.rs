@@ -13,6 +13,7 @@
 mod bag;
 mod quality;
 mod readers;
+mod simulate;
 
 use std::fmt;
 use std::path::Path;
@@ -22,6 +23,7 @@ use serde::{Deserialize, Serialize};
 
 pub use quality::{clean, findings, Cleaning, Finding, FindingKind, QualityLimits};
 pub use readers::derive_heading;
+pub use simulate::{simulate, write_dataset, Manifest};
 
 use crate::problem::InputError;
 
@@ -220,9 +222,24 @@ pub struct LoadOptions {
     pub member: Option<String>,
 }
 
+/// Name of the dataset embedded in the binary (`--dataset default`).
+pub const EMBEDDED_NAME: &str = "default";
+/// The embedded dataset: `datasets/sim-default/states.csv`, simulated by `mpcrl dataset simulate`.
+pub const EMBEDDED_CSV: &str = include_str!("../../datasets/sim-default/states.csv");
+/// Its manifest.
+pub const EMBEDDED_MANIFEST: &str = include_str!("../../datasets/sim-default/manifest.json");
+
+/// The embedded text for `path`, when `path` names the embedded dataset and no such file exists.
+pub(crate) fn embedded(path: &Path) -> Option<&'static str> {
+    (path == Path::new(EMBEDDED_NAME) && !path.exists()).then_some(EMBEDDED_CSV)
+}
+
 /// Detects the format of `path` by its content.
 pub fn detect(path: &Path) -> Result<Format, InputError> {
     let p = path.display().to_string();
+    if embedded(path).is_some() {
+        return Ok(Format::Csv);
+    }
     if path.is_dir() {
         return Ok(Format::Ros2Bag);
     }

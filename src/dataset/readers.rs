@@ -18,14 +18,25 @@ struct Table {
 
 fn read_table(path: &Path, required: &[&str]) -> Result<Table, InputError> {
     let p = path.display().to_string();
+    if let Some(text) = super::embedded(path) {
+        return read_table_from(p, text.as_bytes(), required);
+    }
     let file = std::fs::File::open(path).map_err(|source| InputError::Io {
         path: p.clone(),
         source,
     })?;
+    read_table_from(p, file, required)
+}
+
+fn read_table_from<R: std::io::Read>(
+    p: String,
+    reader: R,
+    required: &[&str],
+) -> Result<Table, InputError> {
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(false)
-        .from_reader(file);
+        .from_reader(reader);
     let headers = rdr
         .headers()
         .map_err(|e| InputError::Line {
