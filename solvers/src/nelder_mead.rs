@@ -202,6 +202,12 @@ impl Backend for NelderMead {
         let mut centre = start;
         let mut last_best = f64::INFINITY;
         for round in 0..=set.restarts {
+            // argmin evaluates the whole simplex in `init` and cannot stop there: start a round
+            // only when the cap leaves room for it
+            if problem.evals.get() + n as u64 + 1 > set.max_evals {
+                stats.status = SolveStatus::EvaluationLimit;
+                break;
+            }
             let solver = ArgminNelderMead::new(simplex(nlp, &centre, set.initial_step))
                 .with_sd_tolerance(sd_tol)
                 .map_err(|e| SolverError::Settings {
