@@ -292,14 +292,19 @@ pub fn fit_offline(
         ata[(i, i)] += lambda;
     }
     let chol = ata.cholesky()?;
-    let rho: Vec<f64> = transitions.iter().map(|t| running_cost(weights, &t.chi)).collect();
+    let rho: Vec<f64> = transitions
+        .iter()
+        .map(|t| running_cost(weights, &t.chi))
+        .collect();
     let mut theta = DVector::from_column_slice(&features.weights_of_running_cost(weights));
     let (mut sweeps, mut converged) = (0, false);
     for _ in 0..max_sweeps {
         sweeps += 1;
         let mut atb = &theta * lambda;
         for (j, p) in phis.iter().enumerate() {
-            let next = next_phis[j].as_ref().map_or(0.0, |q| dot(theta.as_slice(), q));
+            let next = next_phis[j]
+                .as_ref()
+                .map_or(0.0, |q| dot(theta.as_slice(), q));
             let y = rho[j] + gamma * next;
             for a in 0..nf {
                 atb[a] += p[a] * y;
@@ -320,7 +325,9 @@ pub fn fit_offline(
         .iter()
         .enumerate()
         .map(|(j, p)| {
-            let next = next_phis[j].as_ref().map_or(0.0, |q| dot(theta.as_slice(), q));
+            let next = next_phis[j]
+                .as_ref()
+                .map_or(0.0, |q| dot(theta.as_slice(), q));
             (dot(theta.as_slice(), p) - rho[j] - gamma * next).powi(2)
         })
         .sum();
@@ -338,7 +345,10 @@ pub fn fit_offline(
 /// The transitions of one logged trajectory, in the frame of `goal`: χⱼ = [state, action] with
 /// the action from [`crate::dataset::actions_of`]; samples whose action is unknown are left out
 /// (and end the transition before them). Returns the transitions and where the actions came from.
-pub fn transitions(tr: &crate::dataset::Trajectory, goal: crate::model::Pose) -> (Vec<Transition>, &'static str) {
+pub fn transitions(
+    tr: &crate::dataset::Trajectory,
+    goal: crate::model::Pose,
+) -> (Vec<Transition>, &'static str) {
     let (acts, how) = crate::dataset::actions_of(tr);
     let chis: Vec<Option<[f64; CHI]>> = (0..tr.len())
         .map(|k| {
@@ -350,7 +360,10 @@ pub fn transitions(tr: &crate::dataset::Trajectory, goal: crate::model::Pose) ->
     let mut out = Vec::with_capacity(chis.len());
     for k in 0..chis.len() {
         if let Some(chi) = chis[k] {
-            out.push(Transition { chi, next: chis.get(k + 1).copied().flatten() });
+            out.push(Transition {
+                chi,
+                next: chis.get(k + 1).copied().flatten(),
+            });
         }
     }
     (out, how)

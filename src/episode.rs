@@ -123,7 +123,8 @@ impl RawEpisode {
             critic_features,
             critic_period,
             critic_ridge,
-            critic_init, critic
+            critic_init,
+            critic
         )
     }
 

@@ -8,10 +8,10 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use mpcrl::actor::Controller;
 use mpcrl::cost::Features;
+use mpcrl::dataset::Format;
+use mpcrl::dataset::{prepare, LoadOptions, PrepareOptions, QualityLimits};
 use mpcrl::episode::{self, CriticInit, RawEpisode};
 use mpcrl::model::Profile;
-use mpcrl::dataset::{prepare, LoadOptions, PrepareOptions, QualityLimits};
-use mpcrl::dataset::Format;
 use mpcrl::problem::{load_init, ProblemFile};
 use mpcrl::replay::Goal;
 use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp};
@@ -91,13 +91,22 @@ struct ReadArgs {
 impl ReadArgs {
     fn options(&self) -> Result<PrepareOptions> {
         if !(self.gap.is_finite() && self.gap > 0.0) {
-            anyhow::bail!("invalid value for --gap: must be a finite number > 0, got {}", self.gap);
+            anyhow::bail!(
+                "invalid value for --gap: must be a finite number > 0, got {}",
+                self.gap
+            );
         }
         Ok(PrepareOptions {
-            load: LoadOptions { format: self.format, member: self.member.clone() },
+            load: LoadOptions {
+                format: self.format,
+                member: self.member.clone(),
+            },
             drop_outliers: self.drop_outliers,
             split_at_gaps: self.split_at_gaps,
-            limits: QualityLimits { gap_s: self.gap, ..QualityLimits::default() },
+            limits: QualityLimits {
+                gap_s: self.gap,
+                ..QualityLimits::default()
+            },
         })
     }
 }
@@ -497,15 +506,27 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         ..RawEpisode::default()
     };
     let (base, origin) = match &a.episode.config {
-        Some(path) => (defaults.overlay(RawEpisode::load(path)?), path.display().to_string()),
+        Some(path) => (
+            defaults.overlay(RawEpisode::load(path)?),
+            path.display().to_string(),
+        ),
         None => (defaults, "command line".to_string()),
     };
     let cfg = base.overlay(a.episode.raw()).validate(&origin)?;
     let tr = mpcrl::dataset::simulate(&cfg)?;
-    let command = format!("mpcrl {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
+    let command = format!(
+        "mpcrl {}",
+        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+    );
     let m = mpcrl::dataset::write_dataset(&a.output, &tr, &cfg, &command)
         .with_context(|| format!("writing {}", a.output.display()))?;
-    eprintln!("wrote {} samples ({} s at dt {} s) to {}", m.samples, cfg.duration, cfg.dt, a.output.display());
+    eprintln!(
+        "wrote {} samples ({} s at dt {} s) to {}",
+        m.samples,
+        cfg.duration,
+        cfg.dt,
+        a.output.display()
+    );
     Ok(())
 }
 
@@ -547,7 +568,11 @@ fn inspect(a: &InspectArgs) -> Result<()> {
     let dt = positive_arg("dt", a.dt)?;
     let prep = prepare(&a.path, &a.read.options()?, dt)?;
     let tr = &prep.raw;
-    let steps: Vec<f64> = tr.t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+    let steps: Vec<f64> =
+        tr.t.windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|d| *d > 0.0)
+            .collect();
     let out = InspectOutput {
         path: a.path.display().to_string(),
         source: tr.source.clone(),
@@ -558,12 +583,29 @@ fn inspect(a: &InspectArgs) -> Result<()> {
         rate_hz_mean: (tr.len().saturating_sub(1)) as f64 / tr.duration(),
         fields: Fields {
             pose: true,
-            yaw: if tr.heading_derived { "derived from the path (not logged)" } else { "logged" },
+            yaw: if tr.heading_derived {
+                "derived from the path (not logged)"
+            } else {
+                "logged"
+            },
             twist: tr.twist.is_some(),
             twist_all_zero: tr.twist_all_zero,
             cmd: tr.cmd.is_some(),
         },
-        findings_by_kind: prep.findings.iter().map(|f| (serde_json::to_value(f.kind).unwrap().as_str().unwrap_or("").to_string(), f.count)).collect(),
+        findings_by_kind: prep
+            .findings
+            .iter()
+            .map(|f| {
+                (
+                    serde_json::to_value(f.kind)
+                        .unwrap()
+                        .as_str()
+                        .unwrap_or("")
+                        .to_string(),
+                    f.count,
+                )
+            })
+            .collect(),
         findings: prep.findings.clone(),
         cleaning: prep.cleaning.clone(),
         resampled_dt_s: dt,
@@ -573,11 +615,20 @@ fn inspect(a: &InspectArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         println!("{} ({})", out.path, out.format);
-        println!("samples      {} over {:.3} s, {:.2} Hz median / {:.2} Hz mean", out.samples, out.duration_s, out.rate_hz_median, out.rate_hz_mean);
+        println!(
+            "samples      {} over {:.3} s, {:.2} Hz median / {:.2} Hz mean",
+            out.samples, out.duration_s, out.rate_hz_median, out.rate_hz_mean
+        );
         println!(
             "fields       pose; yaw {}; twist {}; command {}",
             out.fields.yaw,
-            if out.fields.twist { "yes" } else if out.fields.twist_all_zero { "all zero (dropped)" } else { "no" },
+            if out.fields.twist {
+                "yes"
+            } else if out.fields.twist_all_zero {
+                "all zero (dropped)"
+            } else {
+                "no"
+            },
             if out.fields.cmd { "yes" } else { "no" }
         );
         if out.findings.is_empty() {
@@ -585,11 +636,25 @@ fn inspect(a: &InspectArgs) -> Result<()> {
         }
         for f in &out.findings {
             let worst = f.worst.map_or(String::new(), |w| format!(", worst {w:.4}"));
-            println!("finding      {:>6} × {} (first at t = {:?} s{worst})", f.count, f.description, f.first_times.iter().map(|t| (t * 1000.0).round() / 1000.0).collect::<Vec<_>>());
+            println!(
+                "finding      {:>6} × {} (first at t = {:?} s{worst})",
+                f.count,
+                f.description,
+                f.first_times
+                    .iter()
+                    .map(|t| (t * 1000.0).round() / 1000.0)
+                    .collect::<Vec<_>>()
+            );
         }
         let c = &out.cleaning;
-        println!("cleaning     {} outliers dropped, {} non-increasing samples skipped, {} segment(s)", c.outliers_dropped, c.non_increasing_dropped, c.segments);
-        println!("resampled    {} samples at dt {} s", out.resampled_samples, dt);
+        println!(
+            "cleaning     {} outliers dropped, {} non-increasing samples skipped, {} segment(s)",
+            c.outliers_dropped, c.non_increasing_dropped, c.segments
+        );
+        println!(
+            "resampled    {} samples at dt {} s",
+            out.resampled_samples, dt
+        );
     }
     Ok(())
 }
@@ -603,12 +668,21 @@ fn replay(a: &ReplayArgs) -> Result<()> {
     let weights = mpcrl::problem::weights(
         "command line",
         "weights",
-        Some(a.weights.as_ref().map(|w| w.0.as_slice()).unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0])),
+        Some(
+            a.weights
+                .as_ref()
+                .map(|w| w.0.as_slice())
+                .unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0]),
+        ),
     )?;
     if !(a.gamma.is_finite() && a.gamma > 0.0 && a.gamma <= 1.0) {
         anyhow::bail!("invalid value for --gamma: must lie in (0, 1]");
     }
-    let critic = a.critic.as_deref().map(mpcrl::replay::load_critic).transpose()?;
+    let critic = a
+        .critic
+        .as_deref()
+        .map(mpcrl::replay::load_critic)
+        .transpose()?;
     let mut backends: Vec<BackendKind> = a.backend.iter().map(|b| (*b).into()).collect();
     backends.dedup();
     let cfg = mpcrl::replay::ReplayConfig {
@@ -630,17 +704,40 @@ fn replay(a: &ReplayArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&res)?);
     } else {
         let d = &res.dataset;
-        println!("replay     {} ({}), {} samples -> {} states at dt {} s", d.source, d.format, d.samples, d.states, d.dt);
+        println!(
+            "replay     {} ({}), {} samples -> {} states at dt {} s",
+            d.source, d.format, d.samples, d.states, d.dt
+        );
         println!(
             "controller {} N={} (h {} s), profile {}, goal [{:.3}, {:.3}, {:.3}]",
-            res.controller, res.horizon_steps, res.pred_step, res.profile, d.goal[0], d.goal[1], d.goal[2]
+            res.controller,
+            res.horizon_steps,
+            res.pred_step,
+            res.profile,
+            d.goal[0],
+            d.goal[1],
+            d.goal[2]
         );
-        println!("{:<12} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}  status", "backend", "median_s", "p95_s", "max_s", "gap_mean", "gap_max", "best");
+        println!(
+            "{:<12} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}  status",
+            "backend", "median_s", "p95_s", "max_s", "gap_mean", "gap_max", "best"
+        );
         for (name, s) in &res.summary {
-            let counts: Vec<String> = s.status_counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+            let counts: Vec<String> = s
+                .status_counts
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
             println!(
                 "{:<12} {:>12.3e} {:>12.3e} {:>12.3e} {:>12.3e} {:>10.2e} {:>10}  {}",
-                name, s.latency_s.median, s.latency_s.p95, s.latency_s.max, s.gap_mean, s.gap_max, s.best_count, counts.join(", ")
+                name,
+                s.latency_s.median,
+                s.latency_s.p95,
+                s.latency_s.max,
+                s.gap_mean,
+                s.gap_max,
+                s.best_count,
+                counts.join(", ")
             );
         }
     }
@@ -684,7 +781,12 @@ fn fit(a: &FitArgs) -> Result<()> {
     let weights = mpcrl::problem::weights(
         "command line",
         "weights",
-        Some(a.weights.as_ref().map(|w| w.0.as_slice()).unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0])),
+        Some(
+            a.weights
+                .as_ref()
+                .map(|w| w.0.as_slice())
+                .unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0]),
+        ),
     )?;
     if !(a.gamma.is_finite() && a.gamma > 0.0 && a.gamma <= 1.0) {
         anyhow::bail!("invalid value for --gamma: must lie in (0, 1]");
@@ -710,7 +812,13 @@ fn fit(a: &FitArgs) -> Result<()> {
         .ok_or_else(|| anyhow::anyhow!("the critic fit failed (no transitions, or a singular or diverging least-squares problem)"))?;
     from.sort();
     from.dedup();
-    let out = FitOutput { fit, weights, dt, sources, actions_from: from };
+    let out = FitOutput {
+        fit,
+        weights,
+        dt,
+        sources,
+        actions_from: from,
+    };
     let text = serde_json::to_string_pretty(&out)?;
     mpcrl::report::write_atomic(&a.output, text.as_bytes())?;
     eprintln!(

@@ -91,29 +91,6 @@ impl Plant for ModelPlant {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn lag_slows_the_response_and_noise_is_seeded() {
-        let mut a = ModelPlant::new([0.0; 3], [0.0; 2], 0.0, 1);
-        let mut b = ModelPlant::new([0.0; 3], [0.0; 2], 0.5, 1);
-        a.apply([0.2, 0.0], 0.1);
-        b.apply([0.2, 0.0], 0.1);
-        assert!((a.pose()[0] - 0.02).abs() < 1e-12);
-        assert!(
-            b.pose()[0] > 0.0 && b.pose()[0] < 0.01 * 0.5,
-            "{:?}",
-            b.pose()
-        );
-        let mut n1 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
-        let mut n2 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
-        assert_eq!(n1.observe(), n2.observe());
-        assert_ne!(n1.observe(), [0.0; 3]);
-    }
-}
-
 /// Presents logged poses in order, whatever the action: every controller and backend replayed
 /// over it solves the identical sequence of states.
 pub struct ReplayPlant {
@@ -162,5 +139,28 @@ impl Plant for ReplayPlant {
         if self.k + 1 < self.poses.len() {
             self.k += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lag_slows_the_response_and_noise_is_seeded() {
+        let mut a = ModelPlant::new([0.0; 3], [0.0; 2], 0.0, 1);
+        let mut b = ModelPlant::new([0.0; 3], [0.0; 2], 0.5, 1);
+        a.apply([0.2, 0.0], 0.1);
+        b.apply([0.2, 0.0], 0.1);
+        assert!((a.pose()[0] - 0.02).abs() < 1e-12);
+        assert!(
+            b.pose()[0] > 0.0 && b.pose()[0] < 0.01 * 0.5,
+            "{:?}",
+            b.pose()
+        );
+        let mut n1 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
+        let mut n2 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
+        assert_eq!(n1.observe(), n2.observe());
+        assert_ne!(n1.observe(), [0.0; 3]);
     }
 }

@@ -165,12 +165,22 @@ pub fn load_critic(path: &Path) -> Result<Critic, InputError> {
         .ok_or_else(|| InputError::field(&p, "features", "missing"))?
         .parse()
         .map_err(|e: String| InputError::field(&p, "features", e))?;
-    let theta = raw.theta.ok_or_else(|| InputError::field(&p, "theta", "missing"))?;
+    let theta = raw
+        .theta
+        .ok_or_else(|| InputError::field(&p, "theta", "missing"))?;
     if theta.len() != features.len() {
-        return Err(InputError::field(&p, "theta", format!("expected {} numbers, got {}", features.len(), theta.len())));
+        return Err(InputError::field(
+            &p,
+            "theta",
+            format!("expected {} numbers, got {}", features.len(), theta.len()),
+        ));
     }
     if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
-        return Err(InputError::field(&p, format!("theta[{i}]"), "not a finite number"));
+        return Err(InputError::field(
+            &p,
+            format!("theta[{i}]"),
+            "not a finite number",
+        ));
     }
     Ok(Critic { features, theta })
 }
@@ -189,7 +199,12 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
         for k in 0..seg.len() {
             poses.push(seg.pose(k));
             times.push(seg.t[k]);
-            cmds.push(seg.cmd.as_ref().map(|c| c[k]).filter(|c| c[0].is_finite() && c[1].is_finite()));
+            cmds.push(
+                seg.cmd
+                    .as_ref()
+                    .map(|c| c[k])
+                    .filter(|c| c[0].is_finite() && c[1].is_finite()),
+            );
         }
     }
     if let Some(m) = cfg.max_steps {
@@ -197,7 +212,10 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
     }
     let p = path.display().to_string();
     if poses.is_empty() {
-        return Err(InputError::File { path: p, msg: "no states to replay".into() });
+        return Err(InputError::File {
+            path: p,
+            msg: "no states to replay".into(),
+        });
     }
     let goal = match cfg.goal {
         Goal::Final => *poses.last().expect("non-empty"),
@@ -229,9 +247,13 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
         .collect();
     let mut handling = BTreeMap::new();
     for &kind in &cfg.backends {
-        let mut backend: Box<dyn Backend + Send> = make_backend(&BackendSettings::default_for(kind))
-            .map_err(|e: SolverError| InputError::field("replay", "backend", e.to_string()))?;
-        handling.insert(kind.name().to_string(), backend.bounds_handling().to_string());
+        let mut backend: Box<dyn Backend + Send> =
+            make_backend(&BackendSettings::default_for(kind))
+                .map_err(|e: SolverError| InputError::field("replay", "backend", e.to_string()))?;
+        handling.insert(
+            kind.name().to_string(),
+            backend.bounds_handling().to_string(),
+        );
         let mut plant = ReplayPlant::new(poses.clone());
         let mut problem = ActorProblem::new(spec.clone(), to_goal_frame(plant.pose(), goal));
         let (mut prev, mut warm, mut sol) = (vec![0.0; 2 * n], vec![0.0; 2 * n], vec![0.0; 2 * n]);
@@ -254,14 +276,26 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
             }
             step.backends.insert(
                 kind.name().to_string(),
-                BackendStep { objective, solve_time_s: elapsed, status, iterations, action: [sol[0], sol[1]], gap: f64::NAN },
+                BackendStep {
+                    objective,
+                    solve_time_s: elapsed,
+                    status,
+                    iterations,
+                    action: [sol[0], sol[1]],
+                    gap: f64::NAN,
+                },
             );
             plant.apply([sol[0], sol[1]], cfg.dt);
         }
     }
     // gaps to the best backend at each state
     for step in steps.iter_mut() {
-        let best = step.backends.values().map(|b| b.objective).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+        let best = step
+            .backends
+            .values()
+            .map(|b| b.objective)
+            .filter(|v| v.is_finite())
+            .fold(f64::INFINITY, f64::min);
         for b in step.backends.values_mut() {
             b.gap = if b.objective.is_finite() && best.is_finite() {
                 (b.objective - best) / best.abs().max(1.0)
@@ -279,7 +313,11 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
         for b in &col {
             *counts.entry(b.status.clone()).or_insert(0) += 1;
         }
-        let finite: Vec<f64> = col.iter().map(|b| b.objective).filter(|v| v.is_finite()).collect();
+        let finite: Vec<f64> = col
+            .iter()
+            .map(|b| b.objective)
+            .filter(|v| v.is_finite())
+            .collect();
         summary.insert(
             name,
             BackendSummary {
@@ -322,7 +360,11 @@ pub fn parse_goal(s: &str) -> Result<Goal, String> {
     }
     let v: Vec<f64> = s
         .split(',')
-        .map(|p| p.trim().parse::<f64>().map_err(|_| format!("`{p}` is not a number")))
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{p}` is not a number"))
+        })
         .collect::<Result<_, _>>()?;
     let pose = problem::pose("command line", "goal", Some(&v)).map_err(|e| e.to_string())?;
     Ok(Goal::Pose(pose))

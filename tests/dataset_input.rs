@@ -8,7 +8,10 @@ use std::process::Command;
 use mpcrl::dataset::{load, FindingKind, LoadOptions};
 
 fn mpcrl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn fails_naming(path: &Path, needles: &[&str]) {
@@ -27,7 +30,10 @@ fn csv_rows(n: usize) -> String {
     let mut s = String::from(HEADER);
     for k in 0..n {
         let t = k as f64 * 0.05;
-        s.push_str(&format!("{t:.6},{:.6},0.000000,0.100000,0.2,0.0,0.2,0.0\n", 0.01 * k as f64));
+        s.push_str(&format!(
+            "{t:.6},{:.6},0.000000,0.100000,0.2,0.0,0.2,0.0\n",
+            0.01 * k as f64
+        ));
     }
     s
 }
@@ -46,23 +52,69 @@ fn bad_csv_files_name_file_and_line() {
     let cut = &good[..good.len() - 20];
     fails_naming(&w("truncated.csv", cut), &["truncated.csv", "line 11"]);
     fails_naming(&w("empty.csv", ""), &["empty.csv", "empty"]);
-    fails_naming(&w("header_only.csv", HEADER), &["header_only.csv", "no data rows"]);
-    fails_naming(&w("wrong_header.csv", &good.replacen("t,x,y,yaw", "time,px,py,heading", 1)), &["wrong_header.csv", "line 1"]);
-    let missing = good.replace("t,x,y,yaw,v,omega,cmd_v,cmd_omega", "t,x,y,yaw,v,omega,cmd_v");
-    let missing: String = missing.lines().enumerate().map(|(i, l)| if i == 0 { format!("{l}\n") } else { format!("{}\n", l.rsplit_once(',').unwrap().0) }).collect();
-    fails_naming(&w("missing_column.csv", &missing), &["missing_column.csv", "cmd_omega"]);
+    fails_naming(
+        &w("header_only.csv", HEADER),
+        &["header_only.csv", "no data rows"],
+    );
+    fails_naming(
+        &w(
+            "wrong_header.csv",
+            &good.replacen("t,x,y,yaw", "time,px,py,heading", 1),
+        ),
+        &["wrong_header.csv", "line 1"],
+    );
+    let missing = good.replace(
+        "t,x,y,yaw,v,omega,cmd_v,cmd_omega",
+        "t,x,y,yaw,v,omega,cmd_v",
+    );
+    let missing: String = missing
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                format!("{l}\n")
+            } else {
+                format!("{}\n", l.rsplit_once(',').unwrap().0)
+            }
+        })
+        .collect();
+    fails_naming(
+        &w("missing_column.csv", &missing),
+        &["missing_column.csv", "cmd_omega"],
+    );
     let nan = good.replace(&lines[4][..8], "nan");
     fails_naming(&w("nan.csv", &nan), &["nan.csv", "line 5", "`t`"]);
     let text = good.replacen(",0.030000,", ",three,", 1);
-    fails_naming(&w("text.csv", &text), &["text.csv", "line 5", "`x`", "three"]);
+    fails_naming(
+        &w("text.csv", &text),
+        &["text.csv", "line 5", "`x`", "three"],
+    );
     let mut rev: Vec<&str> = lines[1..].to_vec();
     rev.reverse();
     let unsorted = format!("{HEADER}{}\n", rev.join("\n"));
-    fails_naming(&w("unsorted.csv", &unsorted), &["unsorted.csv", "not sorted"]);
+    fails_naming(
+        &w("unsorted.csv", &unsorted),
+        &["unsorted.csv", "not sorted"],
+    );
     // the other text formats
-    fails_naming(&w("ros1.csv", "%time,field.header.stamp,field.pose.pose.position.x\n1,2,3\n"), &["ros1.csv", "line 1", "field.pose.pose.position.y"]);
-    fails_naming(&w("waffle.csv", "t,x,y,ref_x,ref_y,err,v,w\n0.0,0,0,0,0,0,0.1,x\n"), &["waffle.csv", "line 2", "`w`"]);
-    fails_naming(&w("unknown.csv", "a,b,c\n1,2,3\n"), &["unknown.csv", "unrecognised header"]);
+    fails_naming(
+        &w(
+            "ros1.csv",
+            "%time,field.header.stamp,field.pose.pose.position.x\n1,2,3\n",
+        ),
+        &["ros1.csv", "line 1", "field.pose.pose.position.y"],
+    );
+    fails_naming(
+        &w(
+            "waffle.csv",
+            "t,x,y,ref_x,ref_y,err,v,w\n0.0,0,0,0,0,0,0.1,x\n",
+        ),
+        &["waffle.csv", "line 2", "`w`"],
+    );
+    fails_naming(
+        &w("unknown.csv", "a,b,c\n1,2,3\n"),
+        &["unknown.csv", "unrecognised header"],
+    );
     // a good file loads
     let (_, tr) = load(&w("good.csv", &good), &LoadOptions::default()).unwrap();
     assert_eq!(tr.len(), 10);
@@ -114,7 +166,11 @@ fn twist_cdr(v: f64, w: f64) -> Vec<u8> {
 fn write_bag(dir: &Path, n: usize) -> PathBuf {
     let bag = dir.join("bag");
     std::fs::create_dir_all(&bag).unwrap();
-    std::fs::write(bag.join("metadata.yaml"), "rosbag2_bagfile_information:\n  version: 4\n").unwrap();
+    std::fs::write(
+        bag.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 4\n",
+    )
+    .unwrap();
     let conn = rusqlite::Connection::open(bag.join("bag_0.db3")).unwrap();
     conn.execute_batch(
         "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, serialization_format TEXT, offered_qos_profiles TEXT);
@@ -126,9 +182,25 @@ fn write_bag(dir: &Path, n: usize) -> PathBuf {
     for k in 0..n {
         let t_ns = 1_000_000_000i64 * 100 + k as i64 * 50_000_000;
         let yaw = 3.0 + 0.05 * k as f64; // crosses +π: read back unwrapped
-        let data = odometry_cdr((t_ns / 1_000_000_000) as i32, (t_ns % 1_000_000_000) as u32, 0.01 * k as f64, -0.5, yaw, 0.2, 1.0);
-        conn.execute("INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?1, ?2)", rusqlite::params![t_ns + 1000, data]).unwrap();
-        conn.execute("INSERT INTO messages (topic_id, timestamp, data) VALUES (2, ?1, ?2)", rusqlite::params![t_ns, twist_cdr(0.1 * k as f64, -0.3)]).unwrap();
+        let data = odometry_cdr(
+            (t_ns / 1_000_000_000) as i32,
+            (t_ns % 1_000_000_000) as u32,
+            0.01 * k as f64,
+            -0.5,
+            yaw,
+            0.2,
+            1.0,
+        );
+        conn.execute(
+            "INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?1, ?2)",
+            rusqlite::params![t_ns + 1000, data],
+        )
+        .unwrap();
+        conn.execute(
+            "INSERT INTO messages (topic_id, timestamp, data) VALUES (2, ?1, ?2)",
+            rusqlite::params![t_ns, twist_cdr(0.1 * k as f64, -0.3)],
+        )
+        .unwrap();
     }
     bag
 }
@@ -143,7 +215,11 @@ fn a_bag_written_here_reads_back() {
     assert!((tr.x[7] - 0.07).abs() < 1e-12 && tr.y[7] == -0.5);
     // the heading passes +π continuously: 3.0 + 0.05 k
     for k in 0..20 {
-        assert!((tr.yaw[k] - (3.0 + 0.05 * k as f64)).abs() < 1e-9, "yaw[{k}] = {}", tr.yaw[k]);
+        assert!(
+            (tr.yaw[k] - (3.0 + 0.05 * k as f64)).abs() < 1e-9,
+            "yaw[{k}] = {}",
+            tr.yaw[k]
+        );
     }
     assert_eq!(tr.twist.as_ref().unwrap()[3], [0.2, 1.0]);
     // the command received at or before each odometry sample
@@ -154,7 +230,8 @@ fn a_bag_written_here_reads_back() {
     let o = zip::write::SimpleFileOptions::default();
     for name in ["metadata.yaml", "bag_0.db3"] {
         z.start_file(format!("bag/{name}"), o).unwrap();
-        z.write_all(&std::fs::read(bag.join(name)).unwrap()).unwrap();
+        z.write_all(&std::fs::read(bag.join(name)).unwrap())
+            .unwrap();
     }
     z.finish().unwrap();
     let (_, tz) = load(&zpath, &LoadOptions::default()).unwrap();
@@ -167,7 +244,11 @@ fn a_bag_written_here_reads_back() {
     assert_eq!(v["format"], "ros2-bag");
     assert_eq!(v["fields"]["cmd"], true);
     // ω = 1 rad/s everywhere: no turn-rate spike
-    assert!(v["findings"].as_array().unwrap().iter().all(|f| f["kind"] != "turn-rate-spike"));
+    assert!(v["findings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|f| f["kind"] != "turn-rate-spike"));
 }
 
 #[test]
@@ -177,7 +258,11 @@ fn corrupt_bags_and_zips_are_refused() {
     let db = bag.join("bag_0.db3");
     // a message whose CDR bytes are cut short: names the record
     let conn = rusqlite::Connection::open(&db).unwrap();
-    conn.execute("UPDATE messages SET data = substr(data, 1, 40) WHERE id = 3", []).unwrap();
+    conn.execute(
+        "UPDATE messages SET data = substr(data, 1, 40) WHERE id = 3",
+        [],
+    )
+    .unwrap();
     drop(conn);
     fails_naming(&bag, &["bag", "record 3", "truncated"]);
     // a corrupted sqlite file
@@ -192,7 +277,8 @@ fn corrupt_bags_and_zips_are_refused() {
     // a zip bomb: 64 MiB of zeros in a "db3"
     let zpath = dir.path().join("bomb.zip");
     let mut z = zip::ZipWriter::new(std::fs::File::create(&zpath).unwrap());
-    let o = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    let o = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
     z.start_file("b/metadata.yaml", o).unwrap();
     z.write_all(b"x").unwrap();
     z.start_file("b/b_0.db3", o).unwrap();
@@ -227,14 +313,29 @@ fn findings_on_a_made_up_fault_file() {
     let dir = tempfile::tempdir().unwrap();
     let mut s = String::from(HEADER);
     for k in 0..100 {
-        let t = if k < 50 { k as f64 * 0.05 } else { 10.0 + k as f64 * 0.05 }; // a 7.5 s gap
+        let t = if k < 50 {
+            k as f64 * 0.05
+        } else {
+            10.0 + k as f64 * 0.05
+        }; // a 7.5 s gap
         let x = if k == 20 { 500.0 } else { 0.001 * k as f64 }; // an outlier
         s.push_str(&format!("{t:.6},{x:.6},0.0,0.0,0.0,0.0,,\n"));
     }
     let p = dir.path().join("faults.csv");
     std::fs::write(&p, s).unwrap();
-    let out = mpcrl(&["dataset", "inspect", p.to_str().unwrap(), "--json", "--drop-outliers", "--split-at-gaps"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = mpcrl(&[
+        "dataset",
+        "inspect",
+        p.to_str().unwrap(),
+        "--json",
+        "--drop-outliers",
+        "--split-at-gaps",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["samples"], 100);
     assert_eq!(v["findings_by_kind"]["outlier"], 1);
@@ -242,8 +343,16 @@ fn findings_on_a_made_up_fault_file() {
     assert_eq!(v["findings_by_kind"]["zero-twist"], 100);
     assert_eq!(v["cleaning"]["outliers_dropped"], 1);
     assert_eq!(v["cleaning"]["segments"], 2);
-    let descriptions: Vec<&str> = v["findings"].as_array().unwrap().iter().map(|f| f["description"].as_str().unwrap()).collect();
-    assert!(descriptions.iter().any(|d| d.starts_with("outlier")) && descriptions.iter().any(|d| d.starts_with("gap")));
+    let descriptions: Vec<&str> = v["findings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["description"].as_str().unwrap())
+        .collect();
+    assert!(
+        descriptions.iter().any(|d| d.starts_with("outlier"))
+            && descriptions.iter().any(|d| d.starts_with("gap"))
+    );
     let _ = FindingKind::Gap;
 }
 
@@ -253,7 +362,12 @@ fn resampling_interpolates_the_unwrapped_heading() {
     let mut s = String::from(HEADER);
     // heading passes π between samples: 3.1 → 3.2 (unwrapped), sampled at 0.15 s
     for k in 0..5 {
-        s.push_str(&format!("{:.6},{:.6},0,{:.6},,,,\n", 0.15 * k as f64, 0.03 * k as f64, 3.1 + 0.1 * k as f64));
+        s.push_str(&format!(
+            "{:.6},{:.6},0,{:.6},,,,\n",
+            0.15 * k as f64,
+            0.03 * k as f64,
+            3.1 + 0.1 * k as f64
+        ));
     }
     let p = dir.path().join("r.csv");
     std::fs::write(&p, s).unwrap();
@@ -270,13 +384,18 @@ fn the_embedded_dataset_loads_and_is_what_its_command_makes() {
     let (_, tr) = load(Path::new("default"), &LoadOptions::default()).unwrap();
     assert_eq!(tr.len(), 300);
     assert!(tr.cmd.is_some() && tr.twist.is_some());
-    let manifest: serde_json::Value = serde_json::from_str(mpcrl::dataset::EMBEDDED_MANIFEST).unwrap();
+    let manifest: serde_json::Value =
+        serde_json::from_str(mpcrl::dataset::EMBEDDED_MANIFEST).unwrap();
     assert_eq!(manifest["simulated"], true);
     assert_eq!(manifest["samples"], 300);
     // regenerate with the default settings of `dataset simulate`: byte-identical
     let dir = tempfile::tempdir().unwrap();
     let out = mpcrl(&["dataset", "simulate", "-o", dir.path().to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let made = std::fs::read_to_string(dir.path().join("states.csv")).unwrap();
     assert_eq!(made, mpcrl::dataset::EMBEDDED_CSV);
 }

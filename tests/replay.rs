@@ -29,14 +29,18 @@ fn config(controller: Controller, profile: Profile) -> ReplayConfig {
     }
 }
 
-fn check(path: &PathBuf, profile: Profile, expect_cmd: bool) {
+fn check(path: &std::path::Path, profile: Profile, expect_cmd: bool) {
     for controller in Controller::ALL {
         let res = replay::run(path, &config(controller, profile)).unwrap();
         assert_eq!(res.steps.len(), 150);
         let lim = profile.limits();
         for s in &res.steps {
             assert_eq!(s.backends.len(), 2);
-            assert_eq!(s.logged_cmd.is_some(), expect_cmd, "logged command beside the action");
+            assert_eq!(
+                s.logged_cmd.is_some(),
+                expect_cmd,
+                "logged command beside the action"
+            );
             for b in s.backends.values() {
                 assert!(b.objective.is_finite());
                 assert!(b.action[0].abs() <= lim.v_max && b.action[1].abs() <= lim.omega_max);
@@ -44,32 +48,68 @@ fn check(path: &PathBuf, profile: Profile, expect_cmd: bool) {
         }
         for (name, sum) in &res.summary {
             let converged = sum.status_counts.get("converged").copied().unwrap_or(0);
-            assert!(converged >= 140, "{controller} {name}: {:?}", sum.status_counts);
+            assert!(
+                converged >= 140,
+                "{controller} {name}: {:?}",
+                sum.status_counts
+            );
             // both local solvers, warm-started alike, agree at most states
-            assert!(sum.gap_median < 1e-6, "{controller} {name}: median gap {}", sum.gap_median);
+            assert!(
+                sum.gap_median < 1e-6,
+                "{controller} {name}: median gap {}",
+                sum.gap_median
+            );
         }
     }
 }
 
 #[test]
 fn replay_a_real_waffle_mpc_run() {
-    let Some(root) = common::shared("datasets/turtlebot3/raw/eliud2108__turtlebot3_trayectory/tb3_runs") else { return };
-    check(&root.join("compuesta_mpc_20251112_152219.csv"), Profile::Waffle, true);
+    let Some(root) =
+        common::shared("datasets/turtlebot3/raw/eliud2108__turtlebot3_trayectory/tb3_runs")
+    else {
+        return;
+    };
+    check(
+        &root.join("compuesta_mpc_20251112_152219.csv"),
+        Profile::Waffle,
+        true,
+    );
 }
 
 #[test]
 fn replay_a_real_burger_bag() {
-    let Some(root) = common::shared("datasets/turtlebot3/raw/al415491__IR2121/Teleoperation/scripts") else { return };
-    check(&root.join("rosbag2_2023_09_29-08_04_04"), Profile::Burger, false);
+    let Some(root) =
+        common::shared("datasets/turtlebot3/raw/al415491__IR2121/Teleoperation/scripts")
+    else {
+        return;
+    };
+    check(
+        &root.join("rosbag2_2023_09_29-08_04_04"),
+        Profile::Burger,
+        false,
+    );
 }
 
 #[test]
 fn a_critic_fitted_on_waffle_runs_changes_the_episode_cost() {
-    let Some(root) = common::shared("datasets/turtlebot3/raw/eliud2108__turtlebot3_trayectory/tb3_runs") else { return };
+    let Some(root) =
+        common::shared("datasets/turtlebot3/raw/eliud2108__turtlebot3_trayectory/tb3_runs")
+    else {
+        return;
+    };
     let mut all = Vec::new();
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&root).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     files.sort();
-    for f in files.iter().filter(|f| f.file_name().unwrap().to_string_lossy().starts_with("compuesta_mpc")) {
+    for f in files.iter().filter(|f| {
+        f.file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("compuesta_mpc")
+    }) {
         let prep = prepare(f, &PrepareOptions::default(), 0.1).unwrap();
         for seg in &prep.segments {
             let (t, how) = transitions(seg, seg.pose(seg.len() - 1));
@@ -94,9 +134,19 @@ fn a_critic_fitted_on_waffle_runs_changes_the_episode_cost() {
             ..RawEpisode::default()
         };
         let base = run(&raw.clone().validate("t").unwrap()).unwrap();
-        let with = run(&RawEpisode { critic: Some(path.display().to_string()), ..raw }.validate("t").unwrap()).unwrap();
+        let with = run(&RawEpisode {
+            critic: Some(path.display().to_string()),
+            ..raw
+        }
+        .validate("t")
+        .unwrap())
+        .unwrap();
         let rel = (with.accumulated_cost - base.accumulated_cost).abs() / base.accumulated_cost;
-        assert!(rel > 1e-6, "{controller}: the fitted critic left the cost at {}", base.accumulated_cost);
+        assert!(
+            rel > 1e-6,
+            "{controller}: the fitted critic left the cost at {}",
+            base.accumulated_cost
+        );
         assert_eq!(with.critic.as_ref().unwrap().theta.len(), 15);
     }
 }

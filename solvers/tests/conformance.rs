@@ -333,13 +333,22 @@ fn evaluation_cap_is_reported() {
 
 #[test]
 fn any_evaluation_cap_ends_cleanly() {
-    let p = Rosenbrock { lo: [-1.5, -0.5], hi: [0.8, 2.0] };
+    let p = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
     for cap in 1..200 {
         let s = NelderMeadSettings::default().with_max_evals(cap).unwrap();
         let mut b = make_backend(&BackendSettings::NelderMead(s)).unwrap();
         let mut x = [0.0; 2];
         let st = b.solve(&p, &[-1.2, 1.0], &mut x).unwrap();
-        assert!(matches!(st.status, SolveStatus::EvaluationLimit | SolveStatus::Converged), "cap {cap}: {st:?}");
+        assert!(
+            matches!(
+                st.status,
+                SolveStatus::EvaluationLimit | SolveStatus::Converged
+            ),
+            "cap {cap}: {st:?}"
+        );
         assert!(within(&p, &x) && st.objective.is_finite());
     }
 }

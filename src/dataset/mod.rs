@@ -371,7 +371,13 @@ pub fn prepare(path: &Path, opts: &PrepareOptions, dt: f64) -> Result<Prepared, 
             segments.push(r);
         }
     }
-    Ok(Prepared { format, raw, findings: found, cleaning, segments })
+    Ok(Prepared {
+        format,
+        raw,
+        findings: found,
+        cleaning,
+        segments,
+    })
 }
 
 /// The actions of a trajectory for transitions: the logged command where present, else the

@@ -209,7 +209,10 @@ pub(super) fn read_normalised(path: &Path) -> Result<Trajectory, InputError> {
         tr.yaw = yaw.into_iter().map(|(_, y)| y.expect("checked")).collect();
     }
     if tw.iter().any(Option::is_some) {
-        set_twist(&mut tr, tw.into_iter().map(|v| v.unwrap_or([f64::NAN; 2])).collect());
+        set_twist(
+            &mut tr,
+            tw.into_iter().map(|v| v.unwrap_or([f64::NAN; 2])).collect(),
+        );
     }
     if cmd.iter().any(Option::is_some) {
         tr.cmd = Some(

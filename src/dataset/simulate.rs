@@ -55,7 +55,10 @@ impl Plant for Recorder {
         self.traj.x.push(o[0]);
         self.traj.y.push(o[1]);
         self.traj.yaw.push(o[2]);
-        self.traj.twist.get_or_insert_with(Vec::new).push(self.inner.velocity());
+        self.traj
+            .twist
+            .get_or_insert_with(Vec::new)
+            .push(self.inner.velocity());
         self.traj.cmd.get_or_insert_with(Vec::new).push(u);
         self.inner.apply(u, dt);
         self.t += dt;
@@ -66,13 +69,26 @@ impl Plant for Recorder {
 /// robot's actual (lagged) velocity before each step, and the applied command.
 pub fn simulate(cfg: &EpisodeConfig) -> Result<Trajectory, InputError> {
     let inner = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
-    let mut rec = Recorder { inner, t: 0.0, traj: Trajectory { source: "simulated".into(), ..Trajectory::default() }, last_obs: cfg.start };
+    let mut rec = Recorder {
+        inner,
+        t: 0.0,
+        traj: Trajectory {
+            source: "simulated".into(),
+            ..Trajectory::default()
+        },
+        last_obs: cfg.start,
+    };
     run_on(cfg, &mut rec)?;
     Ok(rec.traj)
 }
 
 /// Writes `states.csv` and `manifest.json` into `dir` (each through a temporary file).
-pub fn write_dataset(dir: &Path, tr: &Trajectory, cfg: &EpisodeConfig, command: &str) -> std::io::Result<Manifest> {
+pub fn write_dataset(
+    dir: &Path,
+    tr: &Trajectory,
+    cfg: &EpisodeConfig,
+    command: &str,
+) -> std::io::Result<Manifest> {
     let mut csv = String::from("t,x,y,yaw,v,omega,cmd_v,cmd_omega\n");
     let tw = tr.twist.as_deref().unwrap_or(&[]);
     let cmd = tr.cmd.as_deref().unwrap_or(&[]);
@@ -83,10 +99,19 @@ pub fn write_dataset(dir: &Path, tr: &Trajectory, cfg: &EpisodeConfig, command: 
             tr.t[k], tr.x[k], tr.y[k], tr.yaw[k], tw[k][0], tw[k][1], cmd[k][0], cmd[k][1]
         );
     }
-    let units = [("t", "s"), ("x", "m"), ("y", "m"), ("yaw", "rad"), ("v", "m/s"), ("omega", "rad/s"), ("cmd_v", "m/s"), ("cmd_omega", "rad/s")]
-        .into_iter()
-        .map(|(a, b)| (a.to_string(), b.to_string()))
-        .collect();
+    let units = [
+        ("t", "s"),
+        ("x", "m"),
+        ("y", "m"),
+        ("yaw", "rad"),
+        ("v", "m/s"),
+        ("omega", "rad/s"),
+        ("cmd_v", "m/s"),
+        ("cmd_omega", "rad/s"),
+    ]
+    .into_iter()
+    .map(|(a, b)| (a.to_string(), b.to_string()))
+    .collect();
     let m = Manifest {
         schema_version: 1,
         simulated: true,
