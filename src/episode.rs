@@ -236,6 +236,7 @@ impl RawEpisode {
             critic_init: self.critic_init.unwrap_or(CriticInit::RunningCost),
             critic_file: self.critic.clone(),
             critic_initial: critic_file,
+            backend_settings: None,
         })
     }
 }
@@ -287,6 +288,9 @@ pub struct EpisodeConfig {
     pub critic_file: Option<String>,
     /// Initial weights from `critic_file` (overrides `critic_init`).
     pub critic_initial: Option<Critic>,
+    /// Backend settings (None: the backend's defaults).
+    #[serde(default)]
+    pub backend_settings: Option<BackendSettings>,
 }
 
 /// One control step.
@@ -310,6 +314,9 @@ pub struct StepRecord {
     pub iterations: u64,
     /// Whether the solver's action was replaced by the fallback.
     pub fallback: bool,
+    /// RMS TD residual of the critic update at this step (RQL/SQL, when one was accepted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub td_rms: Option<f64>,
 }
 
 /// The critic at the end of an episode.
@@ -398,7 +405,11 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
         }),
     };
     let mut problem = ActorProblem::new(spec, to_goal_frame(plant.pose(), cfg.goal));
-    let mut backend = make_backend(&BackendSettings::default_for(cfg.backend))
+    let settings = match &cfg.backend_settings {
+        Some(s) if s.kind() == cfg.backend => s.clone(),
+        _ => BackendSettings::default_for(cfg.backend),
+    };
+    let mut backend = make_backend(&settings)
         .map_err(|e| InputError::field("episode", "backend", e.to_string()))?;
     let mut prev = vec![0.0; 2 * n];
     let mut warm = vec![0.0; 2 * n];
@@ -410,9 +421,11 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
     for k in 0..cfg.steps {
         let truth = to_goal_frame(plant.pose(), cfg.goal);
         let seen = to_goal_frame(plant.observe(), cfg.goal);
+        let mut td_rms = None;
         if let Some(c) = critic.as_mut() {
             if k > 0 && k % cfg.critic_period == 0 && c.update() {
                 problem.set_critic_weights(c.theta());
+                td_rms = Some(c.last_td_rms());
             }
         }
         problem.set_state(seen);
@@ -456,6 +469,7 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
             status,
             iterations,
             fallback: !usable,
+            td_rms,
         });
     }
     let final_state = to_goal_frame(plant.pose(), cfg.goal);

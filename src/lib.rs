@@ -14,6 +14,8 @@ pub mod critic;
 pub mod dataset;
 pub mod dual;
 pub mod episode;
+pub mod experiment;
+pub mod figures;
 pub mod model;
 pub mod plant;
 pub mod problem;

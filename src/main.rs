@@ -1,6 +1,6 @@
 //! The `mpcrl` command line.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -43,6 +43,46 @@ enum Command {
     /// The TD critic.
     #[command(subcommand)]
     Critic(CriticCommand),
+    /// Run an experiment (default: the paper's protocol) and write its report and figures.
+    Run(RunArgs),
+    /// Reports: Markdown summary, comparison of two.
+    #[command(subcommand)]
+    Report(ReportCommand),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Experiment file (TOML); default: the embedded experiments/paper.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder (default reports/<name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Parallel episodes (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// No progress bar, one summary line.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Subcommand)]
+enum ReportCommand {
+    /// Markdown tables of a report (DIR/report.json).
+    Summarize {
+        /// Report folder or file.
+        dir: PathBuf,
+    },
+    /// Latency ratios, cost differences and new failures of report B against report A.
+    Compare {
+        /// Baseline report.
+        a: PathBuf,
+        /// New report.
+        b: PathBuf,
+        /// Exit with status 1 when B has new failures or misses groups of A.
+        #[arg(long)]
+        fail_on_regression: bool,
+    },
 }
 
 #[derive(Subcommand)]
@@ -530,6 +570,71 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+fn run_experiment(a: &RunArgs) -> Result<()> {
+    use mpcrl::experiment::{ExperimentConfig, RunOptions, PAPER_TOML};
+    let (cfg, origin) = match &a.config {
+        Some(p) => (ExperimentConfig::load(p)?, p.display().to_string()),
+        None => (
+            ExperimentConfig::parse("experiments/paper.toml (embedded)", PAPER_TOML)?,
+            "experiments/paper.toml (embedded)".to_string(),
+        ),
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        anyhow::bail!("invalid value for --jobs: must be at least 1");
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("reports").join(&cfg.name));
+    let t0 = Instant::now();
+    let data = mpcrl::experiment::run(
+        &cfg,
+        &RunOptions {
+            out: out.clone(),
+            jobs,
+            quiet: a.quiet,
+            origin,
+        },
+    )?;
+    let report = mpcrl::report::build(&data, jobs);
+    let json = serde_json::to_string_pretty(&report)?;
+    mpcrl::report::write_atomic(&out.join("report.json"), json.as_bytes())
+        .with_context(|| out.display().to_string())?;
+    let md = mpcrl::report::summarize(&report);
+    mpcrl::report::write_atomic(&out.join("summary.md"), md.as_bytes())
+        .with_context(|| out.display().to_string())?;
+    let figs = mpcrl::figures::write_all(&out.join("figures"), &data, &report)
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let c = &report.episodes;
+    eprintln!(
+        "{} episodes ({} computed, {} reused), {} groups, {} figures -> {} in {:.1} s",
+        c.total,
+        c.computed,
+        c.reused,
+        report.groups.len(),
+        figs.len(),
+        out.join("report.json").display(),
+        t0.elapsed().as_secs_f64()
+    );
+    if !a.quiet {
+        print!("{md}");
+    }
+    Ok(())
+}
+
+fn compare(a: &Path, b: &Path, fail: bool) -> Result<()> {
+    let (ra, rb) = (mpcrl::report::load(a)?, mpcrl::report::load(b)?);
+    let (text, regressions) = mpcrl::report::compare(&ra, &rb);
+    print!("{text}");
+    if fail && regressions > 0 {
+        anyhow::bail!("{regressions} group(s) regressed (new failures or missing)");
+    }
+    Ok(())
+}
+
 fn positive_arg(name: &str, v: f64) -> Result<f64> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
@@ -698,6 +803,7 @@ fn replay(a: &ReplayArgs) -> Result<()> {
         critic,
         prepare: a.read.options()?,
         max_steps: a.max_steps,
+        settings: Vec::new(),
     };
     let res = mpcrl::replay::run(&a.dataset, &cfg)?;
     if a.json {
@@ -843,6 +949,15 @@ fn main() -> ExitCode {
         Command::Dataset(DatasetCommand::Simulate(a)) => simulate(a),
         Command::Replay(a) => replay(a),
         Command::Critic(CriticCommand::Fit(a)) => fit(a),
+        Command::Run(a) => run_experiment(a),
+        Command::Report(ReportCommand::Summarize { dir }) => mpcrl::report::load(dir)
+            .map(|r| print!("{}", mpcrl::report::summarize(&r)))
+            .map_err(Into::into),
+        Command::Report(ReportCommand::Compare {
+            a,
+            b,
+            fail_on_regression,
+        }) => compare(a, b, *fail_on_regression),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -55,6 +55,8 @@ pub struct ReplayConfig {
     pub prepare: PrepareOptions,
     /// Replay at most this many states (None: all).
     pub max_steps: Option<usize>,
+    /// Backend settings (a backend without an entry uses its defaults).
+    pub settings: Vec<BackendSettings>,
 }
 
 /// One backend at one state.
@@ -247,9 +249,14 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
         .collect();
     let mut handling = BTreeMap::new();
     for &kind in &cfg.backends {
-        let mut backend: Box<dyn Backend + Send> =
-            make_backend(&BackendSettings::default_for(kind))
-                .map_err(|e: SolverError| InputError::field("replay", "backend", e.to_string()))?;
+        let settings = cfg
+            .settings
+            .iter()
+            .find(|s| s.kind() == kind)
+            .cloned()
+            .unwrap_or_else(|| BackendSettings::default_for(kind));
+        let mut backend: Box<dyn Backend + Send> = make_backend(&settings)
+            .map_err(|e: SolverError| InputError::field("replay", "backend", e.to_string()))?;
         handling.insert(
             kind.name().to_string(),
             backend.bounds_handling().to_string(),

@@ -26,6 +26,7 @@ fn config(controller: Controller, profile: Profile) -> ReplayConfig {
         critic: None,
         prepare: PrepareOptions::default(),
         max_steps: Some(150),
+        settings: Vec::new(),
     }
 }
 

@@ -24,7 +24,7 @@ use crate::nlp::Nlp;
 
 /// Settings of [`Lbfgs`]. Build with `LbfgsSettings::default()` and the validating `with_*` methods.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct LbfgsSettings {
     /// Number of stored correction pairs (default 10).
     pub memory: usize,

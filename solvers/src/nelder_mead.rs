@@ -24,7 +24,7 @@ use crate::nlp::Nlp;
 /// Settings of [`NelderMead`]. Build with `NelderMeadSettings::default()` and the validating
 /// `with_*` methods.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct NelderMeadSettings {
     /// Maximum objective evaluations over all restarts (default 20000).
     pub max_evals: u64,

@@ -45,7 +45,7 @@ pub enum HessianMode {
 
 /// Settings of [`Sqp`]. Build with `SqpSettings::default()` and the validating `with_*` methods.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct SqpSettings {
     /// Maximum SQP iterations (default 100).
     pub max_iter: u64,

@@ -1,0 +1,310 @@
+//! The report's figures (SVG, plotters): the paper's four — distance to the goal and orientation
+//! over time per controller, accumulated cost per controller and horizon, XY trajectories — and a
+//! latency histogram per backend.
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::actor::Controller;
+use crate::experiment::{CriticMode, EpisodeFile, RunData};
+use crate::report::{write_atomic, Report};
+
+type Res<T> = Result<T, Box<dyn std::error::Error>>;
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn color(c: Controller) -> RGBColor {
+    COLORS[c as usize % COLORS.len()]
+}
+
+fn save(path: &Path, svg: String) -> Res<()> {
+    write_atomic(path, svg.as_bytes())?;
+    Ok(())
+}
+
+/// The reference episodes of a figure: first backend, run 0, online critic (or none).
+fn reference(data: &RunData, h: f64, start: usize) -> Vec<&EpisodeFile> {
+    let b = data.config.backends[0];
+    let mut v: Vec<&EpisodeFile> = data
+        .episodes
+        .iter()
+        .filter(|e| {
+            e.run == 0
+                && e.start == start
+                && (e.horizon_s - h).abs() < 1e-9
+                && e.result.config.backend == b
+                && matches!(e.mode, CriticMode::None | CriticMode::Online)
+        })
+        .collect();
+    v.sort_by_key(|e| e.result.config.controller);
+    v
+}
+
+fn over_time(data: &RunData, path: &Path, what: &str, f: fn(&[f64; 3]) -> f64) -> Res<()> {
+    let hs = &data.config.horizons_s;
+    let mut svg = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, (480 * hs.len() as u32, 360)).into_drawing_area();
+        root.fill(&WHITE)?;
+        for (area, &h) in root.split_evenly((1, hs.len())).iter().zip(hs) {
+            let eps = reference(data, h, 0);
+            let ymax = eps
+                .iter()
+                .flat_map(|e| e.result.records.iter().map(|r| f(&r.state)))
+                .fold(0.1, f64::max)
+                * 1.05;
+            let ymin = eps
+                .iter()
+                .flat_map(|e| e.result.records.iter().map(|r| f(&r.state)))
+                .fold(0.0, f64::min)
+                * 1.05;
+            let mut chart = ChartBuilder::on(area)
+                .caption(
+                    format!(
+                        "{what}, horizon {h} s, start 0, run 0, {}",
+                        data.config.backends[0]
+                    ),
+                    ("sans-serif", 15),
+                )
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(50)
+                .build_cartesian_2d(0.0..data.config.duration, ymin..ymax)?;
+            chart.configure_mesh().x_desc("t [s]").y_desc(what).draw()?;
+            for e in eps {
+                let c = color(e.result.config.controller);
+                chart
+                    .draw_series(LineSeries::new(
+                        e.result.records.iter().map(|r| (r.t, f(&r.state))),
+                        c.stroke_width(2),
+                    ))?
+                    .label(e.result.config.controller.name())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                    });
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        }
+        root.present()?;
+    }
+    save(path, svg)
+}
+
+fn cost_bars(report: &Report, path: &Path) -> Res<()> {
+    let backend = report.settings.experiment.backends[0].name().to_string();
+    let rows: Vec<_> = report
+        .groups
+        .iter()
+        .filter(|g| {
+            g.backend == backend && matches!(g.critic, CriticMode::None | CriticMode::Online)
+        })
+        .collect();
+    let ymax = rows
+        .iter()
+        .map(|g| g.accumulated_cost.mean + g.accumulated_cost.std)
+        .fold(1.0, f64::max)
+        * 1.1;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (640, 380)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "Accumulated cost (mean ± std over starts and runs), {backend}, online critic"
+                ),
+                ("sans-serif", 15),
+            )
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..rows.len() as f64, 0.0..ymax)?;
+        let labels: Vec<String> = rows
+            .iter()
+            .map(|g| format!("{} {:.1}s", g.controller, g.horizon_s))
+            .collect();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(rows.len() * 2 + 1)
+            .x_label_formatter(&|x| {
+                let i = x.floor() as usize;
+                if (x - i as f64 - 0.5).abs() < 0.26 && i < labels.len() {
+                    labels[i].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc("accumulated cost")
+            .draw()?;
+        for (i, g) in rows.iter().enumerate() {
+            let c = color(g.controller);
+            let x0 = i as f64 + 0.15;
+            let x1 = i as f64 + 0.85;
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x0, 0.0), (x1, g.accumulated_cost.mean)],
+                c.filled(),
+            )))?;
+            let m = g.accumulated_cost.mean;
+            let sd = g.accumulated_cost.std;
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(i as f64 + 0.5, m - sd), (i as f64 + 0.5, m + sd)],
+                BLACK.stroke_width(2),
+            )))?;
+        }
+        root.present()?;
+    }
+    save(path, svg)
+}
+
+fn trajectories(data: &RunData, path: &Path) -> Res<()> {
+    let hs = &data.config.horizons_s;
+    let mut svg = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, (440 * hs.len() as u32, 440)).into_drawing_area();
+        root.fill(&WHITE)?;
+        for (area, &h) in root.split_evenly((1, hs.len())).iter().zip(hs) {
+            let mut eps = Vec::new();
+            for s in 0..data.config.starts.len() {
+                eps.extend(reference(data, h, s));
+            }
+            let lim = eps
+                .iter()
+                .flat_map(|e| {
+                    e.result
+                        .records
+                        .iter()
+                        .map(|r| r.state[0].abs().max(r.state[1].abs()))
+                })
+                .fold(0.5, f64::max)
+                * 1.1;
+            let mut chart = ChartBuilder::on(area)
+                .caption(
+                    format!(
+                        "XY (goal frame), horizon {h} s, run 0, {}",
+                        data.config.backends[0]
+                    ),
+                    ("sans-serif", 15),
+                )
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(45)
+                .build_cartesian_2d(-lim..lim, -lim..lim)?;
+            chart
+                .configure_mesh()
+                .x_desc("x [m]")
+                .y_desc("y [m]")
+                .draw()?;
+            let mut labelled = std::collections::BTreeSet::new();
+            for e in eps {
+                let ctl = e.result.config.controller;
+                let c = color(ctl);
+                let s = chart.draw_series(LineSeries::new(
+                    e.result.records.iter().map(|r| (r.state[0], r.state[1])),
+                    c.stroke_width(2),
+                ))?;
+                if labelled.insert(ctl) {
+                    s.label(ctl.name()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                    });
+                }
+            }
+            chart.draw_series(std::iter::once(Circle::new((0.0, 0.0), 4, BLACK.filled())))?;
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        }
+        root.present()?;
+    }
+    save(path, svg)
+}
+
+fn latency_histogram(data: &RunData, path: &Path) -> Res<()> {
+    let bs = &data.config.backends;
+    let lo = -6.0_f64; // 1 µs
+    let hi = 0.0_f64; // 1 s
+    let bins = 60;
+    let mut svg = String::new();
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, (420 * bs.len() as u32, 340)).into_drawing_area();
+        root.fill(&WHITE)?;
+        for (i, (area, b)) in root.split_evenly((1, bs.len())).iter().zip(bs).enumerate() {
+            let mut counts = vec![0usize; bins];
+            for e in data
+                .episodes
+                .iter()
+                .filter(|e| e.result.config.backend == *b)
+            {
+                for r in &e.result.records {
+                    let l = r.solve_time_s.max(1e-9).log10();
+                    let k = (((l - lo) / (hi - lo)) * bins as f64)
+                        .floor()
+                        .clamp(0.0, (bins - 1) as f64) as usize;
+                    counts[k] += 1;
+                }
+            }
+            let ymax = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{b}: solve time, all episodes"), ("sans-serif", 15))
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(55)
+                .build_cartesian_2d(lo..hi, 0.0..ymax)?;
+            chart
+                .configure_mesh()
+                .x_desc("log10(solve time [s])")
+                .y_desc("solves")
+                .draw()?;
+            let c = COLORS[(i + 3) % COLORS.len()];
+            let w = (hi - lo) / bins as f64;
+            chart.draw_series(counts.iter().enumerate().map(|(k, &n)| {
+                let x0 = lo + k as f64 * w;
+                Rectangle::new([(x0, 0.0), (x0 + w, n as f64)], c.filled())
+            }))?;
+        }
+        root.present()?;
+    }
+    save(path, svg)
+}
+
+/// Writes the figures into `dir`; returns their paths.
+pub fn write_all(dir: &Path, data: &RunData, report: &Report) -> Result<Vec<PathBuf>, String> {
+    let files = [
+        ("distance.svg", 0),
+        ("orientation.svg", 1),
+        ("accumulated_cost.svg", 2),
+        ("trajectories.svg", 3),
+        ("latency_histogram.svg", 4),
+    ];
+    let mut out = Vec::new();
+    for (name, which) in files {
+        let p = dir.join(name);
+        let r = match which {
+            0 => over_time(data, &p, "distance to goal [m]", |s| s[0].hypot(s[1])),
+            1 => over_time(data, &p, "heading error [rad]", |s| s[2]),
+            2 => cost_bars(report, &p),
+            3 => trajectories(data, &p),
+            _ => latency_histogram(data, &p),
+        };
+        r.map_err(|e| format!("{}: {e}", p.display()))?;
+        out.push(p);
+    }
+    Ok(out)
+}
