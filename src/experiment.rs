@@ -553,6 +553,37 @@ fn probes(
     out
 }
 
+/// The mean final critic of the online episodes of `controller` at horizon `h` on `backend` (the
+/// critic the replay section uses, so that its RQL/SQL problems are not just MPC's).
+fn learned_critic(
+    episodes: &[EpisodeFile],
+    controller: Controller,
+    h: f64,
+    backend: BackendKind,
+) -> Option<Critic> {
+    let eps: Vec<_> = episodes
+        .iter()
+        .filter(|e| {
+            e.mode == CriticMode::Online
+                && e.result.config.controller == controller
+                && e.result.config.backend == backend
+                && (e.horizon_s - h).abs() < 1e-9
+        })
+        .filter_map(|e| e.result.critic.as_ref())
+        .collect();
+    let first = eps.first()?;
+    let mut theta = vec![0.0; first.theta.len()];
+    for s in &eps {
+        for (t, v) in theta.iter_mut().zip(&s.theta) {
+            *t += v / eps.len() as f64;
+        }
+    }
+    Some(Critic {
+        features: first.features,
+        theta,
+    })
+}
+
 /// Options of a run.
 #[derive(Clone, Debug)]
 pub struct RunOptions {
@@ -580,8 +611,21 @@ pub struct RunData {
     pub counts: RunCounts,
 }
 
+/// Removes temporary files a killed run left in `dir` (`write_atomic` names them `.tmp…`).
+fn remove_stale_temporaries(dir: &Path) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(".tmp") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 /// Runs the experiment (resuming from the episode files in `opts.out`).
 pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, InputError> {
+    remove_stale_temporaries(&opts.out.join("episodes"));
+    remove_stale_temporaries(&opts.out);
     let (p1, mut p2) = plan(c, &opts.origin)?;
     let replay_units = c
         .replay
@@ -643,7 +687,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, InputErro
                     gamma: c.gamma,
                     profile: c.profile,
                     goal,
-                    critic: None,
+                    critic: learned_critic(&episodes, controller, h, c.backends[0]),
                     prepare: Default::default(),
                     max_steps: None,
                     settings: c.backends.iter().map(|&k| c.backend_settings(k)).collect(),

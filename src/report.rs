@@ -287,6 +287,18 @@ pub fn environment(jobs: usize) -> Environment {
         .ok()
         .filter(|o| o.status.success())
         .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .map(|c| {
+            let dirty = std::process::Command::new("git")
+                .args(["status", "--porcelain", "--untracked-files=no"])
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .output()
+                .is_ok_and(|o| !o.stdout.is_empty());
+            if dirty {
+                format!("{c}-dirty")
+            } else {
+                c
+            }
+        })
         .unwrap_or_else(|| "unknown".into());
     let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
         .ok()

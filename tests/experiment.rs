@@ -1,0 +1,266 @@
+//! `mpcrl run`: the report validates against reports/schema.json; a killed run resumes.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+fn mpcrl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn schema() -> jsonschema::Validator {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("reports/schema.json"))
+            .unwrap();
+    jsonschema::validator_for(&serde_json::from_str(&text).unwrap()).unwrap()
+}
+
+fn validate(report: &Value) {
+    let v = schema();
+    let errors: Vec<String> = v
+        .iter_errors(report)
+        .map(|e| format!("{} at {}", e, e.instance_path))
+        .collect();
+    assert!(
+        errors.is_empty(),
+        "report does not match reports/schema.json:\n{}",
+        errors.join("\n")
+    );
+}
+
+const SMALL: &str = r#"
+name = "small"
+controllers = ["mpc", "sql"]
+backends = ["sqp", "nelder-mead"]
+horizons_s = [0.2, 1.2]
+pred_step = 0.1
+dt = 0.1
+duration = 3.0
+goal = [0.0, 0.0, 0.0]
+starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]
+runs = 2
+seed = 0
+noise_std = [0.005, 0.01]
+actuator_lag = 0.05
+weights = [1.0, 10.0, 1.0, 0.0, 0.0]
+gamma = 1.0
+profile = "paper"
+critic_buffer = 10
+critic_features = "quadratic"
+critic_ridge = 100.0
+pretrained_backends = ["sqp"]
+probe_every = 10
+[nelder-mead]
+max_evals = 300
+[replay]
+dataset = "default"
+goal = [0.0, 0.0, 0.0]
+controllers = ["sql"]
+horizons_s = [0.2]
+"#;
+
+#[test]
+fn a_run_writes_a_report_that_matches_the_schema() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("small.toml");
+    std::fs::write(&cfg, SMALL).unwrap();
+    let out = dir.path().join("out");
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    validate(&report);
+    // 2 controllers × 2 backends × 2 horizons × 2 starts × 2 runs + SQL pre-trained on sqp (2 × 2 × 2) + 4 warm-ups
+    assert_eq!(report["episodes"]["total"], 32 + 8 + 4);
+    // Nelder–Mead at N = 12 with a 300-evaluation cap: the capped solves are reported as such
+    let nm = report["groups"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|g| g["backend"] == "nelder-mead" && g["horizon_steps"] == 12)
+        .unwrap();
+    assert!(
+        nm["status_counts"]["evaluation-limit"].as_u64().unwrap() > 0,
+        "{}",
+        nm["status_counts"]
+    );
+    for f in [
+        "distance.svg",
+        "orientation.svg",
+        "accumulated_cost.svg",
+        "trajectories.svg",
+        "latency_histogram.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join("figures").join(f)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{f}");
+    }
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("| 1.2 s (N=12) | sql | pretrained | sqp |"),
+        "{md}"
+    );
+    // summarize and compare read it back
+    let s = mpcrl(&["report", "summarize", out.to_str().unwrap()]);
+    assert!(s.status.success() && String::from_utf8_lossy(&s.stdout).contains("## Report `small`"));
+    let c = mpcrl(&[
+        "report",
+        "compare",
+        out.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--fail-on-regression",
+    ]);
+    assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    assert!(String::from_utf8_lossy(&c.stdout)
+        .contains("| 1.00 | 1.00 | 1.00 | +0.0000 | +0.00 | none |"));
+    // a bad experiment file names the field
+    std::fs::write(&cfg, SMALL.replace("runs = 2", "runs = 0")).unwrap();
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("`runs`"));
+}
+
+#[test]
+fn the_reference_report_matches_the_schema() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("reports/reference/report.json");
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    validate(&report);
+    assert_eq!(report["name"], "paper");
+}
+
+#[test]
+fn a_killed_run_leaves_whole_files_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("k.toml");
+    let text = SMALL.replace("duration = 3.0", "duration = 6.0").replace(
+        "backends = [\"sqp\", \"nelder-mead\"]",
+        "backends = [\"sqp\", \"lbfgs\"]",
+    );
+    std::fs::write(&cfg, &text).unwrap();
+    let out = dir.path().join("out");
+    let episodes = out.join("episodes");
+    let args = [
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+    ];
+    let count = |p: &Path| {
+        std::fs::read_dir(p).map_or(0, |d| {
+            d.flatten()
+                .filter(|e| e.file_name().to_string_lossy().ends_with(".json"))
+                .count()
+        })
+    };
+    let mut kills = 0;
+    for target in [3, 9, 15, 22, 30] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        while count(&episodes) < target && t0.elapsed() < Duration::from_secs(60) {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap();
+            kills += 1;
+        }
+        child.wait().unwrap();
+        // every episode file present is whole
+        for e in std::fs::read_dir(&episodes).unwrap().flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            if name.ends_with(".json") {
+                let v: Value = serde_json::from_str(&std::fs::read_to_string(e.path()).unwrap())
+                    .unwrap_or_else(|err| panic!("{name}: {err}"));
+                assert!(v["result"]["records"].is_array());
+            }
+        }
+        assert!(
+            !out.join("report.json").exists() || kills == 0,
+            "no report before the run finished"
+        );
+    }
+    assert!(
+        kills >= 3,
+        "the run finished too fast to be killed ({kills} kills)"
+    );
+    let before = count(&episodes);
+    let o = mpcrl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    validate(&report);
+    let total = report["episodes"]["total"].as_u64().unwrap() as usize;
+    assert_eq!(
+        report["episodes"]["reused"].as_u64().unwrap() as usize,
+        before,
+        "finished episodes were redone"
+    );
+    assert_eq!(
+        report["episodes"]["computed"].as_u64().unwrap() as usize,
+        total - before
+    );
+    assert!(std::fs::read_dir(&episodes)
+        .unwrap()
+        .flatten()
+        .all(|e| !e.file_name().to_string_lossy().starts_with(".tmp")));
+    // the resumed report equals an uninterrupted run's, timing fields aside
+    let fresh = dir.path().join("fresh");
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        fresh.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success());
+    let other: Value =
+        serde_json::from_str(&std::fs::read_to_string(fresh.join("report.json")).unwrap()).unwrap();
+    let costs = |r: &Value| {
+        r["groups"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| {
+                (
+                    g["accumulated_cost"].clone(),
+                    g["status_counts"].clone(),
+                    g["final_distance"].clone(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(costs(&report), costs(&other));
+}
