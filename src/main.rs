@@ -492,7 +492,10 @@ fn run_episode(args: &EpisodeArgs) -> Result<()> {
         None => (RawEpisode::default(), "command line".to_string()),
     };
     let cfg = base.overlay(args.raw()).validate(&origin)?;
-    let res = episode::run(&cfg)?;
+    let pb = spinner("episode");
+    let res = episode::run(&cfg);
+    pb.finish_and_clear();
+    let res = res?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&res)?);
     } else {
@@ -633,6 +636,18 @@ fn compare(a: &Path, b: &Path, fail: bool) -> Result<()> {
         anyhow::bail!("{regressions} group(s) regressed (new failures or missing)");
     }
     Ok(())
+}
+
+/// A spinner with elapsed time on stderr (drawn only on a terminal) for work that may take long.
+fn spinner(msg: &str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+            .expect("static template"),
+    );
+    pb.set_message(msg.to_string());
+    pb.enable_steady_tick(std::time::Duration::from_millis(200));
+    pb
 }
 
 fn positive_arg(name: &str, v: f64) -> Result<f64> {
@@ -805,7 +820,10 @@ fn replay(a: &ReplayArgs) -> Result<()> {
         max_steps: a.max_steps,
         settings: Vec::new(),
     };
-    let res = mpcrl::replay::run(&a.dataset, &cfg)?;
+    let pb = spinner("replaying");
+    let res = mpcrl::replay::run(&a.dataset, &cfg);
+    pb.finish_and_clear();
+    let res = res?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&res)?);
     } else {
@@ -901,7 +919,14 @@ fn fit(a: &FitArgs) -> Result<()> {
     let opts = a.read.options()?;
     let mut transitions = Vec::new();
     let (mut sources, mut from) = (Vec::new(), Vec::new());
-    for path in expand(&a.dataset)? {
+    let paths = expand(&a.dataset)?;
+    let pb = indicatif::ProgressBar::new(paths.len() as u64);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed} [{bar:30}] {pos}/{len} recordings")
+            .expect("static template"),
+    );
+    for path in paths {
+        pb.inc(1);
         let prep = prepare(&path, &opts, dt)?;
         for seg in &prep.segments {
             let goal = match a.goal {
@@ -914,6 +939,7 @@ fn fit(a: &FitArgs) -> Result<()> {
         }
         sources.push(prep.raw.source.clone());
     }
+    pb.finish_and_clear();
     let fit = mpcrl::critic::fit_offline(&transitions, a.features, &weights, a.gamma, ridge, a.max_sweeps)
         .ok_or_else(|| anyhow::anyhow!("the critic fit failed (no transitions, or a singular or diverging least-squares problem)"))?;
     from.sort();
