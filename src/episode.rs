@@ -13,7 +13,9 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
-use mpcrl_solvers::{make_backend, BackendKind, BackendSettings};
+use mpcrl_solvers::{
+    make_backend, BackendKind, BackendSettings, FaultInjector, Faults, SolveStatus,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::actor::{ActorProblem, ActorSpec, Controller};
@@ -82,6 +84,13 @@ pub struct RawEpisode {
     /// A critic file (`mpcrl critic fit`) with the initial weights; overrides `critic_init` and
     /// `critic_features`.
     pub critic: Option<String>,
+    /// Wall-time limit of each actor solve [s] (default none): the backend returns its best
+    /// iterate with status `deadline` when it is reached.
+    pub deadline: Option<f64>,
+    /// Largest |ϑᵢ| a critic update may produce before it is rejected (default 1e6).
+    pub critic_max_weight: Option<f64>,
+    /// Faults injected into the backend's results (testing the runner).
+    pub faults: Option<Faults>,
 }
 
 impl RawEpisode {
@@ -123,6 +132,9 @@ impl RawEpisode {
             critic_features,
             critic_period,
             critic_ridge,
+            deadline,
+            critic_max_weight,
+            faults,
             critic_init,
             critic
         )
@@ -204,6 +216,23 @@ impl RawEpisode {
             ),
             None => None,
         };
+        let deadline_s = match self.deadline {
+            None => None,
+            Some(d) => Some(problem::positive(origin, "deadline", Some(d))?),
+        };
+        let critic_max_weight = problem::positive(
+            origin,
+            "critic_max_weight",
+            Some(self.critic_max_weight.unwrap_or(1e6)),
+        )?;
+        if let Some(f) = &self.faults {
+            if !(f.slow_s.is_finite() && f.slow_s >= 0.0 && f.slow_s <= 60.0) {
+                return Err(err(
+                    "faults.slow_s",
+                    format!("must lie in [0, 60], got {}", f.slow_s),
+                ));
+            }
+        }
         let critic_ridge = problem::positive(
             origin,
             "critic_ridge",
@@ -237,6 +266,9 @@ impl RawEpisode {
             critic_file: self.critic.clone(),
             critic_initial: critic_file,
             backend_settings: None,
+            deadline_s,
+            critic_max_weight,
+            faults: self.faults.clone().filter(Faults::any),
         })
     }
 }
@@ -291,6 +323,19 @@ pub struct EpisodeConfig {
     /// Backend settings (None: the backend's defaults).
     #[serde(default)]
     pub backend_settings: Option<BackendSettings>,
+    /// Wall-time limit of each actor solve [s].
+    #[serde(default)]
+    pub deadline_s: Option<f64>,
+    /// Largest accepted |ϑᵢ| of a critic update.
+    #[serde(default = "default_max_weight")]
+    pub critic_max_weight: f64,
+    /// Injected faults.
+    #[serde(default)]
+    pub faults: Option<Faults>,
+}
+
+fn default_max_weight() -> f64 {
+    1e6
 }
 
 /// One control step.
@@ -369,8 +414,31 @@ pub fn run(cfg: &EpisodeConfig) -> Result<EpisodeResult, InputError> {
     run_on(cfg, &mut plant)
 }
 
-/// Runs an episode of `cfg` on any plant.
+/// Runs an episode of `cfg` on any plant, keeping every step in the result.
 pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResult, InputError> {
+    run_inner(cfg, plant, None)
+}
+
+/// A consumer of streamed step records.
+pub type RecordSink<'a> = &'a mut dyn FnMut(&StepRecord) -> std::io::Result<()>;
+
+/// Runs an episode on the model plant, handing every step to `sink` instead of keeping it: memory
+/// stays the same however long the episode (latency percentiles then come from a fixed-size
+/// log histogram, within 1.2 %; the maximum is exact). `records` of the result is empty.
+pub fn run_streaming(
+    cfg: &EpisodeConfig,
+    sink: RecordSink<'_>,
+) -> Result<EpisodeResult, InputError> {
+    let mut plant = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
+    run_inner(cfg, &mut plant, Some(sink))
+}
+
+fn run_inner(
+    cfg: &EpisodeConfig,
+    plant: &mut dyn Plant,
+    mut sink: Option<RecordSink<'_>>,
+) -> Result<EpisodeResult, InputError> {
+    let streaming = sink.is_some();
     let limits = cfg.profile.limits();
     let n = cfg.horizon_steps;
     let mut critic = cfg.controller.uses_critic().then(|| {
@@ -386,7 +454,7 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
                 buffer: cfg.critic_buffer,
                 gamma: cfg.gamma,
                 ridge: cfg.critic_ridge,
-                max_weight: 1e6,
+                max_weight: cfg.critic_max_weight,
             },
             cfg.weights,
             theta,
@@ -411,11 +479,16 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
     };
     let mut backend = make_backend(&settings)
         .map_err(|e| InputError::field("episode", "backend", e.to_string()))?;
+    if let Some(f) = cfg.faults.clone() {
+        backend = Box::new(FaultInjector::new(backend, f));
+    }
+    backend.set_time_limit(cfg.deadline_s.map(std::time::Duration::from_secs_f64));
     let mut prev = vec![0.0; 2 * n];
     let mut warm = vec![0.0; 2 * n];
     let mut sol = vec![0.0; 2 * n];
-    let mut records = Vec::with_capacity(cfg.steps);
-    let mut times = Vec::with_capacity(cfg.steps);
+    let mut records = Vec::with_capacity(if streaming { 0 } else { cfg.steps });
+    let mut times = Vec::with_capacity(if streaming { 0 } else { cfg.steps });
+    let mut sketch = crate::stats::LatencySketch::default();
     let mut status_counts = BTreeMap::new();
     let (mut fallbacks, mut acc) = (0u64, 0.0);
     for k in 0..cfg.steps {
@@ -435,15 +508,20 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
         let t0 = Instant::now();
         let outcome = backend.solve(&problem, &warm, &mut sol);
         let elapsed = t0.elapsed().as_secs_f64();
-        times.push(elapsed);
+        if streaming {
+            sketch.add(elapsed);
+        } else {
+            times.push(elapsed);
+        }
         let (status, objective, iterations) = match &outcome {
             Ok(st) => (st.status.label().to_string(), st.objective, st.iterations),
             Err(e) => (format!("error: {e}"), f64::NAN, 0),
         };
         *status_counts.entry(status.clone()).or_insert(0) += 1;
         let proposed = [sol[0], sol[1]];
-        let usable =
-            outcome.is_ok() && limits.admits(proposed) && sol.iter().all(|v| v.is_finite());
+        // never sent to the plant: a failed, non-finite or out-of-bounds solution
+        let failed = !matches!(&outcome, Ok(st) if !matches!(st.status, SolveStatus::Failed(_)));
+        let usable = !failed && limits.admits(proposed) && sol.iter().all(|v| v.is_finite());
         let action = if usable {
             prev.copy_from_slice(&sol);
             proposed
@@ -459,7 +537,7 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
             c.push(chi(seen, action));
         }
         plant.apply(action, cfg.dt);
-        records.push(StepRecord {
+        let record = StepRecord {
             t: k as f64 * cfg.dt,
             state: truth,
             action,
@@ -470,7 +548,14 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
             iterations,
             fallback: !usable,
             td_rms,
-        });
+        };
+        match sink.as_mut() {
+            Some(f) => f(&record).map_err(|source| InputError::Io {
+                path: "step records".into(),
+                source,
+            })?,
+            None => records.push(record),
+        }
     }
     let final_state = to_goal_frame(plant.pose(), cfg.goal);
     Ok(EpisodeResult {
@@ -481,7 +566,11 @@ pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResul
         final_distance: final_state[0].hypot(final_state[1]),
         final_heading_error: final_state[2].abs(),
         steps: cfg.steps,
-        latency_s: Latency::of(&times),
+        latency_s: if streaming {
+            sketch.latency()
+        } else {
+            Latency::of(&times)
+        },
         status_counts,
         fallbacks,
         critic: critic.map(|c| CriticSummary {

@@ -101,6 +101,15 @@ pub struct ExperimentConfig {
     /// Replay section.
     #[serde(default)]
     pub replay: Option<ReplaySection>,
+    /// Wall-time limit of each actor solve [s] (default none).
+    #[serde(default)]
+    pub deadline: Option<f64>,
+    /// Largest accepted |ϑᵢ| of a critic update (default 1e6).
+    #[serde(default)]
+    pub critic_max_weight: Option<f64>,
+    /// Faults injected into every backend's results (for testing the harness).
+    #[serde(default)]
+    pub faults: Option<mpcrl_solvers::Faults>,
 }
 
 impl ExperimentConfig {
@@ -211,6 +220,9 @@ impl ExperimentConfig {
             critic_buffer: Some(self.critic_buffer),
             critic_features: Some(self.critic_features),
             critic_ridge: Some(self.critic_ridge),
+            deadline: self.deadline,
+            critic_max_weight: self.critic_max_weight,
+            faults: self.faults.clone(),
             ..RawEpisode::default()
         }
     }

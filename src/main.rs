@@ -369,6 +369,12 @@ struct EpisodeArgs {
     /// Critic file from `mpcrl critic fit` (initial weights; overrides --critic-init).
     #[arg(long)]
     critic: Option<PathBuf>,
+    /// Wall-time limit of each actor solve [s]: the best iterate so far is used, status `deadline`.
+    #[arg(long, allow_hyphen_values = true)]
+    deadline: Option<f64>,
+    /// Stream the per-step records to FILE (JSON Lines) instead of keeping them in memory.
+    #[arg(long)]
+    records: Option<PathBuf>,
     /// Print JSON (with the per-step records).
     #[arg(long)]
     json: bool,
@@ -398,6 +404,9 @@ impl EpisodeArgs {
             critic_ridge: self.critic_ridge,
             critic_init: self.critic_init,
             critic: self.critic.as_ref().map(|p| p.display().to_string()),
+            deadline: self.deadline,
+            critic_max_weight: None,
+            faults: None,
         }
     }
 }
@@ -486,6 +495,28 @@ fn solve(args: &SolveArgs) -> Result<()> {
     Ok(())
 }
 
+/// Runs a streamed episode, writing JSON Lines to a temporary file renamed to `path` at the end.
+fn stream_episode(cfg: &episode::EpisodeConfig, path: &Path) -> Result<episode::EpisodeResult> {
+    use std::io::Write;
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = tempfile::NamedTempFile::new_in(dir).with_context(|| path.display().to_string())?;
+    let mut w = std::io::BufWriter::new(tmp);
+    let mut sink = |r: &episode::StepRecord| -> std::io::Result<()> {
+        serde_json::to_writer(&mut w, r)?;
+        w.write_all(b"\n")
+    };
+    let res = episode::run_streaming(cfg, &mut sink)?;
+    let tmp = w
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.error()))?;
+    tmp.persist(path)
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.error))?;
+    Ok(res)
+}
+
 fn run_episode(args: &EpisodeArgs) -> Result<()> {
     let (base, origin) = match &args.config {
         Some(path) => (RawEpisode::load(path)?, path.display().to_string()),
@@ -493,7 +524,10 @@ fn run_episode(args: &EpisodeArgs) -> Result<()> {
     };
     let cfg = base.overlay(args.raw()).validate(&origin)?;
     let pb = spinner("episode");
-    let res = episode::run(&cfg);
+    let res = match &args.records {
+        None => episode::run(&cfg).map_err(anyhow::Error::from),
+        Some(path) => stream_episode(&cfg, path),
+    };
     pb.finish_and_clear();
     let res = res?;
     if args.json {

@@ -62,3 +62,70 @@ mod tests {
         assert!(quantile(&[], 0.5).is_nan());
     }
 }
+
+/// Fixed-memory latency summary for streamed episodes: a log-spaced histogram (200 bins per
+/// decade from 1e-8 s to 100 s, so quantiles within 1.2 %) and the exact maximum.
+#[derive(Clone, Debug)]
+pub struct LatencySketch {
+    bins: Vec<u64>,
+    n: u64,
+    max: f64,
+}
+
+impl Default for LatencySketch {
+    fn default() -> Self {
+        LatencySketch {
+            bins: vec![0; Self::BINS],
+            n: 0,
+            max: f64::NAN,
+        }
+    }
+}
+
+impl LatencySketch {
+    const PER_DECADE: f64 = 200.0;
+    const LO: f64 = -8.0;
+    const BINS: usize = 2000;
+
+    /// Adds one time [s].
+    pub fn add(&mut self, t: f64) {
+        let k = ((t.max(1e-12).log10() - Self::LO) * Self::PER_DECADE)
+            .floor()
+            .clamp(0.0, (Self::BINS - 1) as f64) as usize;
+        self.bins[k] += 1;
+        self.n += 1;
+        self.max = if self.max.is_nan() {
+            t
+        } else {
+            self.max.max(t)
+        };
+    }
+
+    fn quantile(&self, q: f64) -> f64 {
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        let target = (q * (self.n - 1) as f64).round() as u64;
+        let mut seen = 0;
+        for (k, &c) in self.bins.iter().enumerate() {
+            seen += c;
+            if seen > target {
+                // geometric centre of the bin
+                return 10f64
+                    .powf(Self::LO + (k as f64 + 0.5) / Self::PER_DECADE)
+                    .min(self.max);
+            }
+        }
+        self.max
+    }
+
+    /// The summary.
+    pub fn latency(&self) -> Latency {
+        Latency {
+            median: self.quantile(0.5),
+            p95: self.quantile(0.95),
+            p99: self.quantile(0.99),
+            max: self.max,
+        }
+    }
+}

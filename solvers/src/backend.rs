@@ -96,6 +96,8 @@ pub enum SolveStatus {
     IterationLimit,
     /// The evaluation cap was reached first.
     EvaluationLimit,
+    /// The time limit (deadline) was reached first; the best iterate so far is returned.
+    Deadline,
     /// The method failed; the best point seen is returned.
     Failed(FailReason),
 }
@@ -107,6 +109,7 @@ impl SolveStatus {
             SolveStatus::Converged => "converged",
             SolveStatus::IterationLimit => "iteration-limit",
             SolveStatus::EvaluationLimit => "evaluation-limit",
+            SolveStatus::Deadline => "deadline",
             SolveStatus::Failed(_) => "failed",
         }
     }
@@ -222,6 +225,9 @@ pub trait Backend {
         x0: &[f64],
         x: &mut [f64],
     ) -> Result<SolveStats, SolverError>;
+    /// Bounds the wall time of each later solve (None: no limit). A solve that reaches it stops
+    /// with [`SolveStatus::Deadline`] and returns its best iterate, within the bounds.
+    fn set_time_limit(&mut self, limit: Option<std::time::Duration>);
 }
 
 /// Typed settings of any backend.

@@ -213,6 +213,7 @@ pub struct Lbfgs {
     settings: LbfgsSettings,
     maps: Vec<Map>,
     grad: Vec<f64>,
+    time_limit: Option<std::time::Duration>,
 }
 
 impl Lbfgs {
@@ -223,6 +224,7 @@ impl Lbfgs {
             settings,
             maps: Vec::new(),
             grad: Vec::new(),
+            time_limit: None,
         })
     }
     /// The settings in use.
@@ -234,6 +236,10 @@ impl Lbfgs {
 impl Backend for Lbfgs {
     fn kind(&self) -> BackendKind {
         BackendKind::Lbfgs
+    }
+
+    fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
+        self.time_limit = limit;
     }
 
     fn bounds_handling(&self) -> &'static str {
@@ -292,10 +298,13 @@ impl Backend for Lbfgs {
                 field: "tol_grad",
                 reason: e.to_string(),
             })?;
-        let outcome = Executor::new(&problem, solver)
+        let mut exec = Executor::new(&problem, solver)
             .configure(|state| state.param(z0).max_iters(set.max_iter))
-            .timer(false)
-            .run();
+            .timer(false);
+        if let Some(l) = self.time_limit {
+            exec = exec.timeout(l);
+        }
+        let outcome = exec.run();
 
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
         match outcome {
@@ -305,6 +314,7 @@ impl Backend for Lbfgs {
                 stats.status = match state.get_termination_reason() {
                     Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
                     Some(TerminationReason::MaxItersReached) => SolveStatus::IterationLimit,
+                    Some(TerminationReason::Timeout) => SolveStatus::Deadline,
                     Some(other) => {
                         SolveStatus::Failed(FailReason::Library(other.text().to_string()))
                     }

@@ -17,6 +17,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod backend;
+mod fault;
 mod lbfgs;
 mod nelder_mead;
 mod nlp;
@@ -26,6 +27,7 @@ pub use backend::{
     check_problem, make_backend, Backend, BackendKind, BackendSettings, FailReason, SolveStats,
     SolveStatus, SolverError,
 };
+pub use fault::{FaultInjector, Faults};
 pub use lbfgs::{Lbfgs, LbfgsSettings};
 pub use nelder_mead::{NelderMead, NelderMeadSettings};
 pub use nlp::{projected_gradient_norm, Nlp};

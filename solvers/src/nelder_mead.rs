@@ -124,6 +124,7 @@ impl CostFunction for &Penalised<'_> {
 pub struct NelderMead {
     settings: NelderMeadSettings,
     grad: Vec<f64>,
+    time_limit: Option<std::time::Duration>,
 }
 
 impl NelderMead {
@@ -133,6 +134,7 @@ impl NelderMead {
         Ok(NelderMead {
             settings,
             grad: Vec::new(),
+            time_limit: None,
         })
     }
     /// The settings in use.
@@ -170,6 +172,10 @@ impl Backend for NelderMead {
         BackendKind::NelderMead
     }
 
+    fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
+        self.time_limit = limit;
+    }
+
     fn bounds_handling(&self) -> &'static str {
         "projected: f(P(x)) + 1e3·‖x − P(x)‖² outside the box; best projected point returned"
     }
@@ -201,6 +207,7 @@ impl Backend for NelderMead {
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
         let mut centre = start;
         let mut last_best = f64::INFINITY;
+        let started = std::time::Instant::now();
         for round in 0..=set.restarts {
             // argmin evaluates the whole simplex in `init` and cannot stop there: start a round
             // only when the cap leaves room for it
@@ -214,15 +221,24 @@ impl Backend for NelderMead {
                     field: "sd_tol",
                     reason: e.to_string(),
                 })?;
-            let outcome = Executor::new(&problem, solver)
+            let mut exec = Executor::new(&problem, solver)
                 .configure(|state| state.max_iters(u64::MAX))
-                .timer(false)
-                .run();
+                .timer(false);
+            if let Some(l) = self.time_limit {
+                let left = l.saturating_sub(started.elapsed());
+                if left.is_zero() {
+                    stats.status = SolveStatus::Deadline;
+                    break;
+                }
+                exec = exec.timeout(left);
+            }
+            let outcome = exec.run();
             match outcome {
                 Ok(res) => {
                     stats.iterations += res.state().get_iter();
                     stats.status = match res.state().get_termination_reason() {
                         Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
+                        Some(TerminationReason::Timeout) => SolveStatus::Deadline,
                         Some(other) => {
                             SolveStatus::Failed(FailReason::Library(other.text().to_string()))
                         }
@@ -241,8 +257,8 @@ impl Backend for NelderMead {
                 }
             }
             let best = problem.best_f.get();
-            // stop restarting once a round no longer improves the objective
-            if round > 0 && best >= last_best - sd_tol {
+            // stop restarting at the deadline, or once a round no longer improves the objective
+            if stats.status == SolveStatus::Deadline || (round > 0 && best >= last_best - sd_tol) {
                 break;
             }
             last_best = best;

@@ -136,6 +136,7 @@ struct Workspace {
     y: Vec<f64>,
     bs: Vec<f64>,
     free: Vec<usize>,
+    timed: bool,
 }
 
 impl Workspace {
@@ -155,6 +156,7 @@ impl Workspace {
             y: vec![0.0; n],
             bs: vec![0.0; n],
             free: Vec::with_capacity(n),
+            timed: false,
         }
     }
 }
@@ -163,13 +165,18 @@ impl Workspace {
 pub struct Sqp {
     settings: SqpSettings,
     ws: Option<Workspace>,
+    time_limit: Option<std::time::Duration>,
 }
 
 impl Sqp {
     /// Creates the backend after validating `settings`.
     pub fn new(settings: SqpSettings) -> Result<Self, SolverError> {
         settings.validate()?;
-        Ok(Sqp { settings, ws: None })
+        Ok(Sqp {
+            settings,
+            ws: None,
+            time_limit: None,
+        })
     }
 
     /// The settings in use.
@@ -328,6 +335,10 @@ impl Backend for Sqp {
         BackendKind::Sqp
     }
 
+    fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
+        self.time_limit = limit;
+    }
+
     fn bounds_handling(&self) -> &'static str {
         "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds"
     }
@@ -371,7 +382,14 @@ impl Backend for Sqp {
             }
         }
 
+        let started = std::time::Instant::now();
+        let limit = self.time_limit;
         for _ in 0..set.max_iter {
+            // the iterate is feasible and the best so far (each step decreases f)
+            if limit.is_some_and(|l| started.elapsed() >= l) {
+                stats.status = SolveStatus::Deadline;
+                break;
+            }
             if !f.is_finite() || ws.g.iter().any(|v| !v.is_finite()) {
                 stats.status = SolveStatus::Failed(FailReason::NonFinite);
                 break;
@@ -436,9 +454,25 @@ impl Backend for Sqp {
                 }
             }
             let qp = ws.qp.as_mut().expect("QP solver just built");
+            if let Some(l) = limit {
+                let mut s = clarabel_settings(set);
+                s.time_limit = l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6);
+                if qp.update_settings(s).is_err() {
+                    stats.status =
+                        SolveStatus::Failed(FailReason::QpSolver("time limit not accepted".into()));
+                    break;
+                }
+            } else if ws.timed {
+                let _ = qp.update_settings(clarabel_settings(set));
+            }
+            ws.timed = limit.is_some();
             qp.solve();
             stats.qp_solves += 1;
             let qs = qp.solution.status;
+            if qs == SolverStatus::MaxTime {
+                stats.status = SolveStatus::Deadline;
+                break;
+            }
             if !matches!(
                 qs,
                 SolverStatus::Solved

@@ -1,0 +1,93 @@
+//! A fault-injecting wrapper around any backend, for testing what runs on top of backends.
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::{Backend, BackendKind, FailReason, SolveStats, SolveStatus, SolverError};
+use crate::nlp::Nlp;
+
+/// Faults to inject, each on every k-th solve (k ≥ 1; 0 disables it). Solves are counted from 1.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Faults {
+    /// Report a failure (status `failed`) on every k-th solve.
+    pub fail_every: u64,
+    /// Return NaN actions and objective on every k-th solve.
+    pub nan_every: u64,
+    /// Return an action beyond the upper bound on every k-th solve.
+    pub out_of_bounds_every: u64,
+    /// Sleep `slow_s` seconds after every k-th solve (exceeding a deadline).
+    pub slow_every: u64,
+    /// The extra time of a slow solve [s].
+    pub slow_s: f64,
+}
+
+impl Faults {
+    /// Whether any fault is enabled.
+    pub fn any(&self) -> bool {
+        self.fail_every + self.nan_every + self.out_of_bounds_every + self.slow_every > 0
+    }
+}
+
+/// Wraps a backend and corrupts some of its results as `faults` says.
+pub struct FaultInjector {
+    inner: Box<dyn Backend + Send>,
+    faults: Faults,
+    calls: u64,
+}
+
+impl FaultInjector {
+    /// Wraps `inner`.
+    pub fn new(inner: Box<dyn Backend + Send>, faults: Faults) -> Self {
+        FaultInjector {
+            inner,
+            faults,
+            calls: 0,
+        }
+    }
+}
+
+fn hits(every: u64, call: u64) -> bool {
+    every > 0 && call % every == 0
+}
+
+impl Backend for FaultInjector {
+    fn kind(&self) -> BackendKind {
+        self.inner.kind()
+    }
+
+    fn bounds_handling(&self) -> &'static str {
+        self.inner.bounds_handling()
+    }
+
+    fn set_time_limit(&mut self, limit: Option<Duration>) {
+        self.inner.set_time_limit(limit);
+    }
+
+    fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        x0: &[f64],
+        x: &mut [f64],
+    ) -> Result<SolveStats, SolverError> {
+        self.calls += 1;
+        let k = self.calls;
+        let mut st = self.inner.solve(nlp, x0, x)?;
+        let f = &self.faults;
+        if hits(f.fail_every, k) {
+            st.status = SolveStatus::Failed(FailReason::Library("injected failure".into()));
+        }
+        if hits(f.nan_every, k) {
+            x.iter_mut().for_each(|v| *v = f64::NAN);
+            st.objective = f64::NAN;
+        }
+        if hits(f.out_of_bounds_every, k) && !x.is_empty() {
+            x[0] = nlp.upper()[0].abs() * 10.0 + 1.0;
+        }
+        if hits(f.slow_every, k) && f.slow_s > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(f.slow_s));
+        }
+        Ok(st)
+    }
+}
