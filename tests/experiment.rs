@@ -264,3 +264,76 @@ fn a_killed_run_leaves_whole_files_and_resumes() {
     };
     assert_eq!(costs(&report), costs(&other));
 }
+
+/// Removes the fields that measure time (and the job count that changes them).
+fn strip_timing(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            for k in [
+                "latency_s",
+                "solve_time_s",
+                "created",
+                "jobs",
+                "timing_note",
+                "deadline_misses",
+            ] {
+                m.remove(k);
+            }
+            m.values_mut().for_each(strip_timing);
+        }
+        Value::Array(a) => a.iter_mut().for_each(strip_timing),
+        _ => {}
+    }
+}
+
+#[test]
+fn the_same_config_and_seed_give_the_same_report_but_for_timing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("d.toml");
+    std::fs::write(&cfg, SMALL.replace("duration = 3.0", "duration = 2.0")).unwrap();
+    let mut texts = Vec::new();
+    for (name, jobs) in [("a", "1"), ("b", "2")] {
+        let out = dir.path().join(name);
+        let o = mpcrl(&[
+            "run",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--jobs",
+            jobs,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut v: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        strip_timing(&mut v);
+        texts.push(serde_json::to_string_pretty(&v).unwrap());
+        // and every episode file
+        let mut eps: Vec<_> = std::fs::read_dir(out.join("episodes"))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        eps.sort();
+        for e in eps {
+            let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&e).unwrap()).unwrap();
+            strip_timing(&mut v);
+            texts.push(format!(
+                "{}\n{}",
+                e.file_name().unwrap().to_string_lossy(),
+                serde_json::to_string(&v).unwrap()
+            ));
+        }
+    }
+    let half = texts.len() / 2;
+    assert_eq!(texts.len() % 2, 0);
+    for i in 0..half {
+        assert!(
+            texts[i] == texts[half + i],
+            "differs beyond timing: {}",
+            &texts[i][..texts[i].len().min(80)]
+        );
+    }
+}
