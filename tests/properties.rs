@@ -1,4 +1,5 @@
 //! Property tests: the goal frame, the gradient, and every backend on random box-bounded problems.
+#![allow(clippy::needless_range_loop)]
 
 use std::f64::consts::PI;
 
