@@ -98,6 +98,9 @@ pub struct ExperimentConfig {
     /// Nelder–Mead settings.
     #[serde(default, rename = "nelder-mead")]
     pub nelder_mead: Option<NelderMeadSettings>,
+    /// PANOC settings.
+    #[serde(default)]
+    pub panoc: Option<mpcrl_solvers::PanocSettings>,
     /// Replay section.
     #[serde(default)]
     pub replay: Option<ReplaySection>,
@@ -166,6 +169,7 @@ impl ExperimentConfig {
             &self.sqp.clone().map(BackendSettings::Sqp),
             &self.lbfgs.clone().map(BackendSettings::Lbfgs),
             &self.nelder_mead.clone().map(BackendSettings::NelderMead),
+            &self.panoc.clone().map(BackendSettings::Panoc),
         ]
         .into_iter()
         .flatten()
@@ -191,6 +195,7 @@ impl ExperimentConfig {
             BackendKind::NelderMead => {
                 BackendSettings::NelderMead(self.nelder_mead.clone().unwrap_or_default())
             }
+            BackendKind::Panoc => BackendSettings::Panoc(self.panoc.clone().unwrap_or_default()),
         }
     }
 

@@ -248,6 +248,7 @@ enum BackendArg {
     Sqp,
     Lbfgs,
     NelderMead,
+    Panoc,
 }
 
 impl From<BackendArg> for BackendKind {
@@ -256,6 +257,7 @@ impl From<BackendArg> for BackendKind {
             BackendArg::Sqp => BackendKind::Sqp,
             BackendArg::Lbfgs => BackendKind::Lbfgs,
             BackendArg::NelderMead => BackendKind::NelderMead,
+            BackendArg::Panoc => BackendKind::Panoc,
         }
     }
 }

@@ -151,7 +151,7 @@ fn the_reference_report_matches_the_schema() {
 fn a_killed_run_leaves_whole_files_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("k.toml");
-    let text = SMALL.replace("duration = 3.0", "duration = 6.0").replace(
+    let text = SMALL.replace("duration = 3.0", "duration = 10.0").replace(
         "backends = [\"sqp\", \"nelder-mead\"]",
         "backends = [\"sqp\", \"lbfgs\"]",
     );

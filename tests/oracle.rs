@@ -86,3 +86,8 @@ fn lbfgs_reaches_every_oracle_optimum() {
 fn nelder_mead_reaches_the_short_horizon_optima() {
     check(BackendKind::NelderMead, 1e-3, Some(2));
 }
+
+#[test]
+fn panoc_reaches_every_oracle_optimum() {
+    check(BackendKind::Panoc, 1e-6, None);
+}

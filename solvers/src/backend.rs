@@ -6,7 +6,9 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 
 use crate::nlp::{projected_gradient_norm, Nlp};
-use crate::{Lbfgs, LbfgsSettings, NelderMead, NelderMeadSettings, Sqp, SqpSettings};
+use crate::{
+    Lbfgs, LbfgsSettings, NelderMead, NelderMeadSettings, Panoc, PanocSettings, Sqp, SqpSettings,
+};
 
 /// Which backend to use. Strings appear only at the CLI and file boundary.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -18,14 +20,17 @@ pub enum BackendKind {
     Lbfgs,
     /// argmin Nelder–Mead with projection and a penalty.
     NelderMead,
+    /// OpEn's PANOC, the external peer.
+    Panoc,
 }
 
 impl BackendKind {
     /// Every backend, in a fixed order.
-    pub const ALL: [BackendKind; 3] = [
+    pub const ALL: [BackendKind; 4] = [
         BackendKind::Sqp,
         BackendKind::Lbfgs,
         BackendKind::NelderMead,
+        BackendKind::Panoc,
     ];
 
     /// The name used on the command line and in reports.
@@ -34,6 +39,7 @@ impl BackendKind {
             BackendKind::Sqp => "sqp",
             BackendKind::Lbfgs => "lbfgs",
             BackendKind::NelderMead => "nelder-mead",
+            BackendKind::Panoc => "panoc",
         }
     }
 }
@@ -51,7 +57,7 @@ impl FromStr for BackendKind {
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
-                format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead)")
+                format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead, panoc)")
             })
     }
 }
@@ -240,6 +246,8 @@ pub enum BackendSettings {
     Lbfgs(LbfgsSettings),
     /// Nelder–Mead settings.
     NelderMead(NelderMeadSettings),
+    /// PANOC settings.
+    Panoc(PanocSettings),
 }
 
 impl BackendSettings {
@@ -249,6 +257,7 @@ impl BackendSettings {
             BackendKind::Sqp => BackendSettings::Sqp(SqpSettings::default()),
             BackendKind::Lbfgs => BackendSettings::Lbfgs(LbfgsSettings::default()),
             BackendKind::NelderMead => BackendSettings::NelderMead(NelderMeadSettings::default()),
+            BackendKind::Panoc => BackendSettings::Panoc(PanocSettings::default()),
         }
     }
 
@@ -258,6 +267,7 @@ impl BackendSettings {
             BackendSettings::Sqp(_) => BackendKind::Sqp,
             BackendSettings::Lbfgs(_) => BackendKind::Lbfgs,
             BackendSettings::NelderMead(_) => BackendKind::NelderMead,
+            BackendSettings::Panoc(_) => BackendKind::Panoc,
         }
     }
 }
@@ -268,6 +278,7 @@ pub fn make_backend(settings: &BackendSettings) -> Result<Box<dyn Backend + Send
         BackendSettings::Sqp(s) => Box::new(Sqp::new(s.clone())?),
         BackendSettings::Lbfgs(s) => Box::new(Lbfgs::new(s.clone())?),
         BackendSettings::NelderMead(s) => Box::new(NelderMead::new(s.clone())?),
+        BackendSettings::Panoc(s) => Box::new(Panoc::new(s.clone())?),
     })
 }
 

@@ -9,6 +9,7 @@
 //! | [`Sqp`] | sequential quadratic programming, QP subproblems solved by Clarabel | native (box rows of the QP) |
 //! | [`Lbfgs`] | argmin's L-BFGS with a Moré–Thuente line search | `u = c + r·sin(z)` reparameterisation |
 //! | [`NelderMead`] | argmin's Nelder–Mead simplex with restarts | projection plus a quadratic penalty outside the box |
+//! | [`Panoc`] | OpEn's PANOC (`optimization_engine`), the external peer | projection onto the box |
 //!
 //! How a backend ended ([`SolveStatus`]) is kept apart from why it could not run at all
 //! ([`SolverError`]). Every backend reuses its workspace between calls.
@@ -21,6 +22,7 @@ mod fault;
 mod lbfgs;
 mod nelder_mead;
 mod nlp;
+mod panoc;
 mod sqp;
 
 pub use backend::{
@@ -31,4 +33,5 @@ pub use fault::{FaultInjector, Faults};
 pub use lbfgs::{Lbfgs, LbfgsSettings};
 pub use nelder_mead::{NelderMead, NelderMeadSettings};
 pub use nlp::{projected_gradient_norm, Nlp};
+pub use panoc::{Panoc, PanocSettings};
 pub use sqp::{HessianMode, Sqp, SqpSettings};

@@ -1,0 +1,168 @@
+//! OpEn's PANOC (crate `optimization_engine`) as a peer backend: an external, state-of-the-art
+//! embedded NMPC solver behind the same [`Nlp`], so every report compares mpcrl's backends with it.
+//!
+//! The box is PANOC's own constraint set (a `Rectangle`, handled by projection); the cache (OpEn's
+//! "allocate once, solve every step" memory) is kept and reused for problems of one dimension.
+
+use std::cell::Cell;
+use std::time::Duration;
+
+use optimization_engine::constraints::Rectangle;
+use optimization_engine::core::panoc::{PANOCCache, PANOCOptimizer};
+use optimization_engine::core::{ExitStatus, Problem};
+use serde::{Deserialize, Serialize};
+
+use crate::backend::{
+    at_least_one, check_problem, clamp_into, finish, positive, Backend, BackendKind, FailReason,
+    SolveStats, SolveStatus, SolverError,
+};
+use crate::nlp::Nlp;
+
+/// Settings of [`Panoc`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PanocSettings {
+    /// Tolerance on the fixed-point residual γ‖u − T(u)‖ (default 1e-8).
+    pub tolerance: f64,
+    /// L-BFGS memory (default 10).
+    pub lbfgs_memory: usize,
+    /// Maximum iterations (default 2000).
+    pub max_iter: u64,
+    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
+    pub stationarity_tol: f64,
+}
+
+impl Default for PanocSettings {
+    fn default() -> Self {
+        PanocSettings {
+            tolerance: 1e-8,
+            lbfgs_memory: 10,
+            max_iter: 2000,
+            stationarity_tol: 1e-6,
+        }
+    }
+}
+
+impl PanocSettings {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), SolverError> {
+        positive("tolerance", self.tolerance)?;
+        positive("stationarity_tol", self.stationarity_tol)?;
+        at_least_one("lbfgs_memory", self.lbfgs_memory as u64)?;
+        at_least_one("max_iter", self.max_iter)
+    }
+}
+
+/// PANOC backend; see the module documentation.
+pub struct Panoc {
+    settings: PanocSettings,
+    cache: Option<(usize, PANOCCache)>,
+    grad: Vec<f64>,
+    time_limit: Option<Duration>,
+}
+
+impl Panoc {
+    /// Creates the backend after validating `settings`.
+    pub fn new(settings: PanocSettings) -> Result<Self, SolverError> {
+        settings.validate()?;
+        Ok(Panoc {
+            settings,
+            cache: None,
+            grad: Vec::new(),
+            time_limit: None,
+        })
+    }
+}
+
+impl Backend for Panoc {
+    fn kind(&self) -> BackendKind {
+        BackendKind::Panoc
+    }
+
+    fn set_time_limit(&mut self, limit: Option<Duration>) {
+        self.time_limit = limit;
+    }
+
+    fn bounds_handling(&self) -> &'static str {
+        "native: projection onto the box (OpEn's Rectangle) inside PANOC's forward-backward steps"
+    }
+
+    fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        x0: &[f64],
+        x: &mut [f64],
+    ) -> Result<SolveStats, SolverError> {
+        check_problem(nlp, x0, x)?;
+        let n = nlp.dim();
+        let set = &self.settings;
+        if self.cache.as_ref().map(|(d, _)| *d) != Some(n) {
+            self.cache = Some((n, PANOCCache::new(n, set.tolerance, set.lbfgs_memory)));
+        }
+        self.grad.resize(n, 0.0);
+        let lo: Vec<f64> = nlp.lower().to_vec();
+        let hi: Vec<f64> = nlp.upper().to_vec();
+        let rect = Rectangle::new(Some(&lo), Some(&hi));
+        let (costs, grads) = (Cell::new(0u64), Cell::new(0u64));
+        let non_finite = Cell::new(false);
+        let gradient = |u: &[f64], g: &mut [f64]| {
+            grads.set(grads.get() + 1);
+            nlp.cost_gradient(u, g);
+            if g.iter().any(|v| !v.is_finite()) {
+                non_finite.set(true);
+                return Err(optimization_engine::SolverError::NotFiniteComputation(
+                    "non-finite objective or gradient",
+                ));
+            }
+            Ok(())
+        };
+        let cost = |u: &[f64], c: &mut f64| {
+            costs.set(costs.get() + 1);
+            *c = nlp.cost(u);
+            if !c.is_finite() {
+                non_finite.set(true);
+                return Err(optimization_engine::SolverError::NotFiniteComputation(
+                    "non-finite objective or gradient",
+                ));
+            }
+            Ok(())
+        };
+        let problem = Problem::new(&rect, gradient, cost);
+        let cache = &mut self.cache.as_mut().expect("cache just sized").1;
+        let mut opt = PANOCOptimizer::new(problem, cache)
+            .with_tolerance(set.tolerance)
+            .with_max_iter(set.max_iter.min(usize::MAX as u64) as usize);
+        if let Some(l) = self.time_limit {
+            opt = opt.with_max_duration(l);
+        }
+        x.copy_from_slice(x0);
+        clamp_into(nlp, x);
+        let start = x.to_vec();
+        let mut stats = SolveStats::new(SolveStatus::IterationLimit);
+        match opt.solve(x) {
+            Ok(s) => {
+                stats.iterations = s.iterations() as u64;
+                stats.status = match s.exit_status() {
+                    ExitStatus::Converged => SolveStatus::Converged,
+                    ExitStatus::NotConvergedIterations => SolveStatus::IterationLimit,
+                    ExitStatus::NotConvergedOutOfTime => SolveStatus::Deadline,
+                };
+            }
+            Err(e) => {
+                stats.status = if non_finite.get() {
+                    SolveStatus::Failed(FailReason::NonFinite)
+                } else {
+                    SolveStatus::Failed(FailReason::Library(format!("{e:?}")))
+                };
+            }
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            x.copy_from_slice(&start);
+        }
+        clamp_into(nlp, x);
+        stats.cost_evals = costs.get();
+        stats.gradient_evals = grads.get();
+        finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
+        Ok(stats)
+    }
+}
