@@ -101,6 +101,9 @@ pub struct ExperimentConfig {
     /// PANOC settings.
     #[serde(default)]
     pub panoc: Option<mpcrl_solvers::PanocSettings>,
+    /// Real-time-iteration settings.
+    #[serde(default, rename = "sqp-rti")]
+    pub sqp_rti: Option<SqpSettings>,
     /// Replay section.
     #[serde(default)]
     pub replay: Option<ReplaySection>,
@@ -170,6 +173,7 @@ impl ExperimentConfig {
             &self.lbfgs.clone().map(BackendSettings::Lbfgs),
             &self.nelder_mead.clone().map(BackendSettings::NelderMead),
             &self.panoc.clone().map(BackendSettings::Panoc),
+            &self.sqp_rti.clone().map(BackendSettings::SqpRti),
         ]
         .into_iter()
         .flatten()
@@ -196,6 +200,10 @@ impl ExperimentConfig {
                 BackendSettings::NelderMead(self.nelder_mead.clone().unwrap_or_default())
             }
             BackendKind::Panoc => BackendSettings::Panoc(self.panoc.clone().unwrap_or_default()),
+            BackendKind::SqpRti => self.sqp_rti.clone().map_or_else(
+                || BackendSettings::default_for(kind),
+                BackendSettings::SqpRti,
+            ),
         }
     }
 

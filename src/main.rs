@@ -249,6 +249,7 @@ enum BackendArg {
     Lbfgs,
     NelderMead,
     Panoc,
+    SqpRti,
 }
 
 impl From<BackendArg> for BackendKind {
@@ -258,6 +259,7 @@ impl From<BackendArg> for BackendKind {
             BackendArg::Lbfgs => BackendKind::Lbfgs,
             BackendArg::NelderMead => BackendKind::NelderMead,
             BackendArg::Panoc => BackendKind::Panoc,
+            BackendArg::SqpRti => BackendKind::SqpRti,
         }
     }
 }

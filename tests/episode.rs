@@ -80,3 +80,27 @@ fn noise_is_seeded() {
     let c = run(&raw.validate("t").unwrap()).unwrap();
     assert_ne!(a.accumulated_cost, c.accumulated_cost);
 }
+
+#[test]
+fn the_real_time_iteration_takes_one_step_per_control_step() {
+    let full = run(&episode(Controller::Mpc, BackendKind::Sqp, 12.0, 0.2, 30.0)
+        .validate("t")
+        .unwrap())
+    .unwrap();
+    let rti = run(
+        &episode(Controller::Mpc, BackendKind::SqpRti, 12.0, 0.2, 30.0)
+            .validate("t")
+            .unwrap(),
+    )
+    .unwrap();
+    assert!(rti.records.iter().all(|r| r.iterations <= 1));
+    assert_eq!(rti.fallbacks, 0);
+    // one QP step per control step still stabilises, at a somewhat higher cost
+    assert!(rti.final_distance < 0.05, "{}", rti.final_distance);
+    assert!(
+        rti.accumulated_cost < 1.1 * full.accumulated_cost,
+        "{} vs {}",
+        rti.accumulated_cost,
+        full.accumulated_cost
+    );
+}

@@ -22,10 +22,27 @@ pub enum BackendKind {
     NelderMead,
     /// OpEn's PANOC, the external peer.
     Panoc,
+    /// SQP's real-time iteration: one QP step per control step from the shifted solution.
+    SqpRti,
 }
 
 impl BackendKind {
     /// Every backend, in a fixed order.
+    /// Every backend, the real-time iteration included.
+    pub const VARIANTS: [BackendKind; 5] = [
+        BackendKind::Sqp,
+        BackendKind::Lbfgs,
+        BackendKind::NelderMead,
+        BackendKind::Panoc,
+        BackendKind::SqpRti,
+    ];
+
+    /// Whether the backend iterates to convergence (all but the real-time iteration).
+    pub fn iterates_to_convergence(self) -> bool {
+        self != BackendKind::SqpRti
+    }
+
+    /// The backends that iterate to convergence.
     pub const ALL: [BackendKind; 4] = [
         BackendKind::Sqp,
         BackendKind::Lbfgs,
@@ -40,6 +57,7 @@ impl BackendKind {
             BackendKind::Lbfgs => "lbfgs",
             BackendKind::NelderMead => "nelder-mead",
             BackendKind::Panoc => "panoc",
+            BackendKind::SqpRti => "sqp-rti",
         }
     }
 }
@@ -53,11 +71,11 @@ impl fmt::Display for BackendKind {
 impl FromStr for BackendKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        BackendKind::ALL
+        BackendKind::VARIANTS
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
-                format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead, panoc)")
+                format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead, panoc, sqp-rti)")
             })
     }
 }
@@ -248,6 +266,8 @@ pub enum BackendSettings {
     NelderMead(NelderMeadSettings),
     /// PANOC settings.
     Panoc(PanocSettings),
+    /// Real-time-iteration settings (SQP settings; `max_iter` 1 by default).
+    SqpRti(SqpSettings),
 }
 
 impl BackendSettings {
@@ -258,6 +278,10 @@ impl BackendSettings {
             BackendKind::Lbfgs => BackendSettings::Lbfgs(LbfgsSettings::default()),
             BackendKind::NelderMead => BackendSettings::NelderMead(NelderMeadSettings::default()),
             BackendKind::Panoc => BackendSettings::Panoc(PanocSettings::default()),
+            BackendKind::SqpRti => BackendSettings::SqpRti(SqpSettings {
+                max_iter: 1,
+                ..SqpSettings::default()
+            }),
         }
     }
 
@@ -268,6 +292,7 @@ impl BackendSettings {
             BackendSettings::Lbfgs(_) => BackendKind::Lbfgs,
             BackendSettings::NelderMead(_) => BackendKind::NelderMead,
             BackendSettings::Panoc(_) => BackendKind::Panoc,
+            BackendSettings::SqpRti(_) => BackendKind::SqpRti,
         }
     }
 }
@@ -279,6 +304,7 @@ pub fn make_backend(settings: &BackendSettings) -> Result<Box<dyn Backend + Send
         BackendSettings::Lbfgs(s) => Box::new(Lbfgs::new(s.clone())?),
         BackendSettings::NelderMead(s) => Box::new(NelderMead::new(s.clone())?),
         BackendSettings::Panoc(s) => Box::new(Panoc::new(s.clone())?),
+        BackendSettings::SqpRti(s) => Box::new(Sqp::real_time_iteration(s.clone())?),
     })
 }
 

@@ -166,6 +166,7 @@ pub struct Sqp {
     settings: SqpSettings,
     ws: Option<Workspace>,
     time_limit: Option<std::time::Duration>,
+    kind: BackendKind,
 }
 
 impl Sqp {
@@ -176,7 +177,17 @@ impl Sqp {
             settings,
             ws: None,
             time_limit: None,
+            kind: BackendKind::Sqp,
         })
+    }
+
+    /// The real-time iteration (acados' SQP-RTI): the same SQP limited to `settings.max_iter`
+    /// (normally 1) QP steps per solve, meant to start from the shifted previous solution. Its
+    /// status is `iteration-limit` unless that one step already reaches stationarity.
+    pub fn real_time_iteration(settings: SqpSettings) -> Result<Self, SolverError> {
+        let mut s = Self::new(settings)?;
+        s.kind = BackendKind::SqpRti;
+        Ok(s)
     }
 
     /// The settings in use.
@@ -332,7 +343,7 @@ fn damped_bfgs(n: usize, b: &mut [f64], s: &[f64], y: &mut [f64], bs: &mut [f64]
 
 impl Backend for Sqp {
     fn kind(&self) -> BackendKind {
-        BackendKind::Sqp
+        self.kind
     }
 
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
