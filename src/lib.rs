@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod actor;
+pub mod bench;
 pub mod cost;
 pub mod critic;
 pub mod dataset;

@@ -48,6 +48,28 @@ enum Command {
     /// Reports: Markdown summary, comparison of two.
     #[command(subcommand)]
     Report(ReportCommand),
+    /// Measure the latency targets: cost+gradient, warm per-step solves, critic update, cold
+    /// oracle cases, growth with N.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Oracle cases (default ../shared/oracle/cases.json when present).
+    #[arg(long)]
+    cases: Option<PathBuf>,
+    /// IPOPT's measured medians per case (JSON {"case index": seconds}, from benches/peers).
+    #[arg(long)]
+    ipopt: Option<PathBuf>,
+    /// Cold solves per case and backend.
+    #[arg(long, default_value_t = 20)]
+    repeat: usize,
+    /// Horizons of the growth sweep, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "2,4,8,12,16,24,32,48")]
+    ns: Vec<usize>,
+    /// Output folder (bench.json, bench.md, scaling.svg).
+    #[arg(long, default_value = "reports/bench")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -666,6 +688,44 @@ fn run_experiment(a: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn bench(a: &BenchArgs) -> Result<()> {
+    if a.repeat == 0 || a.ns.iter().any(|n| *n == 0 || *n > 10_000) {
+        anyhow::bail!("invalid value for --repeat or --ns: must be at least 1 (N at most 10000)");
+    }
+    let default = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/oracle/cases.json");
+    let cases = a
+        .cases
+        .clone()
+        .or_else(|| default.exists().then_some(default));
+    let ipopt: Option<std::collections::BTreeMap<usize, f64>> = match &a.ipopt {
+        Some(p) => {
+            let m: std::collections::BTreeMap<String, f64> = mpcrl::problem::read_json(p)?;
+            Some(
+                m.into_iter()
+                    .filter_map(|(k, v)| k.parse().ok().map(|k| (k, v)))
+                    .collect(),
+            )
+        }
+        None => None,
+    };
+    let pb = spinner("benchmarking");
+    let b = mpcrl::bench::run(cases.as_deref(), a.repeat, &a.ns);
+    pb.finish_and_clear();
+    let b = b?;
+    let md = mpcrl::bench::markdown(&b, ipopt.as_ref());
+    mpcrl::report::write_atomic(
+        &a.out.join("bench.json"),
+        serde_json::to_string_pretty(&b)?.as_bytes(),
+    )?;
+    mpcrl::report::write_atomic(&a.out.join("bench.md"), md.as_bytes())?;
+    if !b.scaling.is_empty() {
+        mpcrl::bench::scaling_figure(&b, &a.out.join("scaling.svg"))
+            .map_err(|e| anyhow::anyhow!(e))?;
+    }
+    print!("{md}");
+    Ok(())
+}
+
 fn compare(a: &Path, b: &Path, fail: bool) -> Result<()> {
     let (ra, rb) = (mpcrl::report::load(a)?, mpcrl::report::load(b)?);
     let (text, regressions) = mpcrl::report::compare(&ra, &rb);
@@ -1014,6 +1074,7 @@ fn main() -> ExitCode {
         Command::Replay(a) => replay(a),
         Command::Critic(CriticCommand::Fit(a)) => fit(a),
         Command::Run(a) => run_experiment(a),
+        Command::Bench(a) => bench(a),
         Command::Report(ReportCommand::Summarize { dir }) => mpcrl::report::load(dir)
             .map(|r| print!("{}", mpcrl::report::summarize(&r)))
             .map_err(Into::into),

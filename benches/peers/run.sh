@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The benchmark table in one command: IPOPT (CasADi from PyPI, in a virtual environment this
+# script makes) and mpcrl's backends on the same oracle problems, measured in one run, then
+# `mpcrl bench` with the ratios. Usage: benches/peers/run.sh [CASES.json] [REPEAT]
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+root="$here/../.."
+cases="${1:-$root/../shared/oracle/cases.json}"
+repeat="${2:-20}"
+venv="$root/target/peers-venv"
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+"$venv/bin/python" -c "import casadi" 2>/dev/null || "$venv/bin/pip" install -q "casadi==3.8.2"
+mkdir -p "$root/reports/bench"
+cargo build --release --manifest-path "$root/Cargo.toml" -q
+"$venv/bin/python" "$here/ipopt_cases.py" "$cases" "$repeat" > "$root/reports/bench/ipopt.json"
+"$root/target/release/mpcrl" bench --cases "$cases" --repeat "$repeat" --ipopt "$root/reports/bench/ipopt.json" --out "$root/reports/bench"
