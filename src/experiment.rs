@@ -620,6 +620,9 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Where the config came from (for errors and the report).
     pub origin: String,
+    /// Run only shard `i` of `n` (0-based): every n-th episode, plus the warm-ups its pre-trained
+    /// episodes need; no probes, replays or report (`mpcrl report merge` makes those).
+    pub shard: Option<(usize, usize)>,
 }
 
 /// Everything a run produced, before aggregation.
@@ -651,7 +654,30 @@ fn remove_stale_temporaries(dir: &Path) {
 pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, InputError> {
     remove_stale_temporaries(&opts.out.join("episodes"));
     remove_stale_temporaries(&opts.out);
-    let (p1, mut p2) = plan(c, &opts.origin)?;
+    let (mut p1, mut p2) = plan(c, &opts.origin)?;
+    if let Some((i, n)) = opts.shard {
+        p2 = p2
+            .into_iter()
+            .enumerate()
+            .filter(|(k, _)| k % n == i)
+            .map(|(_, p)| p)
+            .collect();
+        let needed = |w: &Planned| {
+            w.mode == CriticMode::Warmup
+                && p2.iter().any(|p| {
+                    p.controller == w.controller
+                        && p.backend == w.backend
+                        && p.horizon_s == w.horizon_s
+                        && p.start == w.start
+                })
+        };
+        p1 = p1
+            .into_iter()
+            .enumerate()
+            .filter(|(k, w)| k % n == i || needed(w))
+            .map(|(_, p)| p)
+            .collect();
+    }
     let replay_units = c
         .replay
         .as_ref()
@@ -691,6 +717,16 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, InputErro
         p.cfg.critic_initial = warm;
     }
     episodes.extend(execute(&opts.out, &p2, opts.jobs, &bar, &mut counts)?);
+    if opts.shard.is_some() {
+        bar.finish_and_clear();
+        return Ok(RunData {
+            config: c.clone(),
+            episodes,
+            probes: BTreeMap::new(),
+            replays: Vec::new(),
+            counts,
+        });
+    }
     bar.set_message("probes and replays");
     let probes = probes(c, &episodes);
     let mut replays = Vec::new();

@@ -86,6 +86,21 @@ struct RunArgs {
     /// No progress bar, one summary line.
     #[arg(long)]
     quiet: bool,
+    /// Run only shard I of N (1-based, e.g. 2/8); merge the shards with `mpcrl report merge`.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s.split_once('/').ok_or("expected I/N, e.g. 1/4")?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| "I is not a number")?,
+        n.trim().parse().map_err(|_| "N is not a number")?,
+    );
+    if n == 0 || i == 0 || i > n {
+        return Err(format!("shard {i}/{n}: need 1 ≤ I ≤ N"));
+    }
+    Ok((i - 1, n))
 }
 
 #[derive(Subcommand)]
@@ -94,6 +109,21 @@ enum ReportCommand {
     Summarize {
         /// Report folder or file.
         dir: PathBuf,
+    },
+    /// Merge the episode files of sharded runs (`mpcrl run --shard I/N`) and write the full report.
+    Merge {
+        /// Experiment file the shards ran (default: the embedded paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder of the merged report.
+        #[arg(long)]
+        out: PathBuf,
+        /// Parallel work for probes and replays.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// The shards' output folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
     },
     /// Latency ratios, cost differences and new failures of report B against report A.
     Compare {
@@ -633,6 +663,36 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+fn merge(config: Option<&Path>, out: &Path, jobs: Option<usize>, shards: &[PathBuf]) -> Result<()> {
+    let dest = out.join("episodes");
+    std::fs::create_dir_all(&dest).with_context(|| dest.display().to_string())?;
+    let mut copied = 0;
+    for s in shards {
+        let dir = s.join("episodes");
+        for e in std::fs::read_dir(&dir).with_context(|| dir.display().to_string())? {
+            let e = e?;
+            let name = e.file_name();
+            if name.to_string_lossy().ends_with(".json") && !name.to_string_lossy().starts_with('.')
+            {
+                let bytes = std::fs::read(e.path())?;
+                mpcrl::report::write_atomic(&dest.join(&name), &bytes)?;
+                copied += 1;
+            }
+        }
+    }
+    eprintln!(
+        "merged {copied} episode files from {} shard(s)",
+        shards.len()
+    );
+    run_experiment(&RunArgs {
+        config: config.map(Path::to_path_buf),
+        out: Some(out.to_path_buf()),
+        jobs,
+        quiet: true,
+        shard: None,
+    })
+}
+
 fn run_experiment(a: &RunArgs) -> Result<()> {
     use mpcrl::experiment::{ExperimentConfig, RunOptions, PAPER_TOML};
     let (cfg, origin) = match &a.config {
@@ -660,8 +720,21 @@ fn run_experiment(a: &RunArgs) -> Result<()> {
             jobs,
             quiet: a.quiet,
             origin,
+            shard: a.shard,
         },
     )?;
+    if let Some((i, n)) = a.shard {
+        let c = &data.counts;
+        eprintln!(
+            "shard {}/{n}: {} episodes ({} computed, {} reused) in {} -> merge with `mpcrl report merge`",
+            i + 1,
+            data.episodes.len(),
+            c.computed,
+            c.reused,
+            out.join("episodes").display()
+        );
+        return Ok(());
+    }
     let report = mpcrl::report::build(&data, jobs);
     let json = serde_json::to_string_pretty(&report)?;
     mpcrl::report::write_atomic(&out.join("report.json"), json.as_bytes())
@@ -1078,6 +1151,12 @@ fn main() -> ExitCode {
         Command::Report(ReportCommand::Summarize { dir }) => mpcrl::report::load(dir)
             .map(|r| print!("{}", mpcrl::report::summarize(&r)))
             .map_err(Into::into),
+        Command::Report(ReportCommand::Merge {
+            config,
+            out,
+            jobs,
+            shards,
+        }) => merge(config.as_deref(), out, *jobs, shards),
         Command::Report(ReportCommand::Compare {
             a,
             b,

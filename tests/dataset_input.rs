@@ -399,3 +399,24 @@ fn the_embedded_dataset_loads_and_is_what_its_command_makes() {
     let made = std::fs::read_to_string(dir.path().join("states.csv")).unwrap();
     assert_eq!(made, mpcrl::dataset::EMBEDDED_CSV);
 }
+
+/// Found by fuzzing (dataset_text): two samples 6.2e6 s apart would resample to 62 million.
+#[test]
+fn a_sparse_recording_over_a_long_span_is_refused_not_resampled() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("sparse.csv");
+    std::fs::write(&p, format!("{HEADER}0.,-1.995780,-1.996422,-0.019159,0.0,0.0,0.22,-0.\n6184990.9,-1.894468,-1.875399,1.396887,0.21,-0.24,0.2,-0.08\n")).unwrap();
+    let out = mpcrl(&["dataset", "inspect", p.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("sparse.csv") && err.contains("split at gaps"),
+        "{err}"
+    );
+    // split at the gap, each segment is short and the file reads
+    let out = mpcrl(&["dataset", "inspect", p.to_str().unwrap(), "--split-at-gaps"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

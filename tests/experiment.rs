@@ -337,3 +337,81 @@ fn the_same_config_and_seed_give_the_same_report_but_for_timing() {
         );
     }
 }
+
+#[test]
+fn merged_shards_equal_the_unsharded_report_but_for_timing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("s.toml");
+    std::fs::write(&cfg, SMALL.replace("duration = 3.0", "duration = 2.0")).unwrap();
+    let c = cfg.to_str().unwrap();
+    let whole = dir.path().join("whole");
+    assert!(mpcrl(&[
+        "run",
+        "--config",
+        c,
+        "--out",
+        whole.to_str().unwrap(),
+        "--quiet"
+    ])
+    .status
+    .success());
+    let mut shards = Vec::new();
+    for i in 1..=3 {
+        let d = dir.path().join(format!("shard{i}"));
+        let o = mpcrl(&[
+            "run",
+            "--config",
+            c,
+            "--out",
+            d.to_str().unwrap(),
+            "--quiet",
+            "--shard",
+            &format!("{i}/3"),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(!d.join("report.json").exists(), "a shard writes no report");
+        shards.push(d.to_str().unwrap().to_string());
+    }
+    let merged = dir.path().join("merged");
+    let mut args = vec![
+        "report",
+        "merge",
+        "--config",
+        c,
+        "--out",
+        merged.to_str().unwrap(),
+    ];
+    args.extend(shards.iter().map(String::as_str));
+    let o = mpcrl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let load = |p: &Path| -> Value {
+        let mut v: Value =
+            serde_json::from_str(&std::fs::read_to_string(p.join("report.json")).unwrap()).unwrap();
+        strip_timing(&mut v);
+        v.as_object_mut().unwrap().remove("episodes"); // computed/reused: bookkeeping of the invocation
+        v
+    };
+    let (a, b) = (load(&whole), load(&merged));
+    assert_eq!(
+        serde_json::to_string_pretty(&a).unwrap(),
+        serde_json::to_string_pretty(&b).unwrap()
+    );
+    let m: Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        m["episodes"]["computed"], 0,
+        "the merge recomputed episodes"
+    );
+    // a bad shard spec is refused
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        c,
+        "--out",
+        merged.to_str().unwrap(),
+        "--shard",
+        "4/3",
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--shard"));
+}

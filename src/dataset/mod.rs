@@ -364,6 +364,20 @@ pub fn prepare(path: &Path, opts: &PrepareOptions, dt: f64) -> Result<Prepared, 
     let found = findings(&raw, &opts.limits);
     let (segs, mut cleaning) = clean(&raw, &opts.limits, opts.drop_outliers, opts.split_at_gaps);
     let mut segments = Vec::with_capacity(segs.len());
+    // resampling a sparse recording over a long span would make an enormous one: refuse
+    let planned: f64 = segs.iter().map(|s| s.duration() / dt + 1.0).sum();
+    let limit = (100 * raw.len()).max(100_000) as f64;
+    if !planned.is_finite() || planned > limit {
+        return Err(InputError::File {
+            path: path.display().to_string(),
+            msg: format!(
+                "resampling {} samples over {:.1} s at dt {dt} s would make {planned:.0} samples (limit {limit:.0}): \
+                 check the time column, or split at gaps (--split-at-gaps)",
+                raw.len(),
+                raw.duration()
+            ),
+        });
+    }
     for s in segs {
         let (r, skipped) = s.resample(dt);
         cleaning.non_increasing_dropped += skipped;
