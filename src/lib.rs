@@ -23,5 +23,6 @@ pub mod problem;
 pub mod replay;
 pub mod report;
 pub mod stats;
+pub mod tune;
 
 pub use mpcrl_solvers as solvers;

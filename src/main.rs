@@ -51,6 +51,62 @@ enum Command {
     /// Measure the latency targets: cost+gradient, warm per-step solves, critic update, cold
     /// oracle cases, growth with N.
     Bench(BenchArgs),
+    /// Run the protocol for each horizon: cost against latency, Pareto front, recommendation.
+    Tune(TuneArgs),
+}
+
+/// A range `A:B:STEP` or a list `A,B,…`.
+fn range_or_list(s: &str) -> Result<Vec<f64>, String> {
+    let num = |p: &str| {
+        p.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("`{p}` is not a number"))
+    };
+    let v: Vec<f64> = if s.contains(':') {
+        let parts: Vec<&str> = s.split(':').collect();
+        if parts.len() != 3 {
+            return Err("expected A:B:STEP".into());
+        }
+        let (a, b, st) = (num(parts[0])?, num(parts[1])?, num(parts[2])?);
+        if !(st > 0.0 && a > 0.0 && b >= a && (b - a) / st <= 1000.0) {
+            return Err("need 0 < A ≤ B and STEP > 0 (at most 1000 values)".into());
+        }
+        let n = ((b - a) / st + 1e-9).floor() as usize;
+        (0..=n)
+            .map(|k| ((a + k as f64 * st) * 1e9).round() / 1e9)
+            .collect()
+    } else {
+        s.split(',').map(num).collect::<Result<_, _>>()?
+    };
+    if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+        return Err("values must be finite and > 0".into());
+    }
+    Ok(v)
+}
+
+#[derive(Args)]
+struct TuneArgs {
+    /// Horizons [s]: A:B:STEP or a list.
+    #[arg(long, default_value = "0.2:1.2:0.1", value_parser = range_or_list)]
+    horizons: std::vec::Vec<f64>,
+    /// Prediction steps [s]: a list or A:B:STEP (default: the experiment's).
+    #[arg(long, value_parser = range_or_list)]
+    pred_steps: Option<std::vec::Vec<f64>>,
+    /// Budget on the p95 per-step latency [s] (default: the control period).
+    #[arg(long)]
+    latency_budget: Option<f64>,
+    /// Experiment file (default: experiments/tune.toml, embedded).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "reports/tune")]
+    out: PathBuf,
+    /// Parallel episodes.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only shard I of N of every horizon's episodes (1-based).
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
 }
 
 #[derive(Args)]
@@ -761,6 +817,54 @@ fn run_experiment(a: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn tune(a: &TuneArgs) -> Result<()> {
+    use mpcrl::experiment::ExperimentConfig;
+    const TUNE_TOML: &str = include_str!("../experiments/tune.toml");
+    let (cfg, origin) = match &a.config {
+        Some(p) => (ExperimentConfig::load(p)?, p.display().to_string()),
+        None => (
+            ExperimentConfig::parse("experiments/tune.toml (embedded)", TUNE_TOML)?,
+            "experiments/tune.toml (embedded)".to_string(),
+        ),
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let budget = positive_arg("latency-budget", a.latency_budget.unwrap_or(cfg.dt))?;
+    let opts = mpcrl::tune::TuneOptions {
+        horizons: a.horizons.clone(),
+        pred_steps: a.pred_steps.clone().unwrap_or_else(|| vec![cfg.pred_step]),
+        latency_budget: budget,
+        out: a.out.clone(),
+        jobs,
+        shard: a.shard,
+    };
+    let t0 = Instant::now();
+    let pb = spinner("tuning");
+    let res = mpcrl::tune::run(&cfg, &origin, &opts);
+    pb.finish_and_clear();
+    let Some(t) = res? else {
+        eprintln!("shard done: run `mpcrl tune` without --shard on the folder the shards wrote to (it reuses every episode)");
+        return Ok(());
+    };
+    let md = mpcrl::tune::markdown(&t);
+    mpcrl::report::write_atomic(
+        &a.out.join("tune.json"),
+        serde_json::to_string_pretty(&t)?.as_bytes(),
+    )?;
+    mpcrl::report::write_atomic(&a.out.join("tune.md"), md.as_bytes())?;
+    mpcrl::tune::figure(&t, &a.out.join("tune.svg")).map_err(|e| anyhow::anyhow!(e))?;
+    print!("{md}");
+    eprintln!(
+        "tuned {} points in {:.1} s -> {}",
+        t.points.len(),
+        t0.elapsed().as_secs_f64(),
+        a.out.display()
+    );
+    Ok(())
+}
+
 fn bench(a: &BenchArgs) -> Result<()> {
     if a.repeat == 0 || a.ns.iter().any(|n| *n == 0 || *n > 10_000) {
         anyhow::bail!("invalid value for --repeat or --ns: must be at least 1 (N at most 10000)");
@@ -1148,6 +1252,7 @@ fn main() -> ExitCode {
         Command::Critic(CriticCommand::Fit(a)) => fit(a),
         Command::Run(a) => run_experiment(a),
         Command::Bench(a) => bench(a),
+        Command::Tune(a) => tune(a),
         Command::Report(ReportCommand::Summarize { dir }) => mpcrl::report::load(dir)
             .map(|r| print!("{}", mpcrl::report::summarize(&r)))
             .map_err(Into::into),

@@ -415,3 +415,67 @@ fn merged_shards_equal_the_unsharded_report_but_for_timing() {
     ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--shard"));
 }
+
+#[test]
+fn tune_sweeps_horizons_and_recommends_within_the_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("t.toml");
+    std::fs::write(
+        &cfg,
+        SMALL
+            .replace("duration = 3.0", "duration = 2.0")
+            .replace(
+                "backends = [\"sqp\", \"nelder-mead\"]",
+                "backends = [\"sqp\", \"panoc\"]",
+            )
+            .replace(
+                "pretrained_backends = [\"sqp\"]",
+                "pretrained_backends = []",
+            ),
+    )
+    .unwrap();
+    let out = dir.path().join("tune");
+    let o = mpcrl(&[
+        "tune",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--horizons",
+        "0.2:0.6:0.2",
+        "--latency-budget",
+        "0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("tune.json")).unwrap()).unwrap();
+    let pts = t["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 3 * 2 * 2); // horizons × controllers × backends
+    let pareto: Vec<&Value> = pts.iter().filter(|p| p["pareto"] == true).collect();
+    assert!(!pareto.is_empty());
+    // no point dominates a Pareto point
+    for p in &pareto {
+        let (l, c) = (
+            p["latency_p95_s"].as_f64().unwrap(),
+            p["cost_mean"].as_f64().unwrap(),
+        );
+        assert!(!pts.iter().any(|q| {
+            let (ql, qc) = (
+                q["latency_p95_s"].as_f64().unwrap(),
+                q["cost_mean"].as_f64().unwrap(),
+            );
+            ql <= l && qc <= c && (ql < l || qc < c)
+        }));
+    }
+    let r = &t["recommended"];
+    assert!(r["latency_p95_s"].as_f64().unwrap() <= 0.05);
+    let best = pts
+        .iter()
+        .filter(|p| p["latency_p95_s"].as_f64().unwrap() <= 0.05)
+        .map(|p| p["cost_mean"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(r["cost_mean"].as_f64().unwrap(), best);
+    assert!(std::fs::read_to_string(out.join("tune.svg"))
+        .unwrap()
+        .starts_with("<svg"));
+}

@@ -1,0 +1,300 @@
+//! `mpcrl tune`: the protocol for each horizon (and prediction step), accumulated cost against
+//! per-step latency per controller and backend, the Pareto front, and the horizon recommended
+//! under a latency budget.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::actor::Controller;
+use crate::experiment::{self, CriticMode, ExperimentConfig, RunOptions};
+use crate::problem::InputError;
+
+/// One (controller, backend, horizon, prediction step).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TunePoint {
+    /// Controller.
+    pub controller: Controller,
+    /// Backend.
+    pub backend: String,
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// Prediction step [s].
+    pub pred_step: f64,
+    /// N.
+    pub horizon_steps: usize,
+    /// Mean accumulated cost.
+    pub cost_mean: f64,
+    /// Median per-step latency [s].
+    pub latency_p50_s: f64,
+    /// 95th-percentile per-step latency [s].
+    pub latency_p95_s: f64,
+    /// Success rate.
+    pub success_rate: f64,
+    /// On the Pareto front of (p95 latency, cost).
+    pub pareto: bool,
+}
+
+/// The tuning result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tune {
+    /// Latency budget on the p95 per-step latency [s].
+    pub latency_budget_s: f64,
+    /// Every point.
+    pub points: Vec<TunePoint>,
+    /// The lowest-cost point within the budget.
+    pub recommended: Option<TunePoint>,
+    /// The lowest-cost point within the budget per controller.
+    pub recommended_per_controller: Vec<TunePoint>,
+    /// Episodes run in all.
+    pub episodes: usize,
+}
+
+/// Options.
+pub struct TuneOptions {
+    /// Horizons [s].
+    pub horizons: Vec<f64>,
+    /// Prediction steps [s].
+    pub pred_steps: Vec<f64>,
+    /// Budget on the p95 latency [s].
+    pub latency_budget: f64,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Parallel episodes.
+    pub jobs: usize,
+    /// Shard.
+    pub shard: Option<(usize, usize)>,
+}
+
+/// Runs the sweep over `base` (its horizons and replay section are replaced).
+pub fn run(
+    base: &ExperimentConfig,
+    origin: &str,
+    o: &TuneOptions,
+) -> Result<Option<Tune>, InputError> {
+    let mut points = Vec::new();
+    let mut episodes = 0;
+    for &p in &o.pred_steps {
+        for &h in &o.horizons {
+            let n = (h / p).round();
+            if n < 1.0 || (n * p - h).abs() > 1e-9 * h.max(1.0) {
+                continue; // not a whole number of prediction steps
+            }
+            let mut c = base.clone();
+            c.horizons_s = vec![h];
+            c.pred_step = p;
+            c.replay = None;
+            c.probe_every = 0;
+            c.pretrained_backends.clear();
+            c.name = format!("{}-tune", base.name);
+            let out = o
+                .out
+                .join(format!("p{:.0}ms-h{:.0}ms", p * 1000.0, h * 1000.0));
+            let data = experiment::run(
+                &c,
+                &RunOptions {
+                    out,
+                    jobs: o.jobs,
+                    quiet: true,
+                    origin: origin.to_string(),
+                    shard: o.shard,
+                },
+            )?;
+            episodes += data.episodes.len();
+            if o.shard.is_some() {
+                continue;
+            }
+            let report = crate::report::build(&data, o.jobs);
+            for g in report
+                .groups
+                .iter()
+                .filter(|g| matches!(g.critic, CriticMode::None | CriticMode::Online))
+            {
+                points.push(TunePoint {
+                    controller: g.controller,
+                    backend: g.backend.clone(),
+                    horizon_s: h,
+                    pred_step: p,
+                    horizon_steps: g.horizon_steps,
+                    cost_mean: g.accumulated_cost.mean,
+                    latency_p50_s: g.latency_s.p50,
+                    latency_p95_s: g.latency_s.p95,
+                    success_rate: g.success_rate,
+                    pareto: false,
+                });
+            }
+        }
+    }
+    if o.shard.is_some() {
+        return Ok(None);
+    }
+    for i in 0..points.len() {
+        let (a, b) = (&points[i].latency_p95_s, &points[i].cost_mean);
+        let dominated = points.iter().any(|q| {
+            q.latency_p95_s <= *a && q.cost_mean <= *b && (q.latency_p95_s < *a || q.cost_mean < *b)
+        });
+        points[i].pareto = !dominated;
+    }
+    let best = |f: &dyn Fn(&TunePoint) -> bool| {
+        points
+            .iter()
+            .filter(|p| p.latency_p95_s <= o.latency_budget && f(p))
+            .min_by(|a, b| a.cost_mean.total_cmp(&b.cost_mean))
+            .cloned()
+    };
+    let recommended = best(&|_| true);
+    let recommended_per_controller = Controller::ALL
+        .iter()
+        .filter_map(|c| best(&|p| p.controller == *c))
+        .collect();
+    Ok(Some(Tune {
+        latency_budget_s: o.latency_budget,
+        points,
+        recommended,
+        recommended_per_controller,
+        episodes,
+    }))
+}
+
+/// Markdown of a tuning result.
+pub fn markdown(t: &Tune) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(s, "| controller | backend | horizon [s] | h [s] | N | cost mean | p50 [ms] | p95 [ms] | success | Pareto |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    for p in &t.points {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.1} | {:.2} | {} | {:.2} | {:.3} | {:.3} | {:.2} | {} |",
+            p.controller,
+            p.backend,
+            p.horizon_s,
+            p.pred_step,
+            p.horizon_steps,
+            p.cost_mean,
+            p.latency_p50_s * 1e3,
+            p.latency_p95_s * 1e3,
+            p.success_rate,
+            if p.pareto { "yes" } else { "" }
+        );
+    }
+    let _ = writeln!(s);
+    match &t.recommended {
+        Some(r) => {
+            let _ = writeln!(
+                s,
+                "Recommended under a p95 budget of {} ms: {} with {}, horizon {:.1} s (N = {}, h = {} s): cost {:.2}, p95 {:.3} ms.",
+                t.latency_budget_s * 1e3, r.controller, r.backend, r.horizon_s, r.horizon_steps, r.pred_step, r.cost_mean, r.latency_p95_s * 1e3
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "No point meets the p95 budget of {} ms.",
+                t.latency_budget_s * 1e3
+            );
+        }
+    }
+    for r in &t.recommended_per_controller {
+        let _ = writeln!(
+            s,
+            "- {}: {} at {:.1} s (N = {}): cost {:.2}, p95 {:.3} ms",
+            r.controller,
+            r.backend,
+            r.horizon_s,
+            r.horizon_steps,
+            r.cost_mean,
+            r.latency_p95_s * 1e3
+        );
+    }
+    let _ = writeln!(s, "\n{} episodes.", t.episodes);
+    s
+}
+
+/// Cost against p95 latency, one colour per controller, the Pareto front joined.
+pub fn figure(t: &Tune, path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (700, 440)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (xl, xh) = t.points.iter().fold((f64::INFINITY, 0.0f64), |(l, h), p| {
+            (l.min(p.latency_p95_s), h.max(p.latency_p95_s))
+        });
+        let (yl, yh) = t.points.iter().fold((f64::INFINITY, 0.0f64), |(l, h), p| {
+            (l.min(p.cost_mean), h.max(p.cost_mean))
+        });
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "Accumulated cost against p95 latency (budget {} ms dashed)",
+                    t.latency_budget_s * 1e3
+                ),
+                ("sans-serif", 15),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                (xl / 1.5..xh * 1.5).log_scale(),
+                (yl * 0.9..yh * 1.1).log_scale(),
+            )
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("p95 per-step latency [s]")
+            .y_desc("mean accumulated cost")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let colors = [
+            RGBColor(31, 119, 180),
+            RGBColor(214, 39, 40),
+            RGBColor(44, 160, 44),
+        ];
+        for c in Controller::ALL {
+            let col = colors[c as usize % 3];
+            let pts: Vec<(f64, f64)> = t
+                .points
+                .iter()
+                .filter(|p| p.controller == c)
+                .map(|p| (p.latency_p95_s, p.cost_mean))
+                .collect();
+            chart
+                .draw_series(pts.iter().map(|p| Circle::new(*p, 4, col.filled())))
+                .map_err(|e| e.to_string())?
+                .label(c.name())
+                .legend(move |(x, y)| Circle::new((x + 8, y), 4, col.filled()));
+        }
+        let mut front: Vec<(f64, f64)> = t
+            .points
+            .iter()
+            .filter(|p| p.pareto)
+            .map(|p| (p.latency_p95_s, p.cost_mean))
+            .collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        chart
+            .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
+            .map_err(|e| e.to_string())?
+            .label("Pareto front")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+        let b = t.latency_budget_s;
+        if b > xl / 1.5 && b < xh * 1.5 {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(b, yl * 0.9), (b, yh * 1.1)],
+                    5,
+                    5,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    crate::report::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
+}
