@@ -1,13 +1,16 @@
-//! Criterion benches: actor cost+gradient per controller and horizon, and one warm-started
-//! actor solve per backend. `cargo bench -- --test` runs each once as a smoke test.
+//! Criterion benches: actor cost+gradient per controller and horizon; actor solves per backend,
+//! controller and horizon, cold (from zero) and warm (from the shifted previous solution, at the
+//! next state); one TD critic update; one closed-loop step. `cargo bench -- --test` runs each once.
 
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
 use mpcrl::actor::{ActorProblem, ActorSpec, Controller};
 use mpcrl::cost::{Critic, Features};
-use mpcrl::model::Profile;
+use mpcrl::critic::{TdCritic, TdSettings};
+use mpcrl::model::{euler_step, to_goal_frame, Profile};
+use mpcrl::plant::{ModelPlant, Plant};
 use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp};
 
 fn problem(controller: Controller, n: usize) -> ActorProblem {
@@ -46,27 +49,98 @@ fn cost_gradient(c: &mut Criterion) {
     g.finish();
 }
 
-fn solve_cold(c: &mut Criterion) {
-    let mut g = c.benchmark_group("solve_cold_n12");
-    for kind in [BackendKind::Sqp, BackendKind::Lbfgs] {
+const BACKENDS: [BackendKind; 4] = [
+    BackendKind::Sqp,
+    BackendKind::SqpRti,
+    BackendKind::Lbfgs,
+    BackendKind::Panoc,
+];
+
+fn solves(c: &mut Criterion) {
+    let mut g = c.benchmark_group("solve");
+    for kind in BACKENDS {
         for controller in Controller::ALL {
-            let p = problem(controller, 12);
-            let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
-            let x0 = vec![0.0; p.dim()];
-            let mut x = vec![0.0; p.dim()];
-            g.bench_with_input(
-                BenchmarkId::new(kind.name(), controller.name()),
-                &0,
-                |b, _| b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap())),
-            );
+            for n in [2, 12] {
+                let mut p = problem(controller, n);
+                let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
+                let x0 = vec![0.0; p.dim()];
+                let mut x = vec![0.0; p.dim()];
+                let id = format!("{}/{}/N{n}", kind.name(), controller.name());
+                g.bench_function(BenchmarkId::new("cold", &id), |b| {
+                    b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap()))
+                });
+                // warm: the solution at the start, shifted one stage, solved at the predicted next state
+                backend.solve(&p, &x0, &mut x).unwrap();
+                let next = euler_step(p.state(), [x[0], x[1]], 0.1);
+                let mut warm = x.clone();
+                warm.copy_within(2.., 0);
+                let len = warm.len();
+                warm.copy_within(len - 4..len - 2, len - 2);
+                p.set_state(next);
+                g.bench_function(BenchmarkId::new("warm", &id), |b| {
+                    b.iter(|| black_box(backend.solve(&p, &warm, &mut x).unwrap()))
+                });
+            }
         }
+    }
+    g.finish();
+}
+
+fn critic_update(c: &mut Criterion) {
+    let w = [1.0, 10.0, 1.0, 0.0, 0.0];
+    let mut critic = TdCritic::new(
+        TdSettings {
+            features: Features::Quadratic,
+            buffer: 10,
+            gamma: 1.0,
+            ridge: 100.0,
+            max_weight: 1e6,
+        },
+        w,
+        Features::Quadratic.weights_of_running_cost(&w),
+    );
+    for k in 0..10 {
+        let s = k as f64 * 0.1;
+        critic.push([
+            -2.0 + 0.02 * s,
+            -2.0 + 0.01 * s,
+            0.1 * s,
+            0.22,
+            1.0 - 0.1 * s,
+        ]);
+    }
+    c.bench_function("critic_update/M10/quadratic", |b| {
+        b.iter(|| black_box(critic.update()))
+    });
+}
+
+fn closed_loop_step(c: &mut Criterion) {
+    let mut g = c.benchmark_group("closed_loop_step");
+    for kind in [BackendKind::Sqp, BackendKind::Panoc] {
+        g.bench_function(BenchmarkId::new(kind.name(), "mpc/N12"), |b| {
+            b.iter_batched(
+                || {
+                    let p = problem(Controller::Mpc, 12);
+                    let backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
+                    let plant = ModelPlant::new([-2.0, -2.0, 0.0], [0.005, 0.01], 0.05, 1);
+                    (p, backend, plant, vec![0.0; 24], vec![0.0; 24])
+                },
+                |(mut p, mut backend, mut plant, warm, mut x)| {
+                    p.set_state(to_goal_frame(plant.observe(), [0.0; 3]));
+                    backend.solve(&p, &warm, &mut x).unwrap();
+                    plant.apply([x[0], x[1]], 0.1);
+                    black_box(plant.pose())
+                },
+                BatchSize::SmallInput,
+            )
+        });
     }
     g.finish();
 }
 
 criterion_group! {
     name = benches;
-    config = Criterion::default().measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500));
-    targets = cost_gradient, solve_cold
+    config = Criterion::default().measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500)).sample_size(30);
+    targets = cost_gradient, solves, critic_update, closed_loop_step
 }
 criterion_main!(benches);
