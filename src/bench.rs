@@ -178,18 +178,34 @@ pub fn run(cases: Option<&Path>, repeat: usize, scaling_ns: &[usize]) -> Result<
     }
     {
         let p = ActorProblem::new(spec(Controller::Mpc, 12), [-2.0, -2.0, 0.0]);
-        let u: Vec<f64> = (0..p.dim()).map(|i| 0.1 * ((i as f64) * 0.7).sin()).collect();
+        let u: Vec<f64> = (0..p.dim())
+            .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+            .collect();
         let mut h = vec![0.0; p.dim() * p.dim()];
         let t = time_per_call(31, 200, || {
             black_box(p.hessian(black_box(&u), &mut h));
         });
-        targets.push(Target { what: "exact Hessian (dual numbers over the adjoint), MPC, N = 12".into(), target_s: None, measured_s: t, met: None, within_1e6: None });
-        let mut rti = make_backend(&BackendSettings::default_for(BackendKind::SqpRti)).expect("defaults are valid");
+        targets.push(Target {
+            what: "exact Hessian (dual numbers over the adjoint), MPC, N = 12".into(),
+            target_s: None,
+            measured_s: t,
+            met: None,
+            within_1e6: None,
+        });
+        let mut rti = make_backend(&BackendSettings::default_for(BackendKind::SqpRti))
+            .expect("defaults are valid");
         let mut x = vec![0.0; p.dim()];
         let t = time_per_call(31, 50, || {
             black_box(rti.solve(&p, &u, &mut x).ok());
         });
-        targets.push(Target { what: "one SQP iteration (Hessian, regularisation, Clarabel QP, line search), N = 12".into(), target_s: None, measured_s: t, met: None, within_1e6: None });
+        targets.push(Target {
+            what: "one SQP iteration (Hessian, regularisation, Clarabel QP, line search), N = 12"
+                .into(),
+            target_s: None,
+            measured_s: t,
+            met: None,
+            within_1e6: None,
+        });
     }
     let res = replay_latency(&backends, 12, None)?;
     for k in backends {
@@ -535,6 +551,8 @@ pub fn scaling_figure(b: &Bench, path: &Path) -> Result<(), String> {
             .configure_mesh()
             .x_desc("N (actions)")
             .y_desc("seconds")
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(|e| e.to_string())?;
         let colors = [

@@ -235,15 +235,14 @@ pub fn figure(t: &Tune, path: &Path) -> Result<(), String> {
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(60)
-            .build_cartesian_2d(
-                (xl / 1.5..xh * 1.5).log_scale(),
-                (yl * 0.9..yh * 1.1).log_scale(),
-            )
+            .build_cartesian_2d((xl / 1.5..xh * 1.5).log_scale(), yl * 0.9..yh * 1.1)
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .x_desc("p95 per-step latency [s]")
             .y_desc("mean accumulated cost")
+            .x_label_formatter(&|v| format!("{v:.0e}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(|e| e.to_string())?;
         let colors = [
