@@ -248,21 +248,17 @@ fn a_killed_run_leaves_whole_files_and_resumes() {
     assert!(o.status.success());
     let other: Value =
         serde_json::from_str(&std::fs::read_to_string(fresh.join("report.json")).unwrap()).unwrap();
-    let costs = |r: &Value| {
-        r["groups"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|g| {
-                (
-                    g["accumulated_cost"].clone(),
-                    g["status_counts"].clone(),
-                    g["final_distance"].clone(),
-                )
-            })
-            .collect::<Vec<_>>()
+    let strip = |r: &Value| {
+        let mut v = r.clone();
+        strip_timing(&mut v);
+        v.as_object_mut().unwrap().remove("episodes"); // computed/reused differ by design
+        serde_json::to_string_pretty(&v).unwrap()
     };
-    assert_eq!(costs(&report), costs(&other));
+    assert_eq!(
+        strip(&report),
+        strip(&other),
+        "the resumed report differs from an uninterrupted run's"
+    );
 }
 
 /// Removes the fields that measure time (and the job count that changes them).
