@@ -925,6 +925,23 @@ fn spinner(msg: &str) -> indicatif::ProgressBar {
     pb
 }
 
+/// Validates `--weights` (default 1,10,1,0,0) and `--gamma`.
+fn weights_arg(weights: Option<&Nums>, gamma: f64) -> Result<[f64; 5]> {
+    let w = mpcrl::problem::weights(
+        "command line",
+        "weights",
+        Some(
+            weights
+                .map(|w| w.0.as_slice())
+                .unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0]),
+        ),
+    )?;
+    if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1.0) {
+        anyhow::bail!("invalid value for --gamma: must lie in (0, 1], got {gamma}");
+    }
+    Ok(w)
+}
+
 fn positive_arg(name: &str, v: f64) -> Result<f64> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
@@ -1060,19 +1077,7 @@ fn replay(a: &ReplayArgs) -> Result<()> {
     if a.horizon_steps == 0 {
         anyhow::bail!("invalid value for --horizon-steps: must be at least 1");
     }
-    let weights = mpcrl::problem::weights(
-        "command line",
-        "weights",
-        Some(
-            a.weights
-                .as_ref()
-                .map(|w| w.0.as_slice())
-                .unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0]),
-        ),
-    )?;
-    if !(a.gamma.is_finite() && a.gamma > 0.0 && a.gamma <= 1.0) {
-        anyhow::bail!("invalid value for --gamma: must lie in (0, 1]");
-    }
+    let weights = weights_arg(a.weights.as_ref(), a.gamma)?;
     let critic = a
         .critic
         .as_deref()
@@ -1177,19 +1182,7 @@ fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
 
 fn fit(a: &FitArgs) -> Result<()> {
     let dt = positive_arg("dt", a.dt)?;
-    let weights = mpcrl::problem::weights(
-        "command line",
-        "weights",
-        Some(
-            a.weights
-                .as_ref()
-                .map(|w| w.0.as_slice())
-                .unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0]),
-        ),
-    )?;
-    if !(a.gamma.is_finite() && a.gamma > 0.0 && a.gamma <= 1.0) {
-        anyhow::bail!("invalid value for --gamma: must lie in (0, 1]");
-    }
+    let weights = weights_arg(a.weights.as_ref(), a.gamma)?;
     let ridge = positive_arg("ridge", a.ridge)?;
     let opts = a.read.options()?;
     let mut transitions = Vec::new();
