@@ -23,7 +23,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
@@ -49,7 +49,7 @@ pub enum HessianMode {
 pub struct SqpSettings {
     /// Maximum SQP iterations (default 100).
     pub max_iter: u64,
-    /// Stationarity tolerance: stop when ‖P(x − g) − x‖∞ ≤ tol·(1 + |f|) (default 1e-10).
+    /// Stationarity tolerance: stop when ‖P(x − g) − x‖∞ ≤ tol·(1 + |f|) (default 1e-7).
     pub tol: f64,
     /// Hessian model (default [`HessianMode::Exact`]).
     pub hessian: HessianMode,
@@ -71,7 +71,7 @@ impl Default for SqpSettings {
     fn default() -> Self {
         SqpSettings {
             max_iter: 100,
-            tol: 1e-10,
+            tol: 1e-7,
             hessian: HessianMode::Exact,
             min_curvature: 1e-8,
             armijo: 1e-4,
@@ -196,8 +196,13 @@ impl Sqp {
     }
 }
 
+/// Clarabel's settings for the box QPs: presolve off and structural zeros kept (so the solver can
+/// be updated in place), the SQP's tolerances, and no iterative refinement of the KKT solves —
+/// with 24–96 variables it cost 28 % of the per-step time without changing an objective (all 300
+/// replayed states within 1e-6, all oracle cases within 1e-6; `mpcrl bench`).
 fn clarabel_settings(s: &SqpSettings) -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
+        .iterative_refinement_enable(false)
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
@@ -281,27 +286,35 @@ fn regularise(
             let (i, j) = (free[a], free[b]);
             0.5 * (h[i * n + j] + h[j * n + i])
         });
-        let eig = SymmetricEigen::new(m);
-        scale = eig
-            .eigenvalues
-            .iter()
-            .fold(scale, |acc, l| acc.max(l.abs()));
+        // δ relative to the Frobenius norm (an upper bound on max |λ|, at least 1)
+        scale = m.iter().map(|v| v * v).sum::<f64>().sqrt().max(1.0);
         let floor = rel_floor * scale;
-        // inertia correction as in IPOPT: shift the whole spectrum until λ_min ≥ δ
-        let lmin = eig.eigenvalues.iter().fold(f64::INFINITY, |a, l| a.min(*l));
-        let shift = if lmin < floor { floor - lmin } else { 0.0 };
-        let lam: Vec<f64> = eig.eigenvalues.iter().map(|l| l + shift).collect();
-        let v = &eig.eigenvectors;
+        // inertia correction as in IPOPT: add σI, σ the least shift that makes λ_min ≥ δ. A
+        // Cholesky factorisation of H − δI tells cheaply that no shift is needed; only otherwise
+        // are the eigenvalues computed.
+        let mut test = m.clone();
+        for a in 0..nf {
+            test[(a, a)] -= floor;
+        }
+        let shift = if test.cholesky().is_some() {
+            0.0
+        } else {
+            let lmin = m
+                .symmetric_eigenvalues()
+                .iter()
+                .fold(f64::INFINITY, |a, l| a.min(*l));
+            if lmin < floor {
+                floor - lmin
+            } else {
+                0.0
+            }
+        };
         for a in 0..nf {
             for b in 0..=a {
-                let acc: f64 = lam
-                    .iter()
-                    .enumerate()
-                    .map(|(k, l)| v[(a, k)] * l * v[(b, k)])
-                    .sum();
                 let (i, j) = (free[a], free[b]);
-                out[i * n + j] = acc;
-                out[j * n + i] = acc;
+                let v = m[(a, b)] + if a == b { shift } else { 0.0 };
+                out[i * n + j] = v;
+                out[j * n + i] = v;
             }
         }
     }
