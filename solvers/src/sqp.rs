@@ -136,7 +136,8 @@ struct Workspace {
     y: Vec<f64>,
     bs: Vec<f64>,
     free: Vec<usize>,
-    timed: bool,
+    /// Settings last given to the QP solver: (refinement, time limit set).
+    applied: (bool, Option<()>),
 }
 
 impl Workspace {
@@ -156,7 +157,7 @@ impl Workspace {
             y: vec![0.0; n],
             bs: vec![0.0; n],
             free: Vec::with_capacity(n),
-            timed: false,
+            applied: (false, None),
         }
     }
 }
@@ -197,12 +198,17 @@ impl Sqp {
 }
 
 /// Clarabel's settings for the box QPs: presolve off and structural zeros kept (so the solver can
-/// be updated in place), the SQP's tolerances, and no iterative refinement of the KKT solves —
-/// with 24–96 variables it cost 28 % of the per-step time without changing an objective (all 300
-/// replayed states within 1e-6, all oracle cases within 1e-6; `mpcrl bench`).
-fn clarabel_settings(s: &SqpSettings) -> DefaultSettings<f64> {
+/// be updated in place) and the SQP's tolerances. Iterative refinement of the KKT solves is on
+/// only near a solution (`refine`): far from it the extra accuracy buys nothing and costs about a
+/// quarter of each QP; near it, the step must be accurate for the stationarity test to be met.
+fn clarabel_settings(
+    s: &SqpSettings,
+    refine: bool,
+    time_limit: Option<f64>,
+) -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
-        .iterative_refinement_enable(false)
+        .iterative_refinement_enable(refine)
+        .time_limit(time_limit.unwrap_or(f64::INFINITY))
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
@@ -408,6 +414,7 @@ impl Backend for Sqp {
 
         let started = std::time::Instant::now();
         let limit = self.time_limit;
+        let mut sticky_refine = false;
         for _ in 0..set.max_iter {
             // the iterate is feasible and the best so far (each step decreases f)
             if limit.is_some_and(|l| started.elapsed() >= l) {
@@ -418,10 +425,14 @@ impl Backend for Sqp {
                 stats.status = SolveStatus::Failed(FailReason::NonFinite);
                 break;
             }
-            if projected_gradient_norm(x, &ws.g, lo, hi) <= set.tol * (1.0 + f.abs()) {
+            let pg = projected_gradient_norm(x, &ws.g, lo, hi);
+            if pg <= set.tol * (1.0 + f.abs()) {
                 stats.status = SolveStatus::Converged;
                 break;
             }
+            // accurate QPs near a solution, and for good once a step was cut back or lost descent
+            sticky_refine |= pg <= set.tol.sqrt() * (1.0 + f.abs());
+            let refine = sticky_refine;
             stats.iterations += 1;
             if exact {
                 if !nlp.hessian(x, &mut ws.hess) {
@@ -468,9 +479,12 @@ impl Backend for Sqp {
                     &box_rows(n),
                     &ws.b,
                     &cones,
-                    clarabel_settings(set),
+                    clarabel_settings(set, refine, None),
                 ) {
-                    Ok(qp) => ws.qp = Some(qp),
+                    Ok(qp) => {
+                        ws.qp = Some(qp);
+                        ws.applied = (refine, None);
+                    }
                     Err(e) => {
                         stats.status = SolveStatus::Failed(FailReason::QpSolver(e.to_string()));
                         break;
@@ -478,18 +492,18 @@ impl Backend for Sqp {
                 }
             }
             let qp = ws.qp.as_mut().expect("QP solver just built");
-            if let Some(l) = limit {
-                let mut s = clarabel_settings(set);
-                s.time_limit = l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6);
-                if qp.update_settings(s).is_err() {
+            let left = limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
+            if left.is_some() || ws.applied != (refine, None) {
+                if qp
+                    .update_settings(clarabel_settings(set, refine, left))
+                    .is_err()
+                {
                     stats.status =
-                        SolveStatus::Failed(FailReason::QpSolver("time limit not accepted".into()));
+                        SolveStatus::Failed(FailReason::QpSolver("settings not accepted".into()));
                     break;
                 }
-            } else if ws.timed {
-                let _ = qp.update_settings(clarabel_settings(set));
+                ws.applied = (refine, left.map(|_| ()));
             }
-            ws.timed = limit.is_some();
             qp.solve();
             stats.qp_solves += 1;
             let qs = qp.solution.status;
@@ -513,6 +527,7 @@ impl Backend for Sqp {
                 slope += ws.g[i] * di;
             }
             if !slope.is_finite() || slope >= 0.0 {
+                sticky_refine = true;
                 // Near a solution the interior-point step can lose descent to round-off: take the
                 // projected, diagonally scaled gradient step instead (a descent step when x is
                 // not stationary).
@@ -544,6 +559,9 @@ impl Backend for Sqp {
                     break;
                 }
                 alpha *= 0.5;
+            }
+            if alpha < 1.0 {
+                sticky_refine = true;
             }
             if !accepted {
                 // No decrease is representable when the predicted one is below round-off of f:
