@@ -38,6 +38,9 @@ pub struct Target {
     pub met: Option<bool>,
     /// Share of solves within 1e-6 relative of the best objective (solver rows).
     pub within_1e6: Option<f64>,
+    /// The backend of a solver row.
+    #[serde(default)]
+    pub backend: Option<String>,
 }
 
 /// Cold solves of one oracle case.
@@ -174,6 +177,7 @@ pub fn run(cases: Option<&Path>, repeat: usize, scaling_ns: &[usize]) -> Result<
             measured_s: t,
             met: Some(t <= 1e-6),
             within_1e6: None,
+            backend: None,
         });
     }
     {
@@ -191,6 +195,7 @@ pub fn run(cases: Option<&Path>, repeat: usize, scaling_ns: &[usize]) -> Result<
             measured_s: t,
             met: None,
             within_1e6: None,
+            backend: None,
         });
         let mut rti = make_backend(&BackendSettings::default_for(BackendKind::SqpRti))
             .expect("defaults are valid");
@@ -205,6 +210,7 @@ pub fn run(cases: Option<&Path>, repeat: usize, scaling_ns: &[usize]) -> Result<
             measured_s: t,
             met: None,
             within_1e6: None,
+            backend: None,
         });
     }
     let res = replay_latency(&backends, 12, None)?;
@@ -227,6 +233,7 @@ pub fn run(cases: Option<&Path>, repeat: usize, scaling_ns: &[usize]) -> Result<
             measured_s: s.latency_s.median,
             met: t.map(|t| s.latency_s.median <= t),
             within_1e6: Some(within),
+            backend: Some(k.name().to_string()),
         });
     }
     // critic update, M = 10
@@ -260,6 +267,7 @@ pub fn run(cases: Option<&Path>, repeat: usize, scaling_ns: &[usize]) -> Result<
         measured_s: t,
         met: Some(t <= 20e-6),
         within_1e6: None,
+        backend: None,
     });
 
     let mut case_rows = Vec::new();
@@ -405,20 +413,72 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
     );
     let _ = writeln!(
         s,
-        "| what | target | measured (median) | met | objective within 1e-6 of the best |"
+        "| what | target | measured (median) | met | objective within 1e-6 of the best | PANOC / this |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let panoc = b
+        .targets
+        .iter()
+        .find(|t| t.backend.as_deref() == Some("panoc"))
+        .map(|t| t.measured_s);
     for t in &b.targets {
+        let ratio = match (t.backend.as_ref(), panoc) {
+            (Some(_), Some(p)) => format!("{:.2}×", p / t.measured_s),
+            _ => "–".into(),
+        };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             t.what,
             t.target_s.map_or("–".into(), |x| format!("≤ {}", fmt_t(x))),
             fmt_t(t.measured_s),
             t.met.map_or("–", |m| if m { "yes" } else { "no" }),
             t.within_1e6
-                .map_or("–".into(), |w| format!("{:.1} %", 100.0 * w))
+                .map_or("–".into(), |w| format!("{:.1} %", 100.0 * w)),
+            ratio
         );
+    }
+    if let (false, Some(ip)) = (b.cases.is_empty(), ipopt) {
+        let _ = writeln!(s, "\nCold solves from zero of the oracle cases, medians over the cases of each horizon (ratios per case, then the median; IPOPT measured in the same run):\n");
+        let _ = writeln!(s, "| backend | N | cases | median solve | IPOPT / this | PANOC / this | target vs IPOPT | met |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        let mut ns: Vec<usize> = b.cases.iter().map(|c| c.horizon_steps).collect();
+        ns.sort_unstable();
+        ns.dedup();
+        for name in b.cases[0].median_s.keys() {
+            for &n in &ns {
+                let cs: Vec<&CaseTiming> = b
+                    .cases
+                    .iter()
+                    .filter(|c| c.horizon_steps == n && ip.contains_key(&c.case))
+                    .collect();
+                if cs.is_empty() {
+                    continue;
+                }
+                let t: Vec<f64> = cs.iter().map(|c| c.median_s[name]).collect();
+                let r_ip: Vec<f64> = cs.iter().map(|c| ip[&c.case] / c.median_s[name]).collect();
+                let r_pa: Vec<f64> = cs
+                    .iter()
+                    .filter_map(|c| c.median_s.get("panoc").map(|p| p / c.median_s[name]))
+                    .collect();
+                let target = match name.as_str() {
+                    "sqp" => Some(5.0),
+                    "lbfgs" => Some(10.0),
+                    _ => None,
+                };
+                let m = median(&r_ip);
+                let _ = writeln!(
+                    s,
+                    "| {name} | {n} | {} | {} | {:.1}× | {:.2}× | {} | {} |",
+                    cs.len(),
+                    fmt_t(median(&t)),
+                    m,
+                    median(&r_pa),
+                    target.map_or("–".into(), |x| format!("≥ {x}×")),
+                    target.map_or("–", |x| if m >= x { "yes" } else { "no" })
+                );
+            }
+        }
     }
     if !b.cases.is_empty() {
         let _ = writeln!(
