@@ -6,30 +6,14 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
-use mpcrl::actor::{ActorProblem, ActorSpec, Controller};
-use mpcrl::cost::{Critic, Features};
-use mpcrl::critic::{TdCritic, TdSettings};
-use mpcrl::model::{euler_step, to_goal_frame, Profile};
+use mpcrl::actor::{shift_warm_start, ActorProblem, Controller};
+use mpcrl::bench::{filled_critic, spec};
+use mpcrl::model::{euler_step, to_goal_frame};
 use mpcrl::plant::{ModelPlant, Plant};
 use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp};
 
 fn problem(controller: Controller, n: usize) -> ActorProblem {
-    let theta = vec![
-        2.0, 0.0, 0.0, 1.6, 0.0, 12.0, 2.4, -0.6, 0.0, 1.5, 0.0, 0.2, 0.5, 0.0, 0.05,
-    ];
-    let spec = ActorSpec {
-        controller,
-        horizon_steps: n,
-        pred_step: 0.1,
-        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
-        gamma: 1.0,
-        limits: Profile::Paper.limits(),
-        critic: controller.uses_critic().then_some(Critic {
-            features: Features::Quadratic,
-            theta,
-        }),
-    };
-    ActorProblem::new(spec, [-2.0, -2.0, 0.0])
+    ActorProblem::new(spec(controller, n), [-2.0, -2.0, 0.0])
 }
 
 fn cost_gradient(c: &mut Criterion) {
@@ -73,9 +57,7 @@ fn solves(c: &mut Criterion) {
                 backend.solve(&p, &x0, &mut x).unwrap();
                 let next = euler_step(p.state(), [x[0], x[1]], 0.1);
                 let mut warm = x.clone();
-                warm.copy_within(2.., 0);
-                let len = warm.len();
-                warm.copy_within(len - 4..len - 2, len - 2);
+                shift_warm_start(&x, &mut warm);
                 p.set_state(next);
                 g.bench_function(BenchmarkId::new("warm", &id), |b| {
                     b.iter(|| black_box(backend.solve(&p, &warm, &mut x).unwrap()))
@@ -87,28 +69,7 @@ fn solves(c: &mut Criterion) {
 }
 
 fn critic_update(c: &mut Criterion) {
-    let w = [1.0, 10.0, 1.0, 0.0, 0.0];
-    let mut critic = TdCritic::new(
-        TdSettings {
-            features: Features::Quadratic,
-            buffer: 10,
-            gamma: 1.0,
-            ridge: 100.0,
-            max_weight: 1e6,
-        },
-        w,
-        Features::Quadratic.weights_of_running_cost(&w),
-    );
-    for k in 0..10 {
-        let s = k as f64 * 0.1;
-        critic.push([
-            -2.0 + 0.02 * s,
-            -2.0 + 0.01 * s,
-            0.1 * s,
-            0.22,
-            1.0 - 0.1 * s,
-        ]);
-    }
+    let mut critic = filled_critic();
     c.bench_function("critic_update/M10/quadratic", |b| {
         b.iter(|| black_box(critic.update()))
     });

@@ -215,6 +215,14 @@ impl ActorProblem {
     }
 }
 
+/// The warm start of the next control step: `prev` shifted one stage (u₁ … u_{N−1}), its last
+/// action repeated, written into `warm` (both of length 2N, N ≥ 1).
+pub fn shift_warm_start(prev: &[f64], warm: &mut [f64]) {
+    let m = prev.len();
+    warm[..m - 2].copy_from_slice(&prev[2..]);
+    warm[m - 2..].copy_from_slice(&prev[m - 2..]);
+}
+
 /// Value and gradient (with respect to χ) of one stage term.
 #[inline(always)]
 fn stage<T: Real>(
@@ -344,5 +352,21 @@ impl Nlp for ActorProblem {
             }
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shift_warm_start;
+
+    #[test]
+    fn warm_start_drops_the_first_action_and_repeats_the_last() {
+        let prev = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let mut warm = [0.0; 6];
+        shift_warm_start(&prev, &mut warm);
+        assert_eq!(warm, [3.0, 4.0, 5.0, 6.0, 5.0, 6.0]);
+        let mut one = [0.0; 2];
+        shift_warm_start(&[7.0, 8.0], &mut one);
+        assert_eq!(one, [7.0, 8.0]);
     }
 }

@@ -86,7 +86,9 @@ pub struct Bench {
     pub exponents: BTreeMap<String, f64>,
 }
 
-fn spec(controller: Controller, n: usize) -> ActorSpec {
+/// The actor problem every benchmark uses (paper limits, rcognita's weights, the oracle's critic
+/// weights for RQL/SQL), at N actions.
+pub fn spec(controller: Controller, n: usize) -> ActorSpec {
     ActorSpec {
         controller,
         horizon_steps: n,
@@ -101,6 +103,30 @@ fn spec(controller: Controller, n: usize) -> ActorSpec {
             ],
         }),
     }
+}
+
+/// The TD critic every benchmark updates: M = 10, 15 features, a full buffer of a plausible start.
+pub fn filled_critic() -> TdCritic {
+    let w = [1.0, 10.0, 1.0, 0.0, 0.0];
+    let settings = TdSettings {
+        features: Features::Quadratic,
+        buffer: 10,
+        gamma: 1.0,
+        ridge: 100.0,
+        max_weight: 1e6,
+    };
+    let mut critic = TdCritic::new(settings, w, Features::Quadratic.weights_of_running_cost(&w));
+    for k in 0..10 {
+        let s = k as f64 * 0.1;
+        critic.push([
+            -2.0 + 0.02 * s,
+            -2.0 + 0.01 * s,
+            0.1 * s,
+            0.22,
+            1.0 - 0.1 * s,
+        ]);
+    }
+    critic
 }
 
 /// Median per-call time of `f` over `batches` batches of `reps` calls.
@@ -237,27 +263,7 @@ pub fn run(cases: Option<&Path>, repeat: usize, scaling_ns: &[usize]) -> Result<
         });
     }
     // critic update, M = 10
-    let mut critic = TdCritic::new(
-        TdSettings {
-            features: Features::Quadratic,
-            buffer: 10,
-            gamma: 1.0,
-            ridge: 100.0,
-            max_weight: 1e6,
-        },
-        [1.0, 10.0, 1.0, 0.0, 0.0],
-        Features::Quadratic.weights_of_running_cost(&[1.0, 10.0, 1.0, 0.0, 0.0]),
-    );
-    for k in 0..10 {
-        let s = k as f64 * 0.1;
-        critic.push([
-            -2.0 + 0.02 * s,
-            -2.0 + 0.01 * s,
-            0.1 * s,
-            0.22,
-            1.0 - 0.1 * s,
-        ]);
-    }
+    let mut critic = filled_critic();
     let t = time_per_call(51, 200, || {
         black_box(critic.update());
     });

@@ -18,7 +18,7 @@ use mpcrl_solvers::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::actor::{ActorProblem, ActorSpec, Controller};
+use crate::actor::{shift_warm_start, ActorProblem, ActorSpec, Controller};
 use crate::cost::{chi, running_cost, Critic, Features, CHI};
 use crate::critic::{TdCritic, TdSettings};
 use crate::model::{to_goal_frame, Pose, Profile};
@@ -502,9 +502,7 @@ fn run_inner(
             }
         }
         problem.set_state(seen);
-        // warm start: previous solution shifted by one stage, last action repeated
-        warm[..2 * n - 2].copy_from_slice(&prev[2..]);
-        warm[2 * n - 2..].copy_from_slice(&prev[2 * n - 2..]);
+        shift_warm_start(&prev, &mut warm);
         let t0 = Instant::now();
         let outcome = backend.solve(&problem, &warm, &mut sol);
         let elapsed = t0.elapsed().as_secs_f64();

@@ -10,7 +10,7 @@ use std::time::Instant;
 use mpcrl_solvers::{make_backend, Backend, BackendKind, BackendSettings, SolverError};
 use serde::{Deserialize, Serialize};
 
-use crate::actor::{ActorProblem, ActorSpec, Controller};
+use crate::actor::{shift_warm_start, ActorProblem, ActorSpec, Controller};
 use crate::cost::{Critic, Features, CHI};
 use crate::dataset::{prepare, Cleaning, Finding, Format, PrepareOptions};
 use crate::model::{to_goal_frame, Pose, Profile};
@@ -269,8 +269,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
                 prev.iter_mut().for_each(|v| *v = 0.0);
             }
             problem.set_state(to_goal_frame(plant.observe(), goal));
-            warm[..2 * n - 2].copy_from_slice(&prev[2..]);
-            warm[2 * n - 2..].copy_from_slice(&prev[2 * n - 2..]);
+            shift_warm_start(&prev, &mut warm);
             let t0 = Instant::now();
             let out = backend.solve(&problem, &warm, &mut sol);
             let elapsed = t0.elapsed().as_secs_f64();
