@@ -1,0 +1,152 @@
+//! Sequential quadratic programming with Clarabel QP subproblems.
+//!
+//! At an iterate `x` with gradient `g` and a positive-definite Hessian model `B`, the step `d`
+//! solves the box QP
+//!
+//! ```text
+//! min ½ dᵀBd + gᵀd   s.t.   lower − x ≤ d ≤ upper − x
+//! ```
+//!
+//! written for Clarabel as `A d + s = b`, `s ∈ ℝ₊^{2n}` with `A = [I; −I]`,
+//! `b = [upper − x; x − lower]`. An Armijo backtracking line search on the objective follows;
+//! every trial point `x + αd` is a convex combination of two feasible points, so iterates stay
+//! within the bounds (they are clamped as well, against round-off in the QP solution).
+//!
+//! The Hessian model is either the problem's exact Hessian made positive definite (active
+//! variables on their own diagonal, the free block shifted until its smallest eigenvalue is δ,
+//! δ relative to the largest |λ|), or a damped (Powell) BFGS update. The QP
+//! keeps one dense upper-triangular sparsity pattern with structural zeros, so after the first
+//! QP of a given dimension Clarabel's solver is reused through `update_P`, `update_q` and
+//! `update_b` instead of being rebuilt.
+
+mod hessian;
+mod qp;
+mod solve;
+
+use serde::{Deserialize, Serialize};
+
+use crate::backend::{at_least_one, positive, BackendKind, SolverError};
+use solve::Workspace;
+
+/// Where the SQP's Hessian model comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HessianMode {
+    /// The problem's exact Hessian, eigenvalue-regularised to be positive definite; damped BFGS
+    /// when the problem provides no Hessian.
+    Exact,
+    /// Damped (Powell) BFGS, started from a scaled identity at every solve.
+    DampedBfgs,
+}
+
+/// Settings of [`Sqp`]. Build with `SqpSettings::default()` and the validating `with_*` methods.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SqpSettings {
+    /// Maximum SQP iterations (default 100).
+    pub max_iter: u64,
+    /// Stationarity tolerance: stop when ‖P(x − g) − x‖∞ ≤ tol·(1 + |f|) (default 1e-7).
+    pub tol: f64,
+    /// Hessian model (default [`HessianMode::Exact`]).
+    pub hessian: HessianMode,
+    /// Eigenvalue floor δ relative to max(1, max|λ|) for the exact Hessian (default 1e-8).
+    pub min_curvature: f64,
+    /// Armijo sufficient-decrease constant (default 1e-4).
+    pub armijo: f64,
+    /// Maximum step halvings in the line search (default 40).
+    pub max_backtracks: u32,
+    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
+    pub stationarity_tol: f64,
+    /// Clarabel's gap and feasibility tolerances (default 1e-10).
+    pub qp_tol: f64,
+    /// Clarabel's iteration limit per QP (default 100).
+    pub qp_max_iter: u32,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        SqpSettings {
+            max_iter: 100,
+            tol: 1e-7,
+            hessian: HessianMode::Exact,
+            min_curvature: 1e-8,
+            armijo: 1e-4,
+            max_backtracks: 40,
+            stationarity_tol: 1e-6,
+            qp_tol: 1e-10,
+            qp_max_iter: 100,
+        }
+    }
+}
+
+impl SqpSettings {
+    /// Sets the iteration limit (≥ 1).
+    pub fn with_max_iter(mut self, v: u64) -> Result<Self, SolverError> {
+        at_least_one("max_iter", v)?;
+        self.max_iter = v;
+        Ok(self)
+    }
+    /// Sets the stationarity tolerance (> 0).
+    pub fn with_tol(mut self, v: f64) -> Result<Self, SolverError> {
+        positive("tol", v)?;
+        self.tol = v;
+        Ok(self)
+    }
+    /// Sets the Hessian model.
+    pub fn with_hessian(mut self, v: HessianMode) -> Self {
+        self.hessian = v;
+        self
+    }
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), SolverError> {
+        at_least_one("max_iter", self.max_iter)?;
+        positive("tol", self.tol)?;
+        positive("min_curvature", self.min_curvature)?;
+        positive("qp_tol", self.qp_tol)?;
+        positive("stationarity_tol", self.stationarity_tol)?;
+        at_least_one("max_backtracks", self.max_backtracks as u64)?;
+        at_least_one("qp_max_iter", self.qp_max_iter as u64)?;
+        if !(self.armijo > 0.0 && self.armijo < 0.5) {
+            return Err(SolverError::Settings {
+                field: "armijo",
+                reason: format!("must lie in (0, 0.5), got {}", self.armijo),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// SQP backend; see the module documentation.
+pub struct Sqp {
+    settings: SqpSettings,
+    ws: Option<Workspace>,
+    time_limit: Option<std::time::Duration>,
+    kind: BackendKind,
+}
+
+impl Sqp {
+    /// Creates the backend after validating `settings`.
+    pub fn new(settings: SqpSettings) -> Result<Self, SolverError> {
+        settings.validate()?;
+        Ok(Sqp {
+            settings,
+            ws: None,
+            time_limit: None,
+            kind: BackendKind::Sqp,
+        })
+    }
+
+    /// The real-time iteration (acados' SQP-RTI): the same SQP limited to `settings.max_iter`
+    /// (normally 1) QP steps per solve, meant to start from the shifted previous solution. Its
+    /// status is `iteration-limit` unless that one step already reaches stationarity.
+    pub fn real_time_iteration(settings: SqpSettings) -> Result<Self, SolverError> {
+        let mut s = Self::new(settings)?;
+        s.kind = BackendKind::SqpRti;
+        Ok(s)
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &SqpSettings {
+        &self.settings
+    }
+}

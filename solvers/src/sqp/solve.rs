@@ -1,0 +1,286 @@
+//! The SQP iteration: its workspace and the [`Backend`] implementation of [`Sqp`].
+
+use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+use super::hessian::{damped_bfgs, regularise};
+use super::qp::{box_rows, clarabel_settings, dense_upper_csc, pack_upper};
+use super::{HessianMode, Sqp};
+use crate::backend::{
+    check_problem, clamp_into, finish_at, Backend, BackendKind, FailReason, SolveStats,
+    SolveStatus, SolverError,
+};
+use crate::nlp::{projected_gradient_norm, Nlp};
+
+/// Memory sized for one dimension and reused across solves.
+pub(super) struct Workspace {
+    n: usize,
+    qp: Option<DefaultSolver<f64>>,
+    hess: Vec<f64>,
+    model: Vec<f64>,
+    p_upper: Vec<f64>,
+    b: Vec<f64>,
+    g: Vec<f64>,
+    g_new: Vec<f64>,
+    trial: Vec<f64>,
+    d: Vec<f64>,
+    s: Vec<f64>,
+    y: Vec<f64>,
+    bs: Vec<f64>,
+    free: Vec<usize>,
+    /// Settings last given to the QP solver: (refinement, time limit set).
+    applied: (bool, Option<()>),
+}
+
+impl Workspace {
+    pub(super) fn new(n: usize) -> Self {
+        Workspace {
+            n,
+            qp: None,
+            hess: vec![0.0; n * n],
+            model: vec![0.0; n * n],
+            p_upper: vec![0.0; n * (n + 1) / 2],
+            b: vec![0.0; 2 * n],
+            g: vec![0.0; n],
+            g_new: vec![0.0; n],
+            trial: vec![0.0; n],
+            d: vec![0.0; n],
+            s: vec![0.0; n],
+            y: vec![0.0; n],
+            bs: vec![0.0; n],
+            free: Vec::with_capacity(n),
+            applied: (false, None),
+        }
+    }
+}
+
+impl Backend for Sqp {
+    fn kind(&self) -> BackendKind {
+        self.kind
+    }
+
+    fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
+        self.time_limit = limit;
+    }
+
+    fn bounds_handling(&self) -> &'static str {
+        "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds"
+    }
+
+    fn solve(
+        &mut self,
+        nlp: &dyn Nlp,
+        x0: &[f64],
+        x: &mut [f64],
+    ) -> Result<SolveStats, SolverError> {
+        check_problem(nlp, x0, x)?;
+        let n = nlp.dim();
+        if nlp
+            .lower()
+            .iter()
+            .chain(nlp.upper())
+            .any(|v| !v.is_finite())
+        {
+            return Err(SolverError::Unsupported("sqp needs finite bounds".into()));
+        }
+        let set = &self.settings;
+        if self.ws.as_ref().map(|w| w.n) != Some(n) {
+            self.ws = Some(Workspace::new(n));
+        }
+        let ws = self.ws.as_mut().expect("workspace just sized");
+        let (lo, hi) = (nlp.lower(), nlp.upper());
+        let exact = set.hessian == HessianMode::Exact && nlp.has_hessian();
+
+        x.copy_from_slice(x0);
+        clamp_into(nlp, x);
+        let mut stats = SolveStats::new(SolveStatus::IterationLimit);
+        let mut f = nlp.cost_gradient(x, &mut ws.g);
+        stats.cost_evals += 1;
+        stats.gradient_evals += 1;
+        if !exact {
+            // scaled identity start for BFGS
+            let scale = ws.g.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+            ws.model.iter_mut().for_each(|v| *v = 0.0);
+            for i in 0..n {
+                ws.model[i * n + i] = scale;
+            }
+        }
+
+        let started = std::time::Instant::now();
+        let limit = self.time_limit;
+        let mut sticky_refine = false;
+        for _ in 0..set.max_iter {
+            // the iterate is feasible and the best so far (each step decreases f)
+            if limit.is_some_and(|l| started.elapsed() >= l) {
+                stats.status = SolveStatus::Deadline;
+                break;
+            }
+            if !f.is_finite() || ws.g.iter().any(|v| !v.is_finite()) {
+                stats.status = SolveStatus::Failed(FailReason::NonFinite);
+                break;
+            }
+            let pg = projected_gradient_norm(x, &ws.g, lo, hi);
+            if pg <= set.tol * (1.0 + f.abs()) {
+                stats.status = SolveStatus::Converged;
+                break;
+            }
+            // accurate QPs near a solution, and for good once a step was cut back or lost descent
+            sticky_refine |= pg <= set.tol.sqrt() * (1.0 + f.abs());
+            let refine = sticky_refine;
+            stats.iterations += 1;
+            if exact {
+                if !nlp.hessian(x, &mut ws.hess) {
+                    stats.status = SolveStatus::Failed(FailReason::Library(
+                        "problem declared a Hessian but returned none".into(),
+                    ));
+                    break;
+                }
+                stats.hessian_evals += 1;
+                if !regularise(
+                    n,
+                    &ws.hess,
+                    x,
+                    &ws.g,
+                    (lo, hi),
+                    set.min_curvature,
+                    &mut ws.free,
+                    &mut ws.model,
+                ) {
+                    stats.status = SolveStatus::Failed(FailReason::NonFinite);
+                    break;
+                }
+            }
+            pack_upper(n, &ws.model, &mut ws.p_upper);
+            for i in 0..n {
+                ws.b[i] = hi[i] - x[i];
+                ws.b[n + i] = x[i] - lo[i];
+            }
+            // the QP: build once per dimension, then update in place
+            let reused = match ws.qp.as_mut() {
+                Some(qp) => {
+                    qp.update_P(&ws.p_upper).is_ok()
+                        && qp.update_q(&ws.g).is_ok()
+                        && qp.update_b(&ws.b).is_ok()
+                }
+                None => false,
+            };
+            if !reused {
+                let p = dense_upper_csc(n, ws.p_upper.clone());
+                let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
+                match DefaultSolver::new(
+                    &p,
+                    &ws.g,
+                    &box_rows(n),
+                    &ws.b,
+                    &cones,
+                    clarabel_settings(set, refine, None),
+                ) {
+                    Ok(qp) => {
+                        ws.qp = Some(qp);
+                        ws.applied = (refine, None);
+                    }
+                    Err(e) => {
+                        stats.status = SolveStatus::Failed(FailReason::QpSolver(e.to_string()));
+                        break;
+                    }
+                }
+            }
+            let qp = ws.qp.as_mut().expect("QP solver just built");
+            let left = limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
+            if left.is_some() || ws.applied != (refine, None) {
+                if qp
+                    .update_settings(clarabel_settings(set, refine, left))
+                    .is_err()
+                {
+                    stats.status =
+                        SolveStatus::Failed(FailReason::QpSolver("settings not accepted".into()));
+                    break;
+                }
+                ws.applied = (refine, left.map(|_| ()));
+            }
+            qp.solve();
+            stats.qp_solves += 1;
+            let qs = qp.solution.status;
+            if qs == SolverStatus::MaxTime {
+                stats.status = SolveStatus::Deadline;
+                break;
+            }
+            if !matches!(
+                qs,
+                SolverStatus::Solved
+                    | SolverStatus::AlmostSolved
+                    | SolverStatus::InsufficientProgress
+            ) {
+                stats.status = SolveStatus::Failed(FailReason::QpSolver(format!("{qs:?}")));
+                break;
+            }
+            let mut slope = 0.0;
+            for i in 0..n {
+                let di = (x[i] + qp.solution.x[i]).clamp(lo[i], hi[i]) - x[i];
+                ws.d[i] = di;
+                slope += ws.g[i] * di;
+            }
+            if !slope.is_finite() || slope >= 0.0 {
+                sticky_refine = true;
+                // Near a solution the interior-point step can lose descent to round-off: take the
+                // projected, diagonally scaled gradient step instead (a descent step when x is
+                // not stationary).
+                slope = 0.0;
+                for i in 0..n {
+                    let scale = ws.model[i * n + i].max(f64::MIN_POSITIVE);
+                    let di = (x[i] - ws.g[i] / scale).clamp(lo[i], hi[i]) - x[i];
+                    ws.d[i] = di;
+                    slope += ws.g[i] * di;
+                }
+                if !slope.is_finite() || slope >= 0.0 {
+                    stats.status = SolveStatus::Failed(FailReason::QpSolver(format!(
+                        "no descent direction (status {qs:?})"
+                    )));
+                    break;
+                }
+            }
+            // Armijo backtracking
+            let mut alpha = 1.0;
+            let mut accepted = false;
+            for _ in 0..set.max_backtracks {
+                for i in 0..n {
+                    ws.trial[i] = (x[i] + alpha * ws.d[i]).clamp(lo[i], hi[i]);
+                }
+                let ft = nlp.cost(&ws.trial);
+                stats.cost_evals += 1;
+                if ft.is_finite() && ft < f && ft <= f + set.armijo * alpha * slope {
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if alpha < 1.0 {
+                sticky_refine = true;
+            }
+            if !accepted {
+                // No decrease is representable when the predicted one is below round-off of f:
+                // the point is stationary to machine precision (verified below by `finish_at`).
+                stats.status = if slope.abs() <= 1e-12 * (1.0 + f.abs()) {
+                    SolveStatus::Converged
+                } else {
+                    SolveStatus::Failed(FailReason::LineSearch)
+                };
+                break;
+            }
+            let f_new = nlp.cost_gradient(&ws.trial, &mut ws.g_new);
+            stats.cost_evals += 1;
+            stats.gradient_evals += 1;
+            if !exact {
+                for i in 0..n {
+                    ws.s[i] = ws.trial[i] - x[i];
+                    ws.y[i] = ws.g_new[i] - ws.g[i];
+                }
+                damped_bfgs(n, &mut ws.model, &ws.s, &mut ws.y, &mut ws.bs);
+            }
+            x.copy_from_slice(&ws.trial);
+            ws.g.copy_from_slice(&ws.g_new);
+            f = f_new;
+        }
+        finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
+        Ok(stats)
+    }
+}
