@@ -2,26 +2,33 @@
 //!
 //! The actor problems of MPC, rollout Q-learning (RQL) and stacked Q-learning (SQL) are written
 //! once ([`actor::ActorProblem`], an [`mpcrl_solvers::Nlp`]) and solved by interchangeable
-//! backends from [`mpcrl_solvers`]. The episode runner ([`episode`]) closes the loop over a
-//! plant ([`plant`]) with a TD critic ([`critic`]).
+//! backends from [`mpcrl_solvers`]. One runner ([`runner::Stepper`]) solves every actor problem
+//! of the harness and judges each result itself; episodes ([`episode`]) close the loop over a
+//! plant ([`plant`]) with a TD critic ([`critic`]), replays ([`replay`]) give every backend the
+//! same logged states, and [`accuracy`] compares backends at equal accuracy.
 #![warn(missing_docs)]
 // index loops mirror the formulas in numerical kernels
 #![allow(clippy::needless_range_loop)]
 
+pub mod accuracy;
 pub mod actor;
 pub mod bench;
 pub mod cost;
 pub mod critic;
 pub mod dataset;
 pub mod dual;
+pub mod environment;
 pub mod episode;
+pub mod error;
 pub mod experiment;
 pub mod figures;
+pub mod io;
 pub mod model;
 pub mod plant;
 pub mod problem;
 pub mod replay;
 pub mod report;
+pub mod runner;
 pub mod stats;
 pub mod tune;
 

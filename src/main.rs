@@ -14,7 +14,7 @@ use mpcrl::episode::{self, CriticInit, RawEpisode};
 use mpcrl::model::Profile;
 use mpcrl::problem::{load_init, ProblemFile};
 use mpcrl::replay::Goal;
-use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp};
+use mpcrl::solvers::{BackendKind, Nlp};
 use mpcrl::stats::median;
 use serde::Serialize;
 
@@ -386,6 +386,9 @@ struct SolveArgs {
     /// Initial actions ([[v, ω], …]); default all zeros.
     #[arg(long)]
     init: Option<PathBuf>,
+    /// The harness's relative stationarity tolerance of verification.
+    #[arg(long, default_value_t = mpcrl::runner::DEFAULT_STATIONARITY_TOL)]
+    tol: f64,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -495,6 +498,7 @@ struct EpisodeArgs {
 impl EpisodeArgs {
     fn raw(&self) -> RawEpisode {
         RawEpisode {
+            stationarity_tol: None,
             controller: self.controller,
             backend: self.backend.map(Into::into),
             horizon_steps: self.horizon_steps.map(f64::from),
@@ -526,6 +530,7 @@ impl EpisodeArgs {
 #[derive(Serialize)]
 struct SolveOutput {
     problem: String,
+    problem_sha256: String,
     controller: Controller,
     backend: BackendKind,
     bounds_handling: String,
@@ -534,6 +539,11 @@ struct SolveOutput {
     actions: Vec<[f64; 2]>,
     status: String,
     status_detail: String,
+    verified: bool,
+    claimed_not_verified: bool,
+    verification: Option<mpcrl::solvers::Verification>,
+    stationarity_tol: f64,
+    solves: mpcrl::runner::SolveCounts,
     iterations: u64,
     cost_evals: u64,
     gradient_evals: u64,
@@ -543,7 +553,12 @@ struct SolveOutput {
 }
 
 fn solve(args: &SolveArgs) -> Result<()> {
+    use mpcrl::runner::{Outcome, SolveCounts, Stepper, StepperOptions};
+    if !(args.tol.is_finite() && args.tol > 0.0) {
+        anyhow::bail!("invalid value for --tol: must be a finite number > 0");
+    }
     let file = ProblemFile::load(&args.problem)?;
+    let digest = mpcrl::environment::digest_path(&args.problem)?;
     let p = file.problem();
     let n = p.horizon_steps();
     let x0 = match &args.init {
@@ -551,37 +566,50 @@ fn solve(args: &SolveArgs) -> Result<()> {
         None => vec![0.0; p.dim()],
     };
     let kind: BackendKind = args.backend.into();
-    let mut backend = make_backend(&BackendSettings::default_for(kind))?;
-    let mut x = vec![0.0; p.dim()];
+    let state = p.state();
+    let opts = StepperOptions {
+        tol: args.tol,
+        ..StepperOptions::defaults(kind)
+    };
+    let mut stepper = Stepper::with_problem(p, &opts)?;
     let mut times = Vec::with_capacity(args.repeat as usize);
-    let mut stats = None;
+    let mut counts = SolveCounts::default();
+    let mut last = None;
     for _ in 0..args.repeat {
-        let t0 = Instant::now();
-        let st = backend
-            .solve(&p, &x0, &mut x)
-            .context("solver could not run")?;
-        times.push(t0.elapsed().as_secs_f64());
-        stats = Some(st);
+        let j = stepper.solve_from(state, &x0);
+        times.push(j.time_s);
+        counts.add(&j);
+        last = Some(j);
     }
-    let st = stats.expect("repeat ≥ 1");
+    let j = last.expect("repeat ≥ 1");
+    let st = match &j.outcome {
+        Outcome::Solved(st) => st.clone(),
+        Outcome::NotRun(e) => anyhow::bail!("solver could not run: {e}"),
+    };
+    let x = stepper.solution().to_vec();
     let out = SolveOutput {
         problem: args.problem.display().to_string(),
+        problem_sha256: digest.sha256,
         controller: file.spec.controller,
         backend: kind,
-        bounds_handling: backend.bounds_handling().to_string(),
+        bounds_handling: stepper.bounds_handling(),
         horizon_steps: n,
-        objective: st.objective,
+        objective: j.objective(),
         actions: x.chunks(2).map(|c| [c[0], c[1]]).collect(),
-        status: st.status.label().to_string(),
+        status: j.status().label().to_string(),
         status_detail: st.status.to_string(),
+        verified: j.verified(),
+        claimed_not_verified: j.claimed_not_verified(),
+        verification: j.check,
+        stationarity_tol: args.tol,
+        solves: counts,
         iterations: st.iterations,
         cost_evals: st.cost_evals,
         gradient_evals: st.gradient_evals,
-        projected_gradient: st.projected_gradient,
+        projected_gradient: j.check.map_or(f64::NAN, |c| c.projected_gradient),
         solve_time_s: median(&times),
         repeat: args.repeat,
     };
-    debug_assert!((p.cost(&x) - out.objective).abs() <= 1e-9 * (1.0 + out.objective.abs()));
     if args.json {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
@@ -594,7 +622,12 @@ fn solve(args: &SolveArgs) -> Result<()> {
             "status       {} ({} iterations, {} cost / {} gradient evaluations)",
             out.status_detail, out.iterations, out.cost_evals, out.gradient_evals
         );
-        println!("proj. grad.  {:.3e}", out.projected_gradient);
+        println!(
+            "verified     {} (projected gradient {:.3e}, tolerance {:e}·(1 + |J|))",
+            if out.verified { "yes" } else { "no" },
+            out.projected_gradient,
+            out.stationarity_tol
+        );
         println!(
             "solve_time_s {:.6e} (median of {})",
             out.solve_time_s, out.repeat
@@ -660,16 +693,12 @@ fn run_episode(args: &EpisodeArgs) -> Result<()> {
         let l = &res.latency_s;
         println!(
             "latency_s         median {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e}",
-            l.median, l.p95, l.p99, l.max
+            l.p50, l.p95, l.p99, l.max
         );
-        let counts: Vec<String> = res
-            .status_counts
-            .iter()
-            .map(|(k, v)| format!("{k} {v}"))
-            .collect();
         println!(
-            "status            {}; fallbacks {}",
-            counts.join(", "),
+            "status            claimed {}; verified {}; fallbacks {}",
+            mpcrl::report::markdown::fmt_status(&res.solves.claimed),
+            mpcrl::report::markdown::fmt_verified(&res.solves),
             res.fallbacks
         );
         if let Some(cr) = &res.critic {
@@ -731,7 +760,7 @@ fn merge(config: Option<&Path>, out: &Path, jobs: Option<usize>, shards: &[PathB
             if name.to_string_lossy().ends_with(".json") && !name.to_string_lossy().starts_with('.')
             {
                 let bytes = std::fs::read(e.path())?;
-                mpcrl::report::write_atomic(&dest.join(&name), &bytes)?;
+                mpcrl::io::write_atomic(&dest.join(&name), &bytes)?;
                 copied += 1;
             }
         }
@@ -750,14 +779,8 @@ fn merge(config: Option<&Path>, out: &Path, jobs: Option<usize>, shards: &[PathB
 }
 
 fn run_experiment(a: &RunArgs) -> Result<()> {
-    use mpcrl::experiment::{ExperimentConfig, RunOptions, PAPER_TOML};
-    let (cfg, origin) = match &a.config {
-        Some(p) => (ExperimentConfig::load(p)?, p.display().to_string()),
-        None => (
-            ExperimentConfig::parse("experiments/paper.toml (embedded)", PAPER_TOML)?,
-            "experiments/paper.toml (embedded)".to_string(),
-        ),
-    };
+    use mpcrl::experiment::{ExperimentConfig, RunOptions};
+    let (cfg, origin, digest) = ExperimentConfig::source(a.config.as_deref())?;
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -777,6 +800,7 @@ fn run_experiment(a: &RunArgs) -> Result<()> {
             quiet: a.quiet,
             origin,
             shard: a.shard,
+            experiment_digest: Some(digest),
         },
     )?;
     if let Some((i, n)) = a.shard {
@@ -793,10 +817,10 @@ fn run_experiment(a: &RunArgs) -> Result<()> {
     }
     let report = mpcrl::report::build(&data, jobs);
     let json = serde_json::to_string_pretty(&report)?;
-    mpcrl::report::write_atomic(&out.join("report.json"), json.as_bytes())
+    mpcrl::io::write_atomic(&out.join("report.json"), json.as_bytes())
         .with_context(|| out.display().to_string())?;
     let md = mpcrl::report::summarize(&report);
-    mpcrl::report::write_atomic(&out.join("summary.md"), md.as_bytes())
+    mpcrl::io::write_atomic(&out.join("summary.md"), md.as_bytes())
         .with_context(|| out.display().to_string())?;
     let figs = mpcrl::figures::write_all(&out.join("figures"), &data, &report)
         .map_err(|e| anyhow::anyhow!(e))?;
@@ -849,11 +873,11 @@ fn tune(a: &TuneArgs) -> Result<()> {
         return Ok(());
     };
     let md = mpcrl::tune::markdown(&t);
-    mpcrl::report::write_atomic(
+    mpcrl::io::write_atomic(
         &a.out.join("tune.json"),
         serde_json::to_string_pretty(&t)?.as_bytes(),
     )?;
-    mpcrl::report::write_atomic(&a.out.join("tune.md"), md.as_bytes())?;
+    mpcrl::io::write_atomic(&a.out.join("tune.md"), md.as_bytes())?;
     mpcrl::tune::figure(&t, &a.out.join("tune.svg")).map_err(|e| anyhow::anyhow!(e))?;
     print!("{md}");
     eprintln!(
@@ -890,11 +914,11 @@ fn bench(a: &BenchArgs) -> Result<()> {
     pb.finish_and_clear();
     let b = b?;
     let md = mpcrl::bench::markdown(&b, ipopt.as_ref());
-    mpcrl::report::write_atomic(
+    mpcrl::io::write_atomic(
         &a.out.join("bench.json"),
         serde_json::to_string_pretty(&b)?.as_bytes(),
     )?;
-    mpcrl::report::write_atomic(&a.out.join("bench.md"), md.as_bytes())?;
+    mpcrl::io::write_atomic(&a.out.join("bench.md"), md.as_bytes())?;
     if !b.scaling.is_empty() {
         mpcrl::bench::scaling_figure(&b, &a.out.join("scaling.svg"))
             .map_err(|e| anyhow::anyhow!(e))?;
@@ -1099,6 +1123,9 @@ fn replay(a: &ReplayArgs) -> Result<()> {
         prepare: a.read.options()?,
         max_steps: a.max_steps,
         settings: Vec::new(),
+        tol: mpcrl::runner::DEFAULT_STATIONARITY_TOL,
+        cold_every: 0,
+        faults: None,
     };
     let pb = spinner("replaying");
     let res = mpcrl::replay::run(&a.dataset, &cfg);
@@ -1123,25 +1150,21 @@ fn replay(a: &ReplayArgs) -> Result<()> {
             d.goal[2]
         );
         println!(
-            "{:<12} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}  status",
-            "backend", "median_s", "p95_s", "max_s", "gap_mean", "gap_max", "best"
+            "{:<12} {:>12} {:>12} {:>12} {:>12} {:>10} {:>10}  verified; claimed status",
+            "backend", "p50_s", "p95_s", "max_s", "gap_mean", "gap_max", "best"
         );
         for (name, s) in &res.summary {
-            let counts: Vec<String> = s
-                .status_counts
-                .iter()
-                .map(|(k, v)| format!("{k} {v}"))
-                .collect();
             println!(
-                "{:<12} {:>12.3e} {:>12.3e} {:>12.3e} {:>12.3e} {:>10.2e} {:>10}  {}",
-                name,
-                s.latency_s.median,
+                "{:<12} {:>12.3e} {:>12.3e} {:>12.3e} {:>12.3e} {:>10.2e} {:>10}  {}; {}",
+                name.name(),
+                s.latency_s.p50,
                 s.latency_s.p95,
                 s.latency_s.max,
                 s.gap_mean,
                 s.gap_max,
                 s.best_count,
-                counts.join(", ")
+                mpcrl::report::markdown::fmt_verified(&s.solves),
+                mpcrl::report::markdown::fmt_status(&s.solves.claimed)
             );
         }
     }
@@ -1220,7 +1243,7 @@ fn fit(a: &FitArgs) -> Result<()> {
         actions_from: from,
     };
     let text = serde_json::to_string_pretty(&out)?;
-    mpcrl::report::write_atomic(&a.output, text.as_bytes())?;
+    mpcrl::io::write_atomic(&a.output, text.as_bytes())?;
     eprintln!(
         "fitted {} weights on {} transitions from {} recording(s): {} sweeps{}, TD rms {:.4e} -> {}",
         out.fit.theta.len(),

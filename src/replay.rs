@@ -5,17 +5,20 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::time::Instant;
 
-use mpcrl_solvers::{make_backend, Backend, BackendKind, BackendSettings, SolverError};
+use mpcrl_solvers::{BackendKind, BackendSettings};
 use serde::{Deserialize, Serialize};
 
-use crate::actor::{shift_warm_start, ActorProblem, ActorSpec, Controller};
+use crate::accuracy::{self, ColdSolve, EqualAccuracy};
+use crate::actor::Controller;
 use crate::cost::{Critic, Features, CHI};
 use crate::dataset::{prepare, Cleaning, Finding, Format, PrepareOptions};
+use crate::environment::FileDigest;
+use crate::error::HarnessError;
 use crate::model::{to_goal_frame, Pose, Profile};
 use crate::plant::{Plant, ReplayPlant};
 use crate::problem::{self, read_json, InputError};
+use crate::runner::{actor_spec, gap, SolveCounts, Status, Stepper, StepperOptions};
 use crate::stats::{median, Latency};
 
 /// Where the goal frame of a replay sits.
@@ -57,17 +60,26 @@ pub struct ReplayConfig {
     pub max_steps: Option<usize>,
     /// Backend settings (a backend without an entry uses its defaults).
     pub settings: Vec<BackendSettings>,
+    /// The harness's relative stationarity tolerance.
+    pub tol: f64,
+    /// Faults injected into every backend's results (testing the harness).
+    pub faults: Option<mpcrl_solvers::Faults>,
+    /// Every how many states each backend also solves cold with its objective traced, for the
+    /// comparison at equal accuracy (0: none).
+    pub cold_every: usize,
 }
 
 /// One backend at one state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BackendStep {
-    /// Objective at the returned actions.
+    /// Objective at the returned actions, evaluated by the harness (NaN when unusable).
     pub objective: f64,
     /// Wall time [s].
     pub solve_time_s: f64,
-    /// Status label.
-    pub status: String,
+    /// The backend's claimed status.
+    pub status: Status,
+    /// Whether the harness verified the solve.
+    pub verified: bool,
     /// Iterations.
     pub iterations: u64,
     /// First action [v, ω].
@@ -86,7 +98,7 @@ pub struct ReplayStep {
     /// The logged command at this time, when the recording has one.
     pub logged_cmd: Option<[f64; 2]>,
     /// Per backend.
-    pub backends: BTreeMap<String, BackendStep>,
+    pub backends: BTreeMap<BackendKind, BackendStep>,
 }
 
 /// Per-backend summary of a replay.
@@ -96,8 +108,8 @@ pub struct BackendSummary {
     pub bounds_handling: String,
     /// Solve times.
     pub latency_s: Latency,
-    /// Status counts.
-    pub status_counts: BTreeMap<String, u64>,
+    /// Claimed statuses, verified and failed solves.
+    pub solves: SolveCounts,
     /// Mean of the per-state objective gap to the best backend.
     pub gap_mean: f64,
     /// Median gap.
@@ -131,6 +143,8 @@ pub struct ReplayDataset {
     pub cleaning: Cleaning,
     /// Goal pose used (world frame).
     pub goal: Pose,
+    /// The sha256 of the bytes read.
+    pub digest: FileDigest,
 }
 
 /// A replay's result.
@@ -147,9 +161,11 @@ pub struct ReplayResult {
     /// Profile.
     pub profile: Profile,
     /// Per backend.
-    pub summary: BTreeMap<String, BackendSummary>,
+    pub summary: BTreeMap<BackendKind, BackendSummary>,
     /// Per state.
     pub steps: Vec<ReplayStep>,
+    /// The comparison at equal accuracy over the cold re-solves (None: `cold_every` 0).
+    pub accuracy: Option<EqualAccuracy>,
 }
 
 /// Reads a critic file (the output of `mpcrl critic fit`: `features` and `theta`).
@@ -188,7 +204,8 @@ pub fn load_critic(path: &Path) -> Result<Critic, InputError> {
 }
 
 /// Replays the recording at `path`.
-pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> {
+pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError> {
+    let digest = crate::dataset::digest(path)?;
     let prep = prepare(path, &cfg.prepare, cfg.dt)?;
     let mut poses: Vec<Pose> = Vec::new();
     let mut cmds: Vec<Option<[f64; 2]>> = Vec::new();
@@ -217,28 +234,22 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
         return Err(InputError::File {
             path: p,
             msg: "no states to replay".into(),
-        });
+        }
+        .into());
     }
     let goal = match cfg.goal {
         Goal::Final => *poses.last().expect("non-empty"),
         Goal::Pose(g) => g,
     };
-    let n = cfg.horizon_steps;
-    let critic = cfg.controller.uses_critic().then(|| {
-        cfg.critic.clone().unwrap_or_else(|| Critic {
-            features: Features::Quadratic,
-            theta: Features::Quadratic.weights_of_running_cost(&cfg.weights),
-        })
-    });
-    let spec = ActorSpec {
-        controller: cfg.controller,
-        horizon_steps: n,
-        pred_step: cfg.pred_step,
-        weights: cfg.weights,
-        gamma: cfg.gamma,
-        limits: cfg.profile.limits(),
-        critic,
-    };
+    let spec = actor_spec(
+        cfg.controller,
+        cfg.horizon_steps,
+        cfg.pred_step,
+        cfg.weights,
+        cfg.gamma,
+        cfg.profile,
+        cfg.critic.clone(),
+    );
     let mut steps: Vec<ReplayStep> = (0..poses.len())
         .map(|k| ReplayStep {
             t: times[k],
@@ -248,6 +259,13 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
         })
         .collect();
     let mut handling = BTreeMap::new();
+    let mut counts: BTreeMap<BackendKind, SolveCounts> = BTreeMap::new();
+    let cold_states: Vec<usize> = if cfg.cold_every == 0 {
+        Vec::new()
+    } else {
+        (0..steps.len()).step_by(cfg.cold_every).collect()
+    };
+    let mut cold: Vec<BTreeMap<BackendKind, ColdSolve>> = vec![BTreeMap::new(); cold_states.len()];
     for &kind in &cfg.backends {
         let settings = cfg
             .settings
@@ -255,45 +273,56 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
             .find(|s| s.kind() == kind)
             .cloned()
             .unwrap_or_else(|| BackendSettings::default_for(kind));
-        let mut backend: Box<dyn Backend + Send> = make_backend(&settings)
-            .map_err(|e: SolverError| InputError::field("replay", "backend", e.to_string()))?;
-        handling.insert(
-            kind.name().to_string(),
-            backend.bounds_handling().to_string(),
-        );
+        let opts = StepperOptions {
+            settings,
+            faults: cfg.faults.clone(),
+            deadline: None,
+            tol: cfg.tol,
+        };
+        let mut stepper = Stepper::new(spec.clone(), &opts)?;
+        handling.insert(kind, stepper.bounds_handling());
         let mut plant = ReplayPlant::new(poses.clone());
-        let mut problem = ActorProblem::new(spec.clone(), to_goal_frame(plant.pose(), goal));
-        let (mut prev, mut warm, mut sol) = (vec![0.0; 2 * n], vec![0.0; 2 * n], vec![0.0; 2 * n]);
+        let c = counts.entry(kind).or_default();
         for (k, step) in steps.iter_mut().enumerate() {
             if starts.contains(&k) {
-                prev.iter_mut().for_each(|v| *v = 0.0);
+                stepper.reset_warm_start();
             }
-            problem.set_state(to_goal_frame(plant.observe(), goal));
-            shift_warm_start(&prev, &mut warm);
-            let t0 = Instant::now();
-            let out = backend.solve(&problem, &warm, &mut sol);
-            let elapsed = t0.elapsed().as_secs_f64();
-            let (objective, status, iterations) = match &out {
-                Ok(s) => (s.objective, s.status.label().to_string(), s.iterations),
-                Err(e) => (f64::NAN, format!("error: {e}"), 0),
-            };
-            if out.is_ok() && sol.iter().all(|v| v.is_finite()) {
-                prev.copy_from_slice(&sol);
-            }
+            let st = stepper.step(to_goal_frame(plant.observe(), goal));
+            let j = &st.judged;
+            c.add(j);
             step.backends.insert(
-                kind.name().to_string(),
+                kind,
                 BackendStep {
-                    objective,
-                    solve_time_s: elapsed,
-                    status,
-                    iterations,
-                    action: [sol[0], sol[1]],
+                    objective: j.objective(),
+                    solve_time_s: j.time_s,
+                    status: j.status(),
+                    verified: j.verified(),
+                    iterations: j.iterations(),
+                    action: st.action,
                     gap: f64::NAN,
                 },
             );
-            plant.apply([sol[0], sol[1]], cfg.dt);
+            if let Ok(i) = cold_states.binary_search(&k) {
+                let (judged, trace) = stepper.traced_cold(step.state);
+                cold[i].insert(kind, ColdSolve { judged, trace });
+            }
+            plant.apply(st.action, cfg.dt);
         }
     }
+    let accuracy = (!cold.is_empty()).then(|| {
+        let reps = accuracy::representative(cold.len());
+        accuracy::compare(
+            format!("replay_{}_n{}", cfg.controller, cfg.horizon_steps),
+            format!(
+                "replay {} N = {} (cold solves of every {}-th state)",
+                cfg.controller, cfg.horizon_steps, cfg.cold_every
+            ),
+            &cold,
+            None,
+            cfg.dt,
+            &reps,
+        )
+    });
     // gaps to the best backend at each state
     for step in steps.iter_mut() {
         let best = step
@@ -303,11 +332,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
             .filter(|v| v.is_finite())
             .fold(f64::INFINITY, f64::min);
         for b in step.backends.values_mut() {
-            b.gap = if b.objective.is_finite() && best.is_finite() {
-                (b.objective - best) / best.abs().max(1.0)
-            } else {
-                f64::INFINITY
-            };
+            b.gap = gap(b.objective, best);
         }
     }
     let mut summary = BTreeMap::new();
@@ -315,10 +340,6 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
         let col: Vec<&BackendStep> = steps.iter().map(|s| &s.backends[&name]).collect();
         let times: Vec<f64> = col.iter().map(|b| b.solve_time_s).collect();
         let gaps: Vec<f64> = col.iter().map(|b| b.gap).collect();
-        let mut counts = BTreeMap::new();
-        for b in &col {
-            *counts.entry(b.status.clone()).or_insert(0) += 1;
-        }
         let finite: Vec<f64> = col
             .iter()
             .map(|b| b.objective)
@@ -329,7 +350,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
             BackendSummary {
                 bounds_handling: h,
                 latency_s: Latency::of(&times),
-                status_counts: counts,
+                solves: counts.remove(&name).unwrap_or_default(),
                 gap_mean: gaps.iter().sum::<f64>() / gaps.len() as f64,
                 gap_median: median(&gaps),
                 gap_max: gaps.iter().copied().fold(0.0, f64::max),
@@ -349,13 +370,15 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, InputError> 
             findings: prep.findings,
             cleaning: prep.cleaning,
             goal,
+            digest,
         },
         controller: cfg.controller,
-        horizon_steps: n,
+        horizon_steps: cfg.horizon_steps,
         pred_step: cfg.pred_step,
         profile: cfg.profile,
         summary,
         steps,
+        accuracy,
     })
 }
 

@@ -20,17 +20,24 @@ pub fn median(values: &[f64]) -> f64 {
     quantile(&v, 0.5)
 }
 
-/// Latency summary of a set of solve times [s].
+/// Shift of the shifted geometric mean of latencies [s].
+pub const SGM_SHIFT_S: f64 = 1e-5;
+
+/// The one latency summary of a set of solve times [s].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Latency {
     /// Median.
-    pub median: f64,
+    pub p50: f64,
     /// 95th percentile.
     pub p95: f64,
     /// 99th percentile.
     pub p99: f64,
     /// Maximum.
     pub max: f64,
+    /// Shifted geometric mean, shift [`SGM_SHIFT_S`].
+    pub sgm: f64,
+    /// Number of solves.
+    pub n: u64,
 }
 
 impl Latency {
@@ -39,12 +46,60 @@ impl Latency {
         let mut v = times.to_vec();
         v.sort_by(f64::total_cmp);
         Latency {
-            median: quantile(&v, 0.5),
+            p50: quantile(&v, 0.5),
             p95: quantile(&v, 0.95),
             p99: quantile(&v, 0.99),
             max: v.last().copied().unwrap_or(f64::NAN),
+            sgm: shifted_geometric_mean(&v, SGM_SHIFT_S).unwrap_or(f64::NAN),
+            n: v.len() as u64,
         }
     }
+}
+
+/// Mean, standard deviation, min and max of a sample.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Sample size.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Standard deviation (n − 1).
+    pub std: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+impl Summary {
+    /// Summarises `v` (None when empty).
+    pub fn of(v: &[f64]) -> Option<Self> {
+        if v.is_empty() {
+            return None;
+        }
+        let n = v.len();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let var = if n > 1 {
+            v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
+        } else {
+            0.0
+        };
+        Some(Summary {
+            n,
+            mean,
+            std: var.sqrt(),
+            min: v.iter().copied().fold(f64::INFINITY, f64::min),
+            max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        })
+    }
+}
+
+/// Shifted geometric mean exp(mean(ln(tᵢ + s))) − s; None for an empty sample or a negative value.
+pub fn shifted_geometric_mean(v: &[f64], shift: f64) -> Option<f64> {
+    if v.is_empty() || shift <= 0.0 || v.iter().any(|x| *x < 0.0 || !x.is_finite()) {
+        return None;
+    }
+    Some((v.iter().map(|x| (x + shift).ln()).sum::<f64>() / v.len() as f64).exp() - shift)
 }
 
 #[cfg(test)]
@@ -70,6 +125,7 @@ pub struct LatencySketch {
     bins: Vec<u64>,
     n: u64,
     max: f64,
+    log_sum: f64,
 }
 
 impl Default for LatencySketch {
@@ -78,6 +134,7 @@ impl Default for LatencySketch {
             bins: vec![0; Self::BINS],
             n: 0,
             max: f64::NAN,
+            log_sum: 0.0,
         }
     }
 }
@@ -94,6 +151,7 @@ impl LatencySketch {
             .clamp(0.0, (Self::BINS - 1) as f64) as usize;
         self.bins[k] += 1;
         self.n += 1;
+        self.log_sum += (t.max(0.0) + SGM_SHIFT_S).ln();
         self.max = if self.max.is_nan() {
             t
         } else {
@@ -122,10 +180,16 @@ impl LatencySketch {
     /// The summary.
     pub fn latency(&self) -> Latency {
         Latency {
-            median: self.quantile(0.5),
+            p50: self.quantile(0.5),
             p95: self.quantile(0.95),
             p99: self.quantile(0.99),
             max: self.max,
+            sgm: if self.n == 0 {
+                f64::NAN
+            } else {
+                (self.log_sum / self.n as f64).exp() - SGM_SHIFT_S
+            },
+            n: self.n,
         }
     }
 }

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
+use crate::error::HarnessError;
 use crate::experiment::{self, CriticMode, ExperimentConfig, RunOptions};
-use crate::problem::InputError;
 
 /// One (controller, backend, horizon, prediction step).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -16,7 +16,7 @@ pub struct TunePoint {
     /// Controller.
     pub controller: Controller,
     /// Backend.
-    pub backend: String,
+    pub backend: mpcrl_solvers::BackendKind,
     /// Horizon [s].
     pub horizon_s: f64,
     /// Prediction step [s].
@@ -29,7 +29,9 @@ pub struct TunePoint {
     pub latency_p50_s: f64,
     /// 95th-percentile per-step latency [s].
     pub latency_p95_s: f64,
-    /// Success rate.
+    /// Episodes that stabilised ÷ episodes.
+    pub stabilised_fraction: f64,
+    /// Verified solves ÷ solves (the harness's check).
     pub success_rate: f64,
     /// On the Pareto front of (p95 latency, cost).
     pub pareto: bool,
@@ -71,7 +73,7 @@ pub fn run(
     base: &ExperimentConfig,
     origin: &str,
     o: &TuneOptions,
-) -> Result<Option<Tune>, InputError> {
+) -> Result<Option<Tune>, HarnessError> {
     let mut points = Vec::new();
     let mut episodes = 0;
     for &p in &o.pred_steps {
@@ -98,6 +100,7 @@ pub fn run(
                     quiet: true,
                     origin: origin.to_string(),
                     shard: o.shard,
+                    experiment_digest: None,
                 },
             )?;
             episodes += data.episodes.len();
@@ -112,13 +115,14 @@ pub fn run(
             {
                 points.push(TunePoint {
                     controller: g.controller,
-                    backend: g.backend.clone(),
+                    backend: g.backend,
                     horizon_s: h,
                     pred_step: p,
                     horizon_steps: g.horizon_steps,
                     cost_mean: g.accumulated_cost.mean,
                     latency_p50_s: g.latency_s.p50,
                     latency_p95_s: g.latency_s.p95,
+                    stabilised_fraction: g.stabilised as f64 / g.episodes as f64,
                     success_rate: g.success_rate,
                     pareto: false,
                 });
@@ -160,12 +164,12 @@ pub fn run(
 pub fn markdown(t: &Tune) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let _ = writeln!(s, "| controller | backend | horizon [s] | h [s] | N | cost mean | p50 [ms] | p95 [ms] | success | Pareto |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| controller | backend | horizon [s] | h [s] | N | cost mean | p50 [ms] | p95 [ms] | stabilised | verified | Pareto |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
     for p in &t.points {
         let _ = writeln!(
             s,
-            "| {} | {} | {:.1} | {:.2} | {} | {:.2} | {:.3} | {:.3} | {:.2} | {} |",
+            "| {} | {} | {:.1} | {:.2} | {} | {:.2} | {:.3} | {:.3} | {:.2} | {:.1} % | {} |",
             p.controller,
             p.backend,
             p.horizon_s,
@@ -174,7 +178,8 @@ pub fn markdown(t: &Tune) -> String {
             p.cost_mean,
             p.latency_p50_s * 1e3,
             p.latency_p95_s * 1e3,
-            p.success_rate,
+            p.stabilised_fraction,
+            100.0 * p.success_rate,
             if p.pareto { "yes" } else { "" }
         );
     }
@@ -295,5 +300,5 @@ pub fn figure(t: &Tune, path: &Path) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
         root.present().map_err(|e| e.to_string())?;
     }
-    crate::report::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
+    crate::io::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
 }

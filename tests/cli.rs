@@ -334,7 +334,7 @@ fn episode_takes_negative_values_and_prints_the_contract_keys() {
     ] {
         assert!(v.get(key).is_some(), "no `{key}`");
     }
-    for key in ["median", "p95", "p99", "max"] {
+    for key in ["p50", "p95", "p99", "max", "sgm"] {
         assert!(v["latency_s"][key].as_f64().unwrap() > 0.0);
     }
     assert_eq!(v["steps"], 20);

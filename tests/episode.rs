@@ -61,8 +61,9 @@ fn every_controller_runs_with_every_backend() {
             assert_eq!(res.records.len(), 10);
             assert!(res.accumulated_cost.is_finite());
             assert_eq!(res.critic.is_some(), controller != Controller::Mpc);
-            let total: u64 = res.status_counts.values().sum();
+            let total: u64 = res.solves.claimed.values().sum();
             assert_eq!(total, 10);
+            assert_eq!(res.solves.solves, 10);
         }
     }
 }

@@ -94,16 +94,35 @@ fn a_run_writes_a_report_that_matches_the_schema() {
         .find(|g| g["backend"] == "nelder-mead" && g["horizon_steps"] == 12)
         .unwrap();
     assert!(
-        nm["status_counts"]["evaluation-limit"].as_u64().unwrap() > 0,
+        nm["solves"]["claimed"]["evaluation-limit"]
+            .as_u64()
+            .unwrap()
+            > 0,
         "{}",
-        nm["status_counts"]
+        nm["solves"]
     );
+    // capped solves are failures and never verified; the counts add up
+    let s = &nm["solves"];
+    assert!(s["failures"].as_u64().unwrap() >= s["claimed"]["evaluation-limit"].as_u64().unwrap());
+    assert!(s["verified"].as_u64().unwrap() < s["solves"].as_u64().unwrap());
+    // comparisons at equal accuracy: probes per N and the replay, with a profile per backend
+    let acc = report["accuracy"].as_array().unwrap();
+    assert!(acc.len() >= 3, "{acc:?}");
+    for a in acc {
+        for row in a["epsilons"].as_array().unwrap() {
+            let sqp = &row["backends"]["sqp"];
+            assert!(sqp["solved"].as_u64().unwrap() > 0, "{a}");
+        }
+    }
     for f in [
         "distance.svg",
         "orientation.svg",
         "accumulated_cost.svg",
         "trajectories.svg",
         "latency_histogram.svg",
+        "profile_probes_n2.svg",
+        "profile_probes_n12.svg",
+        "convergence_probes_n12.svg",
     ] {
         let svg = std::fs::read_to_string(out.join("figures").join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{f}");
@@ -125,7 +144,7 @@ fn a_run_writes_a_report_that_matches_the_schema() {
     ]);
     assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
     assert!(String::from_utf8_lossy(&c.stdout)
-        .contains("| 1.00 | 1.00 | 1.00 | +0.0000 | +0.00 | none |"));
+        .contains("| 1.00 | 1.00 | 1.00 | +0.0000 | +0.000 | none |"));
     // a bad experiment file names the field
     std::fs::write(&cfg, SMALL.replace("runs = 2", "runs = 0")).unwrap();
     let o = mpcrl(&[
@@ -272,6 +291,11 @@ fn strip_timing(v: &mut Value) {
                 "jobs",
                 "timing_note",
                 "deadline_misses",
+                // the comparisons at equal accuracy: times to ε, their ratios and curves
+                "sgm_s",
+                "median_s",
+                "profile",
+                "curves",
             ] {
                 m.remove(k);
             }

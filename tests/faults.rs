@@ -3,6 +3,7 @@
 
 use mpcrl::actor::Controller;
 use mpcrl::episode::{run, EpisodeResult, RawEpisode};
+use mpcrl::runner::Status;
 use mpcrl::solvers::{BackendKind, Faults};
 
 fn raw(controller: Controller, backend: BackendKind, n: f64, duration: f64) -> RawEpisode {
@@ -40,21 +41,21 @@ fn injected_faults_fall_back_and_are_counted() {
                 fail_every: 3,
                 ..Faults::default()
             },
-            "failed",
+            Some(Status::Failed),
         ),
         (
             Faults {
                 nan_every: 4,
                 ..Faults::default()
             },
-            "",
+            None,
         ),
         (
             Faults {
                 out_of_bounds_every: 5,
                 ..Faults::default()
             },
-            "",
+            None,
         ),
     ];
     for backend in [BackendKind::Sqp, BackendKind::Lbfgs] {
@@ -67,9 +68,25 @@ fn injected_faults_fall_back_and_are_counted() {
             assert_eq!(res.fallbacks, 60 / every, "{backend} {faults:?}");
             for (k, rec) in res.records.iter().enumerate() {
                 assert_eq!(rec.fallback, (k as u64 + 1) % every == 0, "step {k}");
-                if rec.fallback && !status.is_empty() {
-                    assert_eq!(rec.status, *status);
+                if rec.fallback {
+                    assert!(
+                        !rec.verified,
+                        "step {k}: a corrupted solve is never verified"
+                    );
+                    if let Some(st) = status {
+                        assert_eq!(rec.status, *st);
+                    }
                 }
+            }
+            assert_eq!(res.solves.failures, 60 / every, "{backend} {faults:?}");
+            if status.is_none() {
+                // NaN or out-of-bounds actions under a `converged` claim
+                assert_eq!(
+                    res.solves.claimed_not_verified,
+                    60 / every,
+                    "{backend} {faults:?}: {:?}",
+                    res.solves
+                );
             }
             // the episode still makes progress toward the goal
             assert!(
@@ -106,9 +123,14 @@ fn deadlines_bound_every_backend() {
         let res = run(&r.validate("t").unwrap()).unwrap();
         check_actions(&res);
         assert!(
-            res.status_counts.get("deadline").copied().unwrap_or(0) > 0,
+            res.solves
+                .claimed
+                .get(&Status::Deadline)
+                .copied()
+                .unwrap_or(0)
+                > 0,
             "{backend}: {:?}",
-            res.status_counts
+            res.solves
         );
         assert_eq!(
             res.fallbacks, 0,
@@ -116,9 +138,9 @@ fn deadlines_bound_every_backend() {
         );
         // the solve stops near the limit (generous margin for a shared machine)
         assert!(
-            res.latency_s.median < 5e-3,
+            res.latency_s.p50 < 5e-3,
             "{backend}: median {}",
-            res.latency_s.median
+            res.latency_s.p50
         );
     }
 }
@@ -188,7 +210,71 @@ slow_s = 0.12
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let g = &r["groups"][0];
     assert_eq!(g["fallbacks"], 5);
-    assert_eq!(g["status_counts"]["failed"], 5);
+    assert_eq!(g["solves"]["claimed"]["failed"], 5);
+    assert_eq!(g["solves"]["failures"], 5);
     assert_eq!(g["deadline_misses"], 2);
     assert!(g["critic_stats"]["rejected"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn a_false_convergence_claim_is_counted_as_claimed_not_verified() {
+    // the wrapper returns the centre of the box (zero actions, not stationary away from the goal)
+    // with its true objective and claims convergence on every 3rd solve: only the harness's
+    // stationarity check can see through it
+    for backend in [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::Panoc] {
+        let mut r = raw(Controller::Mpc, backend, 6.0, 3.0);
+        r.faults = Some(Faults {
+            false_converged_every: 3,
+            ..Faults::default()
+        });
+        let res = run(&r.validate("t").unwrap()).unwrap();
+        check_actions(&res);
+        let s = &res.solves;
+        assert_eq!(s.solves, 30);
+        assert_eq!(s.claimed_not_verified, 10, "{backend}: {s:?}");
+        assert_eq!(s.verified, 20, "{backend}: {s:?}");
+        assert!((s.success_rate - 20.0 / 30.0).abs() < 1e-12);
+        for (k, rec) in res.records.iter().enumerate() {
+            let faulty = (k + 1) % 3 == 0;
+            assert_eq!(rec.status, Status::Converged, "step {k}");
+            assert_eq!(rec.verified, !faulty, "{backend} step {k}");
+        }
+    }
+}
+
+#[test]
+fn replays_and_reports_count_false_claims_too() {
+    use mpcrl::replay::{self, Goal, ReplayConfig};
+    let cfg = ReplayConfig {
+        controller: Controller::Mpc,
+        backends: vec![BackendKind::Sqp, BackendKind::Lbfgs],
+        horizon_steps: 6,
+        dt: 0.1,
+        pred_step: 0.1,
+        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+        gamma: 1.0,
+        profile: mpcrl::model::Profile::Paper,
+        goal: Goal::Pose([0.0; 3]),
+        critic: None,
+        prepare: Default::default(),
+        max_steps: Some(40),
+        settings: Vec::new(),
+        tol: mpcrl::runner::DEFAULT_STATIONARITY_TOL,
+        cold_every: 0,
+        faults: Some(Faults {
+            out_of_bounds_every: 4,
+            ..Faults::default()
+        }),
+    };
+    let res = replay::run(std::path::Path::new("default"), &cfg).unwrap();
+    for (k, s) in &res.summary {
+        assert_eq!(s.solves.solves, 40);
+        assert_eq!(s.solves.claimed_not_verified, 10, "{k}: {:?}", s.solves);
+        assert!(s.solves.success_rate <= 0.75 + 1e-12);
+    }
+    for st in &res.steps {
+        for b in st.backends.values() {
+            assert!(b.action[0].abs() <= 0.22, "out-of-bounds action applied");
+        }
+    }
 }

@@ -27,6 +27,9 @@ fn config(controller: Controller, profile: Profile) -> ReplayConfig {
         prepare: PrepareOptions::default(),
         max_steps: Some(150),
         settings: Vec::new(),
+        tol: mpcrl::runner::DEFAULT_STATIONARITY_TOL,
+        cold_every: 0,
+        faults: None,
     }
 }
 
@@ -48,11 +51,11 @@ fn check(path: &std::path::Path, profile: Profile, expect_cmd: bool) {
             }
         }
         for (name, sum) in &res.summary {
-            let converged = sum.status_counts.get("converged").copied().unwrap_or(0);
+            // verified by the harness itself, not only claimed by the backend
             assert!(
-                converged >= 140,
+                sum.solves.verified >= 140,
                 "{controller} {name}: {:?}",
-                sum.status_counts
+                sum.solves
             );
             // both local solvers, warm-started alike, agree at most states
             assert!(

@@ -237,8 +237,9 @@ pub enum SolverError {
 pub trait Backend {
     /// Which backend this is.
     fn kind(&self) -> BackendKind;
-    /// How this backend honours the box bounds, in words (for reports).
-    fn bounds_handling(&self) -> &'static str;
+    /// How this backend honours the box bounds, in words written from its settings (for
+    /// reports).
+    fn bounds_handling(&self) -> String;
     /// Solves `nlp` from `x0`, writing the returned point into `x` (always within the bounds).
     ///
     /// `Err` only when the backend could not run (bad dimensions, bounds or start); a run that
@@ -249,6 +250,12 @@ pub trait Backend {
         x0: &[f64],
         x: &mut [f64],
     ) -> Result<SolveStats, SolverError>;
+    /// Builds the workspace for problems like `nlp` before any solve is timed. The default runs
+    /// one solve from `x0` and discards its result (`x` is scratch), so the workspace is built
+    /// from the same data as inside a first solve and later results do not change.
+    fn prepare(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<(), SolverError> {
+        self.solve(nlp, x0, x).map(|_| ())
+    }
     /// Bounds the wall time of each later solve (None: no limit). A solve that reaches it stops
     /// with [`SolveStatus::Deadline`] and returns its best iterate, within the bounds.
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>);

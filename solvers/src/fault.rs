@@ -21,12 +21,20 @@ pub struct Faults {
     pub slow_every: u64,
     /// The extra time of a slow solve [s].
     pub slow_s: f64,
+    /// Claim convergence on every k-th solve while returning the centre of the box, with its
+    /// true objective (a false claim wherever the centre is not stationary).
+    pub false_converged_every: u64,
 }
 
 impl Faults {
     /// Whether any fault is enabled.
     pub fn any(&self) -> bool {
-        self.fail_every + self.nan_every + self.out_of_bounds_every + self.slow_every > 0
+        self.fail_every
+            + self.nan_every
+            + self.out_of_bounds_every
+            + self.slow_every
+            + self.false_converged_every
+            > 0
     }
 }
 
@@ -57,12 +65,17 @@ impl Backend for FaultInjector {
         self.inner.kind()
     }
 
-    fn bounds_handling(&self) -> &'static str {
+    fn bounds_handling(&self) -> String {
         self.inner.bounds_handling()
     }
 
     fn set_time_limit(&mut self, limit: Option<Duration>) {
         self.inner.set_time_limit(limit);
+    }
+
+    fn prepare(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<(), SolverError> {
+        // not a solve of the schedule: faults count the timed solves only
+        self.inner.prepare(nlp, x0, x)
     }
 
     fn solve(
@@ -75,6 +88,17 @@ impl Backend for FaultInjector {
         let k = self.calls;
         let mut st = self.inner.solve(nlp, x0, x)?;
         let f = &self.faults;
+        if hits(f.false_converged_every, k) {
+            for ((xi, lo), hi) in x.iter_mut().zip(nlp.lower()).zip(nlp.upper()) {
+                *xi = if lo.is_finite() && hi.is_finite() {
+                    0.5 * (lo + hi)
+                } else {
+                    0.0
+                };
+            }
+            st.status = SolveStatus::Converged;
+            st.objective = nlp.cost(x);
+        }
         if hits(f.fail_every, k) {
             st.status = SolveStatus::Failed(FailReason::Library("injected failure".into()));
         }

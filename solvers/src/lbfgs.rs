@@ -242,8 +242,11 @@ impl Backend for Lbfgs {
         self.time_limit = limit;
     }
 
-    fn bounds_handling(&self) -> &'static str {
-        "reparameterised: u = c + r·sin(z) per bounded variable, start pulled 1e-3 inside; result clamped"
+    fn bounds_handling(&self) -> String {
+        format!(
+            "reparameterised: u = c + r·sin(z) per bounded variable, start pulled {:e} inside; result clamped",
+            self.settings.start_margin
+        )
     }
 
     fn solve(

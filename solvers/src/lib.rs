@@ -24,6 +24,8 @@ mod nelder_mead;
 mod nlp;
 mod panoc;
 mod sqp;
+mod trace;
+mod verify;
 
 pub use backend::{
     check_problem, make_backend, Backend, BackendKind, BackendSettings, FailReason, SolveStats,
@@ -35,3 +37,5 @@ pub use nelder_mead::{NelderMead, NelderMeadSettings};
 pub use nlp::{projected_gradient_norm, Nlp};
 pub use panoc::{Panoc, PanocSettings};
 pub use sqp::{HessianMode, Sqp, SqpSettings};
+pub use trace::{relative_gap, time_to_reach, Traced};
+pub use verify::{verify, Verification, DEFAULT_STATIONARITY_TOL, OBJECTIVE_MATCH_TOL};

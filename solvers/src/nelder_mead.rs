@@ -176,8 +176,11 @@ impl Backend for NelderMead {
         self.time_limit = limit;
     }
 
-    fn bounds_handling(&self) -> &'static str {
-        "projected: f(P(x)) + 1e3·‖x − P(x)‖² outside the box; best projected point returned"
+    fn bounds_handling(&self) -> String {
+        format!(
+            "projected: f(P(x)) + {:e}·‖x − P(x)‖² outside the box; best projected point returned",
+            self.settings.penalty
+        )
     }
 
     fn solve(

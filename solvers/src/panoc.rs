@@ -83,8 +83,9 @@ impl Backend for Panoc {
         self.time_limit = limit;
     }
 
-    fn bounds_handling(&self) -> &'static str {
+    fn bounds_handling(&self) -> String {
         "native: projection onto the box (OpEn's Rectangle) inside PANOC's forward-backward steps"
+            .into()
     }
 
     fn solve(

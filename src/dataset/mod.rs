@@ -234,6 +234,17 @@ pub(crate) fn embedded(path: &Path) -> Option<&'static str> {
     (path == Path::new(EMBEDDED_NAME) && !path.exists()).then_some(EMBEDDED_CSV)
 }
 
+/// The sha256 digest of the dataset at `path` (the embedded bytes for the embedded dataset).
+pub fn digest(path: &Path) -> Result<crate::environment::FileDigest, InputError> {
+    match embedded(path) {
+        Some(text) => Ok(crate::environment::digest_bytes(
+            "embedded:datasets/sim-default/states.csv",
+            text.as_bytes(),
+        )),
+        None => crate::environment::digest_path(path),
+    }
+}
+
 /// Detects the format of `path` by its content.
 pub fn detect(path: &Path) -> Result<Format, InputError> {
     let p = path.display().to_string();

@@ -10,7 +10,6 @@ use super::Trajectory;
 use crate::episode::{run_on, EpisodeConfig};
 use crate::model::Pose;
 use crate::plant::{ModelPlant, Plant};
-use crate::problem::InputError;
 
 /// What a simulated dataset is and how it was made.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -67,7 +66,7 @@ impl Plant for Recorder {
 
 /// Runs `cfg` on the model plant and returns the recorded trajectory: measured (noisy) pose, the
 /// robot's actual (lagged) velocity before each step, and the applied command.
-pub fn simulate(cfg: &EpisodeConfig) -> Result<Trajectory, InputError> {
+pub fn simulate(cfg: &EpisodeConfig) -> Result<Trajectory, crate::error::HarnessError> {
     let inner = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
     let mut rec = Recorder {
         inner,
@@ -124,8 +123,8 @@ pub fn write_dataset(
         ),
         mpcrl_version: env!("CARGO_PKG_VERSION").to_string(),
     };
-    crate::report::write_atomic(&dir.join("states.csv"), csv.as_bytes())?;
+    crate::io::write_atomic(&dir.join("states.csv"), csv.as_bytes())?;
     let json = serde_json::to_string_pretty(&m).map_err(std::io::Error::other)?;
-    crate::report::write_atomic(&dir.join("manifest.json"), json.as_bytes())?;
+    crate::io::write_atomic(&dir.join("manifest.json"), json.as_bytes())?;
     Ok(m)
 }

@@ -62,8 +62,8 @@ impl Backend for Sqp {
         self.time_limit = limit;
     }
 
-    fn bounds_handling(&self) -> &'static str {
-        "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds"
+    fn bounds_handling(&self) -> String {
+        "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds".into()
     }
 
     fn solve(

@@ -1,30 +1,14 @@
-//! Closed-loop episodes: settings (from the command line or a TOML file), the runner and its
-//! result.
-//!
-//! Each control period δ = `dt` the runner observes the plant, expresses the pose in the goal
-//! frame (heading error wrapped into [−π, π]), updates the critic (RQL/SQL, every
-//! `critic_period` steps, before the actor), solves the actor problem warm-started by the
-//! previous solution shifted one stage (last action repeated), applies u₀ for δ and records the
-//! step. An action that is not finite or not within the robot's limits is never sent: the
-//! runner falls back to the first action of the shifted previous sequence, saturated, and
-//! counts the fallback.
+//! Episode settings: as written (TOML file or command line) and validated.
 
-use std::collections::BTreeMap;
 use std::path::Path;
-use std::time::Instant;
 
-use mpcrl_solvers::{
-    make_backend, BackendKind, BackendSettings, FaultInjector, Faults, SolveStatus,
-};
+use mpcrl_solvers::{BackendKind, BackendSettings, Faults};
 use serde::{Deserialize, Serialize};
 
-use crate::actor::{shift_warm_start, ActorProblem, ActorSpec, Controller};
-use crate::cost::{chi, running_cost, Critic, Features, CHI};
-use crate::critic::{TdCritic, TdSettings};
-use crate::model::{to_goal_frame, Pose, Profile};
-use crate::plant::{ModelPlant, Plant};
+use crate::actor::Controller;
+use crate::cost::{Critic, Features, CHI};
+use crate::model::{Pose, Profile};
 use crate::problem::{self, InputError};
-use crate::stats::Latency;
 
 /// Where the critic's weights start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -91,6 +75,8 @@ pub struct RawEpisode {
     pub critic_max_weight: Option<f64>,
     /// Faults injected into the backend's results (testing the runner).
     pub faults: Option<Faults>,
+    /// The harness's relative stationarity tolerance of verification (default 1e-6).
+    pub stationarity_tol: Option<f64>,
 }
 
 impl RawEpisode {
@@ -136,7 +122,8 @@ impl RawEpisode {
             critic_max_weight,
             faults,
             critic_init,
-            critic
+            critic,
+            stationarity_tol
         )
     }
 
@@ -238,6 +225,14 @@ impl RawEpisode {
             "critic_ridge",
             Some(self.critic_ridge.unwrap_or(100.0)),
         )?;
+        let stationarity_tol = problem::positive(
+            origin,
+            "stationarity_tol",
+            Some(
+                self.stationarity_tol
+                    .unwrap_or(crate::runner::DEFAULT_STATIONARITY_TOL),
+            ),
+        )?;
         Ok(EpisodeConfig {
             controller,
             backend,
@@ -269,6 +264,7 @@ impl RawEpisode {
             deadline_s,
             critic_max_weight,
             faults: self.faults.clone().filter(Faults::any),
+            stationarity_tol,
         })
     }
 }
@@ -332,252 +328,15 @@ pub struct EpisodeConfig {
     /// Injected faults.
     #[serde(default)]
     pub faults: Option<Faults>,
+    /// The harness's relative stationarity tolerance of verification.
+    #[serde(default = "default_tol")]
+    pub stationarity_tol: f64,
+}
+
+fn default_tol() -> f64 {
+    crate::runner::DEFAULT_STATIONARITY_TOL
 }
 
 fn default_max_weight() -> f64 {
     1e6
-}
-
-/// One control step.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StepRecord {
-    /// Time [s].
-    pub t: f64,
-    /// True state in the goal frame.
-    pub state: Pose,
-    /// Applied action [v, ω].
-    pub action: [f64; 2],
-    /// ρ(state, action).
-    pub stage_cost: f64,
-    /// Actor objective at the returned actions.
-    pub objective: f64,
-    /// Wall time of the actor solve [s].
-    pub solve_time_s: f64,
-    /// Solve status label.
-    pub status: String,
-    /// Solver iterations.
-    pub iterations: u64,
-    /// Whether the solver's action was replaced by the fallback.
-    pub fallback: bool,
-    /// RMS TD residual of the critic update at this step (RQL/SQL, when one was accepted).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub td_rms: Option<f64>,
-}
-
-/// The critic at the end of an episode.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CriticSummary {
-    /// Features.
-    pub features: Features,
-    /// Final weights.
-    pub theta: Vec<f64>,
-    /// Accepted updates.
-    pub updates: u64,
-    /// Rejected updates.
-    pub rejected: u64,
-    /// RMS TD residual of the last accepted update.
-    pub td_rms_last: Option<f64>,
-}
-
-/// The result of an episode.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeResult {
-    /// Settings.
-    pub config: EpisodeConfig,
-    /// How the backend honoured the bounds.
-    pub bounds_handling: String,
-    /// Σₖ ρ(xₖ, uₖ)·dt over the applied steps (true state, goal frame).
-    pub accumulated_cost: f64,
-    /// Final true state in the goal frame.
-    pub final_state: Pose,
-    /// Distance to the goal at the end [m].
-    pub final_distance: f64,
-    /// |heading error| at the end [rad].
-    pub final_heading_error: f64,
-    /// Control steps run.
-    pub steps: usize,
-    /// Actor solve times [s].
-    pub latency_s: Latency,
-    /// Solve statuses and their counts.
-    pub status_counts: BTreeMap<String, u64>,
-    /// Steps where the fallback action was applied.
-    pub fallbacks: u64,
-    /// Critic summary (RQL and SQL).
-    pub critic: Option<CriticSummary>,
-    /// Per-step records.
-    pub records: Vec<StepRecord>,
-}
-
-/// Runs an episode on the model plant described by `cfg`.
-pub fn run(cfg: &EpisodeConfig) -> Result<EpisodeResult, InputError> {
-    let mut plant = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
-    run_on(cfg, &mut plant)
-}
-
-/// Runs an episode of `cfg` on any plant, keeping every step in the result.
-pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResult, InputError> {
-    run_inner(cfg, plant, None)
-}
-
-/// A consumer of streamed step records.
-pub type RecordSink<'a> = &'a mut dyn FnMut(&StepRecord) -> std::io::Result<()>;
-
-/// Runs an episode on the model plant, handing every step to `sink` instead of keeping it: memory
-/// stays the same however long the episode (latency percentiles then come from a fixed-size
-/// log histogram, within 1.2 %; the maximum is exact). `records` of the result is empty.
-pub fn run_streaming(
-    cfg: &EpisodeConfig,
-    sink: RecordSink<'_>,
-) -> Result<EpisodeResult, InputError> {
-    let mut plant = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
-    run_inner(cfg, &mut plant, Some(sink))
-}
-
-fn run_inner(
-    cfg: &EpisodeConfig,
-    plant: &mut dyn Plant,
-    mut sink: Option<RecordSink<'_>>,
-) -> Result<EpisodeResult, InputError> {
-    let streaming = sink.is_some();
-    let limits = cfg.profile.limits();
-    let n = cfg.horizon_steps;
-    let mut critic = cfg.controller.uses_critic().then(|| {
-        let f = cfg.critic_features;
-        let theta = match (&cfg.critic_initial, cfg.critic_init) {
-            (Some(c), _) => c.theta.clone(),
-            (None, CriticInit::RunningCost) => f.weights_of_running_cost(&cfg.weights),
-            (None, CriticInit::Zeros) => vec![0.0; f.len()],
-        };
-        TdCritic::new(
-            TdSettings {
-                features: f,
-                buffer: cfg.critic_buffer,
-                gamma: cfg.gamma,
-                ridge: cfg.critic_ridge,
-                max_weight: cfg.critic_max_weight,
-            },
-            cfg.weights,
-            theta,
-        )
-    });
-    let spec = ActorSpec {
-        controller: cfg.controller,
-        horizon_steps: n,
-        pred_step: cfg.pred_step,
-        weights: cfg.weights,
-        gamma: cfg.gamma,
-        limits,
-        critic: critic.as_ref().map(|c| Critic {
-            features: cfg.critic_features,
-            theta: c.theta().to_vec(),
-        }),
-    };
-    let mut problem = ActorProblem::new(spec, to_goal_frame(plant.pose(), cfg.goal));
-    let settings = match &cfg.backend_settings {
-        Some(s) if s.kind() == cfg.backend => s.clone(),
-        _ => BackendSettings::default_for(cfg.backend),
-    };
-    let mut backend = make_backend(&settings)
-        .map_err(|e| InputError::field("episode", "backend", e.to_string()))?;
-    if let Some(f) = cfg.faults.clone() {
-        backend = Box::new(FaultInjector::new(backend, f));
-    }
-    backend.set_time_limit(cfg.deadline_s.map(std::time::Duration::from_secs_f64));
-    let mut prev = vec![0.0; 2 * n];
-    let mut warm = vec![0.0; 2 * n];
-    let mut sol = vec![0.0; 2 * n];
-    let mut records = Vec::with_capacity(if streaming { 0 } else { cfg.steps });
-    let mut times = Vec::with_capacity(if streaming { 0 } else { cfg.steps });
-    let mut sketch = crate::stats::LatencySketch::default();
-    let mut status_counts = BTreeMap::new();
-    let (mut fallbacks, mut acc) = (0u64, 0.0);
-    for k in 0..cfg.steps {
-        let truth = to_goal_frame(plant.pose(), cfg.goal);
-        let seen = to_goal_frame(plant.observe(), cfg.goal);
-        let mut td_rms = None;
-        if let Some(c) = critic.as_mut() {
-            if k > 0 && k % cfg.critic_period == 0 && c.update() {
-                problem.set_critic_weights(c.theta());
-                td_rms = Some(c.last_td_rms());
-            }
-        }
-        problem.set_state(seen);
-        shift_warm_start(&prev, &mut warm);
-        let t0 = Instant::now();
-        let outcome = backend.solve(&problem, &warm, &mut sol);
-        let elapsed = t0.elapsed().as_secs_f64();
-        if streaming {
-            sketch.add(elapsed);
-        } else {
-            times.push(elapsed);
-        }
-        let (status, objective, iterations) = match &outcome {
-            Ok(st) => (st.status.label().to_string(), st.objective, st.iterations),
-            Err(e) => (format!("error: {e}"), f64::NAN, 0),
-        };
-        *status_counts.entry(status.clone()).or_insert(0) += 1;
-        let proposed = [sol[0], sol[1]];
-        // never sent to the plant: a failed, non-finite or out-of-bounds solution
-        let failed = !matches!(&outcome, Ok(st) if !matches!(st.status, SolveStatus::Failed(_)));
-        let usable = !failed && limits.admits(proposed) && sol.iter().all(|v| v.is_finite());
-        let action = if usable {
-            prev.copy_from_slice(&sol);
-            proposed
-        } else {
-            fallbacks += 1;
-            let a = limits.saturate([warm[0], warm[1]]);
-            prev.copy_from_slice(&warm);
-            a
-        };
-        let stage_cost = running_cost(&cfg.weights, &chi(truth, action));
-        acc += stage_cost * cfg.dt;
-        if let Some(c) = critic.as_mut() {
-            c.push(chi(seen, action));
-        }
-        plant.apply(action, cfg.dt);
-        let record = StepRecord {
-            t: k as f64 * cfg.dt,
-            state: truth,
-            action,
-            stage_cost,
-            objective,
-            solve_time_s: elapsed,
-            status,
-            iterations,
-            fallback: !usable,
-            td_rms,
-        };
-        match sink.as_mut() {
-            Some(f) => f(&record).map_err(|source| InputError::Io {
-                path: "step records".into(),
-                source,
-            })?,
-            None => records.push(record),
-        }
-    }
-    let final_state = to_goal_frame(plant.pose(), cfg.goal);
-    Ok(EpisodeResult {
-        config: cfg.clone(),
-        bounds_handling: backend.bounds_handling().to_string(),
-        accumulated_cost: acc,
-        final_state,
-        final_distance: final_state[0].hypot(final_state[1]),
-        final_heading_error: final_state[2].abs(),
-        steps: cfg.steps,
-        latency_s: if streaming {
-            sketch.latency()
-        } else {
-            Latency::of(&times)
-        },
-        status_counts,
-        fallbacks,
-        critic: critic.map(|c| CriticSummary {
-            features: cfg.critic_features,
-            theta: c.theta().to_vec(),
-            updates: c.updates(),
-            rejected: c.rejected(),
-            td_rms_last: c.last_td_rms().is_finite().then(|| c.last_td_rms()),
-        }),
-        records,
-    })
 }

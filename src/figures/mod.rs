@@ -1,6 +1,9 @@
 //! The report's figures (SVG, plotters): the paper's four — distance to the goal and orientation
 //! over time per controller, accumulated cost per controller and horizon, XY trajectories — and a
-//! latency histogram per backend.
+//! latency histogram per backend — and, from [`accuracy`], the performance profiles and
+//! convergence curves of the comparisons at equal accuracy.
+
+pub mod accuracy;
 
 use std::path::{Path, PathBuf};
 
@@ -8,11 +11,12 @@ use plotters::prelude::*;
 
 use crate::actor::Controller;
 use crate::experiment::{CriticMode, EpisodeFile, RunData};
-use crate::report::{write_atomic, Report};
+use crate::io::write_atomic;
+use crate::report::Report;
 
-type Res<T> = Result<T, Box<dyn std::error::Error>>;
+pub(crate) type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
-const COLORS: [RGBColor; 6] = [
+pub(crate) const COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -25,7 +29,7 @@ fn color(c: Controller) -> RGBColor {
     COLORS[c as usize % COLORS.len()]
 }
 
-fn save(path: &Path, svg: String) -> Res<()> {
+pub(crate) fn save(path: &Path, svg: String) -> Res<()> {
     write_atomic(path, svg.as_bytes())?;
     Ok(())
 }
@@ -104,7 +108,7 @@ fn over_time(data: &RunData, path: &Path, what: &str, f: fn(&[f64; 3]) -> f64) -
 }
 
 fn cost_bars(report: &Report, path: &Path) -> Res<()> {
-    let backend = report.settings.experiment.backends[0].name().to_string();
+    let backend = report.settings.experiment.backends[0];
     let rows: Vec<_> = report
         .groups
         .iter()
@@ -306,5 +310,6 @@ pub fn write_all(dir: &Path, data: &RunData, report: &Report) -> Result<Vec<Path
         r.map_err(|e| format!("{}: {e}", p.display()))?;
         out.push(p);
     }
+    out.extend(accuracy::write(dir, &report.accuracy)?);
     Ok(out)
 }

@@ -1,0 +1,295 @@
+//! Markdown tables and the scaling figure of a benchmark.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use mpcrl_solvers::BackendKind;
+
+use super::{Bench, CaseTiming};
+use crate::stats::median;
+
+pub(crate) fn fmt_t(t: f64) -> String {
+    if t < 1e-6 {
+        format!("{:.0} ns", t * 1e9)
+    } else if t < 1e-3 {
+        format!("{:.1} µs", t * 1e6)
+    } else {
+        format!("{:.2} ms", t * 1e3)
+    }
+}
+
+/// Markdown tables of a benchmark; `ipopt` holds IPOPT's measured median per case when the peer
+/// script supplies it.
+pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let e = &b.environment;
+    let _ = writeln!(
+        s,
+        "mpcrl {} ({}), {} × {} cores, {}\n",
+        e.mpcrl_version,
+        &e.git_commit[..e.git_commit.len().min(10)],
+        e.cpu_model,
+        e.cores,
+        e.created
+    );
+    let _ = writeln!(
+        s,
+        "| what | target | measured (median) | met | objective within 1e-6 of the best | PANOC / this |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let panoc = b
+        .targets
+        .iter()
+        .find(|t| t.backend == Some(BackendKind::Panoc))
+        .map(|t| t.measured_s);
+    for t in &b.targets {
+        let ratio = match (t.backend.as_ref(), panoc) {
+            (Some(_), Some(p)) => format!("{:.2}×", p / t.measured_s),
+            _ => "–".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} |",
+            t.what,
+            t.target_s.map_or("–".into(), |x| format!("≤ {}", fmt_t(x))),
+            fmt_t(t.measured_s),
+            t.met.map_or("–", |m| if m { "yes" } else { "no" }),
+            t.within_1e6
+                .map_or("–".into(), |w| format!("{:.1} %", 100.0 * w)),
+            ratio
+        );
+    }
+    if let (false, Some(ip)) = (b.cases.is_empty(), ipopt) {
+        let _ = writeln!(s, "\nCold solves from zero of the oracle cases, medians over the cases of each horizon (ratios per case, then the median; IPOPT measured in the same run):\n");
+        let _ = writeln!(s, "| backend | N | cases | median solve | IPOPT / this | PANOC / this | target vs IPOPT | met |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        let mut ns: Vec<usize> = b.cases.iter().map(|c| c.horizon_steps).collect();
+        ns.sort_unstable();
+        ns.dedup();
+        for name in b.cases[0].median_s.keys() {
+            for &n in &ns {
+                let cs: Vec<&CaseTiming> = b
+                    .cases
+                    .iter()
+                    .filter(|c| c.horizon_steps == n && ip.contains_key(&c.case))
+                    .collect();
+                if cs.is_empty() {
+                    continue;
+                }
+                let t: Vec<f64> = cs.iter().map(|c| c.median_s[name]).collect();
+                let r_ip: Vec<f64> = cs.iter().map(|c| ip[&c.case] / c.median_s[name]).collect();
+                let r_pa: Vec<f64> = cs
+                    .iter()
+                    .filter_map(|c| {
+                        c.median_s
+                            .get(&BackendKind::Panoc)
+                            .map(|p| p / c.median_s[name])
+                    })
+                    .collect();
+                let target = match name {
+                    BackendKind::Sqp => Some(8.0),
+                    BackendKind::Lbfgs => Some(5.0),
+                    _ => None,
+                };
+                let m = median(&r_ip);
+                let _ = writeln!(
+                    s,
+                    "| {name} | {n} | {} | {} | {:.1}× | {:.2}× | {} | {} |",
+                    cs.len(),
+                    fmt_t(median(&t)),
+                    m,
+                    median(&r_pa),
+                    target.map_or("–".into(), |x| format!("≥ {x}×")),
+                    target.map_or("–", |x| if m >= x { "yes" } else { "no" })
+                );
+            }
+        }
+    }
+    if !b.cases.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nCold solves from zero of the {} oracle cases (median per case):\n",
+            b.cases.len()
+        );
+        let names: Vec<&BackendKind> = b.cases[0].median_s.keys().collect();
+        let mut ratio: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+        for c in &b.cases {
+            let ip = ipopt.and_then(|m| m.get(&c.case)).copied();
+            for n in &names {
+                if let Some(ip) = ip {
+                    ratio.entry("ipopt").or_default();
+                    ratio.entry(n.name()).or_default().push(ip / c.median_s[*n]);
+                }
+            }
+        }
+        let _ = write!(s, "| case | controller | N |");
+        for n in &names {
+            let _ = write!(s, " {n} |");
+        }
+        if ipopt.is_some() {
+            let _ = write!(s, " IPOPT (measured) |");
+            for n in &names {
+                let _ = write!(s, " IPOPT / {n} |");
+            }
+        }
+        let _ = writeln!(s);
+        let cols = 3 + names.len() + if ipopt.is_some() { 1 + names.len() } else { 0 };
+        let _ = writeln!(s, "|{}", "---|".repeat(cols));
+        for c in &b.cases {
+            let _ = write!(s, "| {} | {} | {} |", c.case, c.controller, c.horizon_steps);
+            for n in &names {
+                let _ = write!(s, " {} |", fmt_t(c.median_s[*n]));
+            }
+            if let Some(m) = ipopt {
+                let ip = m.get(&c.case).copied().unwrap_or(f64::NAN);
+                let _ = write!(s, " {} |", fmt_t(ip));
+                for n in &names {
+                    let _ = write!(s, " {:.1}× |", ip / c.median_s[*n]);
+                }
+            }
+            let _ = writeln!(s);
+        }
+        if ipopt.is_some() {
+            let _ = writeln!(s);
+            for n in &names {
+                if let Some(r) = ratio.get(n.name()) {
+                    let min = r.iter().copied().fold(f64::INFINITY, f64::min);
+                    let _ = writeln!(
+                        s,
+                        "- IPOPT / {n}: median {:.1}×, smallest {:.1}× over the cases",
+                        median(r),
+                        min
+                    );
+                }
+            }
+        }
+    }
+    if !b.scaling.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nGrowth with the horizon (MPC, 100 replayed states, median per step):\n"
+        );
+        let names: Vec<&BackendKind> = b.scaling[0].latency_s.keys().collect();
+        let _ = write!(s, "| N | cost+gradient |");
+        for n in &names {
+            let _ = write!(s, " {n} |");
+        }
+        let _ = writeln!(s);
+        let _ = writeln!(s, "|{}", "---|".repeat(2 + names.len()));
+        for p in &b.scaling {
+            let _ = write!(s, "| {} | {} |", p.n, fmt_t(p.cost_gradient_s));
+            for n in &names {
+                let _ = write!(s, " {} |", fmt_t(p.latency_s[*n]));
+            }
+            let _ = writeln!(s);
+        }
+        let ex: Vec<String> = b
+            .exponents
+            .iter()
+            .map(|(k, v)| format!("{k} N^{v:.2}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "\nFitted growth (least squares on log–log): {}",
+            ex.join(", ")
+        );
+    }
+    s
+}
+
+/// The scaling figure (latency against N per backend, log–log).
+pub fn scaling_figure(b: &Bench, path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (640, 420)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let nmax = b.scaling.iter().map(|p| p.n).max().unwrap_or(2) as f64;
+        let all: Vec<f64> = b
+            .scaling
+            .iter()
+            .flat_map(|p| {
+                p.latency_s
+                    .values()
+                    .copied()
+                    .chain(std::iter::once(p.cost_gradient_s))
+            })
+            .collect();
+        let (lo, hi) = (
+            all.iter().copied().fold(f64::INFINITY, f64::min) / 2.0,
+            all.iter().copied().fold(0.0, f64::max) * 2.0,
+        );
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                "Median per-step latency against N (MPC, replayed states)",
+                ("sans-serif", 15),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d((1.5..nmax * 1.2).log_scale(), (lo..hi).log_scale())
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc("N (actions)")
+            .y_desc("seconds")
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let colors = [
+            RGBColor(31, 119, 180),
+            RGBColor(214, 39, 40),
+            RGBColor(44, 160, 44),
+            RGBColor(148, 103, 189),
+            RGBColor(255, 127, 14),
+        ];
+        let mut names: Vec<Option<BackendKind>> = b
+            .scaling
+            .first()
+            .map(|p| p.latency_s.keys().copied().map(Some).collect())
+            .unwrap_or_default();
+        names.push(None);
+        for (i, name) in names.iter().enumerate() {
+            let c = colors[i % colors.len()];
+            let pts: Vec<(f64, f64)> = b
+                .scaling
+                .iter()
+                .map(|p| {
+                    (
+                        p.n as f64,
+                        match name {
+                            None => p.cost_gradient_s,
+                            Some(k) => p.latency_s[k],
+                        },
+                    )
+                })
+                .collect();
+            let name = name.map_or("cost+gradient", BackendKind::name);
+            let label = format!(
+                "{name} (N^{:.2})",
+                b.exponents.get(name).copied().unwrap_or(f64::NAN)
+            );
+            chart
+                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))
+                .map_err(|e| e.to_string())?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    crate::io::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
+}

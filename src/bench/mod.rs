@@ -1,0 +1,460 @@
+//! `mpcrl bench`: the latency targets, measured in one run.
+//!
+//! - cost+gradient of the actor per controller at N = 12 (median of batches);
+//! - per-step latency of every backend warm-started in closed loop: the states of the embedded
+//!   dataset replayed (identical states for every backend), MPC at N = 12, with the share of
+//!   steps whose objective is within 1e-6 relative of the best backend's;
+//! - one TD critic update (M = 10, 15 features);
+//! - cold solves from zero of the oracle cases (../shared/oracle/cases.json), per case and backend;
+//! - growth with the horizon: N = 2 … 48, the replay's median latency and cost+gradient time,
+//!   with the exponent of a least-squares fit latency ∝ N^p.
+
+mod markdown;
+
+use std::collections::BTreeMap;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+use mpcrl_solvers::{BackendKind, Nlp};
+use serde::{Deserialize, Serialize};
+
+pub use markdown::{markdown, scaling_figure};
+
+use crate::accuracy::{self, ColdSolve, EqualAccuracy};
+use crate::actor::{ActorProblem, ActorSpec, Controller};
+use crate::cost::{Critic, Features};
+use crate::critic::{TdCritic, TdSettings};
+use crate::environment::{digest_path, Environment, FileDigest};
+use crate::error::HarnessError;
+use crate::model::Profile;
+use crate::problem::{parse_json, InputError, ProblemFile, RawProblem};
+use crate::replay::{self, Goal, ReplayConfig};
+use crate::runner::{gap, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
+use crate::stats::median;
+
+/// A measured figure against its target.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Target {
+    /// What.
+    pub what: String,
+    /// Target [s] (None: no target, reported for comparison).
+    pub target_s: Option<f64>,
+    /// Measured median [s].
+    pub measured_s: f64,
+    /// Whether the target is met.
+    pub met: Option<bool>,
+    /// Share of solves within 1e-6 relative of the best objective (solver rows).
+    pub within_1e6: Option<f64>,
+    /// The backend of a solver row.
+    #[serde(default)]
+    pub backend: Option<BackendKind>,
+    /// Claimed statuses and the harness's verdicts over the solves of a solver row.
+    #[serde(default)]
+    pub solves: Option<SolveCounts>,
+}
+
+/// Cold solves of one oracle case.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CaseTiming {
+    /// Case index in cases.json.
+    pub case: usize,
+    /// Controller.
+    pub controller: Controller,
+    /// N.
+    pub horizon_steps: usize,
+    /// IPOPT's wall median from cases.json (for orientation; the peer script measures it anew).
+    pub ipopt_file_median_s: f64,
+    /// Median cold solve time per backend [s].
+    pub median_s: BTreeMap<BackendKind, f64>,
+    /// Relative objective error to the oracle per backend.
+    pub rel_error: BTreeMap<BackendKind, f64>,
+    /// Whether the harness verified the backend's solve.
+    pub verified: BTreeMap<BackendKind, bool>,
+}
+
+/// One horizon of the scaling sweep.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScalingPoint {
+    /// N.
+    pub n: usize,
+    /// cost+gradient median [s].
+    pub cost_gradient_s: f64,
+    /// Median warm-started per-step latency per backend [s].
+    pub latency_s: BTreeMap<BackendKind, f64>,
+}
+
+/// The benchmark result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Bench {
+    /// Environment.
+    pub environment: Environment,
+    /// The oracle file read, with its digest.
+    pub cases_file: Option<FileDigest>,
+    /// The harness's relative stationarity tolerance.
+    pub stationarity_tol: f64,
+    /// The targets.
+    pub targets: Vec<Target>,
+    /// Cold solves of the oracle cases (empty without ../shared).
+    pub cases: Vec<CaseTiming>,
+    /// Claimed statuses and verdicts of the cold oracle solves per backend.
+    pub case_solves: BTreeMap<BackendKind, SolveCounts>,
+    /// Comparisons at equal accuracy: oracle cases per N (best known = the oracle's), replayed
+    /// states at N = 12.
+    pub accuracy: Vec<EqualAccuracy>,
+    /// Scaling sweep.
+    pub scaling: Vec<ScalingPoint>,
+    /// Fitted exponent p of latency ∝ N^p per backend, and for cost+gradient.
+    pub exponents: BTreeMap<String, f64>,
+}
+
+/// The actor problem every benchmark uses (paper limits, rcognita's weights, the oracle's critic
+/// weights for RQL/SQL), at N actions.
+pub fn spec(controller: Controller, n: usize) -> ActorSpec {
+    ActorSpec {
+        controller,
+        horizon_steps: n,
+        pred_step: 0.1,
+        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+        gamma: 1.0,
+        limits: Profile::Paper.limits(),
+        critic: controller.uses_critic().then(|| Critic {
+            features: Features::Quadratic,
+            theta: vec![
+                2.0, 0.0, 0.0, 1.6, 0.0, 12.0, 2.4, -0.6, 0.0, 1.5, 0.0, 0.2, 0.5, 0.0, 0.05,
+            ],
+        }),
+    }
+}
+
+/// The TD critic every benchmark updates: M = 10, 15 features, a full buffer of a plausible start.
+pub fn filled_critic() -> TdCritic {
+    let w = [1.0, 10.0, 1.0, 0.0, 0.0];
+    let settings = TdSettings {
+        features: Features::Quadratic,
+        buffer: 10,
+        gamma: 1.0,
+        ridge: 100.0,
+        max_weight: 1e6,
+    };
+    let mut critic = TdCritic::new(settings, w, Features::Quadratic.weights_of_running_cost(&w));
+    for k in 0..10 {
+        let s = k as f64 * 0.1;
+        critic.push([
+            -2.0 + 0.02 * s,
+            -2.0 + 0.01 * s,
+            0.1 * s,
+            0.22,
+            1.0 - 0.1 * s,
+        ]);
+    }
+    critic
+}
+
+/// Median per-call time of `f` over `batches` batches of `reps` calls.
+fn time_per_call(batches: usize, reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut t = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        t.push(t0.elapsed().as_secs_f64() / reps as f64);
+    }
+    median(&t)
+}
+
+fn cost_gradient_time(controller: Controller, n: usize) -> f64 {
+    let p = ActorProblem::new(spec(controller, n), [-2.0, -2.0, 0.0]);
+    let u: Vec<f64> = (0..p.dim())
+        .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+        .collect();
+    let mut g = vec![0.0; p.dim()];
+    time_per_call(51, 2000, || {
+        black_box(p.cost_gradient(black_box(&u), &mut g));
+    })
+}
+
+fn replay_latency(
+    backends: &[BackendKind],
+    n: usize,
+    max_steps: Option<usize>,
+    cold_every: usize,
+) -> Result<replay::ReplayResult, HarnessError> {
+    let cfg = ReplayConfig {
+        controller: Controller::Mpc,
+        backends: backends.to_vec(),
+        horizon_steps: n,
+        dt: 0.1,
+        pred_step: 0.1,
+        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+        gamma: 1.0,
+        profile: Profile::Paper,
+        goal: Goal::Pose([0.0; 3]),
+        critic: None,
+        prepare: Default::default(),
+        max_steps,
+        settings: Vec::new(),
+        tol: DEFAULT_STATIONARITY_TOL,
+        cold_every,
+        faults: None,
+    };
+    replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)
+}
+
+/// The targets of issue 5, per backend.
+fn target_of(kind: BackendKind) -> Option<f64> {
+    match kind {
+        BackendKind::Sqp => Some(500e-6),
+        BackendKind::Lbfgs => Some(150e-6),
+        _ => None,
+    }
+}
+
+fn row(what: String, target_s: Option<f64>, measured_s: f64) -> Target {
+    Target {
+        what,
+        target_s,
+        measured_s,
+        met: target_s.map(|t| measured_s <= t),
+        within_1e6: None,
+        backend: None,
+        solves: None,
+    }
+}
+
+#[derive(Deserialize)]
+struct Case {
+    problem: RawProblem,
+    best_objective: f64,
+    ipopt_wall_median_s: f64,
+}
+
+#[derive(Deserialize)]
+struct Cases {
+    cases: Vec<Case>,
+}
+
+/// Cold solves of the oracle cases: timing rows, verdicts, and the comparison at equal accuracy
+/// per N with the oracle's optimum as the best known.
+#[allow(clippy::type_complexity)]
+fn oracle_cases(
+    path: &Path,
+    repeat: usize,
+) -> Result<
+    (
+        Vec<CaseTiming>,
+        BTreeMap<BackendKind, SolveCounts>,
+        Vec<EqualAccuracy>,
+    ),
+    HarnessError,
+> {
+    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let all: Cases = parse_json(&path.display().to_string(), &text)?;
+    let kinds = [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::Panoc];
+    let mut rows = Vec::new();
+    let mut counts: BTreeMap<BackendKind, SolveCounts> = BTreeMap::new();
+    let mut sets: BTreeMap<usize, (Vec<BTreeMap<BackendKind, ColdSolve>>, Vec<f64>)> =
+        BTreeMap::new();
+    for (i, c) in all.cases.into_iter().enumerate() {
+        let file = ProblemFile::validate(&format!("{} case {i}", path.display()), c.problem)?;
+        let state = file.problem().state();
+        let (mut med, mut err, mut ver) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
+        let mut cold = BTreeMap::new();
+        for &k in &kinds {
+            let mut st = Stepper::with_problem(file.problem(), &StepperOptions::defaults(k))?;
+            let x0 = vec![0.0; st.problem().dim()];
+            let mut times = Vec::with_capacity(repeat);
+            let mut last = None;
+            for _ in 0..repeat {
+                let j = st.solve_from(state, &x0);
+                times.push(j.time_s);
+                last = Some(j);
+            }
+            let j = last.expect("repeat ≥ 1");
+            counts.entry(k).or_default().add(&j);
+            med.insert(k, median(&times));
+            err.insert(k, gap(j.objective(), c.best_objective));
+            ver.insert(k, j.verified());
+            let (judged, trace) = st.traced_cold(state);
+            cold.insert(k, ColdSolve { judged, trace });
+        }
+        let set = sets.entry(file.spec.horizon_steps).or_default();
+        set.0.push(cold);
+        set.1.push(c.best_objective);
+        rows.push(CaseTiming {
+            case: i,
+            controller: file.spec.controller,
+            horizon_steps: file.spec.horizon_steps,
+            ipopt_file_median_s: c.ipopt_wall_median_s,
+            median_s: med,
+            rel_error: err,
+            verified: ver,
+        });
+    }
+    let acc = sets
+        .into_iter()
+        .map(|(n, (problems, best))| {
+            let reps = accuracy::representative(problems.len());
+            accuracy::compare(
+                format!("oracle_n{n}"),
+                format!("oracle cases, N = {n} (cold; best known = IPOPT's optimum)"),
+                &problems,
+                Some(&best),
+                0.1,
+                &reps,
+            )
+        })
+        .collect();
+    Ok((rows, counts, acc))
+}
+
+/// Runs the benchmark. `cases` is the oracle file when present.
+pub fn run(
+    cases: Option<&Path>,
+    repeat: usize,
+    scaling_ns: &[usize],
+) -> Result<Bench, HarnessError> {
+    let backends = [
+        BackendKind::Sqp,
+        BackendKind::SqpRti,
+        BackendKind::Lbfgs,
+        BackendKind::Panoc,
+        BackendKind::NelderMead,
+    ];
+    let mut targets = Vec::new();
+    for c in Controller::ALL {
+        let t = cost_gradient_time(c, 12);
+        targets.push(row(format!("cost+gradient, {c}, N = 12"), Some(1e-6), t));
+    }
+    {
+        let p = ActorProblem::new(spec(Controller::Mpc, 12), [-2.0, -2.0, 0.0]);
+        let u: Vec<f64> = (0..p.dim())
+            .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+            .collect();
+        let mut h = vec![0.0; p.dim() * p.dim()];
+        let t = time_per_call(31, 200, || {
+            black_box(p.hessian(black_box(&u), &mut h));
+        });
+        targets.push(row(
+            "exact Hessian (dual numbers over the adjoint), MPC, N = 12".into(),
+            None,
+            t,
+        ));
+        let state = p.state();
+        let mut rti = Stepper::with_problem(p, &StepperOptions::defaults(BackendKind::SqpRti))?;
+        let t = time_per_call(31, 50, || {
+            black_box(rti.solve_from(state, &u));
+        });
+        targets.push(row(
+            "one SQP iteration (Hessian, regularisation, Clarabel QP, line search), N = 12".into(),
+            None,
+            t,
+        ));
+    }
+    let res = replay_latency(&backends, 12, None, 10)?;
+    for k in backends {
+        let s = &res.summary[&k];
+        let within = res
+            .steps
+            .iter()
+            .filter(|st| st.backends[&k].gap <= 1e-6)
+            .count() as f64
+            / res.steps.len() as f64;
+        let mut r = row(
+            format!(
+                "{} per step, MPC N = 12, warm-started, {} replayed states",
+                k.name(),
+                res.steps.len()
+            ),
+            target_of(k),
+            s.latency_s.p50,
+        );
+        r.within_1e6 = Some(within);
+        r.backend = Some(k);
+        r.solves = Some(s.solves.clone());
+        targets.push(r);
+    }
+    // critic update, M = 10
+    let mut critic = filled_critic();
+    let t = time_per_call(51, 200, || {
+        black_box(critic.update());
+    });
+    targets.push(row(
+        "critic update, M = 10, 15 features".into(),
+        Some(20e-6),
+        t,
+    ));
+
+    let mut accuracy = Vec::new();
+    let (case_rows, case_solves, cases_file) = match cases {
+        Some(path) => {
+            let (rows, counts, acc) = oracle_cases(path, repeat)?;
+            accuracy.extend(acc);
+            (rows, counts, Some(digest_path(path)?))
+        }
+        None => (Vec::new(), BTreeMap::new(), None),
+    };
+    accuracy.extend(res.accuracy.clone());
+
+    let scaled = [
+        BackendKind::Sqp,
+        BackendKind::SqpRti,
+        BackendKind::Lbfgs,
+        BackendKind::Panoc,
+    ];
+    let mut scaling = Vec::new();
+    for &n in scaling_ns {
+        let r = replay_latency(&scaled, n, Some(100), 0)?;
+        scaling.push(ScalingPoint {
+            n,
+            cost_gradient_s: cost_gradient_time(Controller::Mpc, n),
+            latency_s: scaled
+                .iter()
+                .map(|k| (*k, r.summary[k].latency_s.p50))
+                .collect(),
+        });
+    }
+    let fit = |ys: Vec<f64>| -> f64 {
+        let pts: Vec<(f64, f64)> = scaling
+            .iter()
+            .zip(ys)
+            .map(|(s, y)| ((s.n as f64).ln(), y.ln()))
+            .collect();
+        let m = pts.len() as f64;
+        let (sx, sy) = (
+            pts.iter().map(|p| p.0).sum::<f64>() / m,
+            pts.iter().map(|p| p.1).sum::<f64>() / m,
+        );
+        let num: f64 = pts.iter().map(|p| (p.0 - sx) * (p.1 - sy)).sum();
+        let den: f64 = pts.iter().map(|p| (p.0 - sx).powi(2)).sum();
+        num / den
+    };
+    let mut exponents = BTreeMap::new();
+    if scaling.len() >= 2 {
+        exponents.insert(
+            "cost+gradient".to_string(),
+            fit(scaling.iter().map(|s| s.cost_gradient_s).collect()),
+        );
+        for k in scaled {
+            exponents.insert(
+                k.name().to_string(),
+                fit(scaling.iter().map(|s| s.latency_s[&k]).collect()),
+            );
+        }
+    }
+    Ok(Bench {
+        environment: crate::environment::environment(1),
+        cases_file,
+        stationarity_tol: DEFAULT_STATIONARITY_TOL,
+        targets,
+        cases: case_rows,
+        case_solves,
+        accuracy,
+        scaling,
+        exponents,
+    })
+}

@@ -1,0 +1,250 @@
+//! Closed-loop episodes: the runner and its result (settings in [`config`]).
+//!
+//! Each control period δ = `dt` the episode observes the plant, expresses the pose in the goal
+//! frame (heading error wrapped into [−π, π]), updates the critic (RQL/SQL, every
+//! `critic_period` steps, before the actor), and takes one step of the [`Stepper`]: the actor
+//! problem warm-started by the previous solution shifted one stage, judged by the harness. An
+//! action that is not usable is never sent: the stepper's fallback (the shifted previous first
+//! action, saturated) is applied and counted.
+
+mod config;
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+pub use config::{CriticInit, EpisodeConfig, RawEpisode};
+
+use crate::cost::{chi, running_cost, Critic, Features};
+use crate::critic::{TdCritic, TdSettings};
+use crate::error::HarnessError;
+use crate::model::{to_goal_frame, Pose};
+use crate::plant::{ModelPlant, Plant};
+use crate::runner::{actor_spec, SolveCounts, Status, Stepper, StepperOptions};
+use crate::stats::{Latency, LatencySketch};
+
+/// One control step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Time [s].
+    pub t: f64,
+    /// True state in the goal frame.
+    pub state: Pose,
+    /// Applied action [v, ω].
+    pub action: [f64; 2],
+    /// ρ(state, action).
+    pub stage_cost: f64,
+    /// Actor objective at the returned actions, as the harness evaluated it (NaN when unusable).
+    pub objective: f64,
+    /// Wall time of the actor solve [s].
+    pub solve_time_s: f64,
+    /// The backend's claimed status.
+    pub status: Status,
+    /// Whether the harness verified the solve (finite, in bounds, objective, stationarity).
+    pub verified: bool,
+    /// Solver iterations.
+    pub iterations: u64,
+    /// Whether the solver's action was replaced by the fallback.
+    pub fallback: bool,
+    /// RMS TD residual of the critic update at this step (RQL/SQL, when one was accepted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub td_rms: Option<f64>,
+}
+
+/// The critic at the end of an episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CriticSummary {
+    /// Features.
+    pub features: Features,
+    /// Final weights.
+    pub theta: Vec<f64>,
+    /// Accepted updates.
+    pub updates: u64,
+    /// Rejected updates.
+    pub rejected: u64,
+    /// RMS TD residual of the last accepted update.
+    pub td_rms_last: Option<f64>,
+}
+
+/// The result of an episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    /// Settings.
+    pub config: EpisodeConfig,
+    /// How the backend honoured the bounds.
+    pub bounds_handling: String,
+    /// Σₖ ρ(xₖ, uₖ)·dt over the applied steps (true state, goal frame).
+    pub accumulated_cost: f64,
+    /// Final true state in the goal frame.
+    pub final_state: Pose,
+    /// Distance to the goal at the end [m].
+    pub final_distance: f64,
+    /// |heading error| at the end [rad].
+    pub final_heading_error: f64,
+    /// Control steps run.
+    pub steps: usize,
+    /// Actor solve times [s].
+    pub latency_s: Latency,
+    /// Claimed statuses, verified and failed solves.
+    pub solves: SolveCounts,
+    /// Steps where the fallback action was applied.
+    pub fallbacks: u64,
+    /// Critic summary (RQL and SQL).
+    pub critic: Option<CriticSummary>,
+    /// Per-step records.
+    pub records: Vec<StepRecord>,
+}
+
+/// Runs an episode on the model plant described by `cfg`.
+pub fn run(cfg: &EpisodeConfig) -> Result<EpisodeResult, HarnessError> {
+    let mut plant = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
+    run_on(cfg, &mut plant)
+}
+
+/// Runs an episode of `cfg` on any plant, keeping every step in the result.
+pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResult, HarnessError> {
+    run_inner(cfg, plant, None)
+}
+
+/// A consumer of streamed step records.
+pub type RecordSink<'a> = &'a mut dyn FnMut(&StepRecord) -> std::io::Result<()>;
+
+/// Runs an episode on the model plant, handing every step to `sink` instead of keeping it: memory
+/// stays the same however long the episode (latency percentiles then come from a fixed-size
+/// log histogram, within 1.2 %; the maximum is exact). `records` of the result is empty.
+pub fn run_streaming(
+    cfg: &EpisodeConfig,
+    sink: RecordSink<'_>,
+) -> Result<EpisodeResult, HarnessError> {
+    let mut plant = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
+    run_inner(cfg, &mut plant, Some(sink))
+}
+
+/// The stepper options of an episode's settings.
+pub fn stepper_options(cfg: &EpisodeConfig) -> StepperOptions {
+    StepperOptions {
+        settings: match &cfg.backend_settings {
+            Some(s) if s.kind() == cfg.backend => s.clone(),
+            _ => mpcrl_solvers::BackendSettings::default_for(cfg.backend),
+        },
+        faults: cfg.faults.clone(),
+        deadline: cfg
+            .deadline_s
+            .and_then(|d| Duration::try_from_secs_f64(d).ok()),
+        tol: cfg.stationarity_tol,
+    }
+}
+
+fn run_inner(
+    cfg: &EpisodeConfig,
+    plant: &mut dyn Plant,
+    mut sink: Option<RecordSink<'_>>,
+) -> Result<EpisodeResult, HarnessError> {
+    let streaming = sink.is_some();
+    let mut critic = cfg.controller.uses_critic().then(|| {
+        let f = cfg.critic_features;
+        let theta = match (&cfg.critic_initial, cfg.critic_init) {
+            (Some(c), _) => c.theta.clone(),
+            (None, CriticInit::RunningCost) => f.weights_of_running_cost(&cfg.weights),
+            (None, CriticInit::Zeros) => vec![0.0; f.len()],
+        };
+        TdCritic::new(
+            TdSettings {
+                features: f,
+                buffer: cfg.critic_buffer,
+                gamma: cfg.gamma,
+                ridge: cfg.critic_ridge,
+                max_weight: cfg.critic_max_weight,
+            },
+            cfg.weights,
+            theta,
+        )
+    });
+    let spec = actor_spec(
+        cfg.controller,
+        cfg.horizon_steps,
+        cfg.pred_step,
+        cfg.weights,
+        cfg.gamma,
+        cfg.profile,
+        critic.as_ref().map(|c| Critic {
+            features: cfg.critic_features,
+            theta: c.theta().to_vec(),
+        }),
+    );
+    let mut stepper = Stepper::new(spec, &stepper_options(cfg))?;
+    let mut records = Vec::with_capacity(if streaming { 0 } else { cfg.steps.min(1 << 20) });
+    let mut times = Vec::with_capacity(if streaming { 0 } else { cfg.steps.min(1 << 20) });
+    let mut sketch = LatencySketch::default();
+    let mut solves = SolveCounts::default();
+    let (mut fallbacks, mut acc) = (0u64, 0.0);
+    for k in 0..cfg.steps {
+        let truth = to_goal_frame(plant.pose(), cfg.goal);
+        let seen = to_goal_frame(plant.observe(), cfg.goal);
+        let mut td_rms = None;
+        if let Some(c) = critic.as_mut() {
+            if k > 0 && k % cfg.critic_period == 0 && c.update() {
+                stepper.problem_mut().set_critic_weights(c.theta());
+                td_rms = Some(c.last_td_rms());
+            }
+        }
+        let step = stepper.step(seen);
+        let j = &step.judged;
+        if streaming {
+            sketch.add(j.time_s);
+        } else {
+            times.push(j.time_s);
+        }
+        solves.add(j);
+        fallbacks += u64::from(step.fallback);
+        let action = step.action;
+        let stage_cost = running_cost(&cfg.weights, &chi(truth, action));
+        acc += stage_cost * cfg.dt;
+        if let Some(c) = critic.as_mut() {
+            c.push(chi(seen, action));
+        }
+        plant.apply(action, cfg.dt);
+        let record = StepRecord {
+            t: k as f64 * cfg.dt,
+            state: truth,
+            action,
+            stage_cost,
+            objective: j.objective(),
+            solve_time_s: j.time_s,
+            status: j.status(),
+            verified: j.verified(),
+            iterations: j.iterations(),
+            fallback: step.fallback,
+            td_rms,
+        };
+        match sink.as_mut() {
+            Some(f) => f(&record).map_err(|e| HarnessError::io("step records", e))?,
+            None => records.push(record),
+        }
+    }
+    let final_state = to_goal_frame(plant.pose(), cfg.goal);
+    Ok(EpisodeResult {
+        config: cfg.clone(),
+        bounds_handling: stepper.bounds_handling(),
+        accumulated_cost: acc,
+        final_state,
+        final_distance: final_state[0].hypot(final_state[1]),
+        final_heading_error: final_state[2].abs(),
+        steps: cfg.steps,
+        latency_s: if streaming {
+            sketch.latency()
+        } else {
+            Latency::of(&times)
+        },
+        solves,
+        fallbacks,
+        critic: critic.map(|c| CriticSummary {
+            features: cfg.critic_features,
+            theta: c.theta().to_vec(),
+            updates: c.updates(),
+            rejected: c.rejected(),
+            td_rms_last: c.last_td_rms().is_finite().then(|| c.last_td_rms()),
+        }),
+        records,
+    })
+}

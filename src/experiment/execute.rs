@@ -1,0 +1,274 @@
+//! Running a plan: episodes in parallel (resumed from their files), then probes and replays.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::plan::{plan, CriticMode, EpisodeFile, Planned};
+use super::probes::{learned_critic, probes, ProbeGaps};
+use super::ExperimentConfig;
+use crate::accuracy::EqualAccuracy;
+use crate::actor::Controller;
+use crate::cost::Critic;
+use crate::environment::{FileDigest, Provenance};
+use crate::episode;
+use crate::error::HarnessError;
+use crate::replay::{self, Goal, ReplayConfig};
+
+/// What a run did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunCounts {
+    /// Episodes planned.
+    pub total: usize,
+    /// Computed in this invocation.
+    pub computed: usize,
+    /// Reused from earlier files.
+    pub reused: usize,
+}
+
+fn episode_path(out: &Path, id: &str) -> PathBuf {
+    out.join("episodes").join(format!("{id}.json"))
+}
+
+fn reuse(out: &Path, p: &Planned) -> Option<EpisodeFile> {
+    let text = std::fs::read_to_string(episode_path(out, &p.id)).ok()?;
+    let f: EpisodeFile = serde_json::from_str(&text).ok()?;
+    (f.id == p.id && f.result.config == p.cfg).then_some(f)
+}
+
+fn execute(
+    out: &Path,
+    list: &[Planned],
+    jobs: usize,
+    bar: &ProgressBar,
+    counts: &mut RunCounts,
+) -> Result<Vec<EpisodeFile>, HarnessError> {
+    let computed = AtomicUsize::new(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| HarnessError::Internal {
+            what: "thread pool".into(),
+            msg: e.to_string(),
+        })?;
+    let results: Vec<Result<EpisodeFile, HarnessError>> = pool.install(|| {
+        list.par_iter()
+            .map(|p| {
+                if let Some(f) = reuse(out, p) {
+                    bar.inc(1);
+                    return Ok(f);
+                }
+                let result = episode::run(&p.cfg)?;
+                let f = EpisodeFile {
+                    id: p.id.clone(),
+                    start: p.start,
+                    run: p.run,
+                    horizon_s: p.horizon_s,
+                    mode: p.mode,
+                    result,
+                };
+                let path = episode_path(out, &p.id);
+                let text = serde_json::to_vec(&f).map_err(|e| HarnessError::Internal {
+                    what: path.display().to_string(),
+                    msg: e.to_string(),
+                })?;
+                crate::io::write_atomic(&path, &text)
+                    .map_err(|e| HarnessError::io(path.display(), e))?;
+                computed.fetch_add(1, Ordering::Relaxed);
+                bar.inc(1);
+                Ok(f)
+            })
+            .collect()
+    });
+    let c = computed.into_inner();
+    counts.computed += c;
+    counts.reused += list.len() - c;
+    results.into_iter().collect()
+}
+
+/// Options of a run.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Parallel episodes.
+    pub jobs: usize,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Where the config came from (for errors and the report).
+    pub origin: String,
+    /// Run only shard `i` of `n` (0-based): every n-th episode, plus the warm-ups its pre-trained
+    /// episodes need; no probes, replays or report (`mpcrl report merge` makes those).
+    pub shard: Option<(usize, usize)>,
+    /// The digest of the experiment file (or of the embedded text).
+    pub experiment_digest: Option<FileDigest>,
+}
+
+/// Everything a run produced, before aggregation.
+pub struct RunData {
+    /// Config.
+    pub config: ExperimentConfig,
+    /// Episodes (warm-ups included).
+    pub episodes: Vec<EpisodeFile>,
+    /// Probe gaps.
+    pub probes: BTreeMap<super::probes::ProbeKey, ProbeGaps>,
+    /// Replays (controller, horizon, result).
+    pub replays: Vec<(Controller, f64, replay::ReplayResult)>,
+    /// Comparisons at equal accuracy (probes per N, replays).
+    pub accuracy: Vec<EqualAccuracy>,
+    /// The inputs' digests.
+    pub provenance: Provenance,
+    /// Counts.
+    pub counts: RunCounts,
+}
+
+/// Removes temporary files a killed run left in `dir` (`write_atomic` names them `.tmp…`).
+fn remove_stale_temporaries(dir: &Path) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(".tmp") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// Runs the experiment (resuming from the episode files in `opts.out`).
+pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessError> {
+    remove_stale_temporaries(&opts.out.join("episodes"));
+    remove_stale_temporaries(&opts.out);
+    let (mut p1, mut p2) = plan(c, &opts.origin)?;
+    if let Some((i, n)) = opts.shard {
+        p2 = p2
+            .into_iter()
+            .enumerate()
+            .filter(|(k, _)| k % n == i)
+            .map(|(_, p)| p)
+            .collect();
+        let needed = |w: &Planned| {
+            w.mode == CriticMode::Warmup
+                && p2.iter().any(|p| {
+                    p.controller == w.controller
+                        && p.backend == w.backend
+                        && p.horizon_s == w.horizon_s
+                        && p.start == w.start
+                })
+        };
+        p1 = p1
+            .into_iter()
+            .enumerate()
+            .filter(|(k, w)| k % n == i || needed(w))
+            .map(|(_, p)| p)
+            .collect();
+    }
+    let replay_units = c
+        .replay
+        .as_ref()
+        .map_or(0, |r| r.controllers.len() * r.horizons_s.len());
+    let bar = if opts.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new((p1.len() + p2.len() + replay_units) as u64)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} {msg} (eta {eta})")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_message("episodes");
+    let mut counts = RunCounts {
+        total: p1.len() + p2.len(),
+        ..RunCounts::default()
+    };
+    let mut episodes = execute(&opts.out, &p1, opts.jobs, &bar, &mut counts)?;
+    // pre-trained critics: the warm-up's final weights
+    for p in p2.iter_mut() {
+        let warm = episodes
+            .iter()
+            .find(|e| {
+                e.mode == CriticMode::Warmup
+                    && e.result.config.controller == p.controller
+                    && e.result.config.backend == p.backend
+                    && e.horizon_s == p.horizon_s
+                    && e.start == p.start
+            })
+            .and_then(|e| e.result.critic.as_ref())
+            .map(|s| Critic {
+                features: s.features,
+                theta: s.theta.clone(),
+            });
+        p.cfg.critic_initial = warm;
+    }
+    episodes.extend(execute(&opts.out, &p2, opts.jobs, &bar, &mut counts)?);
+    let mut provenance = Provenance {
+        experiment: opts.experiment_digest.clone(),
+        ..Provenance::default()
+    };
+    if opts.shard.is_some() {
+        bar.finish_and_clear();
+        return Ok(RunData {
+            config: c.clone(),
+            episodes,
+            probes: BTreeMap::new(),
+            replays: Vec::new(),
+            accuracy: Vec::new(),
+            provenance,
+            counts,
+        });
+    }
+    bar.set_message("probes and replays");
+    let (probes, mut accuracy) = probes(c, &episodes)?;
+    let mut replays = Vec::new();
+    if let Some(r) = &c.replay {
+        let goal = match &r.goal {
+            Some(g) => Goal::Pose(crate::problem::pose(&opts.origin, "replay.goal", Some(g))?),
+            None => Goal::Final,
+        };
+        for &controller in &r.controllers {
+            for &h in &r.horizons_s {
+                let n = crate::problem::horizon_steps(&opts.origin, None, Some(h), c.pred_step)?;
+                let cfg = ReplayConfig {
+                    controller,
+                    backends: c.backends.clone(),
+                    horizon_steps: n,
+                    dt: c.dt,
+                    pred_step: c.pred_step,
+                    weights: episodes[0].result.config.weights,
+                    gamma: c.gamma,
+                    profile: c.profile,
+                    goal,
+                    critic: learned_critic(&episodes, controller, h, c.backends[0]),
+                    prepare: Default::default(),
+                    max_steps: None,
+                    settings: c.backends.iter().map(|&k| c.backend_settings(k)).collect(),
+                    tol: c.stationarity_tol(),
+                    cold_every: c.probe_every,
+                    faults: None,
+                };
+                let res = replay::run(Path::new(&r.dataset), &cfg)?;
+                if !provenance.datasets.contains(&res.dataset.digest) {
+                    provenance.datasets.push(res.dataset.digest.clone());
+                }
+                if let Some(a) = &res.accuracy {
+                    accuracy.push(a.clone());
+                }
+                replays.push((controller, h, res));
+                bar.inc(1);
+            }
+        }
+    }
+    bar.finish_and_clear();
+    Ok(RunData {
+        config: c.clone(),
+        episodes,
+        probes,
+        replays,
+        accuracy,
+        provenance,
+        counts,
+    })
+}

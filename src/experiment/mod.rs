@@ -1,0 +1,282 @@
+//! The paper's protocol as one command: controllers × backends × horizons × starts × runs on the
+//! model plant, RQL/SQL with an online and a pre-trained critic, objective-gap probes on common
+//! states, and a replay section over the embedded dataset.
+//!
+//! Every finished episode is written to `<out>/episodes/<id>.json` at once (through a temporary
+//! file and a rename), so a run that is killed leaves only whole files; running it again reuses
+//! every episode whose stored settings equal the planned ones and computes only the rest.
+
+mod execute;
+mod plan;
+mod probes;
+
+use std::path::Path;
+
+use mpcrl_solvers::{
+    make_backend, BackendKind, BackendSettings, LbfgsSettings, NelderMeadSettings, SqpSettings,
+};
+use serde::{Deserialize, Serialize};
+
+pub use execute::{run, RunCounts, RunData, RunOptions};
+pub use plan::{horizon_ms, plan, CriticMode, EpisodeFile, Planned};
+pub use probes::ProbeGaps;
+
+use crate::actor::Controller;
+use crate::cost::Features;
+use crate::episode::RawEpisode;
+use crate::model::Profile;
+use crate::problem::InputError;
+
+/// The default experiment, compiled in (`experiments/paper.toml`).
+pub const PAPER_TOML: &str = include_str!("../../experiments/paper.toml");
+
+/// The replay section of an experiment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplaySection {
+    /// Dataset path, or `default` (embedded).
+    pub dataset: String,
+    /// Goal pose, or absent for the recording's last pose.
+    pub goal: Option<Vec<f64>>,
+    /// Controllers.
+    pub controllers: Vec<Controller>,
+    /// Horizons [s].
+    pub horizons_s: Vec<f64>,
+}
+
+/// An experiment as written in TOML.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Name: the report goes to `reports/<name>/` by default.
+    pub name: String,
+    /// Controllers.
+    pub controllers: Vec<Controller>,
+    /// Backends.
+    pub backends: Vec<BackendKind>,
+    /// Horizons in seconds (N = horizon / pred_step).
+    pub horizons_s: Vec<f64>,
+    /// Euler prediction step [s].
+    pub pred_step: f64,
+    /// Control period [s].
+    pub dt: f64,
+    /// Episode length [s].
+    pub duration: f64,
+    /// Goal pose.
+    pub goal: Vec<f64>,
+    /// Start poses.
+    pub starts: Vec<Vec<f64>>,
+    /// Seeded runs per start.
+    pub runs: usize,
+    /// Base seed.
+    pub seed: u64,
+    /// Measurement noise [m, rad].
+    pub noise_std: Vec<f64>,
+    /// Actuator time constant [s].
+    pub actuator_lag: f64,
+    /// Running-cost weights.
+    pub weights: Vec<f64>,
+    /// Discount.
+    pub gamma: f64,
+    /// Robot limits.
+    pub profile: Profile,
+    /// Critic buffer M.
+    pub critic_buffer: usize,
+    /// Critic features.
+    pub critic_features: Features,
+    /// Critic ridge.
+    pub critic_ridge: f64,
+    /// Backends on which RQL/SQL also run with a critic pre-trained on earlier episodes.
+    #[serde(default)]
+    pub pretrained_backends: Vec<BackendKind>,
+    /// Every how many steps of run 0 a state is re-solved by every backend (0: no probes).
+    #[serde(default)]
+    pub probe_every: usize,
+    /// SQP settings.
+    #[serde(default)]
+    pub sqp: Option<SqpSettings>,
+    /// L-BFGS settings.
+    #[serde(default)]
+    pub lbfgs: Option<LbfgsSettings>,
+    /// Nelder–Mead settings.
+    #[serde(default, rename = "nelder-mead")]
+    pub nelder_mead: Option<NelderMeadSettings>,
+    /// PANOC settings.
+    #[serde(default)]
+    pub panoc: Option<mpcrl_solvers::PanocSettings>,
+    /// Real-time-iteration settings.
+    #[serde(default, rename = "sqp-rti")]
+    pub sqp_rti: Option<SqpSettings>,
+    /// Replay section.
+    #[serde(default)]
+    pub replay: Option<ReplaySection>,
+    /// Wall-time limit of each actor solve [s] (default none).
+    #[serde(default)]
+    pub deadline: Option<f64>,
+    /// Largest accepted |ϑᵢ| of a critic update (default 1e6).
+    #[serde(default)]
+    pub critic_max_weight: Option<f64>,
+    /// Faults injected into every backend's results (for testing the harness).
+    #[serde(default)]
+    pub faults: Option<mpcrl_solvers::Faults>,
+    /// The harness's relative stationarity tolerance of verification, the same for every
+    /// backend (default 1e-6).
+    #[serde(default)]
+    pub stationarity_tol: Option<f64>,
+}
+
+impl ExperimentConfig {
+    /// Parses TOML text; `origin` names the source in errors.
+    pub fn parse(origin: &str, text: &str) -> Result<Self, InputError> {
+        let c: ExperimentConfig = toml::from_str(text).map_err(|e| InputError::Syntax {
+            path: origin.to_string(),
+            msg: e.to_string(),
+        })?;
+        c.check(origin)?;
+        Ok(c)
+    }
+
+    /// The experiment at `path` (None: the embedded paper protocol), where it came from (for
+    /// errors and the report), and the sha256 of its bytes.
+    pub fn source(
+        path: Option<&Path>,
+    ) -> Result<(Self, String, crate::environment::FileDigest), InputError> {
+        match path {
+            Some(p) => {
+                let origin = p.display().to_string();
+                let text = std::fs::read_to_string(p).map_err(|source| InputError::Io {
+                    path: origin.clone(),
+                    source,
+                })?;
+                let digest = crate::environment::digest_bytes(&origin, text.as_bytes());
+                Ok((Self::parse(&origin, &text)?, origin, digest))
+            }
+            None => {
+                let origin = "experiments/paper.toml (embedded)".to_string();
+                let digest = crate::environment::digest_bytes(
+                    "embedded:experiments/paper.toml",
+                    PAPER_TOML.as_bytes(),
+                );
+                Ok((Self::parse(&origin, PAPER_TOML)?, origin, digest))
+            }
+        }
+    }
+
+    /// Reads a TOML file.
+    pub fn load(path: &Path) -> Result<Self, InputError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        Self::parse(&p, &text)
+    }
+
+    fn check(&self, origin: &str) -> Result<(), InputError> {
+        let err = |f: &str, m: &str| Err(InputError::field(origin, f, m));
+        if self.name.is_empty() || self.name.contains(['/', '\\']) || self.name.starts_with('.') {
+            return err("name", "must be a plain folder name");
+        }
+        for (f, empty) in [
+            ("controllers", self.controllers.is_empty()),
+            ("backends", self.backends.is_empty()),
+            ("horizons_s", self.horizons_s.is_empty()),
+            ("starts", self.starts.is_empty()),
+        ] {
+            if empty {
+                return err(f, "must not be empty");
+            }
+        }
+        if self.runs == 0 {
+            return err("runs", "must be at least 1");
+        }
+        if let Some(b) = self
+            .pretrained_backends
+            .iter()
+            .find(|b| !self.backends.contains(b))
+        {
+            return Err(InputError::field(
+                origin,
+                "pretrained_backends",
+                format!("`{b}` is not among `backends`"),
+            ));
+        }
+        for s in [
+            &self.sqp.clone().map(BackendSettings::Sqp),
+            &self.lbfgs.clone().map(BackendSettings::Lbfgs),
+            &self.nelder_mead.clone().map(BackendSettings::NelderMead),
+            &self.panoc.clone().map(BackendSettings::Panoc),
+            &self.sqp_rti.clone().map(BackendSettings::SqpRti),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            make_backend(s)
+                .map_err(|e| InputError::field(origin, s.kind().name(), e.to_string()))?;
+        }
+        // every planned episode validates as an episode would
+        for (i, _) in self.starts.iter().enumerate() {
+            for &h in &self.horizons_s {
+                self.episode_raw(Controller::Mpc, self.backends[0], h, i, 0)
+                    .validate(origin)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The harness's stationarity tolerance (the default when unset).
+    pub fn stationarity_tol(&self) -> f64 {
+        self.stationarity_tol
+            .unwrap_or(crate::runner::DEFAULT_STATIONARITY_TOL)
+    }
+
+    /// Settings of a backend as configured.
+    pub fn backend_settings(&self, kind: BackendKind) -> BackendSettings {
+        match kind {
+            BackendKind::Sqp => BackendSettings::Sqp(self.sqp.clone().unwrap_or_default()),
+            BackendKind::Lbfgs => BackendSettings::Lbfgs(self.lbfgs.clone().unwrap_or_default()),
+            BackendKind::NelderMead => {
+                BackendSettings::NelderMead(self.nelder_mead.clone().unwrap_or_default())
+            }
+            BackendKind::Panoc => BackendSettings::Panoc(self.panoc.clone().unwrap_or_default()),
+            BackendKind::SqpRti => self.sqp_rti.clone().map_or_else(
+                || BackendSettings::default_for(kind),
+                BackendSettings::SqpRti,
+            ),
+        }
+    }
+
+    fn episode_raw(
+        &self,
+        controller: Controller,
+        backend: BackendKind,
+        horizon_s: f64,
+        start: usize,
+        seed: u64,
+    ) -> RawEpisode {
+        RawEpisode {
+            controller: Some(controller),
+            backend: Some(backend),
+            horizon: Some(horizon_s),
+            dt: Some(self.dt),
+            pred_step: Some(self.pred_step),
+            weights: Some(self.weights.clone()),
+            gamma: Some(self.gamma),
+            start: Some(self.starts[start].clone()),
+            goal: Some(self.goal.clone()),
+            duration: Some(self.duration),
+            profile: Some(self.profile),
+            seed: Some(seed),
+            noise_std: Some(self.noise_std.clone()),
+            actuator_lag: Some(self.actuator_lag),
+            critic_buffer: Some(self.critic_buffer),
+            critic_features: Some(self.critic_features),
+            critic_ridge: Some(self.critic_ridge),
+            deadline: self.deadline,
+            critic_max_weight: self.critic_max_weight,
+            faults: self.faults.clone(),
+            stationarity_tol: self.stationarity_tol,
+            ..RawEpisode::default()
+        }
+    }
+}

@@ -1,0 +1,183 @@
+//! The plan of a run: every episode with its settings and file id.
+
+use mpcrl_solvers::BackendKind;
+use serde::{Deserialize, Serialize};
+
+use super::ExperimentConfig;
+use crate::actor::Controller;
+use crate::episode::{EpisodeConfig, EpisodeResult};
+use crate::problem::InputError;
+
+/// How the critic of an episode starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CriticMode {
+    /// MPC: no critic.
+    None,
+    /// Learned online only, from Q̂ = ρ.
+    Online,
+    /// Started from the final weights of a warm-up episode (another seed, same start).
+    Pretrained,
+    /// A warm-up episode (its critic pre-trains the `pretrained` episodes).
+    Warmup,
+}
+
+impl CriticMode {
+    /// Name.
+    pub fn name(self) -> &'static str {
+        match self {
+            CriticMode::None => "none",
+            CriticMode::Online => "online",
+            CriticMode::Pretrained => "pretrained",
+            CriticMode::Warmup => "warmup",
+        }
+    }
+}
+
+/// One planned episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Planned {
+    /// File-name id.
+    pub id: String,
+    /// Controller.
+    pub controller: Controller,
+    /// Backend.
+    pub backend: BackendKind,
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// Start index.
+    pub start: usize,
+    /// Run index.
+    pub run: usize,
+    /// Critic mode.
+    pub mode: CriticMode,
+    /// Settings (for `pretrained`, filled once the warm-up is done).
+    pub cfg: EpisodeConfig,
+}
+
+/// A horizon in whole milliseconds: the integer key of groups.
+pub fn horizon_ms(horizon_s: f64) -> u32 {
+    (horizon_s * 1000.0).round() as u32
+}
+
+/// A stored episode file.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EpisodeFile {
+    /// Id.
+    pub id: String,
+    /// Start index.
+    pub start: usize,
+    /// Run index.
+    pub run: usize,
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// Critic mode.
+    pub mode: CriticMode,
+    /// The result (its `config` is compared on resume).
+    pub result: EpisodeResult,
+}
+
+impl EpisodeFile {
+    /// The horizon in whole milliseconds.
+    pub fn horizon_ms(&self) -> u32 {
+        horizon_ms(self.horizon_s)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn plan_one(
+    c: &ExperimentConfig,
+    origin: &str,
+    controller: Controller,
+    backend: BackendKind,
+    h: f64,
+    start: usize,
+    run: usize,
+    mode: CriticMode,
+) -> Result<Planned, InputError> {
+    let seed = match mode {
+        CriticMode::Warmup => c.seed + 1_000_000 + start as u64 * 1000,
+        _ => c.seed + start as u64 * 1000 + run as u64,
+    };
+    let mut cfg = c
+        .episode_raw(controller, backend, h, start, seed)
+        .validate(origin)?;
+    cfg.backend_settings = Some(c.backend_settings(backend));
+    let id = match mode {
+        CriticMode::Warmup => format!(
+            "{}-{}-h{:.0}ms-s{start}-warmup",
+            controller.name(),
+            backend.name(),
+            h * 1000.0
+        ),
+        _ => format!(
+            "{}-{}-h{:.0}ms-s{start}-r{run}-{}",
+            controller.name(),
+            backend.name(),
+            h * 1000.0,
+            mode.name()
+        ),
+    };
+    Ok(Planned {
+        id,
+        controller,
+        backend,
+        horizon_s: h,
+        start,
+        run,
+        mode,
+        cfg,
+    })
+}
+
+/// The episodes of phase 1 (everything but the pre-trained ones) and phase 2 (pre-trained; their
+/// critics are filled from the warm-ups).
+pub fn plan(
+    c: &ExperimentConfig,
+    origin: &str,
+) -> Result<(Vec<Planned>, Vec<Planned>), InputError> {
+    let (mut p1, mut p2) = (Vec::new(), Vec::new());
+    for &controller in &c.controllers {
+        for &backend in &c.backends {
+            for &h in &c.horizons_s {
+                for start in 0..c.starts.len() {
+                    let mode = if controller.uses_critic() {
+                        CriticMode::Online
+                    } else {
+                        CriticMode::None
+                    };
+                    for run in 0..c.runs {
+                        p1.push(plan_one(
+                            c, origin, controller, backend, h, start, run, mode,
+                        )?);
+                    }
+                    if controller.uses_critic() && c.pretrained_backends.contains(&backend) {
+                        p1.push(plan_one(
+                            c,
+                            origin,
+                            controller,
+                            backend,
+                            h,
+                            start,
+                            0,
+                            CriticMode::Warmup,
+                        )?);
+                        for run in 0..c.runs {
+                            p2.push(plan_one(
+                                c,
+                                origin,
+                                controller,
+                                backend,
+                                h,
+                                start,
+                                run,
+                                CriticMode::Pretrained,
+                            )?);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok((p1, p2))
+}

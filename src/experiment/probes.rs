@@ -1,0 +1,173 @@
+//! Probes: common states re-solved cold by every backend, for objective gaps and comparisons at
+//! equal accuracy.
+
+use std::collections::BTreeMap;
+
+use mpcrl_solvers::BackendKind;
+use serde::{Deserialize, Serialize};
+
+use super::plan::{CriticMode, EpisodeFile};
+use super::ExperimentConfig;
+use crate::accuracy::{self, ColdSolve, EqualAccuracy};
+use crate::actor::Controller;
+use crate::cost::Critic;
+use crate::error::HarnessError;
+use crate::runner::{actor_spec, gap, Stepper, StepperOptions};
+
+/// Objective gaps on common states: every `probe_every`-th state of run 0 of the first
+/// backend's episodes, solved cold (from zero) by every backend.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ProbeGaps {
+    /// Probe states.
+    pub probes: usize,
+    /// Mean relative gap (J − J_best)/max(1, |J_best|).
+    pub mean: f64,
+    /// Median gap.
+    pub median: f64,
+    /// Largest gap.
+    pub max: f64,
+    /// Probes at which this backend was best (within 1e-9).
+    pub best: usize,
+    /// Cold probe solves the harness verified.
+    pub verified: usize,
+}
+
+/// The key of a probe set: controller, horizon [ms], critic mode, backend.
+pub type ProbeKey = (Controller, u32, CriticMode, BackendKind);
+
+/// The probes of a run: gaps per group, and one equal-accuracy comparison per horizon N.
+pub(crate) fn probes(
+    c: &ExperimentConfig,
+    episodes: &[EpisodeFile],
+) -> Result<(BTreeMap<ProbeKey, ProbeGaps>, Vec<EqualAccuracy>), HarnessError> {
+    let mut out = BTreeMap::new();
+    if c.probe_every == 0 {
+        return Ok((out, Vec::new()));
+    }
+    let reference = c.backends[0];
+    let mut gaps: BTreeMap<ProbeKey, (Vec<f64>, usize)> = BTreeMap::new();
+    let mut sets: BTreeMap<usize, Vec<BTreeMap<BackendKind, ColdSolve>>> = BTreeMap::new();
+    for e in episodes.iter().filter(|e| {
+        e.run == 0 && e.result.config.backend == reference && e.mode != CriticMode::Warmup
+    }) {
+        let cfg = &e.result.config;
+        let critic = e.result.critic.as_ref().map(|s| Critic {
+            features: s.features,
+            theta: s.theta.clone(),
+        });
+        let spec = actor_spec(
+            cfg.controller,
+            cfg.horizon_steps,
+            cfg.pred_step,
+            cfg.weights,
+            cfg.gamma,
+            cfg.profile,
+            critic,
+        );
+        let mut steppers = c
+            .backends
+            .iter()
+            .map(|&k| {
+                let opts = StepperOptions {
+                    tol: cfg.stationarity_tol,
+                    ..StepperOptions::defaults(k)
+                };
+                let opts = StepperOptions {
+                    settings: c.backend_settings(k),
+                    ..opts
+                };
+                Stepper::new(spec.clone(), &opts)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        for r in e.result.records.iter().step_by(c.probe_every) {
+            let solves: BTreeMap<BackendKind, ColdSolve> = steppers
+                .iter_mut()
+                .map(|s| {
+                    let (judged, trace) = s.traced_cold(r.state);
+                    (s.kind(), ColdSolve { judged, trace })
+                })
+                .collect();
+            let best = solves
+                .values()
+                .map(|s| s.judged.objective())
+                .filter(|v| v.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            for (k, s) in &solves {
+                let g = gaps
+                    .entry((cfg.controller, e.horizon_ms(), e.mode, *k))
+                    .or_default();
+                g.0.push(gap(s.judged.objective(), best));
+                g.1 += usize::from(s.judged.verified());
+            }
+            sets.entry(cfg.horizon_steps).or_default().push(solves);
+        }
+    }
+    for (key, (g, verified)) in gaps {
+        let finite: Vec<f64> = g.iter().copied().filter(|v| v.is_finite()).collect();
+        out.insert(
+            key,
+            ProbeGaps {
+                probes: g.len(),
+                mean: g.iter().sum::<f64>() / g.len() as f64,
+                median: crate::stats::median(&g),
+                max: finite
+                    .iter()
+                    .copied()
+                    .fold(0.0, f64::max)
+                    .max(if finite.len() < g.len() {
+                        f64::INFINITY
+                    } else {
+                        0.0
+                    }),
+                best: g.iter().filter(|v| **v <= 1e-9).count(),
+                verified,
+            },
+        );
+    }
+    let comparisons = sets
+        .into_iter()
+        .map(|(n, problems)| {
+            let reps = accuracy::representative(problems.len());
+            accuracy::compare(
+                format!("probes_n{n}"),
+                format!("probes, N = {n} (cold solves of run-0 states)"),
+                &problems,
+                None,
+                c.dt,
+                &reps,
+            )
+        })
+        .collect();
+    Ok((out, comparisons))
+}
+
+/// The mean final critic of the online episodes of `controller` at horizon `h` on `backend` (the
+/// critic the replay section uses, so that its RQL/SQL problems are not just MPC's).
+pub(crate) fn learned_critic(
+    episodes: &[EpisodeFile],
+    controller: Controller,
+    h: f64,
+    backend: BackendKind,
+) -> Option<Critic> {
+    let eps: Vec<_> = episodes
+        .iter()
+        .filter(|e| {
+            e.mode == CriticMode::Online
+                && e.result.config.controller == controller
+                && e.result.config.backend == backend
+                && (e.horizon_s - h).abs() < 1e-9
+        })
+        .filter_map(|e| e.result.critic.as_ref())
+        .collect();
+    let first = eps.first()?;
+    let mut theta = vec![0.0; first.theta.len()];
+    for s in &eps {
+        for (t, v) in theta.iter_mut().zip(&s.theta) {
+            *t += v / eps.len() as f64;
+        }
+    }
+    Some(Critic {
+        features: first.features,
+        theta,
+    })
+}

@@ -1,0 +1,251 @@
+//! Aggregation: episodes, probes and replays of a run into the report's groups and findings.
+
+use std::collections::BTreeMap;
+
+use mpcrl_solvers::{make_backend, BackendKind, BackendSettings};
+
+use super::schema::{
+    CriticStats, FindingRow, Group, ReplayGroup, Report, Settings, SCHEMA_VERSION,
+    STABLE_DISTANCE_M, STABLE_HEADING_RAD,
+};
+use crate::actor::Controller;
+use crate::environment::environment;
+use crate::experiment::{CriticMode, EpisodeFile, ExperimentConfig, ProbeGaps, RunData};
+use crate::runner::SolveCounts;
+use crate::stats::{Latency, Summary, SGM_SHIFT_S};
+
+/// First time after which the robot stays within the tolerances to the end (None if never).
+pub fn stabilisation_time(e: &crate::episode::EpisodeResult) -> Option<f64> {
+    let within =
+        |s: &[f64; 3]| s[0].hypot(s[1]) <= STABLE_DISTANCE_M && s[2].abs() <= STABLE_HEADING_RAD;
+    if !within(&e.final_state) {
+        return None;
+    }
+    let mut t = e.steps as f64 * e.config.dt;
+    for r in e.records.iter().rev() {
+        if !within(&r.state) {
+            break;
+        }
+        t = r.t;
+    }
+    Some(t)
+}
+
+fn summary_of(eps: &[&EpisodeFile], f: impl Fn(&EpisodeFile) -> f64) -> Summary {
+    let v: Vec<f64> = eps.iter().map(|e| f(e)).collect();
+    Summary::of(&v).expect("a group has at least one episode")
+}
+
+fn critic_stats(c: &ExperimentConfig, eps: &[&EpisodeFile]) -> CriticStats {
+    let secs = c.duration.ceil().min(1e6) as usize;
+    let mut sums = vec![(0.0, 0usize); secs.max(1)];
+    for e in eps {
+        for r in &e.result.records {
+            if let Some(td) = r.td_rms {
+                let b = (r.t.floor() as usize).min(sums.len() - 1);
+                sums[b].0 += td;
+                sums[b].1 += 1;
+            }
+        }
+    }
+    let nf = eps[0].result.critic.as_ref().map_or(0, |s| s.theta.len());
+    let mut mean = vec![0.0; nf];
+    for e in eps {
+        if let Some(s) = &e.result.critic {
+            for (m, v) in mean.iter_mut().zip(&s.theta) {
+                *m += v / eps.len() as f64;
+            }
+        }
+    }
+    let critics = || eps.iter().filter_map(|e| e.result.critic.as_ref());
+    CriticStats {
+        td_rms_over_time: sums
+            .iter()
+            .enumerate()
+            .filter(|(_, (_, n))| *n > 0)
+            .map(|(i, (s, n))| [i as f64, s / *n as f64])
+            .collect(),
+        final_theta_mean: mean,
+        updates: critics().map(|s| s.updates).sum(),
+        rejected: critics().map(|s| s.rejected).sum(),
+    }
+}
+
+fn group_of(c: &ExperimentConfig, eps: &[&EpisodeFile], gap: Option<ProbeGaps>) -> Group {
+    let cfg = &eps[0].result.config;
+    let stab: Vec<f64> = eps
+        .iter()
+        .filter_map(|e| stabilisation_time(&e.result))
+        .collect();
+    let times: Vec<f64> = eps
+        .iter()
+        .flat_map(|e| e.result.records.iter().map(|r| r.solve_time_s))
+        .collect();
+    let mut solves = SolveCounts::default();
+    for e in eps {
+        solves.merge(&e.result.solves);
+    }
+    let its: Vec<u64> = eps
+        .iter()
+        .flat_map(|e| e.result.records.iter().map(|r| r.iterations))
+        .collect();
+    Group {
+        controller: cfg.controller,
+        backend: cfg.backend,
+        horizon_ms: eps[0].horizon_ms(),
+        horizon_s: eps[0].horizon_s,
+        horizon_steps: cfg.horizon_steps,
+        critic: eps[0].mode,
+        episodes: eps.len(),
+        accumulated_cost: summary_of(eps, |e| e.result.accumulated_cost),
+        stabilisation_time_s: Summary::of(&stab),
+        stabilised: stab.len(),
+        final_distance: summary_of(eps, |e| e.result.final_distance),
+        final_heading_error: summary_of(eps, |e| e.result.final_heading_error),
+        latency_s: Latency::of(&times),
+        deadline_s: cfg.dt,
+        deadline_misses: times.iter().filter(|t| **t > cfg.dt).count(),
+        success_rate: solves.success_rate,
+        solves,
+        iterations_mean: its.iter().sum::<u64>() as f64 / its.len().max(1) as f64,
+        iterations_max: its.iter().copied().max().unwrap_or(0),
+        fallbacks: eps.iter().map(|e| e.result.fallbacks).sum(),
+        objective_gap: gap,
+        critic_stats: cfg.controller.uses_critic().then(|| critic_stats(c, eps)),
+    }
+}
+
+fn findings(c: &ExperimentConfig, groups: &[Group]) -> Vec<FindingRow> {
+    let mut finding = Vec::new();
+    for &h in &c.horizons_s {
+        let ms = crate::experiment::horizon_ms(h);
+        for &b in &c.backends {
+            for mode in [CriticMode::Online, CriticMode::Pretrained] {
+                let get = |ctl: Controller, m: CriticMode| {
+                    groups
+                        .iter()
+                        .find(|g| {
+                            g.controller == ctl
+                                && g.backend == b
+                                && g.horizon_ms == ms
+                                && g.critic == m
+                        })
+                        .map(|g| g.accumulated_cost.mean)
+                };
+                if let (Some(mpc), Some(rql), Some(sql)) = (
+                    get(Controller::Mpc, CriticMode::None),
+                    get(Controller::Rql, mode),
+                    get(Controller::Sql, mode),
+                ) {
+                    finding.push(FindingRow {
+                        horizon_s: h,
+                        backend: b,
+                        critic: mode,
+                        mpc,
+                        rql,
+                        sql,
+                        rql_le_mpc: rql <= mpc,
+                        sql_le_rql: sql <= rql,
+                    });
+                }
+            }
+        }
+    }
+    finding
+}
+
+/// The timing note of a report.
+fn timing_note(jobs: usize) -> String {
+    format!(
+        "Latency is the wall time of each actor solve alone (problem set-up, verification, critic \
+         update and plant excluded; workspaces are prepared before timing), measured with \
+         std::time::Instant. This run had {jobs} parallel episode(s) on a machine with {} logical \
+         core(s): with more than one job the episodes share caches, memory bandwidth and the cores, \
+         so latencies are higher and noisier than those of a serial run (--jobs 1); costs, \
+         statuses and iterations do not depend on it. Shifted geometric means use a shift of \
+         {SGM_SHIFT_S} s.",
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    )
+}
+
+/// Aggregates a run into a report.
+pub fn build(data: &RunData, jobs: usize) -> Report {
+    let c = &data.config;
+    let mut keys: BTreeMap<(u32, Controller, CriticMode, usize), Vec<&EpisodeFile>> =
+        BTreeMap::new();
+    // order: horizon, controller, critic mode, then backend in the configured order
+    let pos = |b: BackendKind| {
+        c.backends
+            .iter()
+            .position(|k| *k == b)
+            .unwrap_or(usize::MAX)
+    };
+    for e in data
+        .episodes
+        .iter()
+        .filter(|e| e.mode != CriticMode::Warmup)
+    {
+        let cfg = &e.result.config;
+        keys.entry((e.horizon_ms(), cfg.controller, e.mode, pos(cfg.backend)))
+            .or_default()
+            .push(e);
+    }
+    let groups: Vec<Group> = keys
+        .values()
+        .map(|eps| {
+            let cfg = &eps[0].result.config;
+            let key = (
+                cfg.controller,
+                eps[0].horizon_ms(),
+                eps[0].mode,
+                cfg.backend,
+            );
+            group_of(c, eps, data.probes.get(&key).cloned())
+        })
+        .collect();
+    let backends: BTreeMap<BackendKind, BackendSettings> = c
+        .backends
+        .iter()
+        .map(|&k| (k, c.backend_settings(k)))
+        .collect();
+    let bounds_handling = backends
+        .iter()
+        .map(|(k, s)| {
+            (
+                *k,
+                make_backend(s).map_or_else(|e| e.to_string(), |b| b.bounds_handling()),
+            )
+        })
+        .collect();
+    let replay = data
+        .replays
+        .iter()
+        .map(|(ctl, h, r)| ReplayGroup {
+            controller: *ctl,
+            horizon_ms: crate::experiment::horizon_ms(*h),
+            horizon_s: *h,
+            dataset: r.dataset.source.clone(),
+            states: r.dataset.states,
+            backends: r.summary.clone(),
+        })
+        .collect();
+    Report {
+        schema_version: SCHEMA_VERSION,
+        name: c.name.clone(),
+        environment: environment(jobs),
+        provenance: data.provenance.clone(),
+        settings: Settings {
+            experiment: c.clone(),
+            backends,
+            bounds_handling,
+            stabilisation_tolerance: [STABLE_DISTANCE_M, STABLE_HEADING_RAD],
+            stationarity_tol: c.stationarity_tol(),
+        },
+        timing_note: timing_note(jobs),
+        episodes: data.counts.clone(),
+        paper_finding: findings(c, &groups),
+        groups,
+        replay,
+        accuracy: data.accuracy.clone(),
+    }
+}

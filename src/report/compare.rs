@@ -1,0 +1,69 @@
+//! Comparing two reports group by group: latency ratios, cost differences, new failures.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use mpcrl_solvers::BackendKind;
+
+use super::schema::{Group, Report};
+use crate::actor::Controller;
+use crate::experiment::CriticMode;
+
+type Key = (u32, Controller, CriticMode, BackendKind);
+
+fn key(g: &Group) -> Key {
+    (g.horizon_ms, g.controller, g.critic, g.backend)
+}
+
+/// A group's failures: failed solves (one definition, [`crate::runner::Judged::is_failure`];
+/// sqp-rti's planned single iteration is not one) plus fallback actions.
+pub fn failures(g: &Group) -> u64 {
+    g.solves.failures + g.fallbacks
+}
+
+/// Compares report `b` against report `a`. Returns the Markdown table and the number of
+/// regressions: groups missing in `b`, and groups with more failures in `b`.
+pub fn compare(a: &Report, b: &Report) -> (String, usize) {
+    let mut s = String::new();
+    let ga: BTreeMap<Key, &Group> = a.groups.iter().map(|g| (key(g), g)).collect();
+    let gb: BTreeMap<Key, &Group> = b.groups.iter().map(|g| (key(g), g)).collect();
+    let _ = writeln!(s, "## `{}` → `{}`\n", a.name, b.name);
+    let _ = writeln!(
+        s,
+        "Ratios are B / A (latency > 1: B slower); Δ are B − A.\n"
+    );
+    let _ = writeln!(s, "| horizon | controller | critic | backend | p50 ratio | p95 ratio | sgm ratio | Δ cost mean | Δ verified | new failures |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    let mut regressions = 0;
+    let label = |k: &Key| format!("| {} ms | {} | {} | {} ", k.0, k.1, k.2.name(), k.3);
+    for (k, x) in &ga {
+        let Some(y) = gb.get(k) else {
+            let _ = writeln!(s, "{}| missing in B | | | | | REGRESSION |", label(k));
+            regressions += 1;
+            continue;
+        };
+        let new_fail = failures(y) as i64 - failures(x) as i64;
+        if new_fail > 0 {
+            regressions += 1;
+        }
+        let _ = writeln!(
+            s,
+            "{}| {:.2} | {:.2} | {:.2} | {:+.4} | {:+.3} | {} |",
+            label(k),
+            y.latency_s.p50 / x.latency_s.p50,
+            y.latency_s.p95 / x.latency_s.p95,
+            y.latency_s.sgm / x.latency_s.sgm,
+            y.accumulated_cost.mean - x.accumulated_cost.mean,
+            y.success_rate - x.success_rate,
+            if new_fail > 0 {
+                format!("+{new_fail} REGRESSION")
+            } else {
+                "none".into()
+            }
+        );
+    }
+    for k in gb.keys().filter(|k| !ga.contains_key(*k)) {
+        let _ = writeln!(s, "{}| new in B | | | | | |", label(k));
+    }
+    (s, regressions)
+}

@@ -1,0 +1,32 @@
+//! Reading a report back.
+
+use std::path::Path;
+
+use super::schema::{Report, SCHEMA_VERSION};
+use crate::problem::InputError;
+
+/// Reads `DIR/report.json` (or a report file) and checks its schema version.
+pub fn load(path: &Path) -> Result<Report, InputError> {
+    let file = if path.is_dir() {
+        path.join("report.json")
+    } else {
+        path.to_path_buf()
+    };
+    #[derive(serde::Deserialize)]
+    struct Version {
+        schema_version: Option<u32>,
+    }
+    let v: Version = crate::problem::read_json(&file)?;
+    if v.schema_version != Some(SCHEMA_VERSION) {
+        return Err(InputError::field(
+            &file.display().to_string(),
+            "schema_version",
+            format!(
+                "{} is not the supported {SCHEMA_VERSION} (rerun `mpcrl run` to rewrite it)",
+                v.schema_version
+                    .map_or_else(|| "missing".to_string(), |n| n.to_string())
+            ),
+        ));
+    }
+    crate::problem::read_json(&file)
+}

@@ -1,0 +1,162 @@
+//! Markdown tables of a report.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use super::schema::{Report, STABLE_DISTANCE_M, STABLE_HEADING_RAD};
+use crate::accuracy::EqualAccuracy;
+use crate::runner::{SolveCounts, Status};
+use crate::stats::SGM_SHIFT_S;
+
+/// `converged 3990, failed 10`.
+pub fn fmt_status(m: &BTreeMap<Status, u64>) -> String {
+    m.iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// `99.2 % (12 claimed, not verified)`: the verified success rate.
+pub fn fmt_verified(c: &SolveCounts) -> String {
+    let mut s = format!("{:.1} %", 100.0 * c.success_rate);
+    if c.claimed_not_verified > 0 {
+        let _ = write!(s, " ({} claimed, not verified)", c.claimed_not_verified);
+    }
+    s
+}
+
+fn ms(t: f64) -> String {
+    format!("{:.3}", t * 1e3)
+}
+
+/// The equal-accuracy tables of `list`.
+pub fn accuracy_tables(list: &[EqualAccuracy]) -> String {
+    let mut s = String::new();
+    for a in list {
+        let _ = writeln!(
+            s,
+            "\n#### {} — {} problems, unsolved charged at {} ms\n",
+            a.source,
+            a.problems,
+            a.time_limit_s * 1e3
+        );
+        let _ = writeln!(
+            s,
+            "| backend | ε | solved | time to ε, median [ms] | sgm [ms] | fastest on |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|");
+        for row in &a.epsilons {
+            for (k, b) in &row.backends {
+                let fastest = b.profile.iter().filter(|p| p[0] <= 1.0 + 1e-12).count();
+                let _ = writeln!(
+                    s,
+                    "| {k} | {:.0e} | {}/{} | {} | {} | {} |",
+                    row.epsilon,
+                    b.solved,
+                    a.problems,
+                    b.median_s.map_or("–".into(), ms),
+                    ms(b.sgm_s),
+                    fastest
+                );
+            }
+        }
+    }
+    s
+}
+
+/// Markdown tables of a report.
+pub fn summarize(r: &Report) -> String {
+    let mut s = String::new();
+    let e = &r.environment;
+    let _ = writeln!(
+        s,
+        "## Report `{}` (schema {}, mpcrl {}, commit {})\n",
+        r.name,
+        r.schema_version,
+        e.mpcrl_version,
+        &e.git_commit[..e.git_commit.len().min(10)]
+    );
+    let _ = writeln!(
+        s,
+        "{} × {} cores, {} job(s), {}; {} episodes ({} computed, {} reused). Latency in ms; sgm = shifted geometric mean (shift {} ms); stab. = stays within {} m and {} rad to the end; verified = the harness's own check (finite, in bounds, objective re-evaluated, projected gradient ≤ {:e}·(1 + |J|)) over all solves.\n",
+        e.cpu_model, e.cores, e.jobs, e.created, r.episodes.total, r.episodes.computed, r.episodes.reused,
+        SGM_SHIFT_S * 1e3, STABLE_DISTANCE_M, STABLE_HEADING_RAD, r.settings.stationarity_tol
+    );
+    let _ = writeln!(s, "| horizon | controller | critic | backend | cost mean ± std | min … max | stab. | stab. time [s] | final dist [m] | p50 | p95 | p99 | max | sgm | misses | verified | failures | gap mean / max | claimed statuses |");
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for g in &r.groups {
+        let gap = g
+            .objective_gap
+            .as_ref()
+            .map_or("–".into(), |p| format!("{:.1e} / {:.1e}", p.mean, p.max));
+        let stab = g
+            .stabilisation_time_s
+            .as_ref()
+            .map_or("–".into(), |t| format!("{:.1}", t.mean));
+        let l = &g.latency_s;
+        let _ = writeln!(
+            s,
+            "| {:.1} s (N={}) | {} | {} | {} | {:.2} ± {:.2} | {:.2} … {:.2} | {}/{} | {} | {:.3} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            g.horizon_s, g.horizon_steps, g.controller, g.critic.name(), g.backend, g.accumulated_cost.mean, g.accumulated_cost.std, g.accumulated_cost.min, g.accumulated_cost.max,
+            g.stabilised, g.episodes, stab, g.final_distance.mean, ms(l.p50), ms(l.p95), ms(l.p99), ms(l.max),
+            ms(l.sgm), g.deadline_misses, fmt_verified(&g.solves), g.solves.failures, gap, fmt_status(&g.solves.claimed)
+        );
+    }
+    if !r.paper_finding.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n### The paper's finding: SQL ≤ RQL ≤ MPC in mean accumulated cost\n"
+        );
+        let _ = writeln!(
+            s,
+            "| horizon | backend | RQL/SQL critic | MPC | RQL | SQL | RQL ≤ MPC | SQL ≤ RQL |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        let yn = |b: bool| if b { "yes" } else { "no" };
+        for f in &r.paper_finding {
+            let _ = writeln!(
+                s,
+                "| {:.1} s | {} | {} | {:.2} | {:.2} | {:.2} | {} | {} |",
+                f.horizon_s,
+                f.backend,
+                f.critic.name(),
+                f.mpc,
+                f.rql,
+                f.sql,
+                yn(f.rql_le_mpc),
+                yn(f.sql_le_rql)
+            );
+        }
+    }
+    if !r.replay.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n### Replay over `{}` (identical states for every backend, warm-started)\n",
+            r.replay[0].dataset
+        );
+        let _ = writeln!(s, "| horizon | controller | backend | states | p50 | p95 | max | verified | failures | gap mean | gap max | best | claimed statuses |");
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+        for g in &r.replay {
+            for (b, x) in &g.backends {
+                let l = &x.latency_s;
+                let _ = writeln!(
+                    s,
+                    "| {:.1} s | {} | {} | {} | {} | {} | {} | {} | {} | {:.1e} | {:.1e} | {} | {} |",
+                    g.horizon_s, g.controller, b, g.states, ms(l.p50), ms(l.p95), ms(l.max),
+                    fmt_verified(&x.solves), x.solves.failures, x.gap_mean, x.gap_max, x.best_count, fmt_status(&x.solves.claimed)
+                );
+            }
+        }
+    }
+    if !r.accuracy.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n### At equal accuracy: time to reach ε of the best known objective (cold solves)\n"
+        );
+        s.push_str(&accuracy_tables(&r.accuracy));
+    }
+    s
+}

@@ -1,0 +1,18 @@
+//! The JSON performance report (schema version 2, documented in `reports/README.md`), split by
+//! concern: [`schema`] (the types), [`aggregate`] (episodes → groups), [`markdown`] (tables),
+//! [`compare`] (two reports) and [`io`] (loading).
+
+pub mod aggregate;
+pub mod compare;
+pub mod io;
+pub mod markdown;
+pub mod schema;
+
+pub use aggregate::{build, stabilisation_time};
+pub use compare::compare;
+pub use io::load;
+pub use markdown::summarize;
+pub use schema::{
+    CriticStats, FindingRow, Group, ReplayGroup, Report, Settings, SCHEMA_VERSION,
+    STABLE_DISTANCE_M, STABLE_HEADING_RAD,
+};

@@ -1,0 +1,165 @@
+//! The report's types. Maps are keyed by typed values (backend kind, status); horizons carry an
+//! integer key in milliseconds beside the value in seconds.
+
+use std::collections::BTreeMap;
+
+use mpcrl_solvers::{BackendKind, BackendSettings};
+use serde::{Deserialize, Serialize};
+
+use crate::accuracy::EqualAccuracy;
+use crate::actor::Controller;
+use crate::environment::{Environment, Provenance};
+use crate::experiment::{CriticMode, ExperimentConfig, ProbeGaps, RunCounts};
+use crate::replay::BackendSummary;
+use crate::runner::SolveCounts;
+use crate::stats::{Latency, Summary};
+
+/// Version of the report schema; bumped on any incompatible change.
+pub const SCHEMA_VERSION: u32 = 2;
+/// Distance [m] within which the robot counts as at the goal.
+pub const STABLE_DISTANCE_M: f64 = 0.05;
+/// Heading tolerance [rad] of the stabilisation test.
+pub const STABLE_HEADING_RAD: f64 = 0.1;
+
+/// Critic statistics of a group.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CriticStats {
+    /// Mean over episodes of the TD rms, per second of episode time: [t, mean].
+    pub td_rms_over_time: Vec<[f64; 2]>,
+    /// Mean over episodes of the final weights.
+    pub final_theta_mean: Vec<f64>,
+    /// Accepted updates (all episodes).
+    pub updates: u64,
+    /// Rejected updates (all episodes).
+    pub rejected: u64,
+}
+
+/// Statistics of one (controller, backend, horizon, critic mode).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Group {
+    /// Controller.
+    pub controller: Controller,
+    /// Backend.
+    pub backend: BackendKind,
+    /// Horizon [ms] (the integer key).
+    pub horizon_ms: u32,
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// N.
+    pub horizon_steps: usize,
+    /// Critic mode.
+    pub critic: CriticMode,
+    /// Episodes (starts × runs).
+    pub episodes: usize,
+    /// Accumulated cost over episodes.
+    pub accumulated_cost: Summary,
+    /// Stabilisation time over the episodes that stabilised (None if none did).
+    pub stabilisation_time_s: Option<Summary>,
+    /// Episodes that stabilised (stayed within 0.05 m and 0.1 rad from some time to the end).
+    pub stabilised: usize,
+    /// Final distance [m].
+    pub final_distance: Summary,
+    /// Final |heading error| [rad].
+    pub final_heading_error: Summary,
+    /// Solve latency over all steps.
+    pub latency_s: Latency,
+    /// The deadline: the control period [s].
+    pub deadline_s: f64,
+    /// Solves longer than the deadline.
+    pub deadline_misses: usize,
+    /// Claimed statuses, verified, claimed-but-not-verified and failed solves over all steps.
+    pub solves: SolveCounts,
+    /// Verified solves ÷ solves.
+    pub success_rate: f64,
+    /// Mean iterations per solve.
+    pub iterations_mean: f64,
+    /// Most iterations of a solve.
+    pub iterations_max: u64,
+    /// Fallback actions applied.
+    pub fallbacks: u64,
+    /// Objective gap to the best backend on common probe states.
+    pub objective_gap: Option<ProbeGaps>,
+    /// Critic (RQL/SQL).
+    pub critic_stats: Option<CriticStats>,
+}
+
+/// One replay (controller, horizon) over the report's dataset.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReplayGroup {
+    /// Controller.
+    pub controller: Controller,
+    /// Horizon [ms].
+    pub horizon_ms: u32,
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// Dataset source.
+    pub dataset: String,
+    /// States replayed.
+    pub states: usize,
+    /// Per backend.
+    pub backends: BTreeMap<BackendKind, BackendSummary>,
+}
+
+/// The paper's claim (SQL ≤ RQL ≤ MPC in mean accumulated cost) checked per horizon, backend
+/// and critic mode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FindingRow {
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// Backend.
+    pub backend: BackendKind,
+    /// Critic mode of RQL and SQL.
+    pub critic: CriticMode,
+    /// Mean accumulated cost of MPC.
+    pub mpc: f64,
+    /// Of RQL.
+    pub rql: f64,
+    /// Of SQL.
+    pub sql: f64,
+    /// RQL ≤ MPC.
+    pub rql_le_mpc: bool,
+    /// SQL ≤ RQL.
+    pub sql_le_rql: bool,
+}
+
+/// Settings of the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    /// The experiment.
+    pub experiment: ExperimentConfig,
+    /// Every backend's settings.
+    pub backends: BTreeMap<BackendKind, BackendSettings>,
+    /// How each backend handled the bounds, written from its settings.
+    pub bounds_handling: BTreeMap<BackendKind, String>,
+    /// Stabilisation tolerances [m, rad].
+    pub stabilisation_tolerance: [f64; 2],
+    /// The harness's relative stationarity tolerance (one for every backend).
+    pub stationarity_tol: f64,
+}
+
+/// The report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Schema version.
+    pub schema_version: u32,
+    /// Name.
+    pub name: String,
+    /// Machine and build.
+    pub environment: Environment,
+    /// The inputs' sha256 digests.
+    pub provenance: Provenance,
+    /// Settings.
+    pub settings: Settings,
+    /// How latency was measured, and how parallel episodes affect it.
+    pub timing_note: String,
+    /// Episode counts of this invocation.
+    pub episodes: RunCounts,
+    /// Per (controller, backend, horizon, critic mode).
+    pub groups: Vec<Group>,
+    /// Replays over the dataset.
+    pub replay: Vec<ReplayGroup>,
+    /// Comparisons at equal accuracy (probes per N, replays).
+    pub accuracy: Vec<EqualAccuracy>,
+    /// The paper's finding, checked.
+    pub paper_finding: Vec<FindingRow>,
+}

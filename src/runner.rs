@@ -1,0 +1,453 @@
+//! The one runner: a [`Stepper`] owns a backend, the actor problem, the warm-start shift and a
+//! workspace prepared before any timing starts. Episodes, replays, probes, `bench` and `solve`
+//! all solve through it, and after every solve the harness judges the result itself
+//! ([`mpcrl_solvers::verify`], one tolerance for every backend).
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use mpcrl_solvers::{
+    make_backend, relative_gap, verify, Backend, BackendKind, BackendSettings, FaultInjector,
+    Faults, Nlp, SolveStats, SolveStatus, SolverError, Traced, Verification,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::actor::{shift_warm_start, ActorProblem, ActorSpec, Controller};
+use crate::cost::{Critic, Features, CHI};
+use crate::error::HarnessError;
+use crate::model::{Pose, Profile};
+
+pub use mpcrl_solvers::DEFAULT_STATIONARITY_TOL;
+
+/// The one constructor of an actor specification from the settings. RQL and SQL without a
+/// critic get Q̂ = ρ written in quadratic features; MPC never carries one.
+pub fn actor_spec(
+    controller: Controller,
+    horizon_steps: usize,
+    pred_step: f64,
+    weights: [f64; CHI],
+    gamma: f64,
+    profile: Profile,
+    critic: Option<Critic>,
+) -> ActorSpec {
+    let critic = controller.uses_critic().then(|| {
+        critic.unwrap_or_else(|| Critic {
+            features: Features::Quadratic,
+            theta: Features::Quadratic.weights_of_running_cost(&weights),
+        })
+    });
+    ActorSpec {
+        controller,
+        horizon_steps,
+        pred_step,
+        weights,
+        gamma,
+        limits: profile.limits(),
+        critic,
+    }
+}
+
+/// The key of status counts: a backend's claimed status, or `error` when it could not run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Status {
+    /// The backend's stopping test was met (its claim).
+    Converged,
+    /// The iteration limit was reached (sqp-rti's planned end).
+    IterationLimit,
+    /// The evaluation cap was reached.
+    EvaluationLimit,
+    /// The time limit was reached.
+    Deadline,
+    /// The backend reported a failure.
+    Failed,
+    /// The backend could not run.
+    Error,
+}
+
+impl Status {
+    /// The status of a finished solve.
+    pub fn of(s: &SolveStatus) -> Self {
+        match s {
+            SolveStatus::Converged => Status::Converged,
+            SolveStatus::IterationLimit => Status::IterationLimit,
+            SolveStatus::EvaluationLimit => Status::EvaluationLimit,
+            SolveStatus::Deadline => Status::Deadline,
+            _ => Status::Failed,
+        }
+    }
+
+    /// The kebab-case label of reports.
+    pub fn label(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::IterationLimit => "iteration-limit",
+            Status::EvaluationLimit => "evaluation-limit",
+            Status::Deadline => "deadline",
+            Status::Failed => "failed",
+            Status::Error => "error",
+        }
+    }
+
+    /// Whether this is how `backend` is meant to end: convergence, or the one iteration of the
+    /// real-time iteration.
+    pub fn planned_end(self, backend: BackendKind) -> bool {
+        match self {
+            Status::Converged => true,
+            Status::IterationLimit => !backend.iterates_to_convergence(),
+            _ => false,
+        }
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// What one solve gave: the backend's claim (or why it could not run), and the harness's verdict.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Outcome {
+    /// The backend ran; its claimed statistics.
+    Solved(SolveStats),
+    /// The backend could not run.
+    NotRun(SolverError),
+}
+
+/// A solve judged by the harness.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Judged {
+    /// Which backend solved.
+    pub backend: BackendKind,
+    /// The backend's claim.
+    pub outcome: Outcome,
+    /// The harness's check of the returned point (None when the backend could not run).
+    pub check: Option<Verification>,
+    /// Wall time of the solve alone [s].
+    pub time_s: f64,
+}
+
+impl Judged {
+    /// The claimed status (or `error`).
+    pub fn status(&self) -> Status {
+        match &self.outcome {
+            Outcome::Solved(s) => Status::of(&s.status),
+            Outcome::NotRun(_) => Status::Error,
+        }
+    }
+
+    /// Whether the harness verified the point: finite, in bounds, claimed objective equal to the
+    /// re-evaluated one, and stationary within the one tolerance.
+    pub fn verified(&self) -> bool {
+        self.check.is_some_and(|c| c.verified)
+    }
+
+    /// The backend claimed convergence, but the harness could not verify it.
+    pub fn claimed_not_verified(&self) -> bool {
+        self.status() == Status::Converged && !self.verified()
+    }
+
+    /// The objective the harness evaluated at the returned point (NaN when not usable).
+    pub fn objective(&self) -> f64 {
+        match self.check {
+            Some(c) if c.usable() => c.objective,
+            _ => f64::NAN,
+        }
+    }
+
+    /// The point may be sent to a plant: the backend did not report a failure, and the point is
+    /// finite and inside the bounds.
+    pub fn usable(&self) -> bool {
+        !matches!(self.status(), Status::Failed | Status::Error)
+            && self.check.is_some_and(|c| c.usable())
+    }
+
+    /// The one definition of failure: the solve did not end as the backend plans to end, or its
+    /// point cannot be used. sqp-rti's single iteration is its planned end.
+    pub fn is_failure(&self) -> bool {
+        !self.status().planned_end(self.backend) || !self.usable()
+    }
+
+    /// Iterations claimed.
+    pub fn iterations(&self) -> u64 {
+        match &self.outcome {
+            Outcome::Solved(s) => s.iterations,
+            Outcome::NotRun(_) => 0,
+        }
+    }
+}
+
+/// Counts over a set of solves: claimed statuses, verified, claimed-but-not-verified, failures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolveCounts {
+    /// Solves.
+    pub solves: u64,
+    /// Claimed status → count.
+    pub claimed: BTreeMap<Status, u64>,
+    /// Solves the harness verified.
+    pub verified: u64,
+    /// Solves claimed `converged` that the harness did not verify.
+    pub claimed_not_verified: u64,
+    /// Failures (see [`Judged::is_failure`]).
+    pub failures: u64,
+    /// Verified solves ÷ solves (qpbenchmark's success rate; 0 with no solves).
+    pub success_rate: f64,
+}
+
+impl Default for SolveCounts {
+    fn default() -> Self {
+        SolveCounts {
+            solves: 0,
+            claimed: BTreeMap::new(),
+            verified: 0,
+            claimed_not_verified: 0,
+            failures: 0,
+            success_rate: 0.0,
+        }
+    }
+}
+
+impl SolveCounts {
+    /// Adds one solve.
+    pub fn add(&mut self, j: &Judged) {
+        self.solves += 1;
+        *self.claimed.entry(j.status()).or_insert(0) += 1;
+        self.verified += u64::from(j.verified());
+        self.claimed_not_verified += u64::from(j.claimed_not_verified());
+        self.failures += u64::from(j.is_failure());
+        self.success_rate = self.rate();
+    }
+
+    /// Adds another set of counts.
+    pub fn merge(&mut self, o: &SolveCounts) {
+        self.solves += o.solves;
+        for (k, v) in &o.claimed {
+            *self.claimed.entry(*k).or_insert(0) += v;
+        }
+        self.verified += o.verified;
+        self.claimed_not_verified += o.claimed_not_verified;
+        self.failures += o.failures;
+        self.success_rate = self.rate();
+    }
+
+    fn rate(&self) -> f64 {
+        if self.solves == 0 {
+            0.0
+        } else {
+            self.verified as f64 / self.solves as f64
+        }
+    }
+}
+
+/// How a stepper is built.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepperOptions {
+    /// Backend settings.
+    pub settings: BackendSettings,
+    /// Faults injected into the backend's results (testing the harness).
+    pub faults: Option<Faults>,
+    /// Wall-time limit of each solve.
+    pub deadline: Option<Duration>,
+    /// The harness's relative stationarity tolerance.
+    pub tol: f64,
+}
+
+impl StepperOptions {
+    /// Default settings of `kind`, no faults, no deadline, the default tolerance.
+    pub fn defaults(kind: BackendKind) -> Self {
+        StepperOptions {
+            settings: BackendSettings::default_for(kind),
+            faults: None,
+            deadline: None,
+            tol: DEFAULT_STATIONARITY_TOL,
+        }
+    }
+}
+
+/// One solved control step: the judged solve and the action to apply.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    /// The judged solve.
+    pub judged: Judged,
+    /// The first action to apply: the solver's when usable, otherwise the fallback.
+    pub action: [f64; 2],
+    /// Whether the fallback (the shifted previous first action, saturated) was used.
+    pub fallback: bool,
+}
+
+/// A backend, an actor problem and the buffers of the warm-start shift, verification and
+/// tracing, all allocated at construction.
+pub struct Stepper {
+    backend: Box<dyn Backend + Send>,
+    kind: BackendKind,
+    problem: ActorProblem,
+    tol: f64,
+    prepared: bool,
+    prev: Vec<f64>,
+    warm: Vec<f64>,
+    sol: Vec<f64>,
+    grad: Vec<f64>,
+}
+
+impl Stepper {
+    /// Builds a stepper for `spec`.
+    pub fn new(spec: ActorSpec, opts: &StepperOptions) -> Result<Self, HarnessError> {
+        Self::with_problem(ActorProblem::new(spec, [0.0; 3]), opts)
+    }
+
+    /// Builds a stepper around an existing problem. The backend's workspace (QP solver, L-BFGS
+    /// memory, caches) is prepared by one untimed solve of the first problem the stepper is
+    /// given, from the same start, before that problem's timed solve: the workspace is built
+    /// from the same data as it would be inside a first solve, so results do not change.
+    pub fn with_problem(
+        problem: ActorProblem,
+        opts: &StepperOptions,
+    ) -> Result<Self, HarnessError> {
+        let kind = opts.settings.kind();
+        let mut backend = make_backend(&opts.settings).map_err(|source| HarnessError::Solver {
+            backend: kind,
+            source,
+        })?;
+        let m = problem.dim();
+        if let Some(f) = opts.faults.clone().filter(Faults::any) {
+            backend = Box::new(FaultInjector::new(backend, f));
+        }
+        backend.set_time_limit(opts.deadline);
+        Ok(Stepper {
+            backend,
+            kind,
+            problem,
+            tol: opts.tol,
+            prepared: false,
+            prev: vec![0.0; m],
+            warm: vec![0.0; m],
+            sol: vec![0.0; m],
+            grad: vec![0.0; m],
+        })
+    }
+
+    /// The backend.
+    pub fn kind(&self) -> BackendKind {
+        self.kind
+    }
+
+    /// How the backend honours the bounds, from its settings.
+    pub fn bounds_handling(&self) -> String {
+        self.backend.bounds_handling().to_string()
+    }
+
+    /// The actor problem (to move it to a state or give it new critic weights).
+    pub fn problem_mut(&mut self) -> &mut ActorProblem {
+        &mut self.problem
+    }
+
+    /// The actor problem.
+    pub fn problem(&self) -> &ActorProblem {
+        &self.problem
+    }
+
+    /// The full action sequence of the last solve.
+    pub fn solution(&self) -> &[f64] {
+        &self.sol
+    }
+
+    /// Forgets the previous solution: the next step starts from zero actions.
+    pub fn reset_warm_start(&mut self) {
+        self.prev.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// The untimed first solve that builds the backend's workspace (see [`Stepper::with_problem`]).
+    fn prepare(&mut self, x0: &[f64]) {
+        if !self.prepared {
+            self.prepared = true;
+            let _ = self.backend.prepare(&self.problem, x0, &mut self.sol);
+        }
+    }
+
+    fn judged(&mut self, out: Result<SolveStats, SolverError>, time_s: f64) -> Judged {
+        let (outcome, check) = match out {
+            Ok(st) => {
+                let c = verify(
+                    &self.problem,
+                    &self.sol,
+                    st.objective,
+                    self.tol,
+                    &mut self.grad,
+                );
+                (Outcome::Solved(st), Some(c))
+            }
+            Err(e) => (Outcome::NotRun(e), None),
+        };
+        Judged {
+            backend: self.kind,
+            outcome,
+            check,
+            time_s,
+        }
+    }
+
+    /// One control step at `state` (goal frame): warm-started from the previous solution shifted
+    /// one stage, timed, judged. When the result is not usable, the fallback is the shifted
+    /// previous first action, saturated, and the shifted sequence becomes the previous solution.
+    pub fn step(&mut self, state: Pose) -> Step {
+        self.problem.set_state(state);
+        shift_warm_start(&self.prev, &mut self.warm);
+        let warm = std::mem::take(&mut self.warm);
+        self.prepare(&warm);
+        self.warm = warm;
+        let t0 = Instant::now();
+        let out = self.backend.solve(&self.problem, &self.warm, &mut self.sol);
+        let time_s = t0.elapsed().as_secs_f64();
+        let judged = self.judged(out, time_s);
+        let limits = self.problem.spec().limits;
+        let proposed = [self.sol[0], self.sol[1]];
+        if judged.usable() && limits.admits(proposed) {
+            self.prev.copy_from_slice(&self.sol);
+            Step {
+                judged,
+                action: proposed,
+                fallback: false,
+            }
+        } else {
+            self.prev.copy_from_slice(&self.warm);
+            Step {
+                judged,
+                action: limits.saturate([self.warm[0], self.warm[1]]),
+                fallback: true,
+            }
+        }
+    }
+
+    /// A solve at `state` from `x0` (a cold start when zero), timed and judged; the warm start
+    /// is left alone.
+    pub fn solve_from(&mut self, state: Pose, x0: &[f64]) -> Judged {
+        self.problem.set_state(state);
+        self.prepare(x0);
+        let t0 = Instant::now();
+        let out = self.backend.solve(&self.problem, x0, &mut self.sol);
+        let time_s = t0.elapsed().as_secs_f64();
+        self.judged(out, time_s)
+    }
+
+    /// A cold solve at `state` from zero actions with the objective traced at every evaluation:
+    /// returns the judged solve and the trace of (seconds, best feasible objective so far).
+    /// The trace costs a clock read per evaluation; use [`Stepper::solve_from`] for latency.
+    pub fn traced_cold(&mut self, state: Pose) -> (Judged, Vec<(f64, f64)>) {
+        self.problem.set_state(state);
+        let zero = vec![0.0; self.problem.dim()];
+        self.prepare(&zero);
+        let mut traced = Traced::new(&self.problem, 4096);
+        traced.start();
+        let t0 = Instant::now();
+        let out = self.backend.solve(&traced, &zero, &mut self.sol);
+        let time_s = t0.elapsed().as_secs_f64();
+        let trace = traced.into_points();
+        (self.judged(out, time_s), trace)
+    }
+}
+
+/// The relative objective gap of the harness (one formula everywhere).
+pub fn gap(objective: f64, best: f64) -> f64 {
+    relative_gap(objective, best)
+}
