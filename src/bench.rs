@@ -11,7 +11,7 @@
 
 use std::collections::BTreeMap;
 use std::hint::black_box;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use mpcrl_solvers::{make_backend, BackendKind, BackendSettings, Nlp};
@@ -675,4 +675,20 @@ pub fn scaling_figure(b: &Bench, path: &Path) -> Result<(), String> {
         root.present().map_err(|e| e.to_string())?;
     }
     crate::report::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
+}
+
+/// The oracle cases of the shared folder (`../shared/oracle/cases.json` beside the crate), when
+/// present.
+pub fn default_cases() -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/oracle/cases.json");
+    p.exists().then_some(p)
+}
+
+/// Reads IPOPT's measured medians per case: a JSON object `{"case index": seconds}` (from
+/// `benches/peers`); keys that are not case indices are left out.
+pub fn read_ipopt(path: &Path) -> Result<BTreeMap<usize, f64>, InputError> {
+    let m: BTreeMap<String, f64> = crate::problem::read_json(path)?;
+    Ok(m.into_iter()
+        .filter_map(|(k, v)| k.parse().ok().map(|k| (k, v)))
+        .collect())
 }

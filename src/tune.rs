@@ -10,6 +10,9 @@ use crate::actor::Controller;
 use crate::experiment::{self, CriticMode, ExperimentConfig, RunOptions};
 use crate::problem::InputError;
 
+/// The default experiment of `mpcrl tune` (`experiments/tune.toml`), embedded.
+pub const TUNE_TOML: &str = include_str!("../experiments/tune.toml");
+
 /// One (controller, backend, horizon, prediction step).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TunePoint {

@@ -11,6 +11,7 @@
 //! | `waffle-log` | controller logs `t,x,y,ref_x,ref_y,err,v,w,…`; yaw is not logged and is derived from the path | a header starting `t,x,y,ref_x` |
 
 mod bag;
+mod inspect;
 mod quality;
 mod readers;
 mod simulate;
@@ -21,6 +22,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+pub use inspect::{inspect, Fields, Inspection};
 pub use quality::{clean, findings, Cleaning, Finding, FindingKind, QualityLimits};
 pub use readers::derive_heading;
 pub use simulate::{simulate, write_dataset, Manifest};

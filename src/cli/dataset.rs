@@ -1,0 +1,140 @@
+//! `mpcrl dataset`: inspect a recording, or record a simulated one.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use mpcrl::actor::Controller;
+use mpcrl::episode::RawEpisode;
+use mpcrl::solvers::BackendKind;
+
+use super::episode::EpisodeArgs;
+use super::{positive_arg, ReadArgs};
+
+#[derive(Subcommand)]
+pub enum DatasetCommand {
+    /// Format, samples, duration, rate, fields and quality findings of a recording.
+    Inspect(InspectArgs),
+    /// Record a simulated dataset (model plant with noise and lag) with a manifest.
+    Simulate(Box<SimulateArgs>),
+}
+
+#[derive(Args)]
+pub struct InspectArgs {
+    /// Recording: a CSV, a ROS 2 bag folder, .db3 or zip, a ROS 1 CSV export, a Waffle log.
+    path: PathBuf,
+    #[command(flatten)]
+    read: ReadArgs,
+    /// Controller period for the resampled sample count [s].
+    #[arg(long, default_value_t = 0.1)]
+    dt: f64,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct SimulateArgs {
+    /// Output folder (gets states.csv and manifest.json).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Episode settings; defaults: mpc, sqp, N 12, h 0.2 s, 30 s, noise 0.005 m / 0.01 rad, lag 0.1 s, seed 1.
+    #[command(flatten)]
+    episode: EpisodeArgs,
+}
+
+/// Runs `dataset inspect` or `dataset simulate`.
+pub fn exec(cmd: &DatasetCommand) -> Result<()> {
+    match cmd {
+        DatasetCommand::Inspect(a) => inspect(a),
+        DatasetCommand::Simulate(a) => simulate(a),
+    }
+}
+
+fn inspect(a: &InspectArgs) -> Result<()> {
+    let dt = positive_arg("dt", a.dt)?;
+    let out = mpcrl::dataset::inspect(&a.path, &a.read.options()?, dt)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!("{} ({})", out.path, out.format);
+    println!(
+        "samples      {} over {:.3} s, {:.2} Hz median / {:.2} Hz mean",
+        out.samples, out.duration_s, out.rate_hz_median, out.rate_hz_mean
+    );
+    println!(
+        "fields       pose; yaw {}; twist {}; command {}",
+        out.fields.yaw,
+        if out.fields.twist {
+            "yes"
+        } else if out.fields.twist_all_zero {
+            "all zero (dropped)"
+        } else {
+            "no"
+        },
+        if out.fields.cmd { "yes" } else { "no" }
+    );
+    if out.findings.is_empty() {
+        println!("findings     none");
+    }
+    for f in &out.findings {
+        let worst = f.worst.map_or(String::new(), |w| format!(", worst {w:.4}"));
+        println!(
+            "finding      {:>6} × {} (first at t = {:?} s{worst})",
+            f.count,
+            f.description,
+            f.first_times
+                .iter()
+                .map(|t| (t * 1000.0).round() / 1000.0)
+                .collect::<Vec<_>>()
+        );
+    }
+    let c = &out.cleaning;
+    println!(
+        "cleaning     {} outliers dropped, {} non-increasing samples skipped, {} segment(s)",
+        c.outliers_dropped, c.non_increasing_dropped, c.segments
+    );
+    println!(
+        "resampled    {} samples at dt {} s",
+        out.resampled_samples, dt
+    );
+    Ok(())
+}
+
+fn simulate(a: &SimulateArgs) -> Result<()> {
+    let defaults = RawEpisode {
+        controller: Some(Controller::Mpc),
+        backend: Some(BackendKind::Sqp),
+        horizon_steps: Some(12.0),
+        pred_step: Some(0.2),
+        duration: Some(30.0),
+        noise_std: Some(vec![0.005, 0.01]),
+        actuator_lag: Some(0.1),
+        seed: Some(1),
+        ..RawEpisode::default()
+    };
+    let (base, origin) = match &a.episode.config {
+        Some(path) => (
+            defaults.overlay(RawEpisode::load(path)?),
+            path.display().to_string(),
+        ),
+        None => (defaults, "command line".to_string()),
+    };
+    let cfg = base.overlay(a.episode.raw()).validate(&origin)?;
+    let tr = mpcrl::dataset::simulate(&cfg)?;
+    let command = format!(
+        "mpcrl {}",
+        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+    );
+    let m = mpcrl::dataset::write_dataset(&a.output, &tr, &cfg, &command)
+        .with_context(|| format!("writing {}", a.output.display()))?;
+    eprintln!(
+        "wrote {} samples ({} s at dt {} s) to {}",
+        m.samples,
+        cfg.duration,
+        cfg.dt,
+        a.output.display()
+    );
+    Ok(())
+}

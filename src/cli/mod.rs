@@ -1,0 +1,238 @@
+//! The command line: the commands, the argument groups they share, and one module per command
+//! with its arguments and an `exec` that calls the library and prints.
+
+pub mod bench;
+pub mod critic;
+pub mod dataset;
+pub mod episode;
+pub mod replay;
+pub mod report;
+pub mod run;
+pub mod solve;
+pub mod tune;
+
+use std::path::Path;
+
+use anyhow::Result;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use clap::{Args, Parser, Subcommand};
+use mpcrl::dataset::{Format, LoadOptions, PrepareOptions, QualityLimits};
+use mpcrl::experiment::ExperimentConfig;
+use mpcrl::solvers::BackendKind;
+
+#[derive(Parser)]
+#[command(
+    name = "mpcrl",
+    version,
+    about = "Benchmark harness for MPC, RQL and SQL actors of a differential-drive robot"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Solve one actor problem from a problem file.
+    Solve(solve::SolveArgs),
+    /// Run one closed-loop episode on the model plant.
+    Episode(Box<episode::EpisodeArgs>),
+    /// Logged trajectories: inspect one, or record a simulated one.
+    #[command(subcommand)]
+    Dataset(dataset::DatasetCommand),
+    /// Solve the actor problem at every logged state with one or more backends.
+    Replay(Box<replay::ReplayArgs>),
+    /// The TD critic.
+    #[command(subcommand)]
+    Critic(critic::CriticCommand),
+    /// Run an experiment (default: the paper's protocol) and write its report and figures.
+    Run(run::RunArgs),
+    /// Reports: Markdown summary, comparison of two.
+    #[command(subcommand)]
+    Report(report::ReportCommand),
+    /// Measure the latency targets: cost+gradient, warm per-step solves, critic update, cold
+    /// oracle cases, growth with N.
+    Bench(bench::BenchArgs),
+    /// Run the protocol for each horizon: cost against latency, Pareto front, recommendation.
+    Tune(tune::TuneArgs),
+}
+
+/// Reading options of a recording (`dataset inspect`, `replay`, `critic fit`).
+#[derive(Args, Clone)]
+pub struct ReadArgs {
+    /// Force a format instead of detecting it.
+    #[arg(long, value_enum)]
+    format: Option<Format>,
+    /// For a zip holding several bags: the bag's folder name.
+    #[arg(long)]
+    member: Option<String>,
+    /// Remove isolated outlier samples.
+    #[arg(long)]
+    drop_outliers: bool,
+    /// Split the recording into segments at gaps.
+    #[arg(long)]
+    split_at_gaps: bool,
+    /// A time step longer than this is a gap [s].
+    #[arg(long, default_value_t = 0.5)]
+    gap: f64,
+}
+
+impl ReadArgs {
+    /// The library's reading options, with `--gap` checked.
+    pub fn options(&self) -> Result<PrepareOptions> {
+        let gap = positive_arg("gap", self.gap)?;
+        Ok(PrepareOptions {
+            load: LoadOptions {
+                format: self.format,
+                member: self.member.clone(),
+            },
+            drop_outliers: self.drop_outliers,
+            split_at_gaps: self.split_at_gaps,
+            limits: QualityLimits {
+                gap_s: gap,
+                ..QualityLimits::default()
+            },
+        })
+    }
+}
+
+/// The running-cost weights of a replay or a critic fit.
+#[derive(Args, Clone)]
+pub struct WeightsArgs {
+    /// Running-cost weights (default 1,10,1,0,0).
+    #[arg(long, allow_hyphen_values = true, value_parser = list::<5>)]
+    weights: Option<Nums>,
+}
+
+impl WeightsArgs {
+    /// Checks the weights (default 1,10,1,0,0) and the discount factor `gamma` (`--gamma`).
+    pub fn validate(&self, gamma: f64) -> Result<[f64; 5]> {
+        weights_arg(self.weights.as_ref(), gamma)
+    }
+}
+
+/// Validates `--weights` (default 1,10,1,0,0) and `--gamma`.
+pub fn weights_arg(weights: Option<&Nums>, gamma: f64) -> Result<[f64; 5]> {
+    let w = mpcrl::problem::weights(
+        "command line",
+        "weights",
+        Some(
+            weights
+                .map(|w| w.0.as_slice())
+                .unwrap_or(&[1.0, 10.0, 1.0, 0.0, 0.0]),
+        ),
+    )?;
+    if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1.0) {
+        anyhow::bail!("invalid value for --gamma: must lie in (0, 1], got {gamma}");
+    }
+    Ok(w)
+}
+
+/// `v` when it is finite and > 0, else an error naming `--name`.
+pub fn positive_arg(name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        anyhow::bail!("invalid value for --{name}: must be a finite number > 0, got {v}")
+    }
+}
+
+/// A backend by its name ([`BackendKind`]'s `FromStr`); help and errors list the names.
+pub fn backend() -> impl TypedValueParser<Value = BackendKind> {
+    PossibleValuesParser::new(BackendKind::VARIANTS.map(BackendKind::name))
+        .try_map(|s| s.parse::<BackendKind>())
+}
+
+/// A comma-separated list of numbers.
+#[derive(Clone, Debug)]
+pub struct Nums(pub Vec<f64>);
+
+/// Exactly `N` comma-separated numbers.
+pub fn list<const N: usize>(s: &str) -> Result<Nums, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{p}` is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    if v.len() != N {
+        return Err(format!(
+            "expected {N} comma-separated numbers, got {}",
+            v.len()
+        ));
+    }
+    Ok(Nums(v))
+}
+
+/// A range `A:B:STEP` or a list `A,B,…`.
+pub fn range_or_list(s: &str) -> Result<Vec<f64>, String> {
+    let num = |p: &str| {
+        p.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("`{p}` is not a number"))
+    };
+    let v: Vec<f64> = if s.contains(':') {
+        let parts: Vec<&str> = s.split(':').collect();
+        if parts.len() != 3 {
+            return Err("expected A:B:STEP".into());
+        }
+        let (a, b, st) = (num(parts[0])?, num(parts[1])?, num(parts[2])?);
+        if !(st > 0.0 && a > 0.0 && b >= a && (b - a) / st <= 1000.0) {
+            return Err("need 0 < A ≤ B and STEP > 0 (at most 1000 values)".into());
+        }
+        let n = ((b - a) / st + 1e-9).floor() as usize;
+        (0..=n)
+            .map(|k| ((a + k as f64 * st) * 1e9).round() / 1e9)
+            .collect()
+    } else {
+        s.split(',').map(num).collect::<Result<_, _>>()?
+    };
+    if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+        return Err("values must be finite and > 0".into());
+    }
+    Ok(v)
+}
+
+/// A shard `I/N` (1-based), returned as (I − 1, N).
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s.split_once('/').ok_or("expected I/N, e.g. 1/4")?;
+    let (i, n): (usize, usize) = (
+        i.trim().parse().map_err(|_| "I is not a number")?,
+        n.trim().parse().map_err(|_| "N is not a number")?,
+    );
+    if n == 0 || i == 0 || i > n {
+        return Err(format!("shard {i}/{n}: need 1 ≤ I ≤ N"));
+    }
+    Ok((i - 1, n))
+}
+
+/// The experiment of `--config`, or the embedded one (`name`, `text`); with its origin.
+pub fn experiment_config(
+    config: Option<&Path>,
+    name: &str,
+    text: &str,
+) -> Result<(ExperimentConfig, String)> {
+    Ok(match config {
+        Some(p) => (ExperimentConfig::load(p)?, p.display().to_string()),
+        None => (ExperimentConfig::parse(name, text)?, name.to_string()),
+    })
+}
+
+/// The number of cores (1 when unknown): the default of `--jobs`.
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// A spinner with elapsed time on stderr (drawn only on a terminal) for work that may take long.
+pub fn spinner(msg: &str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+            .expect("static template"),
+    );
+    pb.set_message(msg.to_string());
+    pb.enable_steady_tick(std::time::Duration::from_millis(200));
+    pb
+}

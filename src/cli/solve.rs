@@ -1,0 +1,61 @@
+//! `mpcrl solve`: one actor problem from a problem file.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use mpcrl::solvers::BackendKind;
+
+use super::backend;
+
+#[derive(Args)]
+pub struct SolveArgs {
+    /// Problem file (JSON, the form of ../shared/oracle/README.md).
+    #[arg(long)]
+    problem: PathBuf,
+    /// Backend.
+    #[arg(long, value_parser = backend())]
+    backend: BackendKind,
+    /// Solve K times and report the median solve time.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    repeat: u32,
+    /// Initial actions ([[v, ω], …]); default all zeros.
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Solves the problem and prints the solution, its status and the median solve time (or JSON).
+pub fn exec(args: &SolveArgs) -> Result<()> {
+    let out = mpcrl::solve::solve_file(
+        &args.problem,
+        args.backend,
+        args.repeat,
+        args.init.as_deref(),
+    )?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "problem      {} ({} N={}, backend {})",
+            out.problem, out.controller, out.horizon_steps, out.backend
+        );
+        println!("objective    {:.12}", out.objective);
+        println!(
+            "status       {} ({} iterations, {} cost / {} gradient evaluations)",
+            out.status_detail, out.iterations, out.cost_evals, out.gradient_evals
+        );
+        println!("proj. grad.  {:.3e}", out.projected_gradient);
+        println!(
+            "solve_time_s {:.6e} (median of {})",
+            out.solve_time_s, out.repeat
+        );
+        println!("actions      [v, omega]");
+        for (k, a) in out.actions.iter().enumerate() {
+            println!("  u{k:<3} {:+.6} {:+.6}", a[0], a[1]);
+        }
+    }
+    Ok(())
+}

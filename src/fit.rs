@@ -1,0 +1,135 @@
+//! Fitting the TD critic offline on logged recordings (`mpcrl critic fit`): the input paths
+//! (a folder that is not a bag stands for the files in it), the transitions of every resampled
+//! segment, and the fit by [`crate::critic::fit_offline`], with the file written beside it.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::cost::{Features, CHI};
+use crate::critic::{fit_offline, transitions, OfflineFit};
+use crate::dataset::{prepare, PrepareOptions};
+use crate::problem::InputError;
+use crate::replay::Goal;
+
+/// Expands folders that are not bags (no `metadata.yaml`) into the files they hold, sorted; other
+/// paths are kept as given. A folder that holds no files is an error.
+pub fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, InputError> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() && !p.join("metadata.yaml").exists() {
+            let mut files: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| InputError::File {
+                    path: p.display().to_string(),
+                    msg: e.to_string(),
+                })?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.is_file())
+                .collect();
+            files.sort();
+            if files.is_empty() {
+                return Err(InputError::File {
+                    path: p.display().to_string(),
+                    msg: "folder holds no recordings".into(),
+                });
+            }
+            out.extend(files);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+/// Settings of an offline fit.
+#[derive(Clone, Debug)]
+pub struct FitOptions {
+    /// Reading and cleaning of every recording.
+    pub prepare: PrepareOptions,
+    /// Controller period: recordings are resampled to it [s].
+    pub dt: f64,
+    /// Goal pose of every recording, or each segment's last pose.
+    pub goal: Goal,
+    /// Critic features.
+    pub features: Features,
+    /// Running-cost weights (diag R).
+    pub weights: [f64; CHI],
+    /// Discount factor of the TD target.
+    pub gamma: f64,
+    /// Ridge toward the previous sweep, relative to the mean feature energy.
+    pub ridge: f64,
+    /// Most value-iteration sweeps.
+    pub max_sweeps: usize,
+}
+
+/// A fitted critic as written by `mpcrl critic fit`: the fit and what it was fitted on.
+#[derive(Clone, Debug, Serialize)]
+pub struct FittedCritic {
+    /// The fit (features, weights ϑ, discount, sweeps, TD residual).
+    #[serde(flatten)]
+    pub fit: OfflineFit,
+    /// Running-cost weights used.
+    pub weights: [f64; CHI],
+    /// Controller period the recordings were resampled to [s].
+    pub dt: f64,
+    /// Source of every recording, in input order.
+    pub sources: Vec<String>,
+    /// Where the actions came from (sorted, without repeats).
+    pub actions_from: Vec<String>,
+}
+
+/// Why an offline fit produced no critic.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    /// A recording could not be read.
+    #[error(transparent)]
+    Input(#[from] InputError),
+    /// The least-squares fit failed.
+    #[error(
+        "the critic fit failed (no transitions, or a singular or diverging least-squares problem)"
+    )]
+    Failed,
+}
+
+/// Fits the critic on the transitions of every recording in `paths` (see [`expand`]); calls
+/// `before_each` before reading each recording (for progress).
+pub fn fit(
+    paths: &[PathBuf],
+    opts: &FitOptions,
+    mut before_each: impl FnMut(&Path),
+) -> Result<FittedCritic, FitError> {
+    let mut all = Vec::new();
+    let (mut sources, mut from) = (Vec::new(), Vec::new());
+    for path in paths {
+        before_each(path);
+        let prep = prepare(path, &opts.prepare, opts.dt)?;
+        for seg in &prep.segments {
+            let goal = match opts.goal {
+                Goal::Final => seg.pose(seg.len() - 1),
+                Goal::Pose(g) => g,
+            };
+            let (t, how) = transitions(seg, goal);
+            all.extend(t);
+            from.push(how.to_string());
+        }
+        sources.push(prep.raw.source.clone());
+    }
+    let fit = fit_offline(
+        &all,
+        opts.features,
+        &opts.weights,
+        opts.gamma,
+        opts.ridge,
+        opts.max_sweeps,
+    )
+    .ok_or(FitError::Failed)?;
+    from.sort();
+    from.dedup();
+    Ok(FittedCritic {
+        fit,
+        weights: opts.weights,
+        dt: opts.dt,
+        sources,
+        actions_from: from,
+    })
+}

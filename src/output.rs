@@ -1,0 +1,128 @@
+//! The files the long-running commands write: the report, summary and figures of an experiment
+//! (`mpcrl run`), the merge of sharded runs' episode files (`mpcrl report merge`), the results of
+//! `mpcrl tune` and `mpcrl bench`, and an episode's records streamed to a file.
+//!
+//! Every file is written whole through [`write_atomic`]. The I/O errors name the folder or file
+//! where the command line names it.
+
+use std::collections::BTreeMap;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use crate::bench::Bench;
+use crate::episode::{self, EpisodeConfig, EpisodeResult, StepRecord};
+use crate::experiment::RunData;
+use crate::problem::InputError;
+use crate::report::{self, write_atomic, Report};
+use crate::tune::Tune;
+
+/// `path: error` as an I/O error of the same kind.
+fn at(path: &Path, e: io::Error) -> io::Error {
+    io::Error::new(e.kind(), format!("{}: {e}", path.display()))
+}
+
+/// A JSON text of `value` (pretty).
+fn pretty<T: serde::Serialize>(value: &T) -> io::Result<String> {
+    serde_json::to_string_pretty(value).map_err(io::Error::other)
+}
+
+/// Copies the episode files (`episodes/*.json`, hidden files left out) of every shard's output
+/// folder into `out/episodes`, which is created. Returns the number of files copied.
+pub fn merge_shards(shards: &[PathBuf], out: &Path) -> io::Result<usize> {
+    let dest = out.join("episodes");
+    std::fs::create_dir_all(&dest).map_err(|e| at(&dest, e))?;
+    let mut copied = 0;
+    for s in shards {
+        let dir = s.join("episodes");
+        for e in std::fs::read_dir(&dir).map_err(|e| at(&dir, e))? {
+            let e = e?;
+            let name = e.file_name();
+            let text = name.to_string_lossy();
+            if text.ends_with(".json") && !text.starts_with('.') {
+                let bytes = std::fs::read(e.path())?;
+                write_atomic(&dest.join(&name), &bytes)?;
+                copied += 1;
+            }
+        }
+    }
+    Ok(copied)
+}
+
+/// What [`write_report`] wrote.
+#[derive(Clone, Debug)]
+pub struct WrittenReport {
+    /// The report (`report.json`).
+    pub report: Report,
+    /// Its Markdown summary (`summary.md`).
+    pub summary: String,
+    /// The figures written (under `figures/`).
+    pub figures: Vec<PathBuf>,
+}
+
+/// Builds the report of a finished run (`jobs` parallel probes and replays) and writes
+/// `out/report.json`, `out/summary.md` and the figures under `out/figures`.
+pub fn write_report(data: &RunData, out: &Path, jobs: usize) -> io::Result<WrittenReport> {
+    let report = report::build(data, jobs);
+    write_atomic(&out.join("report.json"), pretty(&report)?.as_bytes()).map_err(|e| at(out, e))?;
+    let summary = report::summarize(&report);
+    write_atomic(&out.join("summary.md"), summary.as_bytes()).map_err(|e| at(out, e))?;
+    let figures =
+        crate::figures::write_all(&out.join("figures"), data, &report).map_err(io::Error::other)?;
+    Ok(WrittenReport {
+        report,
+        summary,
+        figures,
+    })
+}
+
+/// Writes `out/tune.json`, `out/tune.md` and `out/tune.svg` of a sweep; returns the Markdown.
+pub fn write_tune(t: &Tune, out: &Path) -> io::Result<String> {
+    let md = crate::tune::markdown(t);
+    write_atomic(&out.join("tune.json"), pretty(t)?.as_bytes())?;
+    write_atomic(&out.join("tune.md"), md.as_bytes())?;
+    crate::tune::figure(t, &out.join("tune.svg")).map_err(io::Error::other)?;
+    Ok(md)
+}
+
+/// Writes `out/bench.json`, `out/bench.md` and, with a growth sweep, `out/scaling.svg`; returns
+/// the Markdown (with IPOPT's medians per case beside mpcrl's when given).
+pub fn write_bench(
+    b: &Bench,
+    ipopt: Option<&BTreeMap<usize, f64>>,
+    out: &Path,
+) -> io::Result<String> {
+    let md = crate::bench::markdown(b, ipopt);
+    write_atomic(&out.join("bench.json"), pretty(b)?.as_bytes())?;
+    write_atomic(&out.join("bench.md"), md.as_bytes())?;
+    if !b.scaling.is_empty() {
+        crate::bench::scaling_figure(b, &out.join("scaling.svg")).map_err(io::Error::other)?;
+    }
+    Ok(md)
+}
+
+/// Runs an episode streaming its records to `path` as JSON Lines (see
+/// [`episode::run_streaming`]), through a temporary file in the same folder renamed at the end.
+pub fn stream_episode(cfg: &EpisodeConfig, path: &Path) -> Result<EpisodeResult, InputError> {
+    use std::io::Write;
+    let file_error = |msg: String| InputError::File {
+        path: path.display().to_string(),
+        msg,
+    };
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| file_error(e.to_string()))?;
+    let mut w = io::BufWriter::new(tmp);
+    let mut sink = |r: &StepRecord| -> io::Result<()> {
+        serde_json::to_writer(&mut w, r)?;
+        w.write_all(b"\n")
+    };
+    let res = episode::run_streaming(cfg, &mut sink)?;
+    let tmp = w
+        .into_inner()
+        .map_err(|e| file_error(e.error().to_string()))?;
+    tmp.persist(path)
+        .map_err(|e| file_error(e.error.to_string()))?;
+    Ok(res)
+}
