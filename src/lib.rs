@@ -6,6 +6,11 @@
 //! of the harness and judges each result itself; episodes ([`episode`]) close the loop over a
 //! plant ([`plant`]) with a TD critic ([`critic`]), replays ([`replay`]) give every backend the
 //! same logged states, and [`accuracy`] compares backends at equal accuracy.
+//!
+//! The `mpcrl` binary only parses arguments and prints: each command calls one entry point here
+//! ([`solve::solve_file`], [`episode::run`], [`dataset::inspect`], [`replay::run`], [`fit::fit`],
+//! [`experiment::run`] with [`output::write_report`], [`output::merge_shards`], [`bench::run`],
+//! [`tune::run`]).
 #![warn(missing_docs)]
 // index loops mirror the formulas in numerical kernels
 #![allow(clippy::needless_range_loop)]
@@ -22,13 +27,16 @@ pub mod episode;
 pub mod error;
 pub mod experiment;
 pub mod figures;
+pub mod fit;
 pub mod io;
 pub mod model;
+pub mod output;
 pub mod plant;
 pub mod problem;
 pub mod replay;
 pub mod report;
 pub mod runner;
+pub mod solve;
 pub mod stats;
 pub mod tune;
 

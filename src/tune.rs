@@ -10,6 +10,9 @@ use crate::actor::Controller;
 use crate::error::HarnessError;
 use crate::experiment::{self, CriticMode, ExperimentConfig, RunOptions};
 
+/// The default experiment of `mpcrl tune` (`experiments/tune.toml`), embedded.
+pub const TUNE_TOML: &str = include_str!("../experiments/tune.toml");
+
 /// One (controller, backend, horizon, prediction step).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TunePoint {
@@ -64,6 +67,8 @@ pub struct TuneOptions {
     pub out: PathBuf,
     /// Parallel episodes.
     pub jobs: usize,
+    /// The experiment file's digest.
+    pub experiment_digest: Option<crate::environment::FileDigest>,
     /// Shard.
     pub shard: Option<(usize, usize)>,
 }
@@ -100,7 +105,7 @@ pub fn run(
                     quiet: true,
                     origin: origin.to_string(),
                     shard: o.shard,
-                    experiment_digest: None,
+                    experiment_digest: o.experiment_digest.clone(),
                 },
             )?;
             episodes += data.episodes.len();

@@ -458,3 +458,20 @@ pub fn run(
         exponents,
     })
 }
+
+/// The oracle cases of the shared folder (`../shared/oracle/cases.json` beside the crate), when
+/// present.
+pub fn default_cases() -> Option<std::path::PathBuf> {
+    let p =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/oracle/cases.json");
+    p.exists().then_some(p)
+}
+
+/// Reads IPOPT's measured medians per case: a JSON object `{"case index": seconds}` (from
+/// `benches/peers`); keys that are not case indices are left out.
+pub fn read_ipopt(path: &Path) -> Result<BTreeMap<usize, f64>, InputError> {
+    let m: BTreeMap<String, f64> = crate::problem::read_json(path)?;
+    Ok(m.into_iter()
+        .filter_map(|(k, v)| k.parse().ok().map(|k| (k, v)))
+        .collect())
+}

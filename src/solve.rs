@@ -1,0 +1,130 @@
+//! Solving the actor problem of one problem file with one backend (`mpcrl solve`), repeated to
+//! time it, through the one runner and judged by the harness.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::actor::Controller;
+use crate::environment::{digest_path, FileDigest};
+use crate::error::HarnessError;
+use crate::problem::{load_init, ProblemFile};
+use crate::runner::{Outcome, SolveCounts, Stepper, StepperOptions};
+use crate::solvers::{BackendKind, Nlp, Verification};
+use crate::stats::median;
+
+/// The result of [`solve_file`] (the JSON form of `mpcrl solve --json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct SolveOutput {
+    /// The problem file as given.
+    pub problem: String,
+    /// The problem file's digest.
+    pub problem_digest: FileDigest,
+    /// Controller of the problem.
+    pub controller: Controller,
+    /// Backend.
+    pub backend: BackendKind,
+    /// How the backend handles the action bounds (from its settings).
+    pub bounds_handling: String,
+    /// Number of actions N.
+    pub horizon_steps: usize,
+    /// Objective at the returned actions, re-evaluated by the harness.
+    pub objective: f64,
+    /// The actions [v, ω] returned.
+    pub actions: Vec<[f64; 2]>,
+    /// The backend's claimed status (`converged`, `iteration-limit`, …).
+    pub status: String,
+    /// The claim with its detail.
+    pub status_detail: String,
+    /// Whether the harness verified the last solve.
+    pub verified: bool,
+    /// The backend claimed convergence that the harness did not verify.
+    pub claimed_not_verified: bool,
+    /// The harness's check of the last solve.
+    pub verification: Option<Verification>,
+    /// The relative stationarity tolerance of the check.
+    pub stationarity_tol: f64,
+    /// Claimed statuses and verdicts over all `repeat` solves.
+    pub solves: SolveCounts,
+    /// Iterations of the last solve.
+    pub iterations: u64,
+    /// Cost evaluations of the last solve.
+    pub cost_evals: u64,
+    /// Gradient evaluations of the last solve.
+    pub gradient_evals: u64,
+    /// Projected-gradient norm at the returned actions (the harness's).
+    pub projected_gradient: f64,
+    /// Median wall time of the solves [s].
+    pub solve_time_s: f64,
+    /// Number of solves.
+    pub repeat: u32,
+}
+
+/// Solves the problem in `problem` with `backend` (default settings) `repeat` times (at least
+/// once), each from the initial actions in `init` (default all zeros), judges every solve with
+/// the relative stationarity tolerance `tol`, and reports the last solve with the median time.
+pub fn solve_file(
+    problem: &Path,
+    backend: BackendKind,
+    repeat: u32,
+    init: Option<&Path>,
+    tol: f64,
+) -> Result<SolveOutput, HarnessError> {
+    let file = ProblemFile::load(problem)?;
+    let problem_digest = digest_path(problem)?;
+    let p = file.problem();
+    let n = p.horizon_steps();
+    let x0 = match init {
+        Some(path) => load_init(path, n)?,
+        None => vec![0.0; p.dim()],
+    };
+    let state = p.state();
+    let opts = StepperOptions {
+        tol,
+        ..StepperOptions::defaults(backend)
+    };
+    let mut stepper = Stepper::with_problem(p, &opts)?;
+    let repeat = repeat.max(1);
+    let mut times = Vec::with_capacity(repeat as usize);
+    let mut solves = SolveCounts::default();
+    let mut last = None;
+    for _ in 0..repeat {
+        let j = stepper.solve_from(state, &x0);
+        times.push(j.time_s);
+        solves.add(&j);
+        last = Some(j);
+    }
+    let j = last.expect("repeat ≥ 1");
+    let st = match &j.outcome {
+        Outcome::Solved(st) => st.clone(),
+        Outcome::NotRun(e) => {
+            return Err(HarnessError::Solver {
+                backend,
+                source: e.clone(),
+            })
+        }
+    };
+    Ok(SolveOutput {
+        problem: problem.display().to_string(),
+        problem_digest,
+        controller: file.spec.controller,
+        backend,
+        bounds_handling: stepper.bounds_handling(),
+        horizon_steps: n,
+        objective: j.objective(),
+        actions: stepper.solution().chunks(2).map(|c| [c[0], c[1]]).collect(),
+        status: j.status().label().to_string(),
+        status_detail: st.status.to_string(),
+        verified: j.verified(),
+        claimed_not_verified: j.claimed_not_verified(),
+        verification: j.check,
+        stationarity_tol: tol,
+        solves,
+        iterations: st.iterations,
+        cost_evals: st.cost_evals,
+        gradient_evals: st.gradient_evals,
+        projected_gradient: j.check.map_or(f64::NAN, |c| c.projected_gradient),
+        solve_time_s: median(&times),
+        repeat,
+    })
+}
