@@ -138,9 +138,10 @@ impl Judged {
     }
 
     /// Whether the harness verified the point: finite, in bounds, claimed objective equal to the
-    /// re-evaluated one, and stationary within the one tolerance.
+    /// re-evaluated one, and stationary within the one tolerance — and the backend did not report
+    /// a failure (a point the runner will not use is not a success).
     pub fn verified(&self) -> bool {
-        self.check.is_some_and(|c| c.verified)
+        self.usable() && self.check.is_some_and(|c| c.verified)
     }
 
     /// The backend claimed convergence, but the harness could not verify it.
@@ -163,10 +164,11 @@ impl Judged {
             && self.check.is_some_and(|c| c.usable())
     }
 
-    /// The one definition of failure: the solve did not end as the backend plans to end, or its
-    /// point cannot be used. sqp-rti's single iteration is its planned end.
+    /// The one definition of failure: the point cannot be used, or — for a backend that iterates
+    /// to convergence — the harness did not verify it, whatever the backend claimed. sqp-rti's
+    /// single iteration is its planned end: it fails only when its point cannot be used.
     pub fn is_failure(&self) -> bool {
-        !self.status().planned_end(self.backend) || !self.usable()
+        !self.usable() || (!self.verified() && self.backend.iterates_to_convergence())
     }
 
     /// Iterations claimed.
@@ -450,4 +452,83 @@ impl Stepper {
 /// The relative objective gap of the harness (one formula everywhere).
 pub fn gap(objective: f64, best: f64) -> f64 {
     relative_gap(objective, best)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn judged(backend: BackendKind, status: SolveStatus, verified: bool) -> Judged {
+        Judged {
+            backend,
+            outcome: Outcome::Solved(SolveStats {
+                status,
+                objective: 1.0,
+                projected_gradient: 0.0,
+                iterations: 1,
+                cost_evals: 1,
+                gradient_evals: 1,
+                hessian_evals: 0,
+                qp_solves: 1,
+            }),
+            check: Some(Verification {
+                finite: true,
+                in_bounds: true,
+                objective: 1.0,
+                objective_matches: true,
+                projected_gradient: if verified { 0.0 } else { 1.0 },
+                stationary: verified,
+                verified,
+            }),
+            time_s: 1e-4,
+        }
+    }
+
+    #[test]
+    fn the_real_time_iterations_single_step_is_its_planned_end_not_a_failure() {
+        let rti = judged(BackendKind::SqpRti, SolveStatus::IterationLimit, false);
+        assert!(!rti.is_failure() && !rti.verified() && !rti.claimed_not_verified());
+        let sqp = judged(BackendKind::Sqp, SolveStatus::IterationLimit, false);
+        assert!(sqp.is_failure());
+        // a capped solve the harness verifies is a success, whatever the backend said
+        let nm = judged(BackendKind::NelderMead, SolveStatus::EvaluationLimit, true);
+        assert!(!nm.is_failure() && nm.verified());
+        let mut c = SolveCounts::default();
+        for j in [&rti, &sqp, &nm] {
+            c.add(j);
+        }
+        assert_eq!((c.solves, c.failures, c.verified), (3, 1, 1));
+        assert!((c.success_rate - 1.0 / 3.0).abs() < 1e-15);
+        assert_eq!(c.claimed[&Status::IterationLimit], 2);
+    }
+
+    #[test]
+    fn a_false_convergence_claim_is_claimed_not_verified_and_unusable_points_fail() {
+        let lie = judged(BackendKind::Lbfgs, SolveStatus::Converged, false);
+        assert!(lie.claimed_not_verified() && lie.is_failure() && lie.usable());
+        let mut nan = judged(BackendKind::Lbfgs, SolveStatus::Converged, false);
+        if let Some(c) = nan.check.as_mut() {
+            c.finite = false;
+            c.objective = f64::NAN;
+        }
+        assert!(nan.claimed_not_verified() && nan.is_failure() && !nan.usable());
+        let not_run = Judged {
+            backend: BackendKind::Sqp,
+            outcome: Outcome::NotRun(SolverError::Unsupported("x".into())),
+            check: None,
+            time_s: 0.0,
+        };
+        assert_eq!(not_run.status(), Status::Error);
+        assert!(not_run.is_failure() && !not_run.usable());
+    }
+
+    #[test]
+    fn statuses_are_map_keys_with_kebab_labels() {
+        let mut c = SolveCounts::default();
+        c.add(&judged(BackendKind::Sqp, SolveStatus::IterationLimit, true));
+        let v = serde_json::to_value(&c).unwrap();
+        assert_eq!(v["claimed"]["iteration-limit"], 1);
+        let back: SolveCounts = serde_json::from_value(v).unwrap();
+        assert_eq!(back, c);
+    }
 }

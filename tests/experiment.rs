@@ -101,10 +101,11 @@ fn a_run_writes_a_report_that_matches_the_schema() {
         "{}",
         nm["solves"]
     );
-    // capped solves are failures and never verified; the counts add up
+    // every Nelder–Mead point is usable, so its failures are exactly its unverified solves
     let s = &nm["solves"];
-    assert!(s["failures"].as_u64().unwrap() >= s["claimed"]["evaluation-limit"].as_u64().unwrap());
-    assert!(s["verified"].as_u64().unwrap() < s["solves"].as_u64().unwrap());
+    let n = |k: &str| s[k].as_u64().unwrap();
+    assert!(n("verified") < n("solves"), "{s}");
+    assert_eq!(n("failures") + n("verified"), n("solves"), "{s}");
     // comparisons at equal accuracy: probes per N and the replay, with a profile per backend
     let acc = report["accuracy"].as_array().unwrap();
     assert!(acc.len() >= 3, "{acc:?}");

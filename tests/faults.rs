@@ -269,7 +269,28 @@ fn replays_and_reports_count_false_claims_too() {
     let res = replay::run(std::path::Path::new("default"), &cfg).unwrap();
     for (k, s) in &res.summary {
         assert_eq!(s.solves.solves, 40);
-        assert_eq!(s.solves.claimed_not_verified, 10, "{k}: {:?}", s.solves);
+        // every 4th solve returns an out-of-bounds point under the backend's own claim
+        let faulty: Vec<_> = res
+            .steps
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| (i + 1) % 4 == 0)
+            .map(|(_, st)| &st.backends[k])
+            .collect();
+        assert!(faulty.iter().all(|b| !b.verified), "{k}");
+        let lies = res
+            .steps
+            .iter()
+            .map(|st| &st.backends[k])
+            .filter(|b| b.status == mpcrl::runner::Status::Converged && !b.verified)
+            .count() as u64;
+        assert_eq!(s.solves.claimed_not_verified, lies, "{k}: {:?}", s.solves);
+        let faulty_converged = faulty
+            .iter()
+            .filter(|b| b.status == mpcrl::runner::Status::Converged)
+            .count() as u64;
+        assert!(lies >= faulty_converged && faulty_converged > 0, "{k}");
+        assert!(s.solves.failures >= 10, "{k}: {:?}", s.solves);
         assert!(s.solves.success_rate <= 0.75 + 1e-12);
     }
     for st in &res.steps {

@@ -6,6 +6,7 @@ use std::path::Path;
 use mpcrl_solvers::BackendKind;
 
 use super::{Bench, CaseTiming};
+use crate::report::markdown::{accuracy_tables, fmt_status, fmt_verified};
 use crate::stats::median;
 
 pub(crate) fn fmt_t(t: f64) -> String {
@@ -35,9 +36,9 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
     );
     let _ = writeln!(
         s,
-        "| what | target | measured (median) | met | objective within 1e-6 of the best | PANOC / this |"
+        "| what | target | measured (median) | met | objective within 1e-6 of the best | verified | PANOC / this |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     let panoc = b
         .targets
         .iter()
@@ -50,13 +51,14 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             t.what,
             t.target_s.map_or("–".into(), |x| format!("≤ {}", fmt_t(x))),
             fmt_t(t.measured_s),
             t.met.map_or("–", |m| if m { "yes" } else { "no" }),
             t.within_1e6
                 .map_or("–".into(), |w| format!("{:.1} %", 100.0 * w)),
+            t.solves.as_ref().map_or("–".into(), fmt_verified),
             ratio
         );
     }
@@ -164,6 +166,35 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
                 }
             }
         }
+    }
+    if !b.case_solves.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nThe harness's verdict on the cold oracle solves (relative stationarity tolerance {:e}):\n",
+            b.stationarity_tol
+        );
+        let _ = writeln!(
+            s,
+            "| backend | solves | verified | failures | claimed statuses |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|");
+        for (k, c) in &b.case_solves {
+            let _ = writeln!(
+                s,
+                "| {k} | {} | {} | {} | {} |",
+                c.solves,
+                fmt_verified(c),
+                c.failures,
+                fmt_status(&c.claimed)
+            );
+        }
+    }
+    if !b.accuracy.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nAt equal accuracy: time to reach ε of the best known objective (cold solves, objective traced at every evaluation):"
+        );
+        s.push_str(&accuracy_tables(&b.accuracy));
     }
     if !b.scaling.is_empty() {
         let _ = writeln!(
