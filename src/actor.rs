@@ -144,7 +144,7 @@ pub struct ActorProblem {
 
 impl ActorProblem {
     /// Builds the problem at `state` (goal frame). `spec.horizon_steps` must be ≥ 1, and RQL/SQL
-    /// need a critic; the caller validates the numbers (see [`crate::problem`]).
+    /// need a critic; the caller validates the numbers (the problem-file module does).
     pub fn new(spec: ActorSpec, state: Pose) -> Self {
         let n = spec.horizon_steps.max(1);
         let terms = (0..n)

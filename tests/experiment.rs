@@ -146,6 +146,51 @@ fn a_run_writes_a_report_that_matches_the_schema() {
     assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
     assert!(String::from_utf8_lossy(&c.stdout)
         .contains("| 1.00 | 1.00 | 1.00 | +0.0000 | +0.000 | none |"));
+    // a copy with one group removed and another's failures raised: both are regressions, and
+    // sqp-rti's planned single iteration is not counted as a failure
+    let mut worse = report.clone();
+    let groups = worse["groups"].as_array_mut().unwrap();
+    let removed = groups.remove(0);
+    let raised = &mut groups[0];
+    let f = raised["solves"]["failures"].as_u64().unwrap();
+    raised["solves"]["failures"] = (f + 3).into();
+    let label = |g: &Value| {
+        format!(
+            "| {} ms | {} | {} | {} |",
+            g["horizon_ms"],
+            g["controller"].as_str().unwrap(),
+            g["critic"].as_str().unwrap(),
+            g["backend"].as_str().unwrap()
+        )
+    };
+    let (removed, raised) = (label(&removed), label(raised));
+    let bdir = dir.path().join("worse");
+    std::fs::create_dir_all(&bdir).unwrap();
+    std::fs::write(bdir.join("report.json"), worse.to_string()).unwrap();
+    let c = mpcrl(&[
+        "report",
+        "compare",
+        out.to_str().unwrap(),
+        bdir.to_str().unwrap(),
+        "--fail-on-regression",
+    ]);
+    let text = String::from_utf8_lossy(&c.stdout);
+    assert!(!c.status.success(), "{text}");
+    assert!(String::from_utf8_lossy(&c.stderr).contains("2 group(s) regressed"));
+    let line = |needle: &str| {
+        text.lines()
+            .find(|l| l.starts_with(needle))
+            .unwrap_or("")
+            .to_string()
+    };
+    assert!(
+        line(&removed[..removed.len() - 1]).contains("missing in B"),
+        "{text}"
+    );
+    assert!(
+        line(&raised[..raised.len() - 1]).contains("+3 REGRESSION"),
+        "{text}"
+    );
     // a bad experiment file names the field
     std::fs::write(&cfg, SMALL.replace("runs = 2", "runs = 0")).unwrap();
     let o = mpcrl(&[

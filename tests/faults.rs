@@ -188,6 +188,7 @@ critic_max_weight = 11.0
 fail_every = 4
 slow_every = 10
 slow_s = 0.12
+false_converged_every = 7
 "#,
     )
     .unwrap();
@@ -211,7 +212,14 @@ slow_s = 0.12
     let g = &r["groups"][0];
     assert_eq!(g["fallbacks"], 5);
     assert_eq!(g["solves"]["claimed"]["failed"], 5);
-    assert_eq!(g["solves"]["failures"], 5);
+    // two false convergence claims (solves 7 and 14): counted, not verified, failures
+    assert_eq!(g["solves"]["claimed_not_verified"], 2);
+    assert!(
+        g["solves"]["failures"].as_u64().unwrap() >= 7,
+        "{}",
+        g["solves"]
+    );
+    assert!(g["success_rate"].as_f64().unwrap() <= 13.0 / 20.0 + 1e-12);
     assert_eq!(g["deadline_misses"], 2);
     assert!(g["critic_stats"]["rejected"].as_u64().unwrap() > 0);
 }

@@ -122,12 +122,12 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         None => (defaults, "command line".to_string()),
     };
     let cfg = base.overlay(a.episode.raw()).validate(&origin)?;
-    let tr = mpcrl::dataset::simulate(&cfg)?;
+    let tr = mpcrl::episode::simulate(&cfg)?;
     let command = format!(
         "mpcrl {}",
         std::env::args().skip(1).collect::<Vec<_>>().join(" ")
     );
-    let m = mpcrl::dataset::write_dataset(&a.output, &tr, &cfg, &command)
+    let m = mpcrl::episode::write_dataset(&a.output, &tr, &cfg, &command)
         .with_context(|| format!("writing {}", a.output.display()))?;
     eprintln!(
         "wrote {} samples ({} s at dt {} s) to {}",

@@ -14,7 +14,6 @@ mod bag;
 mod inspect;
 mod quality;
 mod readers;
-mod simulate;
 
 use std::fmt;
 use std::path::Path;
@@ -25,7 +24,6 @@ use serde::{Deserialize, Serialize};
 pub use inspect::{inspect, Fields, Inspection};
 pub use quality::{clean, findings, Cleaning, Finding, FindingKind, QualityLimits};
 pub use readers::derive_heading;
-pub use simulate::{simulate, write_dataset, Manifest};
 
 use crate::problem::InputError;
 

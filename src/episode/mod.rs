@@ -8,12 +8,14 @@
 //! action, saturated) is applied and counted.
 
 mod config;
+mod record;
 
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
 pub use config::{CriticInit, EpisodeConfig, RawEpisode};
+pub use record::{simulate, write_dataset, Manifest};
 
 use crate::cost::{chi, running_cost, Critic, Features};
 use crate::critic::{TdCritic, TdSettings};

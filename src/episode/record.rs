@@ -1,13 +1,13 @@
-//! Simulated datasets of the project's own: an episode on the model plant (with noise and lag)
-//! recorded in the normalised CSV form, with a manifest.
+//! Recording an episode as a dataset of the project's own: an episode on the model plant (with
+//! noise and lag) written in the normalised CSV form, with a manifest (`mpcrl dataset simulate`).
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::Trajectory;
-use crate::episode::{run_on, EpisodeConfig};
+use super::{run_on, EpisodeConfig};
+use crate::dataset::Trajectory;
 use crate::model::Pose;
 use crate::plant::{ModelPlant, Plant};
 
