@@ -1,9 +1,11 @@
-//! Backends against the independent IPOPT optima of ../shared/oracle/cases.json.
+//! Backends against the independent IPOPT optima of ../shared/oracle/cases.json, solved through
+//! the harness's one runner and judged by its own check.
 
 mod common;
 
 use mpcrl::problem::{parse_json, ProblemFile, RawProblem};
-use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp};
+use mpcrl::runner::{Stepper, StepperOptions};
+use mpcrl::solvers::{relative_gap, BackendKind, Nlp};
 use serde::Deserialize;
 
 #[derive(Deserialize)]
@@ -27,7 +29,6 @@ fn cases() -> Option<Vec<Case>> {
 
 fn check(kind: BackendKind, rel_tol: f64, only_n: Option<usize>) {
     let Some(cases) = cases() else { return };
-    let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
     let mut checked = 0;
     let mut failures = Vec::new();
     for (i, case) in cases.into_iter().enumerate() {
@@ -36,29 +37,38 @@ fn check(kind: BackendKind, rel_tol: f64, only_n: Option<usize>) {
             continue;
         }
         let p = file.problem();
+        let state = p.state();
         let x0 = vec![0.0; p.dim()];
-        let mut x = vec![0.0; p.dim()];
-        let st = backend.solve(&p, &x0, &mut x).unwrap();
-        for (j, v) in x.iter().enumerate() {
+        let mut stepper = Stepper::with_problem(p, &StepperOptions::defaults(kind)).unwrap();
+        let j = stepper.solve_from(state, &x0);
+        let x = stepper.solution().to_vec();
+        let p = stepper.problem();
+        for (k, v) in x.iter().enumerate() {
             assert!(
-                *v >= p.lower()[j] && *v <= p.upper()[j],
-                "{kind} case {i}: action {j} = {v} out of bounds"
+                *v >= p.lower()[k] && *v <= p.upper()[k],
+                "{kind} case {i}: action {k} = {v} out of bounds"
             );
         }
-        // the reported objective is the objective of the returned actions
-        assert!((p.cost(&x) - st.objective).abs() <= 1e-12 * (1.0 + st.objective.abs()));
-        if kind != BackendKind::NelderMead && !st.status.is_converged() {
-            failures.push(format!("case {i}: status {}", st.status));
+        // the harness's objective is the objective of the returned actions
+        assert!((p.cost(&x) - j.objective()).abs() <= 1e-12 * (1.0 + j.objective().abs()));
+        // every solve of the three gradient backends passes the harness's own check (NM's
+        // tolerance of 1e-3 is on the objective only)
+        if kind != BackendKind::NelderMead && !j.verified() {
+            failures.push(format!(
+                "case {i}: claimed {}, not verified: {:?}",
+                j.status(),
+                j.check
+            ));
         }
-        let rel = (st.objective - case.best_objective) / case.best_objective.abs().max(1.0);
+        let rel = relative_gap(j.objective(), case.best_objective);
         if rel.abs() > rel_tol {
             failures.push(format!(
                 "case {i} ({} N={}): {} vs oracle {} (rel {rel:.2e}, {})",
                 file.spec.controller,
                 file.spec.horizon_steps,
-                st.objective,
+                j.objective(),
                 case.best_objective,
-                st.status
+                j.status()
             ));
         }
         checked += 1;

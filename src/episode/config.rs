@@ -333,6 +333,21 @@ pub struct EpisodeConfig {
     pub stationarity_tol: f64,
 }
 
+impl EpisodeConfig {
+    /// The actor specification of these settings with `critic` (RQL/SQL; None: Q̂ = ρ).
+    pub fn actor_spec(&self, critic: Option<Critic>) -> crate::actor::ActorSpec {
+        crate::runner::actor_spec(
+            self.controller,
+            self.horizon_steps,
+            self.pred_step,
+            self.weights,
+            self.gamma,
+            self.profile,
+            critic,
+        )
+    }
+}
+
 fn default_tol() -> f64 {
     crate::runner::DEFAULT_STATIONARITY_TOL
 }

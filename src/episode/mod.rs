@@ -22,7 +22,7 @@ use crate::critic::{TdCritic, TdSettings};
 use crate::error::HarnessError;
 use crate::model::{to_goal_frame, Pose};
 use crate::plant::{ModelPlant, Plant};
-use crate::runner::{actor_spec, SolveCounts, Status, Stepper, StepperOptions};
+use crate::runner::{SolveCounts, Status, Stepper, StepperOptions};
 use crate::stats::{Latency, LatencySketch};
 
 /// One control step.
@@ -162,18 +162,10 @@ fn run_inner(
             theta,
         )
     });
-    let spec = actor_spec(
-        cfg.controller,
-        cfg.horizon_steps,
-        cfg.pred_step,
-        cfg.weights,
-        cfg.gamma,
-        cfg.profile,
-        critic.as_ref().map(|c| Critic {
-            features: cfg.critic_features,
-            theta: c.theta().to_vec(),
-        }),
-    );
+    let spec = cfg.actor_spec(critic.as_ref().map(|c| Critic {
+        features: cfg.critic_features,
+        theta: c.theta().to_vec(),
+    }));
     let mut stepper = Stepper::new(spec, &stepper_options(cfg))?;
     let mut records = Vec::with_capacity(if streaming { 0 } else { cfg.steps.min(1 << 20) });
     let mut times = Vec::with_capacity(if streaming { 0 } else { cfg.steps.min(1 << 20) });

@@ -12,7 +12,7 @@ use crate::accuracy::{self, ColdSolve, EqualAccuracy};
 use crate::actor::Controller;
 use crate::cost::Critic;
 use crate::error::HarnessError;
-use crate::runner::{actor_spec, gap, Stepper, StepperOptions};
+use crate::runner::{gap, Stepper, StepperOptions};
 
 /// Objective gaps on common states: every `probe_every`-th state of run 0 of the first
 /// backend's episodes, solved cold (from zero) by every backend.
@@ -55,26 +55,16 @@ pub(crate) fn probes(
             features: s.features,
             theta: s.theta.clone(),
         });
-        let spec = actor_spec(
-            cfg.controller,
-            cfg.horizon_steps,
-            cfg.pred_step,
-            cfg.weights,
-            cfg.gamma,
-            cfg.profile,
-            critic,
-        );
+        let spec = cfg.actor_spec(critic);
         let mut steppers = c
             .backends
             .iter()
             .map(|&k| {
                 let opts = StepperOptions {
-                    tol: cfg.stationarity_tol,
-                    ..StepperOptions::defaults(k)
-                };
-                let opts = StepperOptions {
                     settings: c.backend_settings(k),
-                    ..opts
+                    faults: None,
+                    deadline: None,
+                    tol: cfg.stationarity_tol,
                 };
                 Stepper::new(spec.clone(), &opts)
             })
