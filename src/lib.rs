@@ -36,6 +36,7 @@ pub mod problem;
 pub mod replay;
 pub mod report;
 pub mod runner;
+pub mod slurm;
 pub mod solve;
 pub mod stats;
 pub mod tune;

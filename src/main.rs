@@ -18,6 +18,7 @@ fn main() -> ExitCode {
         Command::Report(c) => cli::report::exec(c),
         Command::Bench(a) => cli::bench::exec(a),
         Command::Tune(a) => cli::tune::exec(a),
+        Command::Slurm(a) => cli::slurm::exec(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

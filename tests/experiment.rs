@@ -6,6 +6,9 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
+mod common;
+use common::strip_timing;
+
 fn mpcrl(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_mpcrl"))
         .args(args)
@@ -324,32 +327,6 @@ fn a_killed_run_leaves_whole_files_and_resumes() {
         strip(&other),
         "the resumed report differs from an uninterrupted run's"
     );
-}
-
-/// Removes the fields that measure time (and the job count that changes them).
-fn strip_timing(v: &mut Value) {
-    match v {
-        Value::Object(m) => {
-            for k in [
-                "latency_s",
-                "solve_time_s",
-                "created",
-                "jobs",
-                "timing_note",
-                "deadline_misses",
-                // the comparisons at equal accuracy: times to ε, their ratios and curves
-                "sgm_s",
-                "median_s",
-                "profile",
-                "curves",
-            ] {
-                m.remove(k);
-            }
-            m.values_mut().for_each(strip_timing);
-        }
-        Value::Array(a) => a.iter_mut().for_each(strip_timing),
-        _ => {}
-    }
 }
 
 #[test]

@@ -8,6 +8,7 @@ pub mod episode;
 pub mod replay;
 pub mod report;
 pub mod run;
+pub mod slurm;
 pub mod solve;
 pub mod tune;
 
@@ -55,6 +56,8 @@ pub enum Command {
     Bench(bench::BenchArgs),
     /// Run the protocol for each horizon: cost against latency, Pareto front, recommendation.
     Tune(tune::TuneArgs),
+    /// A sharded run on Slurm: print (or `--submit`) the job array and its dependent merge.
+    Slurm(slurm::SlurmArgs),
 }
 
 /// Reading options of a recording (`dataset inspect`, `replay`, `critic fit`).
