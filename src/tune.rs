@@ -53,6 +53,10 @@ pub struct Tune {
     pub recommended_per_controller: Vec<TunePoint>,
     /// Episodes run in all.
     pub episodes: usize,
+    /// The machine and build.
+    pub environment: crate::environment::Environment,
+    /// The experiment file's digest.
+    pub provenance: crate::environment::Provenance,
 }
 
 /// Options.
@@ -162,6 +166,11 @@ pub fn run(
         recommended,
         recommended_per_controller,
         episodes,
+        environment: crate::environment::environment(o.jobs),
+        provenance: crate::environment::Provenance {
+            experiment: o.experiment_digest.clone(),
+            ..Default::default()
+        },
     }))
 }
 

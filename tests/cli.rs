@@ -410,3 +410,16 @@ fn solve_matches_the_oracle_on_a_shared_case() {
     assert!((v["objective"].as_f64().unwrap() - best).abs() / best < 1e-6);
     assert_eq!(v["status"], "converged");
 }
+
+#[test]
+fn missing_shared_material_skips_locally_and_fails_when_required() {
+    let empty = tempfile::tempdir().unwrap();
+    assert!(common::shared_in(empty.path(), "oracle/cases.json", false).is_none());
+    let r = std::panic::catch_unwind(|| common::shared_in(empty.path(), "oracle/cases.json", true));
+    let msg = r.unwrap_err();
+    let msg = msg.downcast_ref::<String>().cloned().unwrap_or_default();
+    assert!(
+        msg.contains("oracle/cases.json") && msg.contains("shared material missing"),
+        "{msg}"
+    );
+}

@@ -307,3 +307,35 @@ fn replays_and_reports_count_false_claims_too() {
         }
     }
 }
+
+#[test]
+fn with_one_action_per_horizon_the_fallback_is_the_previous_action() {
+    // N = 1: the shifted warm start is the previous action itself, so the fallback sent at a
+    // corrupted solve is exactly the action of the step before (already within the limits)
+    let mut r = raw(Controller::Mpc, BackendKind::Sqp, 1.0, 3.0);
+    r.faults = Some(Faults {
+        nan_every: 5,
+        ..Faults::default()
+    });
+    let res = run(&r.validate("t").unwrap()).unwrap();
+    check_actions(&res);
+    let mut seen = 0;
+    for k in 1..res.records.len() {
+        if res.records[k].fallback {
+            assert_eq!(res.records[k].action, res.records[k - 1].action, "step {k}");
+            seen += 1;
+        }
+    }
+    assert_eq!(seen, 6);
+    // and the first action of an episode that starts with a fault is zero (no previous action)
+    let mut r = raw(Controller::Mpc, BackendKind::Sqp, 1.0, 0.5);
+    r.faults = Some(Faults {
+        nan_every: 1,
+        ..Faults::default()
+    });
+    let res = run(&r.validate("t").unwrap()).unwrap();
+    assert!(res
+        .records
+        .iter()
+        .all(|s| s.fallback && s.action == [0.0, 0.0]));
+}

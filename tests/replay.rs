@@ -2,11 +2,8 @@
 
 mod common;
 
-use std::path::PathBuf;
-
 use mpcrl::actor::Controller;
-use mpcrl::critic::{fit_offline, transitions};
-use mpcrl::dataset::{prepare, PrepareOptions};
+use mpcrl::dataset::PrepareOptions;
 use mpcrl::episode::{run, RawEpisode};
 use mpcrl::model::Profile;
 use mpcrl::replay::{self, Goal, ReplayConfig};
@@ -96,61 +93,71 @@ fn replay_a_real_burger_bag() {
 }
 
 #[test]
-fn a_critic_fitted_on_waffle_runs_changes_the_episode_cost() {
+fn a_critic_fitted_on_waffle_runs_lowers_rql_and_sql_costs_as_readme_says() {
     let Some(root) =
         common::shared("datasets/turtlebot3/raw/eliud2108__turtlebot3_trayectory/tb3_runs")
     else {
         return;
     };
-    let mut all = Vec::new();
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&root)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    files.sort();
-    for f in files.iter().filter(|f| {
-        f.file_name()
-            .unwrap()
-            .to_string_lossy()
-            .starts_with("compuesta_mpc")
-    }) {
-        let prep = prepare(f, &PrepareOptions::default(), 0.1).unwrap();
-        for seg in &prep.segments {
-            let (t, how) = transitions(seg, seg.pose(seg.len() - 1));
-            assert_eq!(how, "logged command");
-            all.extend(t);
-        }
-    }
-    assert!(all.len() > 5000);
-    let w = [1.0, 10.0, 1.0, 0.0, 0.0];
-    let fit = fit_offline(&all, mpcrl::cost::Features::Quadratic, &w, 0.95, 1e-6, 5000).unwrap();
-    assert!(fit.converged, "{fit:?}");
+    // README's settings: `critic fit` defaults on all the Waffle runs, then 30 s episodes from
+    // (−2, −2, 0), N = 12, sqp, at h = 0.1 s and 0.2 s
+    let paths = mpcrl::fit::expand(&[root]).unwrap();
+    assert!(paths.len() >= 300, "{} recordings", paths.len());
+    let opts = mpcrl::fit::FitOptions {
+        prepare: PrepareOptions::default(),
+        dt: 0.1,
+        goal: Goal::Final,
+        features: mpcrl::cost::Features::Quadratic,
+        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+        gamma: 0.95,
+        ridge: 1e-6,
+        max_sweeps: 5000,
+    };
+    let fitted = mpcrl::fit::fit(&paths, &opts, |_| {}).unwrap();
+    assert!(fitted.fit.converged, "{:?}", fitted.fit);
+    assert!(fitted.fit.transitions > 100_000);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("critic.json");
-    std::fs::write(&path, serde_json::to_string(&fit).unwrap()).unwrap();
-    for controller in [Controller::Rql, Controller::Sql] {
+    std::fs::write(&path, serde_json::to_string(&fitted).unwrap()).unwrap();
+    let episode = |controller, h: f64, critic: Option<String>| {
         let raw = RawEpisode {
             controller: Some(controller),
             backend: Some(BackendKind::Sqp),
             horizon_steps: Some(12.0),
-            pred_step: Some(0.2),
-            duration: Some(10.0),
+            pred_step: Some(h),
+            duration: Some(30.0),
+            critic,
             ..RawEpisode::default()
         };
-        let base = run(&raw.clone().validate("t").unwrap()).unwrap();
-        let with = run(&RawEpisode {
-            critic: Some(path.display().to_string()),
-            ..raw
+        run(&raw.validate("t").unwrap()).unwrap()
+    };
+    let fitted_critic = Some(path.display().to_string());
+    for h in [0.1, 0.2] {
+        let mpc = episode(Controller::Mpc, h, None).accumulated_cost;
+        for controller in [Controller::Rql, Controller::Sql] {
+            let base = episode(controller, h, None);
+            let with = episode(controller, h, fitted_critic.clone());
+            assert_eq!(with.critic.as_ref().unwrap().theta.len(), 15);
+            // the fitted critic lowers the cost (README: RQL −13 % / −2.5 %, SQL −18 % / −29 %)
+            assert!(
+                with.accumulated_cost < base.accumulated_cost,
+                "{controller} h {h}: fitted {} vs Q̂ = ρ {}",
+                with.accumulated_cost,
+                base.accumulated_cost
+            );
+            match controller {
+                // RQL then ends below MPC at both steps; SQL stays above MPC
+                Controller::Rql => assert!(
+                    with.accumulated_cost < mpc,
+                    "RQL h {h}: {} vs MPC {mpc}",
+                    with.accumulated_cost
+                ),
+                _ => assert!(
+                    with.accumulated_cost > mpc,
+                    "SQL h {h}: {} vs MPC {mpc}",
+                    with.accumulated_cost
+                ),
+            }
         }
-        .validate("t")
-        .unwrap())
-        .unwrap();
-        let rel = (with.accumulated_cost - base.accumulated_cost).abs() / base.accumulated_cost;
-        assert!(
-            rel > 1e-6,
-            "{controller}: the fitted critic left the cost at {}",
-            base.accumulated_cost
-        );
-        assert_eq!(with.critic.as_ref().unwrap().theta.len(), 15);
     }
 }

@@ -25,7 +25,7 @@ use crate::accuracy::{self, ColdSolve, EqualAccuracy};
 use crate::actor::{ActorProblem, ActorSpec, Controller};
 use crate::cost::{Critic, Features};
 use crate::critic::{TdCritic, TdSettings};
-use crate::environment::{digest_path, Environment, FileDigest};
+use crate::environment::{digest_path, Environment, Provenance};
 use crate::error::HarnessError;
 use crate::model::Profile;
 use crate::problem::{parse_json, InputError, ProblemFile, RawProblem};
@@ -89,8 +89,8 @@ pub struct ScalingPoint {
 pub struct Bench {
     /// Environment.
     pub environment: Environment,
-    /// The oracle file read, with its digest.
-    pub cases_file: Option<FileDigest>,
+    /// The inputs' digests: the embedded dataset replayed, the oracle file (`problems`).
+    pub provenance: Provenance,
     /// The harness's relative stationarity tolerance.
     pub stationarity_tol: f64,
     /// The targets.
@@ -448,7 +448,11 @@ pub fn run(
     }
     Ok(Bench {
         environment: crate::environment::environment(1),
-        cases_file,
+        provenance: Provenance {
+            experiment: None,
+            datasets: vec![res.dataset.digest.clone()],
+            problems: cases_file.into_iter().collect(),
+        },
         stationarity_tol: DEFAULT_STATIONARITY_TOL,
         targets,
         cases: case_rows,

@@ -5,8 +5,16 @@ use std::path::PathBuf;
 
 use serde_json::Value;
 
+/// Whether missing shared material must fail the run: under CI (`CI` set, as CI sets it) or
+/// with `MPCRL_REQUIRE_SHARED=1`.
+pub fn shared_required() -> bool {
+    std::env::var_os("CI").is_some_and(|v| !v.is_empty() && v != "false" && v != "0")
+        || std::env::var("MPCRL_REQUIRE_SHARED").is_ok_and(|v| v == "1")
+}
+
 /// `sub` inside the shared material (`$MPCRL_SHARED`, else `../shared` beside the repository),
-/// or `None` (with a message) when it is absent.
+/// or `None` (with a message) when it is absent — a failure naming what is missing when
+/// [`shared_required`].
 pub fn shared(sub: &str) -> Option<PathBuf> {
     let root = std::env::var_os("MPCRL_SHARED")
         .map(PathBuf::from)
@@ -15,16 +23,26 @@ pub fn shared(sub: &str) -> Option<PathBuf> {
                 .join("..")
                 .join("shared")
         });
+    shared_in(&root, sub, shared_required())
+}
+
+/// [`shared`] below `root`; panics naming the missing path when `required`.
+pub fn shared_in(root: &std::path::Path, sub: &str, required: bool) -> Option<PathBuf> {
     let p = root.join(sub);
     if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "skipping: {} not found (../shared is not present in this checkout)",
-            p.display()
-        );
-        None
+        return Some(p);
     }
+    assert!(
+        !required,
+        "shared material missing: {} (CI or MPCRL_REQUIRE_SHARED=1 requires ../shared; \
+         set MPCRL_SHARED to its folder)",
+        p.display()
+    );
+    eprintln!(
+        "skipping: {} not found (../shared is not present in this checkout)",
+        p.display()
+    );
+    None
 }
 
 /// Removes the fields that measure time (and the job count that changes them).
