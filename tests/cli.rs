@@ -423,3 +423,183 @@ fn missing_shared_material_skips_locally_and_fails_when_required() {
         "{msg}"
     );
 }
+
+#[test]
+fn replay_runs_every_backend_on_the_same_states_and_judges_them() {
+    let out = mpcrl(&[
+        "replay",
+        "--dataset",
+        "default",
+        "--controller",
+        "mpc",
+        "--backend",
+        "sqp,lbfgs,panoc",
+        "--horizon-steps",
+        "4",
+        "--max-steps",
+        "40",
+        "--goal",
+        "0,0,0",
+        "--json",
+    ]);
+    let v = ok_json(&out);
+    assert_eq!(v["dataset"]["states"], 40);
+    assert_eq!(v["dataset"]["digest"]["sha256"].as_str().unwrap().len(), 64);
+    let steps = v["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 40);
+    for s in steps {
+        let b = s["backends"].as_object().unwrap();
+        assert_eq!(b.len(), 3);
+        // the harness's objectives agree at every state: one problem, three solvers
+        let objs: Vec<f64> = b
+            .values()
+            .map(|x| x["objective"].as_f64().unwrap())
+            .collect();
+        let lo = objs.iter().copied().fold(f64::INFINITY, f64::min);
+        for (k, x) in b {
+            assert!(x["gap"].as_f64().unwrap() <= 1e-6, "{k}: {x}");
+            assert!(x["objective"].as_f64().unwrap() - lo <= 1e-6 * lo.abs().max(1.0));
+        }
+    }
+    for k in ["sqp", "lbfgs", "panoc"] {
+        let s = &v["summary"][k]["solves"];
+        assert_eq!(s["solves"], 40, "{k}");
+        assert_eq!(s["verified"], 40, "{k}: {s}");
+    }
+}
+
+#[test]
+fn a_deadline_from_the_flag_or_the_experiment_bounds_every_solve() {
+    let out = mpcrl(&[
+        "episode",
+        "--controller",
+        "sql",
+        "--backend",
+        "lbfgs",
+        "--horizon-steps",
+        "12",
+        "--pred-step",
+        "0.2",
+        "--duration",
+        "1",
+        "--deadline",
+        "0.0002",
+        "--json",
+    ]);
+    let v = ok_json(&out);
+    assert!(
+        v["solves"]["claimed"]["deadline"].as_u64().unwrap() > 0,
+        "{}",
+        v["solves"]
+    );
+    assert_eq!(v["fallbacks"], 0);
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(
+        dir.path(),
+        "d.toml",
+        r#"
+name = "deadline"
+controllers = ["sql"]
+backends = ["lbfgs"]
+horizons_s = [2.4]
+pred_step = 0.2
+dt = 0.1
+duration = 1.0
+goal = [0.0, 0.0, 0.0]
+starts = [[-2.0, -2.0, 0.0]]
+runs = 1
+seed = 0
+noise_std = [0.0, 0.0]
+actuator_lag = 0.0
+weights = [1.0, 10.0, 1.0, 0.0, 0.0]
+gamma = 1.0
+profile = "paper"
+critic_buffer = 10
+critic_features = "quadratic"
+critic_ridge = 100.0
+deadline = 0.0002
+"#,
+    );
+    let out_dir = dir.path().join("out");
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
+            .unwrap();
+    let g = &r["groups"][0];
+    assert!(
+        g["solves"]["claimed"]["deadline"].as_u64().unwrap() > 0,
+        "{}",
+        g["solves"]
+    );
+    assert_eq!(r["settings"]["experiment"]["deadline"], 0.0002);
+    // a deadline too large for a duration is refused by name, not a panic
+    fails_naming(
+        &[
+            "episode",
+            "--controller",
+            "mpc",
+            "--backend",
+            "sqp",
+            "--horizon-steps",
+            "2",
+            "--deadline",
+            "1e300",
+        ],
+        "deadline",
+    );
+}
+
+#[test]
+fn critic_fit_writes_a_critic_that_episodes_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let o = mpcrl(&[
+        "dataset",
+        "simulate",
+        "-o",
+        sim.to_str().unwrap(),
+        "--duration",
+        "10",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let critic = dir.path().join("critic.json");
+    let o = mpcrl(&[
+        "critic",
+        "fit",
+        "--dataset",
+        sim.join("states.csv").to_str().unwrap(),
+        "--goal",
+        "0,0,0",
+        "-o",
+        critic.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let c: Value = serde_json::from_str(&std::fs::read_to_string(&critic).unwrap()).unwrap();
+    assert_eq!(c["features"], "quadratic");
+    assert_eq!(c["theta"].as_array().unwrap().len(), 15);
+    // 10 s at dt 0.1 s: 100 samples, each a transition (the recording's last one is terminal)
+    assert_eq!(c["transitions"], 100);
+    let v = ok_json(&mpcrl(&[
+        "episode",
+        "--controller",
+        "rql",
+        "--backend",
+        "sqp",
+        "--horizon-steps",
+        "4",
+        "--duration",
+        "1",
+        "--critic",
+        critic.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(v["config"]["critic_file"], critic.to_str().unwrap());
+}

@@ -205,7 +205,14 @@ impl RawEpisode {
         };
         let deadline_s = match self.deadline {
             None => None,
-            Some(d) => Some(problem::positive(origin, "deadline", Some(d))?),
+            Some(d) => {
+                let d = problem::positive(origin, "deadline", Some(d))?;
+                // a solve's time limit: at most a day, so that it is a valid duration
+                if d > 86_400.0 {
+                    return Err(err("deadline", format!("must be at most 86400 s, got {d}")));
+                }
+                Some(d)
+            }
         };
         let critic_max_weight = problem::positive(
             origin,
