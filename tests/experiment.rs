@@ -522,3 +522,63 @@ fn tune_sweeps_horizons_and_recommends_within_the_budget() {
         .unwrap()
         .starts_with("<svg"));
 }
+
+#[test]
+fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_after_a_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("r.toml");
+    let text = SMALL.replace("duration = 3.0", "duration = 1.0");
+    std::fs::write(&cfg, &text).unwrap();
+    let out = dir.path().join("out");
+    let run = || {
+        let o = mpcrl(&[
+            "run",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--jobs",
+            "1",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        r["episodes"].clone()
+    };
+    let first = run();
+    let total = first["total"].as_u64().unwrap();
+    assert_eq!(first["computed"], total);
+    // a killed run's leftovers: a temporary of write_atomic and a truncated episode file
+    let episodes = out.join("episodes");
+    let stale = episodes.join(".tmpKILLED");
+    std::fs::write(&stale, "{\"id\": \"half").unwrap();
+    let mut files: Vec<_> = std::fs::read_dir(&episodes)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    let victim = &files[0];
+    let bytes = std::fs::read(victim).unwrap();
+    std::fs::write(victim, &bytes[..bytes.len() / 2]).unwrap();
+    let second = run();
+    assert!(!stale.exists(), "the stale temporary was left behind");
+    assert_eq!(
+        second["computed"], 1,
+        "only the truncated episode is redone: {second}"
+    );
+    assert_eq!(second["reused"], total - 1);
+    let redone: Value = serde_json::from_str(&std::fs::read_to_string(victim).unwrap()).unwrap();
+    assert!(redone["result"]["records"].is_array());
+    // a changed setting: nothing may be reused
+    std::fs::write(&cfg, text.replace("duration = 1.0", "duration = 1.5")).unwrap();
+    let third = run();
+    assert_eq!(
+        third["reused"], 0,
+        "episodes of another duration were reused: {third}"
+    );
+    assert_eq!(third["computed"], total);
+}

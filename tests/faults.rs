@@ -187,7 +187,7 @@ critic_max_weight = 11.0
 [faults]
 fail_every = 4
 slow_every = 10
-slow_s = 0.12
+slow_s = 0.5
 false_converged_every = 7
 "#,
     )
