@@ -1,6 +1,8 @@
 //! Dataset readers on files made here: a bag written with its CDR bytes, bad files of every
 //! kind (an error naming file and line or record, non-zero exit, no panic), zip limits.
 
+mod common;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -419,4 +421,115 @@ fn a_sparse_recording_over_a_long_span_is_refused_not_resampled() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// Every file below `root`, relative, sorted.
+fn tree(root: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p.clone());
+            }
+            out.push(p.strip_prefix(root).unwrap().display().to_string());
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn a_valid_bag_under_traversing_names_reads_and_writes_nothing_outside() {
+    let root = tempfile::tempdir().unwrap();
+    let src = root.path().join("src");
+    let bag = write_bag(&src, 8);
+    // entry names that climb out of any folder they are extracted to
+    let zpath = root.path().join("evil.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&zpath).unwrap());
+    let o = zip::write::SimpleFileOptions::default();
+    for name in ["metadata.yaml", "bag_0.db3"] {
+        z.start_file(format!("../../evil/{name}"), o).unwrap();
+        z.write_all(&std::fs::read(bag.join(name)).unwrap())
+            .unwrap();
+    }
+    z.finish().unwrap();
+    // fresh working and temporary folders two levels down: `../../evil` from either is root/evil
+    let (work, tmp) = (root.path().join("w/a"), root.path().join("t/a"));
+    std::fs::create_dir_all(&work).unwrap();
+    std::fs::create_dir_all(&tmp).unwrap();
+    let before = tree(root.path());
+    let out = Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+        .args(["dataset", "inspect", zpath.to_str().unwrap(), "--json"])
+        .current_dir(&work)
+        .env("TMPDIR", &tmp)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["samples"], 8, "the valid bag was read");
+    assert!(!root.path().join("evil").exists());
+    assert_eq!(tree(root.path()), before, "files appeared or vanished");
+}
+
+#[test]
+fn a_truncated_real_bag_zip_and_a_zip_over_the_entry_limit_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    if let Some(real) = common::shared(
+        "datasets/turtlebot3/raw/Danivfr__IR2121/Teleoperation/scripts/rosbag2_2025_09_24-16_18_01 vuelta tocha.zip",
+    ) {
+        let bytes = std::fs::read(&real).unwrap();
+        let cut = dir.path().join("cut.zip");
+        std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        fails_naming(&cut, &["cut.zip", "zip"]);
+    }
+    // 10 001 entries: one over the limit of 10 000
+    let many = dir.path().join("many.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&many).unwrap());
+    let o = zip::write::SimpleFileOptions::default();
+    z.start_file("b/metadata.yaml", o).unwrap();
+    for i in 0..10_000 {
+        z.start_file(format!("b/f{i}"), o).unwrap();
+    }
+    z.finish().unwrap();
+    fails_naming(&many, &["many.zip", "10001 entries (limit 10000)"]);
+    // a stored entry whose declared size is one byte short of its data
+    let bag = write_bag(dir.path(), 5);
+    let short = dir.path().join("short.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&short).unwrap());
+    let o =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    for name in ["metadata.yaml", "bag_0.db3"] {
+        z.start_file(format!("b/{name}"), o).unwrap();
+        z.write_all(&std::fs::read(bag.join(name)).unwrap())
+            .unwrap();
+    }
+    z.finish().unwrap();
+    let mut bytes = std::fs::read(&short).unwrap();
+    let db3 = std::fs::metadata(bag.join("bag_0.db3")).unwrap().len() as u32;
+    // the uncompressed-size fields of the db3 entry: local header (+22), central directory (+24)
+    let mut patched = 0;
+    for (sig, off) in [
+        ([0x50, 0x4b, 0x03, 0x04], 22),
+        ([0x50, 0x4b, 0x01, 0x02], 24),
+    ] {
+        let mut i = 0;
+        while i + off + 4 <= bytes.len() {
+            if bytes[i..i + 4] == sig
+                && u32::from_le_bytes(bytes[i + off..i + off + 4].try_into().unwrap()) == db3
+            {
+                bytes[i + off..i + off + 4].copy_from_slice(&(db3 - 1).to_le_bytes());
+                patched += 1;
+            }
+            i += 1;
+        }
+    }
+    assert_eq!(patched, 2);
+    std::fs::write(&short, &bytes).unwrap();
+    fails_naming(&short, &["short.zip", "bag_0.db3"]);
 }
