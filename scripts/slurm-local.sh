@@ -104,9 +104,18 @@ CONF
 
 stop() {
     local name f pid i
+    # cancel what is still queued or running, so that no job step outlives the cluster
+    if alive "$dir/slurmctld.pid" && [ -f "$conf" ]; then
+        SLURM_CONF="$conf" scancel --full --user="$(id -un)" 2>/dev/null || true
+        for i in $(seq 1 50); do
+            [ -z "$(SLURM_CONF="$conf" squeue -h 2>/dev/null)" ] && break
+            sleep 0.1
+        done
+    fi
     for name in slurmd slurmctld munged; do
         f="$dir/$name.pid"
-        if alive "$f"; then
+        # only a live process that is still that daemon (pids are reused)
+        if alive "$f" && [ "$(cat "/proc/$(cat "$f")/comm" 2>/dev/null)" = "$name" ]; then
             pid="$(cat "$f")"
             kill "$pid" 2>/dev/null || true
             for i in $(seq 1 50); do

@@ -18,8 +18,7 @@ use crate::stats::shifted_geometric_mean;
 /// The accuracies compared: relative objective gaps to the best known.
 pub const EPSILONS: [f64; 2] = [1e-3, 1e-6];
 
-/// Shift of the shifted geometric mean of times [s].
-pub const SGM_SHIFT_S: f64 = 1e-5;
+pub use crate::stats::SGM_SHIFT_S;
 
 /// One backend's cold solve of one problem.
 #[derive(Clone, Debug, PartialEq)]

@@ -93,6 +93,12 @@ impl SlurmPlan {
         if self.tasks.is_empty() {
             return err("tasks", "must name at least one task".into());
         }
+        for (f, p) in [("shard-dir", &self.shard_dir), ("out", &self.out)] {
+            // `#SBATCH` lines are not parsed by a shell: no white space in these paths
+            if p.display().to_string().chars().any(char::is_whitespace) {
+                return err(f, format!("`{}` must not contain white space", p.display()));
+            }
+        }
         if !(1..=1024).contains(&self.cpus_per_task) {
             return err(
                 "cpus-per-task",

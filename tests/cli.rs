@@ -80,6 +80,41 @@ fn solve_prints_the_contract_keys() {
             assert!(v.get(key).is_some(), "{backend}: no `{key}`");
         }
         assert_eq!(v["actions"].as_array().unwrap().len(), 2);
+        // the harness's verdict over the 3 solves, and the problem file's digest
+        let digest = v["problem_digest"]["sha256"].as_str().unwrap();
+        assert_eq!(digest.len(), 64);
+        assert_eq!(v["solves"]["solves"], 3, "{backend}");
+        let verified = v["verified"].as_bool().unwrap();
+        assert_eq!(
+            v["solves"]["verified"].as_u64().unwrap(),
+            if verified { 3 } else { 0 },
+            "{backend}: {}",
+            v["solves"]
+        );
+        if backend != "nelder-mead" {
+            assert!(verified, "{backend}: {}", v["verification"]);
+            assert_eq!(v["claimed_not_verified"], false);
+            assert_eq!(v["solves"]["success_rate"], 1.0);
+            let pg = v["verification"]["projected_gradient"].as_f64().unwrap();
+            let j = v["objective"].as_f64().unwrap();
+            assert!(pg <= v["stationarity_tol"].as_f64().unwrap() * (1.0 + j.abs()));
+        }
+        // a tolerance no point can meet: nothing is verified, whatever the backend claims
+        let strict = ok_json(&mpcrl(&[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            backend,
+            "--tol",
+            "1e-300",
+            "--json",
+        ]));
+        assert_eq!(
+            strict["solves"]["verified"], 0,
+            "{backend}: {}",
+            strict["solves"]
+        );
         // this problem is case 37 of the oracle: IPOPT's optimum is 96.20197539360566
         let rel = (v["objective"].as_f64().unwrap() - 96.20197539360566).abs() / 96.2;
         assert!(rel < 1e-3, "{backend}: objective {}", v["objective"]);

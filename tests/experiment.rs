@@ -582,3 +582,58 @@ fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_
     );
     assert_eq!(third["computed"], total);
 }
+
+#[test]
+fn sqp_rtis_single_iteration_is_no_failure_in_report_compare() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("rti.toml");
+    let text = SMALL
+        .replace(
+            "backends = [\"sqp\", \"nelder-mead\"]",
+            "backends = [\"sqp-rti\"]",
+        )
+        .replace("horizons_s = [0.2, 1.2]", "horizons_s = [1.2]")
+        .replace(
+            "controllers = [\"mpc\", \"sql\"]",
+            "controllers = [\"mpc\"]",
+        )
+        .replace(
+            "pretrained_backends = [\"sqp\"]",
+            "pretrained_backends = []",
+        )
+        .replace("duration = 3.0", "duration = 1.0");
+    let text = text[..text.find("[nelder-mead]").unwrap()].to_string();
+    std::fs::write(&cfg, &text).unwrap();
+    let out = dir.path().join("out");
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let g = &r["groups"][0];
+    assert_eq!(g["backend"], "sqp-rti");
+    // every step ends at the iteration limit of 1, as planned: no failure, though not stationary
+    let s = &g["solves"];
+    assert_eq!(s["claimed"]["iteration-limit"], s["solves"], "{s}");
+    assert_eq!(s["failures"], 0, "{s}");
+    assert!(
+        s["verified"].as_u64().unwrap() < s["solves"].as_u64().unwrap(),
+        "{s}"
+    );
+    let c = mpcrl(&[
+        "report",
+        "compare",
+        out.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--fail-on-regression",
+    ]);
+    assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    assert!(String::from_utf8_lossy(&c.stdout)
+        .contains("| sqp-rti | 1.00 | 1.00 | 1.00 | +0.0000 | +0.000 | none |"));
+}

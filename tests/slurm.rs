@@ -12,35 +12,14 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-const SMALL: &str = r#"
-name = "slurm"
-controllers = ["mpc", "rql"]
-backends = ["sqp"]
-horizons_s = [0.2]
-pred_step = 0.1
-dt = 0.1
-duration = 1.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14], [1.0, -1.0, 0.5]]
-runs = 2
-seed = 0
-noise_std = [0.005, 0.01]
-actuator_lag = 0.05
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-pretrained_backends = ["sqp"]
-"#;
+/// The experiment of the README's "to try it" (21 episodes of 1 s).
+const SMALL: &str = include_str!("../experiments/slurm-smoke.toml");
 
 fn slurm_available() -> bool {
     let have = std::env::var_os("SLURM_CONF").is_some()
         && Command::new("sbatch").arg("--version").output().is_ok();
     if !have {
-        let required = std::env::var_os("CI").is_some()
-            || std::env::var("MPCRL_REQUIRE_SLURM").is_ok_and(|v| v == "1");
+        let required = common::ci() || std::env::var("MPCRL_REQUIRE_SLURM").is_ok_and(|v| v == "1");
         let msg = "Slurm is not available: `sbatch` on PATH and SLURM_CONF are needed \
                    (eval \"$(scripts/slurm-local.sh start)\")";
         assert!(!required, "{msg}");
@@ -120,6 +99,8 @@ fn submit(cfg: &Path, out: &Path, shard_dir: &Path, tasks: Option<&str>) -> (Str
         "1",
         "--time",
         "10",
+        "--partition",
+        "local",
         "--config",
         cfg.to_str().unwrap(),
         "--out",
@@ -229,4 +210,49 @@ fn the_readme_sweep_runs_on_slurm_and_a_failed_shard_holds_the_merge() {
     let m = report(&merged);
     assert_eq!(m["episodes"]["computed"], 0);
     assert_eq!(without_timing(m), without_timing(report(&whole)));
+}
+
+#[test]
+fn readmes_slurm_scripts_are_what_mpcrl_slurm_prints() {
+    // README quotes the output of this command; it must stay the program's output
+    let args = [
+        "slurm",
+        "--shards",
+        "16",
+        "--partition",
+        "short",
+        "--time",
+        "01:00:00",
+        "--binary",
+        "mpcrl",
+        "--shard-dir",
+        "/scratch/shards",
+        "--out",
+        "/scratch/reports/paper",
+    ];
+    let o = mpcrl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let printed = String::from_utf8_lossy(&o.stdout).to_string();
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    assert!(
+        readme.contains(&format!("`mpcrl {}`", args.join(" "))),
+        "README does not name the command"
+    );
+    let start = readme
+        .find("```sh\n# array job: sbatch array.sbatch")
+        .expect("README's block");
+    let body = &readme[start + "```sh\n".len()..];
+    let block = &body[..body.find("```").unwrap()];
+    assert_eq!(
+        block, printed,
+        "README's Slurm scripts differ from `mpcrl slurm`"
+    );
+    assert!(
+        printed.contains("#SBATCH --array=1-16\n#SBATCH --output=/scratch/shards/slurm-%A_%a.out")
+    );
+    // bad cluster options are refused by name before anything is written or submitted
+    let o = mpcrl(&["slurm", "--shards", "2", "--time", "1;rm -rf /"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("`time`"));
 }

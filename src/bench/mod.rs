@@ -111,20 +111,20 @@ pub struct Bench {
 /// The actor problem every benchmark uses (paper limits, rcognita's weights, the oracle's critic
 /// weights for RQL/SQL), at N actions.
 pub fn spec(controller: Controller, n: usize) -> ActorSpec {
-    ActorSpec {
+    crate::runner::actor_spec(
         controller,
-        horizon_steps: n,
-        pred_step: 0.1,
-        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
-        gamma: 1.0,
-        limits: Profile::Paper.limits(),
-        critic: controller.uses_critic().then(|| Critic {
+        n,
+        0.1,
+        [1.0, 10.0, 1.0, 0.0, 0.0],
+        1.0,
+        Profile::Paper,
+        Some(Critic {
             features: Features::Quadratic,
             theta: vec![
                 2.0, 0.0, 0.0, 1.6, 0.0, 12.0, 2.4, -0.6, 0.0, 1.5, 0.0, 0.2, 0.5, 0.0, 0.05,
             ],
         }),
-    }
+    )
 }
 
 /// The TD critic every benchmark updates: M = 10, 15 features, a full buffer of a plausible start.

@@ -15,10 +15,11 @@ fn key(g: &Group) -> Key {
     (g.horizon_ms, g.controller, g.critic, g.backend)
 }
 
-/// A group's failures: failed solves (one definition, [`crate::runner::Judged::is_failure`];
-/// sqp-rti's planned single iteration is not one) plus fallback actions.
+/// A group's failures, by the one definition ([`crate::runner::Judged::is_failure`]; sqp-rti's
+/// planned single iteration is not one). Every fallback comes from such a failure, so fallbacks
+/// are not counted again.
 pub fn failures(g: &Group) -> u64 {
-    g.solves.failures + g.fallbacks
+    g.solves.failures
 }
 
 /// Compares report `b` against report `a`. Returns the Markdown table and the number of

@@ -8,8 +8,12 @@ use serde_json::Value;
 /// Whether missing shared material must fail the run: under CI (`CI` set, as CI sets it) or
 /// with `MPCRL_REQUIRE_SHARED=1`.
 pub fn shared_required() -> bool {
+    ci() || std::env::var("MPCRL_REQUIRE_SHARED").is_ok_and(|v| v == "1")
+}
+
+/// Whether this runs under CI (`CI` set to anything but empty, `0` or `false`).
+pub fn ci() -> bool {
     std::env::var_os("CI").is_some_and(|v| !v.is_empty() && v != "false" && v != "0")
-        || std::env::var("MPCRL_REQUIRE_SHARED").is_ok_and(|v| v == "1")
 }
 
 /// `sub` inside the shared material (`$MPCRL_SHARED`, else `../shared` beside the repository),
