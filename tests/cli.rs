@@ -638,3 +638,72 @@ fn critic_fit_writes_a_critic_that_episodes_read() {
     ]));
     assert_eq!(v["config"]["critic_file"], critic.to_str().unwrap());
 }
+
+#[test]
+fn bench_writes_verdicts_profiles_and_curves() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let mut args = vec![
+        "bench".to_string(),
+        "--repeat".into(),
+        "1".into(),
+        "--ns".into(),
+        "2,4".into(),
+        "--out".into(),
+        out.display().to_string(),
+    ];
+    let cases = common::shared("oracle/cases.json");
+    if let Some(c) = &cases {
+        args.extend(["--cases".into(), c.display().to_string()]);
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = mpcrl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("bench.json")).unwrap()).unwrap();
+    // warm per-step rows carry the harness's verdict
+    let rows: Vec<&Value> = b["targets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|t| !t["backend"].is_null())
+        .collect();
+    assert_eq!(rows.len(), 5);
+    for t in &rows {
+        assert_eq!(t["solves"]["solves"], 300, "{t}");
+    }
+    let sqp = rows.iter().find(|t| t["backend"] == "sqp").unwrap();
+    assert!(
+        sqp["solves"]["success_rate"].as_f64().unwrap() > 0.9,
+        "{sqp}"
+    );
+    let ids: Vec<&str> = b["accuracy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["id"].as_str().unwrap())
+        .collect();
+    assert!(ids.contains(&"replay_mpc_n12"), "{ids:?}");
+    if cases.is_some() {
+        assert!(
+            ids.contains(&"oracle_n12") && ids.contains(&"oracle_n2"),
+            "{ids:?}"
+        );
+        for k in ["sqp", "lbfgs", "panoc"] {
+            assert_eq!(b["case_solves"][k]["verified"], 50, "{k}");
+        }
+        assert_eq!(
+            b["provenance"]["problems"][0]["sha256"]
+                .as_str()
+                .unwrap()
+                .len(),
+            64
+        );
+    }
+    for id in ids {
+        for f in [format!("profile_{id}.svg"), format!("convergence_{id}.svg")] {
+            let svg = std::fs::read_to_string(out.join(&f)).unwrap();
+            assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{f}");
+        }
+    }
+}

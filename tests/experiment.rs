@@ -637,3 +637,45 @@ fn sqp_rtis_single_iteration_is_no_failure_in_report_compare() {
     assert!(String::from_utf8_lossy(&c.stdout)
         .contains("| sqp-rti | 1.00 | 1.00 | 1.00 | +0.0000 | +0.000 | none |"));
 }
+
+#[test]
+fn the_report_names_its_inputs_by_sha256() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("p.toml");
+    std::fs::write(
+        &cfg,
+        SMALL
+            .replace("duration = 3.0", "duration = 0.5")
+            .replace("runs = 2", "runs = 1"),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    // an independent digest: coreutils' sha256sum
+    let sha = |p: &Path| -> String {
+        let o = Command::new("sha256sum").arg(p).output().unwrap();
+        String::from_utf8_lossy(&o.stdout)
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    let e = &r["provenance"]["experiment"];
+    assert_eq!(e["sha256"].as_str().unwrap(), sha(&cfg));
+    assert_eq!(e["bytes"], std::fs::metadata(&cfg).unwrap().len());
+    // the replay section read the embedded dataset: its bytes are datasets/sim-default/states.csv
+    let d = &r["provenance"]["datasets"][0];
+    let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/sim-default/states.csv");
+    assert_eq!(d["sha256"].as_str().unwrap(), sha(&csv));
+    assert_eq!(d["path"], "embedded:datasets/sim-default/states.csv");
+}
