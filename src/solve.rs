@@ -9,7 +9,7 @@ use crate::actor::Controller;
 use crate::environment::{digest_path, FileDigest};
 use crate::error::HarnessError;
 use crate::problem::{load_init, ProblemFile};
-use crate::runner::{Outcome, SolveCounts, Stepper, StepperOptions};
+use crate::runner::{Outcome, SolveCounts, Status, Stepper, StepperOptions};
 use crate::solvers::{BackendKind, Nlp, Verification};
 use crate::stats::median;
 
@@ -33,7 +33,7 @@ pub struct SolveOutput {
     /// The actions [v, ω] returned.
     pub actions: Vec<[f64; 2]>,
     /// The backend's claimed status (`converged`, `iteration-limit`, …).
-    pub status: String,
+    pub status: Status,
     /// The claim with its detail.
     pub status_detail: String,
     /// Whether the harness verified the last solve.
@@ -113,7 +113,7 @@ pub fn solve_file(
         horizon_steps: n,
         objective: j.objective(),
         actions: stepper.solution().chunks(2).map(|c| [c[0], c[1]]).collect(),
-        status: j.status().label().to_string(),
+        status: j.status(),
         status_detail: st.status.to_string(),
         verified: j.verified(),
         claimed_not_verified: j.claimed_not_verified(),

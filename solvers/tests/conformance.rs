@@ -360,3 +360,36 @@ fn backends_are_send() {
     is_send::<mpcrl_solvers::Lbfgs>();
     is_send::<mpcrl_solvers::NelderMead>();
 }
+
+#[test]
+fn bounds_handling_is_written_from_the_settings_in_use() {
+    use mpcrl_solvers::{
+        make_backend, BackendKind, BackendSettings, LbfgsSettings, NelderMeadSettings,
+    };
+    let l = make_backend(&BackendSettings::Lbfgs(LbfgsSettings {
+        start_margin: 0.02,
+        ..LbfgsSettings::default()
+    }))
+    .unwrap();
+    assert!(
+        l.bounds_handling().contains("2e-2"),
+        "{}",
+        l.bounds_handling()
+    );
+    let n = make_backend(&BackendSettings::NelderMead(NelderMeadSettings {
+        penalty: 50.0,
+        ..NelderMeadSettings::default()
+    }))
+    .unwrap();
+    assert!(
+        n.bounds_handling().contains("5e1"),
+        "{}",
+        n.bounds_handling()
+    );
+    let d = make_backend(&BackendSettings::default_for(BackendKind::NelderMead)).unwrap();
+    assert!(
+        d.bounds_handling().contains("1e3"),
+        "{}",
+        d.bounds_handling()
+    );
+}
