@@ -16,6 +16,23 @@ fn mpcrl(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `mpcrl run --config CFG --out OUT --quiet` (plus `extra`), which must succeed; returns the
+/// report it wrote.
+fn run_report(cfg: &Path, out: &Path, extra: &[&str]) -> Value {
+    let mut args = vec![
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let o = mpcrl(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
 fn schema() -> jsonschema::Validator {
     let text =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("reports/schema.json"))
@@ -530,23 +547,7 @@ fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_
     let text = SMALL.replace("duration = 3.0", "duration = 1.0");
     std::fs::write(&cfg, &text).unwrap();
     let out = dir.path().join("out");
-    let run = || {
-        let o = mpcrl(&[
-            "run",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--jobs",
-            "1",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let r: Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
-                .unwrap();
-        r["episodes"].clone()
-    };
+    let run = || run_report(&cfg, &out, &["--jobs", "1"])["episodes"].clone();
     let first = run();
     let total = first["total"].as_u64().unwrap();
     assert_eq!(first["computed"], total);
@@ -605,17 +606,7 @@ fn sqp_rtis_single_iteration_is_no_failure_in_report_compare() {
     let text = text[..text.find("[nelder-mead]").unwrap()].to_string();
     std::fs::write(&cfg, &text).unwrap();
     let out = dir.path().join("out");
-    let o = mpcrl(&[
-        "run",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let r = run_report(&cfg, &out, &[]);
     let g = &r["groups"][0];
     assert_eq!(g["backend"], "sqp-rti");
     // every step ends at the iteration limit of 1, as planned: no failure, though not stationary
@@ -650,17 +641,7 @@ fn the_report_names_its_inputs_by_sha256() {
     )
     .unwrap();
     let out = dir.path().join("out");
-    let o = mpcrl(&[
-        "run",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let r = run_report(&cfg, &out, &[]);
     // an independent digest: coreutils' sha256sum
     let sha = |p: &Path| -> String {
         let o = Command::new("sha256sum").arg(p).output().unwrap();
