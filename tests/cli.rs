@@ -707,3 +707,52 @@ fn bench_writes_verdicts_profiles_and_curves() {
         }
     }
 }
+
+#[test]
+fn records_stream_every_step_as_json_lines_equal_to_the_kept_records() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("steps.jsonl");
+    let common_args = [
+        "episode",
+        "--controller",
+        "rql",
+        "--backend",
+        "sqp",
+        "--horizon-steps",
+        "4",
+        "--duration",
+        "3",
+        "--json",
+    ];
+    let kept = ok_json(&mpcrl(&common_args));
+    let mut args = common_args.to_vec();
+    args.extend(["--records", rec.to_str().unwrap()]);
+    let streamed = ok_json(&mpcrl(&args));
+    assert_eq!(
+        streamed["records"].as_array().unwrap().len(),
+        0,
+        "records are streamed"
+    );
+    let lines: Vec<Value> = std::fs::read_to_string(&rec)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let want = kept["records"].as_array().unwrap();
+    assert_eq!(lines.len(), 30);
+    assert_eq!(lines.len(), want.len());
+    for (a, b) in lines.iter().zip(want) {
+        for k in [
+            "t",
+            "state",
+            "action",
+            "stage_cost",
+            "objective",
+            "status",
+            "verified",
+        ] {
+            assert_eq!(a[k], b[k], "{k}");
+        }
+    }
+    assert_eq!(streamed["accumulated_cost"], kept["accumulated_cost"]);
+}

@@ -533,3 +533,25 @@ fn a_truncated_real_bag_zip_and_a_zip_over_the_entry_limit_are_refused() {
     std::fs::write(&short, &bytes).unwrap();
     fails_naming(&short, &["short.zip", "bag_0.db3"]);
 }
+
+#[test]
+fn time_going_backwards_at_more_than_5_percent_of_steps_refuses_the_file() {
+    // 101 samples = 100 steps; swapping two neighbouring rows makes exactly one backward step
+    let with_swaps = |swaps: &[usize]| {
+        let text = csv_rows(101);
+        let mut lines: Vec<&str> = text.lines().collect();
+        for &k in swaps {
+            lines.swap(1 + k, 2 + k); // +1: the header
+        }
+        lines.join("\n") + "\n"
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let five = dir.path().join("five.csv");
+    std::fs::write(&five, with_swaps(&[10, 25, 40, 55, 70])).unwrap();
+    // 5 of 100 is not more than 5 %: read, with the backward steps as findings
+    let (_, tr) = load(&five, &LoadOptions::default()).unwrap();
+    assert_eq!(tr.len(), 101);
+    let six = dir.path().join("six.csv");
+    std::fs::write(&six, with_swaps(&[10, 25, 40, 55, 70, 85])).unwrap();
+    fails_naming(&six, &["six.csv", "goes backwards at 6 of 100 steps"]);
+}
