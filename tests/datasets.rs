@@ -63,7 +63,8 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
 }
 
-fn compare(name: &str, raw: &Trajectory, conv: &Trajectory, pos_tol: f64) {
+/// Compares a raw recording with its conversion; returns whether a twist was compared.
+fn compare(name: &str, raw: &Trajectory, conv: &Trajectory, pos_tol: f64) -> bool {
     assert_eq!(raw.len(), conv.len(), "{name}: sample counts differ");
     for k in 0..raw.len() {
         assert!(
@@ -97,11 +98,23 @@ fn compare(name: &str, raw: &Trajectory, conv: &Trajectory, pos_tol: f64) {
         (None, None) => {}
         _ => panic!("{name}: command presence differs"),
     }
-    assert_eq!(
-        raw.twist.is_some(),
-        conv.twist.is_some(),
-        "{name}: twist presence differs"
-    );
+    match (&raw.twist, &conv.twist) {
+        // the logged twist, sample by sample (the conversions print six decimals)
+        (Some(a), Some(b)) => {
+            assert_eq!(a.len(), b.len(), "{name}: twist lengths");
+            for k in 0..a.len() {
+                assert!(
+                    close(a[k][0], b[k][0], pos_tol) && close(a[k][1], b[k][1], pos_tol),
+                    "{name}[{k}]: twist {:?} vs {:?}",
+                    a[k],
+                    b[k]
+                );
+            }
+            true
+        }
+        (None, None) => false,
+        _ => panic!("{name}: twist presence differs"),
+    }
 }
 
 #[test]
@@ -112,6 +125,7 @@ fn every_recording_loads_and_matches_its_converted_csv() {
     let rows = rows(&root);
     assert_eq!(rows.len(), 371);
     let mut formats = std::collections::BTreeMap::new();
+    let mut twists = 0;
     for r in &rows {
         let (fc, conv) = load(&r.csv, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(fc, Format::Csv);
@@ -123,8 +137,10 @@ fn every_recording_loads_and_matches_its_converted_csv() {
         let (fr, raw) = load(&r.raw, &opts).unwrap_or_else(|e| panic!("{}: {e}", r.name));
         *formats.entry(fr.name()).or_insert(0) += 1;
         // bags and the ROS 1 export: six printed decimals; Waffle logs: the same 4-decimal values
-        compare(&r.name, &raw, &conv, 5.01e-7);
+        twists += usize::from(compare(&r.name, &raw, &conv, 5.01e-7));
     }
+    // the recordings that log a non-zero twist: not a vacuous comparison
+    assert!(twists >= 5, "twist compared in {twists} recordings");
     assert_eq!(formats.get("ros2-bag"), Some(&10));
     assert_eq!(formats.get("ros1-csv"), Some(&1));
     assert_eq!(formats.get("waffle-log"), Some(&360));
