@@ -6,8 +6,8 @@
 use std::time::{Duration, Instant};
 
 use mpcrl_solvers::{
-    make_backend, relative_gap, verify, Backend, BackendKind, BackendSettings, FaultInjector,
-    Faults, Nlp, SolveStats, SolverError, Traced,
+    make_backend, verify, Backend, BackendKind, BackendSettings, FaultInjector, Faults, Nlp,
+    SolveStats, SolverError, Traced,
 };
 
 use crate::actor::{shift_warm_start, ActorProblem, ActorSpec, Controller};
@@ -17,6 +17,7 @@ use crate::model::{Pose, Profile};
 
 mod outcome;
 
+pub use mpcrl_solvers::relative_gap as gap;
 pub use mpcrl_solvers::DEFAULT_STATIONARITY_TOL;
 pub use outcome::{Judged, Outcome, SolveCounts, Status};
 
@@ -96,6 +97,7 @@ pub struct Stepper {
     warm: Vec<f64>,
     sol: Vec<f64>,
     grad: Vec<f64>,
+    zero: Vec<f64>,
 }
 
 impl Stepper {
@@ -132,6 +134,7 @@ impl Stepper {
             warm: vec![0.0; m],
             sol: vec![0.0; m],
             grad: vec![0.0; m],
+            zero: vec![0.0; m],
         })
     }
 
@@ -165,14 +168,6 @@ impl Stepper {
         self.prev.iter_mut().for_each(|v| *v = 0.0);
     }
 
-    /// The untimed first solve that builds the backend's workspace (see [`Stepper::with_problem`]).
-    fn prepare(&mut self, x0: &[f64]) {
-        if !self.prepared {
-            self.prepared = true;
-            let _ = self.backend.prepare(&self.problem, x0, &mut self.sol);
-        }
-    }
-
     fn judged(&mut self, out: Result<SolveStats, SolverError>, time_s: f64) -> Judged {
         let (outcome, check) = match out {
             Ok(st) => {
@@ -201,9 +196,13 @@ impl Stepper {
     pub fn step(&mut self, state: Pose) -> Step {
         self.problem.set_state(state);
         shift_warm_start(&self.prev, &mut self.warm);
-        let warm = std::mem::take(&mut self.warm);
-        self.prepare(&warm);
-        self.warm = warm;
+        prepare_once(
+            &mut self.prepared,
+            &mut *self.backend,
+            &self.problem,
+            &self.warm,
+            &mut self.sol,
+        );
         let t0 = Instant::now();
         let out = self.backend.solve(&self.problem, &self.warm, &mut self.sol);
         let time_s = t0.elapsed().as_secs_f64();
@@ -231,7 +230,13 @@ impl Stepper {
     /// is left alone.
     pub fn solve_from(&mut self, state: Pose, x0: &[f64]) -> Judged {
         self.problem.set_state(state);
-        self.prepare(x0);
+        prepare_once(
+            &mut self.prepared,
+            &mut *self.backend,
+            &self.problem,
+            x0,
+            &mut self.sol,
+        );
         let t0 = Instant::now();
         let out = self.backend.solve(&self.problem, x0, &mut self.sol);
         let time_s = t0.elapsed().as_secs_f64();
@@ -243,19 +248,33 @@ impl Stepper {
     /// The trace costs a clock read per evaluation; use [`Stepper::solve_from`] for latency.
     pub fn traced_cold(&mut self, state: Pose) -> (Judged, Vec<(f64, f64)>) {
         self.problem.set_state(state);
-        let zero = vec![0.0; self.problem.dim()];
-        self.prepare(&zero);
+        prepare_once(
+            &mut self.prepared,
+            &mut *self.backend,
+            &self.problem,
+            &self.zero,
+            &mut self.sol,
+        );
         let mut traced = Traced::new(&self.problem, 4096);
         traced.start();
         let t0 = Instant::now();
-        let out = self.backend.solve(&traced, &zero, &mut self.sol);
+        let out = self.backend.solve(&traced, &self.zero, &mut self.sol);
         let time_s = t0.elapsed().as_secs_f64();
         let trace = traced.into_points();
         (self.judged(out, time_s), trace)
     }
 }
 
-/// The relative objective gap of the harness (one formula everywhere).
-pub fn gap(objective: f64, best: f64) -> f64 {
-    relative_gap(objective, best)
+/// The untimed first solve that builds the backend's workspace (see [`Stepper::with_problem`]).
+fn prepare_once(
+    prepared: &mut bool,
+    backend: &mut (dyn Backend + Send),
+    problem: &ActorProblem,
+    x0: &[f64],
+    sol: &mut [f64],
+) {
+    if !*prepared {
+        *prepared = true;
+        let _ = backend.prepare(problem, x0, sol);
+    }
 }

@@ -47,16 +47,6 @@ impl Status {
             Status::Error => "error",
         }
     }
-
-    /// Whether this is how `backend` is meant to end: convergence, or the one iteration of the
-    /// real-time iteration.
-    pub fn planned_end(self, backend: BackendKind) -> bool {
-        match self {
-            Status::Converged => true,
-            Status::IterationLimit => !backend.iterates_to_convergence(),
-            _ => false,
-        }
-    }
 }
 
 impl std::fmt::Display for Status {
