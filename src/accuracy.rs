@@ -219,6 +219,7 @@ mod tests {
             gradient_evals: 1,
             hessian_evals: 0,
             qp_solves: 0,
+            qp_reduced: 0,
         };
         ColdSolve {
             judged: Judged {

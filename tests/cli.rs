@@ -99,7 +99,10 @@ fn solve_prints_the_contract_keys() {
             let j = v["objective"].as_f64().unwrap();
             assert!(pg <= v["stationarity_tol"].as_f64().unwrap() * (1.0 + j.abs()));
         }
-        // a tolerance no point can meet: nothing is verified, whatever the backend claims
+        // a tolerance only an exactly stationary point meets (a vertex optimum, all actions on
+        // their bounds, as the active-set steps of sqp find): verified exactly when the
+        // harness's own measure is zero, whatever the backend claims
+        let exact = v["verification"]["projected_gradient"].as_f64().unwrap() == 0.0;
         let strict = ok_json(&mpcrl(&[
             "solve",
             "--problem",
@@ -111,7 +114,8 @@ fn solve_prints_the_contract_keys() {
             "--json",
         ]));
         assert_eq!(
-            strict["solves"]["verified"], 0,
+            strict["solves"]["verified"],
+            if exact { 1 } else { 0 },
             "{backend}: {}",
             strict["solves"]
         );

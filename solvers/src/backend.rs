@@ -172,6 +172,10 @@ pub struct SolveStats {
     pub hessian_evals: u64,
     /// QP subproblems solved (SQP only).
     pub qp_solves: u64,
+    /// Of those, the QPs solved on the free variables of a guessed active set, verified by the
+    /// QP's KKT conditions, without calling the QP solver (SQP only).
+    #[serde(default)]
+    pub qp_reduced: u64,
 }
 
 impl SolveStats {
@@ -185,6 +189,7 @@ impl SolveStats {
             gradient_evals: 0,
             hessian_evals: 0,
             qp_solves: 0,
+            qp_reduced: 0,
         }
     }
 }

@@ -11,7 +11,10 @@
 
 use std::cell::{Cell, RefCell};
 
-use argmin::core::{CostFunction, Error, Executor, Gradient, State, TerminationReason};
+use argmin::core::{
+    CostFunction, Error, Executor, Gradient, IterState, Problem, Solver, State, TerminationReason,
+    TerminationStatus, KV,
+};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
@@ -20,7 +23,7 @@ use crate::backend::{
     at_least_one, check_problem, clamp_into, finish, positive, Backend, BackendKind, FailReason,
     SolveStats, SolveStatus, SolverError,
 };
-use crate::nlp::Nlp;
+use crate::nlp::{projected_gradient_norm, Nlp};
 
 /// Settings of [`Lbfgs`]. Build with `LbfgsSettings::default()` and the validating `with_*` methods.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -37,6 +40,15 @@ pub struct LbfgsSettings {
     pub tol_cost: f64,
     /// Relative margin by which a start on a bound is pulled inside (default 1e-3).
     pub start_margin: f64,
+    /// Stop as soon as the iterate is stationary in the original variables,
+    /// ‖P(u − ∇f) − u‖∞ ≤ tol·(1 + |f|), the harness's own measure (default 1e-7, ten times
+    /// below the harness's tolerance). argmin's gradient test in `z` (`tol_grad`) stays as well;
+    /// near an active bound it needs `z`-gradients far below the stationarity it stands for.
+    pub tol_stationary: f64,
+    /// Scale each variable by the curvature of the objective along it at the start (the
+    /// problem's Hessian diagonal in `z`, floored at 1e-2 of the largest), so that L-BFGS starts
+    /// on unit curvatures; only when the problem has a Hessian (default true).
+    pub precondition: bool,
     /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
     pub stationarity_tol: f64,
 }
@@ -49,6 +61,8 @@ impl Default for LbfgsSettings {
             tol_grad: 1e-11,
             tol_cost: 0.0,
             start_margin: 1e-3,
+            tol_stationary: 1e-7,
+            precondition: true,
             stationarity_tol: 1e-6,
         }
     }
@@ -72,6 +86,7 @@ impl LbfgsSettings {
         at_least_one("memory", self.memory as u64)?;
         at_least_one("max_iter", self.max_iter)?;
         positive("tol_grad", self.tol_grad)?;
+        positive("tol_stationary", self.tol_stationary)?;
         positive("stationarity_tol", self.stationarity_tol)?;
         if !(self.tol_cost >= 0.0 && self.tol_cost.is_finite()) {
             return Err(SolverError::Settings {
@@ -125,6 +140,14 @@ impl Map {
             Map::Free => 1.0,
         }
     }
+    fn second_derivative(self, z: f64) -> f64 {
+        match self {
+            Map::Sine { r, .. } => -r * z.sin(),
+            Map::Lower(_) => 2.0,
+            Map::Upper(_) => -2.0,
+            Map::Free => 0.0,
+        }
+    }
     fn inverse(self, u: f64, margin: f64) -> f64 {
         match self {
             Map::Sine { c, r } if r > 0.0 => {
@@ -142,6 +165,8 @@ impl Map {
 struct Reparam<'a> {
     nlp: &'a dyn Nlp,
     maps: &'a [Map],
+    /// Diagonal scaling: argmin's variable is `w`, with `z = scale ⊙ w`.
+    scale: &'a [f64],
     u: RefCell<Vec<f64>>,
     g: RefCell<Vec<f64>>,
     best_u: RefCell<Vec<f64>>,
@@ -149,13 +174,38 @@ struct Reparam<'a> {
     cost_evals: Cell<u64>,
     grad_evals: Cell<u64>,
     non_finite: Cell<bool>,
+    /// The first iterate found stationary by [`Reparam::stationary_at`], if any.
+    stationary: RefCell<Option<Vec<f64>>>,
 }
 
 impl Reparam<'_> {
+    /// Whether the iterate `z` is stationary in the original variables within `tol`; the first
+    /// such point is kept (its buffer is allocated once, on the first hit).
+    fn stationary_at(&self, z: &[f64], tol: f64) -> bool {
+        self.map_into(z);
+        self.cost_evals.set(self.cost_evals.get() + 1);
+        self.grad_evals.set(self.grad_evals.get() + 1);
+        let u = self.u.borrow();
+        let mut g = self.g.borrow_mut();
+        let f = self.nlp.cost_gradient(&u, &mut g);
+        if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        let pg = projected_gradient_norm(&u, &g, self.nlp.lower(), self.nlp.upper());
+        if pg > tol * (1.0 + f.abs()) {
+            return false;
+        }
+        let mut kept = self.stationary.borrow_mut();
+        if kept.is_none() {
+            *kept = Some(u.clone());
+        }
+        true
+    }
+
     fn map_into(&self, z: &[f64]) {
         let mut u = self.u.borrow_mut();
-        for ((ui, &zi), m) in u.iter_mut().zip(z).zip(self.maps) {
-            *ui = m.forward(zi);
+        for (((ui, &wi), m), &si) in u.iter_mut().zip(z).zip(self.maps).zip(self.scale) {
+            *ui = m.forward(si * wi);
         }
         clamp_into(self.nlp, &mut u);
     }
@@ -202,9 +252,52 @@ impl Gradient for &Reparam<'_> {
         }
         Ok(z.iter()
             .zip(g.iter())
-            .zip(self.maps)
-            .map(|((&zi, &gi), m)| gi * m.derivative(zi))
+            .zip(self.maps.iter().zip(self.scale))
+            .map(|((&wi, &gi), (m, &si))| gi * m.derivative(si * wi) * si)
             .collect())
+    }
+}
+
+type LbfgsState = IterState<Vec<f64>, Vec<f64>, (), (), (), f64>;
+
+/// argmin's L-BFGS with one more stopping test, through argmin's own `Solver::terminate` hook:
+/// the harness's stationarity measure in the original variables ([`Reparam::stationary_at`]).
+/// Everything else is the wrapped solver's.
+struct StopWhenStationary<'p, 'n, S> {
+    inner: S,
+    problem: &'p Reparam<'n>,
+    tol: f64,
+}
+
+impl<O, S: Solver<O, LbfgsState>> Solver<O, LbfgsState> for StopWhenStationary<'_, '_, S> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn init(
+        &mut self,
+        problem: &mut Problem<O>,
+        state: LbfgsState,
+    ) -> Result<(LbfgsState, Option<KV>), Error> {
+        self.inner.init(problem, state)
+    }
+    fn next_iter(
+        &mut self,
+        problem: &mut Problem<O>,
+        state: LbfgsState,
+    ) -> Result<(LbfgsState, Option<KV>), Error> {
+        self.inner.next_iter(problem, state)
+    }
+    fn terminate(&mut self, state: &LbfgsState) -> TerminationStatus {
+        let own = self.inner.terminate(state);
+        if own.terminated() {
+            return own;
+        }
+        match state.get_param() {
+            Some(z) if self.problem.stationary_at(z, self.tol) => {
+                TerminationStatus::Terminated(TerminationReason::SolverConverged)
+            }
+            _ => TerminationStatus::NotTerminated,
+        }
     }
 }
 
@@ -212,6 +305,8 @@ impl Gradient for &Reparam<'_> {
 pub struct Lbfgs {
     settings: LbfgsSettings,
     maps: Vec<Map>,
+    scale: Vec<f64>,
+    hess: Vec<f64>,
     grad: Vec<f64>,
     time_limit: Option<std::time::Duration>,
 }
@@ -223,6 +318,8 @@ impl Lbfgs {
         Ok(Lbfgs {
             settings,
             maps: Vec::new(),
+            scale: Vec::new(),
+            hess: Vec::new(),
             grad: Vec::new(),
             time_limit: None,
         })
@@ -274,9 +371,38 @@ impl Backend for Lbfgs {
             .map(|(&u, m)| m.inverse(u, set.start_margin))
             .collect();
 
+        // diagonal scaling from the Hessian in z at the start: w = z / s with
+        // s = 1/√max(|∂²f/∂zᵢ²|, floor), so argmin's L-BFGS starts on unit curvatures
+        self.scale.clear();
+        self.scale.resize(n, 1.0);
+        if set.precondition && nlp.has_hessian() {
+            self.hess.resize(n * n, 0.0);
+            nlp.cost_gradient(&start, &mut self.grad);
+            if nlp.hessian(&start, &mut self.hess) {
+                let mut curv_max = 0.0_f64;
+                for i in 0..n {
+                    let (m, z) = (self.maps[i], z0[i]);
+                    let d = m.derivative(z);
+                    let c = (self.hess[i * n + i] * d * d + self.grad[i] * m.second_derivative(z))
+                        .abs();
+                    self.scale[i] = c;
+                    curv_max = curv_max.max(c);
+                }
+                let floor = (1e-2 * curv_max).max(1e-12);
+                if curv_max.is_finite() && curv_max > 0.0 {
+                    for v in self.scale.iter_mut() {
+                        *v = 1.0 / v.max(floor).sqrt();
+                    }
+                } else {
+                    self.scale.iter_mut().for_each(|v| *v = 1.0);
+                }
+            }
+        }
+        let z0: Vec<f64> = z0.iter().zip(&self.scale).map(|(z, s)| z / s).collect();
         let problem = Reparam {
             nlp,
             maps: &self.maps,
+            scale: &self.scale,
             u: RefCell::new(vec![0.0; n]),
             g: RefCell::new(vec![0.0; n]),
             best_u: RefCell::new(start.clone()),
@@ -284,6 +410,7 @@ impl Backend for Lbfgs {
             cost_evals: Cell::new(0),
             grad_evals: Cell::new(0),
             non_finite: Cell::new(false),
+            stationary: RefCell::new(None),
         };
         // the start itself is a candidate
         problem.u.borrow_mut().copy_from_slice(&start);
@@ -301,6 +428,11 @@ impl Backend for Lbfgs {
                 field: "tol_grad",
                 reason: e.to_string(),
             })?;
+        let solver = StopWhenStationary {
+            inner: solver,
+            problem: &problem,
+            tol: set.tol_stationary,
+        };
         let mut exec = Executor::new(&problem, solver)
             .configure(|state| state.param(z0).max_iters(set.max_iter))
             .timer(false);
@@ -337,7 +469,11 @@ impl Backend for Lbfgs {
         }
         stats.cost_evals = problem.cost_evals.get();
         stats.gradient_evals = problem.grad_evals.get();
-        x.copy_from_slice(&problem.best_u.borrow());
+        // the stationary iterate when the stopping test found one, else the best point evaluated
+        match problem.stationary.borrow().as_deref() {
+            Some(u) => x.copy_from_slice(u),
+            None => x.copy_from_slice(&problem.best_u.borrow()),
+        }
         clamp_into(nlp, x);
         let library_error = matches!(stats.status, SolveStatus::Failed(FailReason::Library(_)));
         finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);

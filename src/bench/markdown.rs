@@ -108,6 +108,7 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             }
         }
     }
+    s.push_str(&long_horizon(b, ipopt));
     if !b.cases.is_empty() {
         let _ = writeln!(
             s,
@@ -323,4 +324,198 @@ pub fn scaling_figure(b: &Bench, path: &Path) -> Result<(), String> {
         root.present().map_err(|e| e.to_string())?;
     }
     crate::io::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
+}
+
+/// One row of the long-horizon table: what, measured, required, met.
+fn lh_row(
+    s: &mut String,
+    what: &str,
+    measured: String,
+    value: f64,
+    at_least: Option<f64>,
+    at_most: Option<f64>,
+) {
+    use std::fmt::Write as _;
+    let (req, met) = match (at_least, at_most) {
+        (Some(x), _) => (format!("≥ {x}"), value >= x),
+        (_, Some(x)) => (format!("≤ {x}"), value <= x),
+        _ => ("–".into(), true),
+    };
+    let _ = writeln!(
+        s,
+        "| {what} | {measured} | {value:.2} | {req} | {} |",
+        if value.is_finite() {
+            if met {
+                "yes"
+            } else {
+                "no"
+            }
+        } else {
+            "–"
+        }
+    );
+}
+
+/// The targets at N = 12 (issue 10): ratios to IPOPT's cold solves and to PANOC (defaults and
+/// matched tolerance), and sqp-rti's closed-loop cost against sqp's.
+fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
+    use std::fmt::Write as _;
+    let lh = &b.long_horizon;
+    let mut s = String::new();
+    let warm = |k: BackendKind| {
+        b.targets
+            .iter()
+            .find(|t| t.backend == Some(k))
+            .map(|t| t.measured_s)
+    };
+    let n12: Vec<&CaseTiming> = b.cases.iter().filter(|c| c.horizon_steps == 12).collect();
+    let cold = |k: BackendKind| -> Option<f64> {
+        let t: Vec<f64> = n12
+            .iter()
+            .filter_map(|c| c.median_s.get(&k).copied())
+            .collect();
+        (!t.is_empty()).then(|| median(&t))
+    };
+    let ip: Option<(f64, Vec<(usize, f64)>)> = ipopt.and_then(|m| {
+        let per: Vec<(usize, f64)> = n12
+            .iter()
+            .filter_map(|c| m.get(&c.case).map(|t| (c.case, *t)))
+            .collect();
+        (!per.is_empty()).then(|| (median(&per.iter().map(|p| p.1).collect::<Vec<_>>()), per))
+    });
+    let _ = writeln!(
+        s,
+        "\nThe long horizon, N = 12 (medians; IPOPT's cold solves and PANOC measured in the same run; \"IPOPT cold\" is the median of IPOPT's N = 12 cases):\n"
+    );
+    let _ = writeln!(s, "| target | measured | ratio | required | met |");
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    if let Some((ipm, per)) = &ip {
+        let cold_ratio = |k: BackendKind| -> f64 {
+            let r: Vec<f64> = per
+                .iter()
+                .filter_map(|(case, t)| {
+                    n12.iter()
+                        .find(|c| c.case == *case)
+                        .and_then(|c| c.median_s.get(&k))
+                        .map(|m| t / m)
+                })
+                .collect();
+            if r.is_empty() {
+                f64::NAN
+            } else {
+                median(&r)
+            }
+        };
+        for (k, req) in [(BackendKind::Sqp, 8.0), (BackendKind::Lbfgs, 5.0)] {
+            if let Some(c) = cold(k) {
+                lh_row(
+                    &mut s,
+                    &format!("{k} cold vs IPOPT cold (median of per-case ratios)"),
+                    format!("{} vs {}", fmt_t(c), fmt_t(*ipm)),
+                    cold_ratio(k),
+                    Some(req),
+                    None,
+                );
+            }
+        }
+        for (k, req) in [
+            (BackendKind::Sqp, 20.0),
+            (BackendKind::SqpRti, 60.0),
+            (BackendKind::Lbfgs, 10.0),
+        ] {
+            if let Some(w) = warm(k) {
+                lh_row(
+                    &mut s,
+                    &format!("{k} warm step vs IPOPT cold"),
+                    format!("{} vs {}", fmt_t(w), fmt_t(*ipm)),
+                    ipm / w,
+                    Some(req),
+                    None,
+                );
+            }
+        }
+    }
+    if let (Some(w), Some(c)) = (warm(BackendKind::Lbfgs), cold(BackendKind::Lbfgs)) {
+        lh_row(
+            &mut s,
+            "lbfgs warm step / its own cold solve",
+            format!("{} vs {}", fmt_t(w), fmt_t(c)),
+            w / c,
+            None,
+            Some(1.0),
+        );
+    }
+    if let (Some(a), Some(r)) = (
+        lh.closed_loop.get(&BackendKind::Sqp),
+        lh.closed_loop.get(&BackendKind::SqpRti),
+    ) {
+        lh_row(
+            &mut s,
+            &format!(
+                "sqp-rti closed-loop cost / sqp's ({} MPC episodes of 20 s)",
+                a.costs.len()
+            ),
+            format!("{:.3} vs {:.3}", r.total_cost, a.total_cost),
+            r.total_cost / a.total_cost,
+            None,
+            Some(1.02),
+        );
+    }
+    let tol = lh.panoc_matched_tolerance;
+    for k in [BackendKind::Sqp, BackendKind::Lbfgs] {
+        if let (Some(c), Some(p)) = (cold(k), cold(BackendKind::Panoc)) {
+            lh_row(
+                &mut s,
+                &format!("{k} cold vs PANOC cold, PANOC's defaults"),
+                format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                p / c,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(c), Some(p), Some(t)) = (cold(k), lh.panoc_matched_cold_s, tol) {
+            lh_row(
+                &mut s,
+                &format!("{k} cold vs PANOC cold, PANOC at the matched tolerance {t:e}"),
+                format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                p / c,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(w), Some(p)) = (warm(k), warm(BackendKind::Panoc)) {
+            lh_row(
+                &mut s,
+                &format!("{k} warm vs PANOC warm, PANOC's defaults"),
+                format!("{} vs {}", fmt_t(w), fmt_t(p)),
+                p / w,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(w), Some(p), Some(t)) = (warm(k), lh.panoc_matched_warm_s, tol) {
+            lh_row(
+                &mut s,
+                &format!("{k} warm vs PANOC warm, PANOC at the matched tolerance {t:e}"),
+                format!("{} vs {}", fmt_t(w), fmt_t(p)),
+                p / w,
+                Some(1.0),
+                None,
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nPANOC's matched tolerance is the loosest of {:?} at which the harness verifies every cold N = 12 oracle solve (relative stationarity {:e}); its verdicts there: cold {}, warm {}. Closed-loop episodes: {}.",
+        lh.panoc_tolerances,
+        b.stationarity_tol,
+        lh.panoc_matched_cold_solves.as_ref().map_or("–".into(), fmt_verified),
+        lh.panoc_matched_warm_solves.as_ref().map_or("–".into(), fmt_verified),
+        lh.closed_loop
+            .iter()
+            .map(|(k, c)| format!("{k} costs {:?}, median step {}, {}", c.costs.iter().map(|x| (x * 1e3).round() / 1e3).collect::<Vec<_>>(), fmt_t(c.latency_p50_s), fmt_verified(&c.solves)))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    s
 }

@@ -7,7 +7,10 @@
 //! - one TD critic update (M = 10, 15 features);
 //! - cold solves from zero of the oracle cases (../shared/oracle/cases.json), per case and backend;
 //! - growth with the horizon: N = 2 … 48, the replay's median latency and cost+gradient time,
-//!   with the exponent of a least-squares fit latency ∝ N^p.
+//!   with the exponent of a least-squares fit latency ∝ N^p;
+//! - the long horizon (N = 12): PANOC at its defaults and at a tolerance matched to the harness's
+//!   verification (the loosest of a grid at which every cold oracle solve is verified), cold and
+//!   warm, and closed-loop MPC episodes per SQP variant (sqp-rti's cost against sqp's).
 
 mod markdown;
 
@@ -16,7 +19,7 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
 
-use mpcrl_solvers::{BackendKind, Nlp};
+use mpcrl_solvers::{BackendKind, BackendSettings, Nlp, PanocSettings};
 use serde::{Deserialize, Serialize};
 
 pub use markdown::{markdown, scaling_figure};
@@ -106,6 +109,118 @@ pub struct Bench {
     pub scaling: Vec<ScalingPoint>,
     /// Fitted exponent p of latency ∝ N^p per backend, and for cost+gradient.
     pub exponents: BTreeMap<String, f64>,
+    /// The long horizon: PANOC at a matched tolerance, closed-loop costs.
+    pub long_horizon: LongHorizon,
+}
+
+/// PANOC at a tolerance matched to the harness's verification, and closed-loop episodes, at
+/// N = 12.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LongHorizon {
+    /// PANOC tolerances tried, loosest first.
+    pub panoc_tolerances: Vec<f64>,
+    /// The loosest of them at which every cold N = 12 oracle solve is verified (None without
+    /// the oracle cases, or when none is).
+    pub panoc_matched_tolerance: Option<f64>,
+    /// PANOC at the matched tolerance: median over the N = 12 oracle cases of the per-case
+    /// median cold solve [s].
+    pub panoc_matched_cold_s: Option<f64>,
+    /// The harness's verdict on those cold solves.
+    pub panoc_matched_cold_solves: Option<SolveCounts>,
+    /// PANOC at the matched tolerance: median warm-started step over the replayed states [s].
+    pub panoc_matched_warm_s: Option<f64>,
+    /// The harness's verdict on those warm solves.
+    pub panoc_matched_warm_solves: Option<SolveCounts>,
+    /// Closed-loop MPC episodes (N = 12, δ = h = 0.1 s, 20 s, model plant) from the paper
+    /// protocol's four starts, per backend.
+    pub closed_loop: BTreeMap<BackendKind, ClosedLoop>,
+}
+
+/// Closed-loop episodes of one backend.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoop {
+    /// Accumulated cost per start.
+    pub costs: Vec<f64>,
+    /// Their sum.
+    pub total_cost: f64,
+    /// Median step latency over all episodes [s].
+    pub latency_p50_s: f64,
+    /// Claimed statuses and verdicts over all steps.
+    pub solves: SolveCounts,
+}
+
+/// The starts of the closed-loop episodes (those of `experiments/paper.toml`).
+pub const CLOSED_LOOP_STARTS: [[f64; 3]; 4] = [
+    [-2.0, -2.0, 0.0],
+    [2.0, -2.0, std::f64::consts::FRAC_PI_2],
+    [-2.0, 2.0, -std::f64::consts::FRAC_PI_2],
+    [2.0, 2.0, std::f64::consts::PI],
+];
+
+/// PANOC's tolerance grid for the matched comparison, loosest first.
+pub const PANOC_TOLERANCES: [f64; 6] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8];
+
+fn closed_loop(kind: BackendKind) -> Result<ClosedLoop, HarnessError> {
+    let mut costs = Vec::new();
+    let mut times = Vec::new();
+    let mut solves = SolveCounts::default();
+    for start in CLOSED_LOOP_STARTS {
+        let raw = crate::episode::RawEpisode {
+            controller: Some(Controller::Mpc),
+            backend: Some(kind),
+            horizon_steps: Some(12.0),
+            start: Some(start.to_vec()),
+            duration: Some(20.0),
+            ..Default::default()
+        };
+        let cfg = raw.validate("bench closed loop")?;
+        let r = crate::episode::run(&cfg)?;
+        costs.push(r.accumulated_cost);
+        times.extend(r.records.iter().map(|s| s.solve_time_s));
+        solves.merge(&r.solves);
+    }
+    Ok(ClosedLoop {
+        total_cost: costs.iter().sum(),
+        costs,
+        latency_p50_s: median(&times),
+        solves,
+    })
+}
+
+fn panoc_with(tolerance: f64) -> StepperOptions {
+    StepperOptions {
+        settings: BackendSettings::Panoc(PanocSettings {
+            tolerance,
+            ..PanocSettings::default()
+        }),
+        ..StepperOptions::defaults(BackendKind::Panoc)
+    }
+}
+
+/// PANOC's cold solves of the N = 12 oracle cases at `tolerance`: per-case medians over
+/// `repeat` solves, and the verdicts of the last solve of each case.
+fn panoc_cold(
+    cases: &[(ProblemFile, f64)],
+    tolerance: f64,
+    repeat: usize,
+) -> Result<(Vec<f64>, SolveCounts), HarnessError> {
+    let mut medians = Vec::new();
+    let mut counts = SolveCounts::default();
+    for (file, _) in cases.iter().filter(|c| c.0.spec.horizon_steps == 12) {
+        let state = file.problem().state();
+        let mut st = Stepper::with_problem(file.problem(), &panoc_with(tolerance))?;
+        let x0 = vec![0.0; st.problem().dim()];
+        let mut times = Vec::with_capacity(repeat);
+        let mut last = None;
+        for _ in 0..repeat {
+            let j = st.solve_from(state, &x0);
+            times.push(j.time_s);
+            last = Some(j);
+        }
+        counts.add(&last.expect("repeat ≥ 1"));
+        medians.push(median(&times));
+    }
+    Ok((medians, counts))
 }
 
 /// The actor problem every benchmark uses (paper limits, rcognita's weights, the oracle's critic
@@ -175,13 +290,13 @@ fn cost_gradient_time(controller: Controller, n: usize) -> f64 {
     })
 }
 
-fn replay_latency(
+fn replay_config(
     backends: &[BackendKind],
     n: usize,
     max_steps: Option<usize>,
     cold_every: usize,
-) -> Result<replay::ReplayResult, HarnessError> {
-    let cfg = ReplayConfig {
+) -> ReplayConfig {
+    ReplayConfig {
         controller: Controller::Mpc,
         backends: backends.to_vec(),
         horizon_steps: n,
@@ -198,7 +313,16 @@ fn replay_latency(
         tol: DEFAULT_STATIONARITY_TOL,
         cold_every,
         faults: None,
-    };
+    }
+}
+
+fn replay_latency(
+    backends: &[BackendKind],
+    n: usize,
+    max_steps: Option<usize>,
+    cold_every: usize,
+) -> Result<replay::ReplayResult, HarnessError> {
+    let cfg = replay_config(backends, n, max_steps, cold_every);
     replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)
 }
 
@@ -233,6 +357,20 @@ struct Case {
 #[derive(Deserialize)]
 struct Cases {
     cases: Vec<Case>,
+}
+
+fn load_cases(path: &Path) -> Result<Vec<(ProblemFile, f64)>, HarnessError> {
+    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let all: Cases = parse_json(&path.display().to_string(), &text)?;
+    let mut out = Vec::with_capacity(all.cases.len());
+    for (i, c) in all.cases.into_iter().enumerate() {
+        let file = ProblemFile::validate(&format!("{} case {i}", path.display()), c.problem)?;
+        out.push((file, c.best_objective));
+    }
+    Ok(out)
 }
 
 /// Cold solves of the oracle cases: timing rows, verdicts, and the comparison at equal accuracy
@@ -389,6 +527,40 @@ pub fn run(
         t,
     ));
 
+    let mut long_horizon = LongHorizon {
+        panoc_tolerances: PANOC_TOLERANCES.to_vec(),
+        panoc_matched_tolerance: None,
+        panoc_matched_cold_s: None,
+        panoc_matched_cold_solves: None,
+        panoc_matched_warm_s: None,
+        panoc_matched_warm_solves: None,
+        closed_loop: BTreeMap::new(),
+    };
+    if let Some(path) = cases {
+        let all = load_cases(path)?;
+        for tol in PANOC_TOLERANCES {
+            let (_, counts) = panoc_cold(&all, tol, 1)?;
+            if counts.solves > 0 && counts.verified == counts.solves {
+                long_horizon.panoc_matched_tolerance = Some(tol);
+                break;
+            }
+        }
+        if let Some(tol) = long_horizon.panoc_matched_tolerance {
+            let (medians, counts) = panoc_cold(&all, tol, repeat)?;
+            long_horizon.panoc_matched_cold_s = Some(median(&medians));
+            long_horizon.panoc_matched_cold_solves = Some(counts);
+            let mut cfg = replay_config(&[BackendKind::Panoc], 12, None, 0);
+            cfg.settings = vec![panoc_with(tol).settings];
+            let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
+            let s = &r.summary[&BackendKind::Panoc];
+            long_horizon.panoc_matched_warm_s = Some(s.latency_s.p50);
+            long_horizon.panoc_matched_warm_solves = Some(s.solves.clone());
+        }
+    }
+    for k in [BackendKind::Sqp, BackendKind::SqpRti] {
+        long_horizon.closed_loop.insert(k, closed_loop(k)?);
+    }
+
     let mut accuracy = Vec::new();
     let (case_rows, case_solves, cases_file) = match cases {
         Some(path) => {
@@ -460,6 +632,7 @@ pub fn run(
         accuracy,
         scaling,
         exponents,
+        long_horizon,
     })
 }
 

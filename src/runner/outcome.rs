@@ -207,6 +207,7 @@ mod tests {
                 gradient_evals: 1,
                 hessian_evals: 0,
                 qp_solves: 1,
+                qp_reduced: 0,
             }),
             check: Some(Verification {
                 finite: true,

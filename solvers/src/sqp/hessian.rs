@@ -1,16 +1,53 @@
 //! The Hessian model: regularisation of the exact Hessian and the damped BFGS update.
 
-use nalgebra::DMatrix;
+use super::dense::cholesky;
+
+/// Buffers of [`regularise`], sized once per dimension.
+pub(super) struct Regularisation {
+    block: Vec<f64>,
+    test: Vec<f64>,
+    active: Vec<usize>,
+    /// The last nonzero shift of this solve (IPOPT's δ_w^last); 0 before the first.
+    pub(super) last_shift: f64,
+}
+
+impl Regularisation {
+    pub(super) fn new(n: usize) -> Self {
+        Regularisation {
+            block: vec![0.0; n * n],
+            test: vec![0.0; n * n],
+            active: Vec::with_capacity(n),
+            last_shift: 0.0,
+        }
+    }
+}
+
+/// Whether variable `i` is held at a bound by the gradient (at the bound, gradient pointing out).
+pub(super) fn held_at_bound(x: f64, g: f64, lo: f64, hi: f64) -> Option<bool> {
+    let eps = 1e-9 * (hi - lo).max(1.0);
+    if x <= lo + eps && g > 0.0 {
+        Some(false)
+    } else if x >= hi - eps && g < 0.0 {
+        Some(true)
+    } else {
+        None
+    }
+}
 
 /// Builds a positive-definite model of the symmetric row-major Hessian `h` at `x` into `out`.
 ///
 /// Variables held at a bound by the gradient (the active set) get a diagonal row of their own,
-/// `max(|hᵢᵢ|, δ)`; the block of the other (free) variables is shifted by a multiple of the
-/// identity until its smallest eigenvalue is δ (IPOPT's inertia correction; replacing λ by
+/// `max(|hᵢᵢ|, δ)`; the block of the other (free) variables is shifted by a multiple σ of the
+/// identity until its smallest eigenvalue is at least δ, δ being `rel_floor` times the block's
+/// Frobenius norm (at least 1). σ follows IPOPT's inertia correction (Wächter & Biegler 2006,
+/// Algorithm IC): no shift when `H − δI` has a Cholesky factor; otherwise trial shifts from a
+/// third of the last one (or 1e-4 of the norm at first), grown ×8 (×100 at first) until the
+/// factorisation succeeds, capped at twice the norm, which always suffices, then narrowed by
+/// four geometric bisections toward the least shift that factors. Replacing λ by
 /// max(|λ|, δ) instead ended in worse local optima more often, see mpcrl's
-/// `examples/local_optima.rs`). Regularising the whole matrix instead would let curvature along active
-/// directions distort the Newton step of the free ones. δ is `rel_floor` times the largest |λ|
-/// (at least 1). `free` is scratch of length n. Returns `false` on a non-finite Hessian.
+/// `examples/local_optima.rs`. Regularising the whole matrix instead would let curvature along
+/// active directions distort the Newton step of the free ones. `free` is scratch of capacity n.
+/// Returns `false` on a non-finite Hessian. Allocates nothing.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn regularise(
     n: usize,
@@ -20,64 +57,93 @@ pub(super) fn regularise(
     (lo, hi): (&[f64], &[f64]),
     rel_floor: f64,
     free: &mut Vec<usize>,
+    reg: &mut Regularisation,
     out: &mut [f64],
 ) -> bool {
     if h.iter().any(|v| !v.is_finite()) {
         return false;
     }
     free.clear();
+    reg.active.clear();
     out.iter_mut().for_each(|v| *v = 0.0);
-    let mut active_diag = Vec::new();
     for i in 0..n {
-        let eps = 1e-9 * (hi[i] - lo[i]).max(1.0);
-        let active = (x[i] <= lo[i] + eps && g[i] > 0.0) || (x[i] >= hi[i] - eps && g[i] < 0.0);
-        if active {
-            active_diag.push(i);
-        } else {
-            free.push(i);
+        match held_at_bound(x[i], g[i], lo[i], hi[i]) {
+            Some(_) => reg.active.push(i),
+            None => free.push(i),
         }
     }
     let nf = free.len();
     let mut scale = 1.0_f64;
     if nf > 0 {
-        let m = DMatrix::from_fn(nf, nf, |a, b| {
-            let (i, j) = (free[a], free[b]);
-            0.5 * (h[i * n + j] + h[j * n + i])
-        });
-        // δ relative to the Frobenius norm (an upper bound on max |λ|, at least 1)
-        scale = m.iter().map(|v| v * v).sum::<f64>().sqrt().max(1.0);
-        let floor = rel_floor * scale;
-        // inertia correction as in IPOPT: add σI, σ the least shift that makes λ_min ≥ δ. A
-        // Cholesky factorisation of H − δI tells cheaply that no shift is needed; only otherwise
-        // are the eigenvalues computed.
-        let mut test = m.clone();
+        let block = &mut reg.block[..nf * nf];
         for a in 0..nf {
-            test[(a, a)] -= floor;
+            for b in 0..nf {
+                let (i, j) = (free[a], free[b]);
+                block[a * nf + b] = 0.5 * (h[i * n + j] + h[j * n + i]);
+            }
         }
-        let shift = if test.cholesky().is_some() {
+        // δ relative to the Frobenius norm (an upper bound on max |λ|, at least 1)
+        scale = block.iter().map(|v| v * v).sum::<f64>().sqrt().max(1.0);
+        let floor = rel_floor * scale;
+        let test = &mut reg.test[..nf * nf];
+        // H + (σ − δ)I positive definite ⇔ λ_min(H + σI) > δ
+        let mut factors = |sigma: f64| {
+            test.copy_from_slice(block);
+            for a in 0..nf {
+                test[a * nf + a] += sigma - floor;
+            }
+            cholesky(nf, test)
+        };
+        let shift = if factors(0.0) {
             0.0
         } else {
-            let lmin = m
-                .symmetric_eigenvalues()
-                .iter()
-                .fold(f64::INFINITY, |a, l| a.min(*l));
-            if lmin < floor {
-                floor - lmin
+            let cap = 2.0 * scale + floor;
+            let (mut sigma, grow) = if reg.last_shift > 0.0 {
+                ((reg.last_shift / 3.0).max(floor), 8.0)
             } else {
-                0.0
+                ((1e-4 * scale).max(floor), 100.0)
+            };
+            let mut below = None;
+            loop {
+                if sigma >= cap {
+                    sigma = cap;
+                    if !factors(sigma) {
+                        return false;
+                    }
+                    break;
+                }
+                if factors(sigma) {
+                    break;
+                }
+                below = Some(sigma);
+                sigma *= grow;
             }
+            // a growth step overshoots by up to its factor: four geometric bisections between
+            // the last failed and the first successful shift bring that to its 16-th root
+            if let Some(mut lo_s) = below {
+                for _ in 0..4 {
+                    let mid = (lo_s * sigma).sqrt();
+                    if factors(mid) {
+                        sigma = mid;
+                    } else {
+                        lo_s = mid;
+                    }
+                }
+            }
+            reg.last_shift = sigma;
+            sigma
         };
         for a in 0..nf {
             for b in 0..=a {
                 let (i, j) = (free[a], free[b]);
-                let v = m[(a, b)] + if a == b { shift } else { 0.0 };
+                let v = block[a * nf + b] + if a == b { shift } else { 0.0 };
                 out[i * n + j] = v;
                 out[j * n + i] = v;
             }
         }
     }
     let floor = rel_floor * scale;
-    for &i in &active_diag {
+    for &i in &reg.active {
         out[i * n + i] = h[i * n + i].abs().max(floor);
     }
     true
@@ -109,5 +175,47 @@ pub(super) fn damped_bfgs(n: usize, b: &mut [f64], s: &[f64], y: &mut [f64], bs:
         for j in 0..n {
             b[i * n + j] += -bs[i] * bs[j] / sbs + y[i] * y[j] / r_s;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An indefinite free block gets a shift that makes it positive definite with λ_min ≥ δ,
+    /// and within the bisected growth factor (100^(1/16) < 1.34) of the least such shift; the active variable
+    /// keeps its own diagonal.
+    #[test]
+    fn indefinite_block_is_shifted_within_the_growth_factor() {
+        // h = [[1, 2, 0], [2, 1, 0], [0, 0, −5]]: free block eigenvalues 3 and −1; variable 2 is
+        // at its lower bound with a positive gradient (active)
+        let h = [1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, -5.0];
+        let x = [0.0, 0.0, -1.0];
+        let g = [0.1, -0.1, 1.0];
+        let (lo, hi) = ([-1.0; 3], [1.0; 3]);
+        let mut free = Vec::with_capacity(3);
+        let mut reg = Regularisation::new(3);
+        let mut out = [0.0; 9];
+        let floor_rel = 1e-8;
+        assert!(regularise(
+            3,
+            &h,
+            &x,
+            &g,
+            (&lo, &hi),
+            floor_rel,
+            &mut free,
+            &mut reg,
+            &mut out
+        ));
+        assert_eq!(free, vec![0, 1]);
+        let shift = out[0] - 1.0;
+        // least shift: 1 + δ, with δ = 1e-8·‖[[1,2],[2,1]]‖_F = 1e-8·√10
+        let least = 1.0 + floor_rel * 10f64.sqrt();
+        assert!(shift >= least && shift <= 1.34 * least, "shift {shift}");
+        assert_eq!(out[1], 2.0);
+        assert_eq!(out[4], 1.0 + shift);
+        assert_eq!(out[8], 5.0);
+        assert_eq!(out[2], 0.0);
     }
 }

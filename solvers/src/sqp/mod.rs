@@ -12,6 +12,14 @@
 //! every trial point `x + αd` is a convex combination of two feasible points, so iterates stay
 //! within the bounds (they are clamped as well, against round-off in the QP solution).
 //!
+//! Each QP is first tried on the free variables of a guessed active set (the previous QP's set;
+//! at the first iteration the set read off the start: bounds the gradient presses against): one
+//! Cholesky factorisation of the free block, accepted only when the step is feasible and the
+//! multipliers of the held bounds have the right signs, which makes it the QP's exact optimum.
+//! A failed check updates the guess (primal–dual active-set rule) up to `active_set_tries`
+//! guesses; Clarabel solves the QP when none passes (`active_set_tries = 0` leaves every QP to
+//! Clarabel).
+//!
 //! The Hessian model is either the problem's exact Hessian made positive definite (active
 //! variables on their own diagonal, the free block shifted until its smallest eigenvalue is δ,
 //! δ relative to the largest |λ|), or a damped (Powell) BFGS update. The QP
@@ -19,8 +27,10 @@
 //! QP of a given dimension Clarabel's solver is reused through `update_P`, `update_q` and
 //! `update_b` instead of being rebuilt.
 
+mod dense;
 mod hessian;
 mod qp;
+mod reduced;
 mod solve;
 
 use serde::{Deserialize, Serialize};
@@ -61,6 +71,10 @@ pub struct SqpSettings {
     pub qp_tol: f64,
     /// Clarabel's iteration limit per QP (default 100).
     pub qp_max_iter: u32,
+    /// Active-set guesses tried per QP (primal–dual active-set updates, each one Cholesky
+    /// factorisation of the free block, accepted only when it passes the QP's KKT check) before
+    /// Clarabel is called (default 16; 0: Clarabel solves every QP).
+    pub active_set_tries: u32,
 }
 
 impl Default for SqpSettings {
@@ -75,6 +89,7 @@ impl Default for SqpSettings {
             stationarity_tol: 1e-6,
             qp_tol: 1e-10,
             qp_max_iter: 100,
+            active_set_tries: 16,
         }
     }
 }

@@ -2,8 +2,9 @@
 
 use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
-use super::hessian::{damped_bfgs, regularise};
+use super::hessian::{damped_bfgs, held_at_bound, regularise, Regularisation};
 use super::qp::{box_rows, clarabel_settings, dense_upper_csc, pack_upper};
+use super::reduced::{active_set_qp, ReducedWorkspace, Side};
 use super::{HessianMode, Sqp};
 use crate::backend::{
     check_problem, clamp_into, finish_at, Backend, BackendKind, FailReason, SolveStats,
@@ -27,6 +28,13 @@ pub(super) struct Workspace {
     y: Vec<f64>,
     bs: Vec<f64>,
     free: Vec<usize>,
+    reg: Regularisation,
+    reduced: ReducedWorkspace,
+    /// The QP's step bounds `lower − x`, `upper − x`.
+    dl: Vec<f64>,
+    du: Vec<f64>,
+    /// The active-set guess for the next QP: the last QP's set.
+    guess: Vec<Side>,
     /// Settings last given to the QP solver: (refinement, time limit set).
     applied: (bool, Option<()>),
 }
@@ -48,6 +56,11 @@ impl Workspace {
             y: vec![0.0; n],
             bs: vec![0.0; n],
             free: Vec::with_capacity(n),
+            reg: Regularisation::new(n),
+            reduced: ReducedWorkspace::new(n),
+            dl: vec![0.0; n],
+            du: vec![0.0; n],
+            guess: vec![Side::Free; n],
             applied: (false, None),
         }
     }
@@ -108,6 +121,8 @@ impl Backend for Sqp {
         let started = std::time::Instant::now();
         let limit = self.time_limit;
         let mut sticky_refine = false;
+        let mut first = true;
+        ws.reg.last_shift = 0.0;
         for _ in 0..set.max_iter {
             // the iterate is feasible and the best so far (each step decreases f)
             if limit.is_some_and(|l| started.elapsed() >= l) {
@@ -143,79 +158,53 @@ impl Backend for Sqp {
                     (lo, hi),
                     set.min_curvature,
                     &mut ws.free,
+                    &mut ws.reg,
                     &mut ws.model,
                 ) {
                     stats.status = SolveStatus::Failed(FailReason::NonFinite);
                     break;
                 }
             }
-            pack_upper(n, &ws.model, &mut ws.p_upper);
             for i in 0..n {
-                ws.b[i] = hi[i] - x[i];
-                ws.b[n + i] = x[i] - lo[i];
+                ws.du[i] = hi[i] - x[i];
+                ws.dl[i] = lo[i] - x[i];
             }
-            // the QP: build once per dimension, then update in place
-            let reused = match ws.qp.as_mut() {
-                Some(qp) => {
-                    qp.update_P(&ws.p_upper).is_ok()
-                        && qp.update_q(&ws.g).is_ok()
-                        && qp.update_b(&ws.b).is_ok()
+            // the QP: by active-set updates from the last QP's set (the set read off the iterate
+            // at first) when one passes the QP's optimality check, otherwise by Clarabel
+            let mut reduced = false;
+            if set.active_set_tries > 0 {
+                if first {
+                    read_active_set(x, &ws.g, lo, hi, &mut ws.guess);
                 }
-                None => false,
-            };
-            if !reused {
-                let p = dense_upper_csc(n, ws.p_upper.clone());
-                let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
-                match DefaultSolver::new(
-                    &p,
+                reduced = active_set_qp(
+                    &ws.model,
                     &ws.g,
-                    &box_rows(n),
-                    &ws.b,
-                    &cones,
-                    clarabel_settings(set, refine, None),
-                ) {
-                    Ok(qp) => {
-                        ws.qp = Some(qp);
-                        ws.applied = (refine, None);
-                    }
-                    Err(e) => {
-                        stats.status = SolveStatus::Failed(FailReason::QpSolver(e.to_string()));
+                    (&ws.dl, &ws.du),
+                    &mut ws.guess,
+                    set.active_set_tries,
+                    &mut ws.reduced,
+                    &mut ws.d,
+                );
+            }
+            first = false;
+            stats.qp_solves += 1;
+            let mut qs = SolverStatus::Solved;
+            if reduced {
+                stats.qp_reduced += 1;
+            } else {
+                let left =
+                    limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
+                match ws.clarabel_step(set, refine, left) {
+                    Ok(status) => qs = status,
+                    Err(status) => {
+                        stats.status = status;
                         break;
                     }
                 }
             }
-            let qp = ws.qp.as_mut().expect("QP solver just built");
-            let left = limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
-            if left.is_some() || ws.applied != (refine, None) {
-                if qp
-                    .update_settings(clarabel_settings(set, refine, left))
-                    .is_err()
-                {
-                    stats.status =
-                        SolveStatus::Failed(FailReason::QpSolver("settings not accepted".into()));
-                    break;
-                }
-                ws.applied = (refine, left.map(|_| ()));
-            }
-            qp.solve();
-            stats.qp_solves += 1;
-            let qs = qp.solution.status;
-            if qs == SolverStatus::MaxTime {
-                stats.status = SolveStatus::Deadline;
-                break;
-            }
-            if !matches!(
-                qs,
-                SolverStatus::Solved
-                    | SolverStatus::AlmostSolved
-                    | SolverStatus::InsufficientProgress
-            ) {
-                stats.status = SolveStatus::Failed(FailReason::QpSolver(format!("{qs:?}")));
-                break;
-            }
             let mut slope = 0.0;
             for i in 0..n {
-                let di = (x[i] + qp.solution.x[i]).clamp(lo[i], hi[i]) - x[i];
+                let di = (x[i] + ws.d[i]).clamp(lo[i], hi[i]) - x[i];
                 ws.d[i] = di;
                 slope += ws.g[i] * di;
             }
@@ -282,5 +271,100 @@ impl Backend for Sqp {
         }
         finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
         Ok(stats)
+    }
+}
+
+/// The active set read off an iterate: variables held at a bound by the gradient.
+fn read_active_set(x: &[f64], g: &[f64], lo: &[f64], hi: &[f64], out: &mut [Side]) {
+    for i in 0..x.len() {
+        out[i] = match held_at_bound(x[i], g[i], lo[i], hi[i]) {
+            Some(false) => Side::Lower,
+            Some(true) => Side::Upper,
+            None => Side::Free,
+        };
+    }
+}
+
+impl Workspace {
+    /// Solves the QP at the current model, gradient and step bounds with Clarabel, writing its
+    /// step into `d` and the active set it found into `guess`. Returns Clarabel's status, or the
+    /// SQP's status when the QP could not be used.
+    fn clarabel_step(
+        &mut self,
+        set: &super::SqpSettings,
+        refine: bool,
+        left: Option<f64>,
+    ) -> Result<SolverStatus, SolveStatus> {
+        let n = self.n;
+        pack_upper(n, &self.model, &mut self.p_upper);
+        for i in 0..n {
+            self.b[i] = self.du[i];
+            self.b[n + i] = -self.dl[i];
+        }
+        // build once per dimension, then update in place
+        let reused = match self.qp.as_mut() {
+            Some(qp) => {
+                qp.update_P(&self.p_upper).is_ok()
+                    && qp.update_q(&self.g).is_ok()
+                    && qp.update_b(&self.b).is_ok()
+            }
+            None => false,
+        };
+        if !reused {
+            let p = dense_upper_csc(n, self.p_upper.clone());
+            let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
+            match DefaultSolver::new(
+                &p,
+                &self.g,
+                &box_rows(n),
+                &self.b,
+                &cones,
+                clarabel_settings(set, refine, None),
+            ) {
+                Ok(qp) => {
+                    self.qp = Some(qp);
+                    self.applied = (refine, None);
+                }
+                Err(e) => {
+                    return Err(SolveStatus::Failed(FailReason::QpSolver(e.to_string())));
+                }
+            }
+        }
+        let qp = self.qp.as_mut().expect("QP solver just built");
+        if left.is_some() || self.applied != (refine, None) {
+            if qp
+                .update_settings(clarabel_settings(set, refine, left))
+                .is_err()
+            {
+                return Err(SolveStatus::Failed(FailReason::QpSolver(
+                    "settings not accepted".into(),
+                )));
+            }
+            self.applied = (refine, left.map(|_| ()));
+        }
+        qp.solve();
+        let qs = qp.solution.status;
+        if qs == SolverStatus::MaxTime {
+            return Err(SolveStatus::Deadline);
+        }
+        if !matches!(
+            qs,
+            SolverStatus::Solved | SolverStatus::AlmostSolved | SolverStatus::InsufficientProgress
+        ) {
+            return Err(SolveStatus::Failed(FailReason::QpSolver(format!("{qs:?}"))));
+        }
+        let sol = &qp.solution;
+        for i in 0..n {
+            self.d[i] = sol.x[i];
+            // a bound is active where its dual exceeds its slack
+            self.guess[i] = if sol.z[i] > sol.s[i] {
+                Side::Upper
+            } else if sol.z[n + i] > sol.s[n + i] {
+                Side::Lower
+            } else {
+                Side::Free
+            };
+        }
+        Ok(qs)
     }
 }
