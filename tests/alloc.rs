@@ -12,16 +12,28 @@ struct Counting;
 
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations are counted (only the test thread measuring; the test
+    /// harness's own threads allocate while reporting).
+    static COUNTED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.with(|c| c.get()) {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -29,8 +41,13 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The counter is global: the tests of this file take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn cost_gradient_and_hessian_do_not_allocate() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    COUNTED.with(|c| c.set(true));
     for controller in Controller::ALL {
         for n in [1, 2, 12, 48] {
             let spec = ActorSpec {
@@ -65,6 +82,57 @@ fn cost_gradient_and_hessian_do_not_allocate() {
                 "{controller} N={n}: {} allocations",
                 after - before
             );
+        }
+    }
+}
+
+/// Whole solves: after the first solve (which sizes the workspaces), the warm-started closed-loop
+/// steps of sqp and sqp-rti allocate nothing, including the harness's verification (with or
+/// without Clarabel QPs). PANOC's steps make one allocation each, inside the call into OpEn
+/// (mpcrl's side keeps its bounds and start buffers): at most one per step is asserted.
+/// argmin's L-BFGS and Nelder–Mead allocate inside argmin on every iteration (its parameter
+/// vectors are owned values); their counts are printed, not asserted.
+#[test]
+fn whole_solves_do_not_allocate_after_the_first() {
+    use mpcrl::runner::{Stepper, StepperOptions};
+    use mpcrl::solvers::BackendKind;
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    COUNTED.with(|c| c.set(true));
+    for kind in [
+        BackendKind::Sqp,
+        BackendKind::SqpRti,
+        BackendKind::Panoc,
+        BackendKind::Lbfgs,
+        BackendKind::NelderMead,
+    ] {
+        let spec = ActorSpec {
+            controller: Controller::Mpc,
+            horizon_steps: 12,
+            pred_step: 0.1,
+            weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+            gamma: 1.0,
+            limits: Profile::Paper.limits(),
+            critic: None,
+        };
+        let mut st = Stepper::new(spec, &StepperOptions::defaults(kind)).unwrap();
+        let mut s = [-2.0, -2.0, 0.3];
+        let step = |st: &mut Stepper, s: &mut [f64; 3]| {
+            let r = st.step(*s);
+            assert!(r.judged.usable(), "{kind}: {:?}", r.judged.outcome);
+            *s = mpcrl::model::euler_step(*s, r.action, 0.1);
+        };
+        step(&mut st, &mut s);
+        let before = ALLOCS.load(Ordering::SeqCst);
+        for _ in 0..30 {
+            step(&mut st, &mut s);
+        }
+        let n = ALLOCS.load(Ordering::SeqCst) - before;
+        match kind {
+            BackendKind::Lbfgs | BackendKind::NelderMead => {
+                eprintln!("{kind}: {n} allocations in 30 warm steps (inside argmin)")
+            }
+            BackendKind::Panoc => assert!(n <= 30, "{kind}: {n} allocations in 30 warm steps"),
+            _ => assert_eq!(n, 0, "{kind}: {n} allocations in 30 warm steps"),
         }
     }
 }

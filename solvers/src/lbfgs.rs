@@ -4,7 +4,12 @@
 //! `u = c + r·sin(z)` with `c = (lower + upper)/2`, `r = (upper − lower)/2`, so every `z` maps
 //! into the box and an active bound is an ordinary, non-degenerate minimum in `z`
 //! (`z = ±π/2`). A `tanh` map, tried before, reports convergence far from the optimum when bounds
-//! are active (its derivative vanishes only asymptotically). Variables with one infinite bound use
+//! are active (its derivative vanishes only asymptotically). Besides argmin's own tests, the run
+//! stops as soon as an iterate is stationary in the original variables (`tol_stationary`, through
+//! argmin's `Solver::terminate` hook): argmin's gradient test in `z` alone needs `z`-gradients far
+//! below the stationarity they stand for near active bounds, so it kept iterating long after
+//! the optimum was reached. Starts in the outer half of the box (warm starts) are scaled by the
+//! Hessian diagonal (`precondition`). Variables with one infinite bound use
 //! `u = lower + z²` (or `upper − z²`); free variables are used as they are. The start is pulled a
 //! relative margin inside the box, since `sin` is stationary at the bounds themselves. Returned
 //! points are clamped into the box, so they lie within the bounds exactly.
@@ -41,13 +46,17 @@ pub struct LbfgsSettings {
     /// Relative margin by which a start on a bound is pulled inside (default 1e-3).
     pub start_margin: f64,
     /// Stop as soon as the iterate is stationary in the original variables,
-    /// ‖P(u − ∇f) − u‖∞ ≤ tol·(1 + |f|), the harness's own measure (default 1e-7, ten times
+    /// ‖P(u − ∇f) − u‖∞ ≤ tol·(1 + |f|), the harness's own measure (default 1e-8, a hundred times
     /// below the harness's tolerance). argmin's gradient test in `z` (`tol_grad`) stays as well;
     /// near an active bound it needs `z`-gradients far below the stationarity it stands for.
     pub tol_stationary: f64,
     /// Scale each variable by the curvature of the objective along it at the start (the
     /// problem's Hessian diagonal in `z`, floored at 1e-2 of the largest), so that L-BFGS starts
-    /// on unit curvatures; only when the problem has a Hessian (default true).
+    /// on unit curvatures: only when the problem has a Hessian and some variable starts in the
+    /// outer half of its box, where `sin` bends the curvature (warm starts near saturated
+    /// actions). A start at the box centre is left unscaled: measured on the actor problems, the
+    /// Hessian at zero actions misleads (with v = 0, ω barely moves the cost) and cold solves
+    /// took longer and more often ended in another local minimum (default true).
     pub precondition: bool,
     /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
     pub stationarity_tol: f64,
@@ -61,7 +70,7 @@ impl Default for LbfgsSettings {
             tol_grad: 1e-11,
             tol_cost: 0.0,
             start_margin: 1e-3,
-            tol_stationary: 1e-7,
+            tol_stationary: 1e-8,
             precondition: true,
             stationarity_tol: 1e-6,
         }
@@ -372,10 +381,16 @@ impl Backend for Lbfgs {
             .collect();
 
         // diagonal scaling from the Hessian in z at the start: w = z / s with
-        // s = 1/√max(|∂²f/∂zᵢ²|, floor), so argmin's L-BFGS starts on unit curvatures
+        // s = 1/√max(|∂²f/∂zᵢ²|, floor), floor 1e-2 of the largest, so that argmin's L-BFGS
+        // starts on unit curvatures
         self.scale.clear();
         self.scale.resize(n, 1.0);
-        if set.precondition && nlp.has_hessian() {
+        let off_centre = self
+            .maps
+            .iter()
+            .zip(&z0)
+            .any(|(m, z)| matches!(m, Map::Sine { .. }) && z.sin().abs() >= 0.5);
+        if set.precondition && off_centre && nlp.has_hessian() {
             self.hess.resize(n * n, 0.0);
             nlp.cost_gradient(&start, &mut self.grad);
             if nlp.hessian(&start, &mut self.hess) {
@@ -389,12 +404,13 @@ impl Backend for Lbfgs {
                     curv_max = curv_max.max(c);
                 }
                 let floor = (1e-2 * curv_max).max(1e-12);
-                if curv_max.is_finite() && curv_max > 0.0 {
-                    for v in self.scale.iter_mut() {
-                        *v = 1.0 / v.max(floor).sqrt();
-                    }
-                } else {
-                    self.scale.iter_mut().for_each(|v| *v = 1.0);
+                for v in self.scale.iter_mut() {
+                    let s = 1.0 / v.max(floor).sqrt();
+                    *v = if s.is_finite() && curv_max.is_finite() {
+                        s
+                    } else {
+                        1.0
+                    };
                 }
             }
         }

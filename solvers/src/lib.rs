@@ -6,8 +6,8 @@
 //!
 //! | backend | method | bounds |
 //! |---|---|---|
-//! | [`Sqp`] | sequential quadratic programming, QP subproblems solved by Clarabel | native (box rows of the QP) |
-//! | [`Lbfgs`] | argmin's L-BFGS with a Moré–Thuente line search | `u = c + r·sin(z)` reparameterisation |
+//! | [`Sqp`] | sequential quadratic programming; each box QP by KKT-checked active-set steps, Clarabel when no guess passes | native (box rows of the QP) |
+//! | [`Lbfgs`] | argmin's L-BFGS with a Moré–Thuente line search, stopped by the harness's stationarity measure | `u = c + r·sin(z)` reparameterisation |
 //! | [`NelderMead`] | argmin's Nelder–Mead simplex with restarts | projection plus a quadratic penalty outside the box |
 //! | [`Panoc`] | OpEn's PANOC (`optimization_engine`), the external peer | projection onto the box |
 //!

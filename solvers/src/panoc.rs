@@ -58,6 +58,9 @@ pub struct Panoc {
     settings: PanocSettings,
     cache: Option<(usize, PANOCCache)>,
     grad: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    start: Vec<f64>,
     time_limit: Option<Duration>,
 }
 
@@ -69,6 +72,9 @@ impl Panoc {
             settings,
             cache: None,
             grad: Vec::new(),
+            lo: Vec::new(),
+            hi: Vec::new(),
+            start: Vec::new(),
             time_limit: None,
         })
     }
@@ -101,9 +107,12 @@ impl Backend for Panoc {
             self.cache = Some((n, PANOCCache::new(n, set.tolerance, set.lbfgs_memory)));
         }
         self.grad.resize(n, 0.0);
-        let lo: Vec<f64> = nlp.lower().to_vec();
-        let hi: Vec<f64> = nlp.upper().to_vec();
-        let rect = Rectangle::new(Some(&lo), Some(&hi));
+        // buffers kept between solves: no allocation per solve
+        self.lo.clear();
+        self.lo.extend_from_slice(nlp.lower());
+        self.hi.clear();
+        self.hi.extend_from_slice(nlp.upper());
+        let rect = Rectangle::new(Some(&self.lo), Some(&self.hi));
         let (costs, grads) = (Cell::new(0u64), Cell::new(0u64));
         let non_finite = Cell::new(false);
         let gradient = |u: &[f64], g: &mut [f64]| {
@@ -138,7 +147,8 @@ impl Backend for Panoc {
         }
         x.copy_from_slice(x0);
         clamp_into(nlp, x);
-        let start = x.to_vec();
+        self.start.clear();
+        self.start.extend_from_slice(x);
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
         match opt.solve(x) {
             Ok(s) => {
@@ -158,7 +168,7 @@ impl Backend for Panoc {
             }
         }
         if x.iter().any(|v| !v.is_finite()) {
-            x.copy_from_slice(&start);
+            x.copy_from_slice(&self.start);
         }
         clamp_into(nlp, x);
         stats.cost_evals = costs.get();
