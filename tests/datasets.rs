@@ -203,3 +203,47 @@ fn known_faults_are_found_and_counted() {
     assert!(tr.heading_derived && tr.cmd.is_some());
     assert!(finding(&tr, FindingKind::NonIncreasingTime).is_some());
 }
+
+/// The heading of the Waffle logs is not logged: mpcrl derives it from the path. An independent
+/// source is the angular command each controller logged (`w`): on the composite and straight
+/// paths, where the robot turns while driving, the derived heading's total change over a run
+/// equals ∫ω dt of the commands. Measured on the 240 such runs: median disagreement 0.07 rad,
+/// largest 0.68 rad (the robot lags its commands). The square runs turn on the spot at corners,
+/// where a path shows no heading, so they are left out. A heading with the sign or the
+/// sample order wrong, or held constant, misses by radians.
+#[test]
+fn waffle_headings_derived_from_the_path_agree_with_the_logged_turn_commands() {
+    let Some(root) = common::shared("datasets/turtlebot3") else {
+        return;
+    };
+    let mut misses = Vec::new();
+    for r in rows(&root) {
+        if !(r.name.starts_with("compuesta_") || r.name.starts_with("recta_")) {
+            continue;
+        }
+        let (_, tr) = load(&r.raw, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert!(tr.heading_derived, "{}", r.name);
+        let cmd = tr
+            .cmd
+            .as_ref()
+            .expect("the Waffle logs hold their commands");
+        let turned: f64 = (0..tr.len() - 1)
+            .filter(|&k| tr.t[k + 1] > tr.t[k])
+            .map(|k| cmd[k][1] * (tr.t[k + 1] - tr.t[k]))
+            .sum();
+        let derived = tr.yaw[tr.len() - 1] - tr.yaw[0];
+        misses.push(((derived - turned).abs(), r.name.clone(), derived, turned));
+    }
+    assert_eq!(misses.len(), 240);
+    misses.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let median = misses[misses.len() / 2].0;
+    let worst = misses.last().unwrap();
+    assert!(median < 0.15, "median disagreement {median} rad");
+    assert!(
+        worst.0 < 0.8,
+        "{}: derived {} rad vs commanded {} rad",
+        worst.1,
+        worst.2,
+        worst.3
+    );
+}

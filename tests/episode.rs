@@ -94,7 +94,12 @@ fn the_real_time_iteration_takes_one_step_per_control_step() {
             .unwrap(),
     )
     .unwrap();
-    assert!(rti.records.iter().all(|r| r.iterations <= 1));
+    // the first step has no previous solution to shift: RTI's initialisation converges it
+    // (verified by the harness), every later step is one QP step
+    let first = &rti.records[0];
+    assert!(first.iterations > 1, "{}", first.iterations);
+    assert!(first.verified, "{first:?}");
+    assert!(rti.records[1..].iter().all(|r| r.iterations <= 1));
     assert_eq!(rti.fallbacks, 0);
     // one QP step per control step still stabilises, at a somewhat higher cost
     assert!(rti.final_distance < 0.05, "{}", rti.final_distance);

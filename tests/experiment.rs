@@ -236,10 +236,18 @@ fn the_reference_report_matches_the_schema() {
 fn a_killed_run_leaves_whole_files_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("k.toml");
-    let text = SMALL.replace("duration = 3.0", "duration = 10.0").replace(
-        "backends = [\"sqp\", \"nelder-mead\"]",
-        "backends = [\"sqp\", \"lbfgs\"]",
-    );
+    // every 5th solve sleeps 10 ms (the fault injector): an episode of 100 steps takes at least
+    // 0.2 s on any machine, so the kills below land mid-run however fast the solvers are
+    let text = SMALL
+        .replace("duration = 3.0", "duration = 10.0")
+        .replace(
+            "backends = [\"sqp\", \"nelder-mead\"]",
+            "backends = [\"sqp\", \"lbfgs\"]",
+        )
+        .replace(
+            "[nelder-mead]",
+            "[faults]\nslow_every = 5\nslow_s = 0.01\n[nelder-mead]",
+        );
     std::fs::write(&cfg, &text).unwrap();
     let out = dir.path().join("out");
     let episodes = out.join("episodes");
@@ -273,7 +281,7 @@ fn a_killed_run_leaves_whole_files_and_resumes() {
             if child.try_wait().unwrap().is_some() {
                 break;
             }
-            std::thread::sleep(Duration::from_millis(5));
+            std::thread::sleep(Duration::from_millis(20));
         }
         if child.try_wait().unwrap().is_none() {
             child.kill().unwrap();
@@ -609,9 +617,18 @@ fn sqp_rtis_single_iteration_is_no_failure_in_report_compare() {
     let r = run_report(&cfg, &out, &[]);
     let g = &r["groups"][0];
     assert_eq!(g["backend"], "sqp-rti");
-    // every step ends at the iteration limit of 1, as planned: no failure, though not stationary
+    // every step but each episode's first (RTI's initialisation, converged) ends at the
+    // iteration limit of 1, as planned: no failure, though not stationary. 1 s at dt 0.1 s:
+    // 10 steps per episode
     let s = &g["solves"];
-    assert_eq!(s["claimed"]["iteration-limit"], s["solves"], "{s}");
+    let episodes = s["solves"].as_u64().unwrap() / 10;
+    assert!(episodes > 0, "{s}");
+    assert_eq!(s["claimed"]["converged"], episodes, "{s}");
+    assert_eq!(
+        s["claimed"]["iteration-limit"].as_u64().unwrap(),
+        s["solves"].as_u64().unwrap() - episodes,
+        "{s}"
+    );
     assert_eq!(s["failures"], 0, "{s}");
     assert!(
         s["verified"].as_u64().unwrap() < s["solves"].as_u64().unwrap(),

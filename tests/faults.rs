@@ -115,11 +115,14 @@ fn a_fallback_applies_the_shifted_previous_action() {
     check_actions(&res);
 }
 
+/// A deadline of 1 µs is shorter than any iteration at N = 12 (an exact Hessian alone takes
+/// several µs), so every backend reaches it, whatever the machine's speed: sqp-rti at its
+/// initialisation (the first step of the episode), every other backend at every step.
 #[test]
 fn deadlines_bound_every_backend() {
     for backend in BackendKind::ALL {
         let mut r = raw(Controller::Sql, backend, 12.0, 2.0);
-        r.deadline = Some(2e-4);
+        r.deadline = Some(1e-6);
         let res = run(&r.validate("t").unwrap()).unwrap();
         check_actions(&res);
         assert!(

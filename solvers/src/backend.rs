@@ -42,9 +42,10 @@ impl BackendKind {
         self != BackendKind::SqpRti
     }
 
-    /// The backends that iterate to convergence.
-    pub const ALL: [BackendKind; 4] = [
+    /// Every backend (sqp-rti included: its single iteration per step is its planned end).
+    pub const ALL: [BackendKind; 5] = [
         BackendKind::Sqp,
+        BackendKind::SqpRti,
         BackendKind::Lbfgs,
         BackendKind::NelderMead,
         BackendKind::Panoc,
@@ -264,6 +265,10 @@ pub trait Backend {
     /// Bounds the wall time of each later solve (None: no limit). A solve that reaches it stops
     /// with [`SolveStatus::Deadline`] and returns its best iterate, within the bounds.
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>);
+    /// Tells the backend whether its next solve starts a sequence: no previous solution was
+    /// shifted into its start (the first control step of an episode or replay). Only sqp-rti
+    /// acts on it (its initialisation, [`SqpSettings::initial_max_iter`]); the default ignores it.
+    fn set_initial(&mut self, _initial: bool) {}
 }
 
 /// Typed settings of any backend.

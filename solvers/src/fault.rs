@@ -73,6 +73,10 @@ impl Backend for FaultInjector {
         self.inner.set_time_limit(limit);
     }
 
+    fn set_initial(&mut self, initial: bool) {
+        self.inner.set_initial(initial);
+    }
+
     fn prepare(&mut self, nlp: &dyn Nlp, x0: &[f64], x: &mut [f64]) -> Result<(), SolverError> {
         // not a solve of the schedule: faults count the timed solves only
         self.inner.prepare(nlp, x0, x)

@@ -130,9 +130,11 @@ impl Nlp for DoubleWell {
     }
 }
 
+/// The backends that iterate to convergence (sqp-rti's single step has its own tests below).
 fn backends() -> Vec<(String, Box<dyn Backend + Send>)> {
     let mut out: Vec<(String, Box<dyn Backend + Send>)> = BackendKind::ALL
         .iter()
+        .filter(|k| k.iterates_to_convergence())
         .map(|&k| {
             (
                 k.name().to_string(),
@@ -392,4 +394,90 @@ fn bounds_handling_is_written_from_the_settings_in_use() {
         "{}",
         d.bounds_handling()
     );
+}
+
+fn rti() -> Box<dyn Backend + Send> {
+    make_backend(&BackendSettings::default_for(BackendKind::SqpRti)).unwrap()
+}
+
+/// One exact-Hessian SQP step on a convex quadratic is its optimum: clamp(c) by hand, reached by
+/// the real-time iteration's single step, whose status is its planned end (`iteration-limit`).
+#[test]
+fn the_real_time_iteration_is_one_exact_step() {
+    let p = Quadratic {
+        a: vec![1.0, 2.0, 0.5, 3.0, 1.0, 10.0],
+        c: vec![2.0, -3.0, 0.3, 0.9, -0.2, 5.0],
+        lo: vec![-1.0; 6],
+        hi: vec![1.0; 6],
+    };
+    let expected = [1.0, -1.0, 0.3, 0.9, -0.2, 1.0];
+    let mut b = rti();
+    let mut x = vec![0.0; 6];
+    let st = b.solve(&p, &[0.0; 6], &mut x).unwrap();
+    assert_eq!(st.status, SolveStatus::IterationLimit, "{st:?}");
+    assert_eq!(st.iterations, 1);
+    assert!(within(&p, &x));
+    for (xi, ei) in x.iter().zip(expected) {
+        assert!((xi - ei).abs() < 1e-12, "x = {x:?}");
+    }
+    // on Rosenbrock one step decreases the objective and stays in the box, not more
+    let r = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
+    let mut y = [0.0; 2];
+    let st = b.solve(&r, &[-1.2, 1.0], &mut y).unwrap();
+    assert_eq!(st.iterations, 1);
+    assert!(within(&r, &y));
+    assert!(st.objective < r.cost(&[-1.2, 1.0]), "{st:?}");
+    assert!(
+        (st.objective - 0.04).abs() > 1e-3,
+        "one step is not the optimum"
+    );
+    // the initialisation of a sequence converges like the full SQP (optimum 0.04 at (0.8, 0.64))
+    b.set_initial(true);
+    let st = b.solve(&r, &[-1.2, 1.0], &mut y).unwrap();
+    assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
+    assert!((st.objective - 0.04).abs() < 1e-6, "{st:?}");
+}
+
+/// A backend whose own stopping test passes at a non-stationary point is downgraded by its own
+/// check to `failed (not-stationary)`: L-BFGS stopping on any objective change below 10⁶ (after
+/// its first iteration), SQP stopping at a projected gradient of 0.5·(1 + |f|) on Rosenbrock,
+/// each checked at a tolerance far below.
+#[test]
+fn a_loose_stopping_test_is_downgraded_to_not_stationary() {
+    use mpcrl_solvers::{FailReason, Lbfgs};
+    let r = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
+    let loose = LbfgsSettings {
+        tol_cost: 1e6,
+        stationarity_tol: 1e-9,
+        ..LbfgsSettings::default()
+    };
+    let mut b = Lbfgs::new(loose).unwrap();
+    let mut x = [0.0; 2];
+    let st = b.solve(&r, &[-1.2, 1.0], &mut x).unwrap();
+    assert_eq!(
+        st.status,
+        SolveStatus::Failed(FailReason::NotStationary),
+        "{st:?}"
+    );
+    assert!(st.projected_gradient > 1e-9 * (1.0 + st.objective.abs()));
+    assert!(within(&r, &x));
+    let loose = SqpSettings {
+        tol: 0.5,
+        stationarity_tol: 1e-9,
+        ..SqpSettings::default()
+    };
+    let mut b = Sqp::new(loose).unwrap();
+    let st = b.solve(&r, &[-1.2, 1.0], &mut x).unwrap();
+    assert_eq!(
+        st.status,
+        SolveStatus::Failed(FailReason::NotStationary),
+        "{st:?}"
+    );
+    assert!(within(&r, &x));
 }

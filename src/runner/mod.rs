@@ -93,6 +93,9 @@ pub struct Stepper {
     problem: ActorProblem,
     tol: f64,
     prepared: bool,
+    /// Whether `prev` holds a previous step's solution (false until the first step and after a
+    /// reset: that step starts the sequence, `Backend::set_initial`).
+    has_prev: bool,
     prev: Vec<f64>,
     warm: Vec<f64>,
     sol: Vec<f64>,
@@ -130,6 +133,7 @@ impl Stepper {
             problem,
             tol: opts.tol,
             prepared: false,
+            has_prev: false,
             prev: vec![0.0; m],
             warm: vec![0.0; m],
             sol: vec![0.0; m],
@@ -166,6 +170,7 @@ impl Stepper {
     /// Forgets the previous solution: the next step starts from zero actions.
     pub fn reset_warm_start(&mut self) {
         self.prev.iter_mut().for_each(|v| *v = 0.0);
+        self.has_prev = false;
     }
 
     fn judged(&mut self, out: Result<SolveStats, SolverError>, time_s: f64) -> Judged {
@@ -191,7 +196,8 @@ impl Stepper {
     }
 
     /// One control step at `state` (goal frame): warm-started from the previous solution shifted
-    /// one stage, timed, judged. When the result is not usable, the fallback is the shifted
+    /// one stage, timed, judged (the first step after construction or a reset is marked as the
+    /// start of a sequence for the backend: sqp-rti's initialisation). When the result is not usable, the fallback is the shifted
     /// previous first action, saturated, and the shifted sequence becomes the previous solution.
     pub fn step(&mut self, state: Pose) -> Step {
         self.problem.set_state(state);
@@ -203,9 +209,12 @@ impl Stepper {
             &self.warm,
             &mut self.sol,
         );
+        self.backend.set_initial(!self.has_prev);
         let t0 = Instant::now();
         let out = self.backend.solve(&self.problem, &self.warm, &mut self.sol);
         let time_s = t0.elapsed().as_secs_f64();
+        self.backend.set_initial(false);
+        self.has_prev = true;
         let judged = self.judged(out, time_s);
         let limits = self.problem.spec().limits;
         let proposed = [self.sol[0], self.sol[1]];

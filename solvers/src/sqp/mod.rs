@@ -53,8 +53,12 @@ pub enum HessianMode {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SqpSettings {
-    /// Maximum SQP iterations (default 100).
+    /// Maximum SQP iterations (default 100; sqp-rti: 1).
     pub max_iter: u64,
+    /// Maximum iterations of a solve that starts a sequence (no previous solution shifted into
+    /// its start, `Backend::set_initial`): the real-time iteration's initialisation, as acados
+    /// converges its first solve (default 100). The plain SQP uses `max_iter` throughout.
+    pub initial_max_iter: u64,
     /// Stationarity tolerance: stop when ‖P(x − g) − x‖∞ ≤ tol·(1 + |f|) (default 1e-7).
     pub tol: f64,
     /// Hessian model (default [`HessianMode::Exact`]).
@@ -81,6 +85,7 @@ impl Default for SqpSettings {
     fn default() -> Self {
         SqpSettings {
             max_iter: 100,
+            initial_max_iter: 100,
             tol: 1e-7,
             hessian: HessianMode::Exact,
             min_curvature: 1e-8,
@@ -115,6 +120,7 @@ impl SqpSettings {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SolverError> {
         at_least_one("max_iter", self.max_iter)?;
+        at_least_one("initial_max_iter", self.initial_max_iter)?;
         positive("tol", self.tol)?;
         positive("min_curvature", self.min_curvature)?;
         positive("qp_tol", self.qp_tol)?;
@@ -137,6 +143,7 @@ pub struct Sqp {
     ws: Option<Workspace>,
     time_limit: Option<std::time::Duration>,
     kind: BackendKind,
+    initial: bool,
 }
 
 impl Sqp {
@@ -148,12 +155,15 @@ impl Sqp {
             ws: None,
             time_limit: None,
             kind: BackendKind::Sqp,
+            initial: false,
         })
     }
 
     /// The real-time iteration (acados' SQP-RTI): the same SQP limited to `settings.max_iter`
     /// (normally 1) QP steps per solve, meant to start from the shifted previous solution. Its
-    /// status is `iteration-limit` unless that one step already reaches stationarity.
+    /// status is `iteration-limit` unless that one step already reaches stationarity. A solve
+    /// that starts a sequence (`Backend::set_initial`: nothing to shift yet) runs up to
+    /// `settings.initial_max_iter` iterations, the initialisation of RTI.
     pub fn real_time_iteration(settings: SqpSettings) -> Result<Self, SolverError> {
         let mut s = Self::new(settings)?;
         s.kind = BackendKind::SqpRti;

@@ -75,6 +75,10 @@ impl Backend for Sqp {
         self.time_limit = limit;
     }
 
+    fn set_initial(&mut self, initial: bool) {
+        self.initial = initial;
+    }
+
     fn bounds_handling(&self) -> String {
         "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds".into()
     }
@@ -123,7 +127,12 @@ impl Backend for Sqp {
         let mut sticky_refine = false;
         let mut first = true;
         ws.reg.last_shift = 0.0;
-        for _ in 0..set.max_iter {
+        let max_iter = if self.initial && self.kind == BackendKind::SqpRti {
+            set.initial_max_iter
+        } else {
+            set.max_iter
+        };
+        for _ in 0..max_iter {
             // the iterate is feasible and the best so far (each step decreases f)
             if limit.is_some_and(|l| started.elapsed() >= l) {
                 stats.status = SolveStatus::Deadline;
