@@ -555,3 +555,48 @@ fn time_going_backwards_at_more_than_5_percent_of_steps_refuses_the_file() {
     std::fs::write(&six, with_swaps(&[10, 25, 40, 55, 70, 85])).unwrap();
     fails_naming(&six, &["six.csv", "goes backwards at 6 of 100 steps"]);
 }
+
+/// A bag whose entries declare more than 4 GiB in total is refused before anything is
+/// extracted beyond the limit, naming it: a valid bag plus a second stored `.db3` entry whose
+/// size fields (local header and central directory) are patched to 0xFFFFFFF0 bytes (4 GiB − 16)
+/// while it holds 64 (no 4 GiB file is written). Stored entries expand 1×, so only the size
+/// limit can refuse it.
+#[test]
+fn a_bag_declaring_more_than_4_gib_is_refused_naming_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = write_bag(dir.path(), 5);
+    let big = dir.path().join("big.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&big).unwrap());
+    let o =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    for name in ["metadata.yaml", "bag_0.db3"] {
+        z.start_file(format!("b/{name}"), o).unwrap();
+        z.write_all(&std::fs::read(bag.join(name)).unwrap())
+            .unwrap();
+    }
+    z.start_file("b/bag_1.db3", o).unwrap();
+    z.write_all(&[0u8; 64]).unwrap();
+    z.finish().unwrap();
+    let mut bytes = std::fs::read(&big).unwrap();
+    let name = b"b/bag_1.db3";
+    // (signature, offset of the compressed size, offset of the file name) per header kind
+    let mut patched = 0;
+    for (sig, sizes, name_at) in [
+        ([0x50, 0x4b, 0x03, 0x04], 18, 30),
+        ([0x50, 0x4b, 0x01, 0x02], 20, 46),
+    ] {
+        let mut i = 0;
+        while i + name_at + name.len() <= bytes.len() {
+            if bytes[i..i + 4] == sig && &bytes[i + name_at..i + name_at + name.len()] == name {
+                for off in [sizes, sizes + 4] {
+                    bytes[i + off..i + off + 4].copy_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+                }
+                patched += 1;
+            }
+            i += 1;
+        }
+    }
+    assert_eq!(patched, 2, "both headers of the second entry");
+    std::fs::write(&big, &bytes).unwrap();
+    fails_naming(&big, &["big.zip", "more than 4294967296 bytes"]);
+}
