@@ -1,15 +1,105 @@
-//! Safe output writing, below every module that writes: a reader never sees a half-written file.
+//! Safe output writing, below every module that writes: a reader never sees a half-written file,
+//! and nothing but a regular file is ever replaced.
+//!
+//! An output path is classified first ([`output_target`]): a missing path or a regular file is
+//! written through a temporary file in the same folder and a rename; a FIFO or a character
+//! device (a pipe, `/dev/null`, a terminal) is written straight into, since renaming over it
+//! would replace the special file itself (as root, `/dev/null`); anything else (a folder, a
+//! socket, a block device) is refused with an error naming the path. A symbolic link is
+//! followed and its target classified.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that a
-/// reader never sees a half-written file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
+/// How an output path may be written.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum OutputTarget {
+    /// Missing or a regular file: write a temporary file beside it and rename it over the path
+    /// (the path given, or the resolved target of a symbolic link).
+    Replace(PathBuf),
+    /// A FIFO or a character device: open it and write into it.
+    Stream(PathBuf),
+}
+
+/// Classifies `path` as an output (see the module documentation).
+pub fn output_target(path: &Path) -> std::io::Result<OutputTarget> {
+    let refuse = |what: &str| {
+        std::io::Error::other(format!(
+            "{}: is {what}; an output must be a regular file, a FIFO or a character device",
+            path.display()
+        ))
+    };
+    let link = match std::fs::symlink_metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Ok(OutputTarget::Replace(path.to_path_buf()))
+        }
+        Err(e) => return Err(e),
+    };
+    let (resolved, meta) = if link.file_type().is_symlink() {
+        match std::fs::canonicalize(path) {
+            Ok(t) => {
+                let m = std::fs::metadata(&t)?;
+                (t, m)
+            }
+            // a dangling link: its target does not exist yet; replacing the link is the write
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Ok(OutputTarget::Replace(path.to_path_buf()))
+            }
+            Err(e) => return Err(e),
+        }
+    } else {
+        (path.to_path_buf(), link)
+    };
+    let ft = meta.file_type();
+    if ft.is_file() {
+        return Ok(OutputTarget::Replace(resolved));
+    }
+    if ft.is_dir() {
+        return Err(refuse("a folder"));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if ft.is_fifo() || ft.is_char_device() {
+            return Ok(OutputTarget::Stream(resolved));
+        }
+        if ft.is_socket() {
+            return Err(refuse("a socket"));
+        }
+        if ft.is_block_device() {
+            return Err(refuse("a block device"));
+        }
+    }
+    Err(refuse("not a regular file"))
+}
+
+/// Opens a [`OutputTarget::Stream`] path for writing (no truncation, no creation).
+pub fn open_stream(path: &Path) -> std::io::Result<std::fs::File> {
+    std::fs::OpenOptions::new().write(true).open(path)
+}
+
+/// The folder a temporary file for `path` goes to.
+pub fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
+    }
+}
+
+/// Writes `bytes` to `path`: through a temporary file in the same folder and a rename, so that
+/// a reader never sees a half-written file, or straight into a FIFO or character device; any
+/// other kind of path is refused ([`output_target`]).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let target = match output_target(path)? {
+        OutputTarget::Stream(p) => {
+            let mut f = open_stream(&p)?;
+            f.write_all(bytes)?;
+            return f.flush();
+        }
+        OutputTarget::Replace(p) => p,
     };
+    let dir = folder_of(&target);
     std::fs::create_dir_all(dir)?;
     let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
     tmp.write_all(bytes)?;
@@ -20,6 +110,45 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
             .set_permissions(std::fs::Permissions::from_mode(0o644))?;
     }
     tmp.as_file().sync_all()?;
-    tmp.persist(path).map_err(|e| e.error)?;
+    tmp.persist(&target).map_err(|e| e.error)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_and_regular_paths_are_replaced_folders_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let f = d.path().join("a.json");
+        assert_eq!(output_target(&f).unwrap(), OutputTarget::Replace(f.clone()));
+        write_atomic(&f, b"1").unwrap();
+        write_atomic(&f, b"2").unwrap();
+        assert_eq!(std::fs::read(&f).unwrap(), b"2");
+        let e = write_atomic(d.path(), b"x").unwrap_err().to_string();
+        assert!(e.contains("is a folder"), "{e}");
+        assert!(d.path().is_dir());
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_link_is_followed_and_a_character_device_streamed_into() {
+        let d = tempfile::tempdir().unwrap();
+        let real = d.path().join("real.json");
+        std::fs::write(&real, b"old").unwrap();
+        let link = d.path().join("link.json");
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
+        // classified only (no write): a character device is streamed into, never renamed over
+        assert_eq!(
+            output_target(Path::new("/dev/zero")).unwrap(),
+            OutputTarget::Stream(PathBuf::from("/dev/zero"))
+        );
+    }
 }

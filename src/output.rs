@@ -103,25 +103,43 @@ pub fn write_bench(
 }
 
 /// Runs an episode streaming its records to `path` as JSON Lines (see
-/// [`episode::run_streaming`]), through a temporary file in the same folder renamed at the end.
+/// [`episode::run_streaming`]), through a temporary file in the same folder renamed at the end,
+/// or straight into a FIFO or character device; other kinds of path are refused
+/// ([`crate::io::output_target`]).
 pub fn stream_episode(cfg: &EpisodeConfig, path: &Path) -> Result<EpisodeResult, HarnessError> {
     use std::io::Write;
     let file_error = |msg: String| HarnessError::io(path.display(), io::Error::other(msg));
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| file_error(e.to_string()))?;
-    let mut w = io::BufWriter::new(tmp);
-    let mut sink = |r: &StepRecord| -> io::Result<()> {
-        serde_json::to_writer(&mut w, r)?;
-        w.write_all(b"\n")
+    let target = crate::io::output_target(path).map_err(|e| file_error(e.to_string()))?;
+    let res = match target {
+        // a FIFO or character device: streamed into as the episode runs
+        crate::io::OutputTarget::Stream(p) => {
+            let f = crate::io::open_stream(&p).map_err(|e| file_error(e.to_string()))?;
+            let mut w = io::BufWriter::new(f);
+            let mut sink = |r: &StepRecord| -> io::Result<()> {
+                serde_json::to_writer(&mut w, r)?;
+                w.write_all(b"\n")
+            };
+            let res = episode::run_streaming(cfg, &mut sink)?;
+            w.flush().map_err(|e| file_error(e.to_string()))?;
+            res
+        }
+        crate::io::OutputTarget::Replace(p) => {
+            let dir = crate::io::folder_of(&p);
+            let tmp =
+                tempfile::NamedTempFile::new_in(dir).map_err(|e| file_error(e.to_string()))?;
+            let mut w = io::BufWriter::new(tmp);
+            let mut sink = |r: &StepRecord| -> io::Result<()> {
+                serde_json::to_writer(&mut w, r)?;
+                w.write_all(b"\n")
+            };
+            let res = episode::run_streaming(cfg, &mut sink)?;
+            let tmp = w
+                .into_inner()
+                .map_err(|e| file_error(e.error().to_string()))?;
+            tmp.persist(&p)
+                .map_err(|e| file_error(e.error.to_string()))?;
+            res
+        }
     };
-    let res = episode::run_streaming(cfg, &mut sink)?;
-    let tmp = w
-        .into_inner()
-        .map_err(|e| file_error(e.error().to_string()))?;
-    tmp.persist(path)
-        .map_err(|e| file_error(e.error.to_string()))?;
     Ok(res)
 }

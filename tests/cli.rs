@@ -760,3 +760,72 @@ fn records_stream_every_step_as_json_lines_equal_to_the_kept_records() {
     }
     assert_eq!(streamed["accumulated_cost"], kept["accumulated_cost"]);
 }
+
+/// Output paths that are not regular files (issue 12, class 1): a FIFO is written into, never
+/// renamed over, and stays a FIFO; a folder is refused with an error naming it, and stays. (A
+/// character device is classified by `src/io.rs`'s unit test; writing to /dev/null here would
+/// replace it, as root, if the rule broke.)
+#[cfg(unix)]
+#[test]
+fn records_into_a_fifo_are_streamed_and_a_folder_is_refused() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("steps.fifo");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader_path = fifo.clone();
+    std::thread::spawn(move || {
+        // blocks until the writer opens the FIFO
+        let text = std::fs::read_to_string(&reader_path).unwrap_or_default();
+        let _ = tx.send(text);
+    });
+    let args = [
+        "episode",
+        "--controller",
+        "mpc",
+        "--backend",
+        "sqp",
+        "--horizon-steps",
+        "4",
+        "--duration",
+        "2",
+        "--records",
+        fifo.to_str().unwrap(),
+    ];
+    let out = mpcrl(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the reader got the records");
+    let lines: Vec<Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 20, "2 s at dt 0.1 s");
+    assert!(std::fs::symlink_metadata(&fifo)
+        .unwrap()
+        .file_type()
+        .is_fifo());
+    // a folder as the output: refused, named, untouched
+    let folder = dir.path().join("a-folder");
+    std::fs::create_dir(&folder).unwrap();
+    let mut args = args.to_vec();
+    let last = args.len() - 1;
+    args[last] = folder.to_str().unwrap();
+    let out = mpcrl(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("a-folder") && err.contains("is a folder"),
+        "{err}"
+    );
+    assert!(folder.is_dir());
+}

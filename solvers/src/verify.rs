@@ -132,6 +132,56 @@ mod tests {
         assert!((v.projected_gradient - 1.0).abs() < 1e-12);
     }
 
+    /// f(x) = a + b·x on [0, 1]: at x = 0.5 the projected gradient is exactly |b|.
+    struct Line(f64, f64, [f64; 1], [f64; 1]);
+    impl Nlp for Line {
+        fn dim(&self) -> usize {
+            1
+        }
+        fn lower(&self) -> &[f64] {
+            &self.2
+        }
+        fn upper(&self) -> &[f64] {
+            &self.3
+        }
+        fn cost(&self, x: &[f64]) -> f64 {
+            self.0 + self.1 * x[0]
+        }
+        fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+            g[0] = self.1;
+            self.cost(x)
+        }
+    }
+
+    /// Both tolerances are relative to 1 + |f|, by hand: at f = 99 the stationarity threshold
+    /// with tol 1e-6 is 1e-4 and the objective-match threshold 1e-8·100 = 1e-6. Values just
+    /// inside pass and just outside fail; the same values fail against |f| alone (9.9e-5,
+    /// 9.9e-7) or against 1 (at f = 0, a threshold of exactly tol).
+    #[test]
+    fn both_tolerances_are_relative_to_one_plus_the_objective() {
+        let mut g = [0.0];
+        let at = |b: f64| Line(99.0 - 0.5 * b, b, [0.0], [1.0]);
+        let p = at(9.95e-5);
+        let f = p.cost(&[0.5]);
+        assert!((f - 99.0).abs() < 1e-12);
+        let v = verify(&p, &[0.5], f, 1e-6, &mut g);
+        assert!(v.stationary && v.verified, "{v:?}");
+        assert!((v.projected_gradient - 9.95e-5).abs() < 1e-15);
+        let p = at(1.005e-4);
+        let v = verify(&p, &[0.5], p.cost(&[0.5]), 1e-6, &mut g);
+        assert!(!v.stationary && !v.verified, "{v:?}");
+        // the claimed objective within 0.995e-6 of f = 99 matches, 1.005e-6 does not
+        let p = at(0.0);
+        let v = verify(&p, &[0.5], 99.0 + 0.995e-6, 1e-6, &mut g);
+        assert!(v.objective_matches && v.verified, "{v:?}");
+        let v = verify(&p, &[0.5], 99.0 + 1.005e-6, 1e-6, &mut g);
+        assert!(!v.objective_matches && !v.verified, "{v:?}");
+        // at f = 0 the thresholds are tol and 1e-8 themselves
+        let p = Line(-0.5 * 0.9e-6, 0.9e-6, [0.0], [1.0]);
+        let v = verify(&p, &[0.5], p.cost(&[0.5]) + 0.9e-8, 1e-6, &mut g);
+        assert!(v.stationary && v.objective_matches, "{v:?}");
+    }
+
     #[test]
     fn out_of_bounds_nan_and_wrong_objective_are_not_verified() {
         let p = bowl();
