@@ -247,3 +247,50 @@ fn waffle_headings_derived_from_the_path_agree_with_the_logged_turn_commands() {
         worst.3
     );
 }
+
+/// Readers do not write next to their input (issue 12, class 6): the one WAL-mode `.db3` bag of
+/// the shared recordings, copied to a fresh folder, is inspected through the folder itself and
+/// through a symbolic link to it; afterwards the folder holds exactly the files it held, byte for
+/// byte (a WAL database opened read-only but not immutable gets `-shm`/`-wal` files beside it).
+#[test]
+fn reading_a_bag_leaves_its_folder_byte_for_byte() {
+    let Some(src) = common::shared(
+        "datasets/turtlebot3/raw/al415491__IR2121/Teleoperation/scripts/rosbag2_2023_09_29-08_04_04",
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag with space");
+    std::fs::create_dir(&bag).unwrap();
+    for e in std::fs::read_dir(&src).unwrap().flatten() {
+        std::fs::copy(e.path(), bag.join(e.file_name())).unwrap();
+    }
+    let header = std::fs::read(bag.join("rosbag2_2023_09_29-08_04_04_0.db3")).unwrap();
+    assert_eq!((header[18], header[19]), (2, 2), "the bag is in WAL mode");
+    let snapshot = |d: &Path| {
+        let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(d)
+            .unwrap()
+            .flatten()
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().to_string(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let before = snapshot(&bag);
+    let link = dir.path().join("link");
+    std::os::unix::fs::symlink(&bag, &link).unwrap();
+    for p in [&bag, &link] {
+        let (_, tr) = load(p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert!(tr.len() > 100);
+    }
+    assert_eq!(
+        snapshot(&bag),
+        before,
+        "files appeared, vanished or changed"
+    );
+}

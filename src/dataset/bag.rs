@@ -281,9 +281,14 @@ fn read_db3(p: &str, db: &Path) -> Result<(Vec<Msg>, Vec<Msg>), InputError> {
             ),
         )
     };
+    // read-only and immutable: SQLite then takes no locks and writes no -shm/-wal files beside
+    // the database (a WAL-mode bag would otherwise get them, even opened read-only), so a bag
+    // on read-only media reads, and no reader changes its input folder
     let conn = Connection::open_with_flags(
-        db,
-        OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        immutable_uri(db),
+        OpenFlags::SQLITE_OPEN_READ_ONLY
+            | OpenFlags::SQLITE_OPEN_NO_MUTEX
+            | OpenFlags::SQLITE_OPEN_URI,
     )
     .map_err(sq)?;
     let mut stmt = conn
@@ -427,4 +432,20 @@ fn decode_twist(buf: &[u8]) -> Result<[f64; 2], String> {
     c.skip_f64s(4)?;
     let w = c.f64()?;
     Ok([v, w])
+}
+
+/// The `file:` URI of `db` opened read-only and immutable, its path percent-encoded (every byte
+/// but unreserved characters and `/`).
+fn immutable_uri(db: &Path) -> String {
+    let abs = std::path::absolute(db).unwrap_or_else(|_| db.to_path_buf());
+    let mut uri = String::from("file:");
+    for &b in abs.as_os_str().as_encoded_bytes() {
+        if b.is_ascii_alphanumeric() || b"-._~/".contains(&b) {
+            uri.push(b as char);
+        } else {
+            uri.push_str(&format!("%{b:02X}"));
+        }
+    }
+    uri.push_str("?mode=ro&immutable=1");
+    uri
 }
