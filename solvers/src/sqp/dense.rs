@@ -65,6 +65,43 @@ mod tests {
         assert!((b[0] - 1.0).abs() < 1e-14 && (b[1] - 2.0).abs() < 1e-14);
     }
 
+    /// A 4 × 4 case by hand: A = L Lᵀ for an integer lower-triangular L; the factor must be L
+    /// and the solve of A x = A x* must give x* (every row and column index takes part).
+    #[test]
+    fn a_four_by_four_factor_and_solve_match_their_construction() {
+        let l = [
+            [2.0, 0.0, 0.0, 0.0],
+            [1.0, 3.0, 0.0, 0.0],
+            [-1.0, 2.0, 1.0, 0.0],
+            [0.0, 1.0, -2.0, 2.0],
+        ];
+        let mut a = [0.0; 16];
+        for i in 0..4 {
+            for j in 0..4 {
+                a[i * 4 + j] = (0..4).map(|k| l[i][k] * l[j][k]).sum();
+            }
+        }
+        let x_star = [1.0, -2.0, 3.0, 0.5];
+        let mut b: Vec<f64> = (0..4)
+            .map(|i| (0..4).map(|j| a[i * 4 + j] * x_star[j]).sum())
+            .collect();
+        let mut f = a;
+        assert!(cholesky(4, &mut f));
+        for i in 0..4 {
+            for j in 0..=i {
+                assert!(
+                    (f[i * 4 + j] - l[i][j]).abs() < 1e-12,
+                    "L[{i}][{j}] = {}",
+                    f[i * 4 + j]
+                );
+            }
+        }
+        cholesky_solve(4, &f, &mut b);
+        for i in 0..4 {
+            assert!((b[i] - x_star[i]).abs() < 1e-12, "x = {b:?}");
+        }
+    }
+
     #[test]
     fn indefinite_and_non_finite_blocks_are_refused() {
         let mut a = [1.0, 2.0, 2.0, 1.0]; // eigenvalues 3 and −1

@@ -221,6 +221,132 @@ mod tests {
         ));
     }
 
+    /// Held variables couple into the free ones through B: B = [[4, 1, 0], [1, 3, 1], [0, 1, 2]],
+    /// g = (−1, −20, 1), box [−1, 1]³, d₁ on its upper bound. By hand: 4d₀ = 1 − 1·1 = 0,
+    /// 2d₂ = −1 − 1·1 = −2, so d = (0, 1, −1), and μ₁ = −20 + 0 + 3 − 1 = −18 ≤ 0.
+    #[test]
+    fn coupling_through_held_bounds_matches_a_hand_computation() {
+        let b = [4.0, 1.0, 0.0, 1.0, 3.0, 1.0, 0.0, 1.0, 2.0];
+        let g = [-1.0, -20.0, 1.0];
+        let (dl, du) = ([-1.0; 3], [1.0; 3]);
+        let mut ws = ReducedWorkspace::new(3);
+        let mut d = [0.0; 3];
+        let guess = [Side::Free, Side::Upper, Side::Free];
+        assert!(try_step(&b, &g, (&dl, &du), &guess, &mut ws, &mut d));
+        for (x, e) in d.iter().zip([0.0, 1.0, -1.0]) {
+            assert!((x - e).abs() < 1e-14, "{d:?}");
+        }
+        assert!((ws.mu[1] + 18.0).abs() < 1e-12, "{:?}", ws.mu);
+    }
+
+    /// The KKT check's tolerances by hand, on one variable with B = 1 and the box [−2, 2] (width
+    /// 4): a free step may pass its bound by 1e-10·4 = 4e-10 (2e-10 passes, 6e-10 does not), a
+    /// held bound's multiplier may have the wrong sign by 1e-10·(1 + |g|) (3e-10 at |g| ≈ 2:
+    /// 2.5e-10 passes, 3.5e-10 does not), on either side.
+    #[test]
+    fn the_kkt_tolerances_are_relative_as_documented() {
+        let b = [1.0];
+        let (dl, du) = ([-2.0], [2.0]);
+        let mut ws = ReducedWorkspace::new(1);
+        let mut d = [0.0];
+        for (side, sign) in [(Side::Free, 1.0), (Side::Free, -1.0)] {
+            // free: d = −g
+            let ok = |e: f64, ws: &mut ReducedWorkspace, d: &mut [f64; 1]| {
+                try_step(&b, &[-sign * (2.0 + e)], (&dl, &du), &[side], ws, d)
+            };
+            assert!(ok(2e-10, &mut ws, &mut d), "{sign}");
+            assert_eq!(d[0], 2.0 * sign, "clamped onto the bound");
+            assert!(!ok(6e-10, &mut ws, &mut d), "{sign}");
+        }
+        // held at the lower bound: μ = g + d = g − 2; at the upper: μ = g + 2
+        for (side, g0, wrong) in [(Side::Lower, 2.0, -1.0), (Side::Upper, -2.0, 1.0)] {
+            assert!(try_step(
+                &b,
+                &[g0 + wrong * 2.5e-10],
+                (&dl, &du),
+                &[side],
+                &mut ws,
+                &mut d
+            ));
+            assert!(!try_step(
+                &b,
+                &[g0 + wrong * 3.5e-10],
+                (&dl, &du),
+                &[side],
+                &mut ws,
+                &mut d
+            ));
+        }
+    }
+
+    /// Each rule of the active-set update, alone: with B = I and the box [−1, 1]², one update
+    /// from the guess must reach the optimum (two tries), while the variable that is already
+    /// right keeps its place (an update that moved it would need more tries).
+    #[test]
+    fn each_active_set_update_rule_takes_one_try() {
+        let b = [1.0, 0.0, 0.0, 1.0];
+        let (dl, du) = ([-1.0; 2], [1.0; 2]);
+        let mut ws = ReducedWorkspace::new(2);
+        let mut d = [0.0; 2];
+        // (g, start guess, optimum, its set)
+        let cases = [
+            // a free variable below its lower bound moves onto it; d₁ = −0.5 stays free
+            (
+                [3.0, 0.5],
+                [Side::Free, Side::Free],
+                [-1.0, -0.5],
+                [Side::Lower, Side::Free],
+            ),
+            // above its upper bound
+            (
+                [-3.0, 0.5],
+                [Side::Free, Side::Free],
+                [1.0, -0.5],
+                [Side::Upper, Side::Free],
+            ),
+            // held low with μ = −0.5 − 1 < 0: freed; d₁ held low with μ = 2 − 1 > 0 stays
+            (
+                [-0.5, 2.0],
+                [Side::Lower, Side::Lower],
+                [0.5, -1.0],
+                [Side::Free, Side::Lower],
+            ),
+            // held high with μ = 0.5 + 1 > 0: freed; d₁ held high with μ = −2 + 1 < 0 stays
+            (
+                [0.5, -2.0],
+                [Side::Upper, Side::Upper],
+                [-0.5, 1.0],
+                [Side::Free, Side::Upper],
+            ),
+        ];
+        for (g, start, opt, set) in cases {
+            let mut guess = start;
+            assert!(
+                !try_step(&b, &g, (&dl, &du), &guess, &mut ws, &mut d),
+                "{g:?}"
+            );
+            // one try only: failed, and the caller's guess is left as it was
+            assert!(!active_set_qp(
+                &b,
+                &g,
+                (&dl, &du),
+                &mut guess,
+                1,
+                &mut ws,
+                &mut d
+            ));
+            assert_eq!(guess, start, "{g:?}");
+            assert!(
+                active_set_qp(&b, &g, (&dl, &du), &mut guess, 2, &mut ws, &mut d),
+                "{g:?}"
+            );
+            assert_eq!(guess, set, "{g:?}");
+            for (x, e) in d.iter().zip(opt) {
+                assert!((x - e).abs() < 1e-14, "{g:?}: {d:?}");
+            }
+        }
+    }
+
     #[test]
     fn active_set_updates_reach_the_optimum_from_a_wrong_guess() {
         let mut ws = ReducedWorkspace::new(2);
