@@ -87,6 +87,58 @@ pub fn folder_of(path: &Path) -> &Path {
     }
 }
 
+/// The prefix of this process's temporary files: `.mpcrl-tmp-<pid>-`. Only files with a prefix
+/// of this form whose process is gone are ever removed ([`remove_stale_temporaries`]).
+pub fn temp_prefix() -> String {
+    format!(".mpcrl-tmp-{}-", std::process::id())
+}
+
+/// A temporary file in `dir` named with [`temp_prefix`].
+pub fn temp_in(dir: &Path) -> std::io::Result<tempfile::NamedTempFile> {
+    tempfile::Builder::new()
+        .prefix(&temp_prefix())
+        .tempfile_in(dir)
+}
+
+/// Whether process `pid` is running (Linux: `/proc/<pid>` exists; elsewhere assumed running, so
+/// nothing is removed).
+fn alive(pid: u32) -> bool {
+    if cfg!(target_os = "linux") {
+        Path::new("/proc").join(pid.to_string()).exists()
+    } else {
+        true
+    }
+}
+
+/// Removes, from `dir`, the temporary files that a process of mpcrl provably left: named
+/// `.mpcrl-tmp-<pid>-…` with a `pid` that is no longer running. A user's own files, other
+/// programs' `.tmp…` files and the in-flight files of another mpcrl process writing to the same
+/// folder are left alone. Returns how many were removed.
+pub fn remove_stale_temporaries(dir: &Path) -> usize {
+    let mut removed = 0;
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        let Some(rest) = name.strip_prefix(".mpcrl-tmp-") else {
+            continue;
+        };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        let regular = e.file_type().is_ok_and(|t| t.is_file());
+        if regular
+            && pid != std::process::id()
+            && !alive(pid)
+            && std::fs::remove_file(e.path()).is_ok()
+        {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Writes `bytes` to `path`: through a temporary file in the same folder and a rename, so that
 /// a reader never sees a half-written file, or straight into a FIFO or character device; any
 /// other kind of path is refused ([`output_target`]).
@@ -101,7 +153,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     };
     let dir = folder_of(&target);
     std::fs::create_dir_all(dir)?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    let mut tmp = temp_in(dir)?;
     tmp.write_all(bytes)?;
     #[cfg(unix)]
     {
@@ -129,6 +181,28 @@ mod tests {
         let e = write_atomic(d.path(), b"x").unwrap_err().to_string();
         assert!(e.contains("is a folder"), "{e}");
         assert!(d.path().is_dir());
+    }
+
+    /// Only this program's temporaries of a finished process go: a user's `.tmp` file, a live
+    /// process's (this one's, and PID 1's) and a file of another name stay.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn only_temporaries_of_finished_mpcrl_processes_are_removed() {
+        let d = tempfile::tempdir().unwrap();
+        // a PID that is not running: past the kernel's pid_max of 2^22
+        let dead = d.path().join(".mpcrl-tmp-4999999-abc");
+        let mine = d.path().join(format!("{}abc", temp_prefix()));
+        let init = d.path().join(".mpcrl-tmp-1-abc");
+        let users = d.path().join(".tmpmine");
+        let other = d.path().join(".mpcrl-tmp-x-abc");
+        for f in [&dead, &mine, &init, &users, &other] {
+            std::fs::write(f, b"x").unwrap();
+        }
+        assert_eq!(remove_stale_temporaries(d.path()), 1);
+        assert!(!dead.exists());
+        for f in [&mine, &init, &users, &other] {
+            assert!(f.exists(), "{}", f.display());
+        }
     }
 
     #[cfg(unix)]

@@ -125,8 +125,7 @@ pub fn stream_episode(cfg: &EpisodeConfig, path: &Path) -> Result<EpisodeResult,
         }
         crate::io::OutputTarget::Replace(p) => {
             let dir = crate::io::folder_of(&p);
-            let tmp =
-                tempfile::NamedTempFile::new_in(dir).map_err(|e| file_error(e.to_string()))?;
+            let tmp = crate::io::temp_in(dir).map_err(|e| file_error(e.to_string()))?;
             let mut w = io::BufWriter::new(tmp);
             let mut sink = |r: &StepRecord| -> io::Result<()> {
                 serde_json::to_writer(&mut w, r)?;

@@ -325,7 +325,7 @@ fn a_killed_run_leaves_whole_files_and_resumes() {
     assert!(std::fs::read_dir(&episodes)
         .unwrap()
         .flatten()
-        .all(|e| !e.file_name().to_string_lossy().starts_with(".tmp")));
+        .all(|e| !e.file_name().to_string_lossy().starts_with(".mpcrl-tmp-")));
     // the resumed report equals an uninterrupted run's, timing fields aside
     let fresh = dir.path().join("fresh");
     let o = mpcrl(&[
@@ -404,6 +404,81 @@ fn the_same_config_and_seed_give_the_same_report_but_for_timing() {
             &texts[i][..texts[i].len().min(80)]
         );
     }
+}
+
+/// Two shards running at the same time into one `--out` folder (issue 12, class 5): each
+/// cleans up only what a finished mpcrl process left, so neither deletes the other's in-flight
+/// files; both succeed, and the folder merges into the report of an unsharded run.
+#[test]
+fn two_concurrent_shards_share_one_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("s.toml");
+    // every 3rd solve sleeps 5 ms: the two processes overlap for the whole run
+    let text = SMALL.replace("duration = 3.0", "duration = 2.0").replace(
+        "[nelder-mead]",
+        "[faults]\nslow_every = 3\nslow_s = 0.005\n[nelder-mead]",
+    );
+    std::fs::write(&cfg, &text).unwrap();
+    let c = cfg.to_str().unwrap();
+    let shared = dir.path().join("shared");
+    let children: Vec<_> = (1..=2)
+        .map(|i| {
+            Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+                .args([
+                    "run",
+                    "--config",
+                    c,
+                    "--out",
+                    shared.to_str().unwrap(),
+                    "--quiet",
+                    "--jobs",
+                    "1",
+                    "--shard",
+                    &format!("{i}/2"),
+                ])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for ch in children {
+        let o = ch.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let whole = dir.path().join("whole");
+    assert!(mpcrl(&[
+        "run",
+        "--config",
+        c,
+        "--out",
+        whole.to_str().unwrap(),
+        "--quiet"
+    ])
+    .status
+    .success());
+    let merged = dir.path().join("merged");
+    let o = mpcrl(&[
+        "report",
+        "merge",
+        "--config",
+        c,
+        "--out",
+        merged.to_str().unwrap(),
+        shared.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let load = |p: &Path| -> Value {
+        let mut v: Value =
+            serde_json::from_str(&std::fs::read_to_string(p.join("report.json")).unwrap()).unwrap();
+        strip_timing(&mut v);
+        v.as_object_mut().unwrap().remove("episodes");
+        v
+    };
+    assert_eq!(
+        serde_json::to_string_pretty(&load(&whole)).unwrap(),
+        serde_json::to_string_pretty(&load(&merged)).unwrap()
+    );
 }
 
 #[test]
@@ -559,10 +634,14 @@ fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_
     let first = run();
     let total = first["total"].as_u64().unwrap();
     assert_eq!(first["computed"], total);
-    // a killed run's leftovers: a temporary of write_atomic and a truncated episode file
+    // a killed run's leftovers: a temporary of write_atomic (named with the PID of a process
+    // that is gone: past the kernel's pid_max) and a truncated episode file; beside them a
+    // user's own `.tmp` file, which must stay
     let episodes = out.join("episodes");
-    let stale = episodes.join(".tmpKILLED");
+    let stale = episodes.join(".mpcrl-tmp-4999999-KILLED");
     std::fs::write(&stale, "{\"id\": \"half").unwrap();
+    let users = episodes.join(".tmp-notes-of-a-user");
+    std::fs::write(&users, "mine").unwrap();
     let mut files: Vec<_> = std::fs::read_dir(&episodes)
         .unwrap()
         .flatten()
@@ -575,6 +654,12 @@ fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_
     std::fs::write(victim, &bytes[..bytes.len() / 2]).unwrap();
     let second = run();
     assert!(!stale.exists(), "the stale temporary was left behind");
+    assert_eq!(
+        std::fs::read_to_string(&users).unwrap(),
+        "mine",
+        "a user's file was touched"
+    );
+    std::fs::remove_file(&users).unwrap();
     assert_eq!(
         second["computed"], 1,
         "only the truncated episode is redone: {second}"

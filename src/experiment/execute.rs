@@ -126,21 +126,11 @@ pub struct RunData {
     pub counts: RunCounts,
 }
 
-/// Removes temporary files a killed run left in `dir` (`write_atomic` names them `.tmp…`).
-fn remove_stale_temporaries(dir: &Path) {
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(".tmp") {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-}
-
 /// Runs the experiment (resuming from the episode files in `opts.out`).
 pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessError> {
-    remove_stale_temporaries(&opts.out.join("episodes"));
-    remove_stale_temporaries(&opts.out);
+    // only what a finished mpcrl process left: other shards may be writing here
+    crate::io::remove_stale_temporaries(&opts.out.join("episodes"));
+    crate::io::remove_stale_temporaries(&opts.out);
     let (mut p1, mut p2) = plan(c, &opts.origin)?;
     if let Some((i, n)) = opts.shard {
         p2 = p2
