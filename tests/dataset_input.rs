@@ -166,6 +166,12 @@ fn twist_cdr(v: f64, w: f64) -> Vec<u8> {
 }
 
 fn write_bag(dir: &Path, n: usize) -> PathBuf {
+    write_bag_stamped(dir, n, |k| k as i64)
+}
+
+/// A bag of `n` odometry samples whose header stamps are `stamp(k)` × 50 ms after 100 s (the
+/// messages are stored in order k, as recorded).
+fn write_bag_stamped(dir: &Path, n: usize, stamp: impl Fn(usize) -> i64) -> PathBuf {
     let bag = dir.join("bag");
     std::fs::create_dir_all(&bag).unwrap();
     std::fs::write(
@@ -183,10 +189,11 @@ fn write_bag(dir: &Path, n: usize) -> PathBuf {
     .unwrap();
     for k in 0..n {
         let t_ns = 1_000_000_000i64 * 100 + k as i64 * 50_000_000;
+        let stamp_ns = 1_000_000_000i64 * 100 + stamp(k) * 50_000_000;
         let yaw = 3.0 + 0.05 * k as f64; // crosses +π: read back unwrapped
         let data = odometry_cdr(
-            (t_ns / 1_000_000_000) as i32,
-            (t_ns % 1_000_000_000) as u32,
+            (stamp_ns / 1_000_000_000) as i32,
+            (stamp_ns % 1_000_000_000) as u32,
             0.01 * k as f64,
             -0.5,
             yaw,
@@ -599,4 +606,23 @@ fn a_bag_declaring_more_than_4_gib_is_refused_naming_the_limit() {
     assert_eq!(patched, 2, "both headers of the second entry");
     std::fs::write(&big, &bytes).unwrap();
     fails_naming(&big, &["big.zip", "more than 4294967296 bytes"]);
+}
+
+/// The time-order rule holds for bags as for text files (issue 12, class 8): header stamps that
+/// run backwards at more than 5 % of the steps refuse the bag, naming the count; a few backward
+/// steps (here 1 of 39) load, as quality findings.
+#[test]
+fn a_bag_whose_stamps_run_backwards_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let back = write_bag_stamped(&dir.path().join("back"), 40, |k| 40 - k as i64);
+    fails_naming(
+        &back,
+        &["time is not sorted", "backwards at 39 of 39 steps"],
+    );
+    let few = write_bag_stamped(&dir.path().join("few"), 40, |k| match k {
+        20 => 18,
+        k => k as i64,
+    });
+    let (_, tr) = load(&few, &LoadOptions::default()).unwrap();
+    assert_eq!(tr.len(), 40);
 }

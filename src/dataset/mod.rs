@@ -321,6 +321,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<(Format, Trajectory), Inp
             msg: "no samples".into(),
         });
     }
+    // one time-order rule for every format, bags included
+    readers::check_order(&path.display().to_string(), &traj.t)?;
     Ok((format, traj))
 }
 

@@ -149,7 +149,9 @@ impl Table {
     }
 }
 
-fn check_order(path: &str, t: &[f64]) -> Result<(), InputError> {
+/// Refuses a trajectory whose time goes backwards at more than [`MAX_BACKWARD_FRACTION`] of its
+/// steps (every format: called by `load`).
+pub(crate) fn check_order(path: &str, t: &[f64]) -> Result<(), InputError> {
     let back = t.windows(2).filter(|w| w[1] < w[0]).count();
     if t.len() > 2 && back as f64 > MAX_BACKWARD_FRACTION * (t.len() - 1) as f64 {
         return Err(InputError::File {
@@ -195,7 +197,6 @@ pub(super) fn read_normalised(path: &Path) -> Result<Trajectory, InputError> {
             tab.opt(*line, rec, "cmd_omega")?,
         ));
     }
-    check_order(&tab.path, &tr.t)?;
     if yaw.iter().all(|(_, y)| y.is_none()) {
         tr.yaw = derive_heading(&tr.x, &tr.y);
         tr.heading_derived = true;
@@ -272,7 +273,6 @@ pub(super) fn read_ros1(path: &Path) -> Result<Trajectory, InputError> {
         tr.yaw.push(quaternion_yaw(q[0], q[1], q[2], q[3]));
         tw.push([tab.num(*line, rec, V)?, tab.num(*line, rec, W)?]);
     }
-    check_order(&tab.path, &tr.t)?;
     unwrap_angles(&mut tr.yaw);
     set_twist(&mut tr, tw);
     Ok(tr)
@@ -304,7 +304,6 @@ pub(super) fn read_waffle(path: &Path) -> Result<Trajectory, InputError> {
         tr.y.push(tab.num(*line, rec, "y")?);
         cmd.push([tab.num(*line, rec, "v")?, tab.num(*line, rec, "w")?]);
     }
-    check_order(&tab.path, &tr.t)?;
     tr.yaw = derive_heading(&tr.x, &tr.y);
     tr.heading_derived = true;
     tr.cmd = Some(cmd);
