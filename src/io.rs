@@ -11,6 +11,61 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// Largest text input (experiment, episode and problem files, critics, oracle cases): 64 MiB.
+pub const MAX_TEXT_INPUT: u64 = 64 << 20;
+/// Largest recording file (a CSV, a `.db3`, a zip of a bag): 8 GiB.
+pub const MAX_RECORDING: u64 = 8 << 30;
+
+/// Checks that `path` (a symbolic link is followed) is a regular file of at most `max` bytes,
+/// before anything opens it: a FIFO would block the open forever and a character device such as
+/// `/dev/zero` would be read until memory runs out. The error names what the path is, or its
+/// size and the limit.
+pub fn check_input(path: &Path, max: u64) -> std::io::Result<()> {
+    let meta = std::fs::metadata(path)?;
+    let ft = meta.file_type();
+    if ft.is_file() {
+        if meta.len() > max {
+            return Err(std::io::Error::other(format!(
+                "is {} bytes, more than the limit of {max} bytes for this input",
+                meta.len()
+            )));
+        }
+        return Ok(());
+    }
+    let what = if ft.is_dir() {
+        "a folder"
+    } else {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::FileTypeExt;
+            if ft.is_fifo() {
+                "a FIFO"
+            } else if ft.is_char_device() {
+                "a character device"
+            } else if ft.is_block_device() {
+                "a block device"
+            } else if ft.is_socket() {
+                "a socket"
+            } else {
+                "not a regular file"
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            "not a regular file"
+        }
+    };
+    Err(std::io::Error::other(format!(
+        "is {what}; an input must be a regular file"
+    )))
+}
+
+/// [`check_input`], then the whole file as text.
+pub fn read_text_input(path: &Path, max: u64) -> std::io::Result<String> {
+    check_input(path, max)?;
+    std::fs::read_to_string(path)
+}
+
 /// How an output path may be written.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum OutputTarget {
@@ -181,6 +236,25 @@ mod tests {
         let e = write_atomic(d.path(), b"x").unwrap_err().to_string();
         assert!(e.contains("is a folder"), "{e}");
         assert!(d.path().is_dir());
+    }
+
+    #[test]
+    fn inputs_must_be_regular_files_within_their_limit() {
+        let d = tempfile::tempdir().unwrap();
+        let f = d.path().join("a.toml");
+        std::fs::write(&f, b"0123456789").unwrap();
+        assert!(check_input(&f, 10).is_ok());
+        let e = check_input(&f, 9).unwrap_err().to_string();
+        assert!(e.contains("10 bytes") && e.contains("limit of 9"), "{e}");
+        let e = check_input(d.path(), 10).unwrap_err().to_string();
+        assert!(e.contains("a folder"), "{e}");
+        #[cfg(unix)]
+        {
+            let e = check_input(Path::new("/dev/zero"), MAX_RECORDING)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("a character device"), "{e}");
+        }
     }
 
     /// Only this program's temporaries of a finished process go: a user's `.tmp` file, a live

@@ -87,9 +87,11 @@ impl InputError {
 /// that validation can name the field that holds them.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, InputError> {
     let p = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
-        path: p.clone(),
-        source,
+    let text = crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
+        InputError::Io {
+            path: p.clone(),
+            source,
+        }
     })?;
     parse_json(&p, &text)
 }

@@ -626,3 +626,60 @@ fn a_bag_whose_stamps_run_backwards_is_refused() {
     let (_, tr) = load(&few, &LoadOptions::default()).unwrap();
     assert_eq!(tr.len(), 40);
 }
+
+/// Special files as input (issue 12, class 9): a FIFO given as a recording, an experiment, an
+/// episode file or a problem file, and /dev/zero as a recording, are refused at once, naming
+/// what they are; nothing blocks (each command is killed, failing the test, after 30 s).
+#[cfg(unix)]
+#[test]
+fn special_files_as_input_are_refused_without_blocking() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("input.fifo");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let f = fifo.to_str().unwrap();
+    let cases: [(&[&str], &str); 5] = [
+        (&["dataset", "inspect", f], "a FIFO"),
+        (&["dataset", "inspect", "/dev/zero"], "a character device"),
+        (&["run", "--config", f, "--out", "unused"], "a FIFO"),
+        (&["episode", "--config", f], "a FIFO"),
+        (&["solve", "--problem", f, "--backend", "sqp"], "a FIFO"),
+    ];
+    for (args, needle) in cases {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+            .args(args)
+            .current_dir(dir.path())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if t0.elapsed() > std::time::Duration::from_secs(30) {
+                child.kill().unwrap();
+                panic!("{args:?} blocked");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        let mut err = String::new();
+        use std::io::Read;
+        child
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
+        assert!(!status.success(), "{args:?} was accepted");
+        assert!(
+            err.contains(needle) && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!dir.path().join("unused").exists());
+}

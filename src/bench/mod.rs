@@ -360,9 +360,11 @@ struct Cases {
 }
 
 fn load_cases(path: &Path) -> Result<Vec<(ProblemFile, f64)>, HarnessError> {
-    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
-        path: path.display().to_string(),
-        source,
+    let text = crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
+        InputError::Io {
+            path: path.display().to_string(),
+            source,
+        }
     })?;
     let all: Cases = parse_json(&path.display().to_string(), &text)?;
     let mut out = Vec::with_capacity(all.cases.len());
@@ -387,9 +389,11 @@ fn oracle_cases(
     ),
     HarnessError,
 > {
-    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
-        path: path.display().to_string(),
-        source,
+    let text = crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
+        InputError::Io {
+            path: path.display().to_string(),
+            source,
+        }
     })?;
     let all: Cases = parse_json(&path.display().to_string(), &text)?;
     let kinds = [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::Panoc];

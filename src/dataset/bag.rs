@@ -40,6 +40,10 @@ pub(super) fn read(path: &Path, member: Option<&str>) -> Result<Trajectory, Inpu
         }
         return read_db3s(&p, &dbs);
     }
+    crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
+        path: p.clone(),
+        source,
+    })?;
     let mut magic = [0u8; 4];
     std::fs::File::open(path)
         .and_then(|mut f| f.read_exact(&mut magic))
@@ -84,6 +88,12 @@ fn extract_bag(
     dir: &Path,
 ) -> Result<(String, Vec<PathBuf>), InputError> {
     let p = zip_path.display().to_string();
+    crate::io::check_input(zip_path, crate::io::MAX_RECORDING).map_err(|source| {
+        InputError::Io {
+            path: p.clone(),
+            source,
+        }
+    })?;
     let file = std::fs::File::open(zip_path).map_err(|source| InputError::Io {
         path: p.clone(),
         source,
@@ -281,6 +291,8 @@ fn read_db3(p: &str, db: &Path) -> Result<(Vec<Msg>, Vec<Msg>), InputError> {
             ),
         )
     };
+    crate::io::check_input(db, crate::io::MAX_RECORDING)
+        .map_err(|e| file_err(p, format!("{}: {e}", db.display())))?;
     // read-only and immutable: SQLite then takes no locks and writes no -shm/-wal files beside
     // the database (a WAL-mode bag would otherwise get them, even opened read-only), so a bag
     // on read-only media reads, and no reader changes its input folder

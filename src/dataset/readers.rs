@@ -21,6 +21,10 @@ fn read_table(path: &Path, required: &[&str]) -> Result<Table, InputError> {
     if let Some(text) = super::embedded(path) {
         return read_table_from(p, text.as_bytes(), required);
     }
+    crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
+        path: p.clone(),
+        source,
+    })?;
     let file = std::fs::File::open(path).map_err(|source| InputError::Io {
         path: p.clone(),
         source,

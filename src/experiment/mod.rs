@@ -144,10 +144,13 @@ impl ExperimentConfig {
         match path {
             Some(p) => {
                 let origin = p.display().to_string();
-                let text = std::fs::read_to_string(p).map_err(|source| InputError::Io {
-                    path: origin.clone(),
-                    source,
-                })?;
+                let text =
+                    crate::io::read_text_input(p, crate::io::MAX_TEXT_INPUT).map_err(|source| {
+                        InputError::Io {
+                            path: origin.clone(),
+                            source,
+                        }
+                    })?;
                 let digest = crate::environment::digest_bytes(&origin, text.as_bytes());
                 Ok((Self::parse(&origin, &text)?, origin, digest))
             }
@@ -165,10 +168,13 @@ impl ExperimentConfig {
     /// Reads a TOML file.
     pub fn load(path: &Path) -> Result<Self, InputError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
-            path: p.clone(),
-            source,
-        })?;
+        let text =
+            crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
+                InputError::Io {
+                    path: p.clone(),
+                    source,
+                }
+            })?;
         Self::parse(&p, &text)
     }
 
