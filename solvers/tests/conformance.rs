@@ -144,6 +144,12 @@ fn backends() -> Vec<(String, Box<dyn Backend + Send>)> {
         .collect();
     let bfgs = SqpSettings::default().with_hessian(HessianMode::DampedBfgs);
     out.push(("sqp-bfgs".into(), Box::new(Sqp::new(bfgs).unwrap())));
+    // every QP by Clarabel (no active-set steps): the path taken whenever no guess passes
+    let clarabel = SqpSettings {
+        active_set_tries: 0,
+        ..SqpSettings::default()
+    };
+    out.push(("sqp-clarabel".into(), Box::new(Sqp::new(clarabel).unwrap())));
     out
 }
 
