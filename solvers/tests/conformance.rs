@@ -322,6 +322,21 @@ fn settings_are_validated() {
         ..NelderMeadSettings::default()
     };
     assert!(make_backend(&BackendSettings::NelderMead(bad)).is_err());
+    // the Armijo constant lies in the open interval (0, 0.5): both ends refused, inside accepted
+    for (armijo, ok) in [(0.0, false), (0.5, false), (1e-12, true), (0.499, true)] {
+        let s = SqpSettings {
+            armijo,
+            ..SqpSettings::default()
+        };
+        assert_eq!(Sqp::new(s).is_ok(), ok, "armijo {armijo}");
+    }
+    // the settings read back are the ones given
+    let s = SqpSettings::default()
+        .with_hessian(HessianMode::DampedBfgs)
+        .with_max_iter(7)
+        .unwrap();
+    assert_eq!(s.hessian, HessianMode::DampedBfgs);
+    assert_eq!(Sqp::new(s.clone()).unwrap().settings(), &s);
 }
 
 #[test]
