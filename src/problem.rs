@@ -133,8 +133,9 @@ pub fn parse_json<T: DeserializeOwned>(origin: &str, text: &str) -> Result<T, In
     Ok(value)
 }
 
-/// A critic as written in a problem file.
+/// A critic as written in a problem file (an unknown key is an error naming it).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RawCritic {
     /// `quadratic` or `quad-nomix`.
     pub features: Option<String>,
@@ -142,8 +143,10 @@ pub struct RawCritic {
     pub theta: Option<Vec<f64>>,
 }
 
-/// A problem file as written, before validation.
+/// A problem file as written, before validation (an unknown key, such as a misspelt one, is an
+/// error naming it).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RawProblem {
     /// `mpc`, `rql` or `sql`.
     pub controller: Option<String>,

@@ -829,3 +829,31 @@ fn records_into_a_fifo_are_streamed_and_a_folder_is_refused() {
     );
     assert!(folder.is_dir());
 }
+
+/// A misspelt key in a problem file is an error naming the key and the file, not ignored
+/// (issue 12, class 10).
+#[test]
+fn a_misspelt_key_in_a_problem_file_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("typo.json");
+    let good = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/problems/mpc_n12.json"),
+    )
+    .unwrap();
+    assert!(good.contains("\"horizon_steps\""));
+    std::fs::write(&p, good.replace("\"horizon_steps\"", "\"horizon_step\"")).unwrap();
+    let out = mpcrl(&[
+        "solve",
+        "--problem",
+        p.to_str().unwrap(),
+        "--backend",
+        "sqp",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("typo.json") && err.contains("horizon_step"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
