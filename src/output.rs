@@ -107,35 +107,36 @@ pub fn write_bench(
 /// or straight into a FIFO or character device; other kinds of path are refused
 /// ([`crate::io::output_target`]).
 pub fn stream_episode(cfg: &EpisodeConfig, path: &Path) -> Result<EpisodeResult, HarnessError> {
-    use std::io::Write;
     let file_error = |msg: String| HarnessError::io(path.display(), io::Error::other(msg));
     let target = crate::io::output_target(path).map_err(|e| file_error(e.to_string()))?;
+    // the records as JSON Lines into `w`, which is handed back for the caller to finish
+    fn run_into<W: io::Write>(
+        cfg: &EpisodeConfig,
+        w: W,
+    ) -> Result<(EpisodeResult, io::Result<W>), HarnessError> {
+        use std::io::Write;
+        let mut w = io::BufWriter::new(w);
+        let mut sink = |r: &StepRecord| -> io::Result<()> {
+            serde_json::to_writer(&mut w, r)?;
+            w.write_all(b"\n")
+        };
+        let res = episode::run_streaming(cfg, &mut sink)?;
+        Ok((res, w.into_inner().map_err(|e| e.into_error())))
+    }
     let res = match target {
         // a FIFO or character device: streamed into as the episode runs
         crate::io::OutputTarget::Stream(p) => {
             let f = crate::io::open_stream(&p).map_err(|e| file_error(e.to_string()))?;
-            let mut w = io::BufWriter::new(f);
-            let mut sink = |r: &StepRecord| -> io::Result<()> {
-                serde_json::to_writer(&mut w, r)?;
-                w.write_all(b"\n")
-            };
-            let res = episode::run_streaming(cfg, &mut sink)?;
-            w.flush().map_err(|e| file_error(e.to_string()))?;
+            let (res, f) = run_into(cfg, f)?;
+            f.map_err(|e| file_error(e.to_string()))?;
             res
         }
         crate::io::OutputTarget::Replace(p) => {
             let dir = crate::io::folder_of(&p);
             let tmp = crate::io::temp_in(dir).map_err(|e| file_error(e.to_string()))?;
-            let mut w = io::BufWriter::new(tmp);
-            let mut sink = |r: &StepRecord| -> io::Result<()> {
-                serde_json::to_writer(&mut w, r)?;
-                w.write_all(b"\n")
-            };
-            let res = episode::run_streaming(cfg, &mut sink)?;
-            let tmp = w
-                .into_inner()
-                .map_err(|e| file_error(e.error().to_string()))?;
-            tmp.persist(&p)
+            let (res, tmp) = run_into(cfg, tmp)?;
+            tmp.map_err(|e| file_error(e.to_string()))?
+                .persist(&p)
                 .map_err(|e| file_error(e.error.to_string()))?;
             res
         }

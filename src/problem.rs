@@ -83,16 +83,29 @@ impl InputError {
     }
 }
 
+/// Reads a text input (experiment, episode, problem, critic, oracle files) through
+/// [`crate::io::read_text_input`] with [`crate::io::MAX_TEXT_INPUT`], the error naming the file.
+pub fn read_text(path: &Path) -> Result<String, InputError> {
+    crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| InputError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Checks a recording (CSV, `.db3`, zip) with [`crate::io::check_input`] and
+/// [`crate::io::MAX_RECORDING`] before it is opened, the error naming the file.
+pub fn check_recording(path: &Path) -> Result<(), InputError> {
+    crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 /// Reads a JSON file into `T`. Falls back to JSON5 only to read `NaN`/`Infinity` literals, so
 /// that validation can name the field that holds them.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, InputError> {
     let p = path.display().to_string();
-    let text = crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
-        InputError::Io {
-            path: p.clone(),
-            source,
-        }
-    })?;
+    let text = crate::problem::read_text(path)?;
     parse_json(&p, &text)
 }
 

@@ -33,7 +33,7 @@ use crate::error::HarnessError;
 use crate::model::Profile;
 use crate::problem::{parse_json, InputError, ProblemFile, RawProblem};
 use crate::replay::{self, Goal, ReplayConfig};
-use crate::runner::{gap, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
+use crate::runner::{gap, Judged, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
 use crate::stats::median;
 
 /// A measured figure against its target.
@@ -197,6 +197,19 @@ fn panoc_with(tolerance: f64) -> StepperOptions {
     }
 }
 
+/// `repeat` (≥ 1) cold solves from zero actions at `state`: the median time and the last solve.
+fn cold_repeats(st: &mut Stepper, state: crate::model::Pose, repeat: usize) -> (f64, Judged) {
+    let x0 = vec![0.0; st.problem().dim()];
+    let mut times = Vec::with_capacity(repeat);
+    let mut last = None;
+    for _ in 0..repeat.max(1) {
+        let j = st.solve_from(state, &x0);
+        times.push(j.time_s);
+        last = Some(j);
+    }
+    (median(&times), last.expect("at least one solve"))
+}
+
 /// PANOC's cold solves of the N = 12 oracle cases at `tolerance`: per-case medians over
 /// `repeat` solves, and the verdicts of the last solve of each case.
 fn panoc_cold(
@@ -207,18 +220,10 @@ fn panoc_cold(
     let mut medians = Vec::new();
     let mut counts = SolveCounts::default();
     for (file, _) in cases.iter().filter(|c| c.0.spec.horizon_steps == 12) {
-        let state = file.problem().state();
         let mut st = Stepper::with_problem(file.problem(), &panoc_with(tolerance))?;
-        let x0 = vec![0.0; st.problem().dim()];
-        let mut times = Vec::with_capacity(repeat);
-        let mut last = None;
-        for _ in 0..repeat {
-            let j = st.solve_from(state, &x0);
-            times.push(j.time_s);
-            last = Some(j);
-        }
-        counts.add(&last.expect("repeat ≥ 1"));
-        medians.push(median(&times));
+        let (t, j) = cold_repeats(&mut st, file.problem().state(), repeat);
+        counts.add(&j);
+        medians.push(t);
     }
     Ok((medians, counts))
 }
@@ -360,12 +365,7 @@ struct Cases {
 }
 
 fn load_cases(path: &Path) -> Result<Vec<(ProblemFile, f64)>, HarnessError> {
-    let text = crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
-        InputError::Io {
-            path: path.display().to_string(),
-            source,
-        }
-    })?;
+    let text = crate::problem::read_text(path)?;
     let all: Cases = parse_json(&path.display().to_string(), &text)?;
     let mut out = Vec::with_capacity(all.cases.len());
     for (i, c) in all.cases.into_iter().enumerate() {
@@ -389,12 +389,7 @@ fn oracle_cases(
     ),
     HarnessError,
 > {
-    let text = crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
-        InputError::Io {
-            path: path.display().to_string(),
-            source,
-        }
-    })?;
+    let text = crate::problem::read_text(path)?;
     let all: Cases = parse_json(&path.display().to_string(), &text)?;
     let kinds = [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::Panoc];
     let mut rows = Vec::new();
@@ -408,17 +403,9 @@ fn oracle_cases(
         let mut cold = BTreeMap::new();
         for &k in &kinds {
             let mut st = Stepper::with_problem(file.problem(), &StepperOptions::defaults(k))?;
-            let x0 = vec![0.0; st.problem().dim()];
-            let mut times = Vec::with_capacity(repeat);
-            let mut last = None;
-            for _ in 0..repeat {
-                let j = st.solve_from(state, &x0);
-                times.push(j.time_s);
-                last = Some(j);
-            }
-            let j = last.expect("repeat ≥ 1");
+            let (t, j) = cold_repeats(&mut st, state, repeat);
             counts.entry(k).or_default().add(&j);
-            med.insert(k, median(&times));
+            med.insert(k, t);
             err.insert(k, gap(j.objective(), c.best_objective));
             ver.insert(k, j.verified());
             let (judged, trace) = st.traced_cold(state);

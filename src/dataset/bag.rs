@@ -40,10 +40,7 @@ pub(super) fn read(path: &Path, member: Option<&str>) -> Result<Trajectory, Inpu
         }
         return read_db3s(&p, &dbs);
     }
-    crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
-        path: p.clone(),
-        source,
-    })?;
+    crate::problem::check_recording(path)?;
     let mut magic = [0u8; 4];
     std::fs::File::open(path)
         .and_then(|mut f| f.read_exact(&mut magic))
@@ -88,12 +85,7 @@ fn extract_bag(
     dir: &Path,
 ) -> Result<(String, Vec<PathBuf>), InputError> {
     let p = zip_path.display().to_string();
-    crate::io::check_input(zip_path, crate::io::MAX_RECORDING).map_err(|source| {
-        InputError::Io {
-            path: p.clone(),
-            source,
-        }
-    })?;
+    crate::problem::check_recording(zip_path)?;
     let file = std::fs::File::open(zip_path).map_err(|source| InputError::Io {
         path: p.clone(),
         source,

@@ -255,10 +255,7 @@ pub fn detect(path: &Path) -> Result<Format, InputError> {
         return Ok(Format::Ros2Bag);
     }
     // a FIFO would block the open below, /dev/zero fill memory
-    crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
-        path: p.clone(),
-        source,
-    })?;
+    crate::problem::check_recording(path)?;
     let mut head = [0u8; 16];
     let n = {
         use std::io::Read;

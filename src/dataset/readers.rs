@@ -21,10 +21,7 @@ fn read_table(path: &Path, required: &[&str]) -> Result<Table, InputError> {
     if let Some(text) = super::embedded(path) {
         return read_table_from(p, text.as_bytes(), required);
     }
-    crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
-        path: p.clone(),
-        source,
-    })?;
+    crate::problem::check_recording(path)?;
     let file = std::fs::File::open(path).map_err(|source| InputError::Io {
         path: p.clone(),
         source,

@@ -83,13 +83,7 @@ impl RawEpisode {
     /// Reads a TOML file.
     pub fn load(path: &Path) -> Result<Self, InputError> {
         let p = path.display().to_string();
-        let text =
-            crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
-                InputError::Io {
-                    path: p.clone(),
-                    source,
-                }
-            })?;
+        let text = crate::problem::read_text(path)?;
         toml::from_str(&text).map_err(|e| InputError::Syntax {
             path: p,
             msg: e.to_string(),

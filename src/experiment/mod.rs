@@ -144,13 +144,7 @@ impl ExperimentConfig {
         match path {
             Some(p) => {
                 let origin = p.display().to_string();
-                let text =
-                    crate::io::read_text_input(p, crate::io::MAX_TEXT_INPUT).map_err(|source| {
-                        InputError::Io {
-                            path: origin.clone(),
-                            source,
-                        }
-                    })?;
+                let text = crate::problem::read_text(p)?;
                 let digest = crate::environment::digest_bytes(&origin, text.as_bytes());
                 Ok((Self::parse(&origin, &text)?, origin, digest))
             }
@@ -168,13 +162,7 @@ impl ExperimentConfig {
     /// Reads a TOML file.
     pub fn load(path: &Path) -> Result<Self, InputError> {
         let p = path.display().to_string();
-        let text =
-            crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| {
-                InputError::Io {
-                    path: p.clone(),
-                    source,
-                }
-            })?;
+        let text = crate::problem::read_text(path)?;
         Self::parse(&p, &text)
     }
 
