@@ -316,6 +316,10 @@ pub fn positive(origin: &str, field: &str, v: Option<f64>) -> Result<f64, InputE
     }
 }
 
+/// The longest horizon N a problem, episode, replay or bench may ask for: the dense SQP
+/// workspace grows as N² (8 MB at this limit, 3.2 GB at N = 10⁴) and a solve as about N^2.3.
+pub const MAX_HORIZON_STEPS: usize = 500;
+
 /// Resolves `horizon_steps` or `horizon` (seconds) into N ≥ 1.
 pub fn horizon_steps(
     origin: &str,
@@ -323,7 +327,7 @@ pub fn horizon_steps(
     seconds: Option<f64>,
     pred_step: f64,
 ) -> Result<usize, InputError> {
-    const MAX: f64 = 10_000.0;
+    const MAX: f64 = MAX_HORIZON_STEPS as f64;
     let from_steps = match steps {
         None => None,
         Some(s) if s.is_finite() && s >= 1.0 && s.fract() == 0.0 && s <= MAX => Some(s as usize),

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
-use crate::error::HarnessError;
+use crate::error::{HarnessError, InputError};
 use crate::experiment::{self, CriticMode, ExperimentConfig, RunOptions};
 
 /// The default experiment of `mpcrl tune` (`experiments/tune.toml`), embedded.
@@ -77,19 +77,33 @@ pub struct TuneOptions {
     pub shard: Option<(usize, usize)>,
 }
 
-/// Runs the sweep over `base` (its horizons and replay section are replaced).
-pub fn run(
+/// The most (prediction step, horizon) points a sweep may have.
+pub const MAX_POINTS: usize = 10_000;
+
+/// The sweep's experiments, one per (prediction step, horizon) whose horizon is a whole number of
+/// prediction steps, each checked, before any is run: refused when none is whole, when one is
+/// refused as an experiment, or when the sweep plans more than [`experiment::MAX_EPISODES`].
+fn sweep(
     base: &ExperimentConfig,
     origin: &str,
     o: &TuneOptions,
-) -> Result<Option<Tune>, HarnessError> {
-    let mut points = Vec::new();
-    let mut episodes = 0;
+) -> Result<Vec<(f64, f64, ExperimentConfig)>, HarnessError> {
+    let field = |f: &str, m: String| HarnessError::from(InputError::field(origin, f, m));
+    let points = o.pred_steps.len() * o.horizons.len();
+    if points > MAX_POINTS {
+        return Err(field(
+            "horizons",
+            format!("{points} (prediction step, horizon) points, above the limit of {MAX_POINTS}"),
+        ));
+    }
+    let mut list = Vec::new();
+    let mut skipped = Vec::new();
     for &p in &o.pred_steps {
         for &h in &o.horizons {
             let n = (h / p).round();
             if n < 1.0 || (n * p - h).abs() > 1e-9 * h.max(1.0) {
-                continue; // not a whole number of prediction steps
+                skipped.push(format!("{h} s at {p} s"));
+                continue;
             }
             let mut c = base.clone();
             c.horizons_s = vec![h];
@@ -98,6 +112,54 @@ pub fn run(
             c.probe_every = 0;
             c.pretrained_backends.clear();
             c.name = format!("{}-tune", base.name);
+            c.check(&format!("{origin} (horizon {h} s, pred_step {p} s)"))?;
+            list.push((p, h, c));
+        }
+    }
+    if list.is_empty() {
+        return Err(field(
+            "horizons",
+            format!(
+                "no horizon is a whole number of prediction steps ({}), so nothing would run",
+                skipped.join(", ")
+            ),
+        ));
+    }
+    let episodes: f64 = list
+        .iter()
+        .map(|(_, _, c)| {
+            (c.controllers.len() * c.backends.len() * c.starts.len()) as f64 * c.runs as f64 * 2.0
+        })
+        .sum();
+    if episodes > experiment::MAX_EPISODES as f64 {
+        return Err(field(
+            "horizons",
+            format!(
+                "the sweep of {} points plans {episodes:.0} episodes, above the limit of {}",
+                list.len(),
+                experiment::MAX_EPISODES
+            ),
+        ));
+    }
+    if !skipped.is_empty() {
+        eprintln!(
+            "tune: skipped, not a whole number of prediction steps: {}",
+            skipped.join(", ")
+        );
+    }
+    Ok(list)
+}
+
+/// Runs the sweep over `base` (its horizons and replay section are replaced).
+pub fn run(
+    base: &ExperimentConfig,
+    origin: &str,
+    o: &TuneOptions,
+) -> Result<Option<Tune>, HarnessError> {
+    let mut points = Vec::new();
+    let mut episodes = 0;
+    for (p, h, c) in sweep(base, origin, o)? {
+        {
             let out = o
                 .out
                 .join(format!("p{:.0}ms-h{:.0}ms", p * 1000.0, h * 1000.0));

@@ -26,10 +26,20 @@ pub struct BenchArgs {
     out: PathBuf,
 }
 
+/// The most repetitions `--repeat` may ask for (each keeps its solve time).
+pub const MAX_REPEAT: usize = 100_000;
+
 /// Runs the benchmark, writes its files and prints the Markdown.
 pub fn exec(a: &BenchArgs) -> Result<()> {
-    if a.repeat == 0 || a.ns.iter().any(|n| *n == 0 || *n > 10_000) {
-        anyhow::bail!("invalid value for --repeat or --ns: must be at least 1 (N at most 10000)");
+    let max_n = mpcrl::problem::MAX_HORIZON_STEPS;
+    if !(1..=MAX_REPEAT).contains(&a.repeat) {
+        anyhow::bail!(
+            "invalid value for --repeat: must lie in 1 ..= {MAX_REPEAT}, got {}",
+            a.repeat
+        );
+    }
+    if let Some(n) = a.ns.iter().find(|n| !(1..=max_n).contains(*n)) {
+        anyhow::bail!("invalid value for --ns: every N must lie in 1 ..= {max_n}, got {n}");
     }
     let cases = a.cases.clone().or_else(mpcrl::bench::default_cases);
     let ipopt = a

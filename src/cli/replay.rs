@@ -62,8 +62,12 @@ pub struct ReplayArgs {
 pub fn exec(a: &ReplayArgs) -> Result<()> {
     let dt = positive_arg("dt", a.dt)?;
     let pred_step = positive_arg("pred-step", a.pred_step.unwrap_or(dt))?;
-    if a.horizon_steps == 0 {
-        anyhow::bail!("invalid value for --horizon-steps: must be at least 1");
+    let max_n = mpcrl::problem::MAX_HORIZON_STEPS;
+    if a.horizon_steps == 0 || a.horizon_steps as usize > max_n {
+        anyhow::bail!(
+            "invalid value for --horizon-steps: must lie in 1 ..= {max_n}, got {}",
+            a.horizon_steps
+        );
     }
     let weights = a.weights.validate(a.gamma)?;
     let critic = a

@@ -19,7 +19,7 @@ pub use record::{simulate, write_dataset, Manifest};
 
 use crate::cost::{chi, running_cost, Critic, Features};
 use crate::critic::{TdCritic, TdSettings};
-use crate::error::HarnessError;
+use crate::error::{HarnessError, InputError};
 use crate::model::{to_goal_frame, Pose};
 use crate::plant::{ModelPlant, Plant};
 use crate::runner::{SolveCounts, Status, Stepper, StepperOptions};
@@ -115,9 +115,27 @@ pub fn run(cfg: &EpisodeConfig) -> Result<EpisodeResult, HarnessError> {
     run_on(cfg, &mut plant)
 }
 
-/// Runs an episode of `cfg` on any plant, keeping every step in the result.
+/// The most steps an episode keeps in memory (about 180 bytes each); longer episodes stream their
+/// records ([`run_streaming`], `mpcrl episode --records FILE`), up to the 10⁸ steps a
+/// configuration may ask for.
+pub const MAX_KEPT_STEPS: usize = 1_000_000;
+
+/// Runs an episode of `cfg` on any plant, keeping every step in the result (at most
+/// [`MAX_KEPT_STEPS`]: a longer episode is refused before it starts).
 pub fn run_on(cfg: &EpisodeConfig, plant: &mut dyn Plant) -> Result<EpisodeResult, HarnessError> {
+    check_kept_steps(cfg.steps, cfg.dt).map_err(|m| InputError::field("episode", "duration", m))?;
     run_inner(cfg, plant, None)
+}
+
+/// Refuses an episode of `steps` steps whose records would be kept in memory above
+/// [`MAX_KEPT_STEPS`].
+pub fn check_kept_steps(steps: usize, dt: f64) -> Result<(), String> {
+    if steps > MAX_KEPT_STEPS {
+        return Err(format!(
+            "{steps} steps of {dt} s; an episode keeps at most {MAX_KEPT_STEPS} steps in memory (stream longer ones with `mpcrl episode --records FILE`)"
+        ));
+    }
+    Ok(())
 }
 
 /// A consumer of streamed step records.

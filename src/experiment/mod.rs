@@ -33,6 +33,9 @@ use crate::problem::InputError;
 /// cores, so 10⁶ would take about 32 hours).
 pub const MAX_EPISODES: usize = 1_000_000;
 
+/// The most steps a run keeps in memory, episodes × steps (about 180 bytes a step, 1.8 GB).
+pub const MAX_RUN_STEPS: usize = 10_000_000;
+
 /// The default experiment, compiled in (`experiments/paper.toml`).
 pub const PAPER_TOML: &str = include_str!("../../experiments/paper.toml");
 
@@ -189,7 +192,9 @@ impl ExperimentConfig {
         Self::parse(&p, &text)
     }
 
-    fn check(&self, origin: &str) -> Result<(), InputError> {
+    /// Checks the whole experiment before anything is planned: fields, duplicates, the plan's
+    /// size, and every planned episode as an episode would be checked.
+    pub fn check(&self, origin: &str) -> Result<(), InputError> {
         let err = |f: &str, m: &str| Err(InputError::field(origin, f, m));
         if self.name.is_empty() || self.name.contains(['/', '\\']) || self.name.starts_with('.') {
             return err("name", "must be a plain folder name");
@@ -295,11 +300,26 @@ impl ExperimentConfig {
                 .map_err(|e| InputError::field(origin, s.kind().name(), e.to_string()))?;
         }
         // every planned episode validates as an episode would
+        let mut steps = 0;
         for (i, _) in self.starts.iter().enumerate() {
             for &h in &self.horizons_s {
-                self.episode_raw(Controller::Mpc, self.backends[0], h, i, 0)
+                let e = self
+                    .episode_raw(Controller::Mpc, self.backends[0], h, i, 0)
                     .validate(origin)?;
+                crate::episode::check_kept_steps(e.steps, e.dt)
+                    .map_err(|m| InputError::field(origin, "duration", m))?;
+                steps = e.steps;
             }
+        }
+        // a run keeps every episode's records until its report is written
+        let kept = episodes * steps as f64;
+        if kept > MAX_RUN_STEPS as f64 {
+            return err(
+                "duration",
+                &format!(
+                    "{episodes:.0} episodes of {steps} steps keep {kept:.0} steps in memory, above the limit of {MAX_RUN_STEPS}"
+                ),
+            );
         }
         Ok(())
     }
