@@ -144,7 +144,7 @@ pub fn digest_path(path: &Path) -> Result<FileDigest, InputError> {
     let p = path.display().to_string();
     let io = |source| InputError::Io {
         path: p.clone(),
-        source,
+        cause: source,
     };
     if path.is_dir() {
         let mut entries: Vec<(String, String, u64)> = Vec::new();

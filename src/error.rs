@@ -15,20 +15,20 @@ pub enum HarnessError {
     #[error(transparent)]
     Input(#[from] InputError),
     /// A backend could not be built or could not run.
-    #[error("backend {backend}: {source}")]
+    #[error("backend {backend}: {cause}")]
     Solver {
         /// Which backend.
         backend: BackendKind,
-        /// Why.
-        source: SolverError,
+        /// Why (in the message, not a separate source: printed once).
+        cause: SolverError,
     },
     /// Writing an output (a report, step records, an episode file) failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// What was being written.
         path: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (in the message, not a separate source: printed once).
+        cause: std::io::Error,
     },
     /// Anything else the harness itself could not do (thread pool, serialisation).
     #[error("{what}: {msg}")]
@@ -45,7 +45,101 @@ impl HarnessError {
     pub fn io(path: impl std::fmt::Display, source: std::io::Error) -> Self {
         HarnessError::Io {
             path: path.to_string(),
-            source,
+            cause: source,
         }
+    }
+}
+
+/// The longest line of an error message kept whole (in characters).
+pub const MAX_MESSAGE_LINE: usize = 300;
+/// The most lines of an error message kept.
+pub const MAX_MESSAGE_LINES: usize = 60;
+
+/// An error message fit to print: every number written with more than 17 digits (a 300-digit
+/// `1e300`) in scientific form, every line cut at [`MAX_MESSAGE_LINE`] characters and the message at
+/// [`MAX_MESSAGE_LINES`] lines, each cut saying how much was left out.
+pub fn shorten(msg: &str) -> String {
+    let lines: Vec<&str> = msg.lines().collect();
+    let mut out: Vec<String> = lines
+        .iter()
+        .take(MAX_MESSAGE_LINES)
+        .map(|l| cut_line(&short_numbers(l)))
+        .collect();
+    if lines.len() > MAX_MESSAGE_LINES {
+        out.push(format!(
+            "… ({} more lines)",
+            lines.len() - MAX_MESSAGE_LINES
+        ));
+    }
+    out.join("\n")
+}
+
+fn cut_line(l: &str) -> String {
+    let n = l.chars().count();
+    if n <= MAX_MESSAGE_LINE {
+        return l.to_string();
+    }
+    let head: String = l.chars().take(MAX_MESSAGE_LINE).collect();
+    format!("{head}… ({} more characters)", n - MAX_MESSAGE_LINE)
+}
+
+/// Rewrites each run of digits (with one `.`) longer than 17 digits as `d.ddde±x`.
+fn short_numbers(l: &str) -> String {
+    let b = l.as_bytes();
+    let mut out = String::with_capacity(l.len());
+    let (mut i, mut last) = (0, 0);
+    while i < b.len() {
+        if !b[i].is_ascii_digit() {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        let mut dot = false;
+        while i < b.len() && (b[i].is_ascii_digit() || (b[i] == b'.' && !dot)) {
+            dot |= b[i] == b'.';
+            i += 1;
+        }
+        let token = l[start..i].trim_end_matches('.');
+        let end = start + token.len();
+        let digits = token.bytes().filter(u8::is_ascii_digit).count();
+        if digits > 17 {
+            if let Ok(v) = token.parse::<f64>() {
+                out.push_str(&l[last..start]);
+                out.push_str(&format!("{v:.6e}"));
+                last = end;
+            }
+        }
+        i = end.max(start + 1);
+    }
+    out.push_str(&l[last..]);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_numbers_and_lines_are_cut() {
+        let big = format!("got {}", 1e300);
+        assert!(big.len() > 300);
+        assert_eq!(shorten(&big), "got 1.000000e300");
+        assert_eq!(
+            shorten(&format!("x = -{}, y = 0.5", 2.5e40)),
+            "x = -2.500000e40, y = 0.5"
+        );
+        // short numbers, digests and versions stay as they are
+        let s = "line 12: 0.1 s, 1.2.3, sha 3f9a0012";
+        assert_eq!(shorten(s), s);
+        let long = "a".repeat(200_000);
+        let c = shorten(&long);
+        assert!(c.starts_with(&"a".repeat(MAX_MESSAGE_LINE)));
+        assert!(c.ends_with(&format!("… ({} more characters)", 200_000 - MAX_MESSAGE_LINE)));
+        let many = "x\n".repeat(1000);
+        let c = shorten(&many);
+        assert_eq!(c.lines().count(), MAX_MESSAGE_LINES + 1);
+        assert!(c.ends_with(&format!("({} more lines)", 1000 - MAX_MESSAGE_LINES)));
+        // multi-byte characters are cut on a character boundary
+        assert!(shorten(&"é".repeat(1000)).starts_with('é'));
     }
 }

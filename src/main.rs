@@ -24,7 +24,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", mpcrl::error::shorten(&format!("{e:#}")));
             ExitCode::FAILURE
         }
     }

@@ -17,12 +17,12 @@ use crate::model::{to_goal_frame, Limits, Pose, Profile};
 #[derive(Debug, thiserror::Error)]
 pub enum InputError {
     /// The file could not be read.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// File path.
         path: String,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The I/O error (in the message, not a separate source: printed once).
+        cause: std::io::Error,
     },
     /// The file is not valid JSON/TOML.
     #[error("{path}: {msg}")]
@@ -88,7 +88,7 @@ impl InputError {
 pub fn read_text(path: &Path) -> Result<String, InputError> {
     crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| InputError::Io {
         path: path.display().to_string(),
-        source,
+        cause: source,
     })
 }
 
@@ -97,7 +97,7 @@ pub fn read_text(path: &Path) -> Result<String, InputError> {
 pub fn check_recording(path: &Path) -> Result<(), InputError> {
     crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
         path: path.display().to_string(),
-        source,
+        cause: source,
     })
 }
 

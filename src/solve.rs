@@ -100,7 +100,7 @@ pub fn solve_file(
         Outcome::NotRun(e) => {
             return Err(HarnessError::Solver {
                 backend,
-                source: e.clone(),
+                cause: e.clone(),
             })
         }
     };

@@ -272,7 +272,7 @@ pub fn detect(path: &Path) -> Result<Format, InputError> {
     }
     let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
         path: p.clone(),
-        source,
+        cause: source,
     })?;
     let first = text
         .lines()
@@ -308,7 +308,7 @@ pub(crate) fn first_bytes(path: &Path, label: &str) -> Result<Vec<u8>, InputErro
         .and_then(|f| f.take(16).read_to_end(&mut head))
         .map_err(|source| InputError::Io {
             path: label.to_string(),
-            source,
+            cause: source,
         })?;
     Ok(head)
 }

@@ -24,7 +24,7 @@ fn read_table(path: &Path, required: &[&str]) -> Result<Table, InputError> {
     crate::problem::check_recording(path)?;
     let file = std::fs::File::open(path).map_err(|source| InputError::Io {
         path: p.clone(),
-        source,
+        cause: source,
     })?;
     read_table_from(p, file, required)
 }

@@ -120,7 +120,7 @@ impl Stepper {
         let kind = opts.settings.kind();
         let mut backend = make_backend(&opts.settings).map_err(|source| HarnessError::Solver {
             backend: kind,
-            source,
+            cause: source,
         })?;
         let m = problem.dim();
         if let Some(f) = opts.faults.clone().filter(Faults::any) {

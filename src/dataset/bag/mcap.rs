@@ -104,7 +104,7 @@ pub(super) fn read(p: &str, file: &Path) -> Result<Messages, InputError> {
         .map_err(|e| file_err(p, format!("{}: {e}", file.display())))?;
     let f = std::fs::File::open(file).map_err(|source| InputError::Io {
         path: format!("{p}: {name}"),
-        source,
+        cause: source,
     })?;
     let options = LinearReaderOptions::default()
         .with_prevalidate_chunk_crcs(true)
@@ -267,7 +267,7 @@ pub fn convert_to_mcap(
     drop(w);
     crate::io::write_atomic(output, out.get_ref()).map_err(|source| InputError::Io {
         path: o.clone(),
-        source,
+        cause: source,
     })?;
     Ok(written)
 }

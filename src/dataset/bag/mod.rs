@@ -71,7 +71,7 @@ fn read_bag(path: &Path, member: Option<&str>) -> Result<(Messages, Option<Strin
     if first_bytes(path, &p)?.starts_with(ZIP_MAGIC) {
         let dir = tempfile::tempdir().map_err(|source| InputError::Io {
             path: "temporary folder".into(),
-            source,
+            cause: source,
         })?;
         let (name, files) = extract_bag(path, member, dir.path())?;
         return Ok((read_files(&p, &files)?, Some(name)));
@@ -119,7 +119,7 @@ fn storage_files(dir: &Path) -> Result<Vec<PathBuf>, InputError> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|source| InputError::Io {
             path: p.clone(),
-            source,
+            cause: source,
         })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|f| f.extension().is_some_and(|x| x == "db3" || x == "mcap"))
@@ -151,7 +151,7 @@ fn open_zip(zip_path: &Path) -> Result<zip::ZipArchive<std::fs::File>, InputErro
     let p = zip_path.display().to_string();
     let file = std::fs::File::open(zip_path).map_err(|source| InputError::Io {
         path: p.clone(),
-        source,
+        cause: source,
     })?;
     let zip = zip::ZipArchive::new(file).map_err(|e| file_err(&p, format!("corrupt zip: {e}")))?;
     if zip.len() > MAX_ZIP_ENTRIES {
@@ -291,7 +291,7 @@ fn extract_bag(
         let target = dir.join(format!("part{}.{ext}", out.len()));
         let mut f = std::fs::File::create(&target).map_err(|source| InputError::Io {
             path: target.display().to_string(),
-            source,
+            cause: source,
         })?;
         let copied = std::io::copy(&mut (&mut e).take(size + 1), &mut f)
             .map_err(|err| file_err(&p, format!("entry `{name}`: {err}")))?;
