@@ -134,7 +134,10 @@ mod tests {
         let long = "a".repeat(200_000);
         let c = shorten(&long);
         assert!(c.starts_with(&"a".repeat(MAX_MESSAGE_LINE)));
-        assert!(c.ends_with(&format!("… ({} more characters)", 200_000 - MAX_MESSAGE_LINE)));
+        assert!(c.ends_with(&format!(
+            "… ({} more characters)",
+            200_000 - MAX_MESSAGE_LINE
+        )));
         let many = "x\n".repeat(1000);
         let c = shorten(&many);
         assert_eq!(c.lines().count(), MAX_MESSAGE_LINES + 1);

@@ -30,6 +30,7 @@ pub mod figures;
 pub mod fit;
 pub mod io;
 pub mod model;
+pub mod nonfinite;
 pub mod output;
 pub mod plant;
 pub mod problem;

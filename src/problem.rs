@@ -260,6 +260,25 @@ impl ProblemFile {
     }
 }
 
+/// The largest magnitude any number of an input may have (a pose, a weight, a time, a critic
+/// weight, a recorded position): products of a few such numbers over 10⁸ steps stay far inside
+/// f64, so no cost, objective or report figure overflows to `inf`.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
+/// Whether `v` is a finite number within [`MAX_MAGNITUDE`].
+pub fn in_range(v: f64) -> bool {
+    v.is_finite() && v.abs() <= MAX_MAGNITUDE
+}
+
+/// "not a finite number" or "above 10¹² in magnitude": why `v` fails [`in_range`].
+pub fn out_of_range(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:e} is above the limit of 1e12 in magnitude")
+    } else {
+        format!("not a finite number ({v})")
+    }
+}
+
 fn finite_list(
     origin: &str,
     field: &str,
@@ -274,11 +293,11 @@ fn finite_list(
             format!("expected {len} numbers, got {}", v.len()),
         ));
     }
-    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+    if let Some(i) = v.iter().position(|x| !in_range(*x)) {
         return Err(InputError::field(
             origin,
             format!("{field}[{i}]"),
-            format!("not a finite number ({})", v[i]),
+            out_of_range(v[i]),
         ));
     }
     Ok(v.to_vec())
@@ -303,15 +322,15 @@ pub fn weights(origin: &str, field: &str, v: Option<&[f64]>) -> Result<[f64; CHI
     Ok([v[0], v[1], v[2], v[3], v[4]])
 }
 
-/// Validates a finite number > 0.
+/// Validates a finite number > 0 (at most [`MAX_MAGNITUDE`]).
 pub fn positive(origin: &str, field: &str, v: Option<f64>) -> Result<f64, InputError> {
     match v {
         None => Err(InputError::field(origin, field, "missing")),
-        Some(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Some(x) if in_range(x) && x > 0.0 => Ok(x),
         Some(x) => Err(InputError::field(
             origin,
             field,
-            format!("must be a finite number > 0, got {x}"),
+            format!("must be a finite number > 0 and at most 1e12, got {x:e}"),
         )),
     }
 }

@@ -73,6 +73,7 @@ pub struct ReplayConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BackendStep {
     /// Objective at the returned actions, evaluated by the harness (NaN when unusable).
+    #[serde(with = "crate::nonfinite")]
     pub objective: f64,
     /// Wall time [s].
     pub solve_time_s: f64,
@@ -85,6 +86,7 @@ pub struct BackendStep {
     /// First action [v, ω].
     pub action: [f64; 2],
     /// (J − J_best) / max(1, |J_best|) over the backends at this state.
+    #[serde(with = "crate::nonfinite")]
     pub gap: f64,
 }
 
@@ -193,11 +195,11 @@ pub fn load_critic(path: &Path) -> Result<Critic, InputError> {
             format!("expected {} numbers, got {}", features.len(), theta.len()),
         ));
     }
-    if let Some(i) = theta.iter().position(|v| !v.is_finite()) {
+    if let Some(i) = theta.iter().position(|v| !crate::problem::in_range(*v)) {
         return Err(InputError::field(
             &p,
             format!("theta[{i}]"),
-            "not a finite number",
+            crate::problem::out_of_range(theta[i]),
         ));
     }
     Ok(Critic { features, theta })

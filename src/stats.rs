@@ -27,14 +27,19 @@ pub const SGM_SHIFT_S: f64 = 1e-5;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Latency {
     /// Median.
+    #[serde(with = "crate::nonfinite")]
     pub p50: f64,
     /// 95th percentile.
+    #[serde(with = "crate::nonfinite")]
     pub p95: f64,
     /// 99th percentile.
+    #[serde(with = "crate::nonfinite")]
     pub p99: f64,
     /// Maximum.
+    #[serde(with = "crate::nonfinite")]
     pub max: f64,
     /// Shifted geometric mean, shift [`SGM_SHIFT_S`].
+    #[serde(with = "crate::nonfinite")]
     pub sgm: f64,
     /// Number of solves.
     pub n: u64,

@@ -331,10 +331,13 @@ pub struct MeanCi {
     /// Sample size.
     pub n: usize,
     /// Mean.
+    #[serde(with = "crate::nonfinite")]
     pub mean: f64,
     /// 2.5 % percentile of the bootstrap means.
+    #[serde(with = "crate::nonfinite")]
     pub lo: f64,
     /// 97.5 % percentile.
+    #[serde(with = "crate::nonfinite")]
     pub hi: f64,
 }
 
@@ -659,7 +662,7 @@ pub fn forest(st: &Study, path: &Path) -> Result<(), String> {
                 .x_label_area_size(30)
                 // the settings are named once, on the left panel
                 .y_label_area_size(if panel == 0 { 190 } else { 10 })
-                .build_cartesian_2d(lo..hi, -0.5..(n as f64 - 0.5))
+                .build_cartesian_2d(crate::figures::lin_axis(lo, hi), -0.5..(n as f64 - 0.5))
                 .map_err(|e| e.to_string())?;
             let labels: Vec<String> = st.settings.iter().map(|r| r.change.clone()).collect();
             chart

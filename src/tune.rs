@@ -316,7 +316,10 @@ pub fn figure(t: &Tune, path: &Path) -> Result<(), String> {
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(60)
-            .build_cartesian_2d((xl / 1.5..xh * 1.5).log_scale(), yl * 0.9..yh * 1.1)
+            .build_cartesian_2d(
+                crate::figures::log_axis(xl / 1.5, xh * 1.5).log_scale(),
+                crate::figures::lin_axis(yl * 0.9, yh * 1.1),
+            )
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()

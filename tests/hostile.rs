@@ -97,7 +97,10 @@ fn resource_bombs_are_refused_with_the_limit_named() {
             "--pred-steps",
             "0.3",
         ],
-        &["no horizon is a whole number of prediction steps", "0.2 s at 0.3 s"],
+        &[
+            "no horizon is a whole number of prediction steps",
+            "0.2 s at 0.3 s",
+        ],
         AT_ONCE,
     );
     assert!(!out.exists(), "tune wrote {out:?} though nothing could run");
@@ -188,7 +191,12 @@ fn resource_bombs_are_refused_with_the_limit_named() {
             "--dt",
             "0.1",
         ],
-        &["duration", "10000000 steps", "at most 1000000 steps in memory", "--records"],
+        &[
+            "duration",
+            "10000000 steps",
+            "at most 1000000 steps in memory",
+            "--records",
+        ],
         AT_ONCE,
     );
     // replay and bench
@@ -223,16 +231,190 @@ fn resource_bombs_are_refused_with_the_limit_named() {
         .replace("runs = 1", "runs = 50");
     let m = write(dir.path(), "many.toml", &many);
     refused(
-        &["run", "--config", m.to_str().unwrap(), "--out", o, "--quiet"],
+        &[
+            "run",
+            "--config",
+            m.to_str().unwrap(),
+            "--out",
+            o,
+            "--quiet",
+        ],
         &["duration", "steps in memory, above the limit of 10000000"],
         AT_ONCE,
     );
     let long = TINY.replace("duration = 2.0", "duration = 1000000.0");
     let l = write(dir.path(), "long.toml", &long);
     refused(
-        &["run", "--config", l.to_str().unwrap(), "--out", o, "--quiet"],
+        &[
+            "run",
+            "--config",
+            l.to_str().unwrap(),
+            "--out",
+            o,
+            "--quiet",
+        ],
         &["duration", "at most 1000000 steps in memory"],
         AT_ONCE,
     );
     assert!(!out.join("episodes").exists());
+}
+
+/// Class 2: huge but finite numbers. Every number of an input is bounded (10¹² in magnitude), so
+/// costs cannot overflow: weights, starts, lags near the largest f64 are refused naming the field;
+/// a recording holding one is refused naming its line. Non-finite numbers that do reach an output
+/// (an empty latency summary, an unusable objective) are written as `null`, read back as NaN, and
+/// figures drawn from them finish.
+#[test]
+fn huge_finite_inputs_are_refused_and_non_finite_outputs_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let episode = |extra: &[&str]| {
+        let mut a = vec![
+            "episode",
+            "--controller",
+            "sql",
+            "--backend",
+            "sqp",
+            "--horizon-steps",
+            "2",
+            "--duration",
+            "1",
+        ];
+        a.extend_from_slice(extra);
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    for (extra, needles) in [
+        (
+            vec!["--weights", "1e300,10,1,0,0"],
+            vec!["weights[0]", "above the limit of 1e12"],
+        ),
+        (
+            vec!["--start", "1.7e308,0,0"],
+            vec!["start[0]", "above the limit of 1e12"],
+        ),
+        (
+            vec!["--actuator-lag", "1e308"],
+            vec!["actuator_lag", "[0, 1e12]"],
+        ),
+        (vec!["--dt", "1e300"], vec!["dt", "at most 1e12"]),
+    ] {
+        let a = episode(&extra);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        let err = refused(&a, &needles, AT_ONCE);
+        // the number is named in scientific form, not in 300 digits
+        assert!(err.len() < 400, "{err}");
+    }
+    // an experiment file and dataset simulate share the bounds
+    let huge = TINY.replace("actuator_lag = 0.05", "actuator_lag = 1.0e300");
+    let h = write(dir.path(), "huge.toml", &huge);
+    refused(
+        &[
+            "run",
+            "--config",
+            h.to_str().unwrap(),
+            "--out",
+            o,
+            "--quiet",
+        ],
+        &["huge.toml", "actuator_lag"],
+        AT_ONCE,
+    );
+    refused(
+        &[
+            "dataset",
+            "simulate",
+            "-o",
+            dir.path().join("sim").to_str().unwrap(),
+            "--controller",
+            "mpc",
+            "--backend",
+            "sqp",
+            "--horizon-steps",
+            "2",
+            "--start",
+            "-1e200,0,0",
+        ],
+        &["start[0]", "above the limit of 1e12"],
+        AT_ONCE,
+    );
+    assert!(!dir.path().join("sim").exists());
+    // a recording with a position near the largest f64
+    let csv = write(
+        dir.path(),
+        "huge.csv",
+        "t,x,y,yaw,v,omega,cmd_v,cmd_omega\n0.0,0,0,0,0,0,0,0\n0.1,1e300,0,0,0,0,0,0\n0.2,0,0,0,0,0,0,0\n",
+    );
+    refused(
+        &["dataset", "inspect", csv.to_str().unwrap()],
+        &["huge.csv", "line 3", "above the limit of 1e12"],
+        AT_ONCE,
+    );
+    // a real run's report with non-finite summaries written into it reads back and redraws
+    let cfg = write(dir.path(), "tiny.toml", TINY);
+    let r = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        o,
+        "--quiet",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let path = out.join("report.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut nulled = 0;
+    null_latencies(&mut v, &mut nulled);
+    assert!(nulled > 0, "no latency summary in the report");
+    std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    let s = mpcrl(&["report", "summarize", o]);
+    let err = String::from_utf8_lossy(&s.stderr);
+    assert!(s.status.success(), "{err}");
+    assert!(String::from_utf8_lossy(&s.stdout).contains("NaN"));
+    // a tune result whose latencies and costs sit at the top of f64 redraws in bounded time
+    let tune = dir.path().join("tune");
+    let t = tune.to_str().unwrap();
+    let r = mpcrl(&[
+        "tune",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        t,
+        "--horizons",
+        "0.2",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let path = tune.join("tune.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    for p in v["points"].as_array_mut().unwrap() {
+        p["latency_p95_s"] = serde_json::json!(1.7e308);
+        p["cost_mean"] = serde_json::json!(1.7e308);
+    }
+    std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    let t0 = Instant::now();
+    let r = mpcrl(&["report", "page", t]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(t0.elapsed() < Duration::from_secs(60), "{:?}", t0.elapsed());
+}
+
+/// Sets p50/p95/p99/max/sgm of every latency summary in `v` to null.
+fn null_latencies(v: &mut serde_json::Value, n: &mut usize) {
+    match v {
+        serde_json::Value::Object(m) => {
+            if ["p50", "p95", "p99", "max", "sgm", "n"]
+                .iter()
+                .all(|k| m.contains_key(*k))
+            {
+                for k in ["p50", "p95", "p99", "max", "sgm"] {
+                    m.insert(k.into(), serde_json::Value::Null);
+                }
+                *n += 1;
+            }
+            m.values_mut().for_each(|x| null_latencies(x, n));
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(|x| null_latencies(x, n)),
+        _ => {}
+    }
 }

@@ -256,7 +256,9 @@ pub fn scaling_figure(b: &Bench, path: &Path) -> Result<(), String> {
         let mut ns: Vec<f64> = b.scaling.iter().map(|p| p.n as f64).collect();
         ns.sort_by(f64::total_cmp);
         ns.dedup();
-        let x_axis = (1.5..nmax * 1.2).log_scale().with_key_points(ns);
+        let x_axis = crate::figures::log_axis(1.5, nmax * 1.2)
+            .log_scale()
+            .with_key_points(ns);
         let mut chart = ChartBuilder::on(&root)
             .caption(
                 "Median per-step latency against N (MPC, replayed states)",
@@ -265,7 +267,7 @@ pub fn scaling_figure(b: &Bench, path: &Path) -> Result<(), String> {
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(60)
-            .build_cartesian_2d(x_axis, (lo..hi).log_scale())
+            .build_cartesian_2d(x_axis, crate::figures::log_axis(lo, hi).log_scale())
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()

@@ -68,5 +68,14 @@ pub fn exec(args: &SolveArgs) -> Result<()> {
             println!("  u{k:<3} {:+.6} {:+.6}", a[0], a[1]);
         }
     }
+    // a solve with no usable objective is a failure, not a result (exit 1)
+    if !out.objective.is_finite() || out.actions.iter().flatten().any(|v| !v.is_finite()) {
+        anyhow::bail!(
+            "{}: backend {} returned no finite solution (status {})",
+            out.problem,
+            out.backend,
+            out.status_detail
+        );
+    }
     Ok(())
 }

@@ -129,11 +129,11 @@ impl Table {
             line,
             msg: format!("column `{col}`: `{cell}` is not a number"),
         })?;
-        if !v.is_finite() {
+        if !crate::problem::in_range(v) {
             return Err(InputError::Line {
                 path: self.path.clone(),
                 line,
-                msg: format!("column `{col}`: `{cell}` is not finite"),
+                msg: format!("column `{col}`: {}", crate::problem::out_of_range(v)),
             });
         }
         Ok(Some(v))
@@ -262,7 +262,12 @@ pub(super) fn read_ros1(path: &Path) -> Result<Trajectory, InputError> {
     for (line, rec) in &tab.rows {
         let stamp = tab.int(*line, rec, "field.header.stamp")?;
         let t0 = *t0.get_or_insert(stamp);
-        tr.t.push((stamp - t0) as f64 * 1e-9);
+        let since = stamp.checked_sub(t0).ok_or_else(|| InputError::Line {
+            path: tab.path.clone(),
+            line: *line,
+            msg: "column `field.header.stamp`: too far from the first stamp".into(),
+        })?;
+        tr.t.push(since as f64 * 1e-9);
         tr.x.push(tab.num(*line, rec, X)?);
         tr.y.push(tab.num(*line, rec, Y)?);
         let q = [

@@ -174,17 +174,17 @@ impl RawEpisode {
             ));
         }
         let noise = self.noise_std.unwrap_or_else(|| vec![0.0, 0.0]);
-        if noise.len() != 2 || noise.iter().any(|v| !v.is_finite() || *v < 0.0) {
+        if noise.len() != 2 || noise.iter().any(|v| !problem::in_range(*v) || *v < 0.0) {
             return Err(err(
                 "noise_std",
-                format!("expected two finite numbers ≥ 0 [m, rad], got {noise:?}"),
+                format!("expected two finite numbers in [0, 1e12] [m, rad], got {noise:?}"),
             ));
         }
         let actuator_lag = self.actuator_lag.unwrap_or(0.0);
-        if !(actuator_lag.is_finite() && actuator_lag >= 0.0) {
+        if !(problem::in_range(actuator_lag) && actuator_lag >= 0.0) {
             return Err(err(
                 "actuator_lag",
-                format!("must be a finite number ≥ 0, got {actuator_lag}"),
+                format!("must be a finite number in [0, 1e12], got {actuator_lag:e}"),
             ));
         }
         let critic_buffer = self.critic_buffer.unwrap_or(10);
@@ -201,11 +201,13 @@ impl RawEpisode {
         let critic_bounds = match &self.critic_bounds {
             None => None,
             Some(b) => match b.as_slice() {
-                [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi => Some([*lo, *hi]),
+                [lo, hi] if problem::in_range(*lo) && problem::in_range(*hi) && lo < hi => {
+                    Some([*lo, *hi])
+                }
                 _ => {
                     return Err(err(
                         "critic_bounds",
-                        format!("must be [lo, hi] with finite lo < hi, got {b:?}"),
+                        format!("must be [lo, hi] with lo < hi, both within ±1e12, got {b:?}"),
                     ))
                 }
             },

@@ -37,6 +37,7 @@ pub struct StepRecord {
     /// ρ(state, action).
     pub stage_cost: f64,
     /// Actor objective at the returned actions, as the harness evaluated it (NaN when unusable).
+    #[serde(with = "crate::nonfinite")]
     pub objective: f64,
     /// Wall time of the actor solve [s].
     pub solve_time_s: f64,

@@ -46,7 +46,7 @@ fn profiles(a: &EqualAccuracy, path: &Path) -> Res<()> {
                 .margin(10)
                 .x_label_area_size(35)
                 .y_label_area_size(45)
-                .build_cartesian_2d((1.0..tau_max).log_scale(), 0.0..1.05)?;
+                .build_cartesian_2d(super::log_axis(1.0, tau_max).log_scale(), 0.0..1.05)?;
             chart
                 .configure_mesh()
                 .x_desc("τ (time ÷ fastest backend's time)")
@@ -108,7 +108,7 @@ fn curves(a: &EqualAccuracy, path: &Path) -> Res<()> {
                 .x_label_area_size(35)
                 .y_label_area_size(55)
                 .build_cartesian_2d(
-                    (tmin / 2.0..tmax * 2.0).log_scale(),
+                    super::log_axis(tmin / 2.0, tmax * 2.0).log_scale(),
                     (1e-16..10.0).log_scale(),
                 )?;
             chart

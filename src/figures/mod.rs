@@ -16,6 +16,49 @@ use crate::report::Report;
 
 pub(crate) type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
+/// The largest magnitude an axis end may take: a span of two of them is still finite.
+const AXIS_MAX: f64 = 1e300;
+
+/// A linear axis from `lo` to `hi` that plotters can always draw: non-finite ends replaced (by the
+/// other end ± 1, or 0..1), ends clamped to ±10³⁰⁰, and an empty range widened. Data holding
+/// `inf` or `NaN` (a diverged run) then draws on a finite axis instead of hanging the tick search.
+pub(crate) fn lin_axis(lo: f64, hi: f64) -> std::ops::Range<f64> {
+    let (mut lo, mut hi) = match (lo.is_finite(), hi.is_finite()) {
+        (true, true) => (lo, hi),
+        (true, false) => (lo, lo + 1.0),
+        (false, true) => (hi - 1.0, hi),
+        (false, false) => (0.0, 1.0),
+    };
+    lo = lo.clamp(-AXIS_MAX, AXIS_MAX);
+    hi = hi.clamp(-AXIS_MAX, AXIS_MAX);
+    if !(hi > lo) {
+        let pad = lo.abs().max(1.0) * 0.5;
+        (lo, hi) = (lo - pad, lo + pad);
+    }
+    lo..hi
+}
+
+/// A logarithmic axis from `lo` to `hi` that plotters can always draw: ends not finite and > 0
+/// replaced, clamped to [10⁻³⁰⁰, 10³⁰⁰], an empty range widened to a decade each way.
+pub(crate) fn log_axis(lo: f64, hi: f64) -> std::ops::Range<f64> {
+    let ok = |v: f64| v.is_finite() && v > 0.0;
+    let (lo, hi) = match (ok(lo), ok(hi)) {
+        (true, true) => (lo, hi),
+        (true, false) => (lo, lo * 10.0),
+        (false, true) => (hi / 10.0, hi),
+        (false, false) => (1e-6, 1.0),
+    };
+    let (lo, hi) = (
+        lo.clamp(1.0 / AXIS_MAX, AXIS_MAX),
+        hi.clamp(1.0 / AXIS_MAX, AXIS_MAX),
+    );
+    if hi > lo {
+        lo..hi
+    } else {
+        (lo / 10.0).max(1.0 / AXIS_MAX)..(lo * 10.0).min(AXIS_MAX)
+    }
+}
+
 pub(crate) const COLORS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -82,7 +125,7 @@ fn over_time(data: &RunData, path: &Path, what: &str, f: fn(&[f64; 3]) -> f64) -
                 .margin(10)
                 .x_label_area_size(35)
                 .y_label_area_size(50)
-                .build_cartesian_2d(0.0..data.config.duration, ymin..ymax)?;
+                .build_cartesian_2d(lin_axis(0.0, data.config.duration), lin_axis(ymin, ymax))?;
             chart.configure_mesh().x_desc("t [s]").y_desc(what).draw()?;
             for e in eps {
                 let c = color(e.result.config.controller);
@@ -135,7 +178,7 @@ fn cost_bars(report: &Report, path: &Path) -> Res<()> {
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(55)
-            .build_cartesian_2d(0.0..rows.len() as f64, 0.0..ymax)?;
+            .build_cartesian_2d(0.0..rows.len().max(1) as f64, lin_axis(0.0, ymax))?;
         let labels: Vec<String> = rows
             .iter()
             .map(|g| format!("{} {:.1}s", g.controller, g.horizon_s))
@@ -207,7 +250,7 @@ fn trajectories(data: &RunData, path: &Path) -> Res<()> {
                 .margin(10)
                 .x_label_area_size(35)
                 .y_label_area_size(45)
-                .build_cartesian_2d(-lim..lim, -lim..lim)?;
+                .build_cartesian_2d(lin_axis(-lim, lim), lin_axis(-lim, lim))?;
             chart
                 .configure_mesh()
                 .x_desc("x [m]")
@@ -270,7 +313,7 @@ fn latency_histogram(data: &RunData, path: &Path) -> Res<()> {
                 .margin(10)
                 .x_label_area_size(35)
                 .y_label_area_size(55)
-                .build_cartesian_2d(lo..hi, 0.0..ymax)?;
+                .build_cartesian_2d(lo..hi, lin_axis(0.0, ymax))?;
             chart
                 .configure_mesh()
                 .x_desc("log10(solve time [s])")

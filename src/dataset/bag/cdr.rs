@@ -49,10 +49,13 @@ impl<'a> Cdr<'a> {
     }
     fn f64(&mut self) -> Result<f64, String> {
         let v = f64::from_le_bytes(self.take(8, 8)?.try_into().expect("8 bytes"));
-        if v.is_finite() {
+        if crate::problem::in_range(v) {
             Ok(v)
         } else {
-            Err("non-finite number in message".into())
+            Err(format!(
+                "number in message: {}",
+                crate::problem::out_of_range(v)
+            ))
         }
     }
     fn string(&mut self) -> Result<(), String> {
