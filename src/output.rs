@@ -29,22 +29,54 @@ fn pretty<T: serde::Serialize>(value: &T) -> io::Result<String> {
 
 /// Copies the episode files (`episodes/*.json`, hidden files left out) of every shard's output
 /// folder into `out/episodes`, which is created. Returns the number of files copied.
-pub fn merge_shards(shards: &[PathBuf], out: &Path) -> io::Result<usize> {
+pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessError> {
     let dest = out.join("episodes");
-    std::fs::create_dir_all(&dest).map_err(|e| at(&dest, e))?;
+    std::fs::create_dir_all(&dest).map_err(|e| HarnessError::io(dest.display(), e))?;
     let mut copied = 0;
+    let mut unreadable = Vec::new();
     for s in shards {
         let dir = s.join("episodes");
-        for e in std::fs::read_dir(&dir).map_err(|e| at(&dir, e))? {
-            let e = e?;
+        let entries = std::fs::read_dir(&dir).map_err(|e| HarnessError::io(dir.display(), e))?;
+        for e in entries {
+            let e = e.map_err(|e| HarnessError::io(dir.display(), e))?;
             let name = e.file_name();
             let text = name.to_string_lossy();
-            if text.ends_with(".json") && !text.starts_with('.') {
-                let bytes = std::fs::read(e.path())?;
-                write_atomic(&dest.join(&name), &bytes)?;
-                copied += 1;
+            if !text.ends_with(".json") || text.starts_with('.') {
+                continue;
             }
+            let path = e.path();
+            let bytes = match crate::io::read_text_input(&path, crate::experiment::MAX_EPISODE_FILE)
+            {
+                Ok(t) => t,
+                Err(err) => {
+                    unreadable.push(format!("{}: {err}", path.display()));
+                    continue;
+                }
+            };
+            if let Err(err) = serde_json::from_str::<crate::experiment::EpisodeFile>(&bytes) {
+                unreadable.push(format!("{}: not an episode file: {err}", path.display()));
+                continue;
+            }
+            write_atomic(&dest.join(&name), bytes.as_bytes())
+                .map_err(|e| HarnessError::io(dest.join(&name).display(), e))?;
+            copied += 1;
         }
+    }
+    if !unreadable.is_empty() {
+        let n = unreadable.len();
+        unreadable.truncate(40);
+        return Err(HarnessError::Input(crate::problem::InputError::File {
+            path: format!("{} shard folder(s)", shards.len()),
+            msg: format!(
+                "{n} episode file(s) cannot be read (rerun their shards):\n  {}{}",
+                unreadable.join("\n  "),
+                if n > 40 {
+                    format!("\n  … and {} more", n - 40)
+                } else {
+                    String::new()
+                }
+            ),
+        }));
     }
     Ok(copied)
 }

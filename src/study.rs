@@ -492,6 +492,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
                 origin: format!("{} (setting {}, base {base_origin})", opts.origin, s.id()),
                 shard: opts.shard,
                 experiment_digest: Some(base_digest.clone()),
+                reuse_only: false,
             },
         )?;
         if opts.shard.is_some() {

@@ -172,6 +172,7 @@ pub fn run(
                     origin: origin.to_string(),
                     shard: o.shard,
                     experiment_digest: o.experiment_digest.clone(),
+                    reuse_only: false,
                 },
             )?;
             episodes += data.episodes.len();

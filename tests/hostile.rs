@@ -418,3 +418,165 @@ fn null_latencies(v: &mut serde_json::Value, n: &mut usize) {
         _ => {}
     }
 }
+
+/// Class 7: `report merge` computes no episode unless asked (`--compute-missing`): shards of
+/// another experiment (by their manifests, or by their episodes' settings when the manifests are
+/// gone) are refused, and every missing, truncated or corrupt episode file is named.
+#[test]
+fn merge_refuses_mismatched_configs_and_names_every_unreadable_episode_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = TINY
+        .replace(
+            "controllers = [\"mpc\"]",
+            "controllers = [\"mpc\", \"sql\"]",
+        )
+        .replace("runs = 1", "runs = 2");
+    let cfg = write(dir.path(), "exp.toml", &exp);
+    let other = write(
+        dir.path(),
+        "other.toml",
+        &exp.replace("duration = 2.0", "duration = 1.5"),
+    );
+    let c = cfg.to_str().unwrap();
+    let mut shards = Vec::new();
+    for i in 1..=2 {
+        let d = dir.path().join(format!("s{i}"));
+        let o = mpcrl(&[
+            "run",
+            "--config",
+            c,
+            "--out",
+            d.to_str().unwrap(),
+            "--quiet",
+            "--shard",
+            &format!("{i}/2"),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(d.join(format!("shards/{i}-of-2.json")).is_file());
+        shards.push(d);
+    }
+    let merged = dir.path().join("merged");
+    let m = merged.to_str().unwrap();
+    let (s1, s2) = (shards[0].to_str().unwrap(), shards[1].to_str().unwrap());
+    let episodes = |d: &Path| -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(d.join("episodes"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        v.sort();
+        v
+    };
+    // no --config: the embedded paper protocol is not what the shards ran
+    refused(
+        &["report", "merge", "--out", m, s1, s2],
+        &[
+            "another experiment",
+            "paper.toml",
+            "1-of-2.json",
+            "2-of-2.json",
+            "--config",
+        ],
+        AT_ONCE,
+    );
+    refused(
+        &[
+            "report",
+            "merge",
+            "--config",
+            other.to_str().unwrap(),
+            "--out",
+            m,
+            s1,
+            s2,
+        ],
+        &["another experiment", "other.toml"],
+        AT_ONCE,
+    );
+    assert!(!merged.join("episodes").exists() || episodes(&merged).is_empty());
+    // one shard only: the other's episodes are missing, each named, none computed
+    let only = dir.path().join("only");
+    let err = refused(
+        &[
+            "report",
+            "merge",
+            "--config",
+            c,
+            "--out",
+            only.to_str().unwrap(),
+            s1,
+        ],
+        &["cannot be reused", "missing", "--compute-missing"],
+        AT_ONCE,
+    );
+    for f in episodes(&shards[1]) {
+        let name = f.file_name().unwrap().to_str().unwrap().to_string();
+        assert!(err.contains(&name), "{name} not named: {err}");
+    }
+    assert!(!only.join("report.json").exists());
+    // opted in, the same merge computes them
+    let o = mpcrl(&[
+        "report",
+        "merge",
+        "--config",
+        c,
+        "--compute-missing",
+        "--out",
+        only.to_str().unwrap(),
+        s1,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(only.join("report.json")).unwrap()).unwrap();
+    assert!(r["episodes"]["computed"].as_u64().unwrap() > 0);
+    // a truncated file in one shard, a corrupt one in the other: both named
+    let (a, b) = (
+        episodes(&shards[0])[0].clone(),
+        episodes(&shards[1])[0].clone(),
+    );
+    let text = std::fs::read(&a).unwrap();
+    std::fs::write(&a, &text[..text.len() / 2]).unwrap();
+    let mut bytes = std::fs::read(&b).unwrap();
+    bytes[0] = b'#';
+    std::fs::write(&b, &bytes).unwrap();
+    let err = refused(
+        &["report", "merge", "--config", c, "--out", m, s1, s2],
+        &["2 episode file(s) cannot be read", "not an episode file"],
+        AT_ONCE,
+    );
+    for f in [&a, &b] {
+        assert!(err.contains(f.to_str().unwrap()), "{f:?} not named: {err}");
+    }
+    assert!(!merged.join("report.json").exists());
+    // shards without manifests (an older version): the episodes' own settings are compared
+    for s in &shards {
+        std::fs::remove_dir_all(s.join("shards")).unwrap();
+    }
+    std::fs::write(&a, &text).unwrap();
+    let o = mpcrl(&[
+        "run", "--config", c, "--out", s2, "--quiet", "--shard", "2/2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(shards[1].join("shards")).unwrap();
+    let fresh = dir.path().join("fresh");
+    refused(
+        &[
+            "report",
+            "merge",
+            "--config",
+            other.to_str().unwrap(),
+            "--out",
+            fresh.to_str().unwrap(),
+            s1,
+            s2,
+        ],
+        &["cannot be reused", "settings differ"],
+        AT_ONCE,
+    );
+    // and the right config merges, computing nothing
+    let o = mpcrl(&["report", "merge", "--config", c, "--out", m, s1, s2]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(r["episodes"]["computed"], 0);
+}

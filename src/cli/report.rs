@@ -12,7 +12,10 @@ pub enum ReportCommand {
         /// Report folder or file.
         dir: PathBuf,
     },
-    /// Merge the episode files of sharded runs (`mpcrl run --shard I/N`) and write the full report.
+    /// Merge the episode files of sharded runs (`mpcrl run --shard I/N`) and write the full report:
+    /// the shards must have run this experiment (their manifests and every episode's settings are
+    /// checked); no episode is computed unless --compute-missing; the report's probes and replays
+    /// are computed from the merged episodes, as `run` computes them.
     Merge {
         /// Experiment file the shards ran (default: the embedded paper.toml).
         #[arg(long)]
@@ -23,6 +26,10 @@ pub enum ReportCommand {
         /// Parallel work for probes and replays.
         #[arg(long)]
         jobs: Option<usize>,
+        /// Also compute the planned episodes that no shard holds (by default merge computes no
+        /// episode and names every one missing, unreadable or of other settings).
+        #[arg(long)]
+        compute_missing: bool,
         /// The shards' output folders.
         #[arg(required = true)]
         shards: Vec<PathBuf>,
@@ -66,15 +73,19 @@ pub fn exec(cmd: &ReportCommand) -> Result<()> {
             config,
             out,
             jobs,
+            compute_missing,
             shards,
-        } => {
-            let copied = mpcrl::output::merge_shards(shards, out)?;
-            eprintln!(
-                "merged {copied} episode files from {} shard(s)",
-                shards.len()
-            );
-            super::run::run(config.as_deref(), Some(out.clone()), *jobs, true, None)
-        }
+        } => super::run::run(
+            config.as_deref(),
+            Some(out.clone()),
+            *jobs,
+            true,
+            None,
+            Some(super::run::Merge {
+                shards,
+                compute_missing: *compute_missing,
+            }),
+        ),
         ReportCommand::Open { dir, launch } => open(dir, *launch),
         ReportCommand::Page { dir } => page(dir),
         ReportCommand::Compare {

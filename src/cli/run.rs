@@ -30,21 +30,55 @@ pub struct RunArgs {
 
 /// Runs the experiment and writes its report, summary and figures (a shard: its episodes only).
 pub fn exec(a: &RunArgs) -> Result<()> {
-    run(a.config.as_deref(), a.out.clone(), a.jobs, a.quiet, a.shard)
+    run(
+        a.config.as_deref(),
+        a.out.clone(),
+        a.jobs,
+        a.quiet,
+        a.shard,
+        None,
+    )
 }
 
-/// `mpcrl run` with these options; `report merge` runs it on the merged episodes.
+/// How `report merge` runs: the shard folders (whose manifests must name the same experiment)
+/// and whether episodes missing from them may be computed.
+pub struct Merge<'a> {
+    /// The shards' output folders.
+    pub shards: &'a [PathBuf],
+    /// Compute planned episodes no shard holds (else: an error naming each).
+    pub compute_missing: bool,
+}
+
+/// A shard's manifest, `OUT/shards/I-of-N.json`: which experiment it ran.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ShardManifest {
+    shard: [usize; 2],
+    experiment: String,
+    origin: String,
+    sha256: String,
+}
+
+/// `mpcrl run` with these options; `report merge` runs it on the merged episodes (`merge`).
 pub fn run(
     config: Option<&Path>,
     out: Option<PathBuf>,
     jobs: Option<usize>,
     quiet: bool,
     shard: Option<(usize, usize)>,
+    merge: Option<Merge<'_>>,
 ) -> Result<()> {
     let (cfg, origin, digest) =
         experiment_config(config, "experiments/paper.toml (embedded)", PAPER_TOML)?;
     let jobs = super::jobs_arg(jobs)?;
     let out = out.unwrap_or_else(|| PathBuf::from("reports").join(&cfg.name));
+    if let Some(m) = &merge {
+        check_manifests(m.shards, &origin, &digest.sha256)?;
+        let copied = mpcrl::output::merge_shards(m.shards, &out)?;
+        eprintln!(
+            "merged {copied} episode files from {} shard(s)",
+            m.shards.len()
+        );
+    }
     let t0 = Instant::now();
     let data = mpcrl::experiment::run(
         &cfg,
@@ -54,10 +88,21 @@ pub fn run(
             quiet,
             origin,
             shard,
-            experiment_digest: Some(digest),
+            experiment_digest: Some(digest.clone()),
+            reuse_only: merge.as_ref().is_some_and(|m| !m.compute_missing),
         },
     )?;
     if let Some((i, n)) = shard {
+        let manifest = ShardManifest {
+            shard: [i + 1, n],
+            experiment: cfg.name.clone(),
+            origin: digest.path.clone(),
+            sha256: digest.sha256.clone(),
+        };
+        let path = out.join("shards").join(format!("{}-of-{n}.json", i + 1));
+        std::fs::create_dir_all(out.join("shards"))?;
+        mpcrl::io::write_atomic(&path, serde_json::to_string_pretty(&manifest)?.as_bytes())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let c = &data.counts;
         eprintln!(
             "shard {}/{n}: {} episodes ({} computed, {} reused) in {} -> merge with `mpcrl report merge`",
@@ -90,6 +135,43 @@ pub fn run(
     }
     if !quiet {
         print!("{}", w.summary);
+    }
+    Ok(())
+}
+
+/// Refuses shards whose manifests name another experiment than the merge's (`sha256`).
+fn check_manifests(shards: &[PathBuf], origin: &str, sha256: &str) -> Result<()> {
+    let mut wrong = Vec::new();
+    for s in shards {
+        let dir = s.join("shards");
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue; // no manifest: the episode files' settings are checked one by one
+        };
+        for e in entries.flatten() {
+            let path = e.path();
+            if path.extension().is_none_or(|x| x != "json") {
+                continue;
+            }
+            let m: ShardManifest = mpcrl::problem::read_json(&path)?;
+            if m.sha256 != sha256 {
+                wrong.push(format!(
+                    "{}: shard {}/{} ran `{}` ({}, sha256 {}…)",
+                    path.display(),
+                    m.shard[0],
+                    m.shard[1],
+                    m.experiment,
+                    m.origin,
+                    &m.sha256.get(..12).unwrap_or(&m.sha256)
+                ));
+            }
+        }
+    }
+    if !wrong.is_empty() {
+        anyhow::bail!(
+            "the shards ran another experiment than {origin} (sha256 {}…): give `--config` the file they ran\n  {}",
+            sha256.get(..12).unwrap_or(sha256),
+            wrong.join("\n  ")
+        );
     }
     Ok(())
 }

@@ -34,19 +34,86 @@ fn episode_path(out: &Path, id: &str) -> PathBuf {
     out.join("episodes").join(format!("{id}.json"))
 }
 
-fn reuse(out: &Path, p: &Planned) -> Option<EpisodeFile> {
-    let text = std::fs::read_to_string(episode_path(out, &p.id)).ok()?;
-    let f: EpisodeFile = serde_json::from_str(&text).ok()?;
-    (f.id == p.id && f.result.config == p.cfg).then_some(f)
+/// The largest episode file read back (10⁶ steps of JSON records, with room).
+pub const MAX_EPISODE_FILE: u64 = 1 << 30;
+
+/// Why an episode's file could not be reused.
+enum NotReused {
+    /// No file (a fresh run computes it).
+    Missing,
+    /// A file that is not this episode: unreadable, corrupt, another id or other settings.
+    Unusable(String),
+}
+
+fn reuse(out: &Path, p: &Planned) -> Result<EpisodeFile, NotReused> {
+    let path = episode_path(out, &p.id);
+    if !path.exists() {
+        return Err(NotReused::Missing);
+    }
+    let bad = |m: String| NotReused::Unusable(format!("{}: {m}", path.display()));
+    let text =
+        crate::io::read_text_input(&path, MAX_EPISODE_FILE).map_err(|e| bad(e.to_string()))?;
+    let f: EpisodeFile =
+        serde_json::from_str(&text).map_err(|e| bad(format!("not an episode file: {e}")))?;
+    if f.id != p.id {
+        return Err(bad(format!("holds episode `{}`, not `{}`", f.id, p.id)));
+    }
+    if f.result.config != p.cfg {
+        return Err(bad(
+            "its settings differ from the experiment's (another config or version)".into(),
+        ));
+    }
+    if let Some(c) = &f.result.critic {
+        if c.features != p.cfg.critic_features || c.theta.len() != c.features.len() {
+            return Err(bad(format!(
+                "its critic has {} weights, not the {} of `{}` features",
+                c.theta.len(),
+                p.cfg.critic_features.len(),
+                p.cfg.critic_features.name()
+            )));
+        }
+    }
+    Ok(f)
 }
 
 fn execute(
     out: &Path,
     list: &[Planned],
     jobs: usize,
+    reuse_only: bool,
     bar: &ProgressBar,
     counts: &mut RunCounts,
 ) -> Result<Vec<EpisodeFile>, HarnessError> {
+    if reuse_only {
+        // nothing is computed: every episode must come from its file, each failure named
+        let mut problems = Vec::new();
+        let mut files = Vec::with_capacity(list.len());
+        for p in list {
+            match reuse(out, p) {
+                Ok(f) => files.push(f),
+                Err(NotReused::Missing) => {
+                    problems.push(format!("{}: missing", episode_path(out, &p.id).display()))
+                }
+                Err(NotReused::Unusable(m)) => problems.push(m),
+            }
+            bar.inc(1);
+        }
+        if !problems.is_empty() {
+            let n = problems.len();
+            problems.truncate(40);
+            return Err(HarnessError::Input(crate::problem::InputError::File {
+                path: out.join("episodes").display().to_string(),
+                msg: format!(
+                    "{n} of {} planned episodes cannot be reused (merge computes none; `--compute-missing` runs them):\n  {}{}",
+                    list.len(),
+                    problems.join("\n  "),
+                    if n > 40 { format!("\n  … and {} more", n - 40) } else { String::new() }
+                ),
+            }));
+        }
+        counts.reused += files.len();
+        return Ok(files);
+    }
     let computed = AtomicUsize::new(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
@@ -58,7 +125,7 @@ fn execute(
     let results: Vec<Result<EpisodeFile, HarnessError>> = pool.install(|| {
         list.par_iter()
             .map(|p| {
-                if let Some(f) = reuse(out, p) {
+                if let Ok(f) = reuse(out, p) {
                     bar.inc(1);
                     return Ok(f);
                 }
@@ -106,6 +173,9 @@ pub struct RunOptions {
     pub shard: Option<(usize, usize)>,
     /// The digest of the experiment file (or of the embedded text).
     pub experiment_digest: Option<FileDigest>,
+    /// Compute no episode: each must be read back from its file, and every one that cannot be
+    /// (missing, unreadable, corrupt, other settings) is named in the error (`report merge`).
+    pub reuse_only: bool,
 }
 
 /// Everything a run produced, before aggregation.
@@ -174,7 +244,14 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         total: p1.len() + p2.len(),
         ..RunCounts::default()
     };
-    let mut episodes = execute(&opts.out, &p1, opts.jobs, &bar, &mut counts)?;
+    let mut episodes = execute(
+        &opts.out,
+        &p1,
+        opts.jobs,
+        opts.reuse_only,
+        &bar,
+        &mut counts,
+    )?;
     // pre-trained critics: the warm-up's final weights
     for p in p2.iter_mut() {
         let warm = episodes
@@ -193,7 +270,14 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
             });
         p.cfg.critic_initial = warm;
     }
-    episodes.extend(execute(&opts.out, &p2, opts.jobs, &bar, &mut counts)?);
+    episodes.extend(execute(
+        &opts.out,
+        &p2,
+        opts.jobs,
+        opts.reuse_only,
+        &bar,
+        &mut counts,
+    )?);
     let mut provenance = Provenance {
         experiment: opts.experiment_digest.clone(),
         ..Provenance::default()

@@ -18,7 +18,7 @@ use mpcrl_solvers::{
 };
 use serde::{Deserialize, Serialize};
 
-pub use execute::{run, RunCounts, RunData, RunOptions};
+pub use execute::{run, RunCounts, RunData, RunOptions, MAX_EPISODE_FILE};
 pub use plan::{horizon_ms, plan, CriticMode, EpisodeFile, Planned};
 pub use probes::ProbeGaps;
 
