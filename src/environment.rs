@@ -151,12 +151,8 @@ pub fn digest_path(path: &Path) -> Result<FileDigest, InputError> {
         for e in std::fs::read_dir(path).map_err(io)? {
             let e = e.map_err(io)?;
             if e.file_type().map_err(io)?.is_file() {
-                let bytes = std::fs::read(e.path()).map_err(io)?;
-                entries.push((
-                    e.file_name().to_string_lossy().into_owned(),
-                    sha256_hex(&bytes),
-                    bytes.len() as u64,
-                ));
+                let (hash, bytes) = hash_file(&e.path()).map_err(io)?;
+                entries.push((e.file_name().to_string_lossy().into_owned(), hash, bytes));
             }
         }
         entries.sort();
@@ -170,9 +166,33 @@ pub fn digest_path(path: &Path) -> Result<FileDigest, InputError> {
             bytes: entries.iter().map(|e| e.2).sum(),
         })
     } else {
-        let bytes = std::fs::read(path).map_err(io)?;
-        Ok(digest_bytes(&p, &bytes))
+        let (sha256, bytes) = hash_file(path).map_err(io)?;
+        Ok(FileDigest {
+            path: p,
+            sha256,
+            bytes,
+        })
     }
+}
+
+/// The sha256 and length of a regular file within [`crate::io::MAX_RECORDING`], read in pieces
+/// (a FIFO, a device or an oversized file is refused before it is opened).
+fn hash_file(path: &Path) -> std::io::Result<(String, u64)> {
+    use std::io::Read;
+    crate::io::check_input(path, crate::io::MAX_RECORDING)?;
+    let mut f = std::fs::File::open(path)?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 16];
+    let mut n = 0u64;
+    loop {
+        let k = f.read(&mut buf)?;
+        if k == 0 {
+            break;
+        }
+        h.update(&buf[..k]);
+        n += k as u64;
+    }
+    Ok((h.finalize().iter().map(|b| format!("{b:02x}")).collect(), n))
 }
 
 #[cfg(test)]

@@ -286,7 +286,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
         let mut plant = ReplayPlant::new(poses.clone());
         let c = counts.entry(kind).or_default();
         for (k, step) in steps.iter_mut().enumerate() {
-            if starts.contains(&k) {
+            if starts.binary_search(&k).is_ok() {
                 stepper.reset_warm_start();
             }
             let st = stepper.step(to_goal_frame(plant.observe(), goal));

@@ -74,14 +74,17 @@ fn path(p: &Path) -> String {
     quote(&p.display().to_string())
 }
 
+/// The most shards (array tasks) a plan may have.
+pub const MAX_SHARDS: usize = 10_000;
+
 impl SlurmPlan {
     /// Checks the plan: shard counts, task ids, and option values that would break a script line.
     pub fn validate(&self) -> Result<(), InputError> {
         let err = |f: &str, m: String| Err(InputError::field("command line", f, m));
-        if !(1..=10_000).contains(&self.shards) {
+        if !(1..=MAX_SHARDS).contains(&self.shards) {
             return err(
                 "shards",
-                format!("must lie in 1 ..= 10000, got {}", self.shards),
+                format!("must lie in 1 ..= {MAX_SHARDS}, got {}", self.shards),
             );
         }
         if let Some(t) = self.tasks.iter().find(|t| **t == 0 || **t > self.shards) {

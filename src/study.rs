@@ -162,6 +162,9 @@ impl Setting {
     }
 }
 
+/// The most settings a study's design may have.
+pub const MAX_SETTINGS: usize = 10_000;
+
 impl StudyConfig {
     /// Parses and checks a study file; `origin` names it in errors.
     pub fn parse(origin: &str, text: &str) -> Result<Self, InputError> {
@@ -206,13 +209,40 @@ impl StudyConfig {
                 format!("must lie in 100 ..= 1000000, got {}", c.bootstrap),
             );
         }
-        if c.design == Design::Full && c.settings().len() > 10_000 {
-            return err(
-                "axes",
-                "the full design has more than 10000 settings".into(),
-            );
-        }
+        c.check_size(origin)?;
         Ok(c)
+    }
+
+    /// The number of settings of the design, counted without listing them.
+    pub fn size(&self) -> f64 {
+        let a = &self.axes;
+        let lens = [
+            a.critic_features.len(),
+            a.critic_solve.len(),
+            a.critic_buffer.len(),
+            a.action_weight.len(),
+            a.duration.len(),
+            a.pred_step.len(),
+            a.horizon.len(),
+        ];
+        match self.design {
+            Design::Full => lens.iter().map(|&n| n as f64).product(),
+            Design::OneAtATime => 1.0 + lens.iter().map(|&n| n as f64 - 1.0).sum::<f64>(),
+        }
+    }
+
+    /// Refuses a design of more than [`MAX_SETTINGS`] settings (checked again when `--full`
+    /// switches the design after parsing).
+    pub fn check_size(&self, origin: &str) -> Result<(), InputError> {
+        let n = self.size();
+        if n > MAX_SETTINGS as f64 {
+            return Err(InputError::field(
+                origin,
+                "axes",
+                format!("the design has {n:.0} settings, above the limit of {MAX_SETTINGS}"),
+            ));
+        }
+        Ok(())
     }
 
     /// The base setting (the first value of every axis).
@@ -470,10 +500,20 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         ExperimentConfig::source(Some(Path::new(&c.base)))?
     };
     let mut results = Vec::new();
+    c.check_size(&opts.origin)?;
     let settings = c.settings();
     let base_setting = c.base_setting();
-    for (k, s) in settings.iter().enumerate() {
-        let exp = c.experiment(&base, s);
+    // every setting's experiment is checked (plan size, kept steps, pred_step against dt) first
+    let origin_of =
+        |s: &Setting| format!("{} (setting {}, base {base_origin})", opts.origin, s.id());
+    let exps: Vec<ExperimentConfig> = settings
+        .iter()
+        .map(|s| {
+            let e = c.experiment(&base, s);
+            e.check(&origin_of(s)).map(|()| e)
+        })
+        .collect::<Result<_, _>>()?;
+    for (k, (s, exp)) in settings.iter().zip(exps).enumerate() {
         if !opts.quiet {
             eprintln!(
                 "study: setting {}/{} {} ({})",
@@ -489,7 +529,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
                 out: opts.out.join(s.id()),
                 jobs: opts.jobs,
                 quiet: true,
-                origin: format!("{} (setting {}, base {base_origin})", opts.origin, s.id()),
+                origin: origin_of(s),
                 shard: opts.shard,
                 experiment_digest: Some(base_digest.clone()),
                 reuse_only: false,

@@ -580,3 +580,162 @@ fn merge_refuses_mismatched_configs_and_names_every_unreadable_episode_file() {
             .unwrap();
     assert_eq!(r["episodes"]["computed"], 0);
 }
+
+/// Class 4: conversions reachable from input that used to panic or allocate without bound: a
+/// deadline beyond `Duration` (flag or TOML), a shard count in the trillions, an L-BFGS memory of
+/// 10¹⁸, a study whose full design has 10¹⁴ settings (in the file or by `--full`), two horizons
+/// one millisecond key apart, sweeps without end, and files read back with a multi-byte commit
+/// string or a bench case missing a backend.
+#[test]
+fn input_conversions_are_checked_not_panicking() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let ep = [
+        "episode",
+        "--controller",
+        "mpc",
+        "--backend",
+        "sqp",
+        "--horizon-steps",
+        "2",
+        "--duration",
+        "1",
+    ];
+    for d in ["1e300", "1.8e19", "-1", "NaN"] {
+        let mut a = ep.to_vec();
+        a.extend(["--deadline", d]);
+        let o = mpcrl(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(matches!(o.status.code(), Some(1 | 2)), "{d}: {err}");
+        assert!(err.contains("deadline"), "{d}: {err}");
+        assert!(!err.contains("panicked"), "{d}: {err}");
+    }
+    let toml = write(
+        dir.path(),
+        "ep.toml",
+        "controller = \"mpc\"\nbackend = \"sqp\"\nhorizon_steps = 2\nduration = 1.0\ndeadline = 1e300\n",
+    );
+    refused(
+        &["episode", "--config", toml.to_str().unwrap()],
+        &["ep.toml", "deadline"],
+        AT_ONCE,
+    );
+    refused(
+        &["slurm", "--shards", "10000000000000"],
+        &["shards", "1 ..= 10000"],
+        AT_ONCE,
+    );
+    for (section, key) in [("lbfgs", "memory"), ("panoc", "lbfgs_memory")] {
+        let text = format!(
+            "{}\n[{section}]\n{key} = 1000000000000000000\n",
+            TINY.replace("backends = [\"sqp\"]", "backends = [\"lbfgs\", \"panoc\"]")
+        );
+        let c = write(dir.path(), "mem.toml", &text);
+        refused(
+            &[
+                "run",
+                "--config",
+                c.to_str().unwrap(),
+                "--out",
+                o,
+                "--quiet",
+            ],
+            &["mem.toml", key, "1 ..= 1000"],
+            AT_ONCE,
+        );
+    }
+    let h = write(
+        dir.path(),
+        "ms.toml",
+        &TINY.replace("horizons_s = [0.2]", "horizons_s = [0.2, 0.2004]"),
+    );
+    refused(
+        &[
+            "run",
+            "--config",
+            h.to_str().unwrap(),
+            "--out",
+            o,
+            "--quiet",
+        ],
+        &["horizons_s", "same 200 ms"],
+        AT_ONCE,
+    );
+    assert!(!out.join("episodes").exists());
+    // a study design of 30^7 settings, refused without listing them, also when --full asks
+    let axis = |v: &str| {
+        (0..30)
+            .map(|i| v.replace('#', &format!("{}", i + 1)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let study = |design: &str| {
+        format!(
+            "base = \"paper\"\nbackend = \"sqp\"\nruns = 1\ndesign = \"{design}\"\nbootstrap = 100\nbootstrap_seed = 1\n[axes]\ncritic_features = [\"quadratic\"]\ncritic_solve = [{}]\ncritic_buffer = [{}]\naction_weight = [{}]\nduration = [{}]\npred_step = [{}]\nhorizon = [{}]\n",
+            axis("{ ridge = #.0 }"),
+            axis("1#"),
+            axis("0.#"),
+            axis("2#.0"),
+            axis("0.#"),
+            axis("1#.0")
+        )
+    };
+    let full = write(dir.path(), "full.toml", &study("full"));
+    refused(
+        &["study", "--config", full.to_str().unwrap(), "--out", o],
+        &["full.toml", "axes", "above the limit of 10000"],
+        AT_ONCE,
+    );
+    let one = write(dir.path(), "one.toml", &study("one-at-a-time"));
+    refused(
+        &[
+            "study",
+            "--config",
+            one.to_str().unwrap(),
+            "--out",
+            o,
+            "--full",
+        ],
+        &["one.toml", "above the limit of 10000"],
+        AT_ONCE,
+    );
+    // without --full the same file is a one-at-a-time design whose settings are each checked
+    // before any runs (here a horizon that is no whole number of its prediction steps)
+    refused(
+        &["study", "--config", one.to_str().unwrap(), "--out", o],
+        &["one.toml (setting", "is not a whole"],
+        AT_ONCE,
+    );
+    assert!(!out.exists() || std::fs::read_dir(&out).unwrap().next().is_none());
+    let o2 = mpcrl(&[
+        "critic",
+        "fit",
+        "--dataset",
+        "default",
+        "--output",
+        dir.path().join("c.json").to_str().unwrap(),
+        "--max-sweeps",
+        "18446744073709551615",
+    ]);
+    assert_eq!(o2.status.code(), Some(2), "{o2:?}");
+    // a report whose commit string is multi-byte where it is cut
+    let cfg = write(dir.path(), "tiny.toml", TINY);
+    let r = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        o,
+        "--quiet",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let path = out.join("report.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    v["environment"]["git_commit"] = serde_json::json!("aéééééééééé");
+    std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    let s = mpcrl(&["report", "summarize", o]);
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    assert!(String::from_utf8_lossy(&s.stdout).contains("aéééééééé"));
+}

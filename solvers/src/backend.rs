@@ -411,6 +411,22 @@ pub(crate) fn positive(field: &'static str, v: f64) -> Result<(), SolverError> {
     }
 }
 
+/// The largest L-BFGS memory (stored pairs) a backend accepts: each pair holds two vectors of
+/// the problem's dimension.
+pub const MAX_LBFGS_MEMORY: usize = 1000;
+
+/// A memory in 1 ..= [`MAX_LBFGS_MEMORY`].
+pub(crate) fn memory(field: &'static str, m: usize) -> Result<(), SolverError> {
+    if (1..=MAX_LBFGS_MEMORY).contains(&m) {
+        Ok(())
+    } else {
+        Err(SolverError::Settings {
+            field,
+            reason: format!("must lie in 1 ..= {MAX_LBFGS_MEMORY}, got {m}"),
+        })
+    }
+}
+
 pub(crate) fn at_least_one(field: &'static str, v: u64) -> Result<(), SolverError> {
     if v >= 1 {
         Ok(())

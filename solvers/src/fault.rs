@@ -29,12 +29,15 @@ pub struct Faults {
 impl Faults {
     /// Whether any fault is enabled.
     pub fn any(&self) -> bool {
-        self.fail_every
-            + self.nan_every
-            + self.out_of_bounds_every
-            + self.slow_every
-            + self.false_converged_every
-            > 0
+        [
+            self.fail_every,
+            self.nan_every,
+            self.out_of_bounds_every,
+            self.slow_every,
+            self.false_converged_every,
+        ]
+        .iter()
+        .any(|&k| k > 0)
     }
 }
 

@@ -78,9 +78,9 @@ impl Default for LbfgsSettings {
 }
 
 impl LbfgsSettings {
-    /// Sets the memory (≥ 1).
+    /// Sets the memory (1 ..= [`crate::MAX_LBFGS_MEMORY`]).
     pub fn with_memory(mut self, m: usize) -> Result<Self, SolverError> {
-        at_least_one("memory", m as u64)?;
+        crate::backend::memory("memory", m)?;
         self.memory = m;
         Ok(self)
     }
@@ -92,7 +92,7 @@ impl LbfgsSettings {
     }
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SolverError> {
-        at_least_one("memory", self.memory as u64)?;
+        crate::backend::memory("memory", self.memory)?;
         at_least_one("max_iter", self.max_iter)?;
         positive("tol_grad", self.tol_grad)?;
         positive("tol_stationary", self.tol_stationary)?;

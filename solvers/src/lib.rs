@@ -30,7 +30,7 @@ mod verify;
 
 pub use backend::{
     check_problem, make_backend, Backend, BackendKind, BackendSettings, FailReason, SolveStats,
-    SolveStatus, SolverError,
+    SolveStatus, SolverError, MAX_LBFGS_MEMORY,
 };
 pub use boxqp::box_qp;
 pub use fault::{FaultInjector, Faults};

@@ -48,7 +48,7 @@ impl PanocSettings {
     pub fn validate(&self) -> Result<(), SolverError> {
         positive("tolerance", self.tolerance)?;
         positive("stationarity_tol", self.stationarity_tol)?;
-        at_least_one("lbfgs_memory", self.lbfgs_memory as u64)?;
+        crate::backend::memory("lbfgs_memory", self.lbfgs_memory)?;
         at_least_one("max_iter", self.max_iter)
     }
 }

@@ -29,7 +29,7 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         s,
         "mpcrl {} ({}), {} × {} cores, {}\n",
         e.mpcrl_version,
-        &e.git_commit[..e.git_commit.len().min(10)],
+        e.git_commit.chars().take(10).collect::<String>(),
         e.cpu_model,
         e.cores,
         e.created

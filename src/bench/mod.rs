@@ -636,6 +636,46 @@ pub fn default_cases() -> Option<std::path::PathBuf> {
     p.exists().then_some(p)
 }
 
+impl Bench {
+    /// Checks a bench result read back (`report page`): every case times the same backends as
+    /// the first, every scaling point the same as the first; `origin` names the file.
+    pub fn check(&self, origin: &str) -> Result<(), InputError> {
+        if let Some(first) = self.cases.first() {
+            let keys: Vec<_> = first.median_s.keys().collect();
+            if let Some((i, c)) = self
+                .cases
+                .iter()
+                .enumerate()
+                .find(|(_, c)| c.median_s.keys().collect::<Vec<_>>() != keys)
+            {
+                return Err(InputError::field(
+                    origin,
+                    format!("cases[{i}].median_s"),
+                    format!(
+                        "case {} times other backends than the first case ({keys:?})",
+                        c.case
+                    ),
+                ));
+            }
+        }
+        if let Some(first) = self.scaling.first() {
+            let keys: Vec<_> = first.latency_s.keys().collect();
+            if let Some(i) = self
+                .scaling
+                .iter()
+                .position(|p| p.latency_s.keys().collect::<Vec<_>>() != keys)
+            {
+                return Err(InputError::field(
+                    origin,
+                    format!("scaling[{i}].latency_s"),
+                    format!("other backends than the first point ({keys:?})"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Reads IPOPT's measured medians per case: a JSON object `{"case index": seconds}` (from
 /// `benches/peers`); keys that are not case indices are left out.
 pub fn read_ipopt(path: &Path) -> Result<BTreeMap<usize, f64>, InputError> {

@@ -40,9 +40,9 @@ pub struct FitArgs {
     /// Ridge toward the previous sweep, relative to the mean feature energy.
     #[arg(long, default_value_t = 1e-6)]
     ridge: f64,
-    /// Most value-iteration sweeps.
-    #[arg(long, default_value_t = 5000)]
-    max_sweeps: usize,
+    /// Most value-iteration sweeps (at most 1000000).
+    #[arg(long, default_value_t = 5000, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    max_sweeps: u32,
     /// Output file.
     #[arg(short, long)]
     output: PathBuf,
@@ -64,7 +64,7 @@ fn fit(a: &FitArgs) -> Result<()> {
         goal: a.goal,
         features: a.features,
         gamma: a.gamma,
-        max_sweeps: a.max_sweeps,
+        max_sweeps: a.max_sweeps as usize,
     };
     let paths = mpcrl::fit::expand(&a.dataset)?;
     let pb = indicatif::ProgressBar::new(paths.len() as u64);

@@ -143,6 +143,7 @@ fn page(dir: &std::path::Path) -> Result<()> {
     let (bench, tune) = (dir.join("bench.json"), dir.join("tune.json"));
     if bench.is_file() {
         let b: mpcrl::bench::Bench = mpcrl::problem::read_json(&bench)?;
+        b.check(&bench.display().to_string())?;
         let ip = dir.join("ipopt.json");
         let ipopt = ip
             .is_file()

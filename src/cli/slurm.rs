@@ -66,7 +66,11 @@ pub fn exec(a: &SlurmArgs) -> Result<()> {
     let plan = SlurmPlan {
         config: a.config.as_ref().map(abs).transpose()?,
         shards: a.shards,
-        tasks: a.tasks.clone().unwrap_or_else(|| (1..=a.shards).collect()),
+        // every task by default (up to the limit `validate` names: a huge count lists nothing)
+        tasks: a
+            .tasks
+            .clone()
+            .unwrap_or_else(|| (1..=a.shards.min(mpcrl::slurm::MAX_SHARDS)).collect()),
         out: abs(&a.out)?,
         shard_dir: abs(&a.shard_dir)?,
         cpus_per_task: a.cpus_per_task,

@@ -46,6 +46,7 @@ pub fn exec(a: &StudyArgs) -> Result<()> {
     let mut c = StudyConfig::parse(&origin, &text)?;
     if a.full {
         c.design = Design::Full;
+        c.check_size(&origin)?;
     }
     let jobs = super::jobs_arg(a.jobs)?;
     let digest = mpcrl::environment::digest_bytes(&origin, text.as_bytes());

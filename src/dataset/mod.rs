@@ -270,10 +270,22 @@ pub fn detect(path: &Path) -> Result<Format, InputError> {
     {
         return Ok(Format::Ros2Bag);
     }
-    let text = std::fs::read_to_string(path).map_err(|source| InputError::Io {
-        path: p.clone(),
-        cause: source,
-    })?;
+    // the header line only (at most 64 KiB), not the whole recording
+    let mut line = Vec::new();
+    {
+        use std::io::{BufRead, Read};
+        let f = std::fs::File::open(path).map_err(|source| InputError::Io {
+            path: p.clone(),
+            cause: source,
+        })?;
+        std::io::BufReader::new(f.take(64 << 10))
+            .read_until(b'\n', &mut line)
+            .map_err(|source| InputError::Io {
+                path: p.clone(),
+                cause: source,
+            })?;
+    }
+    let text = String::from_utf8_lossy(&line);
     let first = text
         .lines()
         .next()
@@ -304,7 +316,9 @@ pub fn detect(path: &Path) -> Result<Format, InputError> {
 pub(crate) fn first_bytes(path: &Path, label: &str) -> Result<Vec<u8>, InputError> {
     use std::io::Read;
     let mut head = Vec::with_capacity(16);
-    std::fs::File::open(path)
+    // a FIFO would block the open, a device is no recording: both refused first
+    crate::io::check_input(path, crate::io::MAX_RECORDING)
+        .and_then(|()| std::fs::File::open(path))
         .and_then(|f| f.take(16).read_to_end(&mut head))
         .map_err(|source| InputError::Io {
             path: label.to_string(),

@@ -231,6 +231,21 @@ impl ExperimentConfig {
         if let Some(x) = twice(&self.horizons_s) {
             return err("horizons_s", &format!("lists {x} s twice"));
         }
+        // horizons are keyed by whole milliseconds (episode ids, groups): each must have its own
+        if let Some(h) = self.horizons_s.iter().find(|h| !(**h > 0.0 && **h <= 1e6)) {
+            return err("horizons_s", &format!("{h} s is outside (0, 10^6] s"));
+        }
+        let ms: Vec<u32> = self
+            .horizons_s
+            .iter()
+            .map(|&h| plan::horizon_ms(h))
+            .collect();
+        if let Some(m) = twice(&ms) {
+            return err(
+                "horizons_s",
+                &format!("two horizons round to the same {m} ms (horizons are told apart by whole milliseconds)"),
+            );
+        }
         if let Some(x) = twice(&self.starts) {
             return err("starts", &format!("lists {x:?} twice"));
         }

@@ -31,7 +31,7 @@ pub(crate) fn lin_axis(lo: f64, hi: f64) -> std::ops::Range<f64> {
     };
     lo = lo.clamp(-AXIS_MAX, AXIS_MAX);
     hi = hi.clamp(-AXIS_MAX, AXIS_MAX);
-    if !(hi > lo) {
+    if hi <= lo {
         let pad = lo.abs().max(1.0) * 0.5;
         (lo, hi) = (lo - pad, lo + pad);
     }

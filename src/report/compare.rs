@@ -43,7 +43,7 @@ pub fn compare(a: &Report, b: &Report) -> (String, usize) {
             regressions += 1;
             continue;
         };
-        let new_fail = failures(y) as i64 - failures(x) as i64;
+        let new_fail = i128::from(failures(y)) - i128::from(failures(x));
         if new_fail > 0 {
             regressions += 1;
         }

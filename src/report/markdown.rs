@@ -79,7 +79,7 @@ pub fn summarize(r: &Report) -> String {
         r.name,
         r.schema_version,
         e.mpcrl_version,
-        &e.git_commit[..e.git_commit.len().min(10)]
+        e.git_commit.chars().take(10).collect::<String>()
     );
     let _ = writeln!(
         s,

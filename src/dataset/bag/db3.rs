@@ -48,6 +48,26 @@ pub(super) fn read(p: &str, db: &Path) -> Result<Messages, InputError> {
         let Some(id) = topic else {
             return Ok(Vec::new());
         };
+        // counted first: the rows are kept, so their number and size are bounded before reading
+        let (n, bytes): (i64, i64) = conn
+            .query_row(
+                "SELECT COUNT(*), COALESCE(SUM(LENGTH(data)), 0) FROM messages WHERE topic_id = ?1",
+                [id],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .map_err(sq)?;
+        if n as u64 > super::MAX_MESSAGES as u64
+            || bytes as u64 + n as u64 * super::PER_MESSAGE > super::MAX_KEPT
+        {
+            return Err(file_err(
+                p,
+                format!(
+                    "{n} messages of {bytes} bytes on one topic: more than {} messages or {} bytes, refused",
+                    super::MAX_MESSAGES,
+                    super::MAX_KEPT
+                ),
+            ));
+        }
         let mut st = conn.prepare("SELECT id, timestamp, data FROM messages WHERE topic_id = ?1 ORDER BY timestamp, id").map_err(sq)?;
         let rows = st
             .query_map([id], |r| {

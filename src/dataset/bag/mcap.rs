@@ -21,12 +21,7 @@ use crate::problem::InputError;
 
 /// Largest record, or decompressed chunk, accepted: 256 MiB (rosbag2 writes 4 MiB chunks).
 const MAX_RECORD: usize = 256 << 20;
-/// Most bytes the kept messages may take (payload plus [`PER_MESSAGE`] each).
-const MAX_KEPT: u64 = 4 << 30;
-/// Bookkeeping charged per kept message [bytes].
-const PER_MESSAGE: u64 = 64;
-/// Most odometry and command messages one file may hold (a day at 1 kHz is 86.4 million).
-const MAX_MESSAGES: usize = 100_000_000;
+use super::{MAX_KEPT, MAX_MESSAGES, PER_MESSAGE};
 
 /// The message definition of `nav_msgs/msg/Odometry` in rosbag2's `ros2msg` form (the type and
 /// its dependencies), as stored in a converted bag's schema record.

@@ -94,6 +94,28 @@ pub fn zip_members(path: &Path) -> Result<Vec<String>, InputError> {
     Ok(member_names(&bags_in(&p, &mut zip)?))
 }
 
+/// Most bytes the kept messages of a bag may take, over all its files (payload plus
+/// [`PER_MESSAGE`] each).
+pub(super) const MAX_KEPT: u64 = 4 << 30;
+/// Bookkeeping charged per kept message [bytes].
+pub(super) const PER_MESSAGE: u64 = 64;
+/// Most odometry and command messages a bag may hold, over all its files (a day at 1 kHz is
+/// 86.4 million).
+pub(super) const MAX_MESSAGES: usize = 100_000_000;
+
+impl Messages {
+    fn count(&self) -> usize {
+        self.odom.len() + self.cmd.len()
+    }
+    fn kept(&self) -> u64 {
+        self.odom
+            .iter()
+            .chain(&self.cmd)
+            .map(|m| m.data.len() as u64 + PER_MESSAGE)
+            .sum()
+    }
+}
+
 /// Storage of one file, by its first bytes.
 fn is_mcap(p: &str, file: &Path) -> Result<bool, InputError> {
     Ok(first_bytes(file, &format!("{p}: {}", file.display()))?.starts_with(MCAP_MAGIC))
@@ -110,6 +132,17 @@ fn read_files(p: &str, files: &[PathBuf]) -> Result<Messages, InputError> {
         };
         all.odom.extend(m.odom);
         all.cmd.extend(m.cmd);
+        // the limits hold for the bag, not only for each of its files
+        if all.count() > MAX_MESSAGES || all.kept() > MAX_KEPT {
+            return Err(file_err(
+                p,
+                format!(
+                    "more than {MAX_MESSAGES} odometry and command messages, or more than \
+                     {MAX_KEPT} bytes of them, over its {} files: refused",
+                    files.len()
+                ),
+            ));
+        }
     }
     Ok(all)
 }
