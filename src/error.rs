@@ -30,6 +30,12 @@ pub enum HarnessError {
         /// The I/O error (in the message, not a separate source: printed once).
         cause: std::io::Error,
     },
+    /// Stopped by SIGINT or SIGTERM ([`crate::interrupt`]) before the work was done.
+    #[error("stopped by {}: the files written are whole; run the same command again to resume", crate::interrupt::signal_name(*signal))]
+    Interrupted {
+        /// The signal's number.
+        signal: i32,
+    },
     /// Anything else the harness itself could not do (thread pool, serialisation).
     #[error("{what}: {msg}")]
     Internal {
@@ -41,6 +47,17 @@ pub enum HarnessError {
 }
 
 impl HarnessError {
+    /// `Err(Interrupted)` when a stop was asked for ([`crate::interrupt::requested`]).
+    pub fn check_interrupt() -> Result<(), HarnessError> {
+        if crate::interrupt::requested() {
+            Err(HarnessError::Interrupted {
+                signal: crate::interrupt::signal().unwrap_or(2),
+            })
+        } else {
+            Ok(())
+        }
+    }
+
     /// An output I/O error at `path`.
     pub fn io(path: impl std::fmt::Display, source: std::io::Error) -> Self {
         HarnessError::Io {

@@ -28,6 +28,7 @@ pub mod error;
 pub mod experiment;
 pub mod figures;
 pub mod fit;
+pub mod interrupt;
 pub mod io;
 pub mod model;
 pub mod nonfinite;

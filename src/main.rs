@@ -8,7 +8,21 @@ use clap::Parser;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    let result = match &Cli::parse().command {
+    let cli = Cli::parse();
+    // the resumable commands stop at the next step on SIGINT/SIGTERM (a second signal exits)
+    if matches!(
+        &cli.command,
+        Command::Run(_)
+            | Command::Tune(_)
+            | Command::Study(_)
+            | Command::Report(_)
+            | Command::Episode(_)
+    ) {
+        if let Err(e) = mpcrl::interrupt::install() {
+            eprintln!("warning: no SIGINT/SIGTERM handler: {e}");
+        }
+    }
+    let result = match &cli.command {
         Command::Solve(a) => cli::solve::exec(a),
         Command::Episode(a) => cli::episode::exec(a),
         Command::Dataset(c) => cli::dataset::exec(c),
@@ -24,6 +38,11 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            if let Some(mpcrl::error::HarnessError::Interrupted { signal }) = e.downcast_ref() {
+                eprintln!("{e}");
+                // the shell's convention: 128 + the signal's number
+                return ExitCode::from(128 + (*signal as u8));
+            }
             eprintln!("error: {}", mpcrl::error::shorten(&format!("{e:#}")));
             ExitCode::FAILURE
         }

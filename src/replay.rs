@@ -286,6 +286,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
         let mut plant = ReplayPlant::new(poses.clone());
         let c = counts.entry(kind).or_default();
         for (k, step) in steps.iter_mut().enumerate() {
+            HarnessError::check_interrupt()?;
             if starts.binary_search(&k).is_ok() {
                 stepper.reset_warm_start();
             }

@@ -6,6 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::strip_timing;
+
 fn mpcrl(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_mpcrl"))
         .args(args)
@@ -738,4 +741,147 @@ fn input_conversions_are_checked_not_panicking() {
     let s = mpcrl(&["report", "summarize", o]);
     assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
     assert!(String::from_utf8_lossy(&s.stdout).contains("aéééééééé"));
+}
+
+/// Class 11: SIGINT and SIGTERM during `run` and `tune` stop the work at the next step, leave
+/// only whole files (no temporaries, no report), exit with 128 + the signal, and the same command
+/// then resumes from the files to the report of an uninterrupted run.
+#[cfg(unix)]
+#[test]
+fn interrupts_leave_whole_files_and_resume() {
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    // every 5th solve sleeps 10 ms: an episode of 100 steps takes at least 0.2 s anywhere
+    let text = TINY
+        .replace(
+            "controllers = [\"mpc\"]",
+            "controllers = [\"mpc\", \"sql\"]",
+        )
+        .replace("duration = 2.0", "duration = 10.0")
+        .replace("runs = 1", "runs = 6")
+        .replace(
+            "probe_every = 0",
+            "probe_every = 0\n[faults]\nslow_every = 5\nslow_s = 0.01",
+        );
+    let cfg = write(dir.path(), "slow.toml", &text);
+    let c = cfg.to_str().unwrap();
+    let json_files = |p: &Path| -> Vec<PathBuf> {
+        std::fs::read_dir(p).map_or(Vec::new(), |d| {
+            d.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "json"))
+                .collect()
+        })
+    };
+    let no_temporaries = |p: &Path| {
+        for d in [p.to_path_buf(), p.join("episodes")] {
+            for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+                let n = e.file_name().to_string_lossy().to_string();
+                assert!(!n.starts_with(".mpcrl-tmp-"), "temporary left: {d:?}/{n}");
+            }
+        }
+    };
+    // starts `args`, waits for `files` episode files under `episodes`, sends `sig`, and returns
+    // the exit code and stderr
+    let interrupt = |args: &[&str], episodes: &Path, files: usize, sig: &str| {
+        let child = Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        while json_files(episodes).len() < files && t0.elapsed() < Duration::from_secs(120) {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let k = Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(k.success());
+        let t1 = Instant::now();
+        let o = child.wait_with_output().unwrap();
+        // the stop lands at the next step: well within a second, allow for a loaded machine
+        assert!(t1.elapsed() < Duration::from_secs(20), "{:?}", t1.elapsed());
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let out = dir.path().join("run");
+    let o = out.to_str().unwrap();
+    let args = ["run", "--config", c, "--out", o, "--quiet", "--jobs", "2"];
+    for (files, sig, code, name) in [(3, "-INT", 130, "SIGINT"), (9, "-TERM", 143, "SIGTERM")] {
+        let (got, err) = interrupt(&args, &out.join("episodes"), files, sig);
+        assert_eq!(got, Some(code), "{err}");
+        assert!(err.contains(&format!("stopped by {name}")), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.join("report.json").exists(), "a report after {name}");
+        no_temporaries(&out);
+        for f in json_files(&out.join("episodes")) {
+            let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&f).unwrap())
+                .unwrap_or_else(|e| panic!("{f:?} is not whole: {e}"));
+            assert!(v["result"]["records"].is_array());
+        }
+    }
+    let before = json_files(&out.join("episodes")).len();
+    assert!(
+        before >= 9 && before < 24,
+        "{before} episodes before resuming"
+    );
+    let r = mpcrl(&args);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let load = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p.join("report.json")).unwrap()).unwrap()
+    };
+    let resumed = load(&out);
+    assert_eq!(
+        resumed["episodes"]["reused"].as_u64().unwrap() as usize,
+        before
+    );
+    // the resumed report equals an uninterrupted run's but for timing
+    let fresh = dir.path().join("fresh");
+    let r = mpcrl(&[
+        "run",
+        "--config",
+        c,
+        "--out",
+        fresh.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+    ]);
+    assert!(r.status.success());
+    let strip = |mut v: serde_json::Value| {
+        strip_timing(&mut v);
+        v.as_object_mut().unwrap().remove("episodes");
+        serde_json::to_string_pretty(&v).unwrap()
+    };
+    assert_eq!(strip(resumed), strip(load(&fresh)));
+    // tune: SIGTERM in the first horizon, then the sweep resumes
+    let tune = dir.path().join("tune");
+    let t = tune.to_str().unwrap();
+    let targs = [
+        "tune",
+        "--config",
+        c,
+        "--out",
+        t,
+        "--horizons",
+        "0.2,0.3",
+        "--jobs",
+        "2",
+    ];
+    let first = tune.join("p100ms-h200ms").join("episodes");
+    let (got, err) = interrupt(&targs, &first, 4, "-TERM");
+    assert_eq!(got, Some(143), "{err}");
+    assert!(!tune.join("tune.json").exists());
+    no_temporaries(&tune.join("p100ms-h200ms"));
+    let kept = json_files(&first).len();
+    let r = mpcrl(&targs);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let tj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tune.join("tune.json")).unwrap()).unwrap();
+    assert_eq!(tj["points"].as_array().unwrap().len(), 4);
+    assert!(kept >= 4);
 }

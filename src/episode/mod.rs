@@ -208,6 +208,8 @@ fn run_inner(
     // the heading the controller saw at the previous step (see `continue_heading`)
     let mut seen_heading: Option<f64> = None;
     for k in 0..cfg.steps {
+        // a stop asked for by SIGINT/SIGTERM drops this episode (it is rerun on resume)
+        HarnessError::check_interrupt()?;
         let truth = to_goal_frame(plant.pose(), cfg.goal);
         let mut seen = to_goal_frame(plant.observe(), cfg.goal);
         seen[2] = crate::model::continue_heading(seen[2], seen_heading);

@@ -129,6 +129,7 @@ fn execute(
                     bar.inc(1);
                     return Ok(f);
                 }
+                HarnessError::check_interrupt()?;
                 let result = episode::run(&p.cfg)?;
                 let f = EpisodeFile {
                     id: p.id.clone(),

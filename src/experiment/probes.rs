@@ -70,6 +70,7 @@ pub(crate) fn probes(
             })
             .collect::<Result<Vec<_>, _>>()?;
         for r in e.result.records.iter().step_by(c.probe_every) {
+            HarnessError::check_interrupt()?;
             let solves: BTreeMap<BackendKind, ColdSolve> = steppers
                 .iter_mut()
                 .map(|s| {
