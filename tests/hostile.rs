@@ -826,7 +826,7 @@ fn interrupts_leave_whole_files_and_resume() {
     }
     let before = json_files(&out.join("episodes")).len();
     assert!(
-        before >= 9 && before < 24,
+        (9..24).contains(&before),
         "{before} episodes before resuming"
     );
     let r = mpcrl(&args);
