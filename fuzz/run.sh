@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Runs every fuzz target for SECONDS (default 600) each, two at a time, from the committed seeds.
+# experiment_plan holds each input to a 1 s budget itself (a plan-size bomb is a crash); libFuzzer's
+# -timeout and -rss_limit_mb catch hangs and memory bombs in every target.
 # Needs cargo-fuzz (`cargo install cargo-fuzz`); RUSTC_BOOTSTRAP lets the stable toolchain take
 # the sanitizer flags cargo-fuzz passes. Crashes land in fuzz/artifacts/<target>/.
 set -euo pipefail
@@ -16,4 +18,5 @@ run() {
 status=0
 run problem_file & a=$!; run config_toml & b=$!; wait $a || status=1; wait $b || status=1
 run dataset_text & a=$!; run dataset_bag & b=$!; wait $a || status=1; wait $b || status=1
+run experiment_plan || status=1
 exit $status

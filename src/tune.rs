@@ -80,14 +80,23 @@ pub struct TuneOptions {
 /// The most (prediction step, horizon) points a sweep may have.
 pub const MAX_POINTS: usize = 10_000;
 
-/// The sweep's experiments, one per (prediction step, horizon) whose horizon is a whole number of
-/// prediction steps, each checked, before any is run: refused when none is whole, when one is
-/// refused as an experiment, or when the sweep plans more than [`experiment::MAX_EPISODES`].
-fn sweep(
+/// The experiments of a sweep, each checked before any is run.
+pub struct Sweep {
+    /// (prediction step, horizon, experiment) of every point whose horizon is a whole number of
+    /// prediction steps.
+    pub points: Vec<(f64, f64, ExperimentConfig)>,
+    /// The points left out ("H s at P s": not a whole number of prediction steps).
+    pub skipped: Vec<String>,
+}
+
+/// The sweep of `o` over `base`: refused when no horizon is a whole number of prediction steps,
+/// when a point is refused as an experiment, or when the sweep has more than [`MAX_POINTS`]
+/// points or plans more than [`experiment::MAX_EPISODES`] episodes.
+pub fn sweep(
     base: &ExperimentConfig,
     origin: &str,
     o: &TuneOptions,
-) -> Result<Vec<(f64, f64, ExperimentConfig)>, HarnessError> {
+) -> Result<Sweep, HarnessError> {
     let field = |f: &str, m: String| HarnessError::from(InputError::field(origin, f, m));
     let points = o.pred_steps.len() * o.horizons.len();
     if points > MAX_POINTS {
@@ -141,13 +150,10 @@ fn sweep(
             ),
         ));
     }
-    if !skipped.is_empty() {
-        eprintln!(
-            "tune: skipped, not a whole number of prediction steps: {}",
-            skipped.join(", ")
-        );
-    }
-    Ok(list)
+    Ok(Sweep {
+        points: list,
+        skipped,
+    })
 }
 
 /// Runs the sweep over `base` (its horizons and replay section are replaced).
@@ -158,7 +164,14 @@ pub fn run(
 ) -> Result<Option<Tune>, HarnessError> {
     let mut points = Vec::new();
     let mut episodes = 0;
-    for (p, h, c) in sweep(base, origin, o)? {
+    let sw = sweep(base, origin, o)?;
+    if !sw.skipped.is_empty() {
+        eprintln!(
+            "tune: skipped, not a whole number of prediction steps: {}",
+            sw.skipped.join(", ")
+        );
+    }
+    for (p, h, c) in sw.points {
         {
             let out = o
                 .out

@@ -885,3 +885,62 @@ fn interrupts_leave_whole_files_and_resume() {
     assert_eq!(tj["points"].as_array().unwrap().len(), 4);
     assert!(kept >= 4);
 }
+
+/// Class 10 (the rest): error messages give an I/O cause once, write a 300-digit number in
+/// scientific form and cut a 200 KB line.
+#[test]
+fn error_messages_are_short_and_say_their_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.json");
+    let err = refused(
+        &[
+            "solve",
+            "--problem",
+            missing.to_str().unwrap(),
+            "--backend",
+            "sqp",
+        ],
+        &["missing.json"],
+        AT_ONCE,
+    );
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    // an output folder that cannot be made: the cause once
+    let file = write(dir.path(), "file", "x");
+    let out = file.join("sub");
+    let err = refused(
+        &[
+            "run",
+            "--config",
+            write(dir.path(), "tiny.toml", TINY).to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ],
+        &["sub"],
+        AT_ONCE,
+    );
+    assert_eq!(err.matches("Not a directory").count(), 1, "{err}");
+    // a 300-digit number and a 200 KB line
+    let huge = PROBLEM.replace("\"gamma\": 1.0", &format!("\"gamma\": {}", "9".repeat(300)));
+    let p = write(dir.path(), "huge.json", &huge);
+    let err = refused(
+        &[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            "sqp",
+        ],
+        &["gamma", "got 1.000000e300"],
+        AT_ONCE,
+    );
+    assert!(err.len() < 400, "{err}");
+    let long = format!("name = \"tiny\" {}\n", "x".repeat(200_000));
+    let t = write(dir.path(), "long.toml", &long);
+    let err = refused(
+        &["run", "--config", t.to_str().unwrap(), "--quiet"],
+        &["long.toml", "more characters"],
+        AT_ONCE,
+    );
+    assert!(err.len() < 5_000, "{} bytes", err.len());
+}
