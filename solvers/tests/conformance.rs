@@ -502,3 +502,142 @@ fn a_loose_stopping_test_is_downgraded_to_not_stationary() {
     );
     assert!(within(&r, &x));
 }
+
+/// Counts the calls a backend makes to a problem, to hold its reported counts to them.
+struct Counted<'a> {
+    inner: &'a dyn Nlp,
+    cost: std::cell::Cell<u64>,
+    cost_gradient: std::cell::Cell<u64>,
+    hessian: std::cell::Cell<u64>,
+}
+
+impl<'a> Counted<'a> {
+    fn new(inner: &'a dyn Nlp) -> Self {
+        Counted {
+            inner,
+            cost: Default::default(),
+            cost_gradient: Default::default(),
+            hessian: Default::default(),
+        }
+    }
+}
+
+impl Nlp for Counted<'_> {
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+    fn lower(&self) -> &[f64] {
+        self.inner.lower()
+    }
+    fn upper(&self) -> &[f64] {
+        self.inner.upper()
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        self.cost.set(self.cost.get() + 1);
+        self.inner.cost(x)
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        self.cost_gradient.set(self.cost_gradient.get() + 1);
+        self.inner.cost_gradient(x, g)
+    }
+    fn has_hessian(&self) -> bool {
+        self.inner.has_hessian()
+    }
+    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
+        self.hessian.set(self.hessian.get() + 1);
+        self.inner.hessian(x, h)
+    }
+}
+
+/// The SQP variants report exactly the evaluations they made (a cost+gradient call counts as
+/// both), one QP per iteration, and active-set QPs only when they may use them.
+#[test]
+fn sqp_counts_are_the_evaluations_made() {
+    let quad = Quadratic {
+        a: vec![1.0, 2.0, 0.5, 3.0],
+        c: vec![0.5, -2.0, 3.0, 0.1],
+        lo: vec![-1.0; 4],
+        hi: vec![1.0; 4],
+    };
+    let rosen = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
+    let exact = SqpSettings::default();
+    let bfgs = SqpSettings::default().with_hessian(HessianMode::DampedBfgs);
+    let clarabel = SqpSettings {
+        active_set_tries: 0,
+        ..SqpSettings::default()
+    };
+    for (name, set) in [("exact", exact), ("bfgs", bfgs), ("clarabel", clarabel)] {
+        for (problem, nlp) in [("quadratic", &quad as &dyn Nlp), ("rosenbrock", &rosen)] {
+            let counted = Counted::new(nlp);
+            let exact_hessian = set.hessian == HessianMode::Exact;
+            let mut b = Sqp::new(set.clone()).unwrap();
+            let n = nlp.dim();
+            let mut x = vec![0.0; n];
+            let st = b.solve(&counted, &vec![-0.2; n], &mut x).unwrap();
+            let what = format!("{name} on {problem}: {st:?}");
+            assert!(st.status.is_converged(), "{what}");
+            assert_eq!(
+                st.cost_evals,
+                counted.cost.get() + counted.cost_gradient.get(),
+                "{what}"
+            );
+            assert_eq!(st.gradient_evals, counted.cost_gradient.get(), "{what}");
+            assert_eq!(st.hessian_evals, counted.hessian.get(), "{what}");
+            assert!(st.iterations >= 1, "{what}");
+            // one gradient at the start and one per accepted step
+            assert_eq!(st.gradient_evals, st.iterations + 1, "{what}");
+            assert_eq!(st.qp_solves, st.iterations, "{what}");
+            if exact_hessian {
+                assert_eq!(st.hessian_evals, st.iterations, "{what}");
+            } else {
+                assert_eq!(st.hessian_evals, 0, "{what}");
+            }
+            if name == "clarabel" {
+                assert_eq!(st.qp_reduced, 0, "{what}");
+            } else if problem == "quadratic" {
+                // a diagonal convex QP: the active-set guess from the iterate passes
+                assert!(
+                    st.qp_reduced >= 1 && st.qp_reduced <= st.qp_solves,
+                    "{what}"
+                );
+            }
+        }
+    }
+}
+
+/// A time limit reached before the first iteration ends the SQP solve at once with `Deadline`
+/// and the clamped start; no limit lets it converge.
+#[test]
+fn sqp_honours_its_time_limit() {
+    let nlp = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
+    for set in [
+        SqpSettings::default(),
+        SqpSettings {
+            active_set_tries: 0,
+            ..SqpSettings::default()
+        },
+    ] {
+        let mut b = Sqp::new(set).unwrap();
+        let mut x = [0.0; 2];
+        b.set_time_limit(Some(std::time::Duration::ZERO));
+        let st = b.solve(&nlp, &[-1.0, 3.0], &mut x).unwrap();
+        assert_eq!(st.status, SolveStatus::Deadline, "{st:?}");
+        assert_eq!(st.iterations, 0, "{st:?}");
+        assert_eq!(x, [-1.0, 2.0], "the start, clamped into the box");
+        b.set_time_limit(None);
+        let st = b.solve(&nlp, &[-1.0, 3.0], &mut x).unwrap();
+        assert!(st.status.is_converged(), "{st:?}");
+    }
+    let b = Sqp::new(SqpSettings::default()).unwrap();
+    assert!(
+        b.bounds_handling().starts_with("native"),
+        "{}",
+        b.bounds_handling()
+    );
+}
