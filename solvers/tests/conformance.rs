@@ -641,3 +641,128 @@ fn sqp_honours_its_time_limit() {
         b.bounds_handling()
     );
 }
+
+/// f = offset + Σ √(1 + xᵢ²), whose Newton step from |x| > 1 overshoots (from 2 to −8): only
+/// the line search keeps the SQP descending. With `nan_trials`, every cost away from the start
+/// is NaN; with `nan_gradient`, the gradient is.
+struct Overshoot {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    offset: f64,
+    nan_trials: bool,
+    nan_gradient: bool,
+    start: Vec<f64>,
+    seen: std::cell::RefCell<Vec<f64>>,
+}
+
+impl Overshoot {
+    fn new(n: usize) -> Self {
+        Overshoot {
+            lo: vec![-10.0; n],
+            hi: vec![10.0; n],
+            offset: 0.0,
+            nan_trials: false,
+            nan_gradient: false,
+            start: vec![2.0; n],
+            seen: Default::default(),
+        }
+    }
+}
+
+impl Nlp for Overshoot {
+    fn dim(&self) -> usize {
+        self.lo.len()
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lo
+    }
+    fn upper(&self) -> &[f64] {
+        &self.hi
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        if self.nan_trials && x != self.start.as_slice() {
+            return f64::NAN;
+        }
+        self.offset + x.iter().map(|v| (1.0 + v * v).sqrt()).sum::<f64>()
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        for (gi, v) in g.iter_mut().zip(x) {
+            *gi = if self.nan_gradient {
+                f64::NAN
+            } else {
+                v / (1.0 + v * v).sqrt()
+            };
+        }
+        let f = self.cost(x);
+        self.seen.borrow_mut().push(f);
+        f
+    }
+    fn has_hessian(&self) -> bool {
+        true
+    }
+    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
+        let n = x.len();
+        h.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..n {
+            h[i * n + i] = (1.0 + x[i] * x[i]).powf(-1.5);
+        }
+        true
+    }
+}
+
+/// The SQP's line search: every accepted iterate lowers f (the full Newton step would raise
+/// it); a problem whose every trial is NaN ends in a line-search failure, not a convergence
+/// claim; a NaN gradient at the start ends the solve before any iteration.
+#[test]
+fn sqp_line_search_only_accepts_decrease() {
+    for set in [
+        SqpSettings::default(),
+        SqpSettings {
+            active_set_tries: 0,
+            ..SqpSettings::default()
+        },
+    ] {
+        let nlp = Overshoot::new(2);
+        let mut b = Sqp::new(set.clone()).unwrap();
+        let mut x = [0.0; 2];
+        let st = b.solve(&nlp, &[2.0, 2.0], &mut x).unwrap();
+        assert!(st.status.is_converged(), "{st:?}");
+        assert!(x.iter().all(|v| v.abs() < 1e-6), "{x:?}");
+        let seen = nlp.seen.borrow();
+        assert!(seen.len() >= 3, "{seen:?}");
+        assert!(
+            seen.windows(2).all(|w| w[1] < w[0]),
+            "an accepted step raised f: {seen:?}"
+        );
+        // backtracking was needed: more costs than accepted points
+        assert!(st.cost_evals > st.gradient_evals, "{st:?}");
+
+        let nlp = Overshoot {
+            nan_trials: true,
+            offset: 1e6,
+            ..Overshoot::new(2)
+        };
+        let mut b = Sqp::new(set.clone()).unwrap();
+        let st = b.solve(&nlp, &[2.0, 2.0], &mut x).unwrap();
+        assert_eq!(
+            st.status,
+            SolveStatus::Failed(mpcrl_solvers::FailReason::LineSearch),
+            "{st:?}"
+        );
+        assert_eq!(st.iterations, 1, "{st:?}");
+        assert_eq!(x, [2.0, 2.0]);
+
+        let nlp = Overshoot {
+            nan_gradient: true,
+            ..Overshoot::new(2)
+        };
+        let mut b = Sqp::new(set).unwrap();
+        let st = b.solve(&nlp, &[2.0, 2.0], &mut x).unwrap();
+        assert_eq!(
+            st.status,
+            SolveStatus::Failed(mpcrl_solvers::FailReason::NonFinite),
+            "{st:?}"
+        );
+        assert_eq!(st.iterations, 0, "{st:?}");
+    }
+}
