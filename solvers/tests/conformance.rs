@@ -712,7 +712,7 @@ impl Nlp for Overshoot {
 
 /// The SQP's line search: every accepted iterate lowers f (the full Newton step would raise
 /// it); a problem whose every trial is NaN ends in a line-search failure, not a convergence
-/// claim; a NaN gradient at the start ends the solve before any iteration.
+/// claim; a NaN gradient or cost at the start ends the solve before any iteration.
 #[test]
 fn sqp_line_search_only_accepts_decrease() {
     for set in [
@@ -752,17 +752,25 @@ fn sqp_line_search_only_accepts_decrease() {
         assert_eq!(st.iterations, 1, "{st:?}");
         assert_eq!(x, [2.0, 2.0]);
 
-        let nlp = Overshoot {
-            nan_gradient: true,
-            ..Overshoot::new(2)
-        };
-        let mut b = Sqp::new(set).unwrap();
-        let st = b.solve(&nlp, &[2.0, 2.0], &mut x).unwrap();
-        assert_eq!(
-            st.status,
-            SolveStatus::Failed(mpcrl_solvers::FailReason::NonFinite),
-            "{st:?}"
-        );
-        assert_eq!(st.iterations, 0, "{st:?}");
+        // a NaN gradient, or a NaN cost with a finite gradient: no iteration
+        for nlp in [
+            Overshoot {
+                nan_gradient: true,
+                ..Overshoot::new(2)
+            },
+            Overshoot {
+                offset: f64::NAN,
+                ..Overshoot::new(2)
+            },
+        ] {
+            let mut b = Sqp::new(set.clone()).unwrap();
+            let st = b.solve(&nlp, &[2.0, 2.0], &mut x).unwrap();
+            assert_eq!(
+                st.status,
+                SolveStatus::Failed(mpcrl_solvers::FailReason::NonFinite),
+                "{st:?}"
+            );
+            assert_eq!(st.iterations, 0, "{st:?}");
+        }
     }
 }

@@ -218,4 +218,132 @@ mod tests {
         assert_eq!(out[8], 5.0);
         assert_eq!(out[2], 0.0);
     }
+
+    /// `held_at_bound` by hand: the tolerance is 1e-9 of the box width (at least 1e-9), the
+    /// gradient must point out of the box, a zero gradient holds nothing.
+    #[test]
+    fn held_at_bound_by_hand() {
+        // width 1000: ε = 1e-6, a point 5e-7 inside a bound is at it, 2e-6 inside is not
+        let (lo, hi) = (2.0, 1002.0);
+        assert_eq!(held_at_bound(lo + 5e-7, 1.0, lo, hi), Some(false));
+        assert_eq!(held_at_bound(lo + 2e-6, 1.0, lo, hi), None);
+        assert_eq!(held_at_bound(lo, 0.0, lo, hi), None);
+        assert_eq!(held_at_bound(lo, -1.0, lo, hi), None);
+        assert_eq!(held_at_bound(hi - 5e-7, -1.0, lo, hi), Some(true));
+        assert_eq!(held_at_bound(hi - 2e-6, -1.0, lo, hi), None);
+        assert_eq!(held_at_bound(hi, 0.0, lo, hi), None);
+        assert_eq!(held_at_bound(hi, 1.0, lo, hi), None);
+        // a symmetric box of width 1000 (hi + lo = 0, hi / lo = −1): still ε = 1e-6
+        assert_eq!(
+            held_at_bound(-500.0 + 5e-7, 1.0, -500.0, 500.0),
+            Some(false)
+        );
+        assert_eq!(held_at_bound(500.0 - 5e-7, -1.0, -500.0, 500.0), Some(true));
+        // a narrow box: ε = 1e-9
+        assert_eq!(held_at_bound(5e-10, 1.0, 0.0, 0.5), Some(false));
+        assert_eq!(held_at_bound(2e-9, 1.0, 0.0, 0.5), None);
+    }
+
+    /// The inertia correction's shifts by hand for h = diag(−1, 2) (‖h‖_F = √5, δ ≈ 0): the
+    /// first solve tries √5·1e-4, ·100, ·100 (the last factors), then bisects four times between
+    /// √5·1e-2 and √5, ending at √5·10^(−1/4); the next solve starts from a third of that, grows
+    /// ×8 once and bisects to (σ₁/3)·8^(7/16).
+    #[test]
+    fn inertia_correction_shifts_by_hand() {
+        let h = [-1.0, 0.0, 0.0, 2.0];
+        let (x, g) = ([0.0; 2], [0.5; 2]);
+        let (lo, hi) = ([-1.0; 2], [1.0; 2]);
+        let mut free = Vec::with_capacity(2);
+        let mut reg = Regularisation::new(2);
+        let mut out = [0.0; 4];
+        let mut shift = |reg: &mut Regularisation| {
+            assert!(regularise(
+                2,
+                &h,
+                &x,
+                &g,
+                (&lo, &hi),
+                1e-12,
+                &mut free,
+                reg,
+                &mut out
+            ));
+            assert_eq!(out[1], 0.0);
+            assert!((out[3] - out[0] - 3.0).abs() < 1e-12);
+            out[0] + 1.0
+        };
+        let s1 = shift(&mut reg);
+        let want1 = 5f64.sqrt() * 10f64.powf(-0.25);
+        assert!((s1 - want1).abs() < 1e-9 * want1, "{s1} vs {want1}");
+        assert!((reg.last_shift - s1).abs() < 1e-15);
+        let s2 = shift(&mut reg);
+        let want2 = want1 / 3.0 * 8f64.powf(7.0 / 16.0);
+        assert!((s2 - want2).abs() < 1e-9 * want2, "{s2} vs {want2}");
+        // a definite h needs no shift; the active variable keeps max(|hᵢᵢ|, δ)
+        let mut reg = Regularisation::new(2);
+        let h = [3.0, 0.0, 0.0, -2.0];
+        let g = [0.5, -0.5];
+        let x = [0.0, 1.0]; // variable 1 at its upper bound, gradient pointing out
+        assert!(regularise(
+            2,
+            &h,
+            &x,
+            &g,
+            (&lo, &hi),
+            0.1,
+            &mut free,
+            &mut reg,
+            &mut out
+        ));
+        assert_eq!(out, [3.0, 0.0, 0.0, 2.0]);
+        assert_eq!(reg.last_shift, 0.0);
+        // δ matters when it exceeds |hᵢᵢ|: floor 0.1·‖[3]‖_F = 0.3 on an active |h| of 0.2
+        let h = [3.0, 0.0, 0.0, 0.2];
+        assert!(regularise(
+            2,
+            &h,
+            &x,
+            &g,
+            (&lo, &hi),
+            0.1,
+            &mut free,
+            &mut reg,
+            &mut out
+        ));
+        assert!((out[3] - 0.3).abs() < 1e-15, "{out:?}");
+    }
+
+    /// Powell's damped BFGS by hand from B = I, s = e₁: sᵀy = 0.1 < 0.2·sᵀBs damps y to
+    /// θy + (1 − θ)Bs with θ = 0.8/0.9, so that sᵀr = 0.2 and B₁₁ becomes 0.2; sᵀy = 2 is taken
+    /// as is (B₁₁ = 2); a zero B (sᵀBs = 0) and a NaN y leave B unchanged.
+    #[test]
+    fn damped_bfgs_by_hand() {
+        let s = [1.0, 0.0];
+        let mut bs = [0.0; 2];
+        let mut b = [1.0, 0.0, 0.0, 1.0];
+        let mut y = [0.1, 0.0];
+        damped_bfgs(2, &mut b, &s, &mut y, &mut bs);
+        assert!((y[0] - 0.2).abs() < 1e-15, "{y:?}");
+        assert!(
+            (b[0] - 0.2).abs() < 1e-15 && b[1] == 0.0 && b[2] == 0.0 && b[3] == 1.0,
+            "{b:?}"
+        );
+        let mut b = [1.0, 0.0, 0.0, 1.0];
+        let mut y = [2.0, 0.5];
+        damped_bfgs(2, &mut b, &s, &mut y, &mut bs);
+        // B − e₁e₁ᵀ + y yᵀ/2
+        let want = [2.0, 0.5, 0.5, 1.125];
+        assert!(
+            b.iter().zip(want).all(|(a, w)| (a - w).abs() < 1e-15),
+            "{b:?}"
+        );
+        let mut b = [0.0; 4];
+        let mut y = [1.0, 0.0];
+        damped_bfgs(2, &mut b, &s, &mut y, &mut bs);
+        assert_eq!(b, [0.0; 4]);
+        let mut b = [1.0, 0.0, 0.0, 1.0];
+        let mut y = [f64::NAN, 0.0];
+        damped_bfgs(2, &mut b, &s, &mut y, &mut bs);
+        assert_eq!(b, [1.0, 0.0, 0.0, 1.0]);
+    }
 }
