@@ -774,3 +774,55 @@ fn sqp_line_search_only_accepts_decrease() {
         }
     }
 }
+
+/// f = 10⁶ + ½·10⁵·(x − c)² with every trial away from the start NaN, started where the
+/// predicted decrease (4·10⁻⁷) is below the round-off of f (10⁻¹²·(1 + f)) though the gradient
+/// (0.2) is not below the SQP's own test: no step is accepted, and the rule of the line search
+/// declares the point stationary to machine precision (the harness's tolerance agrees).
+struct Stiff {
+    lo: [f64; 1],
+    hi: [f64; 1],
+}
+
+impl Nlp for Stiff {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lo
+    }
+    fn upper(&self) -> &[f64] {
+        &self.hi
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        if x[0] != 0.0 {
+            return f64::NAN;
+        }
+        1e6 + 0.5 * 1e5 * (x[0] + 2e-6).powi(2)
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        g[0] = 1e5 * (x[0] + 2e-6);
+        self.cost(x)
+    }
+    fn has_hessian(&self) -> bool {
+        true
+    }
+    fn hessian(&self, _x: &[f64], h: &mut [f64]) -> bool {
+        h[0] = 1e5;
+        true
+    }
+}
+
+#[test]
+fn sqp_unrepresentable_decrease_is_convergence() {
+    let nlp = Stiff {
+        lo: [-10.0],
+        hi: [10.0],
+    };
+    let mut b = Sqp::new(SqpSettings::default()).unwrap();
+    let mut x = [0.0];
+    let st = b.solve(&nlp, &[0.0], &mut x).unwrap();
+    assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
+    assert_eq!(st.iterations, 1, "{st:?}");
+    assert_eq!(x, [0.0]);
+}

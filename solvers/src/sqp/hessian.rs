@@ -346,4 +346,55 @@ mod tests {
         damped_bfgs(2, &mut b, &s, &mut y, &mut bs);
         assert_eq!(b, [1.0, 0.0, 0.0, 1.0]);
     }
+
+    /// The shift's cap (2‖h‖_F + δ) by hand for h = [−1] with δ = 1e-3: trials 1e-3, 0.1 fail,
+    /// 10 passes the cap, so the cap 2.001 is taken (it factors), then four bisections from 0.1
+    /// end at 0.1^(3/16)·2.001^(13/16). A floor δ above the small eigenvalue forces a shift
+    /// where h itself is definite (here the first trial, δ itself).
+    #[test]
+    fn shift_cap_and_floor_by_hand() {
+        let (x, g) = ([0.0], [0.5]);
+        let (lo, hi) = ([-1.0], [1.0]);
+        let mut free = Vec::with_capacity(1);
+        let mut reg = Regularisation::new(1);
+        let mut out = [0.0];
+        assert!(regularise(
+            1,
+            &[-1.0],
+            &x,
+            &g,
+            (&lo, &hi),
+            1e-3,
+            &mut free,
+            &mut reg,
+            &mut out
+        ));
+        let want = 0.1f64.powf(3.0 / 16.0) * 2.001f64.powf(13.0 / 16.0);
+        assert!(
+            ((out[0] + 1.0) - want).abs() < 1e-9,
+            "{} vs {want}",
+            out[0] + 1.0
+        );
+        // h = diag(0.2, 5), δ = 0.1·‖h‖_F ≈ 0.5: λ_min(h + σI) ≥ δ needs a shift
+        let h = [0.2, 0.0, 0.0, 5.0];
+        let (x, g) = ([0.0; 2], [0.5; 2]);
+        let (lo, hi) = ([-1.0; 2], [1.0; 2]);
+        let mut reg = Regularisation::new(2);
+        let mut out = [0.0; 4];
+        assert!(regularise(
+            2,
+            &h,
+            &x,
+            &g,
+            (&lo, &hi),
+            0.1,
+            &mut free,
+            &mut reg,
+            &mut out
+        ));
+        // the first trial shift is δ itself (above 1e-4‖h‖_F), and it factors: σ = δ
+        let delta = 0.1 * (0.04f64 + 25.0).sqrt();
+        assert!((out[0] - (0.2 + delta)).abs() < 1e-12, "{out:?}");
+        assert!((out[3] - (5.0 + delta)).abs() < 1e-12, "{out:?}");
+    }
 }

@@ -58,3 +58,16 @@ pub(crate) fn box_rows(n: usize) -> CscMatrix<f64> {
     let nzval = (0..n).flat_map(|_| [1.0, -1.0]).collect();
     CscMatrix::new(2 * n, n, colptr, rowval, nzval)
 }
+
+#[cfg(test)]
+mod tests {
+    /// A = [I; −I] by hand for n = 2: column j holds +1 at row j and −1 at row n + j.
+    #[test]
+    fn box_rows_by_hand() {
+        let a = super::box_rows(2);
+        assert_eq!((a.m, a.n), (4, 2));
+        assert_eq!(a.colptr, vec![0, 2, 4]);
+        assert_eq!(a.rowval, vec![0, 2, 1, 3]);
+        assert_eq!(a.nzval, vec![1.0, -1.0, 1.0, -1.0]);
+    }
+}
