@@ -826,3 +826,78 @@ fn sqp_unrepresentable_decrease_is_convergence() {
     assert_eq!(st.iterations, 1, "{st:?}");
     assert_eq!(x, [0.0]);
 }
+
+/// Adds `offset` to a problem's cost and records (x, f, ∇f) at every cost+gradient call (the
+/// SQP makes one at the start and one per accepted point).
+struct Recorded<'a> {
+    inner: &'a dyn Nlp,
+    offset: f64,
+    points: std::cell::RefCell<Vec<(Vec<f64>, f64, Vec<f64>)>>,
+}
+
+impl Nlp for Recorded<'_> {
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+    fn lower(&self) -> &[f64] {
+        self.inner.lower()
+    }
+    fn upper(&self) -> &[f64] {
+        self.inner.upper()
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        self.offset + self.inner.cost(x)
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        let f = self.offset + self.inner.cost_gradient(x, g);
+        self.points.borrow_mut().push((x.to_vec(), f, g.to_vec()));
+        f
+    }
+    fn has_hessian(&self) -> bool {
+        self.inner.has_hessian()
+    }
+    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
+        self.inner.hessian(x, h)
+    }
+}
+
+/// The SQP stops at the first accepted point whose projected gradient is at most
+/// tol·(1 + |f|), not before and not after: checked at every point it evaluated, on Rosenbrock
+/// with its optimum inside the box (f* = 0) and with 100 added to f.
+#[test]
+fn sqp_stops_at_the_first_point_meeting_its_test() {
+    let rosen = Rosenbrock {
+        lo: [-2.0, -2.0],
+        hi: [2.0, 2.0],
+    };
+    let set = SqpSettings::default();
+    for offset in [0.0, 100.0] {
+        let nlp = Recorded {
+            inner: &rosen,
+            offset,
+            points: Default::default(),
+        };
+        let mut b = Sqp::new(set.clone()).unwrap();
+        let mut x = [0.0; 2];
+        let st = b.solve(&nlp, &[-1.2, 1.0], &mut x).unwrap();
+        assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
+        let points = nlp.points.borrow();
+        let meets = |(x, f, g): &(Vec<f64>, f64, Vec<f64>)| {
+            mpcrl_solvers::projected_gradient_norm(x, g, nlp.lower(), nlp.upper())
+                <= set.tol * (1.0 + f.abs())
+        };
+        let (last, before) = points.split_last().unwrap();
+        assert!(
+            meets(last),
+            "offset {offset}: the last point fails the test"
+        );
+        assert!(
+            before.iter().all(|p| !meets(p)),
+            "offset {offset}: an earlier point met the test"
+        );
+        assert!(
+            (x[0] - 1.0).abs() < 1e-4 && (x[1] - 1.0).abs() < 1e-4,
+            "{x:?}"
+        );
+    }
+}
