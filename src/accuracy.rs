@@ -35,6 +35,7 @@ pub struct AtEpsilon {
     /// Problems solved to ε.
     pub solved: usize,
     /// Shifted geometric mean of the time to ε, unsolved problems charged at the time limit [s].
+    #[serde(with = "crate::nonfinite")]
     pub sgm_s: f64,
     /// Median time to ε over the solved problems [s] (None if none).
     pub median_s: Option<f64>,

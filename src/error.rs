@@ -100,7 +100,8 @@ fn cut_line(l: &str) -> String {
     format!("{head}… ({} more characters)", n - MAX_MESSAGE_LINE)
 }
 
-/// Rewrites each run of digits (with one `.`) longer than 17 digits as `d.ddde±x`.
+/// Rewrites each number (a run of digits with at most one `.`) of more than 17 digits as
+/// `d.dddddde±x`, unless it is part of a word (a path, a name).
 fn short_numbers(l: &str) -> String {
     let b = l.as_bytes();
     let mut out = String::with_capacity(l.len());
@@ -119,7 +120,13 @@ fn short_numbers(l: &str) -> String {
         let token = l[start..i].trim_end_matches('.');
         let end = start + token.len();
         let digits = token.bytes().filter(u8::is_ascii_digit).count();
-        if digits > 17 {
+        // digits inside a word (a path, a name, a digest) are left as they are
+        let wordy = |c: u8| c.is_ascii_alphanumeric() || matches!(c, b'_' | b'/' | b'\\' | b'.');
+        let inside = (start > 0 && wordy(b[start - 1]))
+            || (start > 1 && b[start - 1] == b'-' && wordy(b[start - 2]))
+            || b.get(end)
+                .is_some_and(|&c| c.is_ascii_alphanumeric() || c == b'_');
+        if digits > 17 && !inside {
             if let Ok(v) = token.parse::<f64>() {
                 out.push_str(&l[last..start]);
                 out.push_str(&format!("{v:.6e}"));
@@ -145,6 +152,10 @@ mod tests {
             shorten(&format!("x = -{}, y = 0.5", 2.5e40)),
             "x = -2.500000e40, y = 0.5"
         );
+        // digits in a path or a name stay as they are
+        let path = "/data/run-1717171717123456789/x.toml: id r12345678901234567890x";
+        assert_eq!(shorten(path), path);
+        assert_eq!(shorten(&format!("(got {})", 1e25)), "(got 1.000000e25)");
         // short numbers, digests and versions stay as they are
         let s = "line 12: 0.1 s, 1.2.3, sha 3f9a0012";
         assert_eq!(shorten(s), s);

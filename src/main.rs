@@ -15,7 +15,7 @@ fn main() -> ExitCode {
         Command::Run(_)
             | Command::Tune(_)
             | Command::Study(_)
-            | Command::Report(_)
+            | Command::Report(cli::report::ReportCommand::Merge { .. })
             | Command::Episode(_)
     ) {
         if let Err(e) = mpcrl::interrupt::install() {

@@ -36,8 +36,18 @@ pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessErro
     let mut unreadable = Vec::new();
     for s in shards {
         let dir = s.join("episodes");
+        if !s.is_dir() {
+            return Err(HarnessError::io(
+                s.display(),
+                std::io::Error::new(std::io::ErrorKind::NotFound, "no shard folder here"),
+            ));
+        }
+        if !dir.exists() {
+            continue; // a shard with no episode of its own (more shards than episodes)
+        }
         let entries = std::fs::read_dir(&dir).map_err(|e| HarnessError::io(dir.display(), e))?;
         for e in entries {
+            HarnessError::check_interrupt()?;
             let e = e.map_err(|e| HarnessError::io(dir.display(), e))?;
             let name = e.file_name();
             let text = name.to_string_lossy();

@@ -113,14 +113,18 @@ pub struct BackendSummary {
     /// Claimed statuses, verified and failed solves.
     pub solves: SolveCounts,
     /// Mean of the per-state objective gap to the best backend.
+    #[serde(with = "crate::nonfinite")]
     pub gap_mean: f64,
     /// Median gap.
+    #[serde(with = "crate::nonfinite")]
     pub gap_median: f64,
     /// Largest gap.
+    #[serde(with = "crate::nonfinite")]
     pub gap_max: f64,
     /// States at which this backend had the best objective (ties count for each).
     pub best_count: usize,
     /// Mean objective.
+    #[serde(with = "crate::nonfinite")]
     pub objective_mean: f64,
 }
 

@@ -77,6 +77,15 @@ pub struct TuneOptions {
     pub shard: Option<(usize, usize)>,
 }
 
+/// The folder of the point (prediction step `p`, horizon `h`) under the sweep's output.
+fn point_folder(p: f64, h: f64) -> String {
+    format!(
+        "p{}ms-h{}ms",
+        experiment::horizon_ms(p),
+        experiment::horizon_ms(h)
+    )
+}
+
 /// The most (prediction step, horizon) points a sweep may have.
 pub const MAX_POINTS: usize = 10_000;
 
@@ -107,8 +116,19 @@ pub fn sweep(
     }
     let mut list = Vec::new();
     let mut skipped = Vec::new();
+    let mut folders = std::collections::BTreeSet::new();
     for &p in &o.pred_steps {
         for &h in &o.horizons {
+            // each point has a folder of its own (named by whole milliseconds)
+            if !folders.insert(point_folder(p, h)) {
+                return Err(field(
+                    "horizons",
+                    format!(
+                        "the point {h} s at {p} s is listed twice, or shares its folder `{}` with another (points are told apart by whole milliseconds)",
+                        point_folder(p, h)
+                    ),
+                ));
+            }
             let n = (h / p).round();
             if n < 1.0 || (n * p - h).abs() > 1e-9 * h.max(1.0) {
                 skipped.push(format!("{h} s at {p} s"));
@@ -173,9 +193,7 @@ pub fn run(
     }
     for (p, h, c) in sw.points {
         {
-            let out = o
-                .out
-                .join(format!("p{:.0}ms-h{:.0}ms", p * 1000.0, h * 1000.0));
+            let out = o.out.join(point_folder(p, h));
             let data = experiment::run(
                 &c,
                 &RunOptions {

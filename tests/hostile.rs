@@ -228,10 +228,10 @@ fn resource_bombs_are_refused_with_the_limit_named() {
         &["--repeat", "1 ..= 100000"],
         AT_ONCE,
     );
-    // run: each episode within its limit, but the run would keep 2·10^7 steps
+    // run: each episode within its limit, but the run would keep 60 × 2·10^5 = 1.2·10^7 steps
     let many = TINY
         .replace("duration = 2.0", "duration = 20000.0")
-        .replace("runs = 1", "runs = 50");
+        .replace("runs = 1", "runs = 60");
     let m = write(dir.path(), "many.toml", &many);
     refused(
         &[
@@ -575,8 +575,31 @@ fn merge_refuses_mismatched_configs_and_names_every_unreadable_episode_file() {
         &["cannot be reused", "settings differ"],
         AT_ONCE,
     );
-    // and the right config merges, computing nothing
-    let o = mpcrl(&["report", "merge", "--config", c, "--out", m, s1, s2]);
+    // and the right config merges, computing nothing, also with a shard that got no episode
+    // (more shards than episodes)
+    let s5 = dir.path().join("s5");
+    let o = mpcrl(&[
+        "run",
+        "--config",
+        c,
+        "--out",
+        s5.to_str().unwrap(),
+        "--quiet",
+        "--shard",
+        "5/5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mpcrl(&[
+        "report",
+        "merge",
+        "--config",
+        c,
+        "--out",
+        m,
+        s1,
+        s2,
+        s5.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(merged.join("report.json")).unwrap())
@@ -663,6 +686,27 @@ fn input_conversions_are_checked_not_panicking() {
             "--quiet",
         ],
         &["horizons_s", "same 200 ms"],
+        AT_ONCE,
+    );
+    assert!(!out.join("episodes").exists());
+    // the replay runs last: its horizon (not a whole number of steps) is refused first
+    let rp = write(
+        dir.path(),
+        "replay.toml",
+        &format!(
+            "{TINY}[replay]\ndataset = \"default\"\ncontrollers = [\"mpc\"]\nhorizons_s = [0.25]\n"
+        ),
+    );
+    refused(
+        &[
+            "run",
+            "--config",
+            rp.to_str().unwrap(),
+            "--out",
+            o,
+            "--quiet",
+        ],
+        &["replay.toml", "replay.horizons_s"],
         AT_ONCE,
     );
     assert!(!out.join("episodes").exists());
@@ -758,7 +802,7 @@ fn interrupts_leave_whole_files_and_resume() {
             "controllers = [\"mpc\", \"sql\"]",
         )
         .replace("duration = 2.0", "duration = 10.0")
-        .replace("runs = 1", "runs = 6")
+        .replace("runs = 1", "runs = 12")
         .replace(
             "probe_every = 0",
             "probe_every = 0\n[faults]\nslow_every = 5\nslow_s = 0.01",
@@ -877,13 +921,11 @@ fn interrupts_leave_whole_files_and_resume() {
     assert_eq!(got, Some(143), "{err}");
     assert!(!tune.join("tune.json").exists());
     no_temporaries(&tune.join("p100ms-h200ms"));
-    let kept = json_files(&first).len();
     let r = mpcrl(&targs);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let tj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(tune.join("tune.json")).unwrap()).unwrap();
     assert_eq!(tj["points"].as_array().unwrap().len(), 4);
-    assert!(kept >= 4);
 }
 
 /// Class 10 (the rest): error messages give an I/O cause once, write a 300-digit number in

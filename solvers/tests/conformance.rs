@@ -827,12 +827,15 @@ fn sqp_unrepresentable_decrease_is_convergence() {
     assert_eq!(x, [0.0]);
 }
 
+/// A point the SQP evaluated: (x, f, ∇f).
+type Point = (Vec<f64>, f64, Vec<f64>);
+
 /// Adds `offset` to a problem's cost and records (x, f, ∇f) at every cost+gradient call (the
 /// SQP makes one at the start and one per accepted point).
 struct Recorded<'a> {
     inner: &'a dyn Nlp,
     offset: f64,
-    points: std::cell::RefCell<Vec<(Vec<f64>, f64, Vec<f64>)>>,
+    points: std::cell::RefCell<Vec<Point>>,
 }
 
 impl Nlp for Recorded<'_> {
@@ -882,7 +885,7 @@ fn sqp_stops_at_the_first_point_meeting_its_test() {
         let st = b.solve(&nlp, &[-1.2, 1.0], &mut x).unwrap();
         assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
         let points = nlp.points.borrow();
-        let meets = |(x, f, g): &(Vec<f64>, f64, Vec<f64>)| {
+        let meets = |(x, f, g): &Point| {
             mpcrl_solvers::projected_gradient_norm(x, g, nlp.lower(), nlp.upper())
                 <= set.tol * (1.0 + f.abs())
         };

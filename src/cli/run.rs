@@ -100,7 +100,8 @@ pub fn run(
             sha256: digest.sha256.clone(),
         };
         let path = out.join("shards").join(format!("{}-of-{n}.json", i + 1));
-        std::fs::create_dir_all(out.join("shards"))?;
+        std::fs::create_dir_all(out.join("shards"))
+            .map_err(|e| anyhow::anyhow!("{}: {e}", out.join("shards").display()))?;
         mpcrl::io::write_atomic(&path, serde_json::to_string_pretty(&manifest)?.as_bytes())
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let c = &data.counts;
@@ -114,6 +115,8 @@ pub fn run(
         );
         return Ok(());
     }
+    // a stop asked for during the probes' last step or the replays ends here, before the report
+    mpcrl::error::HarnessError::check_interrupt()?;
     let w = mpcrl::output::write_report(&data, &out, jobs)?;
     let c = &w.report.episodes;
     eprintln!(

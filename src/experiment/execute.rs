@@ -89,6 +89,7 @@ fn execute(
         let mut problems = Vec::new();
         let mut files = Vec::with_capacity(list.len());
         for p in list {
+            HarnessError::check_interrupt()?;
             match reuse(out, p) {
                 Ok(f) => files.push(f),
                 Err(NotReused::Missing) => {

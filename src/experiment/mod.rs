@@ -212,12 +212,38 @@ impl ExperimentConfig {
         if self.runs == 0 {
             return err("runs", "must be at least 1");
         }
+        // the plan's size, before anything is planned or compared: exactly what `plan` makes
+        // (every controller × backend × horizon × start × run, plus, for the critic actors on
+        // each pre-trained backend, a warm-up per horizon and start and the pre-trained runs)
+        let (h, st, r) = (
+            self.horizons_s.len() as f64,
+            self.starts.len() as f64,
+            self.runs as f64,
+        );
+        let critics = self.controllers.iter().filter(|c| c.uses_critic()).count() as f64;
+        let pre = self.pretrained_backends.len() as f64;
+        let episodes = self.controllers.len() as f64 * self.backends.len() as f64 * h * st * r
+            + critics * pre * h * st * (1.0 + r);
+        if episodes > MAX_EPISODES as f64 {
+            return err(
+                "runs",
+                &format!("the plan has {episodes:.0} episodes, above the limit of {MAX_EPISODES}"),
+            );
+        }
         // a value listed twice would run (and count) its episodes twice
         fn twice<T: PartialEq + std::fmt::Debug>(v: &[T]) -> Option<&T> {
             v.iter()
                 .enumerate()
                 .find(|(i, x)| v[..*i].contains(x))
                 .map(|(_, x)| x)
+        }
+        /// The first value listed twice, found by sorting (long lists stay fast).
+        fn twice_sorted<T: Clone, K: Ord>(v: &[T], key: impl Fn(&T) -> K) -> Option<T> {
+            let mut idx: Vec<usize> = (0..v.len()).collect();
+            idx.sort_by_key(|&i| key(&v[i]));
+            idx.windows(2)
+                .find(|w| key(&v[w[0]]) == key(&v[w[1]]))
+                .map(|w| v[w[0]].clone())
         }
         if let Some(x) = twice(&self.controllers) {
             return err("controllers", &format!("lists {} twice", x.name()));
@@ -228,39 +254,24 @@ impl ExperimentConfig {
         if let Some(x) = twice(&self.pretrained_backends) {
             return err("pretrained_backends", &format!("lists {x} twice"));
         }
-        if let Some(x) = twice(&self.horizons_s) {
+        if let Some(x) = twice_sorted(&self.horizons_s, |h| h.to_bits()) {
             return err("horizons_s", &format!("lists {x} s twice"));
+        }
+        if let Some(x) = twice_sorted(&self.starts, |s| {
+            s.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        }) {
+            return err("starts", &format!("lists {x:?} twice"));
         }
         // horizons are keyed by whole milliseconds (episode ids, groups): each must have its own
         if let Some(h) = self.horizons_s.iter().find(|h| !(**h > 0.0 && **h <= 1e6)) {
             return err("horizons_s", &format!("{h} s is outside (0, 10^6] s"));
         }
-        let ms: Vec<u32> = self
-            .horizons_s
-            .iter()
-            .map(|&h| plan::horizon_ms(h))
-            .collect();
-        if let Some(m) = twice(&ms) {
+        if let Some(h) = twice_sorted(&self.horizons_s, |&h| plan::horizon_ms(h)) {
             return err(
                 "horizons_s",
-                &format!("two horizons round to the same {m} ms (horizons are told apart by whole milliseconds)"),
-            );
-        }
-        if let Some(x) = twice(&self.starts) {
-            return err("starts", &format!("lists {x:?} twice"));
-        }
-        // the plan's size, before anything is planned
-        let episodes = (self.controllers.len() as f64)
-            * (self.backends.len() as f64)
-            * (self.horizons_s.len() as f64)
-            * (self.starts.len() as f64)
-            * (self.runs as f64)
-            * 2.0;
-        if episodes > MAX_EPISODES as f64 {
-            return err(
-                "runs",
                 &format!(
-                    "controllers × backends × horizons × starts × runs (× 2 critic modes) is {episodes:.0} episodes, above the limit of {MAX_EPISODES}"
+                    "two horizons round to the same {} ms as {h} s (horizons are told apart by whole milliseconds)",
+                    plan::horizon_ms(h)
                 ),
             );
         }
@@ -315,6 +326,30 @@ impl ExperimentConfig {
                 .map_err(|e| InputError::field(origin, s.kind().name(), e.to_string()))?;
         }
         // every planned episode validates as an episode would
+        // the replay runs after every episode: its settings are checked before the first
+        if let Some(r) = &self.replay {
+            if r.controllers.is_empty() || r.horizons_s.is_empty() {
+                return err("replay", "controllers and horizons_s must not be empty");
+            }
+            if let Some(x) = twice(&r.controllers) {
+                return err("replay.controllers", &format!("lists {} twice", x.name()));
+            }
+            if let Some(x) = twice_sorted(&r.horizons_s, |h| h.to_bits()) {
+                return err("replay.horizons_s", &format!("lists {x} s twice"));
+            }
+            for &h in &r.horizons_s {
+                crate::problem::horizon_steps(origin, None, Some(h), self.pred_step)
+                    .map_err(|e| InputError::field(origin, "replay.horizons_s", e.to_string()))?;
+            }
+            if let Some(g) = &r.goal {
+                crate::problem::pose(origin, "replay.goal", Some(g))?;
+            }
+            let path = Path::new(&r.dataset);
+            if crate::dataset::embedded(path).is_none() && !path.is_dir() {
+                crate::problem::check_recording(path)
+                    .map_err(|e| InputError::field(origin, "replay.dataset", e.to_string()))?;
+            }
+        }
         let mut steps = 0;
         for (i, _) in self.starts.iter().enumerate() {
             for &h in &self.horizons_s {

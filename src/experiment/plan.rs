@@ -111,16 +111,16 @@ fn plan_one(
     cfg.backend_settings = Some(c.backend_settings(backend));
     let id = match mode {
         CriticMode::Warmup => format!(
-            "{}-{}-h{:.0}ms-s{start}-warmup",
+            "{}-{}-h{}ms-s{start}-warmup",
             controller.name(),
             backend.name(),
-            h * 1000.0
+            horizon_ms(h)
         ),
         _ => format!(
-            "{}-{}-h{:.0}ms-s{start}-r{run}-{}",
+            "{}-{}-h{}ms-s{start}-r{run}-{}",
             controller.name(),
             backend.name(),
-            h * 1000.0,
+            horizon_ms(h),
             mode.name()
         ),
     };

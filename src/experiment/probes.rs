@@ -21,10 +21,13 @@ pub struct ProbeGaps {
     /// Probe states.
     pub probes: usize,
     /// Mean relative gap (J − J_best)/max(1, |J_best|).
+    #[serde(with = "crate::nonfinite")]
     pub mean: f64,
     /// Median gap.
+    #[serde(with = "crate::nonfinite")]
     pub median: f64,
     /// Largest gap.
+    #[serde(with = "crate::nonfinite")]
     pub max: f64,
     /// Probes at which this backend was best (within 1e-9).
     pub best: usize,
