@@ -142,10 +142,31 @@ pub fn folder_of(path: &Path) -> &Path {
     }
 }
 
-/// The prefix of this process's temporary files: `.mpcrl-tmp-<pid>-`. Only files with a prefix
-/// of this form whose process is gone are ever removed ([`remove_stale_temporaries`]).
+/// This machine's tag in temporary names: `h` and the host name's letters and digits (at most
+/// 32), so that shards on several machines writing to one shared folder tell their
+/// temporaries apart.
+pub fn host_tag() -> String {
+    static TAG: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    TAG.get_or_init(|| {
+        let name = std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .unwrap_or_default();
+        let clean: String = name
+            .chars()
+            .filter(char::is_ascii_alphanumeric)
+            .take(32)
+            .collect();
+        format!("h{clean}")
+    })
+    .clone()
+}
+
+/// The prefix of this process's temporary files: `.mpcrl-tmp-<host tag>-<pid>-`. Only files with
+/// a prefix of this form, of this machine, whose process is gone are ever removed
+/// ([`remove_stale_temporaries`]).
 pub fn temp_prefix() -> String {
-    format!(".mpcrl-tmp-{}-", std::process::id())
+    format!(".mpcrl-tmp-{}-{}-", host_tag(), std::process::id())
 }
 
 /// A temporary file in `dir` named with [`temp_prefix`].
@@ -166,10 +187,12 @@ fn alive(pid: u32) -> bool {
 }
 
 /// Removes, from `dir`, the temporary files that a process of mpcrl provably left: named
-/// `.mpcrl-tmp-<pid>-…` with a `pid` that is no longer running. A user's own files, other
-/// programs' `.tmp…` files and the in-flight files of another mpcrl process writing to the same
-/// folder are left alone. Returns how many were removed.
+/// `.mpcrl-tmp-<host tag>-<pid>-…` with this machine's tag and a `pid` that is no longer running
+/// (or, as earlier versions named them, `.mpcrl-tmp-<pid>-…`). A user's own files, other
+/// programs' `.tmp…` files, the in-flight files of another mpcrl process writing to the same
+/// folder and those of another machine sharing it are left alone. Returns how many were removed.
 pub fn remove_stale_temporaries(dir: &Path) -> usize {
+    let host = host_tag();
     let mut removed = 0;
     let Ok(entries) = std::fs::read_dir(dir) else {
         return 0;
@@ -179,7 +202,18 @@ pub fn remove_stale_temporaries(dir: &Path) -> usize {
         let Some(rest) = name.strip_prefix(".mpcrl-tmp-") else {
             continue;
         };
-        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+        let mut parts = rest.split('-');
+        let first = parts.next().unwrap_or("");
+        let pid = if first.starts_with('h') {
+            // another machine's temporary: its pid says nothing here
+            if first != host {
+                continue;
+            }
+            parts.next()
+        } else {
+            Some(first)
+        };
+        let Some(pid) = pid.and_then(|p| p.parse::<u32>().ok()) else {
             continue;
         };
         let regular = e.file_type().is_ok_and(|t| t.is_file());

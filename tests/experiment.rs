@@ -890,6 +890,15 @@ fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_
     let episodes = out.join("episodes");
     let stale = episodes.join(".mpcrl-tmp-4999999-KILLED");
     std::fs::write(&stale, "{\"id\": \"half").unwrap();
+    // this machine's tagged temporary of a gone process goes too; another machine's stays (its
+    // pid says nothing here: the folder may be shared by shards on several nodes)
+    let tagged = episodes.join(format!(
+        ".mpcrl-tmp-{}-4999999-KILLED",
+        mpcrl::io::host_tag()
+    ));
+    std::fs::write(&tagged, "half").unwrap();
+    let elsewhere = episodes.join(".mpcrl-tmp-hsomeothernode-4999999-WRITING");
+    std::fs::write(&elsewhere, "in flight").unwrap();
     let users = episodes.join(".tmp-notes-of-a-user");
     std::fs::write(&users, "mine").unwrap();
     let mut files: Vec<_> = std::fs::read_dir(&episodes)
@@ -904,6 +913,14 @@ fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_
     std::fs::write(victim, &bytes[..bytes.len() / 2]).unwrap();
     let second = run();
     assert!(!stale.exists(), "the stale temporary was left behind");
+    assert!(
+        !tagged.exists(),
+        "this machine's stale temporary was left behind"
+    );
+    assert!(
+        elsewhere.exists(),
+        "another machine's temporary was removed"
+    );
     assert_eq!(
         std::fs::read_to_string(&users).unwrap(),
         "mine",
