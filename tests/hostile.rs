@@ -40,6 +40,22 @@ fn refused(args: &[&str], needles: &[&str], limit: Duration) -> String {
 
 const AT_ONCE: Duration = Duration::from_secs(20);
 
+/// `mpcrl run --config CFG --out OUT --quiet`, which must succeed; the report's path and JSON.
+fn run_report(cfg: &Path, out: &Path) -> (PathBuf, serde_json::Value) {
+    let r = mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let path = out.join("report.json");
+    let v = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    (path, v)
+}
+
 /// A small experiment (one controller, one backend, one start, one run, 2 s).
 const TINY: &str = r#"
 name = "tiny"
@@ -355,18 +371,7 @@ fn huge_finite_inputs_are_refused_and_non_finite_outputs_read_back() {
     );
     // a real run's report with non-finite summaries written into it reads back and redraws
     let cfg = write(dir.path(), "tiny.toml", TINY);
-    let r = mpcrl(&[
-        "run",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        o,
-        "--quiet",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let path = out.join("report.json");
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let (path, mut v) = run_report(&cfg, &out);
     let mut nulled = 0;
     null_latencies(&mut v, &mut nulled);
     assert!(nulled > 0, "no latency summary in the report");
@@ -768,18 +773,7 @@ fn input_conversions_are_checked_not_panicking() {
     assert_eq!(o2.status.code(), Some(2), "{o2:?}");
     // a report whose commit string is multi-byte where it is cut
     let cfg = write(dir.path(), "tiny.toml", TINY);
-    let r = mpcrl(&[
-        "run",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        o,
-        "--quiet",
-    ]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let path = out.join("report.json");
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let (path, mut v) = run_report(&cfg, &out);
     v["environment"]["git_commit"] = serde_json::json!("aéééééééééé");
     std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
     let s = mpcrl(&["report", "summarize", o]);

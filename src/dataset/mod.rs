@@ -255,8 +255,7 @@ pub fn detect(path: &Path) -> Result<Format, InputError> {
     if path.is_dir() {
         return Ok(Format::Ros2Bag);
     }
-    // a FIFO would block the open below, /dev/zero fill memory
-    crate::problem::check_recording(path)?;
+    // first_bytes checks the file type and size first: a FIFO would block, /dev/zero fill memory
     let head = first_bytes(path, &p)?;
     if head.is_empty() {
         return Err(InputError::File {

@@ -104,15 +104,15 @@ pub(super) const PER_MESSAGE: u64 = 64;
 pub(super) const MAX_MESSAGES: usize = 100_000_000;
 
 impl Messages {
-    fn count(&self) -> usize {
-        self.odom.len() + self.cmd.len()
-    }
-    fn kept(&self) -> u64 {
-        self.odom
+    /// Messages held and the bytes charged for them (payload plus [`PER_MESSAGE`] each).
+    fn size(&self) -> (usize, u64) {
+        let bytes = self
+            .odom
             .iter()
             .chain(&self.cmd)
             .map(|m| m.data.len() as u64 + PER_MESSAGE)
-            .sum()
+            .sum();
+        (self.odom.len() + self.cmd.len(), bytes)
     }
 }
 
@@ -124,16 +124,20 @@ fn is_mcap(p: &str, file: &Path) -> Result<bool, InputError> {
 /// Reads the storage files of one bag (all `.db3`, or all `.mcap`).
 fn read_files(p: &str, files: &[PathBuf]) -> Result<Messages, InputError> {
     let mut all = Messages::default();
+    let (mut count, mut kept) = (0usize, 0u64);
     for f in files {
         let m = if is_mcap(p, f)? {
             self::mcap::read(p, f)?
         } else {
             db3::read(p, f)?
         };
+        // the limits hold for the bag, not only for each of its files
+        let (n, bytes) = m.size();
+        count += n;
+        kept += bytes;
         all.odom.extend(m.odom);
         all.cmd.extend(m.cmd);
-        // the limits hold for the bag, not only for each of its files
-        if all.count() > MAX_MESSAGES || all.kept() > MAX_KEPT {
+        if count > MAX_MESSAGES || kept > MAX_KEPT {
             return Err(file_err(
                 p,
                 format!(
