@@ -25,8 +25,8 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, positive, Backend, BackendKind, FailReason,
-    SolveStats, SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish, finish_at, positive, Backend, BackendKind,
+    FailReason, SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::{projected_gradient_norm, Nlp};
 
@@ -133,12 +133,16 @@ impl Map {
             (false, false) => Map::Free,
         }
     }
-    fn forward(self, z: f64) -> f64 {
+    /// `u(z)` and `u'(z)` (one `sin_cos` for the sine map).
+    fn forward(self, z: f64) -> (f64, f64) {
         match self {
-            Map::Sine { c, r } => c + r * z.sin(),
-            Map::Lower(l) => l + z * z,
-            Map::Upper(u) => u - z * z,
-            Map::Free => z,
+            Map::Sine { c, r } => {
+                let (s, co) = z.sin_cos();
+                (c + r * s, r * co)
+            }
+            Map::Lower(l) => (l + z * z, 2.0 * z),
+            Map::Upper(u) => (u - z * z, -2.0 * z),
+            Map::Free => (z, 1.0),
         }
     }
     fn derivative(self, z: f64) -> f64 {
@@ -185,18 +189,23 @@ struct Reparam<'a> {
     non_finite: Cell<bool>,
     /// The first iterate found stationary by [`Reparam::stationary_at`], if any.
     stationary: RefCell<Option<Vec<f64>>>,
+    /// The point of the last evaluation (argmin's `w`), its objective and its gradient in `w`:
+    /// argmin asks for the cost and then the gradient of each line-search trial, and again for
+    /// the gradient of the accepted point, and the stopping test reads it once more; each
+    /// point is evaluated once (one `cost_gradient`), the later requests are answered from here.
+    last_w: RefCell<Vec<f64>>,
+    last_f: Cell<f64>,
+    last_gw: RefCell<Vec<f64>>,
+    last_valid: Cell<bool>,
 }
 
 impl Reparam<'_> {
     /// Whether the iterate `z` is stationary in the original variables within `tol`; the first
     /// such point is kept (its buffer is allocated once, on the first hit).
     fn stationary_at(&self, z: &[f64], tol: f64) -> bool {
-        self.map_into(z);
-        self.cost_evals.set(self.cost_evals.get() + 1);
-        self.grad_evals.set(self.grad_evals.get() + 1);
+        let f = self.evaluate(z);
         let u = self.u.borrow();
-        let mut g = self.g.borrow_mut();
-        let f = self.nlp.cost_gradient(&u, &mut g);
+        let g = self.g.borrow();
         if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
             return false;
         }
@@ -211,13 +220,45 @@ impl Reparam<'_> {
         true
     }
 
-    fn map_into(&self, z: &[f64]) {
-        let mut u = self.u.borrow_mut();
-        for (((ui, &wi), m), &si) in u.iter_mut().zip(z).zip(self.maps).zip(self.scale) {
-            *ui = m.forward(si * wi);
+    /// The objective at argmin's point `w` (with `u` and `g` the point and gradient in the
+    /// original variables, `last_gw` the gradient in `w`), evaluated unless `w` was the last
+    /// point evaluated.
+    fn evaluate(&self, w: &[f64]) -> f64 {
+        if self.last_valid.get() && self.last_w.borrow().as_slice() == w {
+            return self.last_f.get();
         }
-        clamp_into(self.nlp, &mut u);
+        self.cost_evals.set(self.cost_evals.get() + 1);
+        self.grad_evals.set(self.grad_evals.get() + 1);
+        let f = {
+            // u = u(s ⊙ w); the chain-rule factor s·u'(s ⊙ w) waits in `last_gw`
+            let mut u = self.u.borrow_mut();
+            let mut gw = self.last_gw.borrow_mut();
+            for (((ui, gwi), &wi), (m, &si)) in u
+                .iter_mut()
+                .zip(gw.iter_mut())
+                .zip(w)
+                .zip(self.maps.iter().zip(self.scale))
+            {
+                let (v, d) = m.forward(si * wi);
+                *ui = v;
+                *gwi = d * si;
+            }
+            clamp_into(self.nlp, &mut u);
+            drop(gw);
+            drop(u);
+            let u = self.u.borrow();
+            self.nlp.cost_gradient(&u, &mut self.g.borrow_mut())
+        };
+        let g = self.g.borrow();
+        for (gw, &gi) in self.last_gw.borrow_mut().iter_mut().zip(g.iter()) {
+            *gw *= gi;
+        }
+        self.last_w.borrow_mut().copy_from_slice(w);
+        self.last_f.set(f);
+        self.last_valid.set(true);
+        f
     }
+
     fn record(&self, f: f64) -> Result<f64, Error> {
         if !f.is_finite() {
             self.non_finite.set(true);
@@ -235,9 +276,7 @@ impl CostFunction for &Reparam<'_> {
     type Param = Vec<f64>;
     type Output = f64;
     fn cost(&self, z: &Vec<f64>) -> Result<f64, Error> {
-        self.map_into(z);
-        self.cost_evals.set(self.cost_evals.get() + 1);
-        let f = self.nlp.cost(&self.u.borrow());
+        let f = self.evaluate(z);
         self.record(f)
     }
 }
@@ -246,24 +285,13 @@ impl Gradient for &Reparam<'_> {
     type Param = Vec<f64>;
     type Gradient = Vec<f64>;
     fn gradient(&self, z: &Vec<f64>) -> Result<Vec<f64>, Error> {
-        self.map_into(z);
-        self.cost_evals.set(self.cost_evals.get() + 1);
-        self.grad_evals.set(self.grad_evals.get() + 1);
-        let f = {
-            let u = self.u.borrow();
-            self.nlp.cost_gradient(&u, &mut self.g.borrow_mut())
-        };
+        let f = self.evaluate(z);
         self.record(f)?;
-        let g = self.g.borrow();
-        if g.iter().any(|v| !v.is_finite()) {
+        if self.g.borrow().iter().any(|v| !v.is_finite()) {
             self.non_finite.set(true);
             return Err(Error::msg("non-finite gradient"));
         }
-        Ok(z.iter()
-            .zip(g.iter())
-            .zip(self.maps.iter().zip(self.scale))
-            .map(|((&wi, &gi), (m, &si))| gi * m.derivative(si * wi) * si)
-            .collect())
+        Ok(self.last_gw.borrow().clone())
     }
 }
 
@@ -427,13 +455,28 @@ impl Backend for Lbfgs {
             grad_evals: Cell::new(0),
             non_finite: Cell::new(false),
             stationary: RefCell::new(None),
+            last_w: RefCell::new(vec![0.0; n]),
+            last_f: Cell::new(f64::NAN),
+            last_gw: RefCell::new(vec![0.0; n]),
+            last_valid: Cell::new(false),
         };
-        // the start itself is a candidate
-        problem.u.borrow_mut().copy_from_slice(&start);
-        let f0 = nlp.cost(&start);
-        problem.cost_evals.set(1);
+        // argmin's start (the start pulled inside the box) is evaluated here once: argmin's
+        // first cost and gradient read it from the cache; the start itself is a candidate too
+        // when the pull moved it
+        let mut f0 = problem.evaluate(&z0);
         if f0.is_finite() {
-            problem.best_f.set(f0);
+            problem.record(f0).ok();
+        }
+        if problem.u.borrow().as_slice() != start.as_slice() {
+            let fs = nlp.cost(&start);
+            problem.cost_evals.set(problem.cost_evals.get() + 1);
+            if fs.is_finite() && fs < problem.best_f.get() {
+                problem.best_f.set(fs);
+                problem.best_u.borrow_mut().copy_from_slice(&start);
+            }
+            if !f0.is_finite() {
+                f0 = fs;
+            }
         }
         let tol_grad = set.tol_grad * (1.0 + if f0.is_finite() { f0.abs() } else { 0.0 });
 
@@ -492,7 +535,21 @@ impl Backend for Lbfgs {
         }
         clamp_into(nlp, x);
         let library_error = matches!(stats.status, SolveStatus::Failed(FailReason::Library(_)));
-        finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
+        // the returned point is usually the last one evaluated: its objective and gradient are
+        // at hand (the harness still re-evaluates it independently)
+        if problem.last_valid.get() && problem.u.borrow().as_slice() == &*x {
+            self.grad.copy_from_slice(&problem.g.borrow());
+            finish_at(
+                nlp,
+                x,
+                problem.last_f.get(),
+                &self.grad,
+                &mut stats,
+                set.stationarity_tol,
+            );
+        } else {
+            finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
+        }
         // argmin stops with an error when its line search can make no more progress; if the best
         // point passes the stationarity check that is convergence, verified independently.
         if library_error

@@ -904,3 +904,79 @@ fn sqp_stops_at_the_first_point_meeting_its_test() {
         );
     }
 }
+
+/// Records every point at which the objective is evaluated (cost or cost+gradient).
+struct Logged<'a> {
+    inner: &'a dyn Nlp,
+    points: std::cell::RefCell<Vec<Vec<f64>>>,
+}
+
+impl Nlp for Logged<'_> {
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+    fn lower(&self) -> &[f64] {
+        self.inner.lower()
+    }
+    fn upper(&self) -> &[f64] {
+        self.inner.upper()
+    }
+    fn cost(&self, x: &[f64]) -> f64 {
+        self.points.borrow_mut().push(x.to_vec());
+        self.inner.cost(x)
+    }
+    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        self.points.borrow_mut().push(x.to_vec());
+        self.inner.cost_gradient(x, g)
+    }
+    fn has_hessian(&self) -> bool {
+        self.inner.has_hessian()
+    }
+    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
+        self.inner.hessian(x, h)
+    }
+}
+
+/// argmin asks for the cost and then the gradient of each line-search trial, the gradient of
+/// the accepted point again, and the stopping test reads it once more: L-BFGS evaluates each
+/// point once, the check of the returned point included, and reports exactly the evaluations it
+/// made.
+#[test]
+fn lbfgs_evaluates_each_point_once() {
+    let quad = Quadratic {
+        a: vec![1.0, 2.0, 0.5, 3.0],
+        c: vec![0.5, -2.0, 3.0, 0.1],
+        lo: vec![-1.0; 4],
+        hi: vec![1.0; 4],
+    };
+    let rosen = Rosenbrock {
+        lo: [-1.5, -0.5],
+        hi: [0.8, 2.0],
+    };
+    for (name, nlp) in [("quadratic", &quad as &dyn Nlp), ("rosenbrock", &rosen)] {
+        let logged = Logged {
+            inner: nlp,
+            points: Default::default(),
+        };
+        let mut b = make_backend(&BackendSettings::Lbfgs(LbfgsSettings {
+            // no Hessian-diagonal scaling: its evaluations are not the iteration's
+            precondition: false,
+            ..LbfgsSettings::default()
+        }))
+        .unwrap();
+        let n = nlp.dim();
+        let mut x = vec![0.0; n];
+        let st = b.solve(&logged, &vec![-0.2; n], &mut x).unwrap();
+        assert!(st.status.is_converged(), "{name}: {st:?}");
+        let points = logged.points.borrow();
+        let repeats = points.windows(2).filter(|w| w[0] == w[1]).count();
+        assert_eq!(
+            repeats,
+            0,
+            "{name}: consecutive repeated evaluations in {}",
+            points.len()
+        );
+        assert_eq!(st.cost_evals, points.len() as u64, "{name}: {st:?}");
+        assert!(st.iterations >= 2, "{name}: {st:?}");
+    }
+}
