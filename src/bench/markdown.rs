@@ -62,6 +62,11 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             ratio
         );
     }
+    let _ = writeln!(
+        s,
+        "\nWarm steps of sqp, sqp-rti, lbfgs and PANOC: the median over {} passes over the replayed states, the backends taking turns pass by pass; Nelder–Mead's over one pass. Accuracy and verdicts: the first pass, all backends at each state.",
+        super::WARM_PASSES
+    );
     if let (false, Some(ip)) = (b.cases.is_empty(), ipopt) {
         let _ = writeln!(s, "\nCold solves from zero of the oracle cases, medians over the cases of each horizon (ratios per case, then the median; IPOPT measured in the same run):\n");
         let _ = writeln!(s, "| backend | N | cases | median solve | IPOPT / this | PANOC / this | target vs IPOPT | met |");

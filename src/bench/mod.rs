@@ -127,7 +127,8 @@ pub struct LongHorizon {
     pub panoc_matched_cold_s: Option<f64>,
     /// The harness's verdict on those cold solves.
     pub panoc_matched_cold_solves: Option<SolveCounts>,
-    /// PANOC at the matched tolerance: median warm-started step over the replayed states [s].
+    /// PANOC at the matched tolerance: median warm-started step over the replayed states, pooled
+    /// over [`WARM_PASSES`] passes [s].
     pub panoc_matched_warm_s: Option<f64>,
     /// The harness's verdict on those warm solves.
     pub panoc_matched_warm_solves: Option<SolveCounts>,
@@ -156,6 +157,31 @@ pub const CLOSED_LOOP_STARTS: [[f64; 3]; 4] = [
     [-2.0, 2.0, -std::f64::consts::FRAC_PI_2],
     [2.0, 2.0, std::f64::consts::PI],
 ];
+
+/// Passes over the replayed states behind each warm-step median (sqp, sqp-rti, lbfgs, PANOC at
+/// its defaults and at the matched tolerance; Nelder–Mead, at about 20 ms a step, is timed in one
+/// pass): the configurations take turns pass by pass and the median is taken over the step times
+/// of all passes, so that a burst of load on a shared machine lasting one backend's pass
+/// (100–800 ms) cannot fall on one backend alone.
+pub const WARM_PASSES: usize = 7;
+
+/// Median warm-started step [s] of each configuration (a backend, with settings other than its
+/// defaults when given), pooled over [`WARM_PASSES`] passes over the replayed states at N = 12,
+/// the configurations alternating pass by pass.
+fn warm_medians(
+    configs: &[(BackendKind, Option<BackendSettings>)],
+) -> Result<Vec<f64>, HarnessError> {
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    for _ in 0..WARM_PASSES {
+        for ((kind, settings), t) in configs.iter().zip(times.iter_mut()) {
+            let mut cfg = replay_config(&[*kind], 12, None, 0);
+            cfg.settings = settings.iter().cloned().collect();
+            let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
+            t.extend(r.steps.iter().map(|s| s.backends[kind].solve_time_s));
+        }
+    }
+    Ok(times.iter().map(|t| median(t)).collect())
+}
 
 /// PANOC's tolerance grid for the matched comparison, loosest first.
 pub const PANOC_TOLERANCES: [f64; 6] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8];
@@ -376,17 +402,29 @@ fn load_cases(path: &Path) -> Result<Vec<(ProblemFile, f64)>, HarnessError> {
     Ok(out)
 }
 
+/// PANOC at the matched tolerance, timed with the oracle cases: the median over the N = 12 cases
+/// of the per-case median cold solve [s], and the verdicts.
+struct MatchedCold {
+    median_s: f64,
+    solves: SolveCounts,
+}
+
 /// Cold solves of the oracle cases: timing rows, verdicts, and the comparison at equal accuracy
-/// per N with the oracle's optimum as the best known.
+/// per N with the oracle's optimum as the best known; with `matched`, PANOC at that tolerance
+/// too on the N = 12 cases. Each case's `repeat` timed solves go round-robin over the backends
+/// (one solve of each in turn), so that a burst of load on a shared machine falls on all of
+/// them alike.
 #[allow(clippy::type_complexity)]
 fn oracle_cases(
     path: &Path,
     repeat: usize,
+    matched: Option<f64>,
 ) -> Result<
     (
         Vec<CaseTiming>,
         BTreeMap<BackendKind, SolveCounts>,
         Vec<EqualAccuracy>,
+        Option<MatchedCold>,
     ),
     HarnessError,
 > {
@@ -397,20 +435,46 @@ fn oracle_cases(
     let mut counts: BTreeMap<BackendKind, SolveCounts> = BTreeMap::new();
     let mut sets: BTreeMap<usize, (Vec<BTreeMap<BackendKind, ColdSolve>>, Vec<f64>)> =
         BTreeMap::new();
+    let (mut matched_medians, mut matched_counts) = (Vec::new(), SolveCounts::default());
     for (i, c) in all.cases.into_iter().enumerate() {
         let file = ProblemFile::validate(&format!("{} case {i}", path.display()), c.problem)?;
         let state = file.problem().state();
+        let mut steppers = Vec::new();
+        for &k in &kinds {
+            steppers.push(Stepper::with_problem(
+                file.problem(),
+                &StepperOptions::defaults(k),
+            )?);
+        }
+        let tol = matched.filter(|_| file.spec.horizon_steps == 12);
+        if let Some(t) = tol {
+            steppers.push(Stepper::with_problem(file.problem(), &panoc_with(t))?);
+        }
+        let x0 = vec![0.0; file.problem().dim()];
+        let mut times = vec![Vec::with_capacity(repeat); steppers.len()];
+        let mut last = Vec::new();
+        for _ in 0..repeat.max(1) {
+            last.clear();
+            for (st, t) in steppers.iter_mut().zip(times.iter_mut()) {
+                let j = st.solve_from(state, &x0);
+                t.push(j.time_s);
+                last.push(j);
+            }
+        }
         let (mut med, mut err, mut ver) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
         let mut cold = BTreeMap::new();
-        for &k in &kinds {
-            let mut st = Stepper::with_problem(file.problem(), &StepperOptions::defaults(k))?;
-            let (t, j) = cold_repeats(&mut st, state, repeat);
-            counts.entry(k).or_default().add(&j);
-            med.insert(k, t);
+        for (idx, &k) in kinds.iter().enumerate() {
+            let j = &last[idx];
+            counts.entry(k).or_default().add(j);
+            med.insert(k, median(&times[idx]));
             err.insert(k, gap(j.objective(), c.best_objective));
             ver.insert(k, j.verified());
-            let (judged, trace) = st.traced_cold(state);
+            let (judged, trace) = steppers[idx].traced_cold(state);
             cold.insert(k, ColdSolve { judged, trace });
+        }
+        if tol.is_some() {
+            matched_counts.add(&last[kinds.len()]);
+            matched_medians.push(median(&times[kinds.len()]));
         }
         let set = sets.entry(file.spec.horizon_steps).or_default();
         set.0.push(cold);
@@ -425,6 +489,10 @@ fn oracle_cases(
             verified: ver,
         });
     }
+    let matched = (!matched_medians.is_empty()).then(|| MatchedCold {
+        median_s: median(&matched_medians),
+        solves: matched_counts,
+    });
     let acc = sets
         .into_iter()
         .map(|(n, (problems, best))| {
@@ -439,7 +507,7 @@ fn oracle_cases(
             )
         })
         .collect();
-    Ok((rows, counts, acc))
+    Ok((rows, counts, acc, matched))
 }
 
 /// Runs the benchmark. `cases` is the oracle file when present.
@@ -538,15 +606,37 @@ pub fn run(
             }
         }
         if let Some(tol) = long_horizon.panoc_matched_tolerance {
-            let (medians, counts) = panoc_cold(&all, tol, repeat)?;
-            long_horizon.panoc_matched_cold_s = Some(median(&medians));
-            long_horizon.panoc_matched_cold_solves = Some(counts);
+            // its verdicts on the replayed states (its timing: the warm passes below)
             let mut cfg = replay_config(&[BackendKind::Panoc], 12, None, 0);
             cfg.settings = vec![panoc_with(tol).settings];
             let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
             let s = &r.summary[&BackendKind::Panoc];
-            long_horizon.panoc_matched_warm_s = Some(s.latency_s.p50);
             long_horizon.panoc_matched_warm_solves = Some(s.solves.clone());
+        }
+    }
+    // the warm-step medians of the timed backends, pooled over passes taken in turn (the
+    // verdicts and gaps above stay those of the first replay, all backends at each state)
+    let mut configs: Vec<(BackendKind, Option<BackendSettings>)> = [
+        BackendKind::Sqp,
+        BackendKind::SqpRti,
+        BackendKind::Lbfgs,
+        BackendKind::Panoc,
+    ]
+    .into_iter()
+    .map(|k| (k, None))
+    .collect();
+    if let Some(tol) = long_horizon.panoc_matched_tolerance {
+        configs.push((BackendKind::Panoc, Some(panoc_with(tol).settings)));
+    }
+    let medians = warm_medians(&configs)?;
+    for ((kind, settings), m) in configs.iter().zip(medians) {
+        if settings.is_some() {
+            long_horizon.panoc_matched_warm_s = Some(m);
+            continue;
+        }
+        for r in targets.iter_mut().filter(|r| r.backend == Some(*kind)) {
+            r.measured_s = m;
+            r.met = r.target_s.map(|t| m <= t);
         }
     }
     for k in [BackendKind::Sqp, BackendKind::SqpRti] {
@@ -556,7 +646,12 @@ pub fn run(
     let mut accuracy = Vec::new();
     let (case_rows, case_solves, cases_file) = match cases {
         Some(path) => {
-            let (rows, counts, acc) = oracle_cases(path, repeat)?;
+            let (rows, counts, acc, matched) =
+                oracle_cases(path, repeat, long_horizon.panoc_matched_tolerance)?;
+            if let Some(m) = matched {
+                long_horizon.panoc_matched_cold_s = Some(m.median_s);
+                long_horizon.panoc_matched_cold_solves = Some(m.solves);
+            }
             accuracy.extend(acc);
             (rows, counts, Some(digest_path(path)?))
         }
