@@ -516,13 +516,39 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             );
         }
     }
+    // both at their matched tolerances: the comparison at equal verified accuracy
+    if let (Some(tl), Some(tp)) = (lh.lbfgs_matched_tolerance, tol) {
+        if let (Some(c), Some(p)) = (lh.lbfgs_matched_cold_s, lh.panoc_matched_cold_s) {
+            lh_row(
+                &mut s,
+                &format!("lbfgs cold at its matched tolerance {tl:e} vs PANOC cold at its matched tolerance {tp:e}"),
+                format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                p / c,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(w), Some(p)) = (lh.lbfgs_matched_warm_s, lh.panoc_matched_warm_s) {
+            lh_row(
+                &mut s,
+                &format!("lbfgs warm at its matched tolerance {tl:e} vs PANOC warm at its matched tolerance {tp:e}"),
+                format!("{} vs {}", fmt_t(w), fmt_t(p)),
+                p / w,
+                Some(1.0),
+                None,
+            );
+        }
+    }
     let _ = writeln!(
         s,
-        "\nPANOC's matched tolerance is the loosest of {:?} at which the harness verifies every cold N = 12 oracle solve (relative stationarity {:e}); its verdicts there: cold {}, warm {}. Closed-loop episodes: {}.",
+        "\nA matched tolerance is the loosest of {:?} (PANOC's `tolerance`, L-BFGS's `tol_stationary`) at which the harness verifies every cold N = 12 oracle solve (relative stationarity {:e}) and each is within {:e} of the oracle's optimum; one rule for both. PANOC's verdicts there: cold {}, warm {}; L-BFGS's: cold {}, warm {}. Closed-loop episodes: {}.",
         lh.panoc_tolerances,
         b.stationarity_tol,
+        super::MATCH_GAP,
         lh.panoc_matched_cold_solves.as_ref().map_or("–".into(), fmt_verified),
         lh.panoc_matched_warm_solves.as_ref().map_or("–".into(), fmt_verified),
+        lh.lbfgs_matched_cold_solves.as_ref().map_or("–".into(), fmt_verified),
+        lh.lbfgs_matched_warm_solves.as_ref().map_or("–".into(), fmt_verified),
         lh.closed_loop
             .iter()
             .map(|(k, c)| format!("{k} costs {:?}, median step {}, {}", c.costs.iter().map(|x| (x * 1e3).round() / 1e3).collect::<Vec<_>>(), fmt_t(c.latency_p50_s), fmt_verified(&c.solves)))

@@ -19,7 +19,7 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
 
-use mpcrl_solvers::{BackendKind, BackendSettings, Nlp, PanocSettings};
+use mpcrl_solvers::{BackendKind, BackendSettings, LbfgsSettings, Nlp, PanocSettings};
 use serde::{Deserialize, Serialize};
 
 pub use markdown::{markdown, scaling_figure};
@@ -33,7 +33,7 @@ use crate::error::HarnessError;
 use crate::model::Profile;
 use crate::problem::{parse_json, InputError, ProblemFile, RawProblem};
 use crate::replay::{self, Goal, ReplayConfig};
-use crate::runner::{gap, Judged, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
+use crate::runner::{gap, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
 use crate::stats::median;
 
 /// A measured figure against its target.
@@ -119,8 +119,8 @@ pub struct Bench {
 pub struct LongHorizon {
     /// PANOC tolerances tried, loosest first.
     pub panoc_tolerances: Vec<f64>,
-    /// The loosest of them at which every cold N = 12 oracle solve is verified (None without
-    /// the oracle cases, or when none is).
+    /// The loosest of them at which every cold N = 12 oracle solve is verified and within
+    /// [`MATCH_GAP`] of the oracle's optimum (None without the oracle cases, or when none is).
     pub panoc_matched_tolerance: Option<f64>,
     /// PANOC at the matched tolerance: median over the N = 12 oracle cases of the per-case
     /// median cold solve [s].
@@ -132,6 +132,22 @@ pub struct LongHorizon {
     pub panoc_matched_warm_s: Option<f64>,
     /// The harness's verdict on those warm solves.
     pub panoc_matched_warm_solves: Option<SolveCounts>,
+    /// L-BFGS's `tol_stationary` chosen by the same rule over the same grid, so that neither
+    /// side of the comparison is held to a tighter tolerance than it needs (None as above).
+    #[serde(default)]
+    pub lbfgs_matched_tolerance: Option<f64>,
+    /// L-BFGS at its matched tolerance, cold: as `panoc_matched_cold_s` [s].
+    #[serde(default)]
+    pub lbfgs_matched_cold_s: Option<f64>,
+    /// The harness's verdict on those cold solves.
+    #[serde(default)]
+    pub lbfgs_matched_cold_solves: Option<SolveCounts>,
+    /// L-BFGS at its matched tolerance, warm: as `panoc_matched_warm_s` [s].
+    #[serde(default)]
+    pub lbfgs_matched_warm_s: Option<f64>,
+    /// The harness's verdict on those warm solves.
+    #[serde(default)]
+    pub lbfgs_matched_warm_solves: Option<SolveCounts>,
     /// Closed-loop MPC episodes (N = 12, δ = h = 0.1 s, 20 s, model plant) from the paper
     /// protocol's four starts, per backend.
     pub closed_loop: BTreeMap<BackendKind, ClosedLoop>,
@@ -170,21 +186,65 @@ pub const WARM_PASSES: usize = 7;
 /// the configurations alternating pass by pass.
 fn warm_medians(
     configs: &[(BackendKind, Option<BackendSettings>)],
-) -> Result<Vec<f64>, HarnessError> {
+) -> Result<Vec<(f64, SolveCounts)>, HarnessError> {
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    let mut verdicts: Vec<Option<SolveCounts>> = vec![None; configs.len()];
     for _ in 0..WARM_PASSES {
-        for ((kind, settings), t) in configs.iter().zip(times.iter_mut()) {
+        for (((kind, settings), t), v) in configs.iter().zip(&mut times).zip(&mut verdicts) {
             let mut cfg = replay_config(&[*kind], 12, None, 0);
             cfg.settings = settings.iter().cloned().collect();
             let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
             t.extend(r.steps.iter().map(|s| s.backends[kind].solve_time_s));
+            v.get_or_insert_with(|| r.summary[kind].solves.clone());
         }
     }
-    Ok(times.iter().map(|t| median(t)).collect())
+    Ok(times
+        .iter()
+        .zip(verdicts)
+        .map(|(t, v)| (median(t), v.unwrap_or_default()))
+        .collect())
 }
 
-/// PANOC's tolerance grid for the matched comparison, loosest first.
+/// The tolerance grid of the matched comparison (PANOC's `tolerance`, L-BFGS's
+/// `tol_stationary`), loosest first.
 pub const PANOC_TOLERANCES: [f64; 6] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8];
+
+/// The largest relative gap to the oracle's optimum (`(J − J*)/max(1, |J*|)`) that a matched
+/// tolerance allows on every cold N = 12 oracle case: the accuracy at which issue 10 compares
+/// speeds.
+pub const MATCH_GAP: f64 = 1e-6;
+
+/// The loosest tolerance of [`PANOC_TOLERANCES`] at which every cold N = 12 oracle solve with
+/// `opts(tolerance)` is verified by the harness and within [`MATCH_GAP`] of the oracle's
+/// optimum: one rule for every backend compared (None when no case has N = 12 or no
+/// tolerance passes).
+fn loosest_matched(
+    cases: &[(ProblemFile, f64)],
+    opts: impl Fn(f64) -> StepperOptions,
+) -> Result<Option<f64>, HarnessError> {
+    let twelve: Vec<&(ProblemFile, f64)> = cases
+        .iter()
+        .filter(|c| c.0.spec.horizon_steps == 12)
+        .collect();
+    if twelve.is_empty() {
+        return Ok(None);
+    }
+    for tol in PANOC_TOLERANCES {
+        let mut passes = true;
+        for (file, best) in &twelve {
+            let mut st = Stepper::with_problem(file.problem(), &opts(tol))?;
+            let j = st.solve_from(file.problem().state(), &vec![0.0; file.problem().dim()]);
+            if !(j.verified() && gap(j.objective(), *best) <= MATCH_GAP) {
+                passes = false;
+                break;
+            }
+        }
+        if passes {
+            return Ok(Some(tol));
+        }
+    }
+    Ok(None)
+}
 
 fn closed_loop(kind: BackendKind) -> Result<ClosedLoop, HarnessError> {
     let mut costs = Vec::new();
@@ -223,35 +283,14 @@ fn panoc_with(tolerance: f64) -> StepperOptions {
     }
 }
 
-/// `repeat` (≥ 1) cold solves from zero actions at `state`: the median time and the last solve.
-fn cold_repeats(st: &mut Stepper, state: crate::model::Pose, repeat: usize) -> (f64, Judged) {
-    let x0 = vec![0.0; st.problem().dim()];
-    let mut times = Vec::with_capacity(repeat);
-    let mut last = None;
-    for _ in 0..repeat.max(1) {
-        let j = st.solve_from(state, &x0);
-        times.push(j.time_s);
-        last = Some(j);
+fn lbfgs_with(tol_stationary: f64) -> StepperOptions {
+    StepperOptions {
+        settings: BackendSettings::Lbfgs(LbfgsSettings {
+            tol_stationary,
+            ..LbfgsSettings::default()
+        }),
+        ..StepperOptions::defaults(BackendKind::Lbfgs)
     }
-    (median(&times), last.expect("at least one solve"))
-}
-
-/// PANOC's cold solves of the N = 12 oracle cases at `tolerance`: per-case medians over
-/// `repeat` solves, and the verdicts of the last solve of each case.
-fn panoc_cold(
-    cases: &[(ProblemFile, f64)],
-    tolerance: f64,
-    repeat: usize,
-) -> Result<(Vec<f64>, SolveCounts), HarnessError> {
-    let mut medians = Vec::new();
-    let mut counts = SolveCounts::default();
-    for (file, _) in cases.iter().filter(|c| c.0.spec.horizon_steps == 12) {
-        let mut st = Stepper::with_problem(file.problem(), &panoc_with(tolerance))?;
-        let (t, j) = cold_repeats(&mut st, file.problem().state(), repeat);
-        counts.add(&j);
-        medians.push(t);
-    }
-    Ok((medians, counts))
 }
 
 /// The actor problem every benchmark uses (paper limits, rcognita's weights, the oracle's critic
@@ -402,29 +441,30 @@ fn load_cases(path: &Path) -> Result<Vec<(ProblemFile, f64)>, HarnessError> {
     Ok(out)
 }
 
-/// PANOC at the matched tolerance, timed with the oracle cases: the median over the N = 12 cases
-/// of the per-case median cold solve [s], and the verdicts.
+/// A backend at its matched tolerance, timed with the oracle cases: the median over the N = 12
+/// cases of the per-case median cold solve [s], and the verdicts.
+#[derive(Default)]
 struct MatchedCold {
     median_s: f64,
     solves: SolveCounts,
 }
 
 /// Cold solves of the oracle cases: timing rows, verdicts, and the comparison at equal accuracy
-/// per N with the oracle's optimum as the best known; with `matched`, PANOC at that tolerance
-/// too on the N = 12 cases. Each case's `repeat` timed solves go round-robin over the backends
+/// per N with the oracle's optimum as the best known; the `matched` configurations (backends at
+/// their matched tolerances) too on the N = 12 cases, one result each. Each case's `repeat` timed solves go round-robin over the backends
 /// (one solve of each in turn), so that a burst of load on a shared machine falls on all of
 /// them alike.
 #[allow(clippy::type_complexity)]
 fn oracle_cases(
     path: &Path,
     repeat: usize,
-    matched: Option<f64>,
+    matched: &[StepperOptions],
 ) -> Result<
     (
         Vec<CaseTiming>,
         BTreeMap<BackendKind, SolveCounts>,
         Vec<EqualAccuracy>,
-        Option<MatchedCold>,
+        Vec<MatchedCold>,
     ),
     HarnessError,
 > {
@@ -435,7 +475,8 @@ fn oracle_cases(
     let mut counts: BTreeMap<BackendKind, SolveCounts> = BTreeMap::new();
     let mut sets: BTreeMap<usize, (Vec<BTreeMap<BackendKind, ColdSolve>>, Vec<f64>)> =
         BTreeMap::new();
-    let (mut matched_medians, mut matched_counts) = (Vec::new(), SolveCounts::default());
+    let mut matched_medians: Vec<Vec<f64>> = vec![Vec::new(); matched.len()];
+    let mut matched_counts: Vec<SolveCounts> = vec![SolveCounts::default(); matched.len()];
     for (i, c) in all.cases.into_iter().enumerate() {
         let file = ProblemFile::validate(&format!("{} case {i}", path.display()), c.problem)?;
         let state = file.problem().state();
@@ -446,9 +487,11 @@ fn oracle_cases(
                 &StepperOptions::defaults(k),
             )?);
         }
-        let tol = matched.filter(|_| file.spec.horizon_steps == 12);
-        if let Some(t) = tol {
-            steppers.push(Stepper::with_problem(file.problem(), &panoc_with(t))?);
+        let twelve = file.spec.horizon_steps == 12;
+        if twelve {
+            for opts in matched {
+                steppers.push(Stepper::with_problem(file.problem(), opts)?);
+            }
         }
         let x0 = vec![0.0; file.problem().dim()];
         let mut times = vec![Vec::with_capacity(repeat); steppers.len()];
@@ -472,9 +515,15 @@ fn oracle_cases(
             let (judged, trace) = steppers[idx].traced_cold(state);
             cold.insert(k, ColdSolve { judged, trace });
         }
-        if tol.is_some() {
-            matched_counts.add(&last[kinds.len()]);
-            matched_medians.push(median(&times[kinds.len()]));
+        if twelve {
+            for (m, (meds, cnt)) in matched_medians
+                .iter_mut()
+                .zip(&mut matched_counts)
+                .enumerate()
+            {
+                cnt.add(&last[kinds.len() + m]);
+                meds.push(median(&times[kinds.len() + m]));
+            }
         }
         let set = sets.entry(file.spec.horizon_steps).or_default();
         set.0.push(cold);
@@ -489,10 +538,18 @@ fn oracle_cases(
             verified: ver,
         });
     }
-    let matched = (!matched_medians.is_empty()).then(|| MatchedCold {
-        median_s: median(&matched_medians),
-        solves: matched_counts,
-    });
+    let matched = matched_medians
+        .iter()
+        .zip(matched_counts)
+        .map(|(meds, solves)| MatchedCold {
+            median_s: if meds.is_empty() {
+                f64::NAN
+            } else {
+                median(meds)
+            },
+            solves,
+        })
+        .collect();
     let acc = sets
         .into_iter()
         .map(|(n, (problems, best))| {
@@ -594,25 +651,17 @@ pub fn run(
         panoc_matched_cold_solves: None,
         panoc_matched_warm_s: None,
         panoc_matched_warm_solves: None,
+        lbfgs_matched_tolerance: None,
+        lbfgs_matched_cold_s: None,
+        lbfgs_matched_cold_solves: None,
+        lbfgs_matched_warm_s: None,
+        lbfgs_matched_warm_solves: None,
         closed_loop: BTreeMap::new(),
     };
     if let Some(path) = cases {
         let all = load_cases(path)?;
-        for tol in PANOC_TOLERANCES {
-            let (_, counts) = panoc_cold(&all, tol, 1)?;
-            if counts.solves > 0 && counts.verified == counts.solves {
-                long_horizon.panoc_matched_tolerance = Some(tol);
-                break;
-            }
-        }
-        if let Some(tol) = long_horizon.panoc_matched_tolerance {
-            // its verdicts on the replayed states (its timing: the warm passes below)
-            let mut cfg = replay_config(&[BackendKind::Panoc], 12, None, 0);
-            cfg.settings = vec![panoc_with(tol).settings];
-            let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
-            let s = &r.summary[&BackendKind::Panoc];
-            long_horizon.panoc_matched_warm_solves = Some(s.solves.clone());
-        }
+        long_horizon.panoc_matched_tolerance = loosest_matched(&all, panoc_with)?;
+        long_horizon.lbfgs_matched_tolerance = loosest_matched(&all, lbfgs_with)?;
     }
     // the warm-step medians of the timed backends, pooled over passes taken in turn (the
     // verdicts and gaps above stay those of the first replay, all backends at each state)
@@ -628,10 +677,19 @@ pub fn run(
     if let Some(tol) = long_horizon.panoc_matched_tolerance {
         configs.push((BackendKind::Panoc, Some(panoc_with(tol).settings)));
     }
+    if let Some(tol) = long_horizon.lbfgs_matched_tolerance {
+        configs.push((BackendKind::Lbfgs, Some(lbfgs_with(tol).settings)));
+    }
     let medians = warm_medians(&configs)?;
-    for ((kind, settings), m) in configs.iter().zip(medians) {
+    for ((kind, settings), (m, verdicts)) in configs.iter().zip(medians) {
         if settings.is_some() {
-            long_horizon.panoc_matched_warm_s = Some(m);
+            if *kind == BackendKind::Panoc {
+                long_horizon.panoc_matched_warm_s = Some(m);
+                long_horizon.panoc_matched_warm_solves = Some(verdicts);
+            } else {
+                long_horizon.lbfgs_matched_warm_s = Some(m);
+                long_horizon.lbfgs_matched_warm_solves = Some(verdicts);
+            }
             continue;
         }
         for r in targets.iter_mut().filter(|r| r.backend == Some(*kind)) {
@@ -646,11 +704,20 @@ pub fn run(
     let mut accuracy = Vec::new();
     let (case_rows, case_solves, cases_file) = match cases {
         Some(path) => {
-            let (rows, counts, acc, matched) =
-                oracle_cases(path, repeat, long_horizon.panoc_matched_tolerance)?;
-            if let Some(m) = matched {
+            let panoc = long_horizon.panoc_matched_tolerance.map(panoc_with);
+            let lbfgs = long_horizon.lbfgs_matched_tolerance.map(lbfgs_with);
+            let extra: Vec<StepperOptions> = panoc.iter().chain(&lbfgs).cloned().collect();
+            let (rows, counts, acc, matched) = oracle_cases(path, repeat, &extra)?;
+            let mut matched = matched.into_iter();
+            if panoc.is_some() {
+                let m = matched.next().unwrap_or_default();
                 long_horizon.panoc_matched_cold_s = Some(m.median_s);
                 long_horizon.panoc_matched_cold_solves = Some(m.solves);
+            }
+            if lbfgs.is_some() {
+                let m = matched.next().unwrap_or_default();
+                long_horizon.lbfgs_matched_cold_s = Some(m.median_s);
+                long_horizon.lbfgs_matched_cold_solves = Some(m.solves);
             }
             accuracy.extend(acc);
             (rows, counts, Some(digest_path(path)?))
