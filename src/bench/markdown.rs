@@ -205,7 +205,8 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
     if !b.scaling.is_empty() {
         let _ = writeln!(
             s,
-            "\nGrowth with the horizon (MPC, 100 replayed states, median per step):\n"
+            "\nGrowth with the horizon (MPC, 100 replayed states, median per step over {} passes, the backends taking turns):\n",
+            super::SCALING_PASSES
         );
         let names: Vec<&BackendKind> = b.scaling[0].latency_s.keys().collect();
         let _ = write!(s, "| N | cost+gradient |");

@@ -181,17 +181,25 @@ pub const CLOSED_LOOP_STARTS: [[f64; 3]; 4] = [
 /// (100–800 ms) cannot fall on one backend alone.
 pub const WARM_PASSES: usize = 7;
 
+/// Passes over the first 100 replayed states behind each point of the growth sweep (as
+/// [`WARM_PASSES`]: the backends take turns, the median pools all passes).
+pub const SCALING_PASSES: usize = 3;
+
 /// Median warm-started step [s] of each configuration (a backend, with settings other than its
-/// defaults when given), pooled over [`WARM_PASSES`] passes over the replayed states at N = 12,
-/// the configurations alternating pass by pass.
+/// defaults when given) and its verdicts in the first pass, pooled over `passes` passes over the
+/// replayed states (the first `max_steps`) at N = `n`, the configurations alternating pass by
+/// pass.
 fn warm_medians(
     configs: &[(BackendKind, Option<BackendSettings>)],
+    n: usize,
+    max_steps: Option<usize>,
+    passes: usize,
 ) -> Result<Vec<(f64, SolveCounts)>, HarnessError> {
     let mut times: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
     let mut verdicts: Vec<Option<SolveCounts>> = vec![None; configs.len()];
-    for _ in 0..WARM_PASSES {
+    for _ in 0..passes.max(1) {
         for (((kind, settings), t), v) in configs.iter().zip(&mut times).zip(&mut verdicts) {
-            let mut cfg = replay_config(&[*kind], 12, None, 0);
+            let mut cfg = replay_config(&[*kind], n, max_steps, 0);
             cfg.settings = settings.iter().cloned().collect();
             let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
             t.extend(r.steps.iter().map(|s| s.backends[kind].solve_time_s));
@@ -680,7 +688,7 @@ pub fn run(
     if let Some(tol) = long_horizon.lbfgs_matched_tolerance {
         configs.push((BackendKind::Lbfgs, Some(lbfgs_with(tol).settings)));
     }
-    let medians = warm_medians(&configs)?;
+    let medians = warm_medians(&configs, 12, None, WARM_PASSES)?;
     for ((kind, settings), (m, verdicts)) in configs.iter().zip(medians) {
         if settings.is_some() {
             if *kind == BackendKind::Panoc {
@@ -733,14 +741,17 @@ pub fn run(
         BackendKind::Panoc,
     ];
     let mut scaling = Vec::new();
+    let scaled_configs: Vec<(BackendKind, Option<BackendSettings>)> =
+        scaled.iter().map(|k| (*k, None)).collect();
     for &n in scaling_ns {
-        let r = replay_latency(&scaled, n, Some(100), 0)?;
+        let medians = warm_medians(&scaled_configs, n, Some(100), SCALING_PASSES)?;
         scaling.push(ScalingPoint {
             n,
             cost_gradient_s: cost_gradient_time(Controller::Mpc, n),
             latency_s: scaled
                 .iter()
-                .map(|k| (*k, r.summary[k].latency_s.p50))
+                .zip(medians)
+                .map(|(k, (m, _))| (*k, m))
                 .collect(),
         });
     }
