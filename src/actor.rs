@@ -357,7 +357,69 @@ impl Nlp for ActorProblem {
 
 #[cfg(test)]
 mod tests {
-    use super::shift_warm_start;
+    use super::{shift_warm_start, ActorProblem, ActorSpec, Controller};
+    use crate::cost::{Critic, Features};
+    use crate::model::Profile;
+    use mpcrl_solvers::Nlp;
+
+    fn spec(controller: Controller, n: usize, critic: Option<Critic>) -> ActorSpec {
+        ActorSpec {
+            controller,
+            horizon_steps: n,
+            pred_step: 0.1,
+            weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+            gamma: 1.0,
+            limits: Profile::Paper.limits(),
+            critic,
+        }
+    }
+
+    #[test]
+    fn names_are_the_command_line_names() {
+        for (c, name) in [
+            (Controller::Mpc, "mpc"),
+            (Controller::Rql, "rql"),
+            (Controller::Sql, "sql"),
+        ] {
+            assert_eq!(c.name(), name);
+            assert_eq!(c.to_string(), name);
+            assert_eq!(name.parse::<Controller>(), Ok(c));
+        }
+        assert!("MPC".parse::<Controller>().is_err());
+    }
+
+    /// x̂₀ is the state, x̂ₖ₊₁ = x̂ₖ + h·(v cos θ, v sin θ, ω), by hand for N = 3, h = 0.1.
+    #[test]
+    fn predict_is_the_euler_rollout_by_hand() {
+        let p = ActorProblem::new(spec(Controller::Mpc, 3, None), [1.0, 2.0, 0.0]);
+        assert_eq!(p.horizon_steps(), 3);
+        assert_eq!(p.dim(), 6);
+        let xs = p.predict(&[0.2, 0.0, 0.1, 1.0, 0.0, 0.0]);
+        let want = [[1.0, 2.0, 0.0], [1.02, 2.0, 0.0], [1.03, 2.0, 0.1]];
+        assert_eq!(xs.len(), 3);
+        for (x, w) in xs.iter().zip(want) {
+            for (a, b) in x.iter().zip(w) {
+                assert!((a - b).abs() < 1e-15, "{xs:?}");
+            }
+        }
+    }
+
+    /// SQL with one stage is Q̂(χ₀) = Σ θᵢχᵢ² (rcognita's diagonal features): by hand before and
+    /// after the weights are replaced.
+    #[test]
+    fn critic_weights_are_replaced() {
+        let critic = Critic {
+            features: Features::QuadNomix,
+            theta: vec![1.0; 5],
+        };
+        let mut p = ActorProblem::new(spec(Controller::Sql, 1, Some(critic)), [1.0, 2.0, 0.5]);
+        let u = [0.1, 0.2];
+        // 1 + 4 + 0.25 + 0.01 + 0.04
+        assert!((p.cost(&u) - 5.3).abs() < 1e-12, "{}", p.cost(&u));
+        p.set_critic_weights(&[2.0, 0.0, 0.0, 0.0, 3.0]);
+        // 2·1 + 3·0.04
+        assert!((p.cost(&u) - 2.12).abs() < 1e-12, "{}", p.cost(&u));
+    }
 
     #[test]
     fn warm_start_drops_the_first_action_and_repeats_the_last() {
