@@ -302,6 +302,104 @@ mod tests {
         assert_eq!(c.rejected(), 1);
         assert_eq!(c.theta(), &[0.0; 15][..]);
     }
+
+    /// `count` samples χ with every component non-zero and no two alike (a deterministic
+    /// sequence), spanning both feature spaces.
+    fn samples(count: usize) -> Vec<[f64; CHI]> {
+        (0..count)
+            .map(|k| {
+                let t = k as f64 + 1.0;
+                [
+                    (0.7 * t).sin() + 1.5,
+                    (1.3 * t).cos() - 1.7,
+                    0.3 * (2.1 * t).sin() + 0.5,
+                    0.1 * (0.9 * t).cos() + 0.12,
+                    (0.5 * t).sin() - 2.0,
+                ]
+            })
+            .collect()
+    }
+
+    /// Transitions that stay where they are (χⱼ₊₁ = χⱼ): value iteration's fixed point satisfies
+    /// ϑ·φ(χ) = ρ(χ) + γ ϑ·φ(χ) at every sample, so ϑ·φ = ρ/(1 − γ): the running cost's weights
+    /// divided by 1 − γ, by hand, for both feature maps; the start (the running cost's weights
+    /// themselves) is not it.
+    #[test]
+    fn offline_fit_reaches_the_fixed_point_of_staying_transitions() {
+        let w = [1.0, 10.0, 1.0, 0.5, 0.25];
+        let gamma = 0.5;
+        for (features, count) in [(Features::QuadNomix, 8), (Features::Quadratic, 24)] {
+            let trs: Vec<Transition> = samples(count)
+                .into_iter()
+                .map(|chi| Transition {
+                    chi,
+                    next: Some(chi),
+                })
+                .collect();
+            let fit = fit_offline(&trs, features, &w, gamma, 1e-9, 10_000).expect("a fit");
+            let want: Vec<f64> = features
+                .weights_of_running_cost(&w)
+                .iter()
+                .map(|v| v / (1.0 - gamma))
+                .collect();
+            assert!(fit.converged, "{features:?}: {fit:?}");
+            assert!(fit.sweeps > 1, "{features:?}: {fit:?}");
+            assert_eq!(fit.transitions, count);
+            assert_eq!(fit.gamma, gamma);
+            assert_eq!(fit.features, features);
+            for (a, b) in fit.theta.iter().zip(&want) {
+                assert!((a - b).abs() < 1e-6, "{features:?}: {:?} vs {want:?}", fit.theta);
+            }
+            assert!(fit.td_rms < 1e-6, "{features:?}: {fit:?}");
+        }
+    }
+
+    /// At a recording's end (no next sample) the target is ρ alone; one step before it, ρ plus γ
+    /// times the critic's value of the end: by hand for rcognita's diagonal features, one weight
+    /// per χᵢ², from samples where only that component is non-zero.
+    #[test]
+    fn offline_fit_targets_by_hand() {
+        let w = [1.0, 10.0, 1.0, 0.5, 0.25];
+        let gamma = 0.9;
+        let unit = |i: usize, v: f64| {
+            let mut c = [0.0; CHI];
+            c[i] = v;
+            c
+        };
+        let mut trs = Vec::new();
+        for i in 0..CHI {
+            // χ = 2 eᵢ, terminal: Q̂ = ρ = 4 wᵢ
+            trs.push(Transition {
+                chi: unit(i, 2.0),
+                next: None,
+            });
+        }
+        let fit = fit_offline(&trs, Features::QuadNomix, &w, gamma, 1e-9, 100).expect("a fit");
+        for (i, t) in fit.theta.iter().enumerate() {
+            assert!((t - w[i]).abs() < 1e-6, "{:?}", fit.theta);
+        }
+        // χ = eᵢ going to 2 eᵢ, and 2 eᵢ terminal: rows φ = 1 with target wᵢ + γ·4ϑᵢ⁻ and
+        // φ = 4 with target 4wᵢ; least squares ϑᵢ = (wᵢ + 4γϑᵢ⁻ + 16wᵢ)/17, whose fixed point is
+        // ϑᵢ = 17wᵢ/(17 − 4γ)
+        let mut trs2 = Vec::new();
+        for i in 0..CHI {
+            trs2.push(Transition {
+                chi: unit(i, 1.0),
+                next: Some(unit(i, 2.0)),
+            });
+            trs2.push(Transition {
+                chi: unit(i, 2.0),
+                next: None,
+            });
+        }
+        let fit = fit_offline(&trs2, Features::QuadNomix, &w, gamma, 1e-9, 10_000).expect("a fit");
+        assert!(fit.converged, "{fit:?}");
+        for (i, t) in fit.theta.iter().enumerate() {
+            let want = 17.0 * w[i] / (17.0 - 4.0 * gamma);
+            assert!((t - want).abs() < 1e-6, "{i}: {t} vs {want}");
+        }
+        assert!(fit_offline(&[], Features::QuadNomix, &w, gamma, 1e-9, 10).is_none());
+    }
 }
 
 /// One logged transition: χ = [state, action] and the next state's χ (None at a recording's end,
