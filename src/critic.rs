@@ -348,7 +348,11 @@ mod tests {
             assert_eq!(fit.gamma, gamma);
             assert_eq!(fit.features, features);
             for (a, b) in fit.theta.iter().zip(&want) {
-                assert!((a - b).abs() < 1e-6, "{features:?}: {:?} vs {want:?}", fit.theta);
+                assert!(
+                    (a - b).abs() < 1e-6,
+                    "{features:?}: {:?} vs {want:?}",
+                    fit.theta
+                );
             }
             assert!(fit.td_rms < 1e-6, "{features:?}: {fit:?}");
         }

@@ -292,4 +292,87 @@ mod tests {
         let z0 = zoh_step(p, [0.2, 1e-9], 0.1);
         assert!((z0[0] - (0.1 + 0.02 * 0.7_f64.cos())).abs() < 1e-9);
     }
+
+    fn close(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
+    }
+
+    /// Arcs and lines by hand: a quarter circle of radius v/ω = 2/π, and straight lines along
+    /// the heading (ω = 0, and below the series threshold).
+    #[test]
+    fn zoh_by_hand() {
+        let q = zoh_step([0.0, 0.0, 0.0], [1.0, PI / 2.0], 1.0);
+        assert!(close(q, [2.0 / PI, 2.0 / PI, PI / 2.0], 1e-12), "{q:?}");
+        let q = zoh_step([1.0, 1.0, PI], [0.5, -PI], 1.0);
+        // radius 0.5/π, turning right from heading π by half a circle: y rises by 2r, x stays
+        assert!(close(q, [1.0, 1.0 + 1.0 / PI, 0.0], 1e-12), "{q:?}");
+        let (c, s) = (0.7_f64.cos(), 0.7_f64.sin());
+        let line = zoh_step([0.1, -0.2, 0.7], [0.2, 0.0], 0.1);
+        assert!(
+            close(line, [0.1 + 0.02 * c, -0.2 + 0.02 * s, 0.7], 1e-15),
+            "{line:?}"
+        );
+        // ω dt = 5e-7 (series branch): the arc's chord at the mid heading, to O((ω dt)³)
+        let tiny = zoh_step([0.1, -0.2, 0.7], [0.2, 5e-6], 0.1);
+        let mid: f64 = 0.7 + 2.5e-7;
+        let want = [0.1 + 0.02 * mid.cos(), -0.2 + 0.02 * mid.sin(), 0.7 + 5e-7];
+        assert!(close(tiny, want, 1e-15), "{tiny:?}");
+    }
+
+    /// The prediction model by hand: x̂ + h·(v cos θ, v sin θ, ω).
+    #[test]
+    fn euler_by_hand() {
+        assert_eq!(unicycle([5.0, 5.0, 0.0], [0.2, -1.0]), [0.2, 0.0, -1.0]);
+        let q = euler_step([1.0, 2.0, PI / 2.0], [0.2, 1.0], 0.1);
+        assert!(close(q, [1.0, 2.02, PI / 2.0 + 0.1], 1e-15), "{q:?}");
+    }
+
+    /// A goal at (1, 2) facing +y: a point one metre ahead of it is (1, 0, ·) in its frame, one
+    /// metre to its left (−x in the world) is (0, 1, ·); headings relative to the goal's.
+    #[test]
+    fn goal_frame_by_hand() {
+        let goal = [1.0, 2.0, PI / 2.0];
+        let ahead = to_goal_frame([1.0, 3.0, PI / 2.0], goal);
+        assert!(close(ahead, [1.0, 0.0, 0.0], 1e-15), "{ahead:?}");
+        let left = to_goal_frame([0.0, 2.0, PI], goal);
+        assert!(close(left, [0.0, 1.0, PI / 2.0], 1e-15), "{left:?}");
+        // a heading error past π is wrapped: world −π/2 against the goal's π/2 is ±π
+        let behind = to_goal_frame([1.0, 1.0, -PI / 2.0], goal);
+        assert!(close(behind, [-1.0, 0.0, -PI], 1e-15), "{behind:?}");
+        let back = from_goal_frame([1.0, 0.0, 0.25], goal);
+        assert!(close(back, [1.0, 3.0, PI / 2.0 + 0.25], 1e-15), "{back:?}");
+        let back = from_goal_frame([0.0, 1.0, -0.5], goal);
+        assert!(close(back, [0.0, 2.0, PI / 2.0 - 0.5], 1e-15), "{back:?}");
+    }
+
+    /// The profiles' limits as the paper and ROBOTIS' specifications give them, and what
+    /// `admits` and `saturate` make of actions on, inside and outside them.
+    #[test]
+    fn limits_by_hand() {
+        let want = [
+            (Profile::Paper, "paper", 0.22, 2.48),
+            (Profile::Burger, "burger", 0.22, 2.84),
+            (Profile::Waffle, "waffle", 0.26, 1.82),
+            (Profile::Rcognita, "rcognita", 0.22, 2.0),
+        ];
+        for (p, name, v, w) in want {
+            assert_eq!(
+                p.limits(),
+                Limits {
+                    v_max: v,
+                    omega_max: w
+                }
+            );
+            assert_eq!(p.name(), name);
+            assert_eq!(p.to_string(), name);
+            assert_eq!(name.parse::<Profile>(), Ok(p));
+        }
+        assert!("Paper".parse::<Profile>().is_err());
+        let l = Profile::Paper.limits();
+        assert!(l.admits([0.22, -2.48]) && l.admits([-0.22, 2.48]) && l.admits([0.0, 0.0]));
+        assert!(!l.admits([0.2201, 0.0]) && !l.admits([0.0, -2.4801]));
+        assert!(!l.admits([f64::NAN, 0.0]) && !l.admits([0.0, f64::INFINITY]));
+        assert_eq!(l.saturate([1.0, -9.0]), [0.22, -2.48]);
+        assert_eq!(l.saturate([f64::NAN, 0.5]), [0.0, 0.5]);
+    }
 }
