@@ -8,7 +8,11 @@
 #            numbers of its Hessian, judged by the unit tests and the tests that check them
 #            against independent values (tests/gradient.rs: finite differences and closed forms;
 #            tests/oracle.rs: the IPOPT optima; tests/alloc.rs; tests/episode.rs).
-# Each mutant gets a test timeout of 120 s. The summaries (caught.txt, missed.txt, timeout.txt,
+# The mpcrl part builds with the `mutants` cargo profile (Cargo.toml: the mutated crate at
+# opt-level 1, incremental, its dependencies optimised once), about 15 s a mutant here, and its
+# tests read ../shared through MPCRL_SHARED (cargo-mutants works in a copy of the tree, where
+# ../shared does not resolve), required (MPCRL_REQUIRE_SHARED=1): an oracle test that skipped
+# would let every mutant it should catch survive. Each mutant gets a test timeout of 120 s. The summaries (caught.txt, missed.txt, timeout.txt,
 # unviable.txt, outcomes.json) land in OUT_DIR/<crate>/mutants.out; scripts/mutants-summary.py
 # (or reading the counts in outcomes.json) gives the caught rate.
 set -euo pipefail
@@ -20,7 +24,11 @@ cd "$root"
 cargo mutants --package mpcrl-solvers \
   --file 'solvers/src/sqp/*.rs' --file solvers/src/verify.rs \
   --timeout 120 --output "$out/solvers" || true
-cargo mutants --package mpcrl \
+shared="$(cd "$root/../shared" 2>/dev/null && pwd)" || {
+  echo "mutants.sh: ../shared (the oracle cases and recordings) is missing beside $root" >&2
+  exit 1
+}
+MPCRL_SHARED="$shared" MPCRL_REQUIRE_SHARED=1 cargo mutants --package mpcrl --profile mutants \
   --file src/model.rs --file src/cost.rs --file src/critic.rs --file src/actor.rs --file src/dual.rs \
   --timeout 120 --output "$out/mpcrl" \
   -- --lib --test gradient --test oracle --test alloc --test episode || true

@@ -160,6 +160,23 @@ impl Critic {
 mod tests {
     use super::*;
 
+    /// The paper's 15 features (upper triangle of χχᵀ) and rcognita's 5 (`quad-nomix`), under
+    /// the names the files and the command line use.
+    #[test]
+    fn feature_maps_by_name_and_size() {
+        for (f, name, len) in [
+            (Features::Quadratic, "quadratic", 15),
+            (Features::QuadNomix, "quad-nomix", 5),
+        ] {
+            assert_eq!(f.name(), name);
+            assert_eq!(f.len(), len);
+            assert!(!f.is_empty());
+            assert_eq!(name.parse::<Features>(), Ok(f));
+            assert_eq!(f.weights_of_running_cost(&[1.0; CHI]).len(), len);
+        }
+        assert!("Quadratic".parse::<Features>().is_err());
+    }
+
     #[test]
     fn matrix_form_equals_feature_form() {
         let chi = [0.3, -1.2, 0.7, 0.1, -2.0];
