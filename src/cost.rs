@@ -169,6 +169,7 @@ mod tests {
             (Features::QuadNomix, "quad-nomix", 5),
         ] {
             assert_eq!(f.name(), name);
+            assert_eq!(f.to_string(), name);
             assert_eq!(f.len(), len);
             assert!(!f.is_empty());
             assert_eq!(name.parse::<Features>(), Ok(f));
