@@ -275,6 +275,43 @@ mod tests {
         assert!(c.last_td_rms() < 1e-4);
     }
 
+    /// M = 2 gives one TD residual: min (ϑ·φ₀ − y)² + λ‖ϑ − ϑ⁻‖² has the closed form
+    /// ϑ = ϑ⁻ + φ₀ (y − ϑ⁻·φ₀)/(λ + ‖φ₀‖²), with y = ρ(χ₀) + γ ϑ⁻·φ₁; by hand for rcognita's
+    /// diagonal features, with the counters and the RMS residual |ϑ·φ₀ − y| after each update.
+    #[test]
+    fn update_with_two_samples_by_hand() {
+        let s = TdSettings {
+            features: Features::QuadNomix,
+            buffer: 2,
+            gamma: 0.9,
+            ridge: 0.5,
+            bounds: None,
+            max_weight: 1e6,
+        };
+        let w = [1.0, 10.0, 1.0, 0.0, 0.0];
+        let mut c = TdCritic::new(s, w, vec![0.0; 5]);
+        assert_eq!((c.updates(), c.rejected()), (0, 0));
+        assert!(c.last_td_rms().is_nan());
+        c.push([1.0, 0.0, 0.0, 0.0, 0.0]);
+        c.push([0.5, 0.0, 0.0, 0.0, 0.0]);
+        // φ₀ = (1, 0, 0, 0, 0), ϑ⁻ = 0: y = ρ(χ₀) = 1, ϑ₀ = 1/(0.5 + 1) = 2/3
+        assert!(c.update());
+        assert!((c.theta()[0] - 2.0 / 3.0).abs() < 1e-15, "{:?}", c.theta());
+        assert!(c.theta()[1..].iter().all(|&t| t == 0.0), "{:?}", c.theta());
+        assert!(
+            (c.last_td_rms() - 1.0 / 3.0).abs() < 1e-15,
+            "{}",
+            c.last_td_rms()
+        );
+        assert_eq!((c.updates(), c.rejected()), (1, 0));
+        // again, now ϑ⁻₀ = 2/3: y = 1 + 0.9·(2/3)·0.25 = 1.15, ϑ₀ = 2/3 + (1.15 − 2/3)/1.5
+        assert!(c.update());
+        let want = 2.0 / 3.0 + (1.15 - 2.0 / 3.0) / 1.5;
+        assert!((c.theta()[0] - want).abs() < 1e-15, "{:?}", c.theta());
+        assert!((c.last_td_rms() - (1.15 - want)).abs() < 1e-15);
+        assert_eq!((c.updates(), c.rejected()), (2, 0));
+    }
+
     #[test]
     fn buffer_keeps_the_last_m_samples() {
         let mut c = TdCritic::new(settings(2), [1.0; 5], vec![0.0; 15]);
@@ -300,6 +337,7 @@ mod tests {
         }
         assert!(!c.update());
         assert_eq!(c.rejected(), 1);
+        assert_eq!(c.updates(), 0);
         assert_eq!(c.theta(), &[0.0; 15][..]);
     }
 
