@@ -312,6 +312,34 @@ mod tests {
         assert_eq!((c.updates(), c.rejected()), (2, 0));
     }
 
+    /// `max_weight` is the largest accepted |ϑᵢ|: a weight exactly on it is kept (ϑ₀ = 1/(λ + 1)
+    /// = 1/4 by the two-sample closed form above with λ = 3, exact in floating point: the
+    /// Cholesky factor of 4 is 2); a sample that is not a number leaves nothing to factorise and
+    /// the update is rejected, the weights kept.
+    #[test]
+    fn update_limits_and_rejections() {
+        let s = TdSettings {
+            features: Features::QuadNomix,
+            buffer: 2,
+            gamma: 0.9,
+            ridge: 3.0,
+            bounds: None,
+            max_weight: 0.25,
+        };
+        let w = [1.0, 10.0, 1.0, 0.0, 0.0];
+        let mut c = TdCritic::new(s.clone(), w, vec![0.0; 5]);
+        c.push([1.0, 0.0, 0.0, 0.0, 0.0]);
+        c.push([0.5, 0.0, 0.0, 0.0, 0.0]);
+        assert!(c.update(), "{:?}", c.theta());
+        assert_eq!(c.theta()[0], 0.25);
+        let mut c = TdCritic::new(s, w, vec![0.125; 5]);
+        c.push([f64::NAN, 0.0, 0.0, 0.0, 0.0]);
+        c.push([0.5, 0.0, 0.0, 0.0, 0.0]);
+        assert!(!c.update());
+        assert_eq!((c.updates(), c.rejected()), (0, 1));
+        assert_eq!(c.theta(), &[0.125; 5][..]);
+    }
+
     #[test]
     fn buffer_keeps_the_last_m_samples() {
         let mut c = TdCritic::new(settings(2), [1.0; 5], vec![0.0; 15]);
