@@ -310,6 +310,17 @@ mod tests {
         assert!((c.theta()[0] - want).abs() < 1e-15, "{:?}", c.theta());
         assert!((c.last_td_rms() - (1.15 - want)).abs() < 1e-15);
         assert_eq!((c.updates(), c.rejected()), (2, 0));
+        // a residual above 1: ρ(χ₀) = 30, λ = 3: ϑ₀ = 30/4 = 7.5, residual 7.5 − 30
+        let s = TdSettings {
+            ridge: 3.0,
+            ..c.settings().clone()
+        };
+        let mut c = TdCritic::new(s, [30.0, 0.0, 0.0, 0.0, 0.0], vec![0.0; 5]);
+        c.push([1.0, 0.0, 0.0, 0.0, 0.0]);
+        c.push([0.5, 0.0, 0.0, 0.0, 0.0]);
+        assert!(c.update());
+        assert_eq!(c.theta()[0], 7.5);
+        assert_eq!(c.last_td_rms(), 22.5);
     }
 
     /// `max_weight` is the largest accepted |ϑᵢ|: a weight exactly on it is kept (ϑ₀ = 1/(λ + 1)
