@@ -266,13 +266,22 @@ mod tests {
         assert!(c.update());
         let f = Features::Quadratic;
         let (mut p0, mut p1) = (vec![0.0; 15], vec![0.0; 15]);
+        let mut sq = 0.0;
         for j in 1..3 {
             f.eval(&samples[j - 1], &mut p0);
             f.eval(&samples[j], &mut p1);
             let e = dot(c.theta(), &p0) - 0.9 * dot(&prev, &p1) - running_cost(&w, &samples[j - 1]);
             assert!(e.abs() < 1e-4, "residual {e}");
+            sq += e * e;
         }
-        assert!(c.last_td_rms() < 1e-4);
+        // the RMS over the two residuals
+        let rms = (sq / 2.0).sqrt();
+        assert!(rms > 0.0);
+        assert!(
+            (c.last_td_rms() - rms).abs() <= 1e-6 * rms,
+            "{} vs {rms}",
+            c.last_td_rms()
+        );
     }
 
     /// M = 2 gives one TD residual: min (ϑ·φ₀ − y)² + λ‖ϑ − ϑ⁻‖² has the closed form
@@ -433,6 +442,44 @@ mod tests {
             }
             assert!(fit.td_rms < 1e-6, "{features:?}: {fit:?}");
         }
+    }
+
+    /// One sweep by hand: the ridge toward the previous weights is λ = ridge · tr(AᵀA)/n_f, so
+    /// with φ = (4, 0, …) and (0, 1, 0, …) (χ = 2e₀ and e₁, both staying), λ = 17/5 and each
+    /// weight is (λϑ⁻ᵢ + Σ φᵢ yⱼ)/(λ + Σ φᵢ²) from ϑ⁻ = w; the unseen weights keep their start.
+    #[test]
+    fn offline_fit_one_sweep_by_hand() {
+        let w = [1.0, 10.0, 1.0, 0.5, 0.25];
+        let gamma = 0.5;
+        let mut e0 = [0.0; CHI];
+        e0[0] = 2.0;
+        let mut e1 = [0.0; CHI];
+        e1[1] = 1.0;
+        let trs = [
+            Transition {
+                chi: e0,
+                next: Some(e0),
+            },
+            Transition {
+                chi: e1,
+                next: Some(e1),
+            },
+        ];
+        let fit = fit_offline(&trs, Features::QuadNomix, &w, gamma, 1.0, 1).expect("a fit");
+        assert_eq!((fit.sweeps, fit.converged), (1, false));
+        let lambda = 17.0 / 5.0;
+        // y₀ = ρ(2e₀) + γ·4w₀ = 4w₀(1 + γ), y₁ = w₁(1 + γ)
+        let t0 = (lambda * w[0] + 4.0 * 4.0 * w[0] * (1.0 + gamma)) / (lambda + 16.0);
+        let t1 = (lambda * w[1] + w[1] * (1.0 + gamma)) / (lambda + 1.0);
+        let want = [t0, t1, w[2], w[3], w[4]];
+        for (a, b) in fit.theta.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{:?} vs {want:?}", fit.theta);
+        }
+        // residuals at the fitted weights: (1 − γ)ϑ·φ − ρ
+        let r0 = (1.0 - gamma) * 4.0 * t0 - 4.0 * w[0];
+        let r1 = (1.0 - gamma) * t1 - w[1];
+        let rms = ((r0 * r0 + r1 * r1) / 2.0).sqrt();
+        assert!((fit.td_rms - rms).abs() < 1e-12, "{} vs {rms}", fit.td_rms);
     }
 
     /// At a recording's end (no next sample) the target is ρ alone; one step before it, ρ plus γ
