@@ -482,6 +482,43 @@ mod tests {
         assert!((fit.td_rms - rms).abs() < 1e-12, "{} vs {rms}", fit.td_rms);
     }
 
+    /// A recording's transitions in the goal frame, by hand: χ = [state, logged command]; a
+    /// sample without a command is left out and ends the transition before it, and the last
+    /// sample is terminal.
+    #[test]
+    fn transitions_of_a_recording_by_hand() {
+        let tr = crate::dataset::Trajectory {
+            source: "by hand".into(),
+            t: vec![0.0, 0.1, 0.2, 0.3],
+            x: vec![2.0, 2.1, 2.2, 2.3],
+            y: vec![1.0, 1.0, 1.0, 1.0],
+            yaw: vec![0.0, 0.0, 0.0, 0.5],
+            twist: None,
+            cmd: Some(vec![
+                [0.1, 0.2],
+                [0.15, 0.25],
+                [f64::NAN, f64::NAN],
+                [0.3, 0.4],
+            ]),
+            heading_derived: false,
+            twist_all_zero: false,
+        };
+        // the goal at (1, 1) facing +x: states shift by (−1, −1)
+        let (trs, how) = transitions(&tr, [1.0, 1.0, 0.0]);
+        assert_eq!(how, "logged command");
+        let chis: Vec<[f64; CHI]> = vec![
+            [1.0, 0.0, 0.0, 0.1, 0.2],
+            [1.1, 0.0, 0.0, 0.15, 0.25],
+            [1.3, 0.0, 0.5, 0.3, 0.4],
+        ];
+        assert_eq!(trs.len(), 3);
+        let close =
+            |a: &[f64; CHI], b: &[f64; CHI]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+        assert!(close(&trs[0].chi, &chis[0]) && close(&trs[0].next.unwrap(), &chis[1]));
+        assert!(close(&trs[1].chi, &chis[1]) && trs[1].next.is_none());
+        assert!(close(&trs[2].chi, &chis[2]) && trs[2].next.is_none());
+    }
+
     /// At a recording's end (no next sample) the target is ρ alone; one step before it, ρ plus γ
     /// times the critic's value of the end: by hand for rcognita's diagonal features, one weight
     /// per χᵢ², from samples where only that component is non-zero.
