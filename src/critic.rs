@@ -483,8 +483,8 @@ mod tests {
     }
 
     /// A recording's transitions in the goal frame, by hand: χ = [state, logged command]; a
-    /// sample without a command is left out and ends the transition before it, and the last
-    /// sample is terminal.
+    /// sample without a whole command is left out and ends the transition before it, and the
+    /// last sample is terminal.
     #[test]
     fn transitions_of_a_recording_by_hand() {
         let tr = crate::dataset::Trajectory {
@@ -497,7 +497,8 @@ mod tests {
             cmd: Some(vec![
                 [0.1, 0.2],
                 [0.15, 0.25],
-                [f64::NAN, f64::NAN],
+                // half a command is none
+                [f64::NAN, 0.25],
                 [0.3, 0.4],
             ]),
             heading_derived: false,
