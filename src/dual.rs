@@ -114,3 +114,35 @@ impl Real for Dual {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{Dual, Real};
+
+    fn d(re: f64, du: f64) -> Dual {
+        Dual { re, du }
+    }
+
+    /// The arithmetic of a + bε with ε² = 0, by hand.
+    #[test]
+    fn dual_arithmetic_by_hand() {
+        let (x, y) = (d(2.0, 3.0), d(-0.5, 4.0));
+        assert_eq!(x + y, d(1.5, 7.0));
+        assert_eq!(x - y, d(2.5, -1.0));
+        // (2 + 3ε)(−0.5 + 4ε) = −1 + (8 − 1.5)ε
+        assert_eq!(x * y, d(-1.0, 6.5));
+        assert_eq!(-x, d(-2.0, -3.0));
+        assert_eq!(x.scale(-2.0), d(-4.0, -6.0));
+        let mut z = x;
+        z += y;
+        assert_eq!(z, d(1.5, 7.0));
+        assert_eq!(Dual::cst(1.25), d(1.25, 0.0));
+        assert_eq!(<f64 as Real>::cst(1.25), 1.25);
+        assert_eq!(<f64 as Real>::scale(3.0, -2.0), -6.0);
+        // sin(a + bε) = sin a + b cos a ε, cos(a + bε) = cos a − b sin a ε
+        let (s, c) = d(0.3, 2.0).sin_cos();
+        assert_eq!(s, d(0.3_f64.sin(), 2.0 * 0.3_f64.cos()));
+        assert_eq!(c, d(0.3_f64.cos(), -2.0 * 0.3_f64.sin()));
+        assert_eq!(<f64 as Real>::sin_cos(0.3), 0.3_f64.sin_cos());
+    }
+}
