@@ -509,6 +509,8 @@ struct Counted<'a> {
     cost: std::cell::Cell<u64>,
     cost_gradient: std::cell::Cell<u64>,
     hessian: std::cell::Cell<u64>,
+    /// Every point at which the objective was evaluated (cost or cost+gradient).
+    points: std::cell::RefCell<Vec<Vec<f64>>>,
 }
 
 impl<'a> Counted<'a> {
@@ -518,6 +520,7 @@ impl<'a> Counted<'a> {
             cost: Default::default(),
             cost_gradient: Default::default(),
             hessian: Default::default(),
+            points: Default::default(),
         }
     }
 }
@@ -534,10 +537,12 @@ impl Nlp for Counted<'_> {
     }
     fn cost(&self, x: &[f64]) -> f64 {
         self.cost.set(self.cost.get() + 1);
+        self.points.borrow_mut().push(x.to_vec());
         self.inner.cost(x)
     }
     fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
         self.cost_gradient.set(self.cost_gradient.get() + 1);
+        self.points.borrow_mut().push(x.to_vec());
         self.inner.cost_gradient(x, g)
     }
     fn has_hessian(&self) -> bool {
@@ -905,38 +910,6 @@ fn sqp_stops_at_the_first_point_meeting_its_test() {
     }
 }
 
-/// Records every point at which the objective is evaluated (cost or cost+gradient).
-struct Logged<'a> {
-    inner: &'a dyn Nlp,
-    points: std::cell::RefCell<Vec<Vec<f64>>>,
-}
-
-impl Nlp for Logged<'_> {
-    fn dim(&self) -> usize {
-        self.inner.dim()
-    }
-    fn lower(&self) -> &[f64] {
-        self.inner.lower()
-    }
-    fn upper(&self) -> &[f64] {
-        self.inner.upper()
-    }
-    fn cost(&self, x: &[f64]) -> f64 {
-        self.points.borrow_mut().push(x.to_vec());
-        self.inner.cost(x)
-    }
-    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
-        self.points.borrow_mut().push(x.to_vec());
-        self.inner.cost_gradient(x, g)
-    }
-    fn has_hessian(&self) -> bool {
-        self.inner.has_hessian()
-    }
-    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
-        self.inner.hessian(x, h)
-    }
-}
-
 /// argmin asks for the cost and then the gradient of each line-search trial, the gradient of
 /// the accepted point again, and the stopping test reads it once more: L-BFGS evaluates each
 /// point once, the check of the returned point included, and reports exactly the evaluations it
@@ -954,10 +927,7 @@ fn lbfgs_evaluates_each_point_once() {
         hi: [0.8, 2.0],
     };
     for (name, nlp) in [("quadratic", &quad as &dyn Nlp), ("rosenbrock", &rosen)] {
-        let logged = Logged {
-            inner: nlp,
-            points: Default::default(),
-        };
+        let logged = Counted::new(nlp);
         let mut b = make_backend(&BackendSettings::Lbfgs(LbfgsSettings {
             // no Hessian-diagonal scaling: its evaluations are not the iteration's
             precondition: false,
