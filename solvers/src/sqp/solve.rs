@@ -148,7 +148,7 @@ impl Backend for Sqp {
                 break;
             }
             // accurate QPs near a solution, and for good once a step was cut back or lost descent
-            sticky_refine |= pg <= set.tol.sqrt() * (1.0 + f.abs());
+            sticky_refine |= near_solution(pg, set.tol, f);
             let refine = sticky_refine;
             stats.iterations += 1;
             if exact {
@@ -211,31 +211,18 @@ impl Backend for Sqp {
                     }
                 }
             }
-            let mut slope = 0.0;
-            for i in 0..n {
-                let di = (x[i] + ws.d[i]).clamp(lo[i], hi[i]) - x[i];
-                ws.d[i] = di;
-                slope += ws.g[i] * di;
-            }
-            if !slope.is_finite() || slope >= 0.0 {
-                sticky_refine = true;
-                // Near a solution the interior-point step can lose descent to round-off: take the
-                // projected, diagonally scaled gradient step instead (a descent step when x is
-                // not stationary).
-                slope = 0.0;
-                for i in 0..n {
-                    let scale = ws.model[i * n + i].max(f64::MIN_POSITIVE);
-                    let di = (x[i] - ws.g[i] / scale).clamp(lo[i], hi[i]) - x[i];
-                    ws.d[i] = di;
-                    slope += ws.g[i] * di;
+            let slope = match descent_step(x, &ws.g, &ws.model, lo, hi, &mut ws.d) {
+                Some((slope, fell_back)) => {
+                    sticky_refine |= fell_back;
+                    slope
                 }
-                if !slope.is_finite() || slope >= 0.0 {
+                None => {
                     stats.status = SolveStatus::Failed(FailReason::QpSolver(format!(
                         "no descent direction (status {qs:?})"
                     )));
                     break;
                 }
-            }
+            };
             // Armijo backtracking
             let mut alpha = 1.0;
             let mut accepted = false;
@@ -245,7 +232,7 @@ impl Backend for Sqp {
                 }
                 let ft = nlp.cost(&ws.trial);
                 stats.cost_evals += 1;
-                if ft.is_finite() && ft < f && ft <= f + set.armijo * alpha * slope {
+                if armijo_accepts(ft, f, set.armijo, alpha, slope) {
                     accepted = true;
                     break;
                 }
@@ -257,7 +244,7 @@ impl Backend for Sqp {
             if !accepted {
                 // No decrease is representable when the predicted one is below round-off of f:
                 // the point is stationary to machine precision (verified below by `finish_at`).
-                stats.status = if slope.abs() <= 1e-12 * (1.0 + f.abs()) {
+                stats.status = if below_round_off(slope, f) {
                     SolveStatus::Converged
                 } else {
                     SolveStatus::Failed(FailReason::LineSearch)
@@ -280,6 +267,71 @@ impl Backend for Sqp {
         }
         finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
         Ok(stats)
+    }
+}
+
+/// Whether the projected gradient norm `pg` is within `√tol · (1 + |f|)`: near a solution, where
+/// the QPs are solved with Clarabel's iterative refinement.
+fn near_solution(pg: f64, tol: f64, f: f64) -> bool {
+    pg <= tol.sqrt() * (1.0 + f.abs())
+}
+
+/// Clamps the QP's step `d` into the box around `x` and returns its slope `gᵀd`, with `false`.
+/// Near a solution the interior-point step can lose descent to round-off; then `d` becomes the
+/// projected gradient step scaled by the model's diagonal, `clamp(x − g / B_ii) − x` (a descent
+/// step when `x` is not stationary), returned with `true`. `None`: neither step descends.
+fn descent_step(
+    x: &[f64],
+    g: &[f64],
+    model: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    d: &mut [f64],
+) -> Option<(f64, bool)> {
+    let n = x.len();
+    let descends = |slope: f64| slope.is_finite() && slope < 0.0;
+    let mut slope = 0.0;
+    for i in 0..n {
+        d[i] = (x[i] + d[i]).clamp(lo[i], hi[i]) - x[i];
+        slope += g[i] * d[i];
+    }
+    if descends(slope) {
+        return Some((slope, false));
+    }
+    slope = 0.0;
+    for i in 0..n {
+        let scale = model[i * n + i].max(f64::MIN_POSITIVE);
+        d[i] = (x[i] - g[i] / scale).clamp(lo[i], hi[i]) - x[i];
+        slope += g[i] * d[i];
+    }
+    descends(slope).then_some((slope, true))
+}
+
+/// Armijo's test of a trial cost `ft` at step length `alpha` from `f` along a descent `slope`:
+/// finite, strictly below `f` (a step whose decrease rounds away is no progress) and at most
+/// `f + armijo · alpha · slope`.
+fn armijo_accepts(ft: f64, f: f64, armijo: f64, alpha: f64, slope: f64) -> bool {
+    ft.is_finite() && ft < f && ft <= f + armijo * alpha * slope
+}
+
+/// Whether the predicted decrease `|slope|` is below round-off of `f`, `1e-12 · (1 + |f|)`: no
+/// decrease is representable and the point is stationary to machine precision.
+fn below_round_off(slope: f64, f: f64) -> bool {
+    slope.abs() <= 1e-12 * (1.0 + f.abs())
+}
+
+/// The active set of a Clarabel solution of the box QP (rows `d ≤ du` then `−d ≤ −dl`): a bound
+/// is active where its dual `z` exceeds its slack `s`, the upper one first.
+fn active_set_from_duals(z: &[f64], s: &[f64], guess: &mut [Side]) {
+    let n = guess.len();
+    for i in 0..n {
+        guess[i] = if z[i] > s[i] {
+            Side::Upper
+        } else if z[n + i] > s[n + i] {
+            Side::Lower
+        } else {
+            Side::Free
+        };
     }
 }
 
@@ -363,17 +415,113 @@ impl Workspace {
             return Err(SolveStatus::Failed(FailReason::QpSolver(format!("{qs:?}"))));
         }
         let sol = &qp.solution;
-        for i in 0..n {
-            self.d[i] = sol.x[i];
-            // a bound is active where its dual exceeds its slack
-            self.guess[i] = if sol.z[i] > sol.s[i] {
-                Side::Upper
-            } else if sol.z[n + i] > sol.s[n + i] {
-                Side::Lower
-            } else {
-                Side::Free
-            };
-        }
+        self.d.copy_from_slice(&sol.x[..n]);
+        active_set_from_duals(&sol.z, &sol.s, &mut self.guess);
         Ok(qs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// tol = 1e-8 and f = −3: the refinement threshold is 1e-4 · (1 + 3) = 4e-4.
+    #[test]
+    fn near_solution_by_hand() {
+        assert!(near_solution(3.9e-4, 1e-8, -3.0));
+        assert!(!near_solution(4.1e-4, 1e-8, -3.0));
+        assert!(near_solution(0.0, 1e-8, 0.0));
+        assert!(!near_solution(1.1e-4, 1e-8, 0.0));
+    }
+
+    /// x = (¼, −½) in the box [−1, 1]², g = (2, −1), model diagonal (4, 2) with off-diagonal 7.
+    #[test]
+    fn descent_step_by_hand() {
+        let x = [0.25, -0.5];
+        let (lo, hi) = ([-1.0, -1.0], [1.0, 1.0]);
+        let model = [4.0, 7.0, 7.0, 2.0];
+        let g = [2.0, -1.0];
+        // a descent step is kept, clamped into the box: x + d = (−2.75, 0) → d = (−1.25, ½)
+        let mut d = [-3.0, 0.5];
+        assert_eq!(
+            descent_step(&x, &g, &model, &lo, &hi, &mut d),
+            Some((-3.0, false))
+        );
+        assert_eq!(d, [-1.25, 0.5]);
+        // an ascent step (slope ½), a level one (slope 0) and a non-numeric one are replaced by
+        // clamp(x − g / B_ii) − x = (−¼, 0) − x = (−½, ½), slope −1 − ½
+        for bad in [[0.5, 0.5], [0.5, 1.0], [f64::NAN, 0.0]] {
+            let mut d = bad;
+            assert_eq!(
+                descent_step(&x, &g, &model, &lo, &hi, &mut d),
+                Some((-1.5, true)),
+                "from {bad:?}"
+            );
+            assert_eq!(d, [-0.5, 0.5]);
+        }
+        // the fallback is clamped too: g = (8, −4) gives x − g / B_ii = (−1.75, 1.5) → (−1, 1)
+        let g = [8.0, -4.0];
+        let mut d = [0.5, 0.5];
+        assert_eq!(
+            descent_step(&x, &g, &model, &lo, &hi, &mut d),
+            Some((-16.0, true))
+        );
+        assert_eq!(d, [-1.25, 1.5]);
+        // at a stationary point neither step descends: a zero gradient, and a gradient pushing
+        // out of the box at its bound
+        let mut d = [0.5, 0.5];
+        assert_eq!(
+            descent_step(&x, &[0.0, 0.0], &model, &lo, &hi, &mut d),
+            None
+        );
+        let mut d = [0.5, 0.0];
+        assert_eq!(
+            descent_step(&[1.0, 0.0], &[-2.0, 0.0], &model, &lo, &hi, &mut d),
+            None
+        );
+    }
+
+    /// f = 1, armijo = ¼, α = ½, slope −2: the Armijo line is 1 − ¼ = ¾.
+    #[test]
+    fn armijo_accepts_by_hand() {
+        let accepts = |ft: f64| armijo_accepts(ft, 1.0, 0.25, 0.5, -2.0);
+        assert!(accepts(0.75));
+        assert!(accepts(0.5));
+        assert!(!accepts(0.8), "below f but above the line");
+        assert!(!accepts(1.0));
+        assert!(!accepts(f64::NAN));
+        assert!(!accepts(f64::NEG_INFINITY));
+        // a predicted decrease below round-off of f: f + ¼ · 1e-30 rounds to f, yet equal is no
+        // decrease
+        assert!(!armijo_accepts(1.0, 1.0, 0.25, 1.0, -1e-30));
+    }
+
+    /// The threshold 1e-12 · (1 + |f|): 1e-12 at f = 0, 4e-12 at f = −3.
+    #[test]
+    fn below_round_off_by_hand() {
+        assert!(below_round_off(-5e-13, 0.0));
+        assert!(!below_round_off(-2e-12, 0.0));
+        assert!(below_round_off(-3e-12, -3.0));
+        assert!(!below_round_off(-5e-12, -3.0));
+    }
+
+    /// Rows 0…n−1 are the upper bounds, n…2n−1 the lower ones; a dual equal to its slack is not
+    /// active.
+    #[test]
+    fn active_set_from_duals_by_hand() {
+        let z = [5.0, 0.0, 1.0, 0.0, 6.0, 1.0];
+        let s = [1.0, 2.0, 1.0, 0.0, 1.0, 1.0];
+        let mut guess = [Side::Free; 3];
+        active_set_from_duals(&z, &s, &mut guess);
+        assert_eq!(guess, [Side::Upper, Side::Lower, Side::Free]);
+    }
+
+    /// x at its lower bound with g > 0, inside, at its upper bound with g < 0.
+    #[test]
+    fn read_active_set_by_hand() {
+        let (lo, hi) = ([0.0; 3], [1.0; 3]);
+        let mut out = [Side::Free; 3];
+        read_active_set(&[0.0, 0.5, 1.0], &[1.0, 1.0, -1.0], &lo, &hi, &mut out);
+        assert_eq!(out, [Side::Lower, Side::Free, Side::Upper]);
     }
 }
