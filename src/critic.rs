@@ -444,6 +444,39 @@ mod tests {
         }
     }
 
+    /// The sweeps fitted value iteration takes to settle, by hand: for staying transitions and
+    /// no ridge each sweep is exactly ϑₛ = w + γϑₛ₋₁ from ϑ₀ = w, so the change of sweep s is
+    /// γˢ·max wᵢ and ϑₛ = w(1 − γˢ⁺¹)/(1 − γ); the fit stops at the first s with
+    /// γˢ·max w ≤ 1e-9·(1 + max ϑₛ). With γ = ½: max w = 10 stops at s = 29 (2⁻²⁹·10 = 1.9e-8 ≤
+    /// 2.1e-8 < 2⁻²⁸·10), max w = 0.01 at s = 24 (2⁻²⁴·0.01 = 6e-10 ≤ 1.02e-9 < 2⁻²³·0.01).
+    #[test]
+    fn offline_fit_sweeps_by_hand() {
+        let gamma: f64 = 0.5;
+        for (w, want) in [
+            ([1.0, 10.0, 1.0, 0.5, 0.25], 29),
+            ([0.01, 0.01, 0.01, 0.0, 0.0], 24),
+        ] {
+            let wmax = w.iter().copied().fold(0.0, f64::max);
+            let closed_form = (1..)
+                .find(|&s| {
+                    let theta = wmax * (1.0 - gamma.powi(s + 1)) / (1.0 - gamma);
+                    gamma.powi(s) * wmax <= 1e-9 * (1.0 + theta)
+                })
+                .expect("a sweep");
+            assert_eq!(closed_form, want);
+            let trs: Vec<Transition> = samples(8)
+                .into_iter()
+                .map(|chi| Transition {
+                    chi,
+                    next: Some(chi),
+                })
+                .collect();
+            let fit = fit_offline(&trs, Features::QuadNomix, &w, gamma, 0.0, 1000).expect("a fit");
+            assert!(fit.converged, "{fit:?}");
+            assert_eq!(fit.sweeps, want as usize, "max w = {wmax}");
+        }
+    }
+
     /// One sweep by hand: the ridge toward the previous weights is λ = ridge · tr(AᵀA)/n_f, so
     /// with φ = (4, 0, …) and (0, 1, 0, …) (χ = 2e₀ and e₁, both staying), λ = 17/5 and each
     /// weight is (λϑ⁻ᵢ + Σ φᵢ yⱼ)/(λ + Σ φᵢ²) from ϑ⁻ = w; the unseen weights keep their start.
