@@ -263,6 +263,11 @@ mod tests {
         assert_eq!(continue_heading(0.3, Some(0.25)), 0.3);
         assert_eq!(continue_heading(-1.0, None), -1.0);
         assert!(continue_heading(f64::NAN, Some(1.0)).is_nan());
+        // the branch nearest the previous heading, by whole turns: from 0, −2.8 is nearest
+        // itself (its other branch, −2.8 + 2π = 3.48, lies within π + 0.5 but 3.48 away); from
+        // 3.0, −2.8 + 2π is nearest (0.48 away against 5.8)
+        assert_eq!(continue_heading(-2.8, Some(0.0)), -2.8);
+        assert_eq!(continue_heading(-2.8, Some(3.0)), -2.8 + 2.0 * PI);
     }
 
     #[test]
