@@ -3,8 +3,8 @@
 
 Usage: scripts/mutants-summary.py RUN [RUN ...]
 
-Each RUN is a cargo-mutants output folder (the one holding mutants.out/, or mutants.out itself)
-or its outcomes.json. Later runs override earlier ones mutant by mutant, so a rerun of the
+Each RUN is a cargo-mutants output folder (the one holding mutants.out/, or mutants.out itself,
+or a copy of its caught.txt, timeout.txt, missed.txt and unviable.txt). Later runs override earlier ones mutant by mutant, so a rerun of the
 survivors after new tests updates the first run's outcomes. Mutants are matched by file,
 description ("replace * with + in fit_offline") and their order among the mutants of that
 description in the file, not by line: new tests move lines. A rerun must therefore hold every
@@ -12,47 +12,41 @@ mutant of each description it reruns (cargo-mutants' -F with the description doe
 changed behaviour); the rate is caught / viable, viable leaving out the mutants that do not build.
 """
 
-import json
 import sys
 from collections import OrderedDict
 from pathlib import Path
 
-KINDS = {
-    "CaughtMutant": "caught",
-    "Timeout": "timeout",
-    "MissedMutant": "missed",
-    "Unviable": "unviable",
-}
+LISTS = {"caught.txt": "caught", "timeout.txt": "timeout", "missed.txt": "missed", "unviable.txt": "unviable"}
 
 
-def outcomes_file(arg):
+def lists_folder(arg):
     p = Path(arg)
-    for cand in (p, p / "outcomes.json", p / "mutants.out" / "outcomes.json"):
-        if cand.is_file():
+    for cand in (p / "mutants.out", p):
+        if all((cand / name).is_file() for name in LISTS):
             return cand
-    sys.exit(f"mutants-summary: no outcomes.json at or under {arg}")
+    sys.exit(f"mutants-summary: no {', '.join(LISTS)} in {arg} or {arg}/mutants.out")
 
 
 def read(arg, into):
-    path = outcomes_file(arg)
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError) as e:
-        sys.exit(f"mutants-summary: {path}: {e}")
+    folder = lists_folder(arg)
     found = []
-    for i, o in enumerate(data.get("outcomes", [])):
-        scenario = o.get("scenario")
-        if not isinstance(scenario, dict) or "Mutant" not in scenario:
-            continue  # the baseline
-        m = scenario["Mutant"]
-        kind = KINDS.get(o.get("summary"))
-        if kind is None:
-            sys.exit(f"mutants-summary: {path}: outcome {i}: unknown summary {o.get('summary')!r}")
-        # "src/cost.rs:13:5: replace running_cost -> f64 with 1.0": the description follows the
-        # position
-        desc = m["name"].split(": ", 1)[1]
-        start = m["span"]["start"]
-        found.append(((m["file"], desc), (start["line"], start["column"]), kind))
+    for name, kind in LISTS.items():
+        path = folder / name
+        try:
+            text = path.read_text()
+        except OSError as e:
+            sys.exit(f"mutants-summary: {path}: {e}")
+        for n, line in enumerate(text.splitlines(), 1):
+            if not line.strip():
+                continue
+            # "src/cost.rs:13:5: replace running_cost -> f64 with 1.0"
+            try:
+                where, desc = line.split(": ", 1)
+                file, row, col = where.rsplit(":", 2)
+                pos = (int(row), int(col))
+            except ValueError:
+                sys.exit(f"mutants-summary: {path}:{n}: not a mutant name: {line!r}")
+            found.append(((file, desc), pos, kind))
     found.sort(key=lambda f: (f[0], f[1]))
     ordinal = {}
     for key, _, kind in found:
@@ -69,11 +63,11 @@ def main(args):
         read(a, merged)
     per_file = OrderedDict()
     for file, kind in merged.values():
-        c = per_file.setdefault(file, dict.fromkeys(KINDS.values(), 0))
+        c = per_file.setdefault(file, dict.fromkeys(LISTS.values(), 0))
         c[kind] += 1
     print("| file | mutants | unviable | viable | caught | of them by timeout | missed | caught rate |")
     print("|---|---|---|---|---|---|---|---|")
-    total = dict.fromkeys(KINDS.values(), 0)
+    total = dict.fromkeys(LISTS.values(), 0)
     rows = sorted(per_file.items())
     for file, c in rows + [("**all**", None)]:
         if c is None:

@@ -221,6 +221,8 @@ mod tests {
             hessian_evals: 0,
             qp_solves: 0,
             qp_reduced: 0,
+            qp_refined: 0,
+            descent_fallbacks: 0,
         };
         ColdSolve {
             judged: Judged {

@@ -177,6 +177,15 @@ pub struct SolveStats {
     /// QP's KKT conditions, without calling the QP solver (SQP only).
     #[serde(default)]
     pub qp_reduced: u64,
+    /// Of the QPs Clarabel solved, those with its iterative refinement on (read off Clarabel's
+    /// settings): from the first iterate within √tol·(1 + |f|) of stationarity, and for good
+    /// once a step was cut back or lost descent (SQP only).
+    #[serde(default)]
+    pub qp_refined: u64,
+    /// Iterations whose QP step lost descent (to round-off near a flat stretch) and took the
+    /// projected gradient step scaled by the model's diagonal instead (SQP only).
+    #[serde(default)]
+    pub descent_fallbacks: u64,
 }
 
 impl SolveStats {
@@ -191,6 +200,8 @@ impl SolveStats {
             hessian_evals: 0,
             qp_solves: 0,
             qp_reduced: 0,
+            qp_refined: 0,
+            descent_fallbacks: 0,
         }
     }
 }

@@ -836,11 +836,24 @@ fn sqp_unrepresentable_decrease_is_convergence() {
 type Point = (Vec<f64>, f64, Vec<f64>);
 
 /// Adds `offset` to a problem's cost and records (x, f, ∇f) at every cost+gradient call (the
-/// SQP makes one at the start and one per accepted point).
+/// SQP makes one at the start and one per accepted point), and for every cost-only call (a
+/// line-search trial) how many points had been recorded before it.
 struct Recorded<'a> {
     inner: &'a dyn Nlp,
     offset: f64,
     points: std::cell::RefCell<Vec<Point>>,
+    trials: std::cell::RefCell<Vec<usize>>,
+}
+
+impl<'a> Recorded<'a> {
+    fn new(inner: &'a dyn Nlp, offset: f64) -> Self {
+        Recorded {
+            inner,
+            offset,
+            points: Default::default(),
+            trials: Default::default(),
+        }
+    }
 }
 
 impl Nlp for Recorded<'_> {
@@ -854,6 +867,7 @@ impl Nlp for Recorded<'_> {
         self.inner.upper()
     }
     fn cost(&self, x: &[f64]) -> f64 {
+        self.trials.borrow_mut().push(self.points.borrow().len());
         self.offset + self.inner.cost(x)
     }
     fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
@@ -880,11 +894,7 @@ fn sqp_stops_at_the_first_point_meeting_its_test() {
     };
     let set = SqpSettings::default();
     for offset in [0.0, 100.0] {
-        let nlp = Recorded {
-            inner: &rosen,
-            offset,
-            points: Default::default(),
-        };
+        let nlp = Recorded::new(&rosen, offset);
         let mut b = Sqp::new(set.clone()).unwrap();
         let mut x = [0.0; 2];
         let st = b.solve(&nlp, &[-1.2, 1.0], &mut x).unwrap();
@@ -908,6 +918,93 @@ fn sqp_stops_at_the_first_point_meeting_its_test() {
             "{x:?}"
         );
     }
+}
+
+/// Clarabel solves a QP with its iterative refinement on from the first iterate within
+/// √tol·(1 + |f|) of stationarity, and for good from the iteration after a step was cut back:
+/// `qp_refined` (read off Clarabel's settings) against that rule applied to the recorded
+/// iterates and line-search trials (two or more trials: the step was cut back); exactly so
+/// where no QP step lost descent (`descent_fallbacks`, which also turns it on). Those cases
+/// include iterations with a full step and with a cut-back step before the first iterate near a
+/// solution, and a cut-back step followed by two iterations not near it.
+#[test]
+fn sqp_refines_its_qps_near_a_solution_and_after_a_cut_back_step() {
+    let rosen = Rosenbrock {
+        lo: [-2.0, -2.0],
+        hi: [2.0, 2.0],
+    };
+    let clarabel = SqpSettings {
+        active_set_tries: 0,
+        ..SqpSettings::default()
+    };
+    let (mut full_before_near, mut cut_before_near, mut cut_then_two_far) = (0, 0, 0);
+    for set in [
+        clarabel.clone(),
+        clarabel.clone().with_hessian(HessianMode::DampedBfgs),
+    ] {
+        for start in [[-1.2, 1.0], [1.5, -1.8], [-1.9, -1.9]] {
+            let nlp = Recorded::new(&rosen, 0.0);
+            let mut b = Sqp::new(set.clone()).unwrap();
+            let mut x = [0.0; 2];
+            let st = b.solve(&nlp, &start, &mut x).unwrap();
+            let what = format!("{:?} from {start:?}: {st:?}", set.hessian);
+            assert_eq!(st.status, SolveStatus::Converged, "{what}");
+            let points = nlp.points.borrow();
+            let trials = nlp.trials.borrow();
+            // the start, one point per iteration, and (at the solution) no QP
+            assert_eq!(points.len() as u64, st.iterations + 1, "{what}");
+            assert_eq!(st.qp_solves, st.iterations, "{what}");
+            let near = |(x, f, g): &Point| {
+                mpcrl_solvers::projected_gradient_norm(x, g, nlp.lower(), nlp.upper())
+                    <= set.tol.sqrt() * (1.0 + f.abs())
+            };
+            let (mut sticky, mut want) = (false, 0);
+            let (mut seen_near, mut far_since_cut) = (false, None::<u32>);
+            let (mut full, mut cut, mut cut_far) = (0, 0, 0);
+            for (k, p) in points[..points.len() - 1].iter().enumerate() {
+                let is_near = near(p);
+                seen_near |= is_near;
+                sticky |= is_near;
+                want += u64::from(sticky);
+                let tried = trials.iter().filter(|&&t| t == k + 1).count();
+                assert!(tried >= 1, "{what}: iteration {k} tried no step");
+                if let Some(far) = far_since_cut.as_mut() {
+                    if !is_near {
+                        *far += 1;
+                        if *far == 2 {
+                            cut_far += 1;
+                        }
+                    }
+                }
+                if tried >= 2 {
+                    sticky = true;
+                    far_since_cut = Some(0);
+                    cut += u32::from(!seen_near);
+                } else {
+                    full += u32::from(!seen_near);
+                }
+            }
+            if st.descent_fallbacks == 0 {
+                assert_eq!(st.qp_refined, want, "{what}");
+                full_before_near += full;
+                cut_before_near += cut;
+                cut_then_two_far += cut_far;
+            } else {
+                // a QP step that lost descent also turns refinement on, at an iteration the
+                // record does not show
+                assert!(
+                    st.qp_refined >= want && st.qp_refined <= st.qp_solves,
+                    "{what}: {want} by the rule"
+                );
+            }
+        }
+    }
+    assert!(
+        full_before_near > 0 && cut_before_near > 0 && cut_then_two_far > 0,
+        "the cases do not tell the rules apart: {full_before_near} full steps and \
+         {cut_before_near} cut-back steps before a near iterate, {cut_then_two_far} cut-backs \
+         followed by two far iterations"
+    );
 }
 
 /// argmin asks for the cost and then the gradient of each line-search trial, the gradient of

@@ -218,6 +218,8 @@ mod tests {
                 hessian_evals: 0,
                 qp_solves: 1,
                 qp_reduced: 0,
+                qp_refined: 0,
+                descent_fallbacks: 0,
             }),
             check: Some(Verification {
                 finite: true,

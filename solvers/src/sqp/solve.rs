@@ -204,7 +204,10 @@ impl Backend for Sqp {
                 let left =
                     limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
                 match ws.clarabel_step(set, refine, left) {
-                    Ok(status) => qs = status,
+                    Ok((status, refined)) => {
+                        qs = status;
+                        stats.qp_refined += u64::from(refined);
+                    }
                     Err(status) => {
                         stats.status = status;
                         break;
@@ -214,6 +217,7 @@ impl Backend for Sqp {
             let slope = match descent_step(x, &ws.g, &ws.model, lo, hi, &mut ws.d) {
                 Some((slope, fell_back)) => {
                     sticky_refine |= fell_back;
+                    stats.descent_fallbacks += u64::from(fell_back);
                     slope
                 }
                 None => {
@@ -348,14 +352,15 @@ fn read_active_set(x: &[f64], g: &[f64], lo: &[f64], hi: &[f64], out: &mut [Side
 
 impl Workspace {
     /// Solves the QP at the current model, gradient and step bounds with Clarabel, writing its
-    /// step into `d` and the active set it found into `guess`. Returns Clarabel's status, or the
-    /// SQP's status when the QP could not be used.
+    /// step into `d` and the active set it found into `guess`. Returns Clarabel's status and
+    /// whether its iterative refinement was on, or the SQP's status when the QP could not be
+    /// used.
     fn clarabel_step(
         &mut self,
         set: &super::SqpSettings,
         refine: bool,
         left: Option<f64>,
-    ) -> Result<SolverStatus, SolveStatus> {
+    ) -> Result<(SolverStatus, bool), SolveStatus> {
         let n = self.n;
         pack_upper(n, &self.model, &mut self.p_upper);
         for i in 0..n {
@@ -417,7 +422,7 @@ impl Workspace {
         let sol = &qp.solution;
         self.d.copy_from_slice(&sol.x[..n]);
         active_set_from_duals(&sol.z, &sol.s, &mut self.guess);
-        Ok(qs)
+        Ok((qs, qp.settings().iterative_refinement_enable))
     }
 }
 
@@ -509,11 +514,13 @@ mod tests {
     /// active.
     #[test]
     fn active_set_from_duals_by_hand() {
-        let z = [5.0, 0.0, 1.0, 0.0, 6.0, 1.0];
-        let s = [1.0, 2.0, 1.0, 0.0, 1.0, 1.0];
-        let mut guess = [Side::Free; 3];
+        // n = 4: variable 2 has both duals equal to their slacks; row n − 1 = 3 (variable 3's
+        // upper bound) is not row n + 1 = 5 (variable 1's lower bound)
+        let z = [5.0, 0.0, 1.0, 0.5, 0.0, 6.0, 1.0, 0.0];
+        let s = [1.0, 2.0, 1.0, 7.0, 0.0, 5.0, 1.0, 1.0];
+        let mut guess = [Side::Free; 4];
         active_set_from_duals(&z, &s, &mut guess);
-        assert_eq!(guess, [Side::Upper, Side::Lower, Side::Free]);
+        assert_eq!(guess, [Side::Upper, Side::Lower, Side::Free, Side::Free]);
     }
 
     /// x at its lower bound with g > 0, inside, at its upper bound with g < 0.
