@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
 """Caught rate per file of cargo-mutants runs, as a Markdown table.
 
-Usage: scripts/mutants-summary.py RUN [RUN ...]
+Usage: scripts/mutants-summary.py [--whole] RUN [[--whole] RUN ...]
 
 Each RUN is a cargo-mutants output folder (the one holding mutants.out/, or mutants.out itself,
 or a copy of its caught.txt, timeout.txt, missed.txt and unviable.txt). Later runs override earlier ones mutant by mutant, so a rerun of the
 survivors after new tests updates the first run's outcomes. Mutants are matched by file,
 description ("replace * with + in fit_offline") and their order among the mutants of that
 description in the file, not by line: new tests move lines. A rerun must therefore hold every
-mutant of each description it reruns (cargo-mutants' -F with the description does that). "caught" counts failed tests and timeouts (the test run was stopped: the mutant
+mutant of each description it reruns (cargo-mutants' -F with the description does that).
+A RUN after --whole reran whole files (after a change to the code, whose mutants differ): it
+replaces every earlier outcome of the files it holds. "caught" counts failed tests and timeouts (the test run was stopped: the mutant
 changed behaviour); the rate is caught / viable, viable leaving out the mutants that do not build.
 """
 
@@ -27,7 +29,7 @@ def lists_folder(arg):
     sys.exit(f"mutants-summary: no {', '.join(LISTS)} in {arg} or {arg}/mutants.out")
 
 
-def read(arg, into):
+def read(arg, into, whole=False):
     folder = lists_folder(arg)
     found = []
     for name, kind in LISTS.items():
@@ -48,6 +50,10 @@ def read(arg, into):
                 sys.exit(f"mutants-summary: {path}:{n}: not a mutant name: {line!r}")
             found.append(((file, desc), pos, kind))
     found.sort(key=lambda f: (f[0], f[1]))
+    if whole:
+        files = {key[0] for key, _, _ in found}
+        for k in [k for k, v in into.items() if v[0] in files]:
+            del into[k]
     ordinal = {}
     for key, _, kind in found:
         k = ordinal.get(key, 0)
@@ -59,8 +65,13 @@ def main(args):
     if not args:
         sys.exit(__doc__)
     merged = OrderedDict()
+    whole = False
     for a in args:
-        read(a, merged)
+        if a == "--whole":
+            whole = True
+            continue
+        read(a, merged, whole)
+        whole = False
     per_file = OrderedDict()
     for file, kind in merged.values():
         c = per_file.setdefault(file, dict.fromkeys(LISTS.values(), 0))

@@ -243,6 +243,36 @@ mod tests {
         }
     }
 
+    /// The returned point decides whether a problem is solved, the trace when: by hand.
+    #[test]
+    fn time_to_epsilon_by_hand() {
+        use BackendKind::Sqp;
+        // within ε = 1e-3 of best 1 at 0.3 s, the returned point too
+        let s = solve(Sqp, 1.0005, vec![(0.1, 2.0), (0.3, 1.0005)]);
+        assert_eq!(time_to_epsilon(&s, 1.0, 1e-3), Some(0.3));
+        // a gap of exactly ε solves (best 0: the gap is f itself)
+        let s = solve(Sqp, 1e-3, vec![(0.2, 1e-3)]);
+        assert_eq!(time_to_epsilon(&s, 0.0, 1e-3), Some(0.2));
+        // the trace reached the best but the returned point is 1 above it: not solved
+        let s = solve(Sqp, 2.0, vec![(0.1, 1.0)]);
+        assert_eq!(time_to_epsilon(&s, 1.0, 1e-3), None);
+        // the returned point is optimal but outside the bounds (not usable): not solved
+        let mut s = solve(Sqp, 1.0, vec![(0.1, 1.0)]);
+        if let Some(c) = s.judged.check.as_mut() {
+            c.in_bounds = false;
+        }
+        assert_eq!(time_to_epsilon(&s, 1.0, 1e-3), None);
+    }
+
+    /// The first, middle and last problem, each once, none past the end.
+    #[test]
+    fn representative_by_hand() {
+        assert_eq!(representative(0), Vec::<usize>::new());
+        assert_eq!(representative(1), vec![0]);
+        assert_eq!(representative(2), vec![0, 1]);
+        assert_eq!(representative(5), vec![0, 2, 4]);
+    }
+
     #[test]
     fn profiles_count_failures_as_never_solved() {
         use BackendKind::{Lbfgs, Sqp};
@@ -268,5 +298,19 @@ mod tests {
         assert!((sgm - want).abs() < 1e-12, "{sgm} vs {want}");
         assert_eq!(c.curves.len(), 2);
         assert_eq!(c.curves[0].points[0], [0.001, 1.0]);
+        // medians of the solved problems' times: sqp's 0.002 and 0.003, lbfgs's one 0.004
+        let m = e.backends[&Sqp].median_s.expect("a median");
+        assert!((m - 0.0025).abs() < 1e-15, "{m}");
+        assert_eq!(e.backends[&Lbfgs].median_s, Some(0.004));
+        // a backend that solves nothing has no median
+        let p3: BTreeMap<_, _> = [
+            (Sqp, solve(Sqp, 1.0, vec![(0.001, 1.0)])),
+            (Lbfgs, solve(Lbfgs, 3.0, vec![(0.001, 3.0)])),
+        ]
+        .into();
+        let c = compare("t".into(), "t".into(), &[p3], None, 0.1, &[]);
+        assert_eq!(c.epsilons[0].backends[&Lbfgs].median_s, None);
+        assert_eq!(c.epsilons[0].backends[&Lbfgs].solved, 0);
+        assert!(c.curves.is_empty());
     }
 }
