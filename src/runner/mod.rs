@@ -287,3 +287,67 @@ fn prepare_once(
         let _ = backend.prepare(problem, x0, sol);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(horizon_steps: usize) -> ActorSpec {
+        ActorSpec {
+            controller: Controller::Mpc,
+            horizon_steps,
+            pred_step: 0.1,
+            weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+            gamma: 1.0,
+            limits: Profile::Paper.limits(),
+            critic: None,
+        }
+    }
+
+    /// The stepper reports its backend's own description of the bounds, for every backend.
+    #[test]
+    fn bounds_handling_is_the_backends() {
+        for kind in BackendKind::ALL {
+            let opts = StepperOptions::defaults(kind);
+            let st = Stepper::new(spec(4), &opts).unwrap();
+            let own = make_backend(&opts.settings).unwrap().bounds_handling();
+            assert_eq!(st.bounds_handling(), own, "{kind}");
+        }
+    }
+
+    /// A failed solve falls back to the saturated first action of the warm start: the previous
+    /// solution shifted one stage (its second action), or zero after a reset.
+    #[test]
+    fn a_reset_warm_start_falls_back_to_zero() {
+        let faults = Faults {
+            fail_every: 2,
+            ..Faults::default()
+        };
+        let opts = StepperOptions {
+            faults: Some(faults),
+            ..StepperOptions::defaults(BackendKind::Sqp)
+        };
+        let state = [-2.0, -2.0, 0.3];
+        for reset in [false, true] {
+            let mut st = Stepper::new(spec(4), &opts).unwrap();
+            let first = st.step(state);
+            assert!(!first.fallback && first.judged.usable(), "{first:?}");
+            let second_action = [st.solution()[2], st.solution()[3]];
+            assert!(
+                second_action.iter().any(|v| v.abs() > 1e-3),
+                "{second_action:?}"
+            );
+            if reset {
+                st.reset_warm_start();
+            }
+            let failed = st.step(state);
+            assert!(failed.fallback, "{failed:?}");
+            let want = if reset {
+                [0.0, 0.0]
+            } else {
+                spec(4).limits.saturate(second_action)
+            };
+            assert_eq!(failed.action, want, "reset {reset}");
+        }
+    }
+}
