@@ -280,5 +280,21 @@ mod tests {
         assert_eq!(v["claimed"]["iteration-limit"], 1);
         let back: SolveCounts = serde_json::from_value(v).unwrap();
         assert_eq!(back, c);
+        // the labels of tables and CSV, by hand, are serde's kebab-case names
+        let labels: Vec<String> = Status::ALL.iter().map(|s| s.to_string()).collect();
+        assert_eq!(
+            labels,
+            [
+                "converged",
+                "iteration-limit",
+                "evaluation-limit",
+                "deadline",
+                "failed",
+                "error"
+            ]
+        );
+        for s in Status::ALL {
+            assert_eq!(serde_json::to_value(s).unwrap(), s.label(), "{s:?}");
+        }
     }
 }
