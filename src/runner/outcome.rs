@@ -262,6 +262,13 @@ mod tests {
             c.objective = f64::NAN;
         }
         assert!(nan.claimed_not_verified() && nan.is_failure() && !nan.usable());
+        // the objective of a point outside the bounds is not reported, a usable one's is
+        let mut out = judged(BackendKind::Lbfgs, SolveStatus::Converged, true);
+        assert_eq!(out.objective(), 1.0);
+        if let Some(c) = out.check.as_mut() {
+            c.in_bounds = false;
+        }
+        assert!(out.objective().is_nan() && !out.usable() && out.is_failure());
         let not_run = Judged {
             backend: BackendKind::Sqp,
             outcome: Outcome::NotRun(SolverError::Unsupported("x".into())),
