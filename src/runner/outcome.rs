@@ -252,6 +252,39 @@ mod tests {
         assert_eq!(c.claimed[&Status::IterationLimit], 2);
     }
 
+    /// Two sets of counts merged, by hand: sqp-rti's planned end and sqp's unverified iteration
+    /// limit, then a verified capped Nelder–Mead solve and two false convergence claims.
+    #[test]
+    fn merged_counts_by_hand() {
+        let rti = judged(BackendKind::SqpRti, SolveStatus::IterationLimit, false);
+        let sqp = judged(BackendKind::Sqp, SolveStatus::IterationLimit, false);
+        let nm = judged(BackendKind::NelderMead, SolveStatus::EvaluationLimit, true);
+        let lie = judged(BackendKind::Lbfgs, SolveStatus::Converged, false);
+        let (mut a, mut b) = (SolveCounts::default(), SolveCounts::default());
+        a.add(&rti);
+        a.add(&sqp);
+        for j in [&nm, &lie, &lie] {
+            b.add(j);
+        }
+        a.merge(&b);
+        assert_eq!(a.solves, 5);
+        assert_eq!(
+            a.claimed,
+            [
+                (Status::Converged, 2),
+                (Status::IterationLimit, 2),
+                (Status::EvaluationLimit, 1)
+            ]
+            .into()
+        );
+        assert_eq!((a.verified, a.claimed_not_verified, a.failures), (1, 2, 3));
+        assert_eq!(a.success_rate, 0.2);
+        // merging nothing changes nothing
+        let before = a.clone();
+        a.merge(&SolveCounts::default());
+        assert_eq!(a, before);
+    }
+
     #[test]
     fn a_false_convergence_claim_is_claimed_not_verified_and_unusable_points_fail() {
         let lie = judged(BackendKind::Lbfgs, SolveStatus::Converged, false);
