@@ -4,18 +4,18 @@
 Usage: scripts/mutants-summary.py [--whole] RUN [[--whole] RUN ...]
 
 Each RUN is a cargo-mutants output folder (the one holding mutants.out/, or mutants.out itself,
-or a copy of its caught.txt, timeout.txt, missed.txt and unviable.txt). Later runs override earlier ones mutant by mutant, so a rerun of the
-survivors after new tests updates the first run's outcomes. Mutants are matched by file,
-description ("replace * with + in fit_offline") and their order among the mutants of that
-description in the file, not by line: new tests move lines. A rerun must therefore hold every
-mutant of each description it reruns (cargo-mutants' -F with the description does that).
-A RUN after --whole reran whole files (after a change to the code, whose mutants differ): it
-replaces every earlier outcome of the files it holds. "caught" counts failed tests and timeouts (the test run was stopped: the mutant
-changed behaviour); the rate is caught / viable, viable leaving out the mutants that do not build.
+or a copy of its caught.txt, timeout.txt, missed.txt and unviable.txt). Later runs override
+earlier ones mutant by mutant, so a rerun of the survivors after new tests updates the first
+run's outcomes. Mutants are matched by file, description ("replace * with + in fit_offline")
+and their order among the mutants of that description in the file, not by line: new tests move
+lines. A rerun must therefore hold every mutant of each description it reruns (cargo-mutants'
+-F with the description does that). A RUN after --whole reran whole files (after a change to
+the code, whose mutants differ): it replaces every earlier outcome of the files it holds.
+"caught" counts failed tests and timeouts (the test run was stopped: the mutant changed
+behaviour); the rate is caught / viable, viable leaving out the mutants that do not build.
 """
 
 import sys
-from collections import OrderedDict
 from pathlib import Path
 
 LISTS = {"caught.txt": "caught", "timeout.txt": "timeout", "missed.txt": "missed", "unviable.txt": "unviable"}
@@ -64,7 +64,7 @@ def read(arg, into, whole=False):
 def main(args):
     if not args:
         sys.exit(__doc__)
-    merged = OrderedDict()
+    merged = {}
     whole = False
     for a in args:
         if a == "--whole":
@@ -72,7 +72,9 @@ def main(args):
             continue
         read(a, merged, whole)
         whole = False
-    per_file = OrderedDict()
+    if whole:
+        sys.exit("mutants-summary: --whole must come before a RUN")
+    per_file = {}
     for file, kind in merged.values():
         c = per_file.setdefault(file, dict.fromkeys(LISTS.values(), 0))
         c[kind] += 1

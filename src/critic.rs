@@ -406,6 +406,17 @@ mod tests {
             .collect()
     }
 
+    /// `count` of the samples, each a transition to itself (χⱼ₊₁ = χⱼ).
+    fn staying(count: usize) -> Vec<Transition> {
+        samples(count)
+            .into_iter()
+            .map(|chi| Transition {
+                chi,
+                next: Some(chi),
+            })
+            .collect()
+    }
+
     /// Transitions that stay where they are (χⱼ₊₁ = χⱼ): value iteration's fixed point satisfies
     /// ϑ·φ(χ) = ρ(χ) + γ ϑ·φ(χ) at every sample, so ϑ·φ = ρ/(1 − γ): the running cost's weights
     /// divided by 1 − γ, by hand, for both feature maps; the start (the running cost's weights
@@ -415,13 +426,7 @@ mod tests {
         let w = [1.0, 10.0, 1.0, 0.5, 0.25];
         let gamma = 0.5;
         for (features, count) in [(Features::QuadNomix, 8), (Features::Quadratic, 24)] {
-            let trs: Vec<Transition> = samples(count)
-                .into_iter()
-                .map(|chi| Transition {
-                    chi,
-                    next: Some(chi),
-                })
-                .collect();
+            let trs = staying(count);
             let fit = fit_offline(&trs, features, &w, gamma, 1e-9, 10_000).expect("a fit");
             let want: Vec<f64> = features
                 .weights_of_running_cost(&w)
@@ -464,13 +469,7 @@ mod tests {
                 })
                 .expect("a sweep");
             assert_eq!(closed_form, want);
-            let trs: Vec<Transition> = samples(8)
-                .into_iter()
-                .map(|chi| Transition {
-                    chi,
-                    next: Some(chi),
-                })
-                .collect();
+            let trs = staying(8);
             let fit = fit_offline(&trs, Features::QuadNomix, &w, gamma, 0.0, 1000).expect("a fit");
             assert!(fit.converged, "{fit:?}");
             assert_eq!(fit.sweeps, want as usize, "max w = {wmax}");

@@ -144,13 +144,20 @@ fn backends() -> Vec<(String, Box<dyn Backend + Send>)> {
         .collect();
     let bfgs = SqpSettings::default().with_hessian(HessianMode::DampedBfgs);
     out.push(("sqp-bfgs".into(), Box::new(Sqp::new(bfgs).unwrap())));
-    // every QP by Clarabel (no active-set steps): the path taken whenever no guess passes
-    let clarabel = SqpSettings {
+    out.push((
+        "sqp-clarabel".into(),
+        Box::new(Sqp::new(clarabel_only()).unwrap()),
+    ));
+    out
+}
+
+/// SQP with every QP solved by Clarabel (no active-set steps): the path taken whenever no guess
+/// passes.
+fn clarabel_only() -> SqpSettings {
+    SqpSettings {
         active_set_tries: 0,
         ..SqpSettings::default()
-    };
-    out.push(("sqp-clarabel".into(), Box::new(Sqp::new(clarabel).unwrap())));
-    out
+    }
 }
 
 fn tolerance(name: &str) -> f64 {
@@ -570,10 +577,7 @@ fn sqp_counts_are_the_evaluations_made() {
     };
     let exact = SqpSettings::default();
     let bfgs = SqpSettings::default().with_hessian(HessianMode::DampedBfgs);
-    let clarabel = SqpSettings {
-        active_set_tries: 0,
-        ..SqpSettings::default()
-    };
+    let clarabel = clarabel_only();
     for (name, set) in [("exact", exact), ("bfgs", bfgs), ("clarabel", clarabel)] {
         for (problem, nlp) in [("quadratic", &quad as &dyn Nlp), ("rosenbrock", &rosen)] {
             let counted = Counted::new(nlp);
@@ -621,13 +625,7 @@ fn sqp_honours_its_time_limit() {
         lo: [-1.5, -0.5],
         hi: [0.8, 2.0],
     };
-    for set in [
-        SqpSettings::default(),
-        SqpSettings {
-            active_set_tries: 0,
-            ..SqpSettings::default()
-        },
-    ] {
+    for set in [SqpSettings::default(), clarabel_only()] {
         let mut b = Sqp::new(set).unwrap();
         let mut x = [0.0; 2];
         b.set_time_limit(Some(std::time::Duration::ZERO));
@@ -720,13 +718,7 @@ impl Nlp for Overshoot {
 /// claim; a NaN gradient or cost at the start ends the solve before any iteration.
 #[test]
 fn sqp_line_search_only_accepts_decrease() {
-    for set in [
-        SqpSettings::default(),
-        SqpSettings {
-            active_set_tries: 0,
-            ..SqpSettings::default()
-        },
-    ] {
+    for set in [SqpSettings::default(), clarabel_only()] {
         let nlp = Overshoot::new(2);
         let mut b = Sqp::new(set.clone()).unwrap();
         let mut x = [0.0; 2];
@@ -933,10 +925,7 @@ fn sqp_refines_its_qps_near_a_solution_and_after_a_cut_back_step() {
         lo: [-2.0, -2.0],
         hi: [2.0, 2.0],
     };
-    let clarabel = SqpSettings {
-        active_set_tries: 0,
-        ..SqpSettings::default()
-    };
+    let clarabel = clarabel_only();
     let (mut full_before_near, mut cut_before_near, mut cut_then_two_far) = (0, 0, 0);
     for set in [
         clarabel.clone(),
