@@ -1,8 +1,11 @@
 //! Plants the episode runner closes the loop over.
 
+use std::collections::VecDeque;
+
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
 
 use crate::model::{zoh_step, Pose};
 
@@ -16,13 +19,94 @@ pub trait Plant {
     fn apply(&mut self, u: [f64; 2], dt: f64);
 }
 
+/// How the commands reach the motion: a pure delay, then for v and ω each a gain and a
+/// first-order lag, `a' = (g·u(t − d) − a)/τ`. The default model plant has no delay, unit gains
+/// and one lag for both ([`Actuator::lag`]); `mpcrl dataset identify` fits all five to logged
+/// recordings, and an experiment's `[plant]` table names them.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Actuator {
+    /// Pure delay between a command and its first effect [s].
+    pub delay_s: f64,
+    /// First-order time constants of v and ω [s] (0: none).
+    pub lag_s: [f64; 2],
+    /// Gains of v and ω, commanded to realised.
+    pub gain: [f64; 2],
+}
+
+impl Actuator {
+    /// The largest delay an actuator may have [s].
+    pub const MAX_DELAY_S: f64 = 5.0;
+    /// The largest time constant [s].
+    pub const MAX_LAG_S: f64 = 100.0;
+    /// The largest gain.
+    pub const MAX_GAIN: f64 = 10.0;
+
+    /// One lag `tau` for both velocities, no delay, unit gains (the default model plant's).
+    pub fn lag(tau: f64) -> Self {
+        Actuator {
+            delay_s: 0.0,
+            lag_s: [tau, tau],
+            gain: [1.0, 1.0],
+        }
+    }
+
+    /// Checks every number; the error names the field (`delay_s`, `lag_s`, `gain`).
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        if !(self.delay_s.is_finite() && (0.0..=Self::MAX_DELAY_S).contains(&self.delay_s)) {
+            return Err((
+                "delay_s",
+                format!(
+                    "must be a finite number in [0, {}] s, got {:e}",
+                    Self::MAX_DELAY_S,
+                    self.delay_s
+                ),
+            ));
+        }
+        if let Some(t) = self
+            .lag_s
+            .iter()
+            .find(|t| !(t.is_finite() && (0.0..=Self::MAX_LAG_S).contains(*t)))
+        {
+            return Err((
+                "lag_s",
+                format!(
+                    "each must be a finite number in [0, {}] s, got {t:e}",
+                    Self::MAX_LAG_S
+                ),
+            ));
+        }
+        if let Some(g) = self
+            .gain
+            .iter()
+            .find(|g| !(g.is_finite() && **g > 0.0 && **g <= Self::MAX_GAIN))
+        {
+            return Err((
+                "gain",
+                format!(
+                    "each must be a finite number in (0, {}], got {g:e}",
+                    Self::MAX_GAIN
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The unicycle integrated exactly under zero-order hold, with optional seeded Gaussian
-/// measurement noise and an optional first-order actuator lag.
+/// measurement noise and an [`Actuator`] between the command and the motion. The robot starts at
+/// rest, under a zero command.
 pub struct ModelPlant {
     pose: Pose,
     /// The velocities the robot actually has (differ from the command under lag).
     actual: [f64; 2],
-    lag_s: f64,
+    actuator: Actuator,
+    /// Time since the start [s].
+    t: f64,
+    /// The gained command in effect (after the delay).
+    target: [f64; 2],
+    /// Gained commands not yet in effect: (time they take effect, command).
+    pending: VecDeque<(f64, [f64; 2])>,
     noise: Option<(Normal<f64>, Normal<f64>)>,
     rng: Xoshiro256PlusPlus,
 }
@@ -34,6 +118,12 @@ impl ModelPlant {
     /// A plant at `pose`. `noise_std = [σ_position (m), σ_heading (rad)]` (zeros: no noise);
     /// `lag_s` is the actuator time constant (0: none). Callers validate the numbers.
     pub fn new(pose: Pose, noise_std: [f64; 2], lag_s: f64, seed: u64) -> Self {
+        Self::with_actuator(pose, noise_std, Actuator::lag(lag_s), seed)
+    }
+
+    /// A plant at `pose` with `actuator` between the command and the motion (see
+    /// [`ModelPlant::new`]). Callers validate the numbers ([`Actuator::check`]).
+    pub fn with_actuator(pose: Pose, noise_std: [f64; 2], actuator: Actuator, seed: u64) -> Self {
         let noise = (noise_std[0] > 0.0 || noise_std[1] > 0.0).then(|| {
             (
                 Normal::new(0.0, noise_std[0].max(0.0)).expect("validated noise"),
@@ -43,17 +133,44 @@ impl ModelPlant {
         ModelPlant {
             pose,
             actual: [0.0; 2],
-            lag_s,
+            actuator,
+            t: 0.0,
+            target: [0.0; 2],
+            pending: VecDeque::new(),
             noise,
             rng: Xoshiro256PlusPlus::seed_from_u64(seed),
         }
     }
-}
 
-impl ModelPlant {
     /// The velocities the robot has now (equal to the last command without lag).
     pub fn velocity(&self) -> [f64; 2] {
         self.actual
+    }
+
+    /// Moves over `dt` under the constant gained command `w`: exactly without lag, else with
+    /// the first-order lag exact per substep and the pose under each substep's mean velocity.
+    fn advance(&mut self, w: [f64; 2], dt: f64, substeps: usize) {
+        let lag = self.actuator.lag_s;
+        if lag[0] <= 0.0 && lag[1] <= 0.0 {
+            self.actual = w;
+            self.pose = zoh_step(self.pose, w, dt);
+            return;
+        }
+        let h = dt / substeps as f64;
+        // per velocity: the decay over a substep and the mean of e^{−s/τ} over it (0 without lag)
+        let decay = lag.map(|tau| if tau > 0.0 { (-h / tau).exp() } else { 0.0 });
+        let mean_factor = [0, 1].map(|i| {
+            if lag[i] > 0.0 {
+                lag[i] / h * (1.0 - decay[i])
+            } else {
+                0.0
+            }
+        });
+        for _ in 0..substeps {
+            let mean = [0, 1].map(|i| w[i] + (self.actual[i] - w[i]) * mean_factor[i]);
+            self.pose = zoh_step(self.pose, mean, h);
+            self.actual = [0, 1].map(|i| w[i] + (self.actual[i] - w[i]) * decay[i]);
+        }
     }
 }
 
@@ -74,20 +191,35 @@ impl Plant for ModelPlant {
     }
 
     fn apply(&mut self, u: [f64; 2], dt: f64) {
-        if self.lag_s <= 0.0 {
-            self.actual = u;
-            self.pose = zoh_step(self.pose, u, dt);
+        let a = self.actuator;
+        let w = [u[0] * a.gain[0], u[1] * a.gain[1]];
+        if a.delay_s <= 0.0 {
+            self.target = w;
+            self.advance(w, dt, Self::SUBSTEPS);
+            self.t += dt;
             return;
         }
-        // first-order lag a' = (u − a)/τ, exact per substep; pose under the substep's mean velocity
-        let h = dt / Self::SUBSTEPS as f64;
-        let decay = (-h / self.lag_s).exp();
-        let mean_factor = self.lag_s / h * (1.0 - decay); // mean of e^{−s/τ} over the substep
-        for _ in 0..Self::SUBSTEPS {
-            let mean = [0, 1].map(|i| u[i] + (self.actual[i] - u[i]) * mean_factor);
-            self.pose = zoh_step(self.pose, mean, h);
-            self.actual = [0, 1].map(|i| u[i] + (self.actual[i] - u[i]) * decay);
+        // the command takes effect `delay_s` after it is applied; until then the earlier ones hold
+        self.pending.push_back((self.t + a.delay_s, w));
+        let end = self.t + dt;
+        let eps = 1e-12 * (1.0 + end.abs());
+        while self.t < end - eps {
+            while let Some(&(at, next)) = self.pending.front() {
+                if at <= self.t + eps {
+                    self.target = next;
+                    self.pending.pop_front();
+                } else {
+                    break;
+                }
+            }
+            let until = self.pending.front().map_or(end, |&(at, _)| at.min(end));
+            let span = until - self.t;
+            // substeps in proportion to the span's share of dt (at least one)
+            let n = ((Self::SUBSTEPS as f64 * span / dt).ceil() as usize).max(1);
+            self.advance(self.target, span, n);
+            self.t = until;
         }
+        self.t = end;
     }
 }
 
@@ -162,5 +294,76 @@ mod tests {
         let mut n2 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
         assert_eq!(n1.observe(), n2.observe());
         assert_ne!(n1.observe(), [0.0; 3]);
+    }
+
+    #[test]
+    fn delay_gain_and_two_lags_act_as_stated() {
+        // a delay of half a period: the first command moves the robot for the second half only
+        let act = Actuator {
+            delay_s: 0.05,
+            lag_s: [0.0, 0.0],
+            gain: [0.5, 2.0],
+        };
+        let mut p = ModelPlant::with_actuator([0.0; 3], [0.0; 2], act, 1);
+        p.apply([0.2, 0.0], 0.1);
+        assert!(
+            (p.pose()[0] - 0.5 * 0.2 * 0.05).abs() < 1e-12,
+            "{:?}",
+            p.pose()
+        );
+        p.apply([0.0, 0.3], 0.1);
+        // the first command holds for 0.05 s more, then ω = 2 · 0.3 for 0.05 s
+        assert!(
+            (p.pose()[2] - 2.0 * 0.3 * 0.05).abs() < 1e-12,
+            "{:?}",
+            p.pose()
+        );
+        assert_eq!(p.velocity(), [0.0, 0.6]);
+        // the lag of v only: ω follows at once
+        let act = Actuator {
+            delay_s: 0.0,
+            lag_s: [0.2, 0.0],
+            gain: [1.0, 1.0],
+        };
+        let mut q = ModelPlant::with_actuator([0.0; 3], [0.0; 2], act, 1);
+        q.apply([0.2, 1.0], 0.1);
+        let v = q.velocity();
+        assert!(
+            (v[0] - 0.2 * (1.0 - (-0.5f64).exp())).abs() < 1e-12,
+            "{v:?}"
+        );
+        assert_eq!(v[1], 1.0);
+        // the default's one lag is the same plant as before (identical floating point)
+        let mut a = ModelPlant::new([0.0; 3], [0.0; 2], 0.05, 1);
+        let mut b = ModelPlant::with_actuator([0.0; 3], [0.0; 2], Actuator::lag(0.05), 1);
+        a.apply([0.2, 0.5], 0.1);
+        b.apply([0.2, 0.5], 0.1);
+        assert_eq!(a.pose(), b.pose());
+        assert!(Actuator::lag(0.1).check().is_ok());
+        for (bad, field) in [
+            (
+                Actuator {
+                    delay_s: -1.0,
+                    ..Actuator::lag(0.0)
+                },
+                "delay_s",
+            ),
+            (
+                Actuator {
+                    lag_s: [f64::NAN, 0.0],
+                    ..Actuator::lag(0.0)
+                },
+                "lag_s",
+            ),
+            (
+                Actuator {
+                    gain: [0.0, 1.0],
+                    ..Actuator::lag(0.0)
+                },
+                "gain",
+            ),
+        ] {
+            assert_eq!(bad.check().unwrap_err().0, field);
+        }
     }
 }

@@ -117,6 +117,7 @@ impl EpisodeArgs {
             seed: self.seed,
             noise_std: self.noise_std.clone().map(|n| n.0),
             actuator_lag: self.actuator_lag,
+            plant: None,
             critic_buffer: self.critic_buffer,
             critic_features: self.critic_features,
             critic_period: self.critic_period,

@@ -57,6 +57,9 @@ pub struct RawEpisode {
     pub noise_std: Option<Vec<f64>>,
     /// Actuator time constant [s] (default 0: none).
     pub actuator_lag: Option<f64>,
+    /// A calibrated actuator (delay, lags and gains of v and ω) in place of `actuator_lag`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<crate::plant::Actuator>,
     /// Critic replay buffer size M (default 10).
     pub critic_buffer: Option<usize>,
     /// Critic features (default `quadratic`).
@@ -115,6 +118,7 @@ impl RawEpisode {
             seed,
             noise_std,
             actuator_lag,
+            plant,
             critic_buffer,
             critic_features,
             critic_period,
@@ -186,6 +190,15 @@ impl RawEpisode {
                 "actuator_lag",
                 format!("must be a finite number in [0, 1e12], got {actuator_lag:e}"),
             ));
+        }
+        if let Some(a) = &self.plant {
+            if actuator_lag != 0.0 {
+                return Err(err(
+                    "actuator_lag",
+                    "a [plant] names the lags (plant.lag_s): give one or the other".into(),
+                ));
+            }
+            a.check().map_err(|(f, m)| err(&format!("plant.{f}"), m))?;
         }
         let critic_buffer = self.critic_buffer.unwrap_or(10);
         if !(2..=100_000).contains(&critic_buffer) {
@@ -286,6 +299,7 @@ impl RawEpisode {
             seed: self.seed.unwrap_or(0),
             noise_std: [noise[0], noise[1]],
             actuator_lag,
+            plant: self.plant,
             critic_buffer,
             critic_features: critic_file
                 .as_ref()
@@ -340,6 +354,9 @@ pub struct EpisodeConfig {
     pub noise_std: [f64; 2],
     /// Actuator time constant [s].
     pub actuator_lag: f64,
+    /// A calibrated actuator in place of `actuator_lag` ([`EpisodeConfig::actuator`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<crate::plant::Actuator>,
     /// Critic replay buffer size M.
     pub critic_buffer: usize,
     /// Critic features.
@@ -375,6 +392,13 @@ pub struct EpisodeConfig {
 }
 
 impl EpisodeConfig {
+    /// The actuator of the model plant: the calibrated one when given, else `actuator_lag` for
+    /// both velocities.
+    pub fn actuator(&self) -> crate::plant::Actuator {
+        self.plant
+            .unwrap_or_else(|| crate::plant::Actuator::lag(self.actuator_lag))
+    }
+
     /// The actor specification of these settings with `critic` (RQL/SQL; None: Q̂ = ρ).
     pub fn actor_spec(&self, critic: Option<Critic>) -> crate::actor::ActorSpec {
         crate::runner::actor_spec(

@@ -155,7 +155,7 @@ impl EpisodeResult {
 
 /// Runs an episode on the model plant described by `cfg`.
 pub fn run(cfg: &EpisodeConfig) -> Result<EpisodeResult, HarnessError> {
-    let mut plant = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
+    let mut plant = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
     run_on(cfg, &mut plant)
 }
 
@@ -192,7 +192,7 @@ pub fn run_streaming(
     cfg: &EpisodeConfig,
     sink: RecordSink<'_>,
 ) -> Result<EpisodeResult, HarnessError> {
-    let mut plant = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
+    let mut plant = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
     run_inner(cfg, &mut plant, Some(sink))
 }
 

@@ -67,7 +67,7 @@ impl Plant for Recorder {
 /// Runs `cfg` on the model plant and returns the recorded trajectory: measured (noisy) pose, the
 /// robot's actual (lagged) velocity before each step, and the applied command.
 pub fn simulate(cfg: &EpisodeConfig) -> Result<Trajectory, crate::error::HarnessError> {
-    let inner = ModelPlant::new(cfg.start, cfg.noise_std, cfg.actuator_lag, cfg.seed);
+    let inner = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
     let mut rec = Recorder {
         inner,
         t: 0.0,

@@ -53,6 +53,33 @@ pub struct ReplaySection {
     pub horizons_s: Vec<f64>,
 }
 
+/// A calibrated plant as written in an experiment (`[plant]`): the actuator and where it was
+/// identified.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSection {
+    /// Pure delay [s].
+    pub delay_s: f64,
+    /// Time constants of v and ω [s].
+    pub lag_s: [f64; 2],
+    /// Gains of v and ω.
+    pub gain: [f64; 2],
+    /// Where the numbers come from (the identification's command and group).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+}
+
+impl PlantSection {
+    /// The actuator it names.
+    pub fn actuator(&self) -> crate::plant::Actuator {
+        crate::plant::Actuator {
+            delay_s: self.delay_s,
+            lag_s: self.lag_s,
+            gain: self.gain,
+        }
+    }
+}
+
 /// An experiment as written in TOML.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -81,8 +108,13 @@ pub struct ExperimentConfig {
     pub seed: u64,
     /// Measurement noise [m, rad].
     pub noise_std: Vec<f64>,
-    /// Actuator time constant [s].
-    pub actuator_lag: f64,
+    /// Actuator time constant of the default model plant [s]; absent when `[plant]` is given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuator_lag: Option<f64>,
+    /// A calibrated plant in place of `actuator_lag`: delay, lags and gains of v and ω (the
+    /// fragment `mpcrl dataset identify` writes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantSection>,
     /// Running-cost weights.
     pub weights: Vec<f64>,
     /// Discount.
@@ -217,6 +249,25 @@ impl ExperimentConfig {
         }
         if self.runs == 0 {
             return err("runs", "must be at least 1");
+        }
+        match (&self.actuator_lag, &self.plant) {
+            (None, None) => {
+                return err(
+                    "actuator_lag",
+                    "missing: give actuator_lag (the default model plant) or a [plant] table",
+                )
+            }
+            (Some(_), Some(_)) => {
+                return err(
+                    "actuator_lag",
+                    "a [plant] table names the lags (plant.lag_s): give one or the other",
+                )
+            }
+            (None, Some(p)) => p
+                .actuator()
+                .check()
+                .map_err(|(f, m)| InputError::field(origin, format!("plant.{f}"), m))?,
+            (Some(_), None) => {}
         }
         // the plan's size, before anything is planned or compared: exactly what `plan` makes
         // (every controller × backend × horizon × start × run, plus, for the critic actors on
@@ -435,7 +486,8 @@ impl ExperimentConfig {
             profile: Some(self.profile),
             seed: Some(seed),
             noise_std: Some(self.noise_std.clone()),
-            actuator_lag: Some(self.actuator_lag),
+            actuator_lag: self.actuator_lag,
+            plant: self.plant.as_ref().map(PlantSection::actuator),
             critic_buffer: Some(self.critic_buffer),
             critic_features: Some(self.critic_features),
             critic_ridge: Some(self.critic_ridge),

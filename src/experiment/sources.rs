@@ -121,6 +121,7 @@ pub const SETTINGS: &[&str] = &[
     "seed",
     "noise_std",
     "actuator_lag",
+    "plant",
     "weights",
     "gamma",
     "profile",
