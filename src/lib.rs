@@ -29,6 +29,7 @@ pub mod error;
 pub mod experiment;
 pub mod figures;
 pub mod fit;
+pub mod identify;
 pub mod interrupt;
 pub mod io;
 pub mod model;

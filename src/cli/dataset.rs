@@ -1,5 +1,6 @@
 //! `mpcrl dataset`: inspect a recording, record a simulated one, convert a bag, or measure the
-//! model's prediction error against the logs (`predict`, in [`super::predict`]).
+//! model's prediction error against the logs (`predict`, in [`super::predict`]), or identify the
+//! actuator (`identify`, in [`super::identify`]).
 
 use std::path::PathBuf;
 
@@ -24,6 +25,10 @@ pub enum DatasetCommand {
     /// The model's open-loop prediction error against the logged poses, per horizon, robot
     /// and recording (predict.json, predict.csv, predict.md, predict.svg).
     Predict(super::predict::PredictArgs),
+    /// Fit the delay, the lags and gains of v and omega and the pose noise to the recordings
+    /// with commands, with bootstrap intervals per robot and controller, and write an
+    /// experiment-file fragment per robot (identify.json, .csv, .md, .svg, plant-<robot>.toml).
+    Identify(super::identify::IdentifyArgs),
 }
 
 #[derive(Args)]
@@ -75,6 +80,7 @@ pub fn exec(cmd: &DatasetCommand) -> Result<()> {
         DatasetCommand::Simulate(a) => simulate(a),
         DatasetCommand::Convert(a) => convert(a),
         DatasetCommand::Predict(a) => super::predict::exec(a),
+        DatasetCommand::Identify(a) => super::identify::exec(a),
     }
 }
 

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod critic;
 pub mod dataset;
 pub mod episode;
+pub mod identify;
 pub mod predict;
 pub mod replay;
 pub mod report;
@@ -40,7 +41,7 @@ pub enum Command {
     Solve(solve::SolveArgs),
     /// Run one closed-loop episode on the model plant.
     Episode(Box<episode::EpisodeArgs>),
-    /// Logged trajectories: inspect, simulate, convert, predict.
+    /// Logged trajectories: inspect, simulate, convert, predict, identify.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
     /// Solve the actor problem at every logged state with one or more backends.

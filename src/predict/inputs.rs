@@ -30,6 +30,8 @@ pub struct Input {
     pub member: Option<String>,
     /// The robot (an index's `robot` column, else [`UNKNOWN_ROBOT`]).
     pub robot: String,
+    /// The controller that drove it, where the index's `notes` say (`controller=…`).
+    pub controller: Option<String>,
 }
 
 /// The recordings of `paths`, and the files left out as not recordings.
@@ -51,6 +53,7 @@ pub fn expand(paths: &[PathBuf], member: Option<&str>) -> Result<Inputs, InputEr
                 path: p.clone(),
                 member: None,
                 robot: EMBEDDED_ROBOT.to_string(),
+                controller: None,
             });
             continue;
         }
@@ -61,11 +64,12 @@ pub fn expand(paths: &[PathBuf], member: Option<&str>) -> Result<Inputs, InputEr
         if meta.is_dir() && !p.join("metadata.yaml").exists() {
             let before = out.recordings.len();
             if let Some((index, root)) = index_of_folder(p) {
-                for (csv, robot) in read_index(&index)? {
+                for r in index_rows(&index)? {
                     out.recordings.push(Input {
-                        path: root.join(csv),
+                        path: root.join(&r.csv),
                         member: None,
-                        robot,
+                        controller: r.controller(),
+                        robot: r.robot,
                     });
                 }
             } else {
@@ -109,6 +113,18 @@ struct IndexRow {
     robot: String,
     source: String,
     raw: Vec<String>,
+    notes: String,
+}
+
+impl IndexRow {
+    /// The controller the notes name (`controller=pid, trajectory=…`).
+    fn controller(&self) -> Option<String> {
+        self.notes
+            .split(',')
+            .find_map(|p| p.trim().strip_prefix("controller="))
+            .map(|c| c.trim().to_string())
+            .filter(|c| !c.is_empty())
+    }
 }
 
 fn index_rows(path: &Path) -> Result<Vec<IndexRow>, InputError> {
@@ -132,7 +148,7 @@ fn index_rows(path: &Path) -> Result<Vec<IndexRow>, InputError> {
     let (Some(ci), Some(ri)) = (col("csv"), col("robot")) else {
         return Err(bad("an index needs the columns `csv` and `robot`".into()));
     };
-    let (si, wi) = (col("source"), col("raw"));
+    let (si, wi, ni) = (col("source"), col("raw"), col("notes"));
     let mut rows = Vec::new();
     for rec in rdr.records() {
         let r = rec.map_err(|e| bad(e.to_string()))?;
@@ -142,6 +158,7 @@ fn index_rows(path: &Path) -> Result<Vec<IndexRow>, InputError> {
             robot: get(Some(ri)),
             source: get(si),
             raw: serde_json::from_str(&get(wi)).unwrap_or_default(),
+            notes: get(ni),
         });
     }
     Ok(rows)
@@ -202,7 +219,7 @@ fn push_recording(
     robots: &mut Robots,
     out: &mut Vec<Input>,
 ) -> Result<(), InputError> {
-    let robot = robots.of(path);
+    let (robot, controller) = robots.of(path);
     let members = match member {
         Some(m) => vec![Some(m.to_string())],
         None => {
@@ -219,6 +236,7 @@ fn push_recording(
             path: path.to_path_buf(),
             member: m,
             robot: robot.clone(),
+            controller: controller.clone(),
         });
     }
     Ok(())
@@ -229,14 +247,15 @@ fn push_recording(
 struct Robots {
     /// Index roots read (canonical), so each is read once.
     roots: Vec<PathBuf>,
-    by_path: HashMap<PathBuf, String>,
+    by_path: HashMap<PathBuf, (String, Option<String>)>,
 }
 
 impl Robots {
-    /// The robot of the recording at `path`, from the index of the tree it lies in.
-    fn of(&mut self, path: &Path) -> String {
+    /// The robot and controller of the recording at `path`, from the index of the tree it
+    /// lies in.
+    fn of(&mut self, path: &Path) -> (String, Option<String>) {
         let Ok(canon) = std::fs::canonicalize(path) else {
-            return UNKNOWN_ROBOT.to_string();
+            return (UNKNOWN_ROBOT.to_string(), None);
         };
         for a in canon.ancestors().skip(1) {
             let index = a.join("csv").join("index.csv");
@@ -248,7 +267,7 @@ impl Robots {
         self.by_path
             .get(&canon)
             .cloned()
-            .unwrap_or_else(|| UNKNOWN_ROBOT.to_string())
+            .unwrap_or_else(|| (UNKNOWN_ROBOT.to_string(), None))
     }
 
     /// Reads the index of the tree at `root` (an unreadable index teaches nothing).
@@ -269,7 +288,7 @@ impl Robots {
             }
             for f in files {
                 if let Ok(c) = std::fs::canonicalize(&f) {
-                    self.by_path.insert(c, r.robot.clone());
+                    self.by_path.insert(c, (r.robot.clone(), r.controller()));
                 }
             }
         }

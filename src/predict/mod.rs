@@ -30,6 +30,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+pub(crate) use eval::csv_cell;
 pub use inputs::{expand, Input, Inputs, EMBEDDED_ROBOT, UNKNOWN_ROBOT};
 pub use output::{summary, to_csv, write};
 pub use windows::{Skip, Skipped};

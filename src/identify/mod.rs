@@ -1,0 +1,377 @@
+//! `mpcrl dataset identify`: how the commands reach the motion, fitted to logged recordings.
+//!
+//! The model ([`MODEL`]): a pure delay `d`, then for v and ω each a gain `g` and a first-order
+//! lag `τ` — exactly the calibrated model plant's [`crate::plant::Actuator`] — plus white pose
+//! noise. It is fitted by least squares to the mean rates the logged poses show over each
+//! sample interval ([`observe`]), on a grid of delays and lags with the gains in closed form
+//! ([`fit`]): the delay and v's lag are those of least v residual, ω's lag the best at that delay
+//! (the delay ω alone prefers is reported beside, as a check). The pose noise comes from the
+//! anti-correlation of consecutive residuals ([`fit::residual_pairs`]).
+//!
+//! Groups: every recording with commands of one robot, of one robot and controller (the
+//! dataset index's notes), and each recording alone (point estimates). A group's intervals are
+//! a percentile bootstrap over its recordings (over blocks of time when it has one). A
+//! parameter is marked not identified, with the reason, when the commands do not excite it
+//! (no step of at least [`STEP_MIN`]), when the fit or its interval reaches the grid's edge, or
+//! when the residuals do not show noise.
+
+mod assemble;
+mod figure;
+pub(crate) mod fit;
+mod group;
+pub(crate) mod observe;
+mod output;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub use observe::{Left, CHORD_MIN_M, MIN_INTERVALS, START_RULE};
+pub use output::{fragment, summary, to_csv, write};
+
+use crate::dataset::{clean, derive_heading, load, Format, LoadOptions, QualityLimits};
+use crate::predict::{Input, Inputs};
+use crate::problem::InputError;
+
+/// The model fitted, in words.
+pub const MODEL: &str = "v_real(t) = g_v·y_v(t), omega_real(t) = g_omega·y_omega(t), with \
+    y' = (u(t − d) − y)/tau per velocity: each logged command held from its sample to the next \
+    (zero-order hold), delayed by d (one delay for both), lagged by tau and scaled by g; the \
+    logged pose is the realised motion plus white noise";
+
+/// The smallest command step that excites a lag or the delay: v [m/s], ω [rad/s].
+pub const STEP_MIN: [f64; 2] = [0.02, 0.1];
+
+/// The default model plant's lag (`experiments/paper.toml`, `actuator_lag`) [s], with no delay
+/// and unit gains: the residuals under it are reported beside the fit's.
+pub const DEFAULT_PLANT_LAG_S: f64 = 0.05;
+
+/// The settings of an identification.
+#[derive(Clone, Debug)]
+pub struct IdentifyOptions {
+    /// Force a format instead of detecting it.
+    pub format: Option<Format>,
+    /// Remove isolated outlier samples first.
+    pub drop_outliers: bool,
+    /// A time step longer than this is a gap [s].
+    pub gap_s: f64,
+    /// The largest delay of the grid [s].
+    pub max_delay_s: f64,
+    /// The largest lag of the grid [s].
+    pub max_lag_s: f64,
+    /// The grid's step [s].
+    pub step_s: f64,
+    /// Bootstrap resamples.
+    pub resamples: usize,
+    /// The length of a block of time, the cluster of a group of one recording [s].
+    pub block_s: f64,
+    /// Seed of the bootstrap.
+    pub seed: u64,
+    /// Fit the pose-derived rates even where a twist is logged.
+    pub poses_only: bool,
+    /// The shortest window the poses are read over [s].
+    pub span_s: f64,
+}
+
+impl Default for IdentifyOptions {
+    fn default() -> Self {
+        IdentifyOptions {
+            format: None,
+            drop_outliers: false,
+            gap_s: QualityLimits::default().gap_s,
+            max_delay_s: 0.5,
+            max_lag_s: 0.5,
+            step_s: 0.01,
+            resamples: 1000,
+            block_s: 2.0,
+            seed: 0,
+            poses_only: false,
+            span_s: 0.2,
+        }
+    }
+}
+
+impl IdentifyOptions {
+    /// Checks the numbers; the error names the flag.
+    pub fn check(&self) -> Result<(), String> {
+        for (flag, v, lo, hi) in [
+            ("--gap", self.gap_s, 0.0, 1e6),
+            (
+                "--max-delay",
+                self.max_delay_s,
+                0.0,
+                crate::plant::Actuator::MAX_DELAY_S,
+            ),
+            ("--max-lag", self.max_lag_s, 0.0, 10.0),
+            ("--step", self.step_s, 1e-4, 1.0),
+            ("--block", self.block_s, 0.1, 1e6),
+            ("--span", self.span_s, 0.0, 10.0),
+        ] {
+            if !(v.is_finite() && v > lo && v <= hi) {
+                return Err(format!(
+                    "invalid value for {flag}: must be a finite number in ({lo}, {hi}], got {v}"
+                ));
+            }
+        }
+        let cells = (self.max_delay_s / self.step_s + 1.0) * (self.max_lag_s / self.step_s + 1.0);
+        if cells > 100_000.0 {
+            return Err(format!(
+                "invalid value for --step: the grid would have {cells:.0} cells, at most 100000"
+            ));
+        }
+        if self.resamples > 100_000 {
+            return Err(format!(
+                "invalid value for --resamples: at most 100000, got {}",
+                self.resamples
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// An estimate with its bootstrap interval (NaN: none) and whether the data identify it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// The estimate.
+    #[serde(with = "crate::nonfinite")]
+    pub value: f64,
+    /// Lower end of the 95 % interval.
+    #[serde(with = "crate::nonfinite")]
+    pub lo: f64,
+    /// Upper end.
+    #[serde(with = "crate::nonfinite")]
+    pub hi: f64,
+    /// Whether the data identify it.
+    pub identified: bool,
+    /// Why not, or a remark.
+    pub note: String,
+}
+
+impl Estimate {
+    /// Marks it not identified, for `why` (the first reason is kept).
+    pub(crate) fn not(&mut self, why: String) {
+        if self.identified {
+            self.identified = false;
+            self.note = format!("not identified: {why}");
+        }
+    }
+}
+
+/// What a row groups.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GroupKind {
+    /// Every recording of one robot.
+    Robot,
+    /// Every recording of one robot under one controller.
+    Controller,
+    /// One recording.
+    Recording,
+}
+
+/// One group's fit (a row of identify.csv).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// What it groups.
+    pub group_kind: GroupKind,
+    /// The robot, `robot / controller`, or the recording's source.
+    pub group: String,
+    /// Robot.
+    pub robot: String,
+    /// Controller, where known.
+    pub controller: Option<String>,
+    /// Recordings.
+    pub recordings: usize,
+    /// Clusters of the bootstrap (recordings, or blocks of time), 0 for a point estimate.
+    pub clusters: usize,
+    /// Observations of v and of ω.
+    pub observations: [usize; 2],
+    /// Where ω came from: `logged` yaw, `derived` (chords), or both.
+    pub heading: String,
+    /// What the fit observes: `twist`, `poses`, or both (`poses+twist`).
+    pub observed: String,
+    /// Pure delay [s].
+    pub delay_s: Estimate,
+    /// Lag of v [s].
+    pub lag_v_s: Estimate,
+    /// Lag of ω [s].
+    pub lag_omega_s: Estimate,
+    /// Gain of v.
+    pub gain_v: Estimate,
+    /// Gain of ω.
+    pub gain_omega: Estimate,
+    /// Pose noise, position (per axis) [m].
+    pub noise_position_m: Estimate,
+    /// Pose noise, heading [rad].
+    pub noise_heading_rad: Estimate,
+    /// The delay the ω observations alone prefer [s] (a check on the shared delay).
+    #[serde(with = "crate::nonfinite")]
+    pub delay_omega_alone_s: f64,
+    /// Residual RMS of v [m/s] and ω [rad/s] at the fit.
+    pub rms: [f64; 2],
+    /// The same under the default model plant (no delay, lag [`DEFAULT_PLANT_LAG_S`], unit
+    /// gains).
+    pub rms_default: [f64; 2],
+}
+
+/// One recording as read.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RecordingInfo {
+    /// The path as given.
+    pub path: String,
+    /// Its source (path, and bag member).
+    pub source: String,
+    /// Robot.
+    pub robot: String,
+    /// Controller, where known.
+    pub controller: Option<String>,
+    /// Samples.
+    pub samples: usize,
+    /// `logged` or `derived`.
+    pub heading: String,
+    /// What the fit observes: `twist` (the logged one) or `poses` (rates derived from them).
+    pub observed: String,
+    /// Segments fitted.
+    pub segments: usize,
+    /// Of those, segments taken to start at rest, and moving ([`START_RULE`]).
+    pub starts: [usize; 2],
+    /// Sample intervals left out, by reason.
+    pub left: Left,
+}
+
+/// The result (identify.json).
+#[derive(Clone, Debug, Serialize)]
+pub struct Identification {
+    /// The model fitted.
+    pub model: &'static str,
+    /// How v and ω are derived from the poses.
+    pub observations: &'static str,
+    /// How a segment's start is decided.
+    pub start_rule: &'static str,
+    /// The grid: largest delay, largest lag, step [s].
+    pub grid_s: [f64; 3],
+    /// The smallest exciting step of v and ω.
+    pub step_min: [f64; 2],
+    /// A time step longer than this is a gap [s].
+    pub gap_s: f64,
+    /// Bootstrap resamples, seed, and the block of a group of one [s].
+    pub resamples: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Block [s].
+    pub block_s: f64,
+    /// The shortest window the poses are read over [s].
+    pub span_s: f64,
+    /// The recordings fitted.
+    pub recordings: Vec<RecordingInfo>,
+    /// Recordings not used, with the reason (no commands).
+    pub not_used: Vec<(String, String)>,
+    /// Robot groups, robot × controller groups, then each recording.
+    pub rows: Vec<Row>,
+    /// The start-step figure's data per robot group: time bins [s], observed mean v, the fit's,
+    /// the default plant's.
+    #[serde(skip)]
+    pub(crate) steps: Vec<figure::StepCurve>,
+}
+
+/// How the observations are made, in words.
+pub const OBSERVATIONS: &str = "where a twist is logged (and --poses is not given), the \
+    logged v and omega at each sample, as the rates just before that sample's command acts; \
+    else, from the poses over consecutive windows (each from a sample to the first sample at \
+    least span_s later): v, the displacement projected on the mean heading of the window's \
+    ends, over its length; omega, the logged yaw's change over each window where yaw is \
+    logged, else the change in direction between the chords of consecutive windows (each at \
+    least 5 mm) over the time between their middles. The pose noise always comes from \
+    the pose-derived rates";
+
+/// A recording ready for the fit, with its grid sums.
+pub(crate) struct Loaded {
+    pub info: RecordingInfo,
+    pub prepared: observe::Prepared,
+    pub sums: Vec<[fit::Sums; 2]>,
+    pub heading_logged: bool,
+}
+
+/// Runs the identification over `inputs`; `before_each` is called before each recording is
+/// read.
+pub fn run(
+    inputs: &Inputs,
+    opts: &IdentifyOptions,
+    mut before_each: impl FnMut(&Input),
+) -> Result<Identification, InputError> {
+    opts.check().map_err(|msg| InputError::File {
+        path: "command line".into(),
+        msg,
+    })?;
+    let grid = fit::Grid::new(opts.max_delay_s, opts.max_lag_s, opts.step_s);
+    // a recording alone in its robot (or controller) group is clustered by blocks of time
+    let count = |f: &dyn Fn(&Input) -> bool| inputs.recordings.iter().filter(|i| f(i)).count();
+    let mut prepared = Vec::new();
+    let mut not_used = Vec::new();
+    for input in &inputs.recordings {
+        before_each(input);
+        let load_opts = LoadOptions {
+            format: opts.format,
+            member: input.member.clone(),
+        };
+        let (_, raw) = load(&input.path, &load_opts)?;
+        let tr = if opts.drop_outliers {
+            let limits = QualityLimits {
+                gap_s: opts.gap_s,
+                ..QualityLimits::default()
+            };
+            let (mut segs, _) = clean(&raw, &limits, true, false);
+            let mut tr = segs.swap_remove(0);
+            if tr.heading_derived {
+                tr.yaw = derive_heading(&tr.x, &tr.y);
+            }
+            tr
+        } else {
+            raw
+        };
+        let Some(cmd) = tr.cmd.clone() else {
+            not_used.push((tr.source.clone(), "no commands".to_string()));
+            continue;
+        };
+        let alone = count(&|i: &Input| i.robot == input.robot) < 2
+            || (input.controller.is_some()
+                && count(&|i: &Input| i.robot == input.robot && i.controller == input.controller)
+                    < 2);
+        let twist = tr.twist.is_some() && !opts.poses_only;
+        let p = observe::prepare(
+            &tr,
+            &cmd,
+            opts.gap_s,
+            alone.then_some(opts.block_s),
+            opts.span_s,
+            twist,
+        );
+        let info = RecordingInfo {
+            path: input.path.display().to_string(),
+            source: tr.source.clone(),
+            robot: input.robot.clone(),
+            controller: input.controller.clone(),
+            samples: tr.len(),
+            heading: if tr.heading_derived {
+                "derived"
+            } else {
+                "logged"
+            }
+            .into(),
+            observed: if twist { "twist" } else { "poses" }.into(),
+            segments: p.segments.len(),
+            starts: p.starts,
+            left: p.left,
+        };
+        prepared.push((info, p, !tr.heading_derived));
+    }
+    let loaded: Vec<Loaded> = prepared
+        .into_par_iter()
+        .map(|(info, p, heading_logged)| Loaded {
+            sums: fit::grid_sums(&p.segments, p.units, &grid),
+            info,
+            prepared: p,
+            heading_logged,
+        })
+        .collect();
+    Ok(assemble::assemble(loaded, not_used, &grid, opts))
+}
