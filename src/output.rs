@@ -102,11 +102,38 @@ pub struct WrittenReport {
     pub figures: Vec<PathBuf>,
 }
 
+/// The baseline a run's claims are set beside.
+pub struct Baseline {
+    /// Its experiment's name.
+    pub name: String,
+    /// Where its report is.
+    pub report: String,
+    /// The settings in which the experiments differ.
+    pub differs: Vec<String>,
+    /// Its claims.
+    pub claims: Option<crate::claims::Claims>,
+}
+
 /// Builds the report of a finished run (`jobs` parallel probes and replays) and writes
 /// `out/report.json`, `out/summary.md`, the tidy tables `out/{episodes,steps,groups}.csv`, the
-/// figures under `out/figures` and the page `out/report.html` that shows them all.
-pub fn write_report(data: &RunData, out: &Path, jobs: usize) -> io::Result<WrittenReport> {
-    let report = report::build(data, jobs);
+/// figures under `out/figures` and the page `out/report.html` that shows them all. With a
+/// `baseline`, the report sets its claims' verdicts beside the baseline report's.
+pub fn write_report(
+    data: &RunData,
+    out: &Path,
+    jobs: usize,
+    baseline: Option<&Baseline>,
+) -> io::Result<WrittenReport> {
+    let mut report = report::build(data, jobs);
+    report.baseline = baseline.map(|b| {
+        crate::claims::compare::compare(
+            &b.name,
+            &b.report,
+            b.differs.clone(),
+            b.claims.as_ref(),
+            report.claims.as_ref(),
+        )
+    });
     write_atomic(&out.join("report.json"), pretty(&report)?.as_bytes()).map_err(|e| at(out, e))?;
     let summary = report::summarize(&report);
     write_atomic(&out.join("summary.md"), summary.as_bytes()).map_err(|e| at(out, e))?;

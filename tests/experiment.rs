@@ -1453,3 +1453,120 @@ fn learning_chains_carry_the_critic_from_episode_to_episode() {
         "{err}"
     );
 }
+
+const TINY_BASE: &str = r#"
+name = "base"
+controllers = ["mpc", "rql"]
+backends = ["sqp"]
+horizons_s = [0.2, 1.2]
+pred_step = 0.1
+dt = 0.1
+duration = 2.0
+goal = [0.0, 0.0, 0.0]
+starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]
+runs = 2
+seed = 0
+noise_std = [0.005, 0.01]
+actuator_lag = 0.05
+weights = [1.0, 10.0, 1.0, 0.0, 0.0]
+gamma = 1.0
+profile = "paper"
+critic_buffer = 10
+critic_features = "quadratic"
+critic_ridge = 100.0
+pretrained_backends = []
+probe_every = 1000
+"#;
+
+/// An experiment on a calibrated plant with a baseline: the baseline runs into `out/baseline`,
+/// the report sets the verdicts side by side (schema-valid) and names what differs; a report
+/// folder serves as a baseline too; a baseline that names one of its own is refused.
+#[test]
+fn a_baseline_sets_the_verdicts_side_by_side() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = dir.path().join("base.toml");
+    std::fs::write(&base, TINY_BASE).unwrap();
+    let cal_text = TINY_BASE
+        .replace(
+            "name = \"base\"",
+            "name = \"cal\"\nbaseline = \"base.toml\"",
+        )
+        .replace("actuator_lag = 0.05\n", "")
+        + "[plant]\ndelay_s = 0.1\nlag_s = [0.08, 0.03]\ngain = [0.97, 0.88]\n";
+    let cal = dir.path().join("cal.toml");
+    std::fs::write(&cal, &cal_text).unwrap();
+    let out = dir.path().join("out");
+    let run = |cfg: &Path, out: &Path| {
+        mpcrl(&[
+            "run",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ])
+    };
+    let o = run(&cal, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("baseline/report.json").is_file());
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    validate(&report);
+    let b = &report["baseline"];
+    assert_eq!(b["baseline"], "base");
+    assert_eq!(b["differs"], serde_json::json!(["actuator_lag", "plant"]));
+    let rows = b["rows"].as_array().unwrap();
+    assert!(
+        b["compared"].as_u64().unwrap() > 0 && !rows.is_empty(),
+        "{b}"
+    );
+    let changed = rows.iter().filter(|r| r["changed"] == true).count() as u64;
+    assert_eq!(b["changed"].as_u64().unwrap(), changed);
+    // the baseline side is the baseline report's own claims
+    let base_report: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("baseline/report.json")).unwrap())
+            .unwrap();
+    let first = &base_report["claims"]["rows"][0];
+    let pair = rows
+        .iter()
+        .find(|r| {
+            r["hypothesis"] == first["hypothesis"]
+                && r["cell"] == first["cell"]
+                && r["horizons_s"] == first["horizons_s"]
+        })
+        .unwrap();
+    assert_eq!(pair["baseline"]["interval"], first["interval"]);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("### The claims' verdicts against the baseline"),
+        "{md}"
+    );
+    // a report folder as the baseline: read, not run
+    let cal2 = dir.path().join("cal2.toml");
+    std::fs::write(
+        &cal2,
+        cal_text.replace("baseline = \"base.toml\"", "baseline = \"out/baseline\""),
+    )
+    .unwrap();
+    let out2 = dir.path().join("out2");
+    let o = run(&cal2, &out2);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!out2.join("baseline").exists());
+    let r2: Value =
+        serde_json::from_str(&std::fs::read_to_string(out2.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r2["baseline"]["rows"], report["baseline"]["rows"]);
+    // a baseline naming a baseline of its own
+    let nested = dir.path().join("nested.toml");
+    std::fs::write(
+        &nested,
+        TINY_BASE.replace(
+            "name = \"base\"",
+            "name = \"nested\"\nbaseline = \"cal.toml\"",
+        ),
+    )
+    .unwrap();
+    let o = run(&nested, &dir.path().join("out3"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("names a baseline of its own"), "{err}");
+}

@@ -378,3 +378,127 @@ fn the_real_waffle_runs_and_the_kept_reference() {
         );
     }
 }
+
+/// experiments/calibrated.toml holds the kept fragment's plant and noise (the README's figures
+/// and the calibrated run come from the same identification), and names the paper protocol as
+/// its baseline.
+#[test]
+fn the_calibrated_experiment_holds_the_identified_plant() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let read = |p: &str| -> toml::Table {
+        toml::from_str(&std::fs::read_to_string(root.join(p)).unwrap()).unwrap()
+    };
+    let frag = read("reports/reference/identify/plant-turtlebot3-waffle-real.toml");
+    let exp = read("experiments/calibrated.toml");
+    assert_eq!(exp["noise_std"], frag["noise_std"]);
+    let (a, b) = (
+        exp["plant"].as_table().unwrap(),
+        frag["plant"].as_table().unwrap(),
+    );
+    for k in ["delay_s", "lag_s", "gain"] {
+        assert_eq!(a[k], b[k], "plant.{k}");
+    }
+    assert_eq!(exp["baseline"].as_str(), Some("paper.toml"));
+    assert!(!exp.contains_key("actuator_lag"));
+    // it parses and checks as an experiment; every other setting is the paper protocol's
+    let cfg = mpcrl::experiment::ExperimentConfig::load(&root.join("experiments/calibrated.toml"))
+        .unwrap();
+    let paper =
+        mpcrl::experiment::ExperimentConfig::load(&root.join("experiments/paper.toml")).unwrap();
+    let (mut x, mut y) = (
+        serde_json::to_value(&cfg).unwrap(),
+        serde_json::to_value(&paper).unwrap(),
+    );
+    for v in [&mut x, &mut y] {
+        let m = v.as_object_mut().unwrap();
+        for k in [
+            "name",
+            "sources",
+            "noise_std",
+            "actuator_lag",
+            "plant",
+            "baseline",
+        ] {
+            m.remove(k);
+        }
+    }
+    assert_eq!(x, y);
+}
+
+#[test]
+fn an_experiment_takes_either_actuator_lag_or_a_plant() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("experiments/calibrated.toml")).unwrap();
+    let both = text.replace("[plant]", "actuator_lag = 0.05\n\n[plant]");
+    let e = mpcrl::experiment::ExperimentConfig::parse("both.toml", &both).unwrap_err();
+    assert!(e.to_string().contains("actuator_lag"), "{e}");
+    let start = text.find("[plant]").unwrap();
+    let end = start + text[start..].find("\n\n").unwrap();
+    let neither = format!("{}{}", &text[..start], &text[end..]);
+    let e = mpcrl::experiment::ExperimentConfig::parse("neither.toml", &neither).unwrap_err();
+    assert!(e.to_string().contains("actuator_lag"), "{e}");
+    let bad = text.replace("delay_s = 0.1", "delay_s = -0.1");
+    let e = mpcrl::experiment::ExperimentConfig::parse("bad.toml", &bad).unwrap_err();
+    assert!(e.to_string().contains("plant.delay_s"), "{e}");
+}
+
+/// The kept calibrated run (reports/reference/calibrated) compares with the paper protocol on
+/// the default plant; its baseline side is, test for test, the main job's kept claims
+/// (reports/reference/report.json), so its baseline folder need not be kept.
+#[test]
+fn the_kept_calibrated_run_compares_with_the_kept_main_job() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let read = |p: &str| -> Value {
+        serde_json::from_str(&std::fs::read_to_string(root.join(p)).unwrap()).unwrap()
+    };
+    let cal = read("reports/reference/calibrated/report.json");
+    let main = read("reports/reference/report.json");
+    let b = &cal["baseline"];
+    assert_eq!(b["baseline"], "paper");
+    assert_eq!(
+        b["differs"],
+        serde_json::json!(["actuator_lag", "noise_std", "plant"])
+    );
+    let rows = b["rows"].as_array().unwrap();
+    let main_rows = main["claims"]["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), main_rows.len());
+    for m in main_rows {
+        let r = rows
+            .iter()
+            .find(|r| {
+                r["hypothesis"] == m["hypothesis"]
+                    && r["cell"] == m["cell"]
+                    && r["horizons_s"] == m["horizons_s"]
+            })
+            .unwrap_or_else(|| panic!("{} {} missing", m["hypothesis"], m["cell"]));
+        assert_eq!(r["baseline"]["interval"], m["interval"], "{}", m["cell"]);
+        assert_eq!(r["baseline"]["corrected"], m["corrected"]);
+        // and the calibrated side is the calibrated run's own claims
+        let own = cal["claims"]["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| {
+                c["hypothesis"] == m["hypothesis"]
+                    && c["cell"] == m["cell"]
+                    && c["horizons_s"] == m["horizons_s"]
+            })
+            .unwrap();
+        assert_eq!(r["this"]["corrected"], own["corrected"]);
+        assert_eq!(
+            r["changed"],
+            serde_json::json!(own["corrected"] != m["corrected"])
+        );
+    }
+    assert_eq!(
+        cal["settings"]["experiment"]["plant"]["delay_s"],
+        read_toml_delay(root)
+    );
+}
+
+fn read_toml_delay(root: &Path) -> Value {
+    let t: toml::Table =
+        toml::from_str(&std::fs::read_to_string(root.join("experiments/calibrated.toml")).unwrap())
+            .unwrap();
+    serde_json::json!(t["plant"]["delay_s"].as_float().unwrap())
+}

@@ -13,6 +13,7 @@
 //! is tested on; Holm's step-down at the family's α keeps a raw verdict only where its null (the
 //! statistic is 0) is rejected, and makes it undecided otherwise.
 
+pub mod compare;
 mod hypothesis;
 mod markdown;
 #[cfg(test)]

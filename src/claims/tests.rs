@@ -195,3 +195,74 @@ fn a_family_too_large_for_the_resamples_is_flagged_and_rejects_nothing() {
     assert_eq!(fam.corrected, [3, 0, 0]);
     assert!(!markdown(&c, None, &|l| l.to_string()).contains("cannot pass"));
 }
+
+#[test]
+fn a_comparison_pairs_the_same_test_and_counts_changed_verdicts() {
+    // RQL 10 below MPC in every episode (holds), then 10 above (fails): the verdict changes
+    let cell_with = |rql: f64| {
+        let mut cell = Cell {
+            label: "c".into(),
+            horizon_s: 0.2,
+            horizon_steps: 2,
+            ..Cell::default()
+        };
+        for start in 0..6 {
+            for seed in 0..3u64 {
+                let key = (start, seed);
+                let noise = (start as f64 * 0.37 + seed as f64 * 0.11).sin();
+                for (c, cost) in [
+                    (Controller::Mpc, 100.0 + noise),
+                    (Controller::Rql, 100.0 + rql + noise),
+                    (Controller::Sql, 100.0 + noise),
+                ] {
+                    cell.episodes
+                        .entry(c)
+                        .or_default()
+                        .insert(key, m(cost, Some(5.0)));
+                }
+            }
+        }
+        cell
+    };
+    let o = ClaimOptions::default();
+    let a = evaluate(&[cell_with(-10.0)], &[], 1.2, &o, "test");
+    let b = evaluate(&[cell_with(10.0)], &[], 1.2, &o, "test");
+    let c = compare::compare(
+        "base",
+        "base/report.json",
+        vec!["plant".into()],
+        Some(&a),
+        Some(&b),
+    );
+    assert_eq!(c.compared, a.rows.len());
+    let rql = c
+        .rows
+        .iter()
+        .find(|r| r.hypothesis == Hypothesis::RqlBelowMpc)
+        .unwrap();
+    assert_eq!(rql.baseline.as_ref().unwrap().corrected, Verdict::Holds);
+    assert_eq!(rql.this.as_ref().unwrap().corrected, Verdict::Fails);
+    assert!(rql.changed);
+    // SQL equals MPC in both: no change
+    let sql = c
+        .rows
+        .iter()
+        .find(|r| r.hypothesis == Hypothesis::SqlBelowMpc)
+        .unwrap();
+    assert!(!sql.changed);
+    assert_eq!(
+        c.changed,
+        c.rows.iter().filter(|r| r.changed).count(),
+        "the count is the rows'"
+    );
+    let md = compare::markdown(&c, &|l| l.to_string());
+    assert!(md.contains("which differs in: plant"), "{md}");
+    assert!(
+        md.contains("| `rql-below-mpc` | 1 | 1 / 0 / 0 | 0 / 1 / 0 | 1 |"),
+        "{md}"
+    );
+    // a run without claims pairs nothing of its own
+    let none = compare::compare("base", "x", vec![], Some(&a), None);
+    assert_eq!((none.compared, none.changed), (0, 0));
+    assert!(none.rows.iter().all(|r| r.this.is_none()));
+}

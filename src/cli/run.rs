@@ -117,7 +117,11 @@ pub fn run(
     }
     // a stop asked for during the probes' last step or the replays ends here, before the report
     mpcrl::error::HarnessError::check_interrupt()?;
-    let w = mpcrl::output::write_report(&data, &out, jobs)?;
+    let baseline = match &cfg.baseline {
+        Some(spec) => Some(baseline(spec, config, &out, jobs, &cfg)?),
+        None => None,
+    };
+    let w = mpcrl::output::write_report(&data, &out, jobs, baseline.as_ref())?;
     let c = &w.report.episodes;
     eprintln!(
         "{} episodes ({} computed, {} reused), {} groups, {} figures -> {} in {:.1} s",
@@ -140,6 +144,70 @@ pub fn run(
         print!("{}", w.summary);
     }
     Ok(())
+}
+
+/// The baseline `spec` names (relative to the experiment file's folder): an experiment file,
+/// run into `out/baseline` (it must not name a baseline itself), or a report folder.
+fn baseline(
+    spec: &str,
+    config: Option<&Path>,
+    out: &Path,
+    jobs: usize,
+    cfg: &mpcrl::experiment::ExperimentConfig,
+) -> Result<mpcrl::output::Baseline> {
+    let dir = config
+        .and_then(Path::parent)
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let path = dir.join(spec);
+    let report_dir = if spec.ends_with(".toml") {
+        let (b, _, _) = experiment_config(Some(&path), "", "")?;
+        if b.baseline.is_some() {
+            anyhow::bail!(
+                "{}: baseline: the baseline's experiment {} names a baseline of its own",
+                config.map_or("experiment".into(), |p| p.display().to_string()),
+                path.display()
+            );
+        }
+        let b_out = out.join("baseline");
+        eprintln!("baseline: {} -> {}", path.display(), b_out.display());
+        run(
+            Some(&path),
+            Some(b_out.clone()),
+            Some(jobs),
+            true,
+            None,
+            None,
+        )?;
+        b_out
+    } else {
+        path
+    };
+    let json = report_dir.join("report.json");
+    let report: mpcrl::report::Report = mpcrl::problem::read_json(&json)?;
+    // the settings in which the experiments differ (their names and sources aside)
+    let (a, b) = (
+        serde_json::to_value(&report.settings.experiment)?,
+        serde_json::to_value(cfg)?,
+    );
+    let keys: std::collections::BTreeSet<&String> = a
+        .as_object()
+        .into_iter()
+        .chain(b.as_object())
+        .flat_map(|m| m.keys())
+        .collect();
+    let differs = keys
+        .into_iter()
+        .filter(|k| !["name", "sources", "baseline"].contains(&k.as_str()))
+        .filter(|k| a.get(k.as_str()) != b.get(k.as_str()))
+        .cloned()
+        .collect();
+    Ok(mpcrl::output::Baseline {
+        name: report.settings.experiment.name.clone(),
+        report: json.display().to_string(),
+        differs,
+        claims: report.claims,
+    })
 }
 
 /// Refuses shards whose manifests name another experiment than the merge's (`sha256`).

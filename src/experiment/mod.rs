@@ -170,6 +170,11 @@ pub struct ExperimentConfig {
     /// Replay section.
     #[serde(default)]
     pub replay: Option<ReplaySection>,
+    /// A baseline to set the claims' verdicts beside: another experiment file (`.toml`,
+    /// relative to this file's folder), run into `<out>/baseline`, or a report folder holding
+    /// its report.json.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<String>,
     /// Wall-time limit of each actor solve [s] (default none).
     #[serde(default)]
     pub deadline: Option<f64>,

@@ -141,6 +141,7 @@ pub const SETTINGS: &[&str] = &[
     "panoc",
     "sqp-rti",
     "replay",
+    "baseline",
     "deadline",
     "critic_max_weight",
     "faults",

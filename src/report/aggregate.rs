@@ -317,6 +317,7 @@ pub fn build(data: &RunData, jobs: usize) -> Report {
         episodes: data.counts.clone(),
         paper_finding: findings(c, &groups),
         claims: super::claims::of(data),
+        baseline: None,
         learning: super::learning::of(data),
         per_start: per_start(c, data),
         groups,

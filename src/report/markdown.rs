@@ -114,6 +114,10 @@ pub fn summarize(r: &Report) -> String {
         let _ = writeln!(s, "\n### The paper's claims as hypotheses\n");
         s.push_str(&crate::claims::markdown(c, None, &|l| l.to_string()));
     }
+    if let Some(b) = &r.baseline {
+        let _ = writeln!(s, "\n### The claims' verdicts against the baseline\n");
+        s.push_str(&crate::claims::compare::markdown(b, &|l| l.to_string()));
+    }
     let diag: Vec<&crate::report::Group> = r
         .groups
         .iter()

@@ -217,6 +217,9 @@ pub struct Report {
     /// The paper's claims as hypotheses with intervals and verdicts ([`crate::claims`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub claims: Option<crate::claims::Claims>,
+    /// The claims' verdicts beside a baseline's (the experiment's `baseline`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<crate::claims::compare::Comparison>,
     /// Learning across episodes (`learning_episodes`): cost against the episode index, claims
     /// at the first and the last episode.
     #[serde(default, skip_serializing_if = "Option::is_none")]
