@@ -108,7 +108,7 @@ pub fn to_csv(id: &Identification) -> String {
 /// `scale`, a dagger when not identified.
 fn cell(e: &Estimate, scale: f64, digits: usize) -> String {
     if !e.value.is_finite() {
-        return "–".into();
+        return if e.identified { "–" } else { "– †" }.into();
     }
     let mut s = format!("{:.digits$}", e.value * scale);
     if e.lo.is_finite() && e.hi.is_finite() {
