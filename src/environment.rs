@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// The machine and build.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

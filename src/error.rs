@@ -1,12 +1,12 @@
 //! The harness's error type: bad input, a backend that could not be built or run, and output I/O.
 //!
-//! [`InputError`] (defined in [`crate::problem`], re-exported here) names the file, line or field
+//! [`InputError`] (defined in [`crate::input`], re-exported here) names the file, line or field
 //! of bad input. [`HarnessError`] adds what is not the user's input: a backend that refused its
 //! settings or problem, and writing outputs.
 
 use mpcrl_solvers::{BackendKind, SolverError};
 
-pub use crate::problem::InputError;
+pub use crate::input::InputError;
 
 /// Everything that can stop a harness operation.
 #[derive(Debug, thiserror::Error)]

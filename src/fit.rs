@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::cost::{Features, CHI};
 use crate::critic::{fit_offline, transitions, OfflineFit};
 use crate::dataset::{prepare, PrepareOptions};
-use crate::problem::InputError;
+use crate::input::InputError;
 use crate::replay::Goal;
 
 /// Expands folders that are not bags (no `metadata.yaml`) into the files they hold, sorted; other

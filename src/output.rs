@@ -75,7 +75,7 @@ pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessErro
     if !unreadable.is_empty() {
         let n = unreadable.len();
         unreadable.truncate(40);
-        return Err(HarnessError::Input(crate::problem::InputError::File {
+        return Err(HarnessError::Input(crate::input::InputError::File {
             path: format!("{} shard folder(s)", shards.len()),
             msg: format!(
                 "{n} episode file(s) cannot be read (rerun their shards):\n  {}{}",
@@ -172,7 +172,7 @@ pub fn write_tune(t: &Tune, out: &Path) -> io::Result<String> {
     write_atomic(&out.join("tune.json"), pretty(t)?.as_bytes())?;
     write_atomic(&out.join("tune.md"), md.as_bytes())?;
     let svg = out.join("tune.svg");
-    crate::tune::figure(t, &svg).map_err(io::Error::other)?;
+    crate::figures::tune::tune(t, &svg).map_err(|e| io::Error::other(e.to_string()))?;
     let note = report::timing_note(t.environment.jobs);
     report::html::write(
         out,
@@ -209,7 +209,8 @@ pub fn write_bench(
     write_atomic(&out.join("bench.json"), pretty(b)?.as_bytes())?;
     write_atomic(&out.join("bench.md"), md.as_bytes())?;
     if !b.scaling.is_empty() {
-        crate::bench::scaling_figure(b, &out.join("scaling.svg")).map_err(io::Error::other)?;
+        crate::figures::scaling::scaling_figure(b, &out.join("scaling.svg"))
+            .map_err(|e| io::Error::other(e.to_string()))?;
     }
     let mut figures =
         crate::figures::accuracy::write(out, &b.accuracy).map_err(io::Error::other)?;

@@ -6,145 +6,12 @@
 
 use std::path::Path;
 
-use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::actor::{ActorProblem, ActorSpec, Controller};
 use crate::cost::{Critic, Features, CHI};
+use crate::input::{finite_list, positive, read_json, InputError};
 use crate::model::{to_goal_frame, Limits, Pose, Profile};
-
-/// Bad input: a file that cannot be read or parsed, or a field with a bad value.
-#[derive(Debug, thiserror::Error)]
-pub enum InputError {
-    /// The file could not be read.
-    #[error("{path}: {cause}")]
-    Io {
-        /// File path.
-        path: String,
-        /// The I/O error (in the message, not a separate source: printed once).
-        cause: std::io::Error,
-    },
-    /// The file is not valid JSON/TOML.
-    #[error("{path}: {msg}")]
-    Syntax {
-        /// File path.
-        path: String,
-        /// Parser message (with line and column).
-        msg: String,
-    },
-    /// A line of a text file is bad.
-    #[error("{path}: line {line}: {msg}")]
-    Line {
-        /// File path.
-        path: String,
-        /// 1-based line number.
-        line: u64,
-        /// What is wrong.
-        msg: String,
-    },
-    /// A record of a binary file (a bag message) is bad.
-    #[error("{path}: record {record}: {msg}")]
-    Record {
-        /// File path.
-        path: String,
-        /// Record number or id.
-        record: u64,
-        /// What is wrong.
-        msg: String,
-    },
-    /// The file as a whole is unusable (wrong format, empty, corrupt).
-    #[error("{path}: {msg}")]
-    File {
-        /// File path.
-        path: String,
-        /// What is wrong.
-        msg: String,
-    },
-    /// A field is missing or has a bad value.
-    #[error("{path}: field `{field}`: {msg}")]
-    Field {
-        /// File path (or `command line`).
-        path: String,
-        /// Field name, with an index where it helps (`state[1]`).
-        field: String,
-        /// What is wrong.
-        msg: String,
-    },
-}
-
-impl InputError {
-    /// A field error.
-    pub fn field(path: &str, field: impl Into<String>, msg: impl Into<String>) -> Self {
-        InputError::Field {
-            path: path.to_string(),
-            field: field.into(),
-            msg: msg.into(),
-        }
-    }
-}
-
-/// Reads a text input (experiment, episode, problem, critic, oracle files) through
-/// [`crate::io::read_text_input`] with [`crate::io::MAX_TEXT_INPUT`], the error naming the file.
-pub fn read_text(path: &Path) -> Result<String, InputError> {
-    crate::io::read_text_input(path, crate::io::MAX_TEXT_INPUT).map_err(|source| InputError::Io {
-        path: path.display().to_string(),
-        cause: source,
-    })
-}
-
-/// Checks a recording (CSV, `.db3`, zip) with [`crate::io::check_input`] and
-/// [`crate::io::MAX_RECORDING`] before it is opened, the error naming the file.
-pub fn check_recording(path: &Path) -> Result<(), InputError> {
-    crate::io::check_input(path, crate::io::MAX_RECORDING).map_err(|source| InputError::Io {
-        path: path.display().to_string(),
-        cause: source,
-    })
-}
-
-/// Reads a JSON file into `T`. Falls back to JSON5 only to read `NaN`/`Infinity` literals, so
-/// that validation can name the field that holds them.
-pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, InputError> {
-    let p = path.display().to_string();
-    let text = crate::problem::read_text(path)?;
-    parse_json(&p, &text)
-}
-
-/// Parses JSON text (see [`read_json`]); `origin` names the source in errors.
-pub fn parse_json<T: DeserializeOwned>(origin: &str, text: &str) -> Result<T, InputError> {
-    let syntax = |inner: &serde_json::Error| -> InputError {
-        let what = if inner.is_eof() {
-            "truncated or empty JSON"
-        } else {
-            "invalid JSON"
-        };
-        InputError::Syntax {
-            path: origin.to_string(),
-            msg: format!("{what}: {inner}"),
-        }
-    };
-    let mut de = serde_json::Deserializer::from_str(text);
-    let value = match serde_path_to_error::deserialize::<_, T>(&mut de) {
-        Ok(v) => v,
-        Err(e) => {
-            let path = e.path().to_string();
-            let inner = e.into_inner();
-            if inner.is_syntax() || inner.is_eof() {
-                // NaN and Infinity are not JSON: read them as JSON5 so validation can name the field
-                return json5::from_str::<T>(text).map_err(|_| syntax(&inner));
-            }
-            return Err(if path == "." || path.is_empty() {
-                InputError::Syntax {
-                    path: origin.to_string(),
-                    msg: inner.to_string(),
-                }
-            } else {
-                InputError::field(origin, path, inner.to_string())
-            });
-        }
-    };
-    de.end().map_err(|e| syntax(&e))?;
-    Ok(value)
-}
 
 /// A critic as written in a problem file (an unknown key is an error naming it).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -260,49 +127,6 @@ impl ProblemFile {
     }
 }
 
-/// The largest magnitude any number of an input may have (a pose, a weight, a time, a critic
-/// weight, a recorded position): products of a few such numbers over 10⁸ steps stay far inside
-/// f64, so no cost, objective or report figure overflows to `inf`.
-pub const MAX_MAGNITUDE: f64 = 1e12;
-
-/// Whether `v` is a finite number within [`MAX_MAGNITUDE`].
-pub fn in_range(v: f64) -> bool {
-    v.is_finite() && v.abs() <= MAX_MAGNITUDE
-}
-
-/// "not a finite number" or "above 10¹² in magnitude": why `v` fails [`in_range`].
-pub fn out_of_range(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v:e} is above the limit of 1e12 in magnitude")
-    } else {
-        format!("not a finite number ({v})")
-    }
-}
-
-fn finite_list(
-    origin: &str,
-    field: &str,
-    v: Option<&[f64]>,
-    len: usize,
-) -> Result<Vec<f64>, InputError> {
-    let v = v.ok_or_else(|| InputError::field(origin, field, "missing"))?;
-    if v.len() != len {
-        return Err(InputError::field(
-            origin,
-            field,
-            format!("expected {len} numbers, got {}", v.len()),
-        ));
-    }
-    if let Some(i) = v.iter().position(|x| !in_range(*x)) {
-        return Err(InputError::field(
-            origin,
-            format!("{field}[{i}]"),
-            out_of_range(v[i]),
-        ));
-    }
-    Ok(v.to_vec())
-}
-
 /// Validates a pose `[x, y, θ]`.
 pub fn pose(origin: &str, field: &str, v: Option<&[f64]>) -> Result<Pose, InputError> {
     let v = finite_list(origin, field, v, 3)?;
@@ -320,19 +144,6 @@ pub fn weights(origin: &str, field: &str, v: Option<&[f64]>) -> Result<[f64; CHI
         ));
     }
     Ok([v[0], v[1], v[2], v[3], v[4]])
-}
-
-/// Validates a finite number > 0 (at most [`MAX_MAGNITUDE`]).
-pub fn positive(origin: &str, field: &str, v: Option<f64>) -> Result<f64, InputError> {
-    match v {
-        None => Err(InputError::field(origin, field, "missing")),
-        Some(x) if in_range(x) && x > 0.0 => Ok(x),
-        Some(x) => Err(InputError::field(
-            origin,
-            field,
-            format!("must be a finite number > 0 and at most 1e12, got {x:e}"),
-        )),
-    }
 }
 
 /// The longest horizon N a problem, episode, replay or bench may ask for: the dense SQP

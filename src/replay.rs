@@ -15,9 +15,10 @@ use crate::cost::{Critic, Features, CHI};
 use crate::dataset::{prepare, Cleaning, Finding, Format, PrepareOptions};
 use crate::environment::FileDigest;
 use crate::error::HarnessError;
+use crate::input::{read_json, InputError};
 use crate::model::{to_goal_frame, Pose, Profile};
 use crate::plant::{Plant, ReplayPlant};
-use crate::problem::{self, read_json, InputError};
+use crate::problem;
 use crate::runner::{actor_spec, gap, SolveCounts, Status, Stepper, StepperOptions};
 use crate::stats::{median, Latency};
 
@@ -199,11 +200,11 @@ pub fn load_critic(path: &Path) -> Result<Critic, InputError> {
             format!("expected {} numbers, got {}", features.len(), theta.len()),
         ));
     }
-    if let Some(i) = theta.iter().position(|v| !crate::problem::in_range(*v)) {
+    if let Some(i) = theta.iter().position(|v| !crate::input::in_range(*v)) {
         return Err(InputError::field(
             &p,
             format!("theta[{i}]"),
-            crate::problem::out_of_range(theta[i]),
+            crate::input::out_of_range(theta[i]),
         ));
     }
     Ok(Critic { features, theta })

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::error::HarnessError;
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// What to submit.
 #[derive(Clone, Debug, PartialEq)]

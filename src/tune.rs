@@ -2,7 +2,7 @@
 //! per-step latency per controller and backend, the Pareto front, and the horizon recommended
 //! under a latency budget.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
@@ -75,6 +75,8 @@ pub struct TuneOptions {
     pub experiment_digest: Option<crate::environment::FileDigest>,
     /// Shard.
     pub shard: Option<(usize, usize)>,
+    /// Where progress lines go (the library prints nothing itself; None: nowhere).
+    pub progress: Option<fn(&str)>,
 }
 
 /// The folder of the point (prediction step `p`, horizon `h`) under the sweep's output.
@@ -185,11 +187,11 @@ pub fn run(
     let mut points = Vec::new();
     let mut episodes = 0;
     let sw = sweep(base, origin, o)?;
-    if !sw.skipped.is_empty() {
-        eprintln!(
+    if let (false, Some(say)) = (sw.skipped.is_empty(), o.progress) {
+        say(&format!(
             "tune: skipped, not a whole number of prediction steps: {}",
             sw.skipped.join(", ")
-        );
+        ));
     }
     for (p, h, c) in sw.points {
         {
@@ -199,7 +201,7 @@ pub fn run(
                 &RunOptions {
                     out,
                     jobs: o.jobs,
-                    quiet: true,
+                    progress: crate::progress::silent(),
                     origin: origin.to_string(),
                     shard: o.shard,
                     experiment_digest: o.experiment_digest.clone(),
@@ -322,94 +324,4 @@ pub fn markdown(t: &Tune) -> String {
     }
     let _ = writeln!(s, "\n{} episodes.", t.episodes);
     s
-}
-
-/// Cost against p95 latency, one colour per controller, the Pareto front joined.
-pub fn figure(t: &Tune, path: &Path) -> Result<(), String> {
-    use plotters::prelude::*;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (700, 440)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let (xl, xh) = t.points.iter().fold((f64::INFINITY, 0.0f64), |(l, h), p| {
-            (l.min(p.latency_p95_s), h.max(p.latency_p95_s))
-        });
-        let (yl, yh) = t.points.iter().fold((f64::INFINITY, 0.0f64), |(l, h), p| {
-            (l.min(p.cost_mean), h.max(p.cost_mean))
-        });
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!(
-                    "Accumulated cost against p95 latency (budget {} ms dashed)",
-                    t.latency_budget_s * 1e3
-                ),
-                ("sans-serif", 15),
-            )
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(60)
-            .build_cartesian_2d(
-                crate::figures::log_axis(xl / 1.5, xh * 1.5).log_scale(),
-                crate::figures::lin_axis(yl * 0.9, yh * 1.1),
-            )
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("p95 per-step latency [s]")
-            .y_desc("mean accumulated cost")
-            .x_label_formatter(&|v| format!("{v:.0e}"))
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        let colors = [
-            RGBColor(31, 119, 180),
-            RGBColor(214, 39, 40),
-            RGBColor(44, 160, 44),
-        ];
-        for c in Controller::ALL {
-            let col = colors[c as usize % 3];
-            let pts: Vec<(f64, f64)> = t
-                .points
-                .iter()
-                .filter(|p| p.controller == c)
-                .map(|p| (p.latency_p95_s, p.cost_mean))
-                .collect();
-            chart
-                .draw_series(pts.iter().map(|p| Circle::new(*p, 4, col.filled())))
-                .map_err(|e| e.to_string())?
-                .label(c.name())
-                .legend(move |(x, y)| Circle::new((x + 8, y), 4, col.filled()));
-        }
-        let mut front: Vec<(f64, f64)> = t
-            .points
-            .iter()
-            .filter(|p| p.pareto)
-            .map(|p| (p.latency_p95_s, p.cost_mean))
-            .collect();
-        front.sort_by(|a, b| a.0.total_cmp(&b.0));
-        chart
-            .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))
-            .map_err(|e| e.to_string())?
-            .label("Pareto front")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
-        let b = t.latency_budget_s;
-        if b > xl / 1.5 && b < xh * 1.5 {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    vec![(b, yl * 0.9), (b, yh * 1.1)],
-                    5,
-                    5,
-                    BLACK.stroke_width(1),
-                ))
-                .map_err(|e| e.to_string())?;
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    crate::io::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
 }

@@ -3,7 +3,8 @@
 
 mod common;
 
-use mpcrl::problem::{parse_json, ProblemFile, RawProblem};
+use mpcrl::input::parse_json;
+use mpcrl::problem::{ProblemFile, RawProblem};
 use mpcrl::runner::{Stepper, StepperOptions};
 use mpcrl::solvers::{relative_gap, BackendKind, Nlp};
 use serde::Deserialize;

@@ -313,6 +313,17 @@ impl BackendSettings {
         }
     }
 
+    /// How the backend honours the box bounds, in words written from these settings (what its
+    /// [`Backend::bounds_handling`] says, without building it).
+    pub fn bounds_handling(&self) -> String {
+        match self {
+            BackendSettings::Sqp(s) | BackendSettings::SqpRti(s) => s.bounds_handling(),
+            BackendSettings::Lbfgs(s) => s.bounds_handling(),
+            BackendSettings::NelderMead(s) => s.bounds_handling(),
+            BackendSettings::Panoc(s) => s.bounds_handling(),
+        }
+    }
+
     /// Which backend these settings belong to.
     pub fn kind(&self) -> BackendKind {
         match self {

@@ -55,6 +55,14 @@ impl Default for NelderMeadSettings {
 }
 
 impl NelderMeadSettings {
+    /// How the backend honours the box, in words written from these settings.
+    pub fn bounds_handling(&self) -> String {
+        format!(
+            "projected: f(P(x)) + {:e}·‖x − P(x)‖² outside the box; best projected point returned",
+            self.penalty
+        )
+    }
+
     /// Sets the evaluation cap (≥ 1).
     pub fn with_max_evals(mut self, v: u64) -> Result<Self, SolverError> {
         at_least_one("max_evals", v)?;
@@ -177,10 +185,7 @@ impl Backend for NelderMead {
     }
 
     fn bounds_handling(&self) -> String {
-        format!(
-            "projected: f(P(x)) + {:e}·‖x − P(x)‖² outside the box; best projected point returned",
-            self.settings.penalty
-        )
+        self.settings.bounds_handling()
     }
 
     fn solve(

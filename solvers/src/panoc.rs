@@ -44,6 +44,12 @@ impl Default for PanocSettings {
 }
 
 impl PanocSettings {
+    /// How the backend honours the box (the same for any settings).
+    pub fn bounds_handling(&self) -> String {
+        "native: projection onto the box (OpEn's Rectangle) inside PANOC's forward-backward steps"
+            .into()
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SolverError> {
         positive("tolerance", self.tolerance)?;
@@ -90,8 +96,7 @@ impl Backend for Panoc {
     }
 
     fn bounds_handling(&self) -> String {
-        "native: projection onto the box (OpEn's Rectangle) inside PANOC's forward-backward steps"
-            .into()
+        self.settings.bounds_handling()
     }
 
     fn solve(

@@ -7,6 +7,7 @@ pub mod dataset;
 pub mod episode;
 pub mod identify;
 pub mod predict;
+pub mod progress;
 pub mod replay;
 pub mod report;
 pub mod run;

@@ -75,17 +75,17 @@ pub fn exec(cmd: &ReportCommand) -> Result<()> {
             jobs,
             compute_missing,
             shards,
-        } => super::run::run(
-            config.as_deref(),
-            Some(out.clone()),
-            *jobs,
-            true,
-            None,
-            Some(super::run::Merge {
+        } => super::run::run(&super::run::Run {
+            config: config.as_deref(),
+            out: Some(out.clone()),
+            jobs: *jobs,
+            quiet: true,
+            shard: None,
+            merge: Some(super::run::Merge {
                 shards,
                 compute_missing: *compute_missing,
             }),
-        ),
+        }),
         ReportCommand::Open { dir, launch } => open(dir, *launch),
         ReportCommand::Page { dir } => page(dir),
         ReportCommand::Compare {
@@ -142,7 +142,7 @@ fn open(dir: &std::path::Path, launch: bool) -> Result<()> {
 fn page(dir: &std::path::Path) -> Result<()> {
     let (bench, tune) = (dir.join("bench.json"), dir.join("tune.json"));
     if bench.is_file() {
-        let b: mpcrl::bench::Bench = mpcrl::problem::read_json(&bench)?;
+        let b: mpcrl::bench::Bench = mpcrl::input::read_json(&bench)?;
         b.check(&bench.display().to_string())?;
         let ip = dir.join("ipopt.json");
         let ipopt = ip
@@ -151,7 +151,7 @@ fn page(dir: &std::path::Path) -> Result<()> {
             .transpose()?;
         mpcrl::output::write_bench(&b, ipopt.as_ref(), dir)?;
     } else if tune.is_file() {
-        let t: mpcrl::tune::Tune = mpcrl::problem::read_json(&tune)?;
+        let t: mpcrl::tune::Tune = mpcrl::input::read_json(&tune)?;
         mpcrl::output::write_tune(&t, dir)?;
     } else {
         anyhow::bail!(

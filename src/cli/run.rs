@@ -30,14 +30,31 @@ pub struct RunArgs {
 
 /// Runs the experiment and writes its report, summary and figures (a shard: its episodes only).
 pub fn exec(a: &RunArgs) -> Result<()> {
-    run(
-        a.config.as_deref(),
-        a.out.clone(),
-        a.jobs,
-        a.quiet,
-        a.shard,
-        None,
-    )
+    run(&Run {
+        config: a.config.as_deref(),
+        out: a.out.clone(),
+        jobs: a.jobs,
+        quiet: a.quiet,
+        shard: a.shard,
+        merge: None,
+    })
+}
+
+/// What [`run`] runs.
+#[derive(Default)]
+pub struct Run<'a> {
+    /// The experiment file (None: the embedded paper protocol).
+    pub config: Option<&'a Path>,
+    /// Output folder (None: reports/<name>).
+    pub out: Option<PathBuf>,
+    /// Parallel episodes (None: the number of cores).
+    pub jobs: Option<usize>,
+    /// No progress bar, no summary printed.
+    pub quiet: bool,
+    /// Only shard `i` of `n` (0-based).
+    pub shard: Option<(usize, usize)>,
+    /// `report merge`: the shards merged first.
+    pub merge: Option<Merge<'a>>,
 }
 
 /// How `report merge` runs: the shard folders (whose manifests must name the same experiment)
@@ -59,18 +76,21 @@ struct ShardManifest {
 }
 
 /// `mpcrl run` with these options; `report merge` runs it on the merged episodes (`merge`).
-pub fn run(
-    config: Option<&Path>,
-    out: Option<PathBuf>,
-    jobs: Option<usize>,
-    quiet: bool,
-    shard: Option<(usize, usize)>,
-    merge: Option<Merge<'_>>,
-) -> Result<()> {
+pub fn run(r: &Run<'_>) -> Result<()> {
+    let Run {
+        config,
+        ref out,
+        jobs,
+        quiet,
+        shard,
+        ref merge,
+    } = *r;
     let (cfg, origin, digest) =
         experiment_config(config, "experiments/paper.toml (embedded)", PAPER_TOML)?;
     let jobs = super::jobs_arg(jobs)?;
-    let out = out.unwrap_or_else(|| PathBuf::from("reports").join(&cfg.name));
+    let out = out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("reports").join(&cfg.name));
     if let Some(m) = &merge {
         check_manifests(m.shards, &origin, &digest.sha256)?;
         let copied = mpcrl::output::merge_shards(m.shards, &out)?;
@@ -85,7 +105,7 @@ pub fn run(
         &RunOptions {
             out: out.clone(),
             jobs,
-            quiet,
+            progress: super::progress::bar(quiet),
             origin,
             shard,
             experiment_digest: Some(digest.clone()),
@@ -171,20 +191,19 @@ fn baseline(
         }
         let b_out = out.join("baseline");
         eprintln!("baseline: {} -> {}", path.display(), b_out.display());
-        run(
-            Some(&path),
-            Some(b_out.clone()),
-            Some(jobs),
-            true,
-            None,
-            None,
-        )?;
+        run(&Run {
+            config: Some(&path),
+            out: Some(b_out.clone()),
+            jobs: Some(jobs),
+            quiet: true,
+            ..Run::default()
+        })?;
         b_out
     } else {
         path
     };
     let json = report_dir.join("report.json");
-    let report: mpcrl::report::Report = mpcrl::problem::read_json(&json)?;
+    let report: mpcrl::report::Report = mpcrl::input::read_json(&json)?;
     // the settings in which the experiments differ (their names and sources aside)
     let (a, b) = (
         serde_json::to_value(&report.settings.experiment)?,
@@ -223,7 +242,7 @@ fn check_manifests(shards: &[PathBuf], origin: &str, sha256: &str) -> Result<()>
             if path.extension().is_none_or(|x| x != "json") {
                 continue;
             }
-            let m: ShardManifest = mpcrl::problem::read_json(&path)?;
+            let m: ShardManifest = mpcrl::input::read_json(&path)?;
             if m.sha256 != sha256 {
                 wrong.push(format!(
                     "{}: shard {}/{} ran `{}` ({}, sha256 {}…)",

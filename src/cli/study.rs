@@ -40,7 +40,7 @@ pub struct StudyArgs {
 /// Runs `mpcrl study`.
 pub fn exec(a: &StudyArgs) -> Result<()> {
     let (origin, text) = match &a.config {
-        Some(p) => (p.display().to_string(), mpcrl::problem::read_text(p)?),
+        Some(p) => (p.display().to_string(), mpcrl::input::read_text(p)?),
         None => (
             "experiments/sensitivity.toml (embedded)".to_string(),
             SENSITIVITY_TOML.to_string(),

@@ -49,6 +49,7 @@ pub fn exec(a: &TuneArgs) -> Result<()> {
         jobs: super::jobs_arg(a.jobs)?,
         experiment_digest: Some(digest),
         shard: a.shard,
+        progress: Some(|m: &str| eprintln!("{m}")),
     };
     let t0 = Instant::now();
     let pb = spinner("tuning");

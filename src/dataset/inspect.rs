@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::{prepare, Cleaning, Finding, Format, PrepareOptions};
-use crate::problem::InputError;
+use crate::input::InputError;
 use crate::stats::median;
 
 /// The inspection of one recording (the JSON form of `mpcrl dataset inspect --json`).

@@ -26,7 +26,7 @@ pub use inspect::{inspect, Fields, Inspection};
 pub use quality::{clean, findings, Cleaning, Finding, FindingKind, QualityLimits};
 pub use readers::derive_heading;
 
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// Trajectory file formats.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]

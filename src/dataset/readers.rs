@@ -4,7 +4,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::{quaternion_yaw, unwrap_angles, Trajectory};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// Fraction of backward time steps above which a file counts as not in time order (an error);
 /// below it, backward steps are quality findings (real logs have a few).
@@ -21,7 +21,7 @@ fn read_table(path: &Path, required: &[&str]) -> Result<Table, InputError> {
     if let Some(text) = super::embedded(path) {
         return read_table_from(p, text.as_bytes(), required);
     }
-    crate::problem::check_recording(path)?;
+    crate::input::check_recording(path)?;
     let file = std::fs::File::open(path).map_err(|source| InputError::Io {
         path: p.clone(),
         cause: source,
@@ -129,11 +129,11 @@ impl Table {
             line,
             msg: format!("column `{col}`: `{cell}` is not a number"),
         })?;
-        if !crate::problem::in_range(v) {
+        if !crate::input::in_range(v) {
             return Err(InputError::Line {
                 path: self.path.clone(),
                 line,
-                msg: format!("column `{col}`: {}", crate::problem::out_of_range(v)),
+                msg: format!("column `{col}`: {}", crate::input::out_of_range(v)),
             });
         }
         Ok(Some(v))

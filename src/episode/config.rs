@@ -7,8 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
 use crate::cost::{Critic, Features, CHI};
+use crate::input::InputError;
 use crate::model::{Pose, Profile};
-use crate::problem::{self, InputError};
+use crate::problem;
 
 /// Where the critic's weights start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -90,7 +91,7 @@ impl RawEpisode {
     /// Reads a TOML file.
     pub fn load(path: &Path) -> Result<Self, InputError> {
         let p = path.display().to_string();
-        let text = crate::problem::read_text(path)?;
+        let text = crate::input::read_text(path)?;
         toml::from_str(&text).map_err(|e| InputError::Syntax {
             path: p,
             msg: e.to_string(),
@@ -142,8 +143,9 @@ impl RawEpisode {
         let backend = self
             .backend
             .ok_or_else(|| err("backend", "missing".into()))?;
-        let dt = problem::positive(origin, "dt", Some(self.dt.unwrap_or(0.1)))?;
-        let pred_step = problem::positive(origin, "pred_step", Some(self.pred_step.unwrap_or(dt)))?;
+        let dt = crate::input::positive(origin, "dt", Some(self.dt.unwrap_or(0.1)))?;
+        let pred_step =
+            crate::input::positive(origin, "pred_step", Some(self.pred_step.unwrap_or(dt)))?;
         let horizon_steps =
             problem::horizon_steps(origin, self.horizon_steps, self.horizon, pred_step)?;
         let weights = problem::weights(
@@ -169,7 +171,8 @@ impl RawEpisode {
             "goal",
             Some(self.goal.as_deref().unwrap_or(&[0.0; 3])),
         )?;
-        let duration = problem::positive(origin, "duration", Some(self.duration.unwrap_or(20.0)))?;
+        let duration =
+            crate::input::positive(origin, "duration", Some(self.duration.unwrap_or(20.0)))?;
         let steps = (duration / dt).round();
         if !(1.0..=1e8).contains(&steps) {
             return Err(err(
@@ -178,14 +181,18 @@ impl RawEpisode {
             ));
         }
         let noise = self.noise_std.unwrap_or_else(|| vec![0.0, 0.0]);
-        if noise.len() != 2 || noise.iter().any(|v| !problem::in_range(*v) || *v < 0.0) {
+        if noise.len() != 2
+            || noise
+                .iter()
+                .any(|v| !crate::input::in_range(*v) || *v < 0.0)
+        {
             return Err(err(
                 "noise_std",
                 format!("expected two finite numbers in [0, 1e12] [m, rad], got {noise:?}"),
             ));
         }
         let actuator_lag = self.actuator_lag.unwrap_or(0.0);
-        if !(problem::in_range(actuator_lag) && actuator_lag >= 0.0) {
+        if !(crate::input::in_range(actuator_lag) && actuator_lag >= 0.0) {
             return Err(err(
                 "actuator_lag",
                 format!("must be a finite number in [0, 1e12], got {actuator_lag:e}"),
@@ -214,7 +221,9 @@ impl RawEpisode {
         let critic_bounds = match &self.critic_bounds {
             None => None,
             Some(b) => match b.as_slice() {
-                [lo, hi] if problem::in_range(*lo) && problem::in_range(*hi) && lo < hi => {
+                [lo, hi]
+                    if crate::input::in_range(*lo) && crate::input::in_range(*hi) && lo < hi =>
+                {
                     Some([*lo, *hi])
                 }
                 _ => {
@@ -249,7 +258,7 @@ impl RawEpisode {
         let deadline_s = match self.deadline {
             None => None,
             Some(d) => {
-                let d = problem::positive(origin, "deadline", Some(d))?;
+                let d = crate::input::positive(origin, "deadline", Some(d))?;
                 // a solve's time limit: at most a day, so that it is a valid duration
                 if d > 86_400.0 {
                     return Err(err("deadline", format!("must be at most 86400 s, got {d}")));
@@ -257,7 +266,7 @@ impl RawEpisode {
                 Some(d)
             }
         };
-        let critic_max_weight = problem::positive(
+        let critic_max_weight = crate::input::positive(
             origin,
             "critic_max_weight",
             Some(self.critic_max_weight.unwrap_or(1e6)),
@@ -270,12 +279,12 @@ impl RawEpisode {
                 ));
             }
         }
-        let critic_ridge = problem::positive(
+        let critic_ridge = crate::input::positive(
             origin,
             "critic_ridge",
             Some(self.critic_ridge.unwrap_or(100.0)),
         )?;
-        let stationarity_tol = problem::positive(
+        let stationarity_tol = crate::input::positive(
             origin,
             "stationarity_tol",
             Some(

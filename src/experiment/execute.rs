@@ -3,32 +3,20 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-use super::plan::{plan, CriticMode, EpisodeFile, Planned};
-use super::probes::{learned_critic, probes, ProbeGaps};
+use super::plan::{plan, Planned};
+use super::probes::{learned_critic, probes};
 use super::ExperimentConfig;
-use crate::accuracy::EqualAccuracy;
-use crate::actor::Controller;
 use crate::cost::Critic;
 use crate::environment::{FileDigest, Provenance};
 use crate::episode;
 use crate::error::HarnessError;
+use crate::progress::Progress;
 use crate::replay::{self, Goal, ReplayConfig};
-
-/// What a run did.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct RunCounts {
-    /// Episodes planned.
-    pub total: usize,
-    /// Computed in this invocation.
-    pub computed: usize,
-    /// Reused from earlier files.
-    pub reused: usize,
-}
+use crate::results::{CriticMode, EpisodeFile, RunCounts, RunData};
 
 fn episode_path(out: &Path, id: &str) -> PathBuf {
     out.join("episodes").join(format!("{id}.json"))
@@ -81,7 +69,7 @@ fn execute(
     list: &[Planned],
     jobs: usize,
     reuse_only: bool,
-    bar: &ProgressBar,
+    bar: &dyn Progress,
     counts: &mut RunCounts,
 ) -> Result<Vec<EpisodeFile>, HarnessError> {
     if reuse_only {
@@ -97,12 +85,12 @@ fn execute(
                 }
                 Err(NotReused::Unusable(m)) => problems.push(m),
             }
-            bar.inc(1);
+            bar.advance(1);
         }
         if !problems.is_empty() {
             let n = problems.len();
             problems.truncate(40);
-            return Err(HarnessError::Input(crate::problem::InputError::File {
+            return Err(HarnessError::Input(crate::input::InputError::File {
                 path: out.join("episodes").display().to_string(),
                 msg: format!(
                     "{n} of {} planned episodes cannot be reused (merge computes none; `--compute-missing` runs them):\n  {}{}",
@@ -127,7 +115,7 @@ fn execute(
         list.par_iter()
             .map(|p| {
                 if let Ok(f) = reuse(out, p) {
-                    bar.inc(1);
+                    bar.advance(1);
                     return Ok(f);
                 }
                 HarnessError::check_interrupt()?;
@@ -149,7 +137,7 @@ fn execute(
                 crate::io::write_atomic(&path, &text)
                     .map_err(|e| HarnessError::io(path.display(), e))?;
                 computed.fetch_add(1, Ordering::Relaxed);
-                bar.inc(1);
+                bar.advance(1);
                 Ok(f)
             })
             .collect()
@@ -190,8 +178,8 @@ pub struct RunOptions {
     pub out: PathBuf,
     /// Parallel episodes.
     pub jobs: usize,
-    /// No progress bar.
-    pub quiet: bool,
+    /// Where progress goes ([`crate::progress::silent`]: nowhere).
+    pub progress: Arc<dyn Progress>,
     /// Where the config came from (for errors and the report).
     pub origin: String,
     /// Run only shard `i` of `n` (0-based): every n-th episode, plus the warm-ups its pre-trained
@@ -204,24 +192,6 @@ pub struct RunOptions {
     pub reuse_only: bool,
 }
 
-/// Everything a run produced, before aggregation.
-pub struct RunData {
-    /// Config.
-    pub config: ExperimentConfig,
-    /// Episodes (warm-ups included).
-    pub episodes: Vec<EpisodeFile>,
-    /// Probe gaps.
-    pub probes: BTreeMap<super::probes::ProbeKey, ProbeGaps>,
-    /// Replays (controller, horizon, result).
-    pub replays: Vec<(Controller, f64, replay::ReplayResult)>,
-    /// Comparisons at equal accuracy (probes per N, replays).
-    pub accuracy: Vec<EqualAccuracy>,
-    /// The inputs' digests.
-    pub provenance: Provenance,
-    /// Counts.
-    pub counts: RunCounts,
-}
-
 /// Runs the experiment (resuming from the episode files in `opts.out`).
 pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessError> {
     // only what a finished mpcrl process left: other shards may be writing here
@@ -230,7 +200,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
     let (mut p1, mut p2) = plan(c, &opts.origin)?;
     let mut chains = super::plan::plan_learning(c, &opts.origin)?;
     if opts.shard.is_some() && !chains.is_empty() {
-        return Err(HarnessError::Input(crate::problem::InputError::field(
+        return Err(HarnessError::Input(crate::input::InputError::field(
             &opts.origin,
             "learning_episodes",
             "a run with learning chains cannot be sharded (each episode continues the previous one's critic); run it whole",
@@ -263,32 +233,16 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         .replay
         .as_ref()
         .map_or(0, |r| r.controllers.len() * r.horizons_s.len());
-    let bar = if opts.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(
-            (p1.len() + p2.len() + chains.iter().map(Vec::len).sum::<usize>() + replay_units)
-                as u64,
-        )
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} {msg} (eta {eta})")
-            .expect("static template")
-            .progress_chars("=> "),
+    let bar = opts.progress.as_ref();
+    bar.begin(
+        (p1.len() + p2.len() + chains.iter().map(Vec::len).sum::<usize>() + replay_units) as u64,
     );
-    bar.set_message("episodes");
+    bar.phase("episodes");
     let mut counts = RunCounts {
         total: p1.len() + p2.len() + chains.iter().map(Vec::len).sum::<usize>(),
         ..RunCounts::default()
     };
-    let mut episodes = execute(
-        &opts.out,
-        &p1,
-        opts.jobs,
-        opts.reuse_only,
-        &bar,
-        &mut counts,
-    )?;
+    let mut episodes = execute(&opts.out, &p1, opts.jobs, opts.reuse_only, bar, &mut counts)?;
     // learning chains: episode j starts from the critic episode j − 1 of its chain ended with
     for list in chains.iter_mut() {
         for p in list.iter_mut() {
@@ -305,7 +259,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
             list,
             opts.jobs,
             opts.reuse_only,
-            &bar,
+            bar,
             &mut counts,
         )?;
         episodes.extend(done);
@@ -320,7 +274,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         &p2,
         opts.jobs,
         opts.reuse_only,
-        &bar,
+        bar,
         &mut counts,
     )?);
     let mut provenance = Provenance {
@@ -328,7 +282,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         ..Provenance::default()
     };
     if opts.shard.is_some() {
-        bar.finish_and_clear();
+        bar.end();
         return Ok(RunData {
             config: c.clone(),
             episodes,
@@ -339,7 +293,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
             counts,
         });
     }
-    bar.set_message("probes and replays");
+    bar.phase("probes and replays");
     let (probes, mut accuracy) = probes(c, &episodes)?;
     let mut replays = Vec::new();
     if let Some(r) = &c.replay {
@@ -376,11 +330,11 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
                     accuracy.push(a.clone());
                 }
                 replays.push((controller, h, res));
-                bar.inc(1);
+                bar.advance(1);
             }
         }
     }
-    bar.finish_and_clear();
+    bar.end();
     Ok(RunData {
         config: c.clone(),
         episodes,

@@ -1,38 +1,12 @@
 //! The plan of a run: every episode with its settings and file id.
 
 use mpcrl_solvers::BackendKind;
-use serde::{Deserialize, Serialize};
 
 use super::ExperimentConfig;
 use crate::actor::Controller;
-use crate::episode::{EpisodeConfig, EpisodeResult};
-use crate::problem::InputError;
-
-/// How the critic of an episode starts.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum CriticMode {
-    /// MPC: no critic.
-    None,
-    /// Learned online only, from Q̂ = ρ.
-    Online,
-    /// Started from the final weights of a warm-up episode (another seed, same start).
-    Pretrained,
-    /// A warm-up episode (its critic pre-trains the `pretrained` episodes).
-    Warmup,
-}
-
-impl CriticMode {
-    /// Name.
-    pub fn name(self) -> &'static str {
-        match self {
-            CriticMode::None => "none",
-            CriticMode::Online => "online",
-            CriticMode::Pretrained => "pretrained",
-            CriticMode::Warmup => "warmup",
-        }
-    }
-}
+use crate::episode::EpisodeConfig;
+use crate::input::InputError;
+use crate::results::{horizon_ms, CriticMode};
 
 /// One planned episode.
 #[derive(Clone, Debug, PartialEq)]
@@ -56,49 +30,6 @@ pub struct Planned {
     /// Settings (for `pretrained` and later episodes of a chain, filled once the episode they
     /// continue is done).
     pub cfg: EpisodeConfig,
-}
-
-/// A horizon in whole milliseconds: the integer key of groups.
-pub fn horizon_ms(horizon_s: f64) -> u32 {
-    (horizon_s * 1000.0).round() as u32
-}
-
-/// A stored episode file.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct EpisodeFile {
-    /// Id.
-    pub id: String,
-    /// Start index.
-    pub start: usize,
-    /// Run index.
-    pub run: usize,
-    /// Horizon [s].
-    pub horizon_s: f64,
-    /// Critic mode.
-    pub mode: CriticMode,
-    /// Index of the episode in its learning chain (`learning_episodes`; 0 when absent).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub episode: usize,
-    /// The result (its `config` is compared on resume).
-    pub result: EpisodeResult,
-}
-
-fn is_zero(k: &usize) -> bool {
-    *k == 0
-}
-
-impl EpisodeFile {
-    /// Whether the episode counts in a report's groups and studies: every one but the warm-ups
-    /// that pre-train critics and the later episodes of learning chains (the report's learning
-    /// section has those).
-    pub fn in_groups(&self) -> bool {
-        self.mode != CriticMode::Warmup && self.episode == 0
-    }
-
-    /// The horizon in whole milliseconds.
-    pub fn horizon_ms(&self) -> u32 {
-        horizon_ms(self.horizon_s)
-    }
 }
 
 #[allow(clippy::too_many_arguments)]

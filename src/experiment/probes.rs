@@ -4,39 +4,14 @@
 use std::collections::BTreeMap;
 
 use mpcrl_solvers::BackendKind;
-use serde::{Deserialize, Serialize};
 
-use super::plan::{CriticMode, EpisodeFile};
 use super::ExperimentConfig;
 use crate::accuracy::{self, ColdSolve, EqualAccuracy};
 use crate::actor::Controller;
 use crate::cost::Critic;
 use crate::error::HarnessError;
+use crate::results::{CriticMode, EpisodeFile, ProbeGaps, ProbeKey};
 use crate::runner::{gap, Stepper, StepperOptions};
-
-/// Objective gaps on common states: every `probe_every`-th state of run 0 of the first
-/// backend's episodes, solved cold (from zero) by every backend.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct ProbeGaps {
-    /// Probe states.
-    pub probes: usize,
-    /// Mean relative gap (J − J_best)/max(1, |J_best|).
-    #[serde(with = "crate::nonfinite")]
-    pub mean: f64,
-    /// Median gap.
-    #[serde(with = "crate::nonfinite")]
-    pub median: f64,
-    /// Largest gap.
-    #[serde(with = "crate::nonfinite")]
-    pub max: f64,
-    /// Probes at which this backend was best (within 1e-9).
-    pub best: usize,
-    /// Cold probe solves the harness verified.
-    pub verified: usize,
-}
-
-/// The key of a probe set: controller, horizon [ms], critic mode, backend.
-pub type ProbeKey = (Controller, u32, CriticMode, BackendKind);
 
 /// The probes of a run: gaps per group, and one equal-accuracy comparison per horizon N.
 pub(crate) fn probes(

@@ -1,20 +1,27 @@
 //! The report's figures (SVG, plotters): the paper's four — distance to the goal and orientation
 //! over time per controller, accumulated cost per controller and horizon, XY trajectories — and a
 //! latency histogram per backend — and, from [`accuracy`], the performance profiles and
-//! convergence curves of the comparisons at equal accuracy.
+//! convergence curves of the comparisons at equal accuracy; and the figures of the other
+//! commands: the claims' forest plot, the learning curve, the bench's scaling, tune's Pareto
+//! plot, the prediction error and the identified start step. One palette ([`COLORS`]), one
+//! error type ([`Res`]).
 
 pub mod accuracy;
 pub mod claims;
+pub mod identify;
 pub mod learning;
+pub mod predict;
+pub mod scaling;
+pub mod tune;
 
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
 use crate::actor::Controller;
-use crate::experiment::{CriticMode, EpisodeFile, RunData};
 use crate::io::write_atomic;
 use crate::report::Report;
+use crate::results::{CriticMode, EpisodeFile, RunData};
 
 pub(crate) type Res<T> = Result<T, Box<dyn std::error::Error>>;
 

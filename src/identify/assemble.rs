@@ -2,8 +2,8 @@
 //! fits, and the result.
 
 use super::{
-    figure, fit, group, GroupKind, Identification, IdentifyOptions, Loaded, Row, MODEL,
-    OBSERVATIONS, START_RULE, STEP_MIN,
+    fit, group, GroupKind, Identification, IdentifyOptions, Loaded, Row, MODEL, OBSERVATIONS,
+    START_RULE, STEP_MIN,
 };
 
 /// A group to fit: its kind, name, robot, controller and members.
@@ -77,7 +77,7 @@ pub(super) fn assemble(
             continue;
         };
         if kind == GroupKind::Robot {
-            steps.push(figure::step_curve(&loaded, &members, &name, &g.point));
+            steps.push(super::steps::step_curve(&loaded, &members, &name, &g.point));
         }
         let logged = members
             .iter()

@@ -338,7 +338,12 @@ mod tests {
         // no lag, no delay: the held commands themselves
         let s = seg(vec![0.0, 0.1, 0.3], vec![2.0, -1.0], 5.0);
         integrals(&s, &s.ch[1], 1, (0.0, 0.0), &mut out);
-        assert_eq!(out, vec![[0.0, 5.0], [0.2, 2.0], [0.0, -1.0]]);
+        let want = [[0.0, 5.0], [0.2, 2.0], [0.0, -1.0]];
+        assert_eq!(out.len(), want.len());
+        for (o, w) in out.iter().zip(want) {
+            // the interval's length 0.3 − 0.1 − 0.2 leaves round-off
+            assert!((o[0] - w[0]).abs() < 1e-15 && o[1] == w[1], "{out:?}");
+        }
         // a delay longer than the segment: the command before it holds throughout
         integrals(&s, &s.ch[0], 0, (1.0, 0.0), &mut out);
         assert!((out[2][0] - 1.5).abs() < 1e-15);

@@ -16,21 +16,22 @@
 //! when the residuals do not show noise.
 
 mod assemble;
-mod figure;
 pub(crate) mod fit;
 mod group;
 pub(crate) mod observe;
 mod output;
+mod steps;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use observe::{Left, CHORD_MIN_M, MIN_INTERVALS, START_RULE};
 pub use output::{fragment, summary, to_csv, write};
+pub use steps::{StepCurve, SPAN_S};
 
 use crate::dataset::{clean, derive_heading, load, Format, LoadOptions, QualityLimits};
+use crate::input::InputError;
 use crate::predict::{Input, Inputs};
-use crate::problem::InputError;
 
 /// The model fitted, in words.
 pub const MODEL: &str = "v_real(t) = g_v·y_v(t), omega_real(t) = g_omega·y_omega(t), with \
@@ -270,7 +271,7 @@ pub struct Identification {
     /// The start-step figure's data per robot group: time bins [s], observed mean v, the fit's,
     /// the default plant's.
     #[serde(skip)]
-    pub(crate) steps: Vec<figure::StepCurve>,
+    pub(crate) steps: Vec<steps::StepCurve>,
 }
 
 /// How the observations are made, in words.

@@ -293,7 +293,7 @@ pub fn write(dir: &Path, id: &Identification, command: &str) -> Result<Vec<PathB
     put("identify.json", json.as_bytes())?;
     put("identify.csv", to_csv(id).as_bytes())?;
     put("identify.md", summary(id).as_bytes())?;
-    let svg = super::figure::draw(id).map_err(|e| format!("identify.svg: {e}"))?;
+    let svg = crate::figures::identify::draw(id).map_err(|e| format!("identify.svg: {e}"))?;
     put("identify.svg", svg.as_bytes())?;
     for r in id.rows.iter().filter(|r| {
         r.group_kind == GroupKind::Robot

@@ -8,7 +8,7 @@ use super::windows::{
 };
 use super::{GroupKind, Input, PredictOptions, Predictor, RecordingInfo, Row, Stats};
 use crate::dataset::{clean, derive_heading, findings, load, LoadOptions, Trajectory};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// A cell's key: the predictor and the horizon's index (`None`: one sample).
 pub(crate) type Key = (Predictor, Option<usize>);

@@ -13,7 +13,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use crate::dataset::{detect, zip_members, EMBEDDED_NAME};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// The robot of a recording found in no index.
 pub const UNKNOWN_ROBOT: &str = "unknown";

@@ -21,7 +21,6 @@
 //! with predict.md and predict.svg ([`write`]).
 
 mod eval;
-mod figure;
 mod inputs;
 mod output;
 mod windows;
@@ -36,7 +35,7 @@ pub use output::{summary, to_csv, write};
 pub use windows::{Skip, Skipped};
 
 use crate::dataset::{Format, QualityLimits};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// The most horizons one prediction takes.
 pub const MAX_HORIZONS: usize = 50;

@@ -106,7 +106,7 @@ pub fn write(dir: &Path, p: &Prediction) -> Result<Vec<PathBuf>, String> {
     put("predict.json", json.as_bytes())?;
     put("predict.csv", to_csv(p).as_bytes())?;
     put("predict.md", summary(p).as_bytes())?;
-    let svg = super::figure::draw(p).map_err(|e| format!("predict.svg: {e}"))?;
+    let svg = crate::figures::predict::draw(p).map_err(|e| format!("predict.svg: {e}"))?;
     put("predict.svg", svg.as_bytes())?;
     if let Some(w) = &p.windows_csv {
         put("windows.csv", w.as_bytes())?;

@@ -2,15 +2,16 @@
 
 use std::collections::BTreeMap;
 
-use mpcrl_solvers::{make_backend, BackendKind, BackendSettings};
+use mpcrl_solvers::{BackendKind, BackendSettings};
 
 use super::schema::{
     CriticDiagnostics, CriticStats, FindingRow, Group, ReplayGroup, Report, Settings,
     SCHEMA_VERSION, STABLE_DISTANCE_M, STABLE_HEADING_RAD,
 };
 use crate::actor::Controller;
+use crate::config::ExperimentConfig;
 use crate::environment::environment;
-use crate::experiment::{CriticMode, EpisodeFile, ExperimentConfig, ProbeGaps, RunData};
+use crate::results::{CriticMode, EpisodeFile, ProbeGaps, RunData};
 use crate::runner::SolveCounts;
 use crate::stats::{Latency, Summary, SGM_SHIFT_S};
 
@@ -135,7 +136,7 @@ fn group_of(c: &ExperimentConfig, eps: &[&EpisodeFile], gap: Option<ProbeGaps>) 
 fn findings(c: &ExperimentConfig, groups: &[Group]) -> Vec<FindingRow> {
     let mut finding = Vec::new();
     for &h in &c.horizons_s {
-        let ms = crate::experiment::horizon_ms(h);
+        let ms = crate::results::horizon_ms(h);
         for &b in &c.backends {
             for mode in [CriticMode::Online, CriticMode::Pretrained] {
                 let get = |ctl: Controller, m: CriticMode| {
@@ -179,7 +180,7 @@ fn per_start(c: &ExperimentConfig, data: &RunData) -> Vec<super::schema::StartRo
     let ctls = [Controller::Mpc, Controller::Rql, Controller::Sql];
     let mut rows = Vec::new();
     for &h in &c.horizons_s {
-        let ms = crate::experiment::horizon_ms(h);
+        let ms = crate::results::horizon_ms(h);
         for mode in [CriticMode::Online, CriticMode::Pretrained] {
             for start in 0..c.starts.len() {
                 let mut cost = [None; 3];
@@ -282,19 +283,14 @@ pub fn build(data: &RunData, jobs: usize) -> Report {
         .collect();
     let bounds_handling = backends
         .iter()
-        .map(|(k, s)| {
-            (
-                *k,
-                make_backend(s).map_or_else(|e| e.to_string(), |b| b.bounds_handling()),
-            )
-        })
+        .map(|(k, s)| (*k, s.bounds_handling()))
         .collect();
     let replay = data
         .replays
         .iter()
         .map(|(ctl, h, r)| ReplayGroup {
             controller: *ctl,
-            horizon_ms: crate::experiment::horizon_ms(*h),
+            horizon_ms: crate::results::horizon_ms(*h),
             horizon_s: *h,
             dataset: r.dataset.source.clone(),
             states: r.dataset.states,

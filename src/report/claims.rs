@@ -4,7 +4,7 @@
 
 use crate::actor::Controller;
 use crate::claims::{self, Cell, ClaimOptions, Claims, Excluded};
-use crate::experiment::{CriticMode, EpisodeFile, RunData};
+use crate::results::{CriticMode, EpisodeFile, RunData};
 
 /// The least share of verified solves for a cell's verdicts to count.
 pub const MIN_VERIFIED: f64 = 0.99;
@@ -47,7 +47,7 @@ pub fn of_episodes(data: &RunData, keep: &dyn Fn(&EpisodeFile) -> bool) -> Optio
                     };
                     if r.config.backend != b
                         || e.mode != want
-                        || e.horizon_ms() != crate::experiment::horizon_ms(h)
+                        || e.horizon_ms() != crate::results::horizon_ms(h)
                     {
                         continue;
                     }

@@ -7,7 +7,7 @@ use mpcrl_solvers::BackendKind;
 
 use super::schema::{Group, Report};
 use crate::actor::Controller;
-use crate::experiment::CriticMode;
+use crate::results::CriticMode;
 
 type Key = (u32, Controller, CriticMode, BackendKind);
 

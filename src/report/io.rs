@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use super::schema::{Report, SCHEMA_VERSION};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// Reads `DIR/report.json` (or a report file) and checks its schema version.
 pub fn load(path: &Path) -> Result<Report, InputError> {
@@ -16,7 +16,7 @@ pub fn load(path: &Path) -> Result<Report, InputError> {
     struct Version {
         schema_version: Option<u32>,
     }
-    let v: Version = crate::problem::read_json(&file)?;
+    let v: Version = crate::input::read_json(&file)?;
     if v.schema_version != Some(SCHEMA_VERSION) {
         return Err(InputError::field(
             &file.display().to_string(),
@@ -28,5 +28,5 @@ pub fn load(path: &Path) -> Result<Report, InputError> {
             ),
         ));
     }
-    crate::problem::read_json(&file)
+    crate::input::read_json(&file)
 }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
 use crate::claims::{ClaimOptions, Claims};
-use crate::experiment::{CriticMode, RunData};
+use crate::results::{CriticMode, RunData};
 use crate::stats::{cluster_bootstrap, Interval};
 
 /// The mean accumulated cost at one episode index.
@@ -122,7 +122,7 @@ pub fn markdown(l: &Learning) -> String {
     let mut rows: BTreeMap<(u32, String, String), Vec<&LearningPoint>> = BTreeMap::new();
     for p in &l.points {
         rows.entry((
-            crate::experiment::horizon_ms(p.horizon_s),
+            crate::results::horizon_ms(p.horizon_s),
             p.backend.name().to_string(),
             p.controller.name().to_string(),
         ))

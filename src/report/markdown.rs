@@ -231,8 +231,8 @@ pub fn summarize(r: &Report) -> String {
 }
 
 /// The settings' sources (the experiment's `[sources]`), when it names any.
-pub fn sources_table(sources: &crate::experiment::sources::Sources) -> String {
-    use crate::experiment::sources::{by_kind, SETTINGS};
+pub fn sources_table(sources: &crate::config::sources::Sources) -> String {
+    use crate::config::sources::{by_kind, SETTINGS};
     let mut s = String::new();
     if sources.is_empty() {
         return s;

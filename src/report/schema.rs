@@ -8,9 +8,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::accuracy::EqualAccuracy;
 use crate::actor::Controller;
+use crate::config::ExperimentConfig;
 use crate::environment::{Environment, Provenance};
-use crate::experiment::{CriticMode, ExperimentConfig, ProbeGaps, RunCounts};
 use crate::replay::BackendSummary;
+use crate::results::{CriticMode, ProbeGaps, RunCounts};
 use crate::runner::SolveCounts;
 use crate::stats::{Latency, Summary};
 

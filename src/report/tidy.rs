@@ -6,8 +6,8 @@
 //! `f64`); a missing or non-finite value is an empty cell, which pandas reads as NaN. Booleans
 //! are `true`/`false`.
 
-use crate::experiment::{EpisodeFile, RunData};
 use crate::report::{stabilisation_time, Report};
+use crate::results::{EpisodeFile, RunData};
 use crate::runner::Status;
 
 /// The cell of a number: empty when missing or not finite.

@@ -28,7 +28,7 @@ pub use run::{run, SettingResult, SettingStatus, Study, StudyOptions};
 use crate::actor::Controller;
 use crate::cost::Features;
 use crate::experiment::ExperimentConfig;
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// How the TD problem of the critic is solved.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -212,7 +212,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
             &RunOptions {
                 out: opts.out.join(s.id()),
                 jobs: opts.jobs,
-                quiet: true,
+                progress: crate::progress::silent(),
                 origin: origin_of(s),
                 shard: opts.shard,
                 experiment_digest: Some(base_digest.clone()),

@@ -100,6 +100,11 @@ impl Default for SqpSettings {
 }
 
 impl SqpSettings {
+    /// How the backend honours the box (the same for any settings).
+    pub fn bounds_handling(&self) -> String {
+        "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds".into()
+    }
+
     /// Sets the iteration limit (≥ 1).
     pub fn with_max_iter(mut self, v: u64) -> Result<Self, SolverError> {
         at_least_one("max_iter", v)?;

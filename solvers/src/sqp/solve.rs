@@ -80,7 +80,7 @@ impl Backend for Sqp {
     }
 
     fn bounds_handling(&self) -> String {
-        "native: box rows of each Clarabel QP subproblem; iterates stay within the bounds".into()
+        self.settings.bounds_handling()
     }
 
     fn solve(

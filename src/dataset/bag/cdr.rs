@@ -49,12 +49,12 @@ impl<'a> Cdr<'a> {
     }
     fn f64(&mut self) -> Result<f64, String> {
         let v = f64::from_le_bytes(self.take(8, 8)?.try_into().expect("8 bytes"));
-        if crate::problem::in_range(v) {
+        if crate::input::in_range(v) {
             Ok(v)
         } else {
             Err(format!(
                 "number in message: {}",
-                crate::problem::out_of_range(v)
+                crate::input::out_of_range(v)
             ))
         }
     }

@@ -5,7 +5,7 @@ use std::path::Path;
 use rusqlite::{Connection, OpenFlags};
 
 use super::{file_err, pick_topic, Messages, Msg, ODOMETRY, TWIST};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// The `/odom` and `/cmd_vel` messages of one `.db3` file of the bag `p`.
 pub(super) fn read(p: &str, db: &Path) -> Result<Messages, InputError> {

@@ -17,7 +17,7 @@ use std::path::Path;
 use mcap::sans_io::LinearReaderOptions;
 
 use super::{file_err, pick_topic, Messages, Msg, ODOMETRY, TWIST};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 /// Largest record, or decompressed chunk, accepted: 256 MiB (rosbag2 writes 4 MiB chunks).
 const MAX_RECORD: usize = 256 << 20;

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use super::readers::set_twist;
 use super::{first_bytes, unwrap_angles, Trajectory};
-use crate::problem::InputError;
+use crate::input::InputError;
 
 mod cdr;
 mod db3;
@@ -67,7 +67,7 @@ fn read_bag(path: &Path, member: Option<&str>) -> Result<(Messages, Option<Strin
         }
         return Ok((read_files(&p, &files)?, None));
     }
-    crate::problem::check_recording(path)?;
+    crate::input::check_recording(path)?;
     if first_bytes(path, &p)?.starts_with(ZIP_MAGIC) {
         let dir = tempfile::tempdir().map_err(|source| InputError::Io {
             path: "temporary folder".into(),
@@ -86,7 +86,7 @@ pub fn zip_members(path: &Path) -> Result<Vec<String>, InputError> {
     if path.is_dir() {
         return Ok(Vec::new());
     }
-    crate::problem::check_recording(path)?;
+    crate::input::check_recording(path)?;
     if !first_bytes(path, &p)?.starts_with(ZIP_MAGIC) {
         return Ok(Vec::new());
     }
@@ -239,7 +239,7 @@ fn extract_bag(
     dir: &Path,
 ) -> Result<(String, Vec<PathBuf>), InputError> {
     let p = zip_path.display().to_string();
-    crate::problem::check_recording(zip_path)?;
+    crate::input::check_recording(zip_path)?;
     let mut zip = open_zip(zip_path)?;
     let bags = bags_in(&p, &mut zip)?;
     let names = member_names(&bags);

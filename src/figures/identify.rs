@@ -1,90 +1,13 @@
-//! identify.svg: the start step, one panel per robot. Over the first [`SPAN_S`] of every
-//! segment that starts at rest, the mean observed speed of its first, second, … observation
-//! (at their mean time), beside the mean speed the identified actuator predicts there under the
-//! same commands and the default model plant's (no delay, lag 0.05 s, unit gain).
+//! identify.svg: the start step, one panel per robot ([`crate::identify::StepCurve`]): the mean
+//! observed speed after a start from rest beside the identified actuator's and the default
+//! model plant's.
 
 use plotters::prelude::*;
 
-use super::fit::responses;
-use super::group::Point;
-use super::{Identification, Loaded, DEFAULT_PLANT_LAG_S};
-use crate::figures::{lin_axis, Res, COLORS};
-
-/// How long after a start the figure shows [s].
-pub const SPAN_S: f64 = 2.0;
-/// The most observations of a start the figure shows.
-const MAX_BINS: usize = 400;
+use super::{lin_axis, Res, COLORS};
+use crate::identify::{Identification, StepCurve, SPAN_S};
 
 const PANEL: (u32, u32) = (560, 380);
-
-/// One robot's curves.
-#[derive(Clone, Debug)]
-pub(crate) struct StepCurve {
-    pub robot: String,
-    /// Segments behind it.
-    pub starts: usize,
-    /// Bin middles [s], and per bin: observed, fitted, default mean v [m/s].
-    pub t: Vec<f64>,
-    pub curves: [Vec<f64>; 3],
-}
-
-/// The curves of the robot group `members`, at its fit `p`.
-pub(crate) fn step_curve(
-    loaded: &[Loaded],
-    members: &[usize],
-    robot: &str,
-    p: &Point,
-) -> StepCurve {
-    // per observation index: Σ observed, Σ fitted, Σ default, count, Σ time
-    let mut acc = vec![[0.0; 5]; MAX_BINS];
-    let mut starts = 0;
-    let (mut scratch, mut fitted, mut default) = (Vec::new(), Vec::new(), Vec::new());
-    for &m in members {
-        for seg in loaded[m]
-            .prepared
-            .segments
-            .iter()
-            .filter(|s| s.pre == [0.0, 0.0])
-        {
-            starts += 1;
-            let ch = &seg.ch[0];
-            responses(seg, ch, 0, (p.delay, p.lag[0]), &mut scratch, &mut fitted);
-            responses(
-                seg,
-                ch,
-                0,
-                (0.0, DEFAULT_PLANT_LAG_S),
-                &mut scratch,
-                &mut default,
-            );
-            for (k, o) in ch.obs.iter().enumerate() {
-                let mid = 0.5 * (ch.q[o.ia] + ch.q[o.ib]) - seg.t[0];
-                if mid > SPAN_S || k >= MAX_BINS {
-                    break;
-                }
-                let a = &mut acc[k];
-                a[0] += o.z;
-                a[1] += p.gain[0] * fitted[k];
-                a[2] += default[k];
-                a[3] += 1.0;
-                a[4] += mid;
-            }
-        }
-    }
-    let mut c = StepCurve {
-        robot: robot.to_string(),
-        starts,
-        t: Vec::new(),
-        curves: Default::default(),
-    };
-    for a in acc.iter().filter(|a| a[3] > 0.0) {
-        c.t.push(a[4] / a[3]);
-        for j in 0..3 {
-            c.curves[j].push(a[j] / a[3]);
-        }
-    }
-    c
-}
 
 /// The figure's SVG text.
 pub(crate) fn draw(id: &Identification) -> Res<String> {

@@ -16,10 +16,7 @@
 
 use std::cell::{Cell, RefCell};
 
-use argmin::core::{
-    CostFunction, Error, Executor, Gradient, IterState, Problem, Solver, State, TerminationReason,
-    TerminationStatus, KV,
-};
+use argmin::core::{Executor, State, TerminationReason};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
@@ -28,7 +25,11 @@ use crate::backend::{
     at_least_one, check_problem, clamp_into, finish, finish_at, positive, Backend, BackendKind,
     FailReason, SolveStats, SolveStatus, SolverError,
 };
-use crate::nlp::{projected_gradient_norm, Nlp};
+use crate::nlp::Nlp;
+
+mod reparam;
+
+use reparam::{Map, Reparam, StopWhenStationary};
 
 /// Settings of [`Lbfgs`]. Build with `LbfgsSettings::default()` and the validating `with_*` methods.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -78,6 +79,14 @@ impl Default for LbfgsSettings {
 }
 
 impl LbfgsSettings {
+    /// How the backend honours the box, in words written from these settings.
+    pub fn bounds_handling(&self) -> String {
+        format!(
+            "reparameterised: u = c + r·sin(z) per bounded variable, start pulled {:e} inside; result clamped",
+            self.start_margin
+        )
+    }
+
     /// Sets the memory (1 ..= [`crate::MAX_LBFGS_MEMORY`]).
     pub fn with_memory(mut self, m: usize) -> Result<Self, SolverError> {
         crate::backend::memory("memory", m)?;
@@ -110,231 +119,6 @@ impl LbfgsSettings {
             });
         }
         Ok(())
-    }
-}
-
-#[derive(Clone, Copy)]
-enum Map {
-    Sine { c: f64, r: f64 },
-    Lower(f64),
-    Upper(f64),
-    Free,
-}
-
-impl Map {
-    fn new(lo: f64, hi: f64) -> Self {
-        match (lo.is_finite(), hi.is_finite()) {
-            (true, true) => Map::Sine {
-                c: 0.5 * (lo + hi),
-                r: 0.5 * (hi - lo),
-            },
-            (true, false) => Map::Lower(lo),
-            (false, true) => Map::Upper(hi),
-            (false, false) => Map::Free,
-        }
-    }
-    /// `u(z)` and `u'(z)` (one `sin_cos` for the sine map).
-    fn forward(self, z: f64) -> (f64, f64) {
-        match self {
-            Map::Sine { c, r } => {
-                let (s, co) = z.sin_cos();
-                (c + r * s, r * co)
-            }
-            Map::Lower(l) => (l + z * z, 2.0 * z),
-            Map::Upper(u) => (u - z * z, -2.0 * z),
-            Map::Free => (z, 1.0),
-        }
-    }
-    fn derivative(self, z: f64) -> f64 {
-        match self {
-            Map::Sine { r, .. } => r * z.cos(),
-            Map::Lower(_) => 2.0 * z,
-            Map::Upper(_) => -2.0 * z,
-            Map::Free => 1.0,
-        }
-    }
-    fn second_derivative(self, z: f64) -> f64 {
-        match self {
-            Map::Sine { r, .. } => -r * z.sin(),
-            Map::Lower(_) => 2.0,
-            Map::Upper(_) => -2.0,
-            Map::Free => 0.0,
-        }
-    }
-    fn inverse(self, u: f64, margin: f64) -> f64 {
-        match self {
-            Map::Sine { c, r } if r > 0.0 => {
-                ((u - c) / r).clamp(-1.0 + margin, 1.0 - margin).asin()
-            }
-            Map::Sine { .. } => 0.0,
-            Map::Lower(l) => (u - l).max(margin).sqrt(),
-            Map::Upper(h) => (h - u).max(margin).sqrt(),
-            Map::Free => u,
-        }
-    }
-}
-
-/// The problem seen by argmin: `z ↦ f(u(z))`, tracking the best point evaluated.
-struct Reparam<'a> {
-    nlp: &'a dyn Nlp,
-    maps: &'a [Map],
-    /// Diagonal scaling: argmin's variable is `w`, with `z = scale ⊙ w`.
-    scale: &'a [f64],
-    u: RefCell<Vec<f64>>,
-    g: RefCell<Vec<f64>>,
-    best_u: RefCell<Vec<f64>>,
-    best_f: Cell<f64>,
-    cost_evals: Cell<u64>,
-    grad_evals: Cell<u64>,
-    non_finite: Cell<bool>,
-    /// The first iterate found stationary by [`Reparam::stationary_at`], if any.
-    stationary: RefCell<Option<Vec<f64>>>,
-    /// The point of the last evaluation (argmin's `w`), its objective and its gradient in `w`:
-    /// argmin asks for the cost and then the gradient of each line-search trial, and again for
-    /// the gradient of the accepted point, and the stopping test reads it once more; each
-    /// point is evaluated once (one `cost_gradient`), the later requests are answered from here.
-    last_w: RefCell<Vec<f64>>,
-    last_f: Cell<f64>,
-    last_gw: RefCell<Vec<f64>>,
-    last_valid: Cell<bool>,
-}
-
-impl Reparam<'_> {
-    /// Whether the iterate `z` is stationary in the original variables within `tol`; the first
-    /// such point is kept (its buffer is allocated once, on the first hit).
-    fn stationary_at(&self, z: &[f64], tol: f64) -> bool {
-        let f = self.evaluate(z);
-        let u = self.u.borrow();
-        let g = self.g.borrow();
-        if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
-            return false;
-        }
-        let pg = projected_gradient_norm(&u, &g, self.nlp.lower(), self.nlp.upper());
-        if pg > tol * (1.0 + f.abs()) {
-            return false;
-        }
-        let mut kept = self.stationary.borrow_mut();
-        if kept.is_none() {
-            *kept = Some(u.clone());
-        }
-        true
-    }
-
-    /// The objective at argmin's point `w` (with `u` and `g` the point and gradient in the
-    /// original variables, `last_gw` the gradient in `w`), evaluated unless `w` was the last
-    /// point evaluated.
-    fn evaluate(&self, w: &[f64]) -> f64 {
-        if self.last_valid.get() && self.last_w.borrow().as_slice() == w {
-            return self.last_f.get();
-        }
-        self.cost_evals.set(self.cost_evals.get() + 1);
-        self.grad_evals.set(self.grad_evals.get() + 1);
-        let f = {
-            // u = u(s ⊙ w); the chain-rule factor s·u'(s ⊙ w) waits in `last_gw`
-            let mut u = self.u.borrow_mut();
-            let mut gw = self.last_gw.borrow_mut();
-            for (((ui, gwi), &wi), (m, &si)) in u
-                .iter_mut()
-                .zip(gw.iter_mut())
-                .zip(w)
-                .zip(self.maps.iter().zip(self.scale))
-            {
-                let (v, d) = m.forward(si * wi);
-                *ui = v;
-                *gwi = d * si;
-            }
-            clamp_into(self.nlp, &mut u);
-            drop(gw);
-            drop(u);
-            let u = self.u.borrow();
-            self.nlp.cost_gradient(&u, &mut self.g.borrow_mut())
-        };
-        let g = self.g.borrow();
-        for (gw, &gi) in self.last_gw.borrow_mut().iter_mut().zip(g.iter()) {
-            *gw *= gi;
-        }
-        self.last_w.borrow_mut().copy_from_slice(w);
-        self.last_f.set(f);
-        self.last_valid.set(true);
-        f
-    }
-
-    fn record(&self, f: f64) -> Result<f64, Error> {
-        if !f.is_finite() {
-            self.non_finite.set(true);
-            return Err(Error::msg("non-finite objective"));
-        }
-        if f < self.best_f.get() {
-            self.best_f.set(f);
-            self.best_u.borrow_mut().copy_from_slice(&self.u.borrow());
-        }
-        Ok(f)
-    }
-}
-
-impl CostFunction for &Reparam<'_> {
-    type Param = Vec<f64>;
-    type Output = f64;
-    fn cost(&self, z: &Vec<f64>) -> Result<f64, Error> {
-        let f = self.evaluate(z);
-        self.record(f)
-    }
-}
-
-impl Gradient for &Reparam<'_> {
-    type Param = Vec<f64>;
-    type Gradient = Vec<f64>;
-    fn gradient(&self, z: &Vec<f64>) -> Result<Vec<f64>, Error> {
-        let f = self.evaluate(z);
-        self.record(f)?;
-        if self.g.borrow().iter().any(|v| !v.is_finite()) {
-            self.non_finite.set(true);
-            return Err(Error::msg("non-finite gradient"));
-        }
-        Ok(self.last_gw.borrow().clone())
-    }
-}
-
-type LbfgsState = IterState<Vec<f64>, Vec<f64>, (), (), (), f64>;
-
-/// argmin's L-BFGS with one more stopping test, through argmin's own `Solver::terminate` hook:
-/// the harness's stationarity measure in the original variables ([`Reparam::stationary_at`]).
-/// Everything else is the wrapped solver's.
-struct StopWhenStationary<'p, 'n, S> {
-    inner: S,
-    problem: &'p Reparam<'n>,
-    tol: f64,
-}
-
-impl<O, S: Solver<O, LbfgsState>> Solver<O, LbfgsState> for StopWhenStationary<'_, '_, S> {
-    fn name(&self) -> &str {
-        self.inner.name()
-    }
-    fn init(
-        &mut self,
-        problem: &mut Problem<O>,
-        state: LbfgsState,
-    ) -> Result<(LbfgsState, Option<KV>), Error> {
-        self.inner.init(problem, state)
-    }
-    fn next_iter(
-        &mut self,
-        problem: &mut Problem<O>,
-        state: LbfgsState,
-    ) -> Result<(LbfgsState, Option<KV>), Error> {
-        self.inner.next_iter(problem, state)
-    }
-    fn terminate(&mut self, state: &LbfgsState) -> TerminationStatus {
-        let own = self.inner.terminate(state);
-        if own.terminated() {
-            return own;
-        }
-        match state.get_param() {
-            Some(z) if self.problem.stationary_at(z, self.tol) => {
-                TerminationStatus::Terminated(TerminationReason::SolverConverged)
-            }
-            _ => TerminationStatus::NotTerminated,
-        }
     }
 }
 
@@ -377,10 +161,7 @@ impl Backend for Lbfgs {
     }
 
     fn bounds_handling(&self) -> String {
-        format!(
-            "reparameterised: u = c + r·sin(z) per bounded variable, start pulled {:e} inside; result clamped",
-            self.settings.start_margin
-        )
+        self.settings.bounds_handling()
     }
 
     fn solve(

@@ -4,8 +4,8 @@
 
 use plotters::prelude::*;
 
-use super::{GroupKind, Prediction, Predictor, Row};
-use crate::figures::{lin_axis, Res, COLORS};
+use super::{lin_axis, Res, COLORS};
+use crate::predict::{GroupKind, Prediction, Predictor, Row};
 
 const PANEL: (u32, u32) = (560, 380);
 

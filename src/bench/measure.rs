@@ -1,0 +1,261 @@
+//! The measurements of the bench: warm medians, matched tolerances, closed loops, the
+//! cost-gradient and replay timings.
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+use mpcrl_solvers::{BackendKind, BackendSettings, LbfgsSettings, Nlp, PanocSettings};
+
+use crate::actor::{ActorProblem, ActorSpec, Controller};
+use crate::cost::{Critic, Features};
+use crate::critic::{TdCritic, TdSettings};
+use crate::error::HarnessError;
+use crate::model::Profile;
+use crate::problem::ProblemFile;
+use crate::replay::{self, Goal, ReplayConfig};
+use crate::runner::{gap, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
+use crate::stats::median;
+
+use super::*;
+
+/// Median warm-started step [s] of each configuration (a backend, with settings other than its
+/// defaults when given) and its verdicts in the first pass, pooled over `passes` passes over the
+/// replayed states (the first `max_steps`) at N = `n`, the configurations alternating pass by
+/// pass.
+pub(super) fn warm_medians(
+    configs: &[(BackendKind, Option<BackendSettings>)],
+    n: usize,
+    max_steps: Option<usize>,
+    passes: usize,
+) -> Result<Vec<(f64, SolveCounts)>, HarnessError> {
+    let mut times: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    let mut verdicts: Vec<Option<SolveCounts>> = vec![None; configs.len()];
+    for _ in 0..passes.max(1) {
+        for (((kind, settings), t), v) in configs.iter().zip(&mut times).zip(&mut verdicts) {
+            let mut cfg = replay_config(&[*kind], n, max_steps, 0);
+            cfg.settings = settings.iter().cloned().collect();
+            let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
+            t.extend(r.steps.iter().map(|s| s.backends[kind].solve_time_s));
+            v.get_or_insert_with(|| r.summary[kind].solves.clone());
+        }
+    }
+    Ok(times
+        .iter()
+        .zip(verdicts)
+        .map(|(t, v)| (median(t), v.unwrap_or_default()))
+        .collect())
+}
+
+/// The tolerance grid of the matched comparison (PANOC's `tolerance`, L-BFGS's
+/// `tol_stationary`), loosest first.
+pub const PANOC_TOLERANCES: [f64; 6] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8];
+
+/// The largest relative gap to the oracle's optimum (`(J − J*)/max(1, |J*|)`) that a matched
+/// tolerance allows on every cold N = 12 oracle case: the accuracy at which issue 10 compares
+/// speeds.
+pub const MATCH_GAP: f64 = 1e-6;
+
+/// The loosest tolerance of [`PANOC_TOLERANCES`] at which every cold N = 12 oracle solve with
+/// `opts(tolerance)` is verified by the harness and within [`MATCH_GAP`] of the oracle's
+/// optimum: one rule for every backend compared (None when no case has N = 12 or no
+/// tolerance passes).
+pub(super) fn loosest_matched(
+    cases: &[(ProblemFile, f64)],
+    opts: impl Fn(f64) -> StepperOptions,
+) -> Result<Option<f64>, HarnessError> {
+    let twelve: Vec<&(ProblemFile, f64)> = cases
+        .iter()
+        .filter(|c| c.0.spec.horizon_steps == 12)
+        .collect();
+    if twelve.is_empty() {
+        return Ok(None);
+    }
+    for tol in PANOC_TOLERANCES {
+        let mut passes = true;
+        for (file, best) in &twelve {
+            let mut st = Stepper::with_problem(file.problem(), &opts(tol))?;
+            let j = st.solve_from(file.problem().state(), &vec![0.0; file.problem().dim()]);
+            if !(j.verified() && gap(j.objective(), *best) <= MATCH_GAP) {
+                passes = false;
+                break;
+            }
+        }
+        if passes {
+            return Ok(Some(tol));
+        }
+    }
+    Ok(None)
+}
+
+pub(super) fn closed_loop(kind: BackendKind) -> Result<ClosedLoop, HarnessError> {
+    let mut costs = Vec::new();
+    let mut times = Vec::new();
+    let mut solves = SolveCounts::default();
+    for start in CLOSED_LOOP_STARTS {
+        let raw = crate::episode::RawEpisode {
+            controller: Some(Controller::Mpc),
+            backend: Some(kind),
+            horizon_steps: Some(12.0),
+            start: Some(start.to_vec()),
+            duration: Some(20.0),
+            ..Default::default()
+        };
+        let cfg = raw.validate("bench closed loop")?;
+        let r = crate::episode::run(&cfg)?;
+        costs.push(r.accumulated_cost);
+        times.extend(r.records.iter().map(|s| s.solve_time_s));
+        solves.merge(&r.solves);
+    }
+    Ok(ClosedLoop {
+        total_cost: costs.iter().sum(),
+        costs,
+        latency_p50_s: median(&times),
+        solves,
+    })
+}
+
+pub(super) fn panoc_with(tolerance: f64) -> StepperOptions {
+    StepperOptions {
+        settings: BackendSettings::Panoc(PanocSettings {
+            tolerance,
+            ..PanocSettings::default()
+        }),
+        ..StepperOptions::defaults(BackendKind::Panoc)
+    }
+}
+
+pub(super) fn lbfgs_with(tol_stationary: f64) -> StepperOptions {
+    StepperOptions {
+        settings: BackendSettings::Lbfgs(LbfgsSettings {
+            tol_stationary,
+            ..LbfgsSettings::default()
+        }),
+        ..StepperOptions::defaults(BackendKind::Lbfgs)
+    }
+}
+
+/// The actor problem every benchmark uses (paper limits, rcognita's weights, the oracle's critic
+/// weights for RQL/SQL), at N actions.
+pub fn spec(controller: Controller, n: usize) -> ActorSpec {
+    crate::runner::actor_spec(
+        controller,
+        n,
+        0.1,
+        [1.0, 10.0, 1.0, 0.0, 0.0],
+        1.0,
+        Profile::Paper,
+        Some(Critic {
+            features: Features::Quadratic,
+            theta: vec![
+                2.0, 0.0, 0.0, 1.6, 0.0, 12.0, 2.4, -0.6, 0.0, 1.5, 0.0, 0.2, 0.5, 0.0, 0.05,
+            ],
+        }),
+    )
+}
+
+/// The TD critic every benchmark updates: M = 10, 15 features, a full buffer of a plausible start.
+pub fn filled_critic() -> TdCritic {
+    let w = [1.0, 10.0, 1.0, 0.0, 0.0];
+    let settings = TdSettings {
+        features: Features::Quadratic,
+        buffer: 10,
+        gamma: 1.0,
+        ridge: 100.0,
+        bounds: None,
+        max_weight: 1e6,
+    };
+    let mut critic = TdCritic::new(settings, w, Features::Quadratic.weights_of_running_cost(&w));
+    for k in 0..10 {
+        let s = k as f64 * 0.1;
+        critic.push([
+            -2.0 + 0.02 * s,
+            -2.0 + 0.01 * s,
+            0.1 * s,
+            0.22,
+            1.0 - 0.1 * s,
+        ]);
+    }
+    critic
+}
+
+/// Median per-call time of `f` over `batches` batches of `reps` calls.
+pub(super) fn time_per_call(batches: usize, reps: usize, mut f: impl FnMut()) -> f64 {
+    let mut t = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            f();
+        }
+        t.push(t0.elapsed().as_secs_f64() / reps as f64);
+    }
+    median(&t)
+}
+
+pub(super) fn cost_gradient_time(controller: Controller, n: usize) -> f64 {
+    let p = ActorProblem::new(spec(controller, n), [-2.0, -2.0, 0.0]);
+    let u: Vec<f64> = (0..p.dim())
+        .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+        .collect();
+    let mut g = vec![0.0; p.dim()];
+    time_per_call(51, 2000, || {
+        black_box(p.cost_gradient(black_box(&u), &mut g));
+    })
+}
+
+pub(super) fn replay_config(
+    backends: &[BackendKind],
+    n: usize,
+    max_steps: Option<usize>,
+    cold_every: usize,
+) -> ReplayConfig {
+    ReplayConfig {
+        controller: Controller::Mpc,
+        backends: backends.to_vec(),
+        horizon_steps: n,
+        dt: 0.1,
+        pred_step: 0.1,
+        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+        gamma: 1.0,
+        profile: Profile::Paper,
+        goal: Goal::Pose([0.0; 3]),
+        critic: None,
+        prepare: Default::default(),
+        max_steps,
+        settings: Vec::new(),
+        tol: DEFAULT_STATIONARITY_TOL,
+        cold_every,
+        faults: None,
+    }
+}
+
+pub(super) fn replay_latency(
+    backends: &[BackendKind],
+    n: usize,
+    max_steps: Option<usize>,
+    cold_every: usize,
+) -> Result<replay::ReplayResult, HarnessError> {
+    let cfg = replay_config(backends, n, max_steps, cold_every);
+    replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)
+}
+
+/// The targets of issue 5, per backend.
+pub(super) fn target_of(kind: BackendKind) -> Option<f64> {
+    match kind {
+        BackendKind::Sqp => Some(500e-6),
+        BackendKind::Lbfgs => Some(150e-6),
+        _ => None,
+    }
+}
+
+pub(super) fn row(what: String, target_s: Option<f64>, measured_s: f64) -> Target {
+    Target {
+        what,
+        target_s,
+        measured_s,
+        met: target_s.map(|t| measured_s <= t),
+        within_1e6: None,
+        backend: None,
+        solves: None,
+    }
+}

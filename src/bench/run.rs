@@ -1,0 +1,242 @@
+//! The bench as one run: oracle cases, scaling, replays, closed loops, the long horizon.
+
+use std::collections::BTreeMap;
+use std::hint::black_box;
+use std::path::Path;
+
+use mpcrl_solvers::{BackendKind, BackendSettings, Nlp};
+
+use crate::actor::{ActorProblem, Controller};
+use crate::environment::{digest_path, Provenance};
+use crate::error::HarnessError;
+use crate::runner::{Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
+
+use super::measure::*;
+use super::oracle::*;
+use super::*;
+
+/// Runs the benchmark. `cases` is the oracle file when present.
+pub fn run(
+    cases: Option<&Path>,
+    repeat: usize,
+    scaling_ns: &[usize],
+) -> Result<Bench, HarnessError> {
+    let backends = [
+        BackendKind::Sqp,
+        BackendKind::SqpRti,
+        BackendKind::Lbfgs,
+        BackendKind::Panoc,
+        BackendKind::NelderMead,
+    ];
+    let mut targets = Vec::new();
+    for c in Controller::ALL {
+        let t = cost_gradient_time(c, 12);
+        targets.push(row(format!("cost+gradient, {c}, N = 12"), Some(1e-6), t));
+    }
+    {
+        let p = ActorProblem::new(spec(Controller::Mpc, 12), [-2.0, -2.0, 0.0]);
+        let u: Vec<f64> = (0..p.dim())
+            .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+            .collect();
+        let mut h = vec![0.0; p.dim() * p.dim()];
+        let t = time_per_call(31, 200, || {
+            black_box(p.hessian(black_box(&u), &mut h));
+        });
+        targets.push(row(
+            "exact Hessian (dual numbers over the adjoint), MPC, N = 12".into(),
+            None,
+            t,
+        ));
+        let state = p.state();
+        let mut rti = Stepper::with_problem(p, &StepperOptions::defaults(BackendKind::SqpRti))?;
+        let t = time_per_call(31, 50, || {
+            black_box(rti.solve_from(state, &u));
+        });
+        targets.push(row(
+            "one SQP iteration (Hessian, regularisation, Clarabel QP, line search), N = 12".into(),
+            None,
+            t,
+        ));
+    }
+    let res = replay_latency(&backends, 12, None, 10)?;
+    for k in backends {
+        let s = &res.summary[&k];
+        let within = res
+            .steps
+            .iter()
+            .filter(|st| st.backends[&k].gap <= 1e-6)
+            .count() as f64
+            / res.steps.len() as f64;
+        let mut r = row(
+            format!(
+                "{} per step, MPC N = 12, warm-started, {} replayed states",
+                k.name(),
+                res.steps.len()
+            ),
+            target_of(k),
+            s.latency_s.p50,
+        );
+        r.within_1e6 = Some(within);
+        r.backend = Some(k);
+        r.solves = Some(s.solves.clone());
+        targets.push(r);
+    }
+    // critic update, M = 10
+    let mut critic = filled_critic();
+    let t = time_per_call(51, 200, || {
+        black_box(critic.update());
+    });
+    targets.push(row(
+        "critic update, M = 10, 15 features".into(),
+        Some(20e-6),
+        t,
+    ));
+
+    let mut long_horizon = LongHorizon {
+        panoc_tolerances: PANOC_TOLERANCES.to_vec(),
+        panoc_matched_tolerance: None,
+        panoc_matched_cold_s: None,
+        panoc_matched_cold_solves: None,
+        panoc_matched_warm_s: None,
+        panoc_matched_warm_solves: None,
+        lbfgs_matched_tolerance: None,
+        lbfgs_matched_cold_s: None,
+        lbfgs_matched_cold_solves: None,
+        lbfgs_matched_warm_s: None,
+        lbfgs_matched_warm_solves: None,
+        closed_loop: BTreeMap::new(),
+    };
+    if let Some(path) = cases {
+        let all = load_cases(path)?;
+        long_horizon.panoc_matched_tolerance = loosest_matched(&all, panoc_with)?;
+        long_horizon.lbfgs_matched_tolerance = loosest_matched(&all, lbfgs_with)?;
+    }
+    // the warm-step medians of the timed backends, pooled over passes taken in turn (the
+    // verdicts and gaps above stay those of the first replay, all backends at each state)
+    let mut configs: Vec<(BackendKind, Option<BackendSettings>)> = [
+        BackendKind::Sqp,
+        BackendKind::SqpRti,
+        BackendKind::Lbfgs,
+        BackendKind::Panoc,
+    ]
+    .into_iter()
+    .map(|k| (k, None))
+    .collect();
+    if let Some(tol) = long_horizon.panoc_matched_tolerance {
+        configs.push((BackendKind::Panoc, Some(panoc_with(tol).settings)));
+    }
+    if let Some(tol) = long_horizon.lbfgs_matched_tolerance {
+        configs.push((BackendKind::Lbfgs, Some(lbfgs_with(tol).settings)));
+    }
+    let medians = warm_medians(&configs, 12, None, WARM_PASSES)?;
+    for ((kind, settings), (m, verdicts)) in configs.iter().zip(medians) {
+        if settings.is_some() {
+            if *kind == BackendKind::Panoc {
+                long_horizon.panoc_matched_warm_s = Some(m);
+                long_horizon.panoc_matched_warm_solves = Some(verdicts);
+            } else {
+                long_horizon.lbfgs_matched_warm_s = Some(m);
+                long_horizon.lbfgs_matched_warm_solves = Some(verdicts);
+            }
+            continue;
+        }
+        for r in targets.iter_mut().filter(|r| r.backend == Some(*kind)) {
+            r.measured_s = m;
+            r.met = r.target_s.map(|t| m <= t);
+        }
+    }
+    for k in [BackendKind::Sqp, BackendKind::SqpRti] {
+        long_horizon.closed_loop.insert(k, closed_loop(k)?);
+    }
+
+    let mut accuracy = Vec::new();
+    let (case_rows, case_solves, cases_file) = match cases {
+        Some(path) => {
+            let panoc = long_horizon.panoc_matched_tolerance.map(panoc_with);
+            let lbfgs = long_horizon.lbfgs_matched_tolerance.map(lbfgs_with);
+            let extra: Vec<StepperOptions> = panoc.iter().chain(&lbfgs).cloned().collect();
+            let (rows, counts, acc, matched) = oracle_cases(path, repeat, &extra)?;
+            let mut matched = matched.into_iter();
+            if panoc.is_some() {
+                let m = matched.next().unwrap_or_default();
+                long_horizon.panoc_matched_cold_s = Some(m.median_s);
+                long_horizon.panoc_matched_cold_solves = Some(m.solves);
+            }
+            if lbfgs.is_some() {
+                let m = matched.next().unwrap_or_default();
+                long_horizon.lbfgs_matched_cold_s = Some(m.median_s);
+                long_horizon.lbfgs_matched_cold_solves = Some(m.solves);
+            }
+            accuracy.extend(acc);
+            (rows, counts, Some(digest_path(path)?))
+        }
+        None => (Vec::new(), BTreeMap::new(), None),
+    };
+    accuracy.extend(res.accuracy.clone());
+
+    let scaled = [
+        BackendKind::Sqp,
+        BackendKind::SqpRti,
+        BackendKind::Lbfgs,
+        BackendKind::Panoc,
+    ];
+    let mut scaling = Vec::new();
+    let scaled_configs: Vec<(BackendKind, Option<BackendSettings>)> =
+        scaled.iter().map(|k| (*k, None)).collect();
+    for &n in scaling_ns {
+        let medians = warm_medians(&scaled_configs, n, Some(100), SCALING_PASSES)?;
+        scaling.push(ScalingPoint {
+            n,
+            cost_gradient_s: cost_gradient_time(Controller::Mpc, n),
+            latency_s: scaled
+                .iter()
+                .zip(medians)
+                .map(|(k, (m, _))| (*k, m))
+                .collect(),
+        });
+    }
+    let fit = |ys: Vec<f64>| -> f64 {
+        let pts: Vec<(f64, f64)> = scaling
+            .iter()
+            .zip(ys)
+            .map(|(s, y)| ((s.n as f64).ln(), y.ln()))
+            .collect();
+        let m = pts.len() as f64;
+        let (sx, sy) = (
+            pts.iter().map(|p| p.0).sum::<f64>() / m,
+            pts.iter().map(|p| p.1).sum::<f64>() / m,
+        );
+        let num: f64 = pts.iter().map(|p| (p.0 - sx) * (p.1 - sy)).sum();
+        let den: f64 = pts.iter().map(|p| (p.0 - sx).powi(2)).sum();
+        num / den
+    };
+    let mut exponents = BTreeMap::new();
+    if scaling.len() >= 2 {
+        exponents.insert(
+            "cost+gradient".to_string(),
+            fit(scaling.iter().map(|s| s.cost_gradient_s).collect()),
+        );
+        for k in scaled {
+            exponents.insert(
+                k.name().to_string(),
+                fit(scaling.iter().map(|s| s.latency_s[&k]).collect()),
+            );
+        }
+    }
+    Ok(Bench {
+        environment: crate::environment::environment(1),
+        provenance: Provenance {
+            experiment: None,
+            datasets: vec![res.dataset.digest.clone()],
+            problems: cases_file.into_iter().collect(),
+        },
+        stationarity_tol: DEFAULT_STATIONARITY_TOL,
+        targets,
+        cases: case_rows,
+        case_solves,
+        accuracy,
+        scaling,
+        exponents,
+        long_horizon,
+    })
+}

@@ -1,0 +1,41 @@
+//! The library's progress ([`mpcrl::progress::Progress`]) rendered as an indicatif bar on
+//! stderr.
+
+use std::sync::Arc;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use mpcrl::progress::Progress;
+
+/// A bar on stderr.
+#[derive(Debug)]
+pub struct Bar(ProgressBar);
+
+impl Progress for Bar {
+    fn begin(&self, total: u64) {
+        self.0.set_length(total);
+        self.0.set_position(0);
+    }
+    fn phase(&self, name: &str) {
+        self.0.set_message(name.to_string());
+    }
+    fn advance(&self, n: u64) {
+        self.0.inc(n);
+    }
+    fn end(&self) {
+        self.0.finish_and_clear();
+    }
+}
+
+/// A bar, or nothing when `quiet`.
+pub fn bar(quiet: bool) -> Arc<dyn Progress> {
+    if quiet {
+        return mpcrl::progress::silent();
+    }
+    let b = ProgressBar::new(0);
+    b.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} {msg} (eta {eta})")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    Arc::new(Bar(b))
+}
