@@ -4,7 +4,7 @@ mod bootstrap;
 
 use serde::{Deserialize, Serialize};
 
-pub use bootstrap::{cluster_bootstrap, holm, Interval, Statistic};
+pub use bootstrap::{cluster_bootstrap, holm, resampled_sums, Interval, Statistic};
 
 /// The `q`-quantile (0 ≤ q ≤ 1) of `sorted` by linear interpolation between order statistics;
 /// NaN for an empty slice.
@@ -15,6 +15,21 @@ pub fn quantile(sorted: &[f64], q: f64) -> f64 {
     let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
     let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
     sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// The percentile interval at level `alpha` of the finite values of `samples` (which it
+/// keeps, sorted): NaNs when fewer than two are finite.
+pub fn percentile_interval(samples: &mut Vec<f64>, alpha: f64) -> (f64, f64) {
+    samples.retain(|v| v.is_finite());
+    samples.sort_by(f64::total_cmp);
+    if samples.len() < 2 {
+        (f64::NAN, f64::NAN)
+    } else {
+        (
+            quantile(samples, alpha / 2.0),
+            quantile(samples, 1.0 - alpha / 2.0),
+        )
+    }
 }
 
 /// Median of unsorted values.

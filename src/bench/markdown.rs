@@ -33,6 +33,25 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         e.cores,
         e.created
     );
+    targets_table(&mut s, b);
+    ipopt_summary(&mut s, b, ipopt);
+    s.push_str(&long_horizon(b, ipopt));
+    cases_table(&mut s, b, ipopt);
+    verdict_table(&mut s, b);
+    if !b.accuracy.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nAt equal accuracy: time to reach ε of the best known objective (cold solves, objective traced at every evaluation):"
+        );
+        s.push_str(&accuracy_tables(&b.accuracy));
+    }
+    scaling_table(&mut s, b);
+    s
+}
+
+/// The targets: one row per kernel and backend, with PANOC's ratio.
+fn targets_table(s: &mut String, b: &Bench) {
+    use std::fmt::Write as _;
     let _ = writeln!(
         s,
         "| what | target | measured (median) | met | objective within 1e-6 of the best | verified | PANOC / this |"
@@ -66,6 +85,11 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         "\nWarm steps of sqp, sqp-rti, lbfgs and PANOC: the median over {} passes over the replayed states, the backends taking turns pass by pass; Nelder–Mead's over one pass. Accuracy and verdicts: the first pass, all backends at each state.",
         super::WARM_PASSES
     );
+}
+
+/// Per backend and N: the cold oracle solves against IPOPT's (measured in the same run).
+fn ipopt_summary(s: &mut String, b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) {
+    use std::fmt::Write as _;
     if let (false, Some(ip)) = (b.cases.is_empty(), ipopt) {
         let _ = writeln!(s, "\nCold solves from zero of the oracle cases, medians over the cases of each horizon (ratios per case, then the median; IPOPT measured in the same run):\n");
         let _ = writeln!(s, "| backend | N | cases | median solve | IPOPT / this | PANOC / this | target vs IPOPT | met |");
@@ -112,7 +136,11 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             }
         }
     }
-    s.push_str(&long_horizon(b, ipopt));
+}
+
+/// Every cold oracle case: the median solve per backend, and IPOPT's when measured.
+fn cases_table(s: &mut String, b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) {
+    use std::fmt::Write as _;
     if !b.cases.is_empty() {
         let _ = writeln!(
             s,
@@ -172,6 +200,11 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             }
         }
     }
+}
+
+/// The harness's verdict on the cold oracle solves.
+fn verdict_table(s: &mut String, b: &Bench) {
+    use std::fmt::Write as _;
     if !b.case_solves.is_empty() {
         let _ = writeln!(
             s,
@@ -194,13 +227,11 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             );
         }
     }
-    if !b.accuracy.is_empty() {
-        let _ = writeln!(
-            s,
-            "\nAt equal accuracy: time to reach ε of the best known objective (cold solves, objective traced at every evaluation):"
-        );
-        s.push_str(&accuracy_tables(&b.accuracy));
-    }
+}
+
+/// Latency against N and the fitted growth.
+fn scaling_table(s: &mut String, b: &Bench) {
+    use std::fmt::Write as _;
     if !b.scaling.is_empty() {
         let _ = writeln!(
             s,
@@ -232,7 +263,6 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             ex.join(", ")
         );
     }
-    s
 }
 
 /// One row of the long-horizon table: what, measured, required, met.
@@ -370,72 +400,7 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             Some(1.02),
         );
     }
-    let tol = lh.panoc_matched_tolerance;
-    for k in [BackendKind::Sqp, BackendKind::Lbfgs] {
-        if let (Some(c), Some(p)) = (cold(k), cold(BackendKind::Panoc)) {
-            lh_row(
-                &mut s,
-                &format!("{k} cold vs PANOC cold, PANOC's defaults"),
-                format!("{} vs {}", fmt_t(c), fmt_t(p)),
-                p / c,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(c), Some(p), Some(t)) = (cold(k), lh.panoc_matched_cold_s, tol) {
-            lh_row(
-                &mut s,
-                &format!("{k} cold vs PANOC cold, PANOC at the matched tolerance {t:e}"),
-                format!("{} vs {}", fmt_t(c), fmt_t(p)),
-                p / c,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(w), Some(p)) = (warm(k), warm(BackendKind::Panoc)) {
-            lh_row(
-                &mut s,
-                &format!("{k} warm vs PANOC warm, PANOC's defaults"),
-                format!("{} vs {}", fmt_t(w), fmt_t(p)),
-                p / w,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(w), Some(p), Some(t)) = (warm(k), lh.panoc_matched_warm_s, tol) {
-            lh_row(
-                &mut s,
-                &format!("{k} warm vs PANOC warm, PANOC at the matched tolerance {t:e}"),
-                format!("{} vs {}", fmt_t(w), fmt_t(p)),
-                p / w,
-                Some(1.0),
-                None,
-            );
-        }
-    }
-    // both at their matched tolerances: the comparison at equal verified accuracy
-    if let (Some(tl), Some(tp)) = (lh.lbfgs_matched_tolerance, tol) {
-        if let (Some(c), Some(p)) = (lh.lbfgs_matched_cold_s, lh.panoc_matched_cold_s) {
-            lh_row(
-                &mut s,
-                &format!("lbfgs cold at its matched tolerance {tl:e} vs PANOC cold at its matched tolerance {tp:e}"),
-                format!("{} vs {}", fmt_t(c), fmt_t(p)),
-                p / c,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(w), Some(p)) = (lh.lbfgs_matched_warm_s, lh.panoc_matched_warm_s) {
-            lh_row(
-                &mut s,
-                &format!("lbfgs warm at its matched tolerance {tl:e} vs PANOC warm at its matched tolerance {tp:e}"),
-                format!("{} vs {}", fmt_t(w), fmt_t(p)),
-                p / w,
-                Some(1.0),
-                None,
-            );
-        }
-    }
+    panoc_rows(&mut s, lh, &cold, &warm);
     let _ = writeln!(
         s,
         "\nA matched tolerance is the loosest of {:?} (PANOC's `tolerance`, L-BFGS's `tol_stationary`) at which the harness verifies every cold N = 12 oracle solve (relative stationarity {:e}) and each is within {:e} of the oracle's optimum; one rule for both. PANOC's verdicts there: cold {}, warm {}; L-BFGS's: cold {}, warm {}. Closed-loop episodes: {}.",
@@ -453,4 +418,80 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             .join("; ")
     );
     s
+}
+
+/// The rows against PANOC: at its defaults and at the matched tolerance, cold and warm; and
+/// L-BFGS against PANOC both at their matched tolerances (equal verified accuracy).
+fn panoc_rows(
+    s: &mut String,
+    lh: &super::LongHorizon,
+    cold: &dyn Fn(BackendKind) -> Option<f64>,
+    warm: &dyn Fn(BackendKind) -> Option<f64>,
+) {
+    let tol = lh.panoc_matched_tolerance;
+    for k in [BackendKind::Sqp, BackendKind::Lbfgs] {
+        if let (Some(c), Some(p)) = (cold(k), cold(BackendKind::Panoc)) {
+            lh_row(
+                s,
+                &format!("{k} cold vs PANOC cold, PANOC's defaults"),
+                format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                p / c,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(c), Some(p), Some(t)) = (cold(k), lh.panoc_matched_cold_s, tol) {
+            lh_row(
+                s,
+                &format!("{k} cold vs PANOC cold, PANOC at the matched tolerance {t:e}"),
+                format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                p / c,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(w), Some(p)) = (warm(k), warm(BackendKind::Panoc)) {
+            lh_row(
+                s,
+                &format!("{k} warm vs PANOC warm, PANOC's defaults"),
+                format!("{} vs {}", fmt_t(w), fmt_t(p)),
+                p / w,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(w), Some(p), Some(t)) = (warm(k), lh.panoc_matched_warm_s, tol) {
+            lh_row(
+                s,
+                &format!("{k} warm vs PANOC warm, PANOC at the matched tolerance {t:e}"),
+                format!("{} vs {}", fmt_t(w), fmt_t(p)),
+                p / w,
+                Some(1.0),
+                None,
+            );
+        }
+    }
+    // both at their matched tolerances: the comparison at equal verified accuracy
+    if let (Some(tl), Some(tp)) = (lh.lbfgs_matched_tolerance, tol) {
+        if let (Some(c), Some(p)) = (lh.lbfgs_matched_cold_s, lh.panoc_matched_cold_s) {
+            lh_row(
+                s,
+                &format!("lbfgs cold at its matched tolerance {tl:e} vs PANOC cold at its matched tolerance {tp:e}"),
+                format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                p / c,
+                Some(1.0),
+                None,
+            );
+        }
+        if let (Some(w), Some(p)) = (lh.lbfgs_matched_warm_s, lh.panoc_matched_warm_s) {
+            lh_row(
+                s,
+                &format!("lbfgs warm at its matched tolerance {tl:e} vs PANOC warm at its matched tolerance {tp:e}"),
+                format!("{} vs {}", fmt_t(w), fmt_t(p)),
+                p / w,
+                Some(1.0),
+                None,
+            );
+        }
+    }
 }

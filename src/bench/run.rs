@@ -28,59 +28,9 @@ pub fn run(
         BackendKind::Panoc,
         BackendKind::NelderMead,
     ];
-    let mut targets = Vec::new();
-    for c in Controller::ALL {
-        let t = cost_gradient_time(c, 12);
-        targets.push(row(format!("cost+gradient, {c}, N = 12"), Some(1e-6), t));
-    }
-    {
-        let p = ActorProblem::new(spec(Controller::Mpc, 12), [-2.0, -2.0, 0.0]);
-        let u: Vec<f64> = (0..p.dim())
-            .map(|i| 0.1 * ((i as f64) * 0.7).sin())
-            .collect();
-        let mut h = vec![0.0; p.dim() * p.dim()];
-        let t = time_per_call(31, 200, || {
-            black_box(p.hessian(black_box(&u), &mut h));
-        });
-        targets.push(row(
-            "exact Hessian (dual numbers over the adjoint), MPC, N = 12".into(),
-            None,
-            t,
-        ));
-        let state = p.state();
-        let mut rti = Stepper::with_problem(p, &StepperOptions::defaults(BackendKind::SqpRti))?;
-        let t = time_per_call(31, 50, || {
-            black_box(rti.solve_from(state, &u));
-        });
-        targets.push(row(
-            "one SQP iteration (Hessian, regularisation, Clarabel QP, line search), N = 12".into(),
-            None,
-            t,
-        ));
-    }
+    let mut targets = kernel_targets()?;
     let res = replay_latency(&backends, 12, None, 10)?;
-    for k in backends {
-        let s = &res.summary[&k];
-        let within = res
-            .steps
-            .iter()
-            .filter(|st| st.backends[&k].gap <= 1e-6)
-            .count() as f64
-            / res.steps.len() as f64;
-        let mut r = row(
-            format!(
-                "{} per step, MPC N = 12, warm-started, {} replayed states",
-                k.name(),
-                res.steps.len()
-            ),
-            target_of(k),
-            s.latency_s.p50,
-        );
-        r.within_1e6 = Some(within);
-        r.backend = Some(k);
-        r.solves = Some(s.solves.clone());
-        targets.push(r);
-    }
+    replay_targets(&backends, &res, &mut targets);
     // critic update, M = 10
     let mut critic = filled_critic();
     let t = time_per_call(51, 200, || {
@@ -111,8 +61,106 @@ pub fn run(
         long_horizon.panoc_matched_tolerance = loosest_matched(&all, panoc_with)?;
         long_horizon.lbfgs_matched_tolerance = loosest_matched(&all, lbfgs_with)?;
     }
-    // the warm-step medians of the timed backends, pooled over passes taken in turn (the
-    // verdicts and gaps above stay those of the first replay, all backends at each state)
+    warm_targets(&mut targets, &mut long_horizon)?;
+    for k in [BackendKind::Sqp, BackendKind::SqpRti] {
+        long_horizon.closed_loop.insert(k, closed_loop(k)?);
+    }
+
+    let (case_rows, case_solves, cases_file, mut accuracy) =
+        oracle_section(cases, repeat, &mut long_horizon)?;
+    accuracy.extend(res.accuracy.clone());
+    let (scaling, exponents) = scaling_section(scaling_ns)?;
+    Ok(Bench {
+        environment: crate::environment::environment(1),
+        provenance: Provenance {
+            experiment: None,
+            datasets: vec![res.dataset.digest.clone()],
+            problems: cases_file.into_iter().collect(),
+        },
+        stationarity_tol: DEFAULT_STATIONARITY_TOL,
+        targets,
+        cases: case_rows,
+        case_solves,
+        accuracy,
+        scaling,
+        exponents,
+        long_horizon,
+    })
+}
+
+/// The kernels timed alone: cost and gradient per controller, the exact Hessian, one SQP
+/// iteration, at N = 12.
+fn kernel_targets() -> Result<Vec<Target>, HarnessError> {
+    let mut targets = Vec::new();
+    for c in Controller::ALL {
+        let t = cost_gradient_time(c, 12);
+        targets.push(row(format!("cost+gradient, {c}, N = 12"), Some(1e-6), t));
+    }
+    {
+        let p = ActorProblem::new(spec(Controller::Mpc, 12), [-2.0, -2.0, 0.0]);
+        let u: Vec<f64> = (0..p.dim())
+            .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+            .collect();
+        let mut h = vec![0.0; p.dim() * p.dim()];
+        let t = time_per_call(31, 200, || {
+            black_box(p.hessian(black_box(&u), &mut h));
+        });
+        targets.push(row(
+            "exact Hessian (dual numbers over the adjoint), MPC, N = 12".into(),
+            None,
+            t,
+        ));
+        let state = p.state();
+        let mut rti = Stepper::with_problem(p, &StepperOptions::defaults(BackendKind::SqpRti))?;
+        let t = time_per_call(31, 50, || {
+            black_box(rti.solve_from(state, &u));
+        });
+        targets.push(row(
+            "one SQP iteration (Hessian, regularisation, Clarabel QP, line search), N = 12".into(),
+            None,
+            t,
+        ));
+    }
+    Ok(targets)
+}
+
+/// One row per backend from the replay `res` (its first pass: the verdicts and gaps).
+fn replay_targets(
+    backends: &[BackendKind],
+    res: &crate::replay::ReplayResult,
+    targets: &mut Vec<Target>,
+) {
+    for &k in backends {
+        let s = &res.summary[&k];
+        let within = res
+            .steps
+            .iter()
+            .filter(|st| st.backends[&k].gap <= 1e-6)
+            .count() as f64
+            / res.steps.len() as f64;
+        let mut r = row(
+            format!(
+                "{} per step, MPC N = 12, warm-started, {} replayed states",
+                k.name(),
+                res.steps.len()
+            ),
+            target_of(k),
+            s.latency_s.p50,
+        );
+        r.within_1e6 = Some(within);
+        r.backend = Some(k);
+        r.solves = Some(s.solves.clone());
+        targets.push(r);
+    }
+}
+
+/// The warm-step medians of the timed backends, pooled over passes taken in turn (the verdicts
+/// and gaps of the rows stay those of the first replay, all backends at each state), and those
+/// of PANOC and L-BFGS at their matched tolerances.
+fn warm_targets(
+    targets: &mut [Target],
+    long_horizon: &mut LongHorizon,
+) -> Result<(), HarnessError> {
     let mut configs: Vec<(BackendKind, Option<BackendSettings>)> = [
         BackendKind::Sqp,
         BackendKind::SqpRti,
@@ -145,10 +193,25 @@ pub fn run(
             r.met = r.target_s.map(|t| m <= t);
         }
     }
-    for k in [BackendKind::Sqp, BackendKind::SqpRti] {
-        long_horizon.closed_loop.insert(k, closed_loop(k)?);
-    }
+    Ok(())
+}
 
+/// The cold oracle cases (when given): timing rows, verdicts, the file's digest and the
+/// comparisons at equal accuracy; PANOC and L-BFGS at their matched tolerances too.
+#[allow(clippy::type_complexity)]
+fn oracle_section(
+    cases: Option<&Path>,
+    repeat: usize,
+    long_horizon: &mut LongHorizon,
+) -> Result<
+    (
+        Vec<CaseTiming>,
+        BTreeMap<BackendKind, SolveCounts>,
+        Option<crate::environment::FileDigest>,
+        Vec<EqualAccuracy>,
+    ),
+    HarnessError,
+> {
     let mut accuracy = Vec::new();
     let (case_rows, case_solves, cases_file) = match cases {
         Some(path) => {
@@ -172,8 +235,14 @@ pub fn run(
         }
         None => (Vec::new(), BTreeMap::new(), None),
     };
-    accuracy.extend(res.accuracy.clone());
 
+    Ok((case_rows, case_solves, cases_file, accuracy))
+}
+
+/// The warm-step latency against N (`scaling_ns`) and the fitted growth exponents.
+fn scaling_section(
+    scaling_ns: &[usize],
+) -> Result<(Vec<ScalingPoint>, BTreeMap<String, f64>), HarnessError> {
     let scaled = [
         BackendKind::Sqp,
         BackendKind::SqpRti,
@@ -223,20 +292,5 @@ pub fn run(
             );
         }
     }
-    Ok(Bench {
-        environment: crate::environment::environment(1),
-        provenance: Provenance {
-            experiment: None,
-            datasets: vec![res.dataset.digest.clone()],
-            problems: cases_file.into_iter().collect(),
-        },
-        stationarity_tol: DEFAULT_STATIONARITY_TOL,
-        targets,
-        cases: case_rows,
-        case_solves,
-        accuracy,
-        scaling,
-        exponents,
-        long_horizon,
-    })
+    Ok((scaling, exponents))
 }

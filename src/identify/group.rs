@@ -2,10 +2,6 @@
 //! bootstrap over clusters (recordings, or blocks of time for a group of one), the pose noise
 //! at the estimate, and whether each parameter is identified.
 
-use nalgebra::DMatrix;
-use rand::rngs::Xoshiro256PlusPlus;
-use rand::{RngExt, SeedableRng};
-
 use super::fit::{residual_pairs, Grid, Sums};
 use super::{Estimate, IdentifyOptions, Loaded, STEP_MIN};
 
@@ -134,18 +130,7 @@ pub(crate) fn fit_group(
 ) -> Option<GroupResult> {
     let cells = grid.cells();
     let (mut sv, mut sw) = (Sums::new(cells), Sums::new(cells));
-    // clusters: the recordings, or the units (blocks of time) of a group of one
-    let clusters: Vec<Cluster> = if members.len() >= 2 {
-        members
-            .iter()
-            .map(|&r| (0..recs[r].sums.len()).map(|u| (r, u)).collect())
-            .collect()
-    } else {
-        members
-            .iter()
-            .flat_map(|&r| (0..recs[r].sums.len()).map(move |u| vec![(r, u)]))
-            .collect()
-    };
+    let clusters = clusters_of(recs, members);
     for &r in members {
         for s in &recs[r].sums {
             sv.add(&s[0], 1.0);
@@ -153,31 +138,7 @@ pub(crate) fn fit_group(
         }
     }
     let p = point(&sv, &sw, grid)?;
-    // the noise pairs of every unit at the point estimate (heading: logged yaw only)
-    let noise: Vec<Vec<[(f64, usize); 2]>> = members
-        .iter()
-        .map(|&r| {
-            let rec = &recs[r];
-            let units = rec.sums.len();
-            let pv = residual_pairs(
-                &rec.prepared.segments,
-                units,
-                0,
-                (p.delay, p.lag[0], p.gain[0]),
-            );
-            let pw = if rec.heading_logged && p.lag[1].is_finite() {
-                residual_pairs(
-                    &rec.prepared.segments,
-                    units,
-                    1,
-                    (p.delay, p.lag[1], p.gain[1]),
-                )
-            } else {
-                vec![(0.0, 0); units]
-            };
-            pv.into_iter().zip(pw).map(|(a, b)| [a, b]).collect()
-        })
-        .collect();
+    let noise = noise_pairs(recs, members, &p);
     let noise_of = |r: usize, u: usize| {
         let i = members.iter().position(|&m| m == r).unwrap_or(0);
         noise[i][u]
@@ -189,90 +150,26 @@ pub(crate) fn fit_group(
             t.1 += x.1 as f64;
         }
     }
-    let values = [
-        p.delay,
-        p.lag[0],
-        p.lag[1],
-        p.gain[0],
-        p.gain[1],
-        sigma(total[0]),
-        sigma(total[1]),
-    ];
+    let values = values_of(&p, total);
     // the bootstrap: clusters drawn with replacement, the fit redone on each resample
-    let draws = if clusters.len() >= 2 {
-        opts.resamples
-    } else {
-        0
-    };
     let mut samples: [Vec<f64>; 7] = Default::default();
-    if draws > 0 {
+    if clusters.len() >= 2 && opts.resamples > 0 {
         let rows: Vec<Vec<f64>> = clusters
             .iter()
             .map(|cl| row(recs, cl, &noise_of, cells))
             .collect();
-        let k = rows[0].len();
-        let g = DMatrix::from_fn(rows.len(), k, |i, j| rows[i][j]);
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(opts.seed);
-        let chunk = 100;
-        let mut done = 0;
-        while done < draws {
-            let b = chunk.min(draws - done);
-            let mut w = DMatrix::<f64>::zeros(b, rows.len());
-            for i in 0..b {
-                for _ in 0..rows.len() {
-                    w[(i, rng.random_range(0..rows.len()))] += 1.0;
+        crate::stats::resampled_sums(&rows, opts.resamples, opts.seed, |r| {
+            let (bv, bw, nz) = sums_of(r, cells);
+            if let Some(q) = point(&bv, &bw, grid) {
+                for (s, v) in samples.iter_mut().zip(values_of(&q, nz)) {
+                    s.push(v);
                 }
             }
-            let m = &w * &g;
-            for i in 0..b {
-                let r: Vec<f64> = m.row(i).iter().copied().collect();
-                let (bv, bw, nz) = sums_of(&r, cells);
-                if let Some(q) = point(&bv, &bw, grid) {
-                    let vals = [
-                        q.delay,
-                        q.lag[0],
-                        q.lag[1],
-                        q.gain[0],
-                        q.gain[1],
-                        sigma(nz[0]),
-                        sigma(nz[1]),
-                    ];
-                    for (s, v) in samples.iter_mut().zip(vals) {
-                        s.push(v);
-                    }
-                }
-            }
-            done += b;
-        }
+        });
     }
-    let interval = |s: &mut Vec<f64>| {
-        s.retain(|v| v.is_finite());
-        s.sort_by(f64::total_cmp);
-        if s.len() < 2 {
-            (f64::NAN, f64::NAN)
-        } else {
-            (
-                crate::stats::quantile(s, 0.025),
-                crate::stats::quantile(s, 0.975),
-            )
-        }
-    };
-    let excitation = [0, 1].map(|c| {
-        members
-            .iter()
-            .flat_map(|&r| recs[r].prepared.segments.iter())
-            .fold(0.0, |m: f64, s| m.max(s.largest_step(c)))
-    });
-    let commanded = [0, 1].map(|c| {
-        members
-            .iter()
-            .flat_map(|&r| recs[r].prepared.segments.iter())
-            .fold(0.0, |m: f64, s| m.max(s.largest_command(c)))
-    });
-    let heading_logged = members.iter().any(|&r| recs[r].heading_logged);
     let mut estimates: [Estimate; 7] = Default::default();
     for (i, e) in estimates.iter_mut().enumerate() {
-        let (lo, hi) = interval(&mut samples[i]);
+        let (lo, hi) = crate::stats::percentile_interval(&mut samples[i], 0.05);
         *e = Estimate {
             value: values[i],
             lo,
@@ -281,64 +178,7 @@ pub(crate) fn fit_group(
             note: String::new(),
         };
     }
-    let names = ["v", "omega"];
-    let bound = |e: &mut Estimate, max: f64, what: &str| {
-        let top = max - 1e-9;
-        if e.value >= top || e.hi >= top {
-            e.not(format!(
-                "the fit reaches the grid's largest {what} ({max} s): the data ask for more or \
-                 do not tell"
-            ));
-        }
-    };
-    // delay: from v
-    if excitation[0] < STEP_MIN[0] {
-        estimates[0].not(format!(
-            "the commands of v never step by {} m/s or more: nothing to time",
-            STEP_MIN[0]
-        ));
-    }
-    bound(
-        &mut estimates[0],
-        grid.delays[grid.delays.len() - 1],
-        "delay",
-    );
-    for c in 0..2 {
-        let (lag, gain) = (&mut estimates[1 + c], c);
-        if excitation[c] < STEP_MIN[c] {
-            lag.not(format!(
-                "the commands of {} never step by {} or more: no response to read a lag from",
-                names[c], STEP_MIN[c]
-            ));
-        }
-        if !lag.value.is_finite() {
-            lag.not(format!("no observation of {}", names[c]));
-        }
-        bound(lag, grid.lags[grid.lags.len() - 1], "lag");
-        let g = &mut estimates[3 + gain];
-        if commanded[c] <= 0.0 {
-            g.not(format!("{} is never commanded", names[c]));
-        } else if !g.value.is_finite() {
-            g.not(format!("no observation of {}", names[c]));
-        }
-    }
-    if !estimates[5].value.is_finite() {
-        estimates[5].not(
-            "consecutive residuals of v are not anti-correlated as pose noise makes them (model \
-             error or smoothing in the log dominates)"
-                .into(),
-        );
-    }
-    if !heading_logged {
-        estimates[6].not(
-            "the recordings log no yaw (the chords' directions are not the pose's heading)".into(),
-        );
-    } else if !estimates[6].value.is_finite() {
-        estimates[6].not(
-            "consecutive residuals of omega are not anti-correlated as heading noise makes them"
-                .into(),
-        );
-    }
+    not_identified(&mut estimates, recs, members, grid);
     if clusters.len() < 2 {
         for e in &mut estimates {
             if e.note.is_empty() {
@@ -370,4 +210,132 @@ pub(crate) fn fit_group(
         rms_default: [rms_at(&sv, def, 1.0), rms_at(&sw, def, 1.0)],
         observations: [sv.n, sw.n],
     })
+}
+
+/// The bootstrap's clusters: the recordings, or the units (blocks of time) of a group of one.
+fn clusters_of(recs: &[Loaded], members: &[usize]) -> Vec<Cluster> {
+    if members.len() >= 2 {
+        members
+            .iter()
+            .map(|&r| (0..recs[r].sums.len()).map(|u| (r, u)).collect())
+            .collect()
+    } else {
+        members
+            .iter()
+            .flat_map(|&r| (0..recs[r].sums.len()).map(move |u| vec![(r, u)]))
+            .collect()
+    }
+}
+
+/// The noise pairs of every unit of every member at the point `p` (heading: logged yaw only).
+fn noise_pairs(recs: &[Loaded], members: &[usize], p: &Point) -> Vec<Vec<[(f64, usize); 2]>> {
+    members
+        .iter()
+        .map(|&r| {
+            let rec = &recs[r];
+            let units = rec.sums.len();
+            let pv = residual_pairs(
+                &rec.prepared.segments,
+                units,
+                0,
+                (p.delay, p.lag[0], p.gain[0]),
+            );
+            let pw = if rec.heading_logged && p.lag[1].is_finite() {
+                residual_pairs(
+                    &rec.prepared.segments,
+                    units,
+                    1,
+                    (p.delay, p.lag[1], p.gain[1]),
+                )
+            } else {
+                vec![(0.0, 0); units]
+            };
+            pv.into_iter().zip(pw).map(|(a, b)| [a, b]).collect()
+        })
+        .collect()
+}
+
+/// The seven estimates of a fit: delay, lag v, lag ω, gain v, gain ω, σ position, σ heading.
+fn values_of(p: &Point, noise: [(f64, f64); 2]) -> [f64; 7] {
+    [
+        p.delay,
+        p.lag[0],
+        p.lag[1],
+        p.gain[0],
+        p.gain[1],
+        sigma(noise[0]),
+        sigma(noise[1]),
+    ]
+}
+
+/// Marks what the group's data cannot identify, with the reason: commands that never step
+/// (delay, lags) or are never given (gains), a fit at the grid's edge, residuals without the
+/// signature of pose noise, no logged yaw.
+fn not_identified(estimates: &mut [Estimate; 7], recs: &[Loaded], members: &[usize], grid: &Grid) {
+    let segments = || {
+        members
+            .iter()
+            .flat_map(|&r| recs[r].prepared.segments.iter())
+    };
+    let excitation = [0, 1].map(|c| segments().fold(0.0, |m: f64, s| m.max(s.largest_step(c))));
+    let commanded = [0, 1].map(|c| segments().fold(0.0, |m: f64, s| m.max(s.largest_command(c))));
+    let heading_logged = members.iter().any(|&r| recs[r].heading_logged);
+    let names = ["v", "omega"];
+    let bound = |e: &mut Estimate, max: f64, what: &str| {
+        let top = max - 1e-9;
+        if e.value >= top || e.hi >= top {
+            e.not(format!(
+                "the fit reaches the grid's largest {what} ({max} s): the data ask for more or \
+                 do not tell"
+            ));
+        }
+    };
+    // delay: from v
+    if excitation[0] < STEP_MIN[0] {
+        estimates[0].not(format!(
+            "the commands of v never step by {} m/s or more: nothing to time",
+            STEP_MIN[0]
+        ));
+    }
+    bound(
+        &mut estimates[0],
+        grid.delays[grid.delays.len() - 1],
+        "delay",
+    );
+    for c in 0..2 {
+        let lag = &mut estimates[1 + c];
+        if excitation[c] < STEP_MIN[c] {
+            lag.not(format!(
+                "the commands of {} never step by {} or more: no response to read a lag from",
+                names[c], STEP_MIN[c]
+            ));
+        }
+        if !lag.value.is_finite() {
+            lag.not(format!("no observation of {}", names[c]));
+        }
+        bound(lag, grid.lags[grid.lags.len() - 1], "lag");
+        let g = &mut estimates[3 + c];
+        if commanded[c] <= 0.0 {
+            g.not(format!("{} is never commanded", names[c]));
+        } else if !g.value.is_finite() {
+            g.not(format!("no observation of {}", names[c]));
+        }
+    }
+    if !estimates[5].value.is_finite() {
+        estimates[5].not(
+            "consecutive residuals of v are not anti-correlated as pose noise makes them (model \
+             error or smoothing in the log dominates)"
+                .into(),
+        );
+    }
+    if !heading_logged {
+        estimates[6].not(
+            "the recordings log no yaw (the chords' directions are not the pose's heading)".into(),
+        );
+    } else if !estimates[6].value.is_finite() {
+        estimates[6].not(
+            "consecutive residuals of omega are not anti-correlated as heading noise makes them"
+                .into(),
+        );
+    }
 }

@@ -116,6 +116,39 @@ pub fn cluster_bootstrap(
         .collect()
 }
 
+/// The one-level cluster bootstrap of sums: each of `draws` resamples draws as many rows
+/// (clusters) as there are, with replacement, and hands `each` the sum of the drawn rows (every
+/// row of one length). Resamples are formed 100 at a time as a product of a matrix of draw
+/// counts with the matrix of rows (nalgebra), seeded with `seed`.
+pub fn resampled_sums(rows: &[Vec<f64>], draws: usize, seed: u64, mut each: impl FnMut(&[f64])) {
+    if rows.is_empty() || draws == 0 {
+        return;
+    }
+    let k = rows[0].len();
+    let g = nalgebra::DMatrix::from_fn(rows.len(), k, |i, j| rows[i][j]);
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let chunk = 100;
+    let mut done = 0;
+    let mut r = vec![0.0; k];
+    while done < draws {
+        let b = chunk.min(draws - done);
+        let mut w = nalgebra::DMatrix::<f64>::zeros(b, rows.len());
+        for i in 0..b {
+            for _ in 0..rows.len() {
+                w[(i, rng.random_range(0..rows.len()))] += 1.0;
+            }
+        }
+        let m = &w * &g;
+        for i in 0..b {
+            for (x, v) in r.iter_mut().zip(m.row(i).iter()) {
+                *x = *v;
+            }
+            each(&r);
+        }
+        done += b;
+    }
+}
+
 /// Holm's step-down correction of the p-values of one family at level `alpha`: whether each
 /// null is rejected. The p-values are taken in increasing order; the i-th smallest (from 0) is
 /// rejected when it and every smaller one satisfy p ≤ α / (m − i), m the number of finite
