@@ -214,25 +214,7 @@ pub fn load_critic(path: &Path) -> Result<Critic, InputError> {
 pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError> {
     let digest = crate::dataset::digest(path)?;
     let prep = prepare(path, &cfg.prepare, cfg.dt)?;
-    let mut poses: Vec<Pose> = Vec::new();
-    let mut cmds: Vec<Option<[f64; 2]>> = Vec::new();
-    let mut times = Vec::new();
-    let mut starts = vec![0usize]; // first state of each segment: warm starts reset there
-    for seg in &prep.segments {
-        if !poses.is_empty() {
-            starts.push(poses.len());
-        }
-        for k in 0..seg.len() {
-            poses.push(seg.pose(k));
-            times.push(seg.t[k]);
-            cmds.push(
-                seg.cmd
-                    .as_ref()
-                    .map(|c| c[k])
-                    .filter(|c| c[0].is_finite() && c[1].is_finite()),
-            );
-        }
-    }
+    let (mut poses, times, cmds, starts) = flatten(&prep);
     if let Some(m) = cfg.max_steps {
         poses.truncate(m);
     }
@@ -274,48 +256,19 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
     };
     let mut cold: Vec<BTreeMap<BackendKind, ColdSolve>> = vec![BTreeMap::new(); cold_states.len()];
     for &kind in &cfg.backends {
-        let settings = cfg
-            .settings
-            .iter()
-            .find(|s| s.kind() == kind)
-            .cloned()
-            .unwrap_or_else(|| BackendSettings::default_for(kind));
-        let opts = StepperOptions {
-            settings,
-            faults: cfg.faults.clone(),
-            deadline: None,
-            tol: cfg.tol,
-        };
-        let mut stepper = Stepper::new(spec.clone(), &opts)?;
-        handling.insert(kind, stepper.bounds_handling());
-        let mut plant = ReplayPlant::new(poses.clone());
-        let c = counts.entry(kind).or_default();
-        for (k, step) in steps.iter_mut().enumerate() {
-            HarnessError::check_interrupt()?;
-            if starts.binary_search(&k).is_ok() {
-                stepper.reset_warm_start();
-            }
-            let st = stepper.step(to_goal_frame(plant.observe(), goal));
-            let j = &st.judged;
-            c.add(j);
-            step.backends.insert(
-                kind,
-                BackendStep {
-                    objective: j.objective(),
-                    solve_time_s: j.time_s,
-                    status: j.status(),
-                    verified: j.verified(),
-                    iterations: j.iterations(),
-                    action: st.action,
-                    gap: f64::NAN,
-                },
-            );
-            if let Ok(i) = cold_states.binary_search(&k) {
-                let (judged, trace) = stepper.traced_cold(step.state);
-                cold[i].insert(kind, ColdSolve { judged, trace });
-            }
-            plant.apply(st.action, cfg.dt);
-        }
+        let (h, c) = replay_backend(
+            kind,
+            cfg,
+            &spec,
+            &poses,
+            &starts,
+            goal,
+            &mut steps,
+            &cold_states,
+            &mut cold,
+        )?;
+        handling.insert(kind, h);
+        counts.insert(kind, c);
     }
     let accuracy = (!cold.is_empty()).then(|| {
         let reps = accuracy::representative(cold.len());
@@ -331,7 +284,120 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
             &reps,
         )
     });
-    // gaps to the best backend at each state
+    set_gaps(&mut steps);
+    let summary = summarise(&steps, handling, counts);
+    Ok(ReplayResult {
+        dataset: ReplayDataset {
+            source: prep.raw.source.clone(),
+            format: prep.format,
+            samples: prep.raw.len(),
+            states: steps.len(),
+            dt: cfg.dt,
+            heading_derived: prep.raw.heading_derived,
+            findings: prep.findings,
+            cleaning: prep.cleaning,
+            goal,
+            digest,
+        },
+        controller: cfg.controller,
+        horizon_steps: cfg.horizon_steps,
+        pred_step: cfg.pred_step,
+        profile: cfg.profile,
+        summary,
+        steps,
+        accuracy,
+    })
+}
+
+/// The prepared segments as one list: poses, times, logged commands (finite ones), and the
+/// first state of each segment (warm starts reset there).
+#[allow(clippy::type_complexity)]
+fn flatten(
+    prep: &crate::dataset::Prepared,
+) -> (Vec<Pose>, Vec<f64>, Vec<Option<[f64; 2]>>, Vec<usize>) {
+    let mut poses: Vec<Pose> = Vec::new();
+    let mut cmds: Vec<Option<[f64; 2]>> = Vec::new();
+    let mut times = Vec::new();
+    let mut starts = vec![0usize]; // first state of each segment: warm starts reset there
+    for seg in &prep.segments {
+        if !poses.is_empty() {
+            starts.push(poses.len());
+        }
+        for k in 0..seg.len() {
+            poses.push(seg.pose(k));
+            times.push(seg.t[k]);
+            cmds.push(
+                seg.cmd
+                    .as_ref()
+                    .map(|c| c[k])
+                    .filter(|c| c[0].is_finite() && c[1].is_finite()),
+            );
+        }
+    }
+    (poses, times, cmds, starts)
+}
+
+/// One backend over every replayed state (and the cold solves of `cold_states`): its bounds
+/// text and its counts.
+#[allow(clippy::too_many_arguments)]
+fn replay_backend(
+    kind: BackendKind,
+    cfg: &ReplayConfig,
+    spec: &crate::actor::ActorSpec,
+    poses: &[Pose],
+    starts: &[usize],
+    goal: Pose,
+    steps: &mut [ReplayStep],
+    cold_states: &[usize],
+    cold: &mut [BTreeMap<BackendKind, ColdSolve>],
+) -> Result<(String, SolveCounts), HarnessError> {
+    let settings = cfg
+        .settings
+        .iter()
+        .find(|s| s.kind() == kind)
+        .cloned()
+        .unwrap_or_else(|| BackendSettings::default_for(kind));
+    let opts = StepperOptions {
+        settings,
+        faults: cfg.faults.clone(),
+        deadline: None,
+        tol: cfg.tol,
+    };
+    let mut stepper = Stepper::new(spec.clone(), &opts)?;
+    let handling = stepper.bounds_handling();
+    let mut plant = ReplayPlant::new(poses.to_vec());
+    let mut c = SolveCounts::default();
+    for (k, step) in steps.iter_mut().enumerate() {
+        HarnessError::check_interrupt()?;
+        if starts.binary_search(&k).is_ok() {
+            stepper.reset_warm_start();
+        }
+        let st = stepper.step(to_goal_frame(plant.observe(), goal));
+        let j = &st.judged;
+        c.add(j);
+        step.backends.insert(
+            kind,
+            BackendStep {
+                objective: j.objective(),
+                solve_time_s: j.time_s,
+                status: j.status(),
+                verified: j.verified(),
+                iterations: j.iterations(),
+                action: st.action,
+                gap: f64::NAN,
+            },
+        );
+        if let Ok(i) = cold_states.binary_search(&k) {
+            let (judged, trace) = stepper.traced_cold(step.state);
+            cold[i].insert(kind, ColdSolve { judged, trace });
+        }
+        plant.apply(st.action, cfg.dt);
+    }
+    Ok((handling, c))
+}
+
+/// The gap of each backend to the best at each state.
+fn set_gaps(steps: &mut [ReplayStep]) {
     for step in steps.iter_mut() {
         let best = step
             .backends
@@ -343,6 +409,14 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
             b.gap = gap(b.objective, best);
         }
     }
+}
+
+/// Per backend: latency, verdicts, gaps.
+fn summarise(
+    steps: &[ReplayStep],
+    handling: BTreeMap<BackendKind, String>,
+    mut counts: BTreeMap<BackendKind, SolveCounts>,
+) -> BTreeMap<BackendKind, BackendSummary> {
     let mut summary = BTreeMap::new();
     for (name, h) in handling {
         let col: Vec<&BackendStep> = steps.iter().map(|s| &s.backends[&name]).collect();
@@ -367,27 +441,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
             },
         );
     }
-    Ok(ReplayResult {
-        dataset: ReplayDataset {
-            source: prep.raw.source.clone(),
-            format: prep.format,
-            samples: prep.raw.len(),
-            states: steps.len(),
-            dt: cfg.dt,
-            heading_derived: prep.raw.heading_derived,
-            findings: prep.findings,
-            cleaning: prep.cleaning,
-            goal,
-            digest,
-        },
-        controller: cfg.controller,
-        horizon_steps: cfg.horizon_steps,
-        pred_step: cfg.pred_step,
-        profile: cfg.profile,
-        summary,
-        steps,
-        accuracy,
-    })
+    summary
 }
 
 /// Parses `final` or `X,Y,THETA`.

@@ -180,7 +180,59 @@ impl RawEpisode {
                 format!("{duration} s at dt {dt} s gives {steps} steps (1 to 1e8 allowed)"),
             ));
         }
-        let noise = self.noise_std.unwrap_or_else(|| vec![0.0, 0.0]);
+        let (noise, actuator_lag) = self.plant_fields(origin)?;
+        let c = self.critic_fields(origin)?;
+        let deadline_s = self.deadline_and_faults(origin)?;
+        let stationarity_tol = crate::input::positive(
+            origin,
+            "stationarity_tol",
+            Some(
+                self.stationarity_tol
+                    .unwrap_or(crate::runner::DEFAULT_STATIONARITY_TOL),
+            ),
+        )?;
+        Ok(EpisodeConfig {
+            controller,
+            backend,
+            horizon_steps,
+            dt,
+            pred_step,
+            weights,
+            gamma,
+            start,
+            goal,
+            duration,
+            steps: steps as usize,
+            profile: self.profile.unwrap_or(Profile::Paper),
+            seed: self.seed.unwrap_or(0),
+            noise_std: [noise[0], noise[1]],
+            actuator_lag,
+            plant: self.plant,
+            critic_buffer: c.critic_buffer,
+            critic_features: c
+                .file
+                .as_ref()
+                .map(|c| c.features)
+                .or(self.critic_features)
+                .unwrap_or(Features::Quadratic),
+            critic_period: c.critic_period,
+            critic_ridge: c.critic_ridge,
+            critic_bounds: c.critic_bounds,
+            critic_init: self.critic_init.unwrap_or(CriticInit::RunningCost),
+            critic_file: self.critic.clone(),
+            critic_initial: c.file,
+            backend_settings: None,
+            deadline_s,
+            critic_max_weight: c.critic_max_weight,
+            faults: self.faults.clone().filter(Faults::any),
+            stationarity_tol,
+        })
+    }
+
+    /// The plant's fields: the measurement noise, and the default plant's lag or a `[plant]`.
+    fn plant_fields(&self, origin: &str) -> Result<(Vec<f64>, f64), InputError> {
+        let err = |f: &str, m: String| InputError::field(origin, f, m);
+        let noise = self.noise_std.clone().unwrap_or_else(|| vec![0.0, 0.0]);
         if noise.len() != 2
             || noise
                 .iter()
@@ -207,6 +259,12 @@ impl RawEpisode {
             }
             a.check().map_err(|(f, m)| err(&format!("plant.{f}"), m))?;
         }
+        Ok((noise, actuator_lag))
+    }
+
+    /// The critic's fields, its file read.
+    fn critic_fields(&self, origin: &str) -> Result<CriticFields, InputError> {
+        let err = |f: &str, m: String| InputError::field(origin, f, m);
         let critic_buffer = self.critic_buffer.unwrap_or(10);
         if !(2..=100_000).contains(&critic_buffer) {
             return Err(err(
@@ -255,6 +313,29 @@ impl RawEpisode {
                 ));
             }
         }
+        let critic_max_weight = crate::input::positive(
+            origin,
+            "critic_max_weight",
+            Some(self.critic_max_weight.unwrap_or(1e6)),
+        )?;
+        let critic_ridge = crate::input::positive(
+            origin,
+            "critic_ridge",
+            Some(self.critic_ridge.unwrap_or(100.0)),
+        )?;
+        Ok(CriticFields {
+            critic_buffer,
+            critic_period,
+            critic_bounds,
+            file: critic_file,
+            critic_max_weight,
+            critic_ridge,
+        })
+    }
+
+    /// The per-solve deadline and the fault injector's settings.
+    fn deadline_and_faults(&self, origin: &str) -> Result<Option<f64>, InputError> {
+        let err = |f: &str, m: String| InputError::field(origin, f, m);
         let deadline_s = match self.deadline {
             None => None,
             Some(d) => {
@@ -266,11 +347,6 @@ impl RawEpisode {
                 Some(d)
             }
         };
-        let critic_max_weight = crate::input::positive(
-            origin,
-            "critic_max_weight",
-            Some(self.critic_max_weight.unwrap_or(1e6)),
-        )?;
         if let Some(f) = &self.faults {
             if !(f.slow_s.is_finite() && f.slow_s >= 0.0 && f.slow_s <= 60.0) {
                 return Err(err(
@@ -279,55 +355,18 @@ impl RawEpisode {
                 ));
             }
         }
-        let critic_ridge = crate::input::positive(
-            origin,
-            "critic_ridge",
-            Some(self.critic_ridge.unwrap_or(100.0)),
-        )?;
-        let stationarity_tol = crate::input::positive(
-            origin,
-            "stationarity_tol",
-            Some(
-                self.stationarity_tol
-                    .unwrap_or(crate::runner::DEFAULT_STATIONARITY_TOL),
-            ),
-        )?;
-        Ok(EpisodeConfig {
-            controller,
-            backend,
-            horizon_steps,
-            dt,
-            pred_step,
-            weights,
-            gamma,
-            start,
-            goal,
-            duration,
-            steps: steps as usize,
-            profile: self.profile.unwrap_or(Profile::Paper),
-            seed: self.seed.unwrap_or(0),
-            noise_std: [noise[0], noise[1]],
-            actuator_lag,
-            plant: self.plant,
-            critic_buffer,
-            critic_features: critic_file
-                .as_ref()
-                .map(|c| c.features)
-                .or(self.critic_features)
-                .unwrap_or(Features::Quadratic),
-            critic_period,
-            critic_ridge,
-            critic_bounds,
-            critic_init: self.critic_init.unwrap_or(CriticInit::RunningCost),
-            critic_file: self.critic.clone(),
-            critic_initial: critic_file,
-            backend_settings: None,
-            deadline_s,
-            critic_max_weight,
-            faults: self.faults.clone().filter(Faults::any),
-            stationarity_tol,
-        })
+        Ok(deadline_s)
     }
+}
+
+/// The critic's validated fields.
+struct CriticFields {
+    critic_buffer: usize,
+    critic_period: usize,
+    critic_bounds: Option<[f64; 2]>,
+    file: Option<crate::cost::Critic>,
+    critic_max_weight: f64,
+    critic_ridge: f64,
 }
 
 /// Validated episode settings.
