@@ -26,6 +26,7 @@ fuzz_target!(|data: &[u8]| {
         jobs: 1,
         experiment_digest: None,
         shard: None,
+        progress: None,
     };
     let _ = sweep(&c, "fuzz", &o);
     let took = t0.elapsed();

@@ -1,7 +1,8 @@
 //! Problem files: parse, validate, and solve what validates (a short solve).
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use mpcrl::problem::{parse_json, ProblemFile, RawProblem};
+use mpcrl::input::parse_json;
+use mpcrl::problem::{ProblemFile, RawProblem};
 use mpcrl::solvers::{make_backend, BackendKind, BackendSettings, Nlp, SqpSettings};
 
 fuzz_target!(|data: &[u8]| {

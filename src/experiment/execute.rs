@@ -10,6 +10,8 @@ use rayon::prelude::*;
 use super::plan::{plan, Planned};
 use super::probes::{learned_critic, probes};
 use super::ExperimentConfig;
+use crate::accuracy::EqualAccuracy;
+use crate::actor::Controller;
 use crate::cost::Critic;
 use crate::environment::{FileDigest, Provenance};
 use crate::episode;
@@ -206,28 +208,8 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
             "a run with learning chains cannot be sharded (each episode continues the previous one's critic); run it whole",
         )));
     }
-    if let Some((i, n)) = opts.shard {
-        p2 = p2
-            .into_iter()
-            .enumerate()
-            .filter(|(k, _)| k % n == i)
-            .map(|(_, p)| p)
-            .collect();
-        let needed = |w: &Planned| {
-            w.mode == CriticMode::Warmup
-                && p2.iter().any(|p| {
-                    p.controller == w.controller
-                        && p.backend == w.backend
-                        && p.horizon_s == w.horizon_s
-                        && p.start == w.start
-                })
-        };
-        p1 = p1
-            .into_iter()
-            .enumerate()
-            .filter(|(k, w)| k % n == i || needed(w))
-            .map(|(_, p)| p)
-            .collect();
+    if let Some(shard) = opts.shard {
+        (p1, p2) = shard_of(p1, p2, shard);
     }
     let replay_units = c
         .replay
@@ -295,6 +277,59 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
     }
     bar.phase("probes and replays");
     let (probes, mut accuracy) = probes(c, &episodes)?;
+    let replays = run_replays(c, opts, &episodes, bar, &mut provenance, &mut accuracy)?;
+    bar.end();
+    Ok(RunData {
+        config: c.clone(),
+        episodes,
+        probes,
+        replays,
+        accuracy,
+        provenance,
+        counts,
+    })
+}
+
+/// The episodes of shard `i` of `n`: every n-th pre-trained episode, every n-th of the rest,
+/// and the warm-ups its pre-trained episodes need.
+fn shard_of(
+    p1: Vec<Planned>,
+    p2: Vec<Planned>,
+    (i, n): (usize, usize),
+) -> (Vec<Planned>, Vec<Planned>) {
+    let p2: Vec<Planned> = p2
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % n == i)
+        .map(|(_, p)| p)
+        .collect();
+    let needed = |w: &Planned| {
+        w.mode == CriticMode::Warmup
+            && p2.iter().any(|p| {
+                p.controller == w.controller
+                    && p.backend == w.backend
+                    && p.horizon_s == w.horizon_s
+                    && p.start == w.start
+            })
+    };
+    let p1 = p1
+        .into_iter()
+        .enumerate()
+        .filter(|(k, w)| k % n == i || needed(w))
+        .map(|(_, p)| p)
+        .collect();
+    (p1, p2)
+}
+
+/// The replay section: every controller × horizon over the dataset, all backends at each state.
+fn run_replays(
+    c: &ExperimentConfig,
+    opts: &RunOptions,
+    episodes: &[EpisodeFile],
+    bar: &dyn Progress,
+    provenance: &mut Provenance,
+    accuracy: &mut Vec<EqualAccuracy>,
+) -> Result<Vec<(Controller, f64, replay::ReplayResult)>, HarnessError> {
     let mut replays = Vec::new();
     if let Some(r) = &c.replay {
         let goal = match &r.goal {
@@ -314,7 +349,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
                     gamma: c.gamma,
                     profile: c.profile,
                     goal,
-                    critic: learned_critic(&episodes, controller, h, c.backends[0]),
+                    critic: learned_critic(episodes, controller, h, c.backends[0]),
                     prepare: Default::default(),
                     max_steps: None,
                     settings: c.backends.iter().map(|&k| c.backend_settings(k)).collect(),
@@ -334,14 +369,5 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
             }
         }
     }
-    bar.end();
-    Ok(RunData {
-        config: c.clone(),
-        episodes,
-        probes,
-        replays,
-        accuracy,
-        provenance,
-        counts,
-    })
+    Ok(replays)
 }

@@ -14,8 +14,6 @@
 //! relative margin inside the box, since `sin` is stationary at the bounds themselves. Returned
 //! points are clamped into the box, so they lie within the bounds exactly.
 
-use std::cell::{Cell, RefCell};
-
 use argmin::core::{Executor, State, TerminationReason};
 use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
@@ -172,7 +170,8 @@ impl Backend for Lbfgs {
     ) -> Result<SolveStats, SolverError> {
         check_problem(nlp, x0, x)?;
         let n = nlp.dim();
-        let set = &self.settings;
+        let set = self.settings.clone();
+        let set = &set;
         self.maps.clear();
         self.maps.extend(
             nlp.lower()
@@ -189,76 +188,13 @@ impl Backend for Lbfgs {
             .map(|(&u, m)| m.inverse(u, set.start_margin))
             .collect();
 
-        // diagonal scaling from the Hessian in z at the start: w = z / s with
-        // s = 1/√max(|∂²f/∂zᵢ²|, floor), floor 1e-2 of the largest, so that argmin's L-BFGS
-        // starts on unit curvatures
-        self.scale.clear();
-        self.scale.resize(n, 1.0);
-        let off_centre = self
-            .maps
-            .iter()
-            .zip(&z0)
-            .any(|(m, z)| matches!(m, Map::Sine { .. }) && z.sin().abs() >= 0.5);
-        if set.precondition && off_centre && nlp.has_hessian() {
-            self.hess.resize(n * n, 0.0);
-            nlp.cost_gradient(&start, &mut self.grad);
-            if nlp.hessian(&start, &mut self.hess) {
-                let mut curv_max = 0.0_f64;
-                for i in 0..n {
-                    let (m, z) = (self.maps[i], z0[i]);
-                    let d = m.derivative(z);
-                    let c = (self.hess[i * n + i] * d * d + self.grad[i] * m.second_derivative(z))
-                        .abs();
-                    self.scale[i] = c;
-                    curv_max = curv_max.max(c);
-                }
-                let floor = (1e-2 * curv_max).max(1e-12);
-                for v in self.scale.iter_mut() {
-                    let s = 1.0 / v.max(floor).sqrt();
-                    *v = if s.is_finite() && curv_max.is_finite() {
-                        s
-                    } else {
-                        1.0
-                    };
-                }
-            }
-        }
+        self.precondition(nlp, &start, &z0);
         let z0: Vec<f64> = z0.iter().zip(&self.scale).map(|(z, s)| z / s).collect();
-        let problem = Reparam {
-            nlp,
-            maps: &self.maps,
-            scale: &self.scale,
-            u: RefCell::new(vec![0.0; n]),
-            g: RefCell::new(vec![0.0; n]),
-            best_u: RefCell::new(start.clone()),
-            best_f: Cell::new(f64::INFINITY),
-            cost_evals: Cell::new(0),
-            grad_evals: Cell::new(0),
-            non_finite: Cell::new(false),
-            stationary: RefCell::new(None),
-            last_w: RefCell::new(vec![0.0; n]),
-            last_f: Cell::new(f64::NAN),
-            last_gw: RefCell::new(vec![0.0; n]),
-            last_valid: Cell::new(false),
-        };
+        let problem = Reparam::new(nlp, &self.maps, &self.scale, &start);
         // argmin's start (the start pulled inside the box) is evaluated here once: argmin's
         // first cost and gradient read it from the cache; the start itself is a candidate too
         // when the pull moved it
-        let mut f0 = problem.evaluate(&z0);
-        if f0.is_finite() {
-            problem.record(f0).ok();
-        }
-        if problem.u.borrow().as_slice() != start.as_slice() {
-            let fs = nlp.cost(&start);
-            problem.cost_evals.set(problem.cost_evals.get() + 1);
-            if fs.is_finite() && fs < problem.best_f.get() {
-                problem.best_f.set(fs);
-                problem.best_u.borrow_mut().copy_from_slice(&start);
-            }
-            if !f0.is_finite() {
-                f0 = fs;
-            }
-        }
+        let f0 = problem.start_value(&z0, &start);
         let tol_grad = set.tol_grad * (1.0 + if f0.is_finite() { f0.abs() } else { 0.0 });
 
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), set.memory)
@@ -279,34 +215,13 @@ impl Backend for Lbfgs {
         if let Some(l) = self.time_limit {
             exec = exec.timeout(l);
         }
-        let outcome = exec.run();
+        let outcome = exec.run().map(|res| {
+            let state = res.state();
+            (state.get_iter(), state.get_termination_reason().cloned())
+        });
 
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
-        match outcome {
-            Ok(res) => {
-                let state = res.state();
-                stats.iterations = state.get_iter();
-                stats.status = match state.get_termination_reason() {
-                    Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
-                    Some(TerminationReason::MaxItersReached) => SolveStatus::IterationLimit,
-                    Some(TerminationReason::Timeout) => SolveStatus::Deadline,
-                    Some(other) => {
-                        SolveStatus::Failed(FailReason::Library(other.text().to_string()))
-                    }
-                    None => {
-                        SolveStatus::Failed(FailReason::Library("no termination reason".into()))
-                    }
-                };
-            }
-            Err(e) => {
-                stats.iterations = problem.grad_evals.get();
-                stats.status = if problem.non_finite.get() {
-                    SolveStatus::Failed(FailReason::NonFinite)
-                } else {
-                    SolveStatus::Failed(FailReason::Library(e.to_string()))
-                };
-            }
-        }
+        (stats.iterations, stats.status) = status_of(outcome, &problem);
         stats.cost_evals = problem.cost_evals.get();
         stats.gradient_evals = problem.grad_evals.get();
         // the stationary iterate when the stopping test found one, else the best point evaluated
@@ -339,5 +254,74 @@ impl Backend for Lbfgs {
             stats.status = SolveStatus::Converged;
         }
         Ok(stats)
+    }
+}
+
+impl Lbfgs {
+    /// The diagonal scaling from the Hessian in z at the start: w = z / s with
+    /// s = 1/√max(|∂²f/∂zᵢ²|, floor), floor 1e-2 of the largest, so that argmin's L-BFGS starts
+    /// on unit curvatures (only with `precondition`, a Hessian, and a start off the box centre).
+    fn precondition(&mut self, nlp: &dyn Nlp, start: &[f64], z0: &[f64]) {
+        let n = nlp.dim();
+        let set = &self.settings;
+        self.scale.clear();
+        self.scale.resize(n, 1.0);
+        let off_centre = self
+            .maps
+            .iter()
+            .zip(z0)
+            .any(|(m, z)| matches!(m, Map::Sine { .. }) && z.sin().abs() >= 0.5);
+        if set.precondition && off_centre && nlp.has_hessian() {
+            self.hess.resize(n * n, 0.0);
+            nlp.cost_gradient(start, &mut self.grad);
+            if nlp.hessian(start, &mut self.hess) {
+                let mut curv_max = 0.0_f64;
+                for i in 0..n {
+                    let (m, z) = (self.maps[i], z0[i]);
+                    let d = m.derivative(z);
+                    let c = (self.hess[i * n + i] * d * d + self.grad[i] * m.second_derivative(z))
+                        .abs();
+                    self.scale[i] = c;
+                    curv_max = curv_max.max(c);
+                }
+                let floor = (1e-2 * curv_max).max(1e-12);
+                for v in self.scale.iter_mut() {
+                    let s = 1.0 / v.max(floor).sqrt();
+                    *v = if s.is_finite() && curv_max.is_finite() {
+                        s
+                    } else {
+                        1.0
+                    };
+                }
+            }
+        }
+    }
+}
+
+/// The iterations and status of argmin's run: its iterations and termination reason, or the
+/// error it stopped with.
+fn status_of(
+    run: Result<(u64, Option<TerminationReason>), argmin::core::Error>,
+    problem: &Reparam,
+) -> (u64, SolveStatus) {
+    match run {
+        Ok((iterations, reason)) => {
+            let status = match reason.as_ref() {
+                Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
+                Some(TerminationReason::MaxItersReached) => SolveStatus::IterationLimit,
+                Some(TerminationReason::Timeout) => SolveStatus::Deadline,
+                Some(other) => SolveStatus::Failed(FailReason::Library(other.text().to_string())),
+                None => SolveStatus::Failed(FailReason::Library("no termination reason".into())),
+            };
+            (iterations, status)
+        }
+        Err(e) => {
+            let status = if problem.non_finite.get() {
+                SolveStatus::Failed(FailReason::NonFinite)
+            } else {
+                SolveStatus::Failed(FailReason::Library(e.to_string()))
+            };
+            (problem.grad_evals.get(), status)
+        }
     }
 }

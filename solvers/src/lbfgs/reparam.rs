@@ -97,6 +97,52 @@ pub(super) struct Reparam<'a> {
     pub(super) last_valid: Cell<bool>,
 }
 
+impl<'a> Reparam<'a> {
+    /// The problem over `nlp` with the maps and scaling given, its best point the start.
+    pub(super) fn new(nlp: &'a dyn Nlp, maps: &'a [Map], scale: &'a [f64], start: &[f64]) -> Self {
+        let n = nlp.dim();
+        Reparam {
+            nlp,
+            maps,
+            scale,
+            u: RefCell::new(vec![0.0; n]),
+            g: RefCell::new(vec![0.0; n]),
+            best_u: RefCell::new(start.to_vec()),
+            best_f: Cell::new(f64::INFINITY),
+            cost_evals: Cell::new(0),
+            grad_evals: Cell::new(0),
+            non_finite: Cell::new(false),
+            stationary: RefCell::new(None),
+            last_w: RefCell::new(vec![0.0; n]),
+            last_f: Cell::new(f64::NAN),
+            last_gw: RefCell::new(vec![0.0; n]),
+            last_valid: Cell::new(false),
+        }
+    }
+
+    /// argmin's start `z0` (the start pulled inside the box) evaluated once (argmin's first
+    /// cost and gradient read it from the cache), and the start itself as a candidate too when
+    /// the pull moved it: the objective there (the start's when z0's is not finite).
+    pub(super) fn start_value(&self, z0: &[f64], start: &[f64]) -> f64 {
+        let mut f0 = self.evaluate(z0);
+        if f0.is_finite() {
+            self.record(f0).ok();
+        }
+        if self.u.borrow().as_slice() != start {
+            let fs = self.nlp.cost(start);
+            self.cost_evals.set(self.cost_evals.get() + 1);
+            if fs.is_finite() && fs < self.best_f.get() {
+                self.best_f.set(fs);
+                self.best_u.borrow_mut().copy_from_slice(start);
+            }
+            if !f0.is_finite() {
+                f0 = fs;
+            }
+        }
+        f0
+    }
+}
+
 impl Reparam<'_> {
     /// Whether the iterate `z` is stationary in the original variables within `tol`; the first
     /// such point is kept (its buffer is allocated once, on the first hit).

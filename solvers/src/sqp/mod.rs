@@ -32,11 +32,12 @@ mod hessian;
 pub(crate) mod qp;
 mod reduced;
 mod solve;
+mod workspace;
 
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{at_least_one, positive, BackendKind, SolverError};
-use solve::Workspace;
+use workspace::Workspace;
 
 /// Where the SQP's Hessian model comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -1,70 +1,14 @@
 //! The SQP iteration: its workspace and the [`Backend`] implementation of [`Sqp`].
 
-use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-
-use super::hessian::{damped_bfgs, held_at_bound, regularise, Regularisation};
-use super::qp::{box_rows, clarabel_settings, dense_upper_csc, pack_upper};
-use super::reduced::{active_set_qp, ReducedWorkspace, Side};
+use super::hessian::{damped_bfgs, held_at_bound};
+use super::reduced::Side;
+use super::workspace::Workspace;
 use super::{HessianMode, Sqp};
 use crate::backend::{
     check_problem, clamp_into, finish_at, Backend, BackendKind, FailReason, SolveStats,
     SolveStatus, SolverError,
 };
 use crate::nlp::{projected_gradient_norm, Nlp};
-
-/// Memory sized for one dimension and reused across solves.
-pub(super) struct Workspace {
-    n: usize,
-    qp: Option<DefaultSolver<f64>>,
-    hess: Vec<f64>,
-    model: Vec<f64>,
-    p_upper: Vec<f64>,
-    b: Vec<f64>,
-    g: Vec<f64>,
-    g_new: Vec<f64>,
-    trial: Vec<f64>,
-    d: Vec<f64>,
-    s: Vec<f64>,
-    y: Vec<f64>,
-    bs: Vec<f64>,
-    free: Vec<usize>,
-    reg: Regularisation,
-    reduced: ReducedWorkspace,
-    /// The QP's step bounds `lower − x`, `upper − x`.
-    dl: Vec<f64>,
-    du: Vec<f64>,
-    /// The active-set guess for the next QP: the last QP's set.
-    guess: Vec<Side>,
-    /// Settings last given to the QP solver: (refinement, time limit set).
-    applied: (bool, Option<()>),
-}
-
-impl Workspace {
-    pub(super) fn new(n: usize) -> Self {
-        Workspace {
-            n,
-            qp: None,
-            hess: vec![0.0; n * n],
-            model: vec![0.0; n * n],
-            p_upper: vec![0.0; n * (n + 1) / 2],
-            b: vec![0.0; 2 * n],
-            g: vec![0.0; n],
-            g_new: vec![0.0; n],
-            trial: vec![0.0; n],
-            d: vec![0.0; n],
-            s: vec![0.0; n],
-            y: vec![0.0; n],
-            bs: vec![0.0; n],
-            free: Vec::with_capacity(n),
-            reg: Regularisation::new(n),
-            reduced: ReducedWorkspace::new(n),
-            dl: vec![0.0; n],
-            du: vec![0.0; n],
-            guess: vec![Side::Free; n],
-            applied: (false, None),
-        }
-    }
-}
 
 impl Backend for Sqp {
     fn kind(&self) -> BackendKind {
@@ -152,68 +96,20 @@ impl Backend for Sqp {
             let refine = sticky_refine;
             stats.iterations += 1;
             if exact {
-                if !nlp.hessian(x, &mut ws.hess) {
-                    stats.status = SolveStatus::Failed(FailReason::Library(
-                        "problem declared a Hessian but returned none".into(),
-                    ));
-                    break;
-                }
-                stats.hessian_evals += 1;
-                if !regularise(
-                    n,
-                    &ws.hess,
-                    x,
-                    &ws.g,
-                    (lo, hi),
-                    set.min_curvature,
-                    &mut ws.free,
-                    &mut ws.reg,
-                    &mut ws.model,
-                ) {
-                    stats.status = SolveStatus::Failed(FailReason::NonFinite);
+                if let Err(status) = ws.exact_model(nlp, x, set.min_curvature, &mut stats) {
+                    stats.status = status;
                     break;
                 }
             }
-            for i in 0..n {
-                ws.du[i] = hi[i] - x[i];
-                ws.dl[i] = lo[i] - x[i];
-            }
-            // the QP: by active-set updates from the last QP's set (the set read off the iterate
-            // at first) when one passes the QP's optimality check, otherwise by Clarabel
-            let mut reduced = false;
-            if set.active_set_tries > 0 {
-                if first {
-                    read_active_set(x, &ws.g, lo, hi, &mut ws.guess);
+            let left = limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
+            let qs = match ws.qp_step(x, (lo, hi), set, (first, refine), left, &mut stats) {
+                Ok(qs) => qs,
+                Err(status) => {
+                    stats.status = status;
+                    break;
                 }
-                reduced = active_set_qp(
-                    &ws.model,
-                    &ws.g,
-                    (&ws.dl, &ws.du),
-                    &mut ws.guess,
-                    set.active_set_tries,
-                    &mut ws.reduced,
-                    &mut ws.d,
-                );
-            }
+            };
             first = false;
-            stats.qp_solves += 1;
-            let mut qs = SolverStatus::Solved;
-            if reduced {
-                stats.qp_reduced += 1;
-            } else {
-                let left =
-                    limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
-                match ws.clarabel_step(set, refine, left) {
-                    Ok((status, refined)) => {
-                        qs = status;
-                        stats.qp_refined += u64::from(refined);
-                    }
-                    Err(status) => {
-                        stats.status = status;
-                        break;
-                    }
-                }
-            }
             let slope = match descent_step(x, &ws.g, &ws.model, lo, hi, &mut ws.d) {
                 Some((slope, fell_back)) => {
                     sticky_refine |= fell_back;
@@ -227,21 +123,7 @@ impl Backend for Sqp {
                     break;
                 }
             };
-            // Armijo backtracking
-            let mut alpha = 1.0;
-            let mut accepted = false;
-            for _ in 0..set.max_backtracks {
-                for i in 0..n {
-                    ws.trial[i] = (x[i] + alpha * ws.d[i]).clamp(lo[i], hi[i]);
-                }
-                let ft = nlp.cost(&ws.trial);
-                stats.cost_evals += 1;
-                if armijo_accepts(ft, f, set.armijo, alpha, slope) {
-                    accepted = true;
-                    break;
-                }
-                alpha *= 0.5;
-            }
+            let (accepted, alpha) = ws.backtrack(nlp, x, f, slope, set, &mut stats);
             if alpha < 1.0 {
                 sticky_refine = true;
             }
@@ -276,7 +158,7 @@ impl Backend for Sqp {
 
 /// Whether the projected gradient norm `pg` is within `√tol · (1 + |f|)`: near a solution, where
 /// the QPs are solved with Clarabel's iterative refinement.
-fn near_solution(pg: f64, tol: f64, f: f64) -> bool {
+pub(super) fn near_solution(pg: f64, tol: f64, f: f64) -> bool {
     pg <= tol.sqrt() * (1.0 + f.abs())
 }
 
@@ -284,7 +166,7 @@ fn near_solution(pg: f64, tol: f64, f: f64) -> bool {
 /// Near a solution the interior-point step can lose descent to round-off; then `d` becomes the
 /// projected gradient step scaled by the model's diagonal, `clamp(x − g / B_ii) − x` (a descent
 /// step when `x` is not stationary), returned with `true`. `None`: neither step descends.
-fn descent_step(
+pub(super) fn descent_step(
     x: &[f64],
     g: &[f64],
     model: &[f64],
@@ -314,19 +196,19 @@ fn descent_step(
 /// Armijo's test of a trial cost `ft` at step length `alpha` from `f` along a descent `slope`:
 /// finite, strictly below `f` (a step whose decrease rounds away is no progress) and at most
 /// `f + armijo · alpha · slope`.
-fn armijo_accepts(ft: f64, f: f64, armijo: f64, alpha: f64, slope: f64) -> bool {
+pub(super) fn armijo_accepts(ft: f64, f: f64, armijo: f64, alpha: f64, slope: f64) -> bool {
     ft.is_finite() && ft < f && ft <= f + armijo * alpha * slope
 }
 
 /// Whether the predicted decrease `|slope|` is below round-off of `f`, `1e-12 · (1 + |f|)`: no
 /// decrease is representable and the point is stationary to machine precision.
-fn below_round_off(slope: f64, f: f64) -> bool {
+pub(super) fn below_round_off(slope: f64, f: f64) -> bool {
     slope.abs() <= 1e-12 * (1.0 + f.abs())
 }
 
 /// The active set of a Clarabel solution of the box QP (rows `d ≤ du` then `−d ≤ −dl`): a bound
 /// is active where its dual `z` exceeds its slack `s`, the upper one first.
-fn active_set_from_duals(z: &[f64], s: &[f64], guess: &mut [Side]) {
+pub(super) fn active_set_from_duals(z: &[f64], s: &[f64], guess: &mut [Side]) {
     let n = guess.len();
     for i in 0..n {
         guess[i] = if z[i] > s[i] {
@@ -340,89 +222,13 @@ fn active_set_from_duals(z: &[f64], s: &[f64], guess: &mut [Side]) {
 }
 
 /// The active set read off an iterate: variables held at a bound by the gradient.
-fn read_active_set(x: &[f64], g: &[f64], lo: &[f64], hi: &[f64], out: &mut [Side]) {
+pub(super) fn read_active_set(x: &[f64], g: &[f64], lo: &[f64], hi: &[f64], out: &mut [Side]) {
     for i in 0..x.len() {
         out[i] = match held_at_bound(x[i], g[i], lo[i], hi[i]) {
             Some(false) => Side::Lower,
             Some(true) => Side::Upper,
             None => Side::Free,
         };
-    }
-}
-
-impl Workspace {
-    /// Solves the QP at the current model, gradient and step bounds with Clarabel, writing its
-    /// step into `d` and the active set it found into `guess`. Returns Clarabel's status and
-    /// whether its iterative refinement was on, or the SQP's status when the QP could not be
-    /// used.
-    fn clarabel_step(
-        &mut self,
-        set: &super::SqpSettings,
-        refine: bool,
-        left: Option<f64>,
-    ) -> Result<(SolverStatus, bool), SolveStatus> {
-        let n = self.n;
-        pack_upper(n, &self.model, &mut self.p_upper);
-        for i in 0..n {
-            self.b[i] = self.du[i];
-            self.b[n + i] = -self.dl[i];
-        }
-        // build once per dimension, then update in place
-        let reused = match self.qp.as_mut() {
-            Some(qp) => {
-                qp.update_P(&self.p_upper).is_ok()
-                    && qp.update_q(&self.g).is_ok()
-                    && qp.update_b(&self.b).is_ok()
-            }
-            None => false,
-        };
-        if !reused {
-            let p = dense_upper_csc(n, self.p_upper.clone());
-            let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
-            match DefaultSolver::new(
-                &p,
-                &self.g,
-                &box_rows(n),
-                &self.b,
-                &cones,
-                clarabel_settings(set, refine, None),
-            ) {
-                Ok(qp) => {
-                    self.qp = Some(qp);
-                    self.applied = (refine, None);
-                }
-                Err(e) => {
-                    return Err(SolveStatus::Failed(FailReason::QpSolver(e.to_string())));
-                }
-            }
-        }
-        let qp = self.qp.as_mut().expect("QP solver just built");
-        if left.is_some() || self.applied != (refine, None) {
-            if qp
-                .update_settings(clarabel_settings(set, refine, left))
-                .is_err()
-            {
-                return Err(SolveStatus::Failed(FailReason::QpSolver(
-                    "settings not accepted".into(),
-                )));
-            }
-            self.applied = (refine, left.map(|_| ()));
-        }
-        qp.solve();
-        let qs = qp.solution.status;
-        if qs == SolverStatus::MaxTime {
-            return Err(SolveStatus::Deadline);
-        }
-        if !matches!(
-            qs,
-            SolverStatus::Solved | SolverStatus::AlmostSolved | SolverStatus::InsufficientProgress
-        ) {
-            return Err(SolveStatus::Failed(FailReason::QpSolver(format!("{qs:?}"))));
-        }
-        let sol = &qp.solution;
-        self.d.copy_from_slice(&sol.x[..n]);
-        active_set_from_duals(&sol.z, &sol.s, &mut self.guess);
-        Ok((qs, qp.settings().iterative_refinement_enable))
     }
 }
 
