@@ -130,6 +130,18 @@ pub fn markdown(
             e.reason
         );
     }
+    per_start_table(&mut s, c, per_start_of, label);
+    s
+}
+
+/// The cost claims per start (the statistic over each start's own matched episodes), for the
+/// cells in `per_start_of` (all when None).
+fn per_start_table(
+    s: &mut String,
+    c: &Claims,
+    per_start_of: Option<&[String]>,
+    label: &dyn Fn(&str) -> String,
+) {
     let cost_claims = [
         Hypothesis::RqlBelowMpc,
         Hypothesis::SqlBelowMpc,
@@ -175,5 +187,4 @@ pub fn markdown(
             let _ = writeln!(s);
         }
     }
-    s
 }

@@ -217,27 +217,7 @@ fn run_inner(
     mut sink: Option<RecordSink<'_>>,
 ) -> Result<EpisodeResult, HarnessError> {
     let streaming = sink.is_some();
-    let mut critic = cfg.controller.uses_critic().then(|| {
-        let f = cfg.critic_features;
-        let theta = match (&cfg.critic_initial, cfg.critic_init) {
-            (Some(c), _) => c.theta.clone(),
-            (None, CriticInit::RunningCost) => f.weights_of_running_cost(&cfg.weights),
-            (None, CriticInit::Zeros) => vec![0.0; f.len()],
-            (None, CriticInit::Ones) => vec![1.0; f.len()],
-        };
-        TdCritic::new(
-            TdSettings {
-                features: f,
-                buffer: cfg.critic_buffer,
-                gamma: cfg.gamma,
-                ridge: cfg.critic_ridge,
-                bounds: cfg.critic_bounds,
-                max_weight: cfg.critic_max_weight,
-            },
-            cfg.weights,
-            theta,
-        )
-    });
+    let mut critic = initial_critic(cfg);
     let spec = cfg.actor_spec(critic.as_ref().map(|c| Critic {
         features: cfg.critic_features,
         theta: c.theta().to_vec(),
@@ -332,21 +312,52 @@ fn run_inner(
         fallbacks,
         control_effort: measures.effort(cfg.dt),
         stabilisation_time_s: measures.stabilisation_time(cfg.steps, cfg.dt, &final_state),
-        critic: critic.zip(diagnostics).map(|(c, d)| {
-            let finite = |v: f64| v.is_finite().then_some(v);
-            CriticSummary {
-                features: cfg.critic_features,
-                theta: c.theta().to_vec(),
-                updates: c.updates(),
-                rejected: c.rejected(),
-                td_rms_last: finite(c.last_td_rms()),
-                weight_change_total: finite(d.weight_change_total),
-                heldout_td_rms: d.heldout_rms().and_then(finite),
-                q_return: d.q_return(),
-                action_eig_min: d.eig_min().and_then(finite),
-                action_eig_final: finite(c.action_eig_min()),
-            }
-        }),
+        critic: critic
+            .zip(diagnostics)
+            .map(|(c, d)| critic_summary(cfg, &c, &d)),
         records,
     })
+}
+
+/// The episode's critic (for RQL and SQL): its initial weights from a pre-trained critic or
+/// the configured start.
+fn initial_critic(cfg: &EpisodeConfig) -> Option<TdCritic> {
+    cfg.controller.uses_critic().then(|| {
+        let f = cfg.critic_features;
+        let theta = match (&cfg.critic_initial, cfg.critic_init) {
+            (Some(c), _) => c.theta.clone(),
+            (None, CriticInit::RunningCost) => f.weights_of_running_cost(&cfg.weights),
+            (None, CriticInit::Zeros) => vec![0.0; f.len()],
+            (None, CriticInit::Ones) => vec![1.0; f.len()],
+        };
+        TdCritic::new(
+            TdSettings {
+                features: f,
+                buffer: cfg.critic_buffer,
+                gamma: cfg.gamma,
+                ridge: cfg.critic_ridge,
+                bounds: cfg.critic_bounds,
+                max_weight: cfg.critic_max_weight,
+            },
+            cfg.weights,
+            theta,
+        )
+    })
+}
+
+/// The critic's summary at the end of an episode.
+fn critic_summary(cfg: &EpisodeConfig, c: &TdCritic, d: &EpisodeDiagnostics) -> CriticSummary {
+    let finite = |v: f64| v.is_finite().then_some(v);
+    CriticSummary {
+        features: cfg.critic_features,
+        theta: c.theta().to_vec(),
+        updates: c.updates(),
+        rejected: c.rejected(),
+        td_rms_last: finite(c.last_td_rms()),
+        weight_change_total: finite(d.weight_change_total),
+        heldout_td_rms: d.heldout_rms().and_then(finite),
+        q_return: d.q_return(),
+        action_eig_min: d.eig_min().and_then(finite),
+        action_eig_final: finite(c.action_eig_min()),
+    }
 }

@@ -118,6 +118,25 @@ pub fn summarize(r: &Report) -> String {
         let _ = writeln!(s, "\n### The claims' verdicts against the baseline\n");
         s.push_str(&crate::claims::compare::markdown(b, &|l| l.to_string()));
     }
+    critic_diagnostics(&mut s, r);
+    if let Some(l) = &r.learning {
+        s.push_str(&super::learning::markdown(l));
+    }
+    replay_table(&mut s, r);
+    per_start_table(&mut s, r);
+    if !r.accuracy.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n### At equal accuracy: time to reach ε of the best known objective (cold solves)\n"
+        );
+        s.push_str(&accuracy_tables(&r.accuracy));
+    }
+    s.push_str(&sources_table(&r.settings.experiment.sources));
+    s
+}
+
+/// The critic diagnostics per group (groups with a critic).
+fn critic_diagnostics(s: &mut String, r: &Report) {
     let diag: Vec<&crate::report::Group> = r
         .groups
         .iter()
@@ -156,9 +175,10 @@ pub fn summarize(r: &Report) -> String {
             );
         }
     }
-    if let Some(l) = &r.learning {
-        s.push_str(&super::learning::markdown(l));
-    }
+}
+
+/// The replay: per controller, horizon and backend.
+fn replay_table(s: &mut String, r: &Report) {
     if !r.replay.is_empty() {
         let _ = writeln!(
             s,
@@ -190,6 +210,10 @@ pub fn summarize(r: &Report) -> String {
             }
         }
     }
+}
+
+/// Per start, as the paper averages.
+fn per_start_table(s: &mut String, r: &Report) {
     if !r.per_start.is_empty() {
         let _ = writeln!(
             s,
@@ -219,15 +243,6 @@ pub fn summarize(r: &Report) -> String {
             );
         }
     }
-    if !r.accuracy.is_empty() {
-        let _ = writeln!(
-            s,
-            "\n### At equal accuracy: time to reach ε of the best known objective (cold solves)\n"
-        );
-        s.push_str(&accuracy_tables(&r.accuracy));
-    }
-    s.push_str(&sources_table(&r.settings.experiment.sources));
-    s
 }
 
 /// The settings' sources (the experiment's `[sources]`), when it names any.

@@ -207,42 +207,27 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
                 s.change_from(&base_setting)
             ));
         }
-        let data = crate::experiment::run(
+        let Some((cell, episodes, share)) = run_setting(
+            opts,
+            s,
             &exp,
-            &RunOptions {
-                out: opts.out.join(s.id()),
-                jobs: opts.jobs,
-                progress: crate::progress::silent(),
-                origin: origin_of(s),
-                shard: opts.shard,
-                experiment_digest: Some(base_digest.clone()),
-                reuse_only: false,
-            },
-        )?;
-        counts.total += data.counts.total;
-        counts.computed += data.counts.computed;
-        counts.reused += data.counts.reused;
-        if opts.shard.is_some() {
+            &base_digest,
+            &mut counts,
+            &mut csv_rows,
+            &origin_of(s),
+        )?
+        else {
             continue;
-        }
-        let mut solves = crate::runner::SolveCounts::default();
-        for e in data.episodes.iter().filter(|e| e.in_groups()) {
-            solves.merge(&e.result.solves);
-            let mut row = vec![s.id()];
-            row.extend(crate::report::tidy::episode_row(e));
-            csv_rows.push(row);
-        }
-        let cell = cell_of(&s.id(), &data, s.horizon);
+        };
         result.cost = cost_means(&cell, &o, c.bootstrap_seed.wrapping_add(1000 * k as u64));
-        result.verified_share = solves.success_rate;
-        result.episodes = data.episodes.iter().filter(|e| e.in_groups()).count();
-        if solves
-            .success_rate
+        result.verified_share = share;
+        result.episodes = episodes;
+        if share
             .partial_cmp(&c.thresholds.min_verified)
             .is_none_or(|o| o.is_lt())
         {
             result.status = SettingStatus::Unreliable {
-                verified: solves.success_rate,
+                verified: share,
                 min_verified: c.thresholds.min_verified,
             };
         } else {
@@ -253,24 +238,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
     if opts.shard.is_some() {
         return Ok(None);
     }
-    // horizon pairs: tested settings equal but for the horizon, the shortest against the longest
-    let mut by_rest: BTreeMap<String, Vec<usize>> = BTreeMap::new();
-    for (i, (r, _)) in cells.iter().enumerate() {
-        let s = &results[*r].setting;
-        by_rest
-            .entry(Setting { horizon: 0.0, ..*s }.id())
-            .or_default()
-            .push(i);
-    }
-    let h = |i: usize| cells[i].1.horizon_s;
-    let pairs: Vec<(usize, usize)> = by_rest
-        .values()
-        .filter_map(|v| {
-            let short = *v.iter().min_by(|a, b| h(**a).total_cmp(&h(**b)))?;
-            let long = *v.iter().max_by(|a, b| h(**a).total_cmp(&h(**b)))?;
-            (h(short) < h(long)).then_some((short, long))
-        })
-        .collect();
+    let pairs = horizon_pairs(&cells, &results);
     let long_s = c
         .axes
         .horizon
@@ -298,4 +266,68 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         counts,
         episodes_csv,
     }))
+}
+
+/// The horizon pairs: tested settings equal but for the horizon, the shortest against the
+/// longest (indices into `cells`).
+fn horizon_pairs(cells: &[(usize, Cell)], results: &[SettingResult]) -> Vec<(usize, usize)> {
+    let mut by_rest: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for (i, (r, _)) in cells.iter().enumerate() {
+        let s = &results[*r].setting;
+        by_rest
+            .entry(Setting { horizon: 0.0, ..*s }.id())
+            .or_default()
+            .push(i);
+    }
+    let h = |i: usize| cells[i].1.horizon_s;
+    by_rest
+        .values()
+        .filter_map(|v| {
+            let short = *v.iter().min_by(|a, b| h(**a).total_cmp(&h(**b)))?;
+            let long = *v.iter().max_by(|a, b| h(**a).total_cmp(&h(**b)))?;
+            (h(short) < h(long)).then_some((short, long))
+        })
+        .collect()
+}
+
+/// Runs one tested setting (its experiment `exp`) and adds its episodes to `csv_rows` and its
+/// counts to `counts`: its cell, episodes in groups and verified share (None for a shard).
+#[allow(clippy::too_many_arguments)]
+fn run_setting(
+    opts: &StudyOptions,
+    s: &Setting,
+    exp: &ExperimentConfig,
+    base_digest: &crate::environment::FileDigest,
+    counts: &mut crate::experiment::RunCounts,
+    csv_rows: &mut Vec<Vec<String>>,
+    origin: &str,
+) -> Result<Option<(Cell, usize, f64)>, HarnessError> {
+    let data = crate::experiment::run(
+        exp,
+        &RunOptions {
+            out: opts.out.join(s.id()),
+            jobs: opts.jobs,
+            progress: crate::progress::silent(),
+            origin: origin.to_string(),
+            shard: opts.shard,
+            experiment_digest: Some(base_digest.clone()),
+            reuse_only: false,
+        },
+    )?;
+    counts.total += data.counts.total;
+    counts.computed += data.counts.computed;
+    counts.reused += data.counts.reused;
+    if opts.shard.is_some() {
+        return Ok(None);
+    }
+    let mut solves = crate::runner::SolveCounts::default();
+    for e in data.episodes.iter().filter(|e| e.in_groups()) {
+        solves.merge(&e.result.solves);
+        let mut row = vec![s.id()];
+        row.extend(crate::report::tidy::episode_row(e));
+        csv_rows.push(row);
+    }
+    let cell = cell_of(&s.id(), &data, s.horizon);
+    let episodes = data.episodes.iter().filter(|e| e.in_groups()).count();
+    Ok(Some((cell, episodes, solves.success_rate)))
 }

@@ -78,19 +78,13 @@ impl Backend for Sqp {
         };
         for _ in 0..max_iter {
             // the iterate is feasible and the best so far (each step decreases f)
-            if limit.is_some_and(|l| started.elapsed() >= l) {
-                stats.status = SolveStatus::Deadline;
-                break;
-            }
-            if !f.is_finite() || ws.g.iter().any(|v| !v.is_finite()) {
-                stats.status = SolveStatus::Failed(FailReason::NonFinite);
-                break;
-            }
-            let pg = projected_gradient_norm(x, &ws.g, lo, hi);
-            if pg <= set.tol * (1.0 + f.abs()) {
-                stats.status = SolveStatus::Converged;
-                break;
-            }
+            let pg = match stop_before_step(x, f, &ws.g, (lo, hi), set.tol, limit, started) {
+                Ok(pg) => pg,
+                Err(status) => {
+                    stats.status = status;
+                    break;
+                }
+            };
             // accurate QPs near a solution, and for good once a step was cut back or lost descent
             sticky_refine |= near_solution(pg, set.tol, f);
             let refine = sticky_refine;
@@ -154,6 +148,31 @@ impl Backend for Sqp {
         finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
         Ok(stats)
     }
+}
+
+/// The checks at the start of an iteration, at the iterate `x` with objective `f` and gradient
+/// `g`: the deadline, a non-finite objective or gradient, the stopping test. Ok: the projected
+/// gradient norm, to go on; Err: the status to stop with.
+fn stop_before_step(
+    x: &[f64],
+    f: f64,
+    g: &[f64],
+    (lo, hi): (&[f64], &[f64]),
+    tol: f64,
+    limit: Option<std::time::Duration>,
+    started: std::time::Instant,
+) -> Result<f64, SolveStatus> {
+    if limit.is_some_and(|l| started.elapsed() >= l) {
+        return Err(SolveStatus::Deadline);
+    }
+    if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
+        return Err(SolveStatus::Failed(FailReason::NonFinite));
+    }
+    let pg = projected_gradient_norm(x, g, lo, hi);
+    if pg <= tol * (1.0 + f.abs()) {
+        return Err(SolveStatus::Converged);
+    }
+    Ok(pg)
 }
 
 /// Whether the projected gradient norm `pg` is within `√tol · (1 + |f|)`: near a solution, where
