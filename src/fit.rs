@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::cost::{Features, CHI};
-use crate::critic::{fit_offline, transitions, OfflineFit};
+use crate::critic::{fit_offline, OfflineFit, Transition};
 use crate::dataset::{prepare, PrepareOptions};
 use crate::input::InputError;
 use crate::replay::Goal;
@@ -132,4 +132,74 @@ pub fn fit(
         sources,
         actions_from: from,
     })
+}
+
+/// The transitions of one logged trajectory, in the frame of `goal`: χⱼ = [state, action] with
+/// the action from [`crate::dataset::actions_of`]; samples whose action is unknown are left out
+/// (and end the transition before them). Returns the transitions and where the actions came from.
+pub fn transitions(
+    tr: &crate::dataset::Trajectory,
+    goal: crate::model::Pose,
+) -> (Vec<Transition>, &'static str) {
+    let (acts, how) = crate::dataset::actions_of(tr);
+    let chis: Vec<Option<[f64; CHI]>> = (0..tr.len())
+        .map(|k| {
+            let s = crate::model::to_goal_frame(tr.pose(k), goal);
+            let u = acts[k];
+            (u[0].is_finite() && u[1].is_finite()).then_some([s[0], s[1], s[2], u[0], u[1]])
+        })
+        .collect();
+    let mut out = Vec::with_capacity(chis.len());
+    for k in 0..chis.len() {
+        if let Some(chi) = chis[k] {
+            out.push(Transition {
+                chi,
+                next: chis.get(k + 1).copied().flatten(),
+            });
+        }
+    }
+    (out, how)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A recording's transitions in the goal frame, by hand: χ = [state, logged command]; a
+    /// sample without a whole command is left out and ends the transition before it, and the
+    /// last sample is terminal.
+    #[test]
+    fn transitions_of_a_recording_by_hand() {
+        let tr = crate::dataset::Trajectory {
+            source: "by hand".into(),
+            t: vec![0.0, 0.1, 0.2, 0.3],
+            x: vec![2.0, 2.1, 2.2, 2.3],
+            y: vec![1.0, 1.0, 1.0, 1.0],
+            yaw: vec![0.0, 0.0, 0.0, 0.5],
+            twist: None,
+            cmd: Some(vec![
+                [0.1, 0.2],
+                [0.15, 0.25],
+                // half a command is none
+                [f64::NAN, 0.25],
+                [0.3, 0.4],
+            ]),
+            heading_derived: false,
+            twist_all_zero: false,
+        };
+        // the goal at (1, 1) facing +x: states shift by (−1, −1)
+        let (trs, how) = transitions(&tr, [1.0, 1.0, 0.0]);
+        assert_eq!(how, "logged command");
+        let chis: Vec<[f64; CHI]> = vec![
+            [1.0, 0.0, 0.0, 0.1, 0.2],
+            [1.1, 0.0, 0.0, 0.15, 0.25],
+            [1.3, 0.0, 0.5, 0.3, 0.4],
+        ];
+        assert_eq!(trs.len(), 3);
+        let close =
+            |a: &[f64; CHI], b: &[f64; CHI]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+        assert!(close(&trs[0].chi, &chis[0]) && close(&trs[0].next.unwrap(), &chis[1]));
+        assert!(close(&trs[1].chi, &chis[1]) && trs[1].next.is_none());
+        assert!(close(&trs[2].chi, &chis[2]) && trs[2].next.is_none());
+    }
 }

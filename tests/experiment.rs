@@ -1570,3 +1570,23 @@ fn a_baseline_sets_the_verdicts_side_by_side() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("names a baseline of its own"), "{err}");
 }
+
+/// reports/schema.json's list of backends is the solver crate's, in its order: a backend added
+/// to the registry and not to the schema fails here.
+#[test]
+fn the_schema_lists_every_backend_of_the_solver_crate() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("reports/schema.json");
+    let schema: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let listed: Vec<&str> = schema["$defs"]["backend"]["enum"]
+        .as_array()
+        .expect("$defs.backend.enum")
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    let registry: Vec<&str> = mpcrl::solvers::BackendKind::ALL
+        .iter()
+        .map(|k| k.name())
+        .collect();
+    assert_eq!(listed, registry);
+}

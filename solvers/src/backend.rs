@@ -27,22 +27,13 @@ pub enum BackendKind {
 }
 
 impl BackendKind {
-    /// Every backend, in a fixed order.
-    /// Every backend, the real-time iteration included.
-    pub const VARIANTS: [BackendKind; 5] = [
-        BackendKind::Sqp,
-        BackendKind::Lbfgs,
-        BackendKind::NelderMead,
-        BackendKind::Panoc,
-        BackendKind::SqpRti,
-    ];
-
     /// Whether the backend iterates to convergence (all but the real-time iteration).
     pub fn iterates_to_convergence(self) -> bool {
         self != BackendKind::SqpRti
     }
 
-    /// Every backend (sqp-rti included: its single iteration per step is its planned end).
+    /// Every backend, in the order of reports and the command line (sqp-rti included: its single
+    /// iteration per step is its planned end).
     pub const ALL: [BackendKind; 5] = [
         BackendKind::Sqp,
         BackendKind::SqpRti,
@@ -72,11 +63,15 @@ impl fmt::Display for BackendKind {
 impl FromStr for BackendKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        BackendKind::VARIANTS
+        BackendKind::ALL
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
-                format!("unknown backend `{s}` (expected one of: sqp, lbfgs, nelder-mead, panoc, sqp-rti)")
+                let names: Vec<&str> = BackendKind::ALL.iter().map(|k| k.name()).collect();
+                format!(
+                    "unknown backend `{s}` (expected one of: {})",
+                    names.join(", ")
+                )
             })
     }
 }

@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use crate::cost::{running_cost, Features, CHI};
 
 pub use diagnostics::{action_block_min_eig, EpisodeDiagnostics, QReturn, Score};
-pub use offline::{fit_offline, transitions, OfflineFit, Transition};
+pub use offline::{fit_offline, OfflineFit, Transition};
 
 /// Settings of the TD critic.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -10,11 +10,8 @@ use super::{save, Res, COLORS};
 use crate::accuracy::EqualAccuracy;
 
 fn backend_color(k: BackendKind) -> RGBColor {
-    let i = BackendKind::VARIANTS
-        .iter()
-        .position(|v| *v == k)
-        .unwrap_or(0);
-    COLORS[i % COLORS.len()]
+    // by declaration order (sqp, lbfgs, nelder-mead, panoc, sqp-rti): the colours of every figure
+    COLORS[k as usize % COLORS.len()]
 }
 
 /// The performance profiles of `a`: fraction of problems solved within τ × the best time.
