@@ -34,15 +34,8 @@ impl Backend for Sqp {
         x: &mut [f64],
     ) -> Result<SolveStats, SolverError> {
         check_problem(nlp, x0, x)?;
+        finite_bounds(nlp)?;
         let n = nlp.dim();
-        if nlp
-            .lower()
-            .iter()
-            .chain(nlp.upper())
-            .any(|v| !v.is_finite())
-        {
-            return Err(SolverError::Unsupported("sqp needs finite bounds".into()));
-        }
         let set = &self.settings;
         if self.ws.as_ref().map(|w| w.n) != Some(n) {
             self.ws = Some(Workspace::new(n));
@@ -58,12 +51,7 @@ impl Backend for Sqp {
         stats.cost_evals += 1;
         stats.gradient_evals += 1;
         if !exact {
-            // scaled identity start for BFGS
-            let scale = ws.g.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
-            ws.model.iter_mut().for_each(|v| *v = 0.0);
-            for i in 0..n {
-                ws.model[i * n + i] = scale;
-            }
+            ws.scaled_identity();
         }
 
         let started = std::time::Instant::now();
@@ -71,6 +59,7 @@ impl Backend for Sqp {
         let mut sticky_refine = false;
         let mut first = true;
         ws.reg.last_shift = 0.0;
+        // sqp-rti's initialisation of a sequence iterates further
         let max_iter = if self.initial && self.kind == BackendKind::SqpRti {
             set.initial_max_iter
         } else {
@@ -148,6 +137,19 @@ impl Backend for Sqp {
         finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
         Ok(stats)
     }
+}
+
+/// sqp handles the box as QP rows: every bound must be finite.
+fn finite_bounds(nlp: &dyn Nlp) -> Result<(), SolverError> {
+    if nlp
+        .lower()
+        .iter()
+        .chain(nlp.upper())
+        .any(|v| !v.is_finite())
+    {
+        return Err(SolverError::Unsupported("sqp needs finite bounds".into()));
+    }
+    Ok(())
 }
 
 /// The checks at the start of an iteration, at the iterate `x` with objective `f` and gradient

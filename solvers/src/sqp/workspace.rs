@@ -66,6 +66,17 @@ impl Workspace {
 }
 
 impl Workspace {
+    /// The start of the BFGS model: the identity scaled by the largest gradient entry (at
+    /// least 1).
+    pub(super) fn scaled_identity(&mut self) {
+        let n = self.n;
+        let scale = self.g.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
+        self.model.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..n {
+            self.model[i * n + i] = scale;
+        }
+    }
+
     /// The exact Hessian at `x`, regularised on the free variables into `model`; Err: the
     /// status to stop with.
     pub(super) fn exact_model(
