@@ -228,6 +228,32 @@ pub fn remove_stale_temporaries(dir: &Path) -> usize {
     removed
 }
 
+/// A set of output files written into one folder through [`write_atomic`], each error naming
+/// its file; `paths` are those written so far.
+pub struct Outputs {
+    dir: PathBuf,
+    /// The files written, in order.
+    pub paths: Vec<PathBuf>,
+}
+
+impl Outputs {
+    /// Files to go into `dir`.
+    pub fn into_dir(dir: &Path) -> Self {
+        Outputs {
+            dir: dir.to_path_buf(),
+            paths: Vec::new(),
+        }
+    }
+
+    /// Writes `bytes` as `dir/name`.
+    pub fn put(&mut self, name: &str, bytes: &[u8]) -> Result<(), String> {
+        let path = self.dir.join(name);
+        write_atomic(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        self.paths.push(path);
+        Ok(())
+    }
+}
+
 /// Writes `bytes` to `path`: through a temporary file in the same folder and a rename, so that
 /// a reader never sees a half-written file, or straight into a FIFO or character device; any
 /// other kind of path is refused ([`output_target`]).

@@ -67,11 +67,7 @@ fn fit(a: &FitArgs) -> Result<()> {
         max_sweeps: a.max_sweeps as usize,
     };
     let paths = mpcrl::fit::expand(&a.dataset)?;
-    let pb = indicatif::ProgressBar::new(paths.len() as u64);
-    pb.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed} [{bar:30}] {pos}/{len} recordings")
-            .expect("static template"),
-    );
+    let pb = super::progress::recordings(paths.len());
     let out = mpcrl::fit::fit(&paths, &opts, |_| pb.inc(1));
     pb.finish_and_clear();
     let out = out?;

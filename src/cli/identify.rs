@@ -76,11 +76,7 @@ pub fn exec(a: &IdentifyArgs) -> Result<()> {
     };
     opts.check().map_err(anyhow::Error::msg)?;
     let inputs = mpcrl::predict::expand(&a.paths, a.member.as_deref())?;
-    let pb = indicatif::ProgressBar::new(inputs.recordings.len() as u64);
-    pb.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed} [{bar:30}] {pos}/{len} recordings")
-            .expect("static template"),
-    );
+    let pb = super::progress::recordings(inputs.recordings.len());
     let out = mpcrl::identify::run(&inputs, &opts, |_| pb.inc(1));
     pb.finish_and_clear();
     let out = out?;
@@ -98,11 +94,7 @@ pub fn exec(a: &IdentifyArgs) -> Result<()> {
         out.recordings.len(),
         out.rows.len(),
         started.elapsed().as_secs_f64(),
-        written
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
+        super::progress::paths(&written)
     );
     Ok(())
 }

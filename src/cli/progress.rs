@@ -26,6 +26,25 @@ impl Progress for Bar {
     }
 }
 
+/// A bar over `n` recordings (the dataset commands: predict, identify, critic fit).
+pub fn recordings(n: usize) -> ProgressBar {
+    let pb = ProgressBar::new(n as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{elapsed} [{bar:30}] {pos}/{len} recordings")
+            .expect("static template"),
+    );
+    pb
+}
+
+/// The paths written, for the closing line of a command.
+pub fn paths(written: &[std::path::PathBuf]) -> String {
+    written
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// A bar, or nothing when `quiet`.
 pub fn bar(quiet: bool) -> Arc<dyn Progress> {
     if quiet {

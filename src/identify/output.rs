@@ -6,7 +6,6 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use super::{Estimate, GroupKind, Identification, Row};
-use crate::io::write_atomic;
 use crate::predict::csv_cell;
 
 /// The default model plant's pose noise (`experiments/paper.toml`), kept in a fragment where the
@@ -282,30 +281,24 @@ pub fn slug(s: &str) -> String {
 /// Writes identify.json, identify.csv, identify.md, identify.svg and a `plant-<robot>.toml` per
 /// robot with gains into `dir` through the atomic writer; returns the paths written.
 pub fn write(dir: &Path, id: &Identification, command: &str) -> Result<Vec<PathBuf>, String> {
-    let mut written = Vec::new();
-    let mut put = |name: &str, bytes: &[u8]| -> Result<(), String> {
-        let path = dir.join(name);
-        write_atomic(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
-        written.push(path);
-        Ok(())
-    };
+    let mut out = crate::io::Outputs::into_dir(dir);
     let json = serde_json::to_string_pretty(id).map_err(|e| e.to_string())?;
-    put("identify.json", json.as_bytes())?;
-    put("identify.csv", to_csv(id).as_bytes())?;
-    put("identify.md", summary(id).as_bytes())?;
+    out.put("identify.json", json.as_bytes())?;
+    out.put("identify.csv", to_csv(id).as_bytes())?;
+    out.put("identify.md", summary(id).as_bytes())?;
     let svg = crate::figures::identify::draw(id).map_err(|e| format!("identify.svg: {e}"))?;
-    put("identify.svg", svg.as_bytes())?;
+    out.put("identify.svg", svg.as_bytes())?;
     for r in id.rows.iter().filter(|r| {
         r.group_kind == GroupKind::Robot
             && r.gain_v.value.is_finite()
             && r.gain_omega.value.is_finite()
     }) {
-        put(
+        out.put(
             &format!("plant-{}.toml", slug(&r.robot)),
             fragment(r, command).as_bytes(),
         )?;
     }
-    Ok(written)
+    Ok(out.paths)
 }
 
 #[cfg(test)]

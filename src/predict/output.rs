@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 
 use super::eval::csv_cell;
 use super::{GroupKind, Prediction, Row, Stats};
-use crate::io::write_atomic;
 
 /// The columns of predict.csv.
 pub const CSV_COLUMNS: [&str; 26] = [
@@ -95,23 +94,17 @@ pub fn to_csv(p: &Prediction) -> String {
 /// Writes predict.json, predict.csv, predict.md, predict.svg (and windows.csv when it was asked for) into
 /// `dir` through the atomic writer; returns the paths written.
 pub fn write(dir: &Path, p: &Prediction) -> Result<Vec<PathBuf>, String> {
-    let mut written = Vec::new();
-    let mut put = |name: &str, bytes: &[u8]| -> Result<(), String> {
-        let path = dir.join(name);
-        write_atomic(&path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
-        written.push(path);
-        Ok(())
-    };
+    let mut out = crate::io::Outputs::into_dir(dir);
     let json = serde_json::to_string_pretty(p).map_err(|e| e.to_string())?;
-    put("predict.json", json.as_bytes())?;
-    put("predict.csv", to_csv(p).as_bytes())?;
-    put("predict.md", summary(p).as_bytes())?;
+    out.put("predict.json", json.as_bytes())?;
+    out.put("predict.csv", to_csv(p).as_bytes())?;
+    out.put("predict.md", summary(p).as_bytes())?;
     let svg = crate::figures::predict::draw(p).map_err(|e| format!("predict.svg: {e}"))?;
-    put("predict.svg", svg.as_bytes())?;
+    out.put("predict.svg", svg.as_bytes())?;
     if let Some(w) = &p.windows_csv {
-        put("windows.csv", w.as_bytes())?;
+        out.put("windows.csv", w.as_bytes())?;
     }
-    Ok(written)
+    Ok(out.paths)
 }
 
 fn mm(v: f64) -> String {
