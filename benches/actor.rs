@@ -34,10 +34,10 @@ fn cost_gradient(c: &mut Criterion) {
 }
 
 const BACKENDS: [BackendKind; 4] = [
-    BackendKind::Sqp,
-    BackendKind::SqpRti,
-    BackendKind::Lbfgs,
-    BackendKind::Panoc,
+    BackendKind::SQP,
+    BackendKind::SQP_RTI,
+    BackendKind::LBFGS,
+    BackendKind::PANOC,
 ];
 
 fn solves(c: &mut Criterion) {
@@ -77,7 +77,7 @@ fn critic_update(c: &mut Criterion) {
 
 fn closed_loop_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("closed_loop_step");
-    for kind in [BackendKind::Sqp, BackendKind::Panoc] {
+    for kind in [BackendKind::SQP, BackendKind::PANOC] {
         g.bench_function(BenchmarkId::new(kind.name(), "mpc/N12"), |b| {
             b.iter_batched(
                 || {

@@ -14,8 +14,8 @@ use rand::{RngExt, SeedableRng};
 
 fn main() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(1);
-    let mut sqp = make_backend(&BackendSettings::default_for(BackendKind::Sqp)).unwrap();
-    let mut lbfgs = make_backend(&BackendSettings::default_for(BackendKind::Lbfgs)).unwrap();
+    let mut sqp = make_backend(&BackendSettings::default_for(BackendKind::SQP)).unwrap();
+    let mut lbfgs = make_backend(&BackendSettings::default_for(BackendKind::LBFGS)).unwrap();
     let (mut sqp_worse, mut lbfgs_worse, mut sqp_conv, mut lbfgs_conv) = (0, 0, 0, 0);
     let trials = 300;
     for t in 0..trials {

@@ -246,18 +246,18 @@ mod tests {
     /// The returned point decides whether a problem is solved, the trace when: by hand.
     #[test]
     fn time_to_epsilon_by_hand() {
-        use BackendKind::Sqp;
+        const SQP: BackendKind = BackendKind::SQP;
         // within ε = 1e-3 of best 1 at 0.3 s, the returned point too
-        let s = solve(Sqp, 1.0005, vec![(0.1, 2.0), (0.3, 1.0005)]);
+        let s = solve(SQP, 1.0005, vec![(0.1, 2.0), (0.3, 1.0005)]);
         assert_eq!(time_to_epsilon(&s, 1.0, 1e-3), Some(0.3));
         // a gap of exactly ε solves (best 0: the gap is f itself)
-        let s = solve(Sqp, 1e-3, vec![(0.2, 1e-3)]);
+        let s = solve(SQP, 1e-3, vec![(0.2, 1e-3)]);
         assert_eq!(time_to_epsilon(&s, 0.0, 1e-3), Some(0.2));
         // the trace reached the best but the returned point is 1 above it: not solved
-        let s = solve(Sqp, 2.0, vec![(0.1, 1.0)]);
+        let s = solve(SQP, 2.0, vec![(0.1, 1.0)]);
         assert_eq!(time_to_epsilon(&s, 1.0, 1e-3), None);
         // the returned point is optimal but outside the bounds (not usable): not solved
-        let mut s = solve(Sqp, 1.0, vec![(0.1, 1.0)]);
+        let mut s = solve(SQP, 1.0, vec![(0.1, 1.0)]);
         if let Some(c) = s.judged.check.as_mut() {
             c.in_bounds = false;
         }
@@ -275,42 +275,43 @@ mod tests {
 
     #[test]
     fn profiles_count_failures_as_never_solved() {
-        use BackendKind::{Lbfgs, Sqp};
+        const SQP: BackendKind = BackendKind::SQP;
+        const LBFGS: BackendKind = BackendKind::LBFGS;
         let p1: BTreeMap<_, _> = [
-            (Sqp, solve(Sqp, 1.0, vec![(0.001, 2.0), (0.002, 1.0)])),
-            (Lbfgs, solve(Lbfgs, 1.0, vec![(0.004, 1.0)])),
+            (SQP, solve(SQP, 1.0, vec![(0.001, 2.0), (0.002, 1.0)])),
+            (LBFGS, solve(LBFGS, 1.0, vec![(0.004, 1.0)])),
         ]
         .into();
         // lbfgs stops 1e-2 above the best: unsolved at both ε
         let p2: BTreeMap<_, _> = [
-            (Sqp, solve(Sqp, 5.0, vec![(0.003, 5.0)])),
-            (Lbfgs, solve(Lbfgs, 5.05, vec![(0.001, 5.05)])),
+            (SQP, solve(SQP, 5.0, vec![(0.003, 5.0)])),
+            (LBFGS, solve(LBFGS, 5.05, vec![(0.001, 5.05)])),
         ]
         .into();
         let c = compare("t".into(), "t".into(), &[p1, p2], None, 0.1, &[0]);
         let e = &c.epsilons[0];
-        assert_eq!(e.backends[&Sqp].solved, 2);
-        assert_eq!(e.backends[&Lbfgs].solved, 1);
-        assert_eq!(e.backends[&Sqp].profile, vec![[1.0, 0.5], [1.0, 1.0]]);
-        assert_eq!(e.backends[&Lbfgs].profile, vec![[2.0, 0.5]]);
-        let sgm = e.backends[&Lbfgs].sgm_s;
+        assert_eq!(e.backends[&SQP].solved, 2);
+        assert_eq!(e.backends[&LBFGS].solved, 1);
+        assert_eq!(e.backends[&SQP].profile, vec![[1.0, 0.5], [1.0, 1.0]]);
+        assert_eq!(e.backends[&LBFGS].profile, vec![[2.0, 0.5]]);
+        let sgm = e.backends[&LBFGS].sgm_s;
         let want = ((0.004f64 + 1e-5).ln() * 0.5 + (0.1f64 + 1e-5).ln() * 0.5).exp() - 1e-5;
         assert!((sgm - want).abs() < 1e-12, "{sgm} vs {want}");
         assert_eq!(c.curves.len(), 2);
         assert_eq!(c.curves[0].points[0], [0.001, 1.0]);
         // medians of the solved problems' times: sqp's 0.002 and 0.003, lbfgs's one 0.004
-        let m = e.backends[&Sqp].median_s.expect("a median");
+        let m = e.backends[&SQP].median_s.expect("a median");
         assert!((m - 0.0025).abs() < 1e-15, "{m}");
-        assert_eq!(e.backends[&Lbfgs].median_s, Some(0.004));
+        assert_eq!(e.backends[&LBFGS].median_s, Some(0.004));
         // a backend that solves nothing has no median
         let p3: BTreeMap<_, _> = [
-            (Sqp, solve(Sqp, 1.0, vec![(0.001, 1.0)])),
-            (Lbfgs, solve(Lbfgs, 3.0, vec![(0.001, 3.0)])),
+            (SQP, solve(SQP, 1.0, vec![(0.001, 1.0)])),
+            (LBFGS, solve(LBFGS, 3.0, vec![(0.001, 3.0)])),
         ]
         .into();
         let c = compare("t".into(), "t".into(), &[p3], None, 0.1, &[]);
-        assert_eq!(c.epsilons[0].backends[&Lbfgs].median_s, None);
-        assert_eq!(c.epsilons[0].backends[&Lbfgs].solved, 0);
+        assert_eq!(c.epsilons[0].backends[&LBFGS].median_s, None);
+        assert_eq!(c.epsilons[0].backends[&LBFGS].solved, 0);
         assert!(c.curves.is_empty());
     }
 }

@@ -124,7 +124,8 @@ pub fn write_report(
     jobs: usize,
     baseline: Option<&Baseline>,
 ) -> io::Result<WrittenReport> {
-    let mut report = report::build(data, jobs);
+    let mut report = report::build(data, jobs)
+        .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e.to_string()))?;
     report.baseline = baseline.map(|b| {
         crate::claims::compare::compare(
             &b.name,

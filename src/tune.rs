@@ -212,7 +212,7 @@ pub fn run(
             if o.shard.is_some() {
                 continue;
             }
-            let report = crate::report::build(&data, o.jobs);
+            let report = crate::report::build(&data, o.jobs)?;
             for g in report
                 .groups
                 .iter()

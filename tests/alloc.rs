@@ -99,11 +99,11 @@ fn whole_solves_do_not_allocate_after_the_first() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     COUNTED.with(|c| c.set(true));
     for kind in [
-        BackendKind::Sqp,
-        BackendKind::SqpRti,
-        BackendKind::Panoc,
-        BackendKind::Lbfgs,
-        BackendKind::NelderMead,
+        BackendKind::SQP,
+        BackendKind::SQP_RTI,
+        BackendKind::PANOC,
+        BackendKind::LBFGS,
+        BackendKind::NELDER_MEAD,
     ] {
         let spec = ActorSpec {
             controller: Controller::Mpc,
@@ -128,10 +128,10 @@ fn whole_solves_do_not_allocate_after_the_first() {
         }
         let n = ALLOCS.load(Ordering::SeqCst) - before;
         match kind {
-            BackendKind::Lbfgs | BackendKind::NelderMead => {
+            BackendKind::LBFGS | BackendKind::NELDER_MEAD => {
                 eprintln!("{kind}: {n} allocations in 30 warm steps (inside argmin)")
             }
-            BackendKind::Panoc => assert!(n <= 30, "{kind}: {n} allocations in 30 warm steps"),
+            BackendKind::PANOC => assert!(n <= 30, "{kind}: {n} allocations in 30 warm steps"),
             _ => assert_eq!(n, 0, "{kind}: {n} allocations in 30 warm steps"),
         }
     }

@@ -27,7 +27,7 @@ fn episode(
 /// ends in a two-step limit cycle about 0.1 m from the goal (README, "What MPC does").
 #[test]
 fn mpc_n12_reaches_the_goal_with_sqp_and_lbfgs() {
-    for backend in [BackendKind::Sqp, BackendKind::Lbfgs] {
+    for backend in [BackendKind::SQP, BackendKind::LBFGS] {
         let cfg = episode(Controller::Mpc, backend, 12.0, 0.2, 30.0)
             .validate("test")
             .unwrap();
@@ -53,7 +53,7 @@ fn mpc_n12_reaches_the_goal_with_sqp_and_lbfgs() {
 #[test]
 fn every_controller_runs_with_every_backend() {
     for controller in Controller::ALL {
-        for backend in BackendKind::ALL {
+        for backend in BackendKind::all() {
             let cfg = episode(controller, backend, 2.0, 0.1, 1.0)
                 .validate("test")
                 .unwrap();
@@ -70,7 +70,7 @@ fn every_controller_runs_with_every_backend() {
 
 #[test]
 fn noise_is_seeded() {
-    let mut raw = episode(Controller::Mpc, BackendKind::Lbfgs, 6.0, 0.1, 2.0);
+    let mut raw = episode(Controller::Mpc, BackendKind::LBFGS, 6.0, 0.1, 2.0);
     raw.noise_std = Some(vec![0.01, 0.02]);
     raw.actuator_lag = Some(0.2);
     raw.seed = Some(5);
@@ -84,12 +84,12 @@ fn noise_is_seeded() {
 
 #[test]
 fn the_real_time_iteration_takes_one_step_per_control_step() {
-    let full = run(&episode(Controller::Mpc, BackendKind::Sqp, 12.0, 0.2, 30.0)
+    let full = run(&episode(Controller::Mpc, BackendKind::SQP, 12.0, 0.2, 30.0)
         .validate("t")
         .unwrap())
     .unwrap();
     let rti = run(
-        &episode(Controller::Mpc, BackendKind::SqpRti, 12.0, 0.2, 30.0)
+        &episode(Controller::Mpc, BackendKind::SQP_RTI, 12.0, 0.2, 30.0)
             .validate("t")
             .unwrap(),
     )

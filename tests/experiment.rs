@@ -355,7 +355,7 @@ critic_features = "quadratic"
 critic_ridge = 100.0
 pretrained_backends = ["sqp"]
 probe_every = 10
-[nelder-mead]
+[backend.nelder-mead]
 max_evals = 300
 [replay]
 dataset = "default"
@@ -540,8 +540,8 @@ fn a_killed_run_leaves_whole_files_and_resumes() {
             "backends = [\"sqp\", \"lbfgs\"]",
         )
         .replace(
-            "[nelder-mead]",
-            "[faults]\nslow_every = 5\nslow_s = 0.01\n[nelder-mead]",
+            "[backend.nelder-mead]",
+            "[faults]\nslow_every = 5\nslow_s = 0.01\n[backend.nelder-mead]",
         );
     std::fs::write(&cfg, &text).unwrap();
     let out = dir.path().join("out");
@@ -710,8 +710,8 @@ fn two_concurrent_shards_share_one_folder() {
     let cfg = dir.path().join("s.toml");
     // every 3rd solve sleeps 5 ms: the two processes overlap for the whole run
     let text = SMALL.replace("duration = 3.0", "duration = 2.0").replace(
-        "[nelder-mead]",
-        "[faults]\nslow_every = 3\nslow_s = 0.005\n[nelder-mead]",
+        "[backend.nelder-mead]",
+        "[faults]\nslow_every = 3\nslow_s = 0.005\n[backend.nelder-mead]",
     );
     std::fs::write(&cfg, &text).unwrap();
     let c = cfg.to_str().unwrap();
@@ -1010,7 +1010,7 @@ fn sqp_rtis_single_iteration_is_no_failure_in_report_compare() {
             "pretrained_backends = []",
         )
         .replace("duration = 3.0", "duration = 1.0");
-    let text = text[..text.find("[nelder-mead]").unwrap()].to_string();
+    let text = text[..text.find("[backend.nelder-mead]").unwrap()].to_string();
     std::fs::write(&cfg, &text).unwrap();
     let out = dir.path().join("out");
     let r = run_report(&cfg, &out, &[]);
@@ -1584,7 +1584,7 @@ fn the_schema_lists_every_backend_of_the_solver_crate() {
         .iter()
         .map(|v| v.as_str().unwrap())
         .collect();
-    let registry: Vec<&str> = mpcrl::solvers::BackendKind::ALL
+    let registry: Vec<&str> = mpcrl::solvers::BackendKind::all()
         .iter()
         .map(|k| k.name())
         .collect();

@@ -58,7 +58,7 @@ fn injected_faults_fall_back_and_are_counted() {
             None,
         ),
     ];
-    for backend in [BackendKind::Sqp, BackendKind::Lbfgs] {
+    for backend in [BackendKind::SQP, BackendKind::LBFGS] {
         for (faults, status) in &cases {
             let every = faults.fail_every + faults.nan_every + faults.out_of_bounds_every;
             let mut r = raw(Controller::Mpc, backend, 6.0, 6.0);
@@ -100,7 +100,7 @@ fn injected_faults_fall_back_and_are_counted() {
 
 #[test]
 fn a_fallback_applies_the_shifted_previous_action() {
-    let mut r = raw(Controller::Mpc, BackendKind::Sqp, 6.0, 3.0);
+    let mut r = raw(Controller::Mpc, BackendKind::SQP, 6.0, 3.0);
     let clean = run(&r.clone().validate("t").unwrap()).unwrap();
     r.faults = Some(Faults {
         nan_every: 10,
@@ -120,7 +120,7 @@ fn a_fallback_applies_the_shifted_previous_action() {
 /// initialisation (the first step of the episode), every other backend at every step.
 #[test]
 fn deadlines_bound_every_backend() {
-    for backend in BackendKind::ALL {
+    for backend in BackendKind::all() {
         let mut r = raw(Controller::Sql, backend, 12.0, 2.0);
         r.deadline = Some(1e-6);
         let res = run(&r.validate("t").unwrap()).unwrap();
@@ -150,7 +150,7 @@ fn deadlines_bound_every_backend() {
 
 #[test]
 fn a_diverging_critic_is_rejected_and_sql_keeps_running() {
-    let mut r = raw(Controller::Sql, BackendKind::Sqp, 4.0, 5.0);
+    let mut r = raw(Controller::Sql, BackendKind::SQP, 4.0, 5.0);
     r.critic_max_weight = Some(11.0); // Q̂ = ρ starts at 10 on y²: most updates grow beyond it
     let res = run(&r.validate("t").unwrap()).unwrap();
     let c = res.critic.as_ref().unwrap();
@@ -232,7 +232,7 @@ fn a_false_convergence_claim_is_counted_as_claimed_not_verified() {
     // the wrapper returns the centre of the box (zero actions, not stationary away from the goal)
     // with its true objective and claims convergence on every 3rd solve: only the harness's
     // stationarity check can see through it
-    for backend in [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::Panoc] {
+    for backend in [BackendKind::SQP, BackendKind::LBFGS, BackendKind::PANOC] {
         let mut r = raw(Controller::Mpc, backend, 6.0, 3.0);
         r.faults = Some(Faults {
             false_converged_every: 3,
@@ -258,7 +258,7 @@ fn replays_and_reports_count_false_claims_too() {
     use mpcrl::replay::{self, Goal, ReplayConfig};
     let cfg = ReplayConfig {
         controller: Controller::Mpc,
-        backends: vec![BackendKind::Sqp, BackendKind::Lbfgs],
+        backends: vec![BackendKind::SQP, BackendKind::LBFGS],
         horizon_steps: 6,
         dt: 0.1,
         pred_step: 0.1,
@@ -315,7 +315,7 @@ fn replays_and_reports_count_false_claims_too() {
 fn with_one_action_per_horizon_the_fallback_is_the_previous_action() {
     // N = 1: the shifted warm start is the previous action itself, so the fallback sent at a
     // corrupted solve is exactly the action of the step before (already within the limits)
-    let mut r = raw(Controller::Mpc, BackendKind::Sqp, 1.0, 3.0);
+    let mut r = raw(Controller::Mpc, BackendKind::SQP, 1.0, 3.0);
     r.faults = Some(Faults {
         nan_every: 5,
         ..Faults::default()
@@ -331,7 +331,7 @@ fn with_one_action_per_horizon_the_fallback_is_the_previous_action() {
     }
     assert_eq!(seen, 6);
     // and the first action of an episode that starts with a fault is zero (no previous action)
-    let mut r = raw(Controller::Mpc, BackendKind::Sqp, 1.0, 0.5);
+    let mut r = raw(Controller::Mpc, BackendKind::SQP, 1.0, 0.5);
     r.faults = Some(Faults {
         nan_every: 1,
         ..Faults::default()

@@ -54,7 +54,7 @@ fn check(kind: BackendKind, rel_tol: f64, only_n: Option<usize>) {
         assert!((p.cost(&x) - j.objective()).abs() <= 1e-12 * (1.0 + j.objective().abs()));
         // every solve of the three gradient backends passes the harness's own check (NM's
         // tolerance of 1e-3 is on the objective only)
-        if kind != BackendKind::NelderMead && !j.verified() {
+        if kind != BackendKind::NELDER_MEAD && !j.verified() {
             failures.push(format!(
                 "case {i}: claimed {}, not verified: {:?}",
                 j.status(),
@@ -85,20 +85,20 @@ fn check(kind: BackendKind, rel_tol: f64, only_n: Option<usize>) {
 
 #[test]
 fn sqp_reaches_every_oracle_optimum() {
-    check(BackendKind::Sqp, 1e-6, None);
+    check(BackendKind::SQP, 1e-6, None);
 }
 
 #[test]
 fn lbfgs_reaches_every_oracle_optimum() {
-    check(BackendKind::Lbfgs, 1e-6, None);
+    check(BackendKind::LBFGS, 1e-6, None);
 }
 
 #[test]
 fn nelder_mead_reaches_the_short_horizon_optima() {
-    check(BackendKind::NelderMead, 1e-3, Some(2));
+    check(BackendKind::NELDER_MEAD, 1e-3, Some(2));
 }
 
 #[test]
 fn panoc_reaches_every_oracle_optimum() {
-    check(BackendKind::Panoc, 1e-6, None);
+    check(BackendKind::PANOC, 1e-6, None);
 }

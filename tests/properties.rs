@@ -132,8 +132,8 @@ proptest! {
 
     #[test]
     fn backends_stay_feasible_and_never_claim_false_convergence((p, x0) in problem()) {
-        for kind in BackendKind::ALL {
-            let tol = if kind == BackendKind::NelderMead { 1e-3 } else { 1e-6 };
+        for kind in BackendKind::all() {
+            let tol = if kind == BackendKind::NELDER_MEAD { 1e-3 } else { 1e-6 };
             let mut b = make_backend(&BackendSettings::default_for(kind)).unwrap();
             let mut x = vec![0.0; p.dim()];
             let st = b.solve(&p, &x0, &mut x).unwrap();

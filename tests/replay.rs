@@ -12,7 +12,7 @@ use mpcrl::solvers::BackendKind;
 fn config(controller: Controller, profile: Profile) -> ReplayConfig {
     ReplayConfig {
         controller,
-        backends: vec![BackendKind::Sqp, BackendKind::Lbfgs],
+        backends: vec![BackendKind::SQP, BackendKind::LBFGS],
         horizon_steps: 12,
         dt: 0.1,
         pred_step: 0.1,
@@ -122,7 +122,7 @@ fn a_critic_fitted_on_waffle_runs_lowers_rql_and_sql_costs_as_readme_says() {
     let episode = |controller, h: f64, critic: Option<String>| {
         let raw = RawEpisode {
             controller: Some(controller),
-            backend: Some(BackendKind::Sqp),
+            backend: Some(BackendKind::SQP),
             horizon_steps: Some(12.0),
             pred_step: Some(h),
             duration: Some(30.0),

@@ -292,7 +292,7 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
     let base = dir.path().join("base.toml");
     let text = std::fs::read_to_string(&base)
         .unwrap()
-        .replace("[nelder-mead]", "[faults]\nfail_every = 10\n[nelder-mead]");
+        .replace("[backend.nelder-mead]", "[faults]\nfail_every = 10\n[backend.nelder-mead]");
     std::fs::write(&base, text).unwrap();
     std::fs::write(
         &cfg,

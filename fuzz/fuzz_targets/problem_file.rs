@@ -14,7 +14,7 @@ fuzz_target!(|data: &[u8]| {
     }
     let p = file.problem();
     let s = SqpSettings { max_iter: 5, ..SqpSettings::default() };
-    let mut b = make_backend(&BackendSettings::Sqp(s)).unwrap();
+    let mut b = make_backend(&BackendSettings::of(BackendKind::SQP, &s).unwrap()).unwrap();
     let x0 = vec![0.0; p.dim()];
     let mut x = vec![0.0; p.dim()];
     if let Ok(st) = b.solve(&p, &x0, &mut x) {
@@ -23,5 +23,5 @@ fuzz_target!(|data: &[u8]| {
         }
         let _ = st;
     }
-    let _ = BackendKind::ALL;
+    let _ = BackendKind::all();
 });

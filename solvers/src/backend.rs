@@ -1,80 +1,10 @@
 //! The backend trait, typed selection, status and errors shared by all backends.
 
 use std::fmt;
-use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
 use crate::nlp::{projected_gradient_norm, Nlp};
-use crate::{
-    Lbfgs, LbfgsSettings, NelderMead, NelderMeadSettings, Panoc, PanocSettings, Sqp, SqpSettings,
-};
-
-/// Which backend to use. Strings appear only at the CLI and file boundary.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum BackendKind {
-    /// Sequential quadratic programming with Clarabel QP subproblems.
-    Sqp,
-    /// argmin L-BFGS with a sine reparameterisation of the box.
-    Lbfgs,
-    /// argmin Nelder–Mead with projection and a penalty.
-    NelderMead,
-    /// OpEn's PANOC, the external peer.
-    Panoc,
-    /// SQP's real-time iteration: one QP step per control step from the shifted solution.
-    SqpRti,
-}
-
-impl BackendKind {
-    /// Whether the backend iterates to convergence (all but the real-time iteration).
-    pub fn iterates_to_convergence(self) -> bool {
-        self != BackendKind::SqpRti
-    }
-
-    /// Every backend, in the order of reports and the command line (sqp-rti included: its single
-    /// iteration per step is its planned end).
-    pub const ALL: [BackendKind; 5] = [
-        BackendKind::Sqp,
-        BackendKind::SqpRti,
-        BackendKind::Lbfgs,
-        BackendKind::NelderMead,
-        BackendKind::Panoc,
-    ];
-
-    /// The name used on the command line and in reports.
-    pub fn name(self) -> &'static str {
-        match self {
-            BackendKind::Sqp => "sqp",
-            BackendKind::Lbfgs => "lbfgs",
-            BackendKind::NelderMead => "nelder-mead",
-            BackendKind::Panoc => "panoc",
-            BackendKind::SqpRti => "sqp-rti",
-        }
-    }
-}
-
-impl fmt::Display for BackendKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for BackendKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        BackendKind::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<&str> = BackendKind::ALL.iter().map(|k| k.name()).collect();
-                format!(
-                    "unknown backend `{s}` (expected one of: {})",
-                    names.join(", ")
-                )
-            })
-    }
-}
 
 /// Why a backend stopped without a usable optimum.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -247,8 +177,6 @@ pub enum SolverError {
 /// A solver for any [`Nlp`]. Implementations keep their workspace between calls, so solving a
 /// sequence of problems of one dimension allocates only on the first call.
 pub trait Backend {
-    /// Which backend this is.
-    fn kind(&self) -> BackendKind;
     /// How this backend honours the box bounds, in words written from its settings (for
     /// reports).
     fn bounds_handling(&self) -> String;
@@ -275,71 +203,6 @@ pub trait Backend {
     /// shifted into its start (the first control step of an episode or replay). Only sqp-rti
     /// acts on it (its initialisation, [`SqpSettings::initial_max_iter`]); the default ignores it.
     fn set_initial(&mut self, _initial: bool) {}
-}
-
-/// Typed settings of any backend.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", tag = "backend")]
-pub enum BackendSettings {
-    /// SQP settings.
-    Sqp(SqpSettings),
-    /// L-BFGS settings.
-    Lbfgs(LbfgsSettings),
-    /// Nelder–Mead settings.
-    NelderMead(NelderMeadSettings),
-    /// PANOC settings.
-    Panoc(PanocSettings),
-    /// Real-time-iteration settings (SQP settings; `max_iter` 1 by default).
-    SqpRti(SqpSettings),
-}
-
-impl BackendSettings {
-    /// Default settings of a backend.
-    pub fn default_for(kind: BackendKind) -> Self {
-        match kind {
-            BackendKind::Sqp => BackendSettings::Sqp(SqpSettings::default()),
-            BackendKind::Lbfgs => BackendSettings::Lbfgs(LbfgsSettings::default()),
-            BackendKind::NelderMead => BackendSettings::NelderMead(NelderMeadSettings::default()),
-            BackendKind::Panoc => BackendSettings::Panoc(PanocSettings::default()),
-            BackendKind::SqpRti => BackendSettings::SqpRti(SqpSettings {
-                max_iter: 1,
-                ..SqpSettings::default()
-            }),
-        }
-    }
-
-    /// How the backend honours the box bounds, in words written from these settings (what its
-    /// [`Backend::bounds_handling`] says, without building it).
-    pub fn bounds_handling(&self) -> String {
-        match self {
-            BackendSettings::Sqp(s) | BackendSettings::SqpRti(s) => s.bounds_handling(),
-            BackendSettings::Lbfgs(s) => s.bounds_handling(),
-            BackendSettings::NelderMead(s) => s.bounds_handling(),
-            BackendSettings::Panoc(s) => s.bounds_handling(),
-        }
-    }
-
-    /// Which backend these settings belong to.
-    pub fn kind(&self) -> BackendKind {
-        match self {
-            BackendSettings::Sqp(_) => BackendKind::Sqp,
-            BackendSettings::Lbfgs(_) => BackendKind::Lbfgs,
-            BackendSettings::NelderMead(_) => BackendKind::NelderMead,
-            BackendSettings::Panoc(_) => BackendKind::Panoc,
-            BackendSettings::SqpRti(_) => BackendKind::SqpRti,
-        }
-    }
-}
-
-/// Builds a backend from validated settings.
-pub fn make_backend(settings: &BackendSettings) -> Result<Box<dyn Backend + Send>, SolverError> {
-    Ok(match settings {
-        BackendSettings::Sqp(s) => Box::new(Sqp::new(s.clone())?),
-        BackendSettings::Lbfgs(s) => Box::new(Lbfgs::new(s.clone())?),
-        BackendSettings::NelderMead(s) => Box::new(NelderMead::new(s.clone())?),
-        BackendSettings::Panoc(s) => Box::new(Panoc::new(s.clone())?),
-        BackendSettings::SqpRti(s) => Box::new(Sqp::real_time_iteration(s.clone())?),
-    })
 }
 
 /// Checks the buffers and bounds of a solve; shared by every backend.
@@ -382,38 +245,21 @@ pub(crate) fn clamp_into(nlp: &dyn Nlp, x: &mut [f64]) {
 }
 
 /// Evaluates the objective and gradient at `x` (counted) and then applies [`finish_at`].
-pub(crate) fn finish(
-    nlp: &dyn Nlp,
-    x: &[f64],
-    grad: &mut [f64],
-    stats: &mut SolveStats,
-    stationarity_tol: f64,
-) {
+pub(crate) fn finish(nlp: &dyn Nlp, x: &[f64], grad: &mut [f64], stats: &mut SolveStats) {
     let f = nlp.cost_gradient(x, grad);
     stats.cost_evals += 1;
     stats.gradient_evals += 1;
-    finish_at(nlp, x, f, grad, stats, stationarity_tol);
+    finish_at(nlp, x, f, grad, stats);
 }
 
-/// Records the objective `f` and projected gradient (from `grad`, both at `x`) in `stats`, and
-/// downgrades a `Converged` status to `Failed(NotStationary)` when the projected gradient
-/// exceeds `stationarity_tol · (1 + |f|)`: a backend's own stopping test is never trusted alone.
-pub(crate) fn finish_at(
-    nlp: &dyn Nlp,
-    x: &[f64],
-    f: f64,
-    grad: &[f64],
-    stats: &mut SolveStats,
-    stationarity_tol: f64,
-) {
+/// Records the objective `f` and projected gradient (from `grad`, both at `x`) in `stats`. The
+/// backend's status stays its own claim, judged by the harness's verification; only a returned
+/// point whose objective or gradient is not finite is reported as `Failed(NonFinite)`.
+pub(crate) fn finish_at(nlp: &dyn Nlp, x: &[f64], f: f64, grad: &[f64], stats: &mut SolveStats) {
     stats.objective = f;
     stats.projected_gradient = projected_gradient_norm(x, grad, nlp.lower(), nlp.upper());
     if !f.is_finite() || grad.iter().any(|g| !g.is_finite()) {
         stats.status = SolveStatus::Failed(FailReason::NonFinite);
-    } else if stats.status.is_converged()
-        && stats.projected_gradient > stationarity_tol * (1.0 + f.abs())
-    {
-        stats.status = SolveStatus::Failed(FailReason::NotStationary);
     }
 }
 

@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
-use crate::backend::{Backend, BackendKind, FailReason, SolveStats, SolveStatus, SolverError};
+use crate::backend::{Backend, FailReason, SolveStats, SolveStatus, SolverError};
 use crate::nlp::Nlp;
 
 /// Faults to inject, each on every k-th solve (k ≥ 1; 0 disables it). Solves are counted from 1.
@@ -64,10 +64,6 @@ fn hits(every: u64, call: u64) -> bool {
 }
 
 impl Backend for FaultInjector {
-    fn kind(&self) -> BackendKind {
-        self.inner.kind()
-    }
-
     fn bounds_handling(&self) -> String {
         self.inner.bounds_handling()
     }

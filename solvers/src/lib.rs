@@ -11,6 +11,11 @@
 //! | [`NelderMead`] | argmin's Nelder–Mead simplex with restarts | projection plus a quadratic penalty outside the box |
 //! | [`Panoc`] | OpEn's PANOC (`optimization_engine`), the external peer | projection onto the box |
 //!
+//! Every backend is one [`Entry`] of the registry (`registry.rs`): its name, typed settings with
+//! their defaults, constructor, bounds text and provenance. The harness knows backends only by
+//! their [`BackendKind`] key and [`BackendSettings`]; [`register`] adds one from outside the crate.
+//! A backend's status is its own claim; judging it is the harness's ([`verify`]).
+//!
 //! How a backend ended ([`SolveStatus`]) is kept apart from why it could not run at all
 //! ([`SolverError`]). Every backend reuses its workspace between calls.
 #![warn(missing_docs)]
@@ -24,14 +29,15 @@ mod lbfgs;
 mod nelder_mead;
 mod nlp;
 mod panoc;
+mod registry;
 pub(crate) mod sqp;
 mod trace;
 mod verify;
 
 pub use backend::{
-    check_problem, make_backend, Backend, BackendKind, BackendSettings, FailReason, SolveStats,
-    SolveStatus, SolverError, MAX_LBFGS_MEMORY,
+    check_problem, Backend, FailReason, SolveStats, SolveStatus, SolverError, MAX_LBFGS_MEMORY,
 };
+pub use registry::{make_backend, register, BackendKind, BackendSettings, Entry};
 pub use boxqp::box_qp;
 pub use fault::{FaultInjector, Faults};
 pub use lbfgs::{Lbfgs, LbfgsSettings};

@@ -16,7 +16,7 @@ use argmin::solver::neldermead::NelderMead as ArgminNelderMead;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, positive, Backend, BackendKind, FailReason,
+    at_least_one, check_problem, clamp_into, finish, positive, Backend, FailReason,
     SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
@@ -37,8 +37,6 @@ pub struct NelderMeadSettings {
     pub restarts: u32,
     /// Penalty weight μ outside the box (default 1e3).
     pub penalty: f64,
-    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-3).
-    pub stationarity_tol: f64,
 }
 
 impl Default for NelderMeadSettings {
@@ -49,7 +47,6 @@ impl Default for NelderMeadSettings {
             initial_step: 0.1,
             restarts: 3,
             penalty: 1e3,
-            stationarity_tol: 1e-3,
         }
     }
 }
@@ -81,7 +78,6 @@ impl NelderMeadSettings {
         positive("sd_tol", self.sd_tol)?;
         positive("initial_step", self.initial_step)?;
         positive("penalty", self.penalty)?;
-        positive("stationarity_tol", self.stationarity_tol)?;
         if self.initial_step > 1.0 {
             return Err(SolverError::Settings {
                 field: "initial_step",
@@ -176,10 +172,6 @@ fn simplex(nlp: &dyn Nlp, centre: &[f64], frac: f64) -> Vec<Vec<f64>> {
 }
 
 impl Backend for NelderMead {
-    fn kind(&self) -> BackendKind {
-        BackendKind::NelderMead
-    }
-
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
         self.time_limit = limit;
     }
@@ -275,7 +267,7 @@ impl Backend for NelderMead {
         stats.cost_evals = problem.evals.get() + 1;
         x.copy_from_slice(&problem.best_u.borrow());
         clamp_into(nlp, x);
-        finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
+        finish(nlp, x, &mut self.grad, &mut stats);
         Ok(stats)
     }
 }

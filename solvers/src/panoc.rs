@@ -13,7 +13,7 @@ use optimization_engine::core::{ExitStatus, Problem};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, positive, Backend, BackendKind, FailReason,
+    at_least_one, check_problem, clamp_into, finish, positive, Backend, FailReason,
     SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
@@ -28,8 +28,6 @@ pub struct PanocSettings {
     pub lbfgs_memory: usize,
     /// Maximum iterations (default 2000).
     pub max_iter: u64,
-    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
-    pub stationarity_tol: f64,
 }
 
 impl Default for PanocSettings {
@@ -38,7 +36,6 @@ impl Default for PanocSettings {
             tolerance: 1e-8,
             lbfgs_memory: 10,
             max_iter: 2000,
-            stationarity_tol: 1e-6,
         }
     }
 }
@@ -53,7 +50,6 @@ impl PanocSettings {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), SolverError> {
         positive("tolerance", self.tolerance)?;
-        positive("stationarity_tol", self.stationarity_tol)?;
         crate::backend::memory("lbfgs_memory", self.lbfgs_memory)?;
         at_least_one("max_iter", self.max_iter)
     }
@@ -87,10 +83,6 @@ impl Panoc {
 }
 
 impl Backend for Panoc {
-    fn kind(&self) -> BackendKind {
-        BackendKind::Panoc
-    }
-
     fn set_time_limit(&mut self, limit: Option<Duration>) {
         self.time_limit = limit;
     }
@@ -178,7 +170,7 @@ impl Backend for Panoc {
         clamp_into(nlp, x);
         stats.cost_evals = costs.get();
         stats.gradient_evals = grads.get();
-        finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
+        finish(nlp, x, &mut self.grad, &mut stats);
         Ok(stats)
     }
 }

@@ -132,7 +132,7 @@ impl Nlp for DoubleWell {
 
 /// The backends that iterate to convergence (sqp-rti's single step has its own tests below).
 fn backends() -> Vec<(String, Box<dyn Backend + Send>)> {
-    let mut out: Vec<(String, Box<dyn Backend + Send>)> = BackendKind::ALL
+    let mut out: Vec<(String, Box<dyn Backend + Send>)> = BackendKind::all()
         .iter()
         .filter(|k| k.iterates_to_convergence())
         .map(|&k| {
@@ -328,7 +328,7 @@ fn settings_are_validated() {
         initial_step: 2.0,
         ..NelderMeadSettings::default()
     };
-    assert!(make_backend(&BackendSettings::NelderMead(bad)).is_err());
+    assert!(make_backend(&BackendSettings::of(BackendKind::NELDER_MEAD, &bad).unwrap()).is_err());
     // the Armijo constant lies in the open interval (0, 0.5): both ends refused, inside accepted
     for (armijo, ok) in [(0.0, false), (0.5, false), (1e-12, true), (0.499, true)] {
         let s = SqpSettings {
@@ -353,7 +353,7 @@ fn evaluation_cap_is_reported() {
         hi: [0.8, 2.0],
     };
     let s = NelderMeadSettings::default().with_max_evals(20).unwrap();
-    let mut b = make_backend(&BackendSettings::NelderMead(s)).unwrap();
+    let mut b = make_backend(&BackendSettings::of(BackendKind::NELDER_MEAD, &s).unwrap()).unwrap();
     let mut x = [0.0; 2];
     let st = b.solve(&p, &[-1.2, 1.0], &mut x).unwrap();
     assert_eq!(st.status, SolveStatus::EvaluationLimit);
@@ -369,7 +369,7 @@ fn any_evaluation_cap_ends_cleanly() {
     };
     for cap in 1..200 {
         let s = NelderMeadSettings::default().with_max_evals(cap).unwrap();
-        let mut b = make_backend(&BackendSettings::NelderMead(s)).unwrap();
+        let mut b = make_backend(&BackendSettings::of(BackendKind::NELDER_MEAD, &s).unwrap()).unwrap();
         let mut x = [0.0; 2];
         let st = b.solve(&p, &[-1.2, 1.0], &mut x).unwrap();
         assert!(
@@ -396,27 +396,27 @@ fn bounds_handling_is_written_from_the_settings_in_use() {
     use mpcrl_solvers::{
         make_backend, BackendKind, BackendSettings, LbfgsSettings, NelderMeadSettings,
     };
-    let l = make_backend(&BackendSettings::Lbfgs(LbfgsSettings {
+    let l = make_backend(&BackendSettings::of(BackendKind::LBFGS, &LbfgsSettings {
         start_margin: 0.02,
         ..LbfgsSettings::default()
-    }))
+    }).unwrap())
     .unwrap();
     assert!(
         l.bounds_handling().contains("2e-2"),
         "{}",
         l.bounds_handling()
     );
-    let n = make_backend(&BackendSettings::NelderMead(NelderMeadSettings {
+    let n = make_backend(&BackendSettings::of(BackendKind::NELDER_MEAD, &NelderMeadSettings {
         penalty: 50.0,
         ..NelderMeadSettings::default()
-    }))
+    }).unwrap())
     .unwrap();
     assert!(
         n.bounds_handling().contains("5e1"),
         "{}",
         n.bounds_handling()
     );
-    let d = make_backend(&BackendSettings::default_for(BackendKind::NelderMead)).unwrap();
+    let d = make_backend(&BackendSettings::default_for(BackendKind::NELDER_MEAD)).unwrap();
     assert!(
         d.bounds_handling().contains("1e3"),
         "{}",
@@ -425,7 +425,7 @@ fn bounds_handling_is_written_from_the_settings_in_use() {
 }
 
 fn rti() -> Box<dyn Backend + Send> {
-    make_backend(&BackendSettings::default_for(BackendKind::SqpRti)).unwrap()
+    make_backend(&BackendSettings::default_for(BackendKind::SQP_RTI)).unwrap()
 }
 
 /// One exact-Hessian SQP step on a convex quadratic is its optimum: clamp(c) by hand, reached by
@@ -469,45 +469,39 @@ fn the_real_time_iteration_is_one_exact_step() {
     assert!((st.objective - 0.04).abs() < 1e-6, "{st:?}");
 }
 
-/// A backend whose own stopping test passes at a non-stationary point is downgraded by its own
-/// check to `failed (not-stationary)`: L-BFGS stopping on any objective change below 10⁶ (after
-/// its first iteration), SQP stopping at a projected gradient of 0.5·(1 + |f|) on Rosenbrock,
-/// each checked at a tolerance far below.
+/// A backend whose own stopping test passes at a non-stationary point reports its claim,
+/// `converged`, and the harness's verification judges it: L-BFGS stopping on any objective change
+/// below 10⁶ (after its first iteration), SQP stopping at a projected gradient of 0.5·(1 + |f|)
+/// on Rosenbrock, each verified at a tolerance far below.
 #[test]
-fn a_loose_stopping_test_is_downgraded_to_not_stationary() {
-    use mpcrl_solvers::{FailReason, Lbfgs};
+fn a_loose_stopping_test_is_reported_as_claimed_and_judged_by_verification() {
+    use mpcrl_solvers::{verify, Lbfgs};
     let r = Rosenbrock {
         lo: [-1.5, -0.5],
         hi: [0.8, 2.0],
     };
     let loose = LbfgsSettings {
         tol_cost: 1e6,
-        stationarity_tol: 1e-9,
         ..LbfgsSettings::default()
     };
     let mut b = Lbfgs::new(loose).unwrap();
     let mut x = [0.0; 2];
+    let mut g = [0.0; 2];
     let st = b.solve(&r, &[-1.2, 1.0], &mut x).unwrap();
-    assert_eq!(
-        st.status,
-        SolveStatus::Failed(FailReason::NotStationary),
-        "{st:?}"
-    );
-    assert!(st.projected_gradient > 1e-9 * (1.0 + st.objective.abs()));
+    assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
     assert!(within(&r, &x));
+    let v = verify(&r, &x, st.objective, 1e-9, &mut g);
+    assert!(v.objective_matches && !v.stationary && !v.verified, "{v:?}");
     let loose = SqpSettings {
         tol: 0.5,
-        stationarity_tol: 1e-9,
         ..SqpSettings::default()
     };
     let mut b = Sqp::new(loose).unwrap();
     let st = b.solve(&r, &[-1.2, 1.0], &mut x).unwrap();
-    assert_eq!(
-        st.status,
-        SolveStatus::Failed(FailReason::NotStationary),
-        "{st:?}"
-    );
+    assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
     assert!(within(&r, &x));
+    let v = verify(&r, &x, st.objective, 1e-9, &mut g);
+    assert!(!v.stationary && !v.verified, "{v:?}");
 }
 
 /// Counts the calls a backend makes to a problem, to hold its reported counts to them.
@@ -1014,11 +1008,11 @@ fn lbfgs_evaluates_each_point_once() {
     };
     for (name, nlp) in [("quadratic", &quad as &dyn Nlp), ("rosenbrock", &rosen)] {
         let logged = Counted::new(nlp);
-        let mut b = make_backend(&BackendSettings::Lbfgs(LbfgsSettings {
+        let mut b = make_backend(&BackendSettings::of(BackendKind::LBFGS, &LbfgsSettings {
             // no Hessian-diagonal scaling: its evaluations are not the iteration's
             precondition: false,
             ..LbfgsSettings::default()
-        }))
+        }).unwrap())
         .unwrap();
         let n = nlp.dim();
         let mut x = vec![0.0; n];

@@ -60,7 +60,7 @@ fn targets_table(s: &mut String, b: &Bench) {
     let panoc = b
         .targets
         .iter()
-        .find(|t| t.backend == Some(BackendKind::Panoc))
+        .find(|t| t.backend == Some(super::PEER))
         .map(|t| t.measured_s);
     for t in &b.targets {
         let ratio = match (t.backend.as_ref(), panoc) {
@@ -82,10 +82,37 @@ fn targets_table(s: &mut String, b: &Bench) {
     }
     let _ = writeln!(
         s,
-        "\nWarm steps of sqp, sqp-rti, lbfgs and PANOC: the median over {} passes over the replayed states, the backends taking turns pass by pass; Nelder–Mead's over one pass. Accuracy and verdicts: the first pass, all backends at each state.",
-        super::WARM_PASSES
+        "\nWarm steps: the median over {} passes over the replayed states, the backends taking turns pass by pass; a backend slower than {} a step ({}) over one pass. Accuracy and verdicts: the first pass, all backends at each state.",
+        super::WARM_PASSES,
+        fmt_t(super::SLOW_STEP_S),
+        slow_names(b)
     );
 }
+
+/// The backends of solver rows slower than [`super::SLOW_STEP_S`] a step.
+fn slow_names(b: &Bench) -> String {
+    let slow: Vec<String> = b
+        .targets
+        .iter()
+        .filter(|t| t.backend.is_some() && t.measured_s > super::SLOW_STEP_S)
+        .filter_map(|t| t.backend.map(|k| k.to_string()))
+        .collect();
+    if slow.is_empty() {
+        "none".into()
+    } else {
+        slow.join(", ")
+    }
+}
+
+/// Cold-solve speed-ups over IPOPT required of a backend (issue 10).
+const COLD_VS_IPOPT: [(BackendKind, f64); 2] = [(BackendKind::SQP, 8.0), (BackendKind::LBFGS, 5.0)];
+
+/// Warm-step speed-ups over IPOPT's cold solve required of a backend (issue 10).
+const WARM_VS_IPOPT: [(BackendKind, f64); 3] = [
+    (BackendKind::SQP, 20.0),
+    (BackendKind::SQP_RTI, 60.0),
+    (BackendKind::LBFGS, 10.0),
+];
 
 /// Per backend and N: the cold oracle solves against IPOPT's (measured in the same run).
 fn ipopt_summary(s: &mut String, b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) {
@@ -113,15 +140,14 @@ fn ipopt_summary(s: &mut String, b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>
                     .iter()
                     .filter_map(|c| {
                         c.median_s
-                            .get(&BackendKind::Panoc)
+                            .get(&super::PEER)
                             .map(|p| p / c.median_s[name])
                     })
                     .collect();
-                let target = match name {
-                    BackendKind::Sqp => Some(8.0),
-                    BackendKind::Lbfgs => Some(5.0),
-                    _ => None,
-                };
+                let target = COLD_VS_IPOPT
+                    .iter()
+                    .find(|(k, _)| k == name)
+                    .map(|t| t.1);
                 let m = median(&r_ip);
                 let _ = writeln!(
                     s,
@@ -345,7 +371,7 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
                 median(&r)
             }
         };
-        for (k, req) in [(BackendKind::Sqp, 8.0), (BackendKind::Lbfgs, 5.0)] {
+        for (k, req) in COLD_VS_IPOPT {
             if let Some(c) = cold(k) {
                 lh_row(
                     &mut s,
@@ -357,11 +383,7 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
                 );
             }
         }
-        for (k, req) in [
-            (BackendKind::Sqp, 20.0),
-            (BackendKind::SqpRti, 60.0),
-            (BackendKind::Lbfgs, 10.0),
-        ] {
+        for (k, req) in WARM_VS_IPOPT {
             if let Some(w) = warm(k) {
                 lh_row(
                     &mut s,
@@ -374,10 +396,10 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             }
         }
     }
-    if let (Some(w), Some(c)) = (warm(BackendKind::Lbfgs), cold(BackendKind::Lbfgs)) {
+    if let (Some(w), Some(c)) = (warm(BackendKind::LBFGS), cold(BackendKind::LBFGS)) {
         lh_row(
             &mut s,
-            "lbfgs warm step / its own cold solve",
+            &format!("{} warm step / its own cold solve", BackendKind::LBFGS),
             format!("{} vs {}", fmt_t(w), fmt_t(c)),
             w / c,
             None,
@@ -385,8 +407,8 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         );
     }
     if let (Some(a), Some(r)) = (
-        lh.closed_loop.get(&BackendKind::Sqp),
-        lh.closed_loop.get(&BackendKind::SqpRti),
+        lh.closed_loop.get(&BackendKind::SQP),
+        lh.closed_loop.get(&BackendKind::SQP_RTI),
     ) {
         lh_row(
             &mut s,
@@ -400,17 +422,33 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
             Some(1.02),
         );
     }
-    panoc_rows(&mut s, lh, &cold, &warm);
+    let compared: Vec<BackendKind> = b
+        .case_solves
+        .keys()
+        .copied()
+        .filter(|&k| k != super::PEER)
+        .collect();
+    peer_rows(&mut s, lh, &compared, &cold, &warm);
+    let matched: Vec<String> = lh
+        .matched
+        .iter()
+        .map(|(k, m)| {
+            format!(
+                "{k} ({}{}): oracle gap {}, cold {}, warm {}",
+                k.tolerance_setting().unwrap_or("–"),
+                m.tolerance.map_or(" –".into(), |t| format!(" {t:e}")),
+                m.oracle_gap.map_or("–".into(), |g| format!("{g:.1e}")),
+                m.cold_solves.as_ref().map_or("–".into(), fmt_verified),
+                m.warm_solves.as_ref().map_or("–".into(), fmt_verified),
+            )
+        })
+        .collect();
     let _ = writeln!(
         s,
-        "\nA matched tolerance is the loosest of {:?} (PANOC's `tolerance`, L-BFGS's `tol_stationary`) at which the harness verifies every cold N = 12 oracle solve (relative stationarity {:e}) and each is within {:e} of the oracle's optimum; one rule for both. PANOC's verdicts there: cold {}, warm {}; L-BFGS's: cold {}, warm {}. Closed-loop episodes: {}.",
-        lh.panoc_tolerances,
+        "\nA matched tolerance is the loosest of {:?} (the stopping tolerance each backend's registry entry names) at which the harness verifies every cold N = 12 oracle solve (relative stationarity {:e}); one rule for every backend, the harness's one verification. The largest relative gap to the oracle's optimum there is a column of its own, not a rule. Matched: {}. Closed-loop episodes: {}.",
+        lh.tolerances,
         b.stationarity_tol,
-        super::MATCH_GAP,
-        lh.panoc_matched_cold_solves.as_ref().map_or("–".into(), fmt_verified),
-        lh.panoc_matched_warm_solves.as_ref().map_or("–".into(), fmt_verified),
-        lh.lbfgs_matched_cold_solves.as_ref().map_or("–".into(), fmt_verified),
-        lh.lbfgs_matched_warm_solves.as_ref().map_or("–".into(), fmt_verified),
+        if matched.is_empty() { "none".into() } else { matched.join("; ") },
         lh.closed_loop
             .iter()
             .map(|(k, c)| format!("{k} costs {:?}, median step {}, {}", c.costs.iter().map(|x| (x * 1e3).round() / 1e3).collect::<Vec<_>>(), fmt_t(c.latency_p50_s), fmt_verified(&c.solves)))
@@ -420,78 +458,62 @@ fn long_horizon(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
     s
 }
 
-/// The rows against PANOC: at its defaults and at the matched tolerance, cold and warm; and
-/// L-BFGS against PANOC both at their matched tolerances (equal verified accuracy).
-fn panoc_rows(
+/// The rows against the peer: each `compared` backend against the peer at its defaults and
+/// at its matched tolerance, cold and warm; and each backend at its matched tolerance against
+/// the peer at its own (equal verified accuracy).
+fn peer_rows(
     s: &mut String,
     lh: &super::LongHorizon,
+    compared: &[BackendKind],
     cold: &dyn Fn(BackendKind) -> Option<f64>,
     warm: &dyn Fn(BackendKind) -> Option<f64>,
 ) {
-    let tol = lh.panoc_matched_tolerance;
-    for k in [BackendKind::Sqp, BackendKind::Lbfgs] {
-        if let (Some(c), Some(p)) = (cold(k), cold(BackendKind::Panoc)) {
-            lh_row(
-                s,
-                &format!("{k} cold vs PANOC cold, PANOC's defaults"),
-                format!("{} vs {}", fmt_t(c), fmt_t(p)),
-                p / c,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(c), Some(p), Some(t)) = (cold(k), lh.panoc_matched_cold_s, tol) {
-            lh_row(
-                s,
-                &format!("{k} cold vs PANOC cold, PANOC at the matched tolerance {t:e}"),
-                format!("{} vs {}", fmt_t(c), fmt_t(p)),
-                p / c,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(w), Some(p)) = (warm(k), warm(BackendKind::Panoc)) {
-            lh_row(
-                s,
-                &format!("{k} warm vs PANOC warm, PANOC's defaults"),
-                format!("{} vs {}", fmt_t(w), fmt_t(p)),
-                p / w,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(w), Some(p), Some(t)) = (warm(k), lh.panoc_matched_warm_s, tol) {
-            lh_row(
-                s,
-                &format!("{k} warm vs PANOC warm, PANOC at the matched tolerance {t:e}"),
-                format!("{} vs {}", fmt_t(w), fmt_t(p)),
-                p / w,
-                Some(1.0),
-                None,
-            );
+    let peer = super::PEER;
+    let pm = lh.matched.get(&peer).cloned().unwrap_or_default();
+    let tol = pm.tolerance;
+    for &k in compared {
+        let rows = [
+            ("cold", cold(k), cold(peer), "defaults".to_string()),
+            ("cold", cold(k), pm.cold_s, String::new()),
+            ("warm", warm(k), warm(peer), "defaults".to_string()),
+            ("warm", warm(k), pm.warm_s, String::new()),
+        ];
+        for (how, this, other, at) in rows {
+            let at = if at.is_empty() {
+                match tol {
+                    Some(t) => format!("{peer} at the matched tolerance {t:e}"),
+                    None => continue,
+                }
+            } else {
+                format!("{peer}'s defaults")
+            };
+            if let (Some(c), Some(p)) = (this, other) {
+                lh_row(
+                    s,
+                    &format!("{k} {how} vs {peer} {how}, {at}"),
+                    format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                    p / c,
+                    Some(1.0),
+                    None,
+                );
+            }
         }
     }
-    // both at their matched tolerances: the comparison at equal verified accuracy
-    if let (Some(tl), Some(tp)) = (lh.lbfgs_matched_tolerance, tol) {
-        if let (Some(c), Some(p)) = (lh.lbfgs_matched_cold_s, lh.panoc_matched_cold_s) {
-            lh_row(
-                s,
-                &format!("lbfgs cold at its matched tolerance {tl:e} vs PANOC cold at its matched tolerance {tp:e}"),
-                format!("{} vs {}", fmt_t(c), fmt_t(p)),
-                p / c,
-                Some(1.0),
-                None,
-            );
-        }
-        if let (Some(w), Some(p)) = (lh.lbfgs_matched_warm_s, lh.panoc_matched_warm_s) {
-            lh_row(
-                s,
-                &format!("lbfgs warm at its matched tolerance {tl:e} vs PANOC warm at its matched tolerance {tp:e}"),
-                format!("{} vs {}", fmt_t(w), fmt_t(p)),
-                p / w,
-                Some(1.0),
-                None,
-            );
+    // each at its matched tolerance: the comparison at equal verified accuracy
+    let Some(tp) = tol else { return };
+    for (k, m) in lh.matched.iter().filter(|(k, _)| **k != peer) {
+        let Some(tl) = m.tolerance else { continue };
+        for (how, this, other) in [("cold", m.cold_s, pm.cold_s), ("warm", m.warm_s, pm.warm_s)] {
+            if let (Some(c), Some(p)) = (this, other) {
+                lh_row(
+                    s,
+                    &format!("{k} {how} at its matched tolerance {tl:e} vs {peer} {how} at its matched tolerance {tp:e}"),
+                    format!("{} vs {}", fmt_t(c), fmt_t(p)),
+                    p / c,
+                    Some(1.0),
+                    None,
+                );
+            }
         }
     }
 }

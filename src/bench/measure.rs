@@ -5,7 +5,7 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
 
-use mpcrl_solvers::{BackendKind, BackendSettings, LbfgsSettings, Nlp, PanocSettings};
+use mpcrl_solvers::{BackendKind, BackendSettings, Nlp};
 
 use crate::actor::{ActorProblem, ActorSpec, Controller};
 use crate::cost::{Critic, Features};
@@ -47,45 +47,53 @@ pub(super) fn warm_medians(
         .collect())
 }
 
-/// The tolerance grid of the matched comparison (PANOC's `tolerance`, L-BFGS's
-/// `tol_stationary`), loosest first.
-pub const PANOC_TOLERANCES: [f64; 6] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8];
+/// The tolerance grid of the matched comparison (the setting each backend's registry entry
+/// names: PANOC's `tolerance`, L-BFGS's `tol_stationary`), loosest first.
+pub const TOLERANCES: [f64; 6] = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8];
 
-/// The largest relative gap to the oracle's optimum (`(J − J*)/max(1, |J*|)`) that a matched
-/// tolerance allows on every cold N = 12 oracle case: the accuracy at which issue 10 compares
-/// speeds.
-pub const MATCH_GAP: f64 = 1e-6;
+/// A backend whose median warm step in the first replay exceeds this [s] (Nelder–Mead, about
+/// 20 ms) is timed in one pass and left out of the cold oracle solves and the growth sweep.
+pub const SLOW_STEP_S: f64 = 5e-3;
 
-/// The loosest tolerance of [`PANOC_TOLERANCES`] at which every cold N = 12 oracle solve with
-/// `opts(tolerance)` is verified by the harness and within [`MATCH_GAP`] of the oracle's
-/// optimum: one rule for every backend compared (None when no case has N = 12 or no
-/// tolerance passes).
+/// The loosest tolerance of [`TOLERANCES`] at which the harness verifies every cold N = 12
+/// oracle solve of backend `kind` at that tolerance, and the largest gap to the oracle's optimum
+/// there: one rule for every backend compared, the harness's one verification (None when no case
+/// has N = 12, the backend names no tolerance, or no tolerance passes).
 pub(super) fn loosest_matched(
     cases: &[(ProblemFile, f64)],
-    opts: impl Fn(f64) -> StepperOptions,
-) -> Result<Option<f64>, HarnessError> {
+    kind: BackendKind,
+) -> Result<Matched, HarnessError> {
     let twelve: Vec<&(ProblemFile, f64)> = cases
         .iter()
         .filter(|c| c.0.spec.horizon_steps == 12)
         .collect();
     if twelve.is_empty() {
-        return Ok(None);
+        return Ok(Matched::default());
     }
-    for tol in PANOC_TOLERANCES {
+    for tol in TOLERANCES {
+        let Some(opts) = with_tolerance(kind, tol) else {
+            return Ok(Matched::default());
+        };
+        let mut worst = 0.0_f64;
         let mut passes = true;
         for (file, best) in &twelve {
-            let mut st = Stepper::with_problem(file.problem(), &opts(tol))?;
+            let mut st = Stepper::with_problem(file.problem(), &opts)?;
             let j = st.solve_from(file.problem().state(), &vec![0.0; file.problem().dim()]);
-            if !(j.verified() && gap(j.objective(), *best) <= MATCH_GAP) {
+            if !j.verified() {
                 passes = false;
                 break;
             }
+            worst = worst.max(gap(j.objective(), *best));
         }
         if passes {
-            return Ok(Some(tol));
+            return Ok(Matched {
+                tolerance: Some(tol),
+                oracle_gap: Some(worst),
+                ..Matched::default()
+            });
         }
     }
-    Ok(None)
+    Ok(Matched::default())
 }
 
 pub(super) fn closed_loop(kind: BackendKind) -> Result<ClosedLoop, HarnessError> {
@@ -115,24 +123,17 @@ pub(super) fn closed_loop(kind: BackendKind) -> Result<ClosedLoop, HarnessError>
     })
 }
 
-pub(super) fn panoc_with(tolerance: f64) -> StepperOptions {
-    StepperOptions {
-        settings: BackendSettings::Panoc(PanocSettings {
-            tolerance,
-            ..PanocSettings::default()
-        }),
-        ..StepperOptions::defaults(BackendKind::Panoc)
-    }
-}
-
-pub(super) fn lbfgs_with(tol_stationary: f64) -> StepperOptions {
-    StepperOptions {
-        settings: BackendSettings::Lbfgs(LbfgsSettings {
-            tol_stationary,
-            ..LbfgsSettings::default()
-        }),
-        ..StepperOptions::defaults(BackendKind::Lbfgs)
-    }
+/// The defaults of backend `kind` with its stopping tolerance (the setting its registry entry
+/// names) at `tol`; None for a backend that names none.
+pub(super) fn with_tolerance(kind: BackendKind, tol: f64) -> Option<StepperOptions> {
+    let field = kind.tolerance_setting()?;
+    let settings = BackendSettings::default_for(kind)
+        .with(field, serde_json::Value::from(tol))
+        .ok()?;
+    Some(StepperOptions {
+        settings,
+        ..StepperOptions::defaults(kind)
+    })
 }
 
 /// The actor problem every benchmark uses (paper limits, rcognita's weights, the oracle's critic
@@ -242,8 +243,8 @@ pub(super) fn replay_latency(
 /// The targets of issue 5, per backend.
 pub(super) fn target_of(kind: BackendKind) -> Option<f64> {
     match kind {
-        BackendKind::Sqp => Some(500e-6),
-        BackendKind::Lbfgs => Some(150e-6),
+        BackendKind::SQP => Some(500e-6),
+        BackendKind::LBFGS => Some(150e-6),
         _ => None,
     }
 }

@@ -8,9 +8,14 @@
 //! - cold solves from zero of the oracle cases (../shared/oracle/cases.json), per case and backend;
 //! - growth with the horizon: N = 2 … 48, the replay's median latency and cost+gradient time,
 //!   with the exponent of a least-squares fit latency ∝ N^p;
-//! - the long horizon (N = 12): PANOC at its defaults and at a tolerance matched to the harness's
-//!   verification (the loosest of a grid at which every cold oracle solve is verified), cold and
-//!   warm, and closed-loop MPC episodes per SQP variant (sqp-rti's cost against sqp's).
+//! - the long horizon (N = 12): every backend naming a stopping tolerance at its defaults and at
+//!   a tolerance matched to the harness's verification (the loosest of a grid at which every
+//!   cold oracle solve is verified; the gap to the oracle there is a column), cold and warm, and
+//!   closed-loop MPC episodes per SQP variant (sqp-rti's cost against sqp's).
+//!
+//! Rows are keyed by backend (and variant: defaults or matched tolerance); the backends are
+//! those of [`BenchOptions`], by default every registered one. PANOC is the external peer
+//! ([`PEER`]) the others are set against.
 
 mod markdown;
 mod measure;
@@ -24,8 +29,8 @@ use mpcrl_solvers::BackendKind;
 use serde::{Deserialize, Serialize};
 
 pub use markdown::markdown;
-pub use measure::{filled_critic, spec, MATCH_GAP, PANOC_TOLERANCES};
-pub use run::run;
+pub use measure::{filled_critic, spec, SLOW_STEP_S, TOLERANCES};
+pub use run::{run, BenchOptions};
 
 use crate::accuracy::EqualAccuracy;
 use crate::actor::Controller;
@@ -110,44 +115,39 @@ pub struct Bench {
     pub long_horizon: LongHorizon,
 }
 
-/// PANOC at a tolerance matched to the harness's verification, and closed-loop episodes, at
-/// N = 12.
+/// The long horizon, N = 12: every backend that names a stopping tolerance at the tolerance
+/// matched to the harness's verification, and closed-loop episodes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LongHorizon {
-    /// PANOC tolerances tried, loosest first.
-    pub panoc_tolerances: Vec<f64>,
-    /// The loosest of them at which every cold N = 12 oracle solve is verified and within
-    /// [`MATCH_GAP`] of the oracle's optimum (None without the oracle cases, or when none is).
-    pub panoc_matched_tolerance: Option<f64>,
-    /// PANOC at the matched tolerance: median over the N = 12 oracle cases of the per-case
-    /// median cold solve [s].
-    pub panoc_matched_cold_s: Option<f64>,
-    /// The harness's verdict on those cold solves.
-    pub panoc_matched_cold_solves: Option<SolveCounts>,
-    /// PANOC at the matched tolerance: median warm-started step over the replayed states, pooled
-    /// over [`WARM_PASSES`] passes [s].
-    pub panoc_matched_warm_s: Option<f64>,
-    /// The harness's verdict on those warm solves.
-    pub panoc_matched_warm_solves: Option<SolveCounts>,
-    /// L-BFGS's `tol_stationary` chosen by the same rule over the same grid, so that neither
-    /// side of the comparison is held to a tighter tolerance than it needs (None as above).
-    #[serde(default)]
-    pub lbfgs_matched_tolerance: Option<f64>,
-    /// L-BFGS at its matched tolerance, cold: as `panoc_matched_cold_s` [s].
-    #[serde(default)]
-    pub lbfgs_matched_cold_s: Option<f64>,
-    /// The harness's verdict on those cold solves.
-    #[serde(default)]
-    pub lbfgs_matched_cold_solves: Option<SolveCounts>,
-    /// L-BFGS at its matched tolerance, warm: as `panoc_matched_warm_s` [s].
-    #[serde(default)]
-    pub lbfgs_matched_warm_s: Option<f64>,
-    /// The harness's verdict on those warm solves.
-    #[serde(default)]
-    pub lbfgs_matched_warm_solves: Option<SolveCounts>,
+    /// The stopping tolerances tried, loosest first.
+    pub tolerances: Vec<f64>,
+    /// The variant "matched tolerance" of each backend whose registry entry names its stopping
+    /// tolerance: rows keyed by backend.
+    pub matched: BTreeMap<BackendKind, Matched>,
     /// Closed-loop MPC episodes (N = 12, δ = h = 0.1 s, 20 s, model plant) from the paper
     /// protocol's four starts, per backend.
     pub closed_loop: BTreeMap<BackendKind, ClosedLoop>,
+}
+
+/// One backend at its matched tolerance: the loosest of [`TOLERANCES`] at which the harness
+/// verifies every cold N = 12 oracle solve, the largest gap to the oracle there as a column of
+/// its own, and the cold and warm timings with their verdicts.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Matched {
+    /// The matched tolerance (None when no tolerance of the grid passes).
+    pub tolerance: Option<f64>,
+    /// The largest relative gap `(J − J*)/max(1, |J*|)` to the oracle's optimum of the cold
+    /// N = 12 solves at that tolerance (reported, not a rule).
+    pub oracle_gap: Option<f64>,
+    /// Median over the N = 12 oracle cases of the per-case median cold solve [s].
+    pub cold_s: Option<f64>,
+    /// The harness's verdict on those cold solves.
+    pub cold_solves: Option<SolveCounts>,
+    /// Median warm-started step over the replayed states, pooled over [`WARM_PASSES`]
+    /// passes [s].
+    pub warm_s: Option<f64>,
+    /// The harness's verdict on those warm solves.
+    pub warm_solves: Option<SolveCounts>,
 }
 
 /// Closed-loop episodes of one backend.
@@ -171,9 +171,8 @@ pub const CLOSED_LOOP_STARTS: [[f64; 3]; 4] = [
     [2.0, 2.0, std::f64::consts::PI],
 ];
 
-/// Passes over the replayed states behind each warm-step median (sqp, sqp-rti, lbfgs, PANOC at
-/// its defaults and at the matched tolerance; Nelder–Mead, at about 20 ms a step, is timed in one
-/// pass): the configurations take turns pass by pass and the median is taken over the step times
+/// Passes over the replayed states behind each warm-step median (every backend at its defaults
+/// and at its matched tolerance, but one slower than [`SLOW_STEP_S`] a step, timed in one pass): the configurations take turns pass by pass and the median is taken over the step times
 /// of all passes, so that a burst of load on a shared machine lasting one backend's pass
 /// (100–800 ms) cannot fall on one backend alone.
 pub const WARM_PASSES: usize = 7;
@@ -181,6 +180,9 @@ pub const WARM_PASSES: usize = 7;
 /// Passes over the first 100 replayed states behind each point of the growth sweep (as
 /// [`WARM_PASSES`]: the backends take turns, the median pools all passes).
 pub const SCALING_PASSES: usize = 3;
+
+/// The external peer the bench sets the other backends against.
+pub const PEER: BackendKind = BackendKind::PANOC;
 
 /// The oracle cases of the shared folder (`../shared/oracle/cases.json` beside the crate), when
 /// present.

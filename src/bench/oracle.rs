@@ -56,6 +56,7 @@ pub(super) struct MatchedCold {
 pub(super) fn oracle_cases(
     path: &Path,
     repeat: usize,
+    kinds: &[BackendKind],
     matched: &[StepperOptions],
 ) -> Result<
     (
@@ -68,7 +69,6 @@ pub(super) fn oracle_cases(
 > {
     let text = crate::input::read_text(path)?;
     let all: Cases = parse_json(&path.display().to_string(), &text)?;
-    let kinds = [BackendKind::Sqp, BackendKind::Lbfgs, BackendKind::Panoc];
     let mut rows = Vec::new();
     let mut counts: BTreeMap<BackendKind, SolveCounts> = BTreeMap::new();
     let mut sets: BTreeMap<usize, (Vec<BTreeMap<BackendKind, ColdSolve>>, Vec<f64>)> =
@@ -79,7 +79,7 @@ pub(super) fn oracle_cases(
         let file = ProblemFile::validate(&format!("{} case {i}", path.display()), c.problem)?;
         let state = file.problem().state();
         let mut steppers = Vec::new();
-        for &k in &kinds {
+        for &k in kinds {
             steppers.push(Stepper::with_problem(
                 file.problem(),
                 &StepperOptions::defaults(k),

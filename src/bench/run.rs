@@ -15,22 +15,51 @@ use super::measure::*;
 use super::oracle::*;
 use super::*;
 
-/// Runs the benchmark. `cases` is the oracle file when present.
-pub fn run(
-    cases: Option<&Path>,
-    repeat: usize,
-    scaling_ns: &[usize],
-) -> Result<Bench, HarnessError> {
-    let backends = [
-        BackendKind::Sqp,
-        BackendKind::SqpRti,
-        BackendKind::Lbfgs,
-        BackendKind::Panoc,
-        BackendKind::NelderMead,
-    ];
+/// What to benchmark.
+#[derive(Clone, Debug)]
+pub struct BenchOptions<'a> {
+    /// The oracle file, when present.
+    pub cases: Option<&'a Path>,
+    /// Timed cold solves per oracle case and backend.
+    pub repeat: usize,
+    /// The horizons of the growth sweep (empty: none).
+    pub scaling_ns: &'a [usize],
+    /// The backends, in the order of the rows (by default every registered one).
+    pub backends: Vec<BackendKind>,
+    /// Closed-loop episodes per SQP variant (sqp-rti's cost against sqp's), when both are among
+    /// `backends`.
+    pub closed_loop: bool,
+}
+
+impl Default for BenchOptions<'_> {
+    fn default() -> Self {
+        BenchOptions {
+            cases: None,
+            repeat: 5,
+            scaling_ns: &[],
+            backends: BackendKind::all(),
+            closed_loop: true,
+        }
+    }
+}
+
+/// Runs the benchmark.
+pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
+    let backends = &o.backends;
     let mut targets = kernel_targets()?;
-    let res = replay_latency(&backends, 12, None, 10)?;
-    replay_targets(&backends, &res, &mut targets);
+    let res = replay_latency(backends, 12, None, 10)?;
+    replay_targets(backends, &res, &mut targets);
+    // the backends fast enough for the passes, the cold oracle solves and the sweep
+    let fast: Vec<BackendKind> = backends
+        .iter()
+        .copied()
+        .filter(|k| res.summary[k].latency_s.p50 <= SLOW_STEP_S)
+        .collect();
+    let converging: Vec<BackendKind> = fast
+        .iter()
+        .copied()
+        .filter(|k| k.iterates_to_convergence())
+        .collect();
     // critic update, M = 10
     let mut critic = filled_critic();
     let t = time_per_call(51, 200, || {
@@ -43,33 +72,28 @@ pub fn run(
     ));
 
     let mut long_horizon = LongHorizon {
-        panoc_tolerances: PANOC_TOLERANCES.to_vec(),
-        panoc_matched_tolerance: None,
-        panoc_matched_cold_s: None,
-        panoc_matched_cold_solves: None,
-        panoc_matched_warm_s: None,
-        panoc_matched_warm_solves: None,
-        lbfgs_matched_tolerance: None,
-        lbfgs_matched_cold_s: None,
-        lbfgs_matched_cold_solves: None,
-        lbfgs_matched_warm_s: None,
-        lbfgs_matched_warm_solves: None,
+        tolerances: TOLERANCES.to_vec(),
+        matched: BTreeMap::new(),
         closed_loop: BTreeMap::new(),
     };
-    if let Some(path) = cases {
+    if let Some(path) = o.cases {
         let all = load_cases(path)?;
-        long_horizon.panoc_matched_tolerance = loosest_matched(&all, panoc_with)?;
-        long_horizon.lbfgs_matched_tolerance = loosest_matched(&all, lbfgs_with)?;
+        for &k in converging.iter().filter(|k| k.tolerance_setting().is_some()) {
+            long_horizon.matched.insert(k, loosest_matched(&all, k)?);
+        }
     }
-    warm_targets(&mut targets, &mut long_horizon)?;
-    for k in [BackendKind::Sqp, BackendKind::SqpRti] {
-        long_horizon.closed_loop.insert(k, closed_loop(k)?);
+    warm_targets(&fast, &mut targets, &mut long_horizon)?;
+    let variants = [BackendKind::SQP, BackendKind::SQP_RTI];
+    if o.closed_loop && variants.iter().all(|k| backends.contains(k)) {
+        for k in variants {
+            long_horizon.closed_loop.insert(k, closed_loop(k)?);
+        }
     }
 
     let (case_rows, case_solves, cases_file, mut accuracy) =
-        oracle_section(cases, repeat, &mut long_horizon)?;
+        oracle_section(o, &converging, &mut long_horizon)?;
     accuracy.extend(res.accuracy.clone());
-    let (scaling, exponents) = scaling_section(scaling_ns)?;
+    let (scaling, exponents) = scaling_section(&fast, o.scaling_ns)?;
     Ok(Bench {
         environment: crate::environment::environment(1),
         provenance: Provenance {
@@ -111,7 +135,7 @@ fn kernel_targets() -> Result<Vec<Target>, HarnessError> {
             t,
         ));
         let state = p.state();
-        let mut rti = Stepper::with_problem(p, &StepperOptions::defaults(BackendKind::SqpRti))?;
+        let mut rti = Stepper::with_problem(p, &StepperOptions::defaults(BackendKind::SQP_RTI))?;
         let t = time_per_call(31, 50, || {
             black_box(rti.solve_from(state, &u));
         });
@@ -154,37 +178,27 @@ fn replay_targets(
     }
 }
 
-/// The warm-step medians of the timed backends, pooled over passes taken in turn (the verdicts
-/// and gaps of the rows stay those of the first replay, all backends at each state), and those
-/// of PANOC and L-BFGS at their matched tolerances.
+/// The warm-step medians of the `fast` backends, pooled over passes taken in turn (the
+/// verdicts and gaps of the rows stay those of the first replay, all backends at each state),
+/// and those of the backends at their matched tolerances.
 fn warm_targets(
+    fast: &[BackendKind],
     targets: &mut [Target],
     long_horizon: &mut LongHorizon,
 ) -> Result<(), HarnessError> {
-    let mut configs: Vec<(BackendKind, Option<BackendSettings>)> = [
-        BackendKind::Sqp,
-        BackendKind::SqpRti,
-        BackendKind::Lbfgs,
-        BackendKind::Panoc,
-    ]
-    .into_iter()
-    .map(|k| (k, None))
-    .collect();
-    if let Some(tol) = long_horizon.panoc_matched_tolerance {
-        configs.push((BackendKind::Panoc, Some(panoc_with(tol).settings)));
-    }
-    if let Some(tol) = long_horizon.lbfgs_matched_tolerance {
-        configs.push((BackendKind::Lbfgs, Some(lbfgs_with(tol).settings)));
+    let mut configs: Vec<(BackendKind, Option<BackendSettings>)> =
+        fast.iter().map(|&k| (k, None)).collect();
+    for (&k, m) in &long_horizon.matched {
+        if let Some(opts) = m.tolerance.and_then(|t| with_tolerance(k, t)) {
+            configs.push((k, Some(opts.settings)));
+        }
     }
     let medians = warm_medians(&configs, 12, None, WARM_PASSES)?;
     for ((kind, settings), (m, verdicts)) in configs.iter().zip(medians) {
         if settings.is_some() {
-            if *kind == BackendKind::Panoc {
-                long_horizon.panoc_matched_warm_s = Some(m);
-                long_horizon.panoc_matched_warm_solves = Some(verdicts);
-            } else {
-                long_horizon.lbfgs_matched_warm_s = Some(m);
-                long_horizon.lbfgs_matched_warm_solves = Some(verdicts);
+            if let Some(row) = long_horizon.matched.get_mut(kind) {
+                row.warm_s = Some(m);
+                row.warm_solves = Some(verdicts);
             }
             continue;
         }
@@ -196,12 +210,13 @@ fn warm_targets(
     Ok(())
 }
 
-/// The cold oracle cases (when given): timing rows, verdicts, the file's digest and the
-/// comparisons at equal accuracy; PANOC and L-BFGS at their matched tolerances too.
+/// The cold oracle cases (when given) solved by the `converging` backends: timing rows,
+/// verdicts, the file's digest and the comparisons at equal accuracy; the backends at their
+/// matched tolerances too.
 #[allow(clippy::type_complexity)]
 fn oracle_section(
-    cases: Option<&Path>,
-    repeat: usize,
+    o: &BenchOptions,
+    converging: &[BackendKind],
     long_horizon: &mut LongHorizon,
 ) -> Result<
     (
@@ -212,43 +227,30 @@ fn oracle_section(
     ),
     HarnessError,
 > {
-    let mut accuracy = Vec::new();
-    let (case_rows, case_solves, cases_file) = match cases {
-        Some(path) => {
-            let panoc = long_horizon.panoc_matched_tolerance.map(panoc_with);
-            let lbfgs = long_horizon.lbfgs_matched_tolerance.map(lbfgs_with);
-            let extra: Vec<StepperOptions> = panoc.iter().chain(&lbfgs).cloned().collect();
-            let (rows, counts, acc, matched) = oracle_cases(path, repeat, &extra)?;
-            let mut matched = matched.into_iter();
-            if panoc.is_some() {
-                let m = matched.next().unwrap_or_default();
-                long_horizon.panoc_matched_cold_s = Some(m.median_s);
-                long_horizon.panoc_matched_cold_solves = Some(m.solves);
-            }
-            if lbfgs.is_some() {
-                let m = matched.next().unwrap_or_default();
-                long_horizon.lbfgs_matched_cold_s = Some(m.median_s);
-                long_horizon.lbfgs_matched_cold_solves = Some(m.solves);
-            }
-            accuracy.extend(acc);
-            (rows, counts, Some(digest_path(path)?))
-        }
-        None => (Vec::new(), BTreeMap::new(), None),
+    let Some(path) = o.cases else {
+        return Ok((Vec::new(), BTreeMap::new(), None, Vec::new()));
     };
-
-    Ok((case_rows, case_solves, cases_file, accuracy))
+    let matched: Vec<(BackendKind, StepperOptions)> = long_horizon
+        .matched
+        .iter()
+        .filter_map(|(&k, m)| Some((k, with_tolerance(k, m.tolerance?)?)))
+        .collect();
+    let extra: Vec<StepperOptions> = matched.iter().map(|(_, s)| s.clone()).collect();
+    let (rows, counts, acc, cold) = oracle_cases(path, o.repeat, converging, &extra)?;
+    for ((k, _), m) in matched.iter().zip(cold) {
+        if let Some(row) = long_horizon.matched.get_mut(k) {
+            row.cold_s = Some(m.median_s);
+            row.cold_solves = Some(m.solves);
+        }
+    }
+    Ok((rows, counts, Some(digest_path(path)?), acc))
 }
 
 /// The warm-step latency against N (`scaling_ns`) and the fitted growth exponents.
 fn scaling_section(
+    scaled: &[BackendKind],
     scaling_ns: &[usize],
 ) -> Result<(Vec<ScalingPoint>, BTreeMap<String, f64>), HarnessError> {
-    let scaled = [
-        BackendKind::Sqp,
-        BackendKind::SqpRti,
-        BackendKind::Lbfgs,
-        BackendKind::Panoc,
-    ];
     let mut scaling = Vec::new();
     let scaled_configs: Vec<(BackendKind, Option<BackendSettings>)> =
         scaled.iter().map(|k| (*k, None)).collect();
@@ -285,7 +287,7 @@ fn scaling_section(
             "cost+gradient".to_string(),
             fit(scaling.iter().map(|s| s.cost_gradient_s).collect()),
         );
-        for k in scaled {
+        for &k in scaled {
             exponents.insert(
                 k.name().to_string(),
                 fit(scaling.iter().map(|s| s.latency_s[&k]).collect()),

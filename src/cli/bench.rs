@@ -21,6 +21,9 @@ pub struct BenchArgs {
     /// Horizons of the growth sweep, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "2,4,8,12,16,24,32,48")]
     ns: Vec<usize>,
+    /// Backends, comma-separated (default every registered one).
+    #[arg(long, value_delimiter = ',', value_parser = super::backend())]
+    backends: Vec<mpcrl::solvers::BackendKind>,
     /// Output folder (bench.json, bench.md, scaling.svg).
     #[arg(long, default_value = "reports/bench")]
     out: PathBuf,
@@ -48,7 +51,16 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
         .map(mpcrl::bench::read_ipopt)
         .transpose()?;
     let pb = spinner("benchmarking");
-    let b = mpcrl::bench::run(cases.as_deref(), a.repeat, &a.ns);
+    let mut opts = mpcrl::bench::BenchOptions {
+        cases: cases.as_deref(),
+        repeat: a.repeat,
+        scaling_ns: &a.ns,
+        ..Default::default()
+    };
+    if !a.backends.is_empty() {
+        opts.backends = a.backends.clone();
+    }
+    let b = mpcrl::bench::run(&opts);
     pb.finish_and_clear();
     let md = mpcrl::output::write_bench(&b?, ipopt.as_ref(), &a.out)?;
     print!("{md}");

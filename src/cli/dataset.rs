@@ -188,7 +188,7 @@ fn print_inspection(out: &mpcrl::dataset::Inspection, dt: f64) {
 fn simulate(a: &SimulateArgs) -> Result<()> {
     let defaults = RawEpisode {
         controller: Some(Controller::Mpc),
-        backend: Some(BackendKind::Sqp),
+        backend: Some(BackendKind::SQP),
         horizon_steps: Some(12.0),
         pred_step: Some(0.2),
         duration: Some(30.0),

@@ -149,7 +149,7 @@ pub fn positive_arg(name: &str, v: f64) -> Result<f64> {
 
 /// A backend by its name ([`BackendKind`]'s `FromStr`); help and errors list the names.
 pub fn backend() -> impl TypedValueParser<Value = BackendKind> {
-    PossibleValuesParser::new(BackendKind::ALL.map(BackendKind::name))
+    PossibleValuesParser::new(BackendKind::all().into_iter().map(BackendKind::name))
         .try_map(|s| s.parse::<BackendKind>())
 }
 

@@ -70,18 +70,11 @@ impl ExperimentConfig {
                 format!("`{b}` is not among `backends`"),
             ));
         }
-        for s in [
-            &self.sqp.clone().map(BackendSettings::Sqp),
-            &self.lbfgs.clone().map(BackendSettings::Lbfgs),
-            &self.nelder_mead.clone().map(BackendSettings::NelderMead),
-            &self.panoc.clone().map(BackendSettings::Panoc),
-            &self.sqp_rti.clone().map(BackendSettings::SqpRti),
-        ]
-        .into_iter()
-        .flatten()
-        {
-            make_backend(s)
-                .map_err(|e| InputError::field(origin, s.kind().name(), e.to_string()))?;
+        for (&kind, table) in &self.backend {
+            let field = format!("backend.{kind}");
+            let s = BackendSettings::with_overrides(kind, table)
+                .map_err(|e| InputError::field(origin, &field, e))?;
+            make_backend(&s).map_err(|e| InputError::field(origin, &field, e.to_string()))?;
         }
         self.check_replay(origin)?;
         self.check_episodes(origin, episodes)

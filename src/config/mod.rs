@@ -5,9 +5,10 @@
 mod check;
 pub mod sources;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
-use mpcrl_solvers::{BackendKind, BackendSettings, LbfgsSettings, NelderMeadSettings, SqpSettings};
+use mpcrl_solvers::{BackendKind, BackendSettings};
 use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
@@ -140,21 +141,10 @@ pub struct ExperimentConfig {
     /// Every how many steps of run 0 a state is re-solved by every backend (0: no probes).
     #[serde(default)]
     pub probe_every: usize,
-    /// SQP settings.
-    #[serde(default)]
-    pub sqp: Option<SqpSettings>,
-    /// L-BFGS settings.
-    #[serde(default)]
-    pub lbfgs: Option<LbfgsSettings>,
-    /// Nelder–Mead settings.
-    #[serde(default, rename = "nelder-mead")]
-    pub nelder_mead: Option<NelderMeadSettings>,
-    /// PANOC settings.
-    #[serde(default)]
-    pub panoc: Option<mpcrl_solvers::PanocSettings>,
-    /// Real-time-iteration settings.
-    #[serde(default, rename = "sqp-rti")]
-    pub sqp_rti: Option<SqpSettings>,
+    /// Backend settings: a table per backend (`[backend.nelder-mead]`), each field replacing
+    /// that backend's default; the fields are the backend's typed settings.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub backend: BTreeMap<BackendKind, serde_json::Map<String, serde_json::Value>>,
     /// Replay section.
     #[serde(default)]
     pub replay: Option<ReplaySection>,
@@ -229,19 +219,13 @@ impl ExperimentConfig {
             .unwrap_or(crate::runner::DEFAULT_STATIONARITY_TOL)
     }
 
-    /// Settings of a backend as configured.
-    pub fn backend_settings(&self, kind: BackendKind) -> BackendSettings {
-        match kind {
-            BackendKind::Sqp => BackendSettings::Sqp(self.sqp.clone().unwrap_or_default()),
-            BackendKind::Lbfgs => BackendSettings::Lbfgs(self.lbfgs.clone().unwrap_or_default()),
-            BackendKind::NelderMead => {
-                BackendSettings::NelderMead(self.nelder_mead.clone().unwrap_or_default())
-            }
-            BackendKind::Panoc => BackendSettings::Panoc(self.panoc.clone().unwrap_or_default()),
-            BackendKind::SqpRti => self.sqp_rti.clone().map_or_else(
-                || BackendSettings::default_for(kind),
-                BackendSettings::SqpRti,
-            ),
+    /// Settings of a backend as configured: its defaults with the fields of its
+    /// `[backend.<name>]` table. The error names the table's bad field.
+    pub fn backend_settings(&self, kind: BackendKind) -> Result<BackendSettings, InputError> {
+        match self.backend.get(&kind) {
+            None => Ok(BackendSettings::default_for(kind)),
+            Some(table) => BackendSettings::with_overrides(kind, table)
+                .map_err(|e| InputError::field("experiment", format!("backend.{kind}"), e)),
         }
     }
 

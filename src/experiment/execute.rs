@@ -352,7 +352,11 @@ fn run_replays(
                     critic: learned_critic(episodes, controller, h, c.backends[0]),
                     prepare: Default::default(),
                     max_steps: None,
-                    settings: c.backends.iter().map(|&k| c.backend_settings(k)).collect(),
+                    settings: c
+                        .backends
+                        .iter()
+                        .map(|&k| c.backend_settings(k))
+                        .collect::<Result<_, _>>()?,
                     tol: c.stationarity_tol(),
                     cold_every: c.probe_every,
                     faults: None,

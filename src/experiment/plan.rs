@@ -52,7 +52,7 @@ fn plan_one(
     let mut cfg = c
         .episode_raw(controller, backend, h, start, seed)
         .validate(origin)?;
-    cfg.backend_settings = Some(c.backend_settings(backend));
+    cfg.backend_settings = Some(c.backend_settings(backend)?);
     let id = match mode {
         CriticMode::Warmup => format!(
             "{}-{}-h{}ms-s{start}-warmup",

@@ -40,7 +40,7 @@ pub(crate) fn probes(
             .iter()
             .map(|&k| {
                 let opts = StepperOptions {
-                    settings: c.backend_settings(k),
+                    settings: c.backend_settings(k)?,
                     faults: None,
                     deadline: None,
                     tol: cfg.stationarity_tol,

@@ -11,7 +11,7 @@ use crate::accuracy::EqualAccuracy;
 
 fn backend_color(k: BackendKind) -> RGBColor {
     // by declaration order (sqp, lbfgs, nelder-mead, panoc, sqp-rti): the colours of every figure
-    COLORS[k as usize % COLORS.len()]
+    COLORS[k.index() % COLORS.len()]
 }
 
 /// The performance profiles of `a`: fraction of problems solved within τ × the best time.

@@ -11,6 +11,7 @@ use super::schema::{
 use crate::actor::Controller;
 use crate::config::ExperimentConfig;
 use crate::environment::environment;
+use crate::input::InputError;
 use crate::results::{CriticMode, EpisodeFile, ProbeGaps, RunData};
 use crate::runner::SolveCounts;
 use crate::stats::{Latency, Summary, SGM_SHIFT_S};
@@ -245,8 +246,8 @@ pub fn timing_note(jobs: usize) -> String {
     )
 }
 
-/// Aggregates a run into a report.
-pub fn build(data: &RunData, jobs: usize) -> Report {
+/// Aggregates a run into a report; `Err` when a backend's configured settings do not read.
+pub fn build(data: &RunData, jobs: usize) -> Result<Report, InputError> {
     let c = &data.config;
     let mut keys: BTreeMap<(u32, Controller, CriticMode, usize), Vec<&EpisodeFile>> =
         BTreeMap::new();
@@ -279,8 +280,8 @@ pub fn build(data: &RunData, jobs: usize) -> Report {
     let backends: BTreeMap<BackendKind, BackendSettings> = c
         .backends
         .iter()
-        .map(|&k| (k, c.backend_settings(k)))
-        .collect();
+        .map(|&k| Ok((k, c.backend_settings(k)?)))
+        .collect::<Result<_, InputError>>()?;
     let bounds_handling = backends
         .iter()
         .map(|(k, s)| (*k, s.bounds_handling()))
@@ -297,7 +298,7 @@ pub fn build(data: &RunData, jobs: usize) -> Report {
             backends: r.summary.clone(),
         })
         .collect();
-    Report {
+    Ok(Report {
         schema_version: SCHEMA_VERSION,
         name: c.name.clone(),
         environment: environment(jobs),
@@ -319,5 +320,5 @@ pub fn build(data: &RunData, jobs: usize) -> Report {
         groups,
         replay,
         accuracy: data.accuracy.clone(),
-    }
+    })
 }

@@ -16,7 +16,7 @@ use crate::runner::SolveCounts;
 use crate::stats::{Latency, Summary};
 
 /// Version of the report schema; bumped on any incompatible change.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 pub use crate::episode::{STABLE_DISTANCE_M, STABLE_HEADING_RAD};
 
 /// Critic statistics of a group.

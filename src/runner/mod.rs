@@ -307,7 +307,7 @@ mod tests {
     /// The stepper reports its backend's own description of the bounds, for every backend.
     #[test]
     fn bounds_handling_is_the_backends() {
-        for kind in BackendKind::ALL {
+        for kind in BackendKind::all() {
             let opts = StepperOptions::defaults(kind);
             let st = Stepper::new(spec(4), &opts).unwrap();
             let own = make_backend(&opts.settings).unwrap().bounds_handling();
@@ -325,7 +325,7 @@ mod tests {
         };
         let opts = StepperOptions {
             faults: Some(faults),
-            ..StepperOptions::defaults(BackendKind::Sqp)
+            ..StepperOptions::defaults(BackendKind::SQP)
         };
         let state = [-2.0, -2.0, 0.3];
         for reset in [false, true] {

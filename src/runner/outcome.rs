@@ -236,12 +236,12 @@ mod tests {
 
     #[test]
     fn the_real_time_iterations_single_step_is_its_planned_end_not_a_failure() {
-        let rti = judged(BackendKind::SqpRti, SolveStatus::IterationLimit, false);
+        let rti = judged(BackendKind::SQP_RTI, SolveStatus::IterationLimit, false);
         assert!(!rti.is_failure() && !rti.verified() && !rti.claimed_not_verified());
-        let sqp = judged(BackendKind::Sqp, SolveStatus::IterationLimit, false);
+        let sqp = judged(BackendKind::SQP, SolveStatus::IterationLimit, false);
         assert!(sqp.is_failure());
         // a capped solve the harness verifies is a success, whatever the backend said
-        let nm = judged(BackendKind::NelderMead, SolveStatus::EvaluationLimit, true);
+        let nm = judged(BackendKind::NELDER_MEAD, SolveStatus::EvaluationLimit, true);
         assert!(!nm.is_failure() && nm.verified());
         let mut c = SolveCounts::default();
         for j in [&rti, &sqp, &nm] {
@@ -256,10 +256,10 @@ mod tests {
     /// limit, then a verified capped Nelder–Mead solve and two false convergence claims.
     #[test]
     fn merged_counts_by_hand() {
-        let rti = judged(BackendKind::SqpRti, SolveStatus::IterationLimit, false);
-        let sqp = judged(BackendKind::Sqp, SolveStatus::IterationLimit, false);
-        let nm = judged(BackendKind::NelderMead, SolveStatus::EvaluationLimit, true);
-        let lie = judged(BackendKind::Lbfgs, SolveStatus::Converged, false);
+        let rti = judged(BackendKind::SQP_RTI, SolveStatus::IterationLimit, false);
+        let sqp = judged(BackendKind::SQP, SolveStatus::IterationLimit, false);
+        let nm = judged(BackendKind::NELDER_MEAD, SolveStatus::EvaluationLimit, true);
+        let lie = judged(BackendKind::LBFGS, SolveStatus::Converged, false);
         let (mut a, mut b) = (SolveCounts::default(), SolveCounts::default());
         a.add(&rti);
         a.add(&sqp);
@@ -287,23 +287,23 @@ mod tests {
 
     #[test]
     fn a_false_convergence_claim_is_claimed_not_verified_and_unusable_points_fail() {
-        let lie = judged(BackendKind::Lbfgs, SolveStatus::Converged, false);
+        let lie = judged(BackendKind::LBFGS, SolveStatus::Converged, false);
         assert!(lie.claimed_not_verified() && lie.is_failure() && lie.usable());
-        let mut nan = judged(BackendKind::Lbfgs, SolveStatus::Converged, false);
+        let mut nan = judged(BackendKind::LBFGS, SolveStatus::Converged, false);
         if let Some(c) = nan.check.as_mut() {
             c.finite = false;
             c.objective = f64::NAN;
         }
         assert!(nan.claimed_not_verified() && nan.is_failure() && !nan.usable());
         // the objective of a point outside the bounds is not reported, a usable one's is
-        let mut out = judged(BackendKind::Lbfgs, SolveStatus::Converged, true);
+        let mut out = judged(BackendKind::LBFGS, SolveStatus::Converged, true);
         assert_eq!(out.objective(), 1.0);
         if let Some(c) = out.check.as_mut() {
             c.in_bounds = false;
         }
         assert!(out.objective().is_nan() && !out.usable() && out.is_failure());
         let not_run = Judged {
-            backend: BackendKind::Sqp,
+            backend: BackendKind::SQP,
             outcome: Outcome::NotRun(SolverError::Unsupported("x".into())),
             check: None,
             time_s: 0.0,
@@ -315,7 +315,7 @@ mod tests {
     #[test]
     fn statuses_are_map_keys_with_kebab_labels() {
         let mut c = SolveCounts::default();
-        c.add(&judged(BackendKind::Sqp, SolveStatus::IterationLimit, true));
+        c.add(&judged(BackendKind::SQP, SolveStatus::IterationLimit, true));
         let v = serde_json::to_value(&c).unwrap();
         assert_eq!(v["claimed"]["iteration-limit"], 1);
         let back: SolveCounts = serde_json::from_value(v).unwrap();

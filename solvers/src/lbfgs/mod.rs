@@ -20,7 +20,7 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, finish_at, positive, Backend, BackendKind,
+    at_least_one, check_problem, clamp_into, finish, finish_at, positive, Backend,
     FailReason, SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
@@ -57,7 +57,8 @@ pub struct LbfgsSettings {
     /// Hessian at zero actions misleads (with v = 0, ω barely moves the cost) and cold solves
     /// took longer and more often ended in another local minimum (default true).
     pub precondition: bool,
-    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
+    /// Stopping rule when argmin's line search ends with an error: the best point counts as
+    /// converged when its projected gradient is at most this times 1 + |f| (default 1e-6).
     pub stationarity_tol: f64,
 }
 
@@ -150,10 +151,6 @@ impl Lbfgs {
 }
 
 impl Backend for Lbfgs {
-    fn kind(&self) -> BackendKind {
-        BackendKind::Lbfgs
-    }
-
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
         self.time_limit = limit;
     }
@@ -235,16 +232,9 @@ impl Backend for Lbfgs {
         // at hand (the harness still re-evaluates it independently)
         if problem.last_valid.get() && problem.u.borrow().as_slice() == &*x {
             self.grad.copy_from_slice(&problem.g.borrow());
-            finish_at(
-                nlp,
-                x,
-                problem.last_f.get(),
-                &self.grad,
-                &mut stats,
-                set.stationarity_tol,
-            );
+            finish_at(nlp, x, problem.last_f.get(), &self.grad, &mut stats);
         } else {
-            finish(nlp, x, &mut self.grad, &mut stats, set.stationarity_tol);
+            finish(nlp, x, &mut self.grad, &mut stats);
         }
         // argmin stops with an error when its line search can make no more progress; if the best
         // point passes the stationarity check that is convergence, verified independently.

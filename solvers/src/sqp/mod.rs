@@ -36,7 +36,7 @@ mod workspace;
 
 use serde::{Deserialize, Serialize};
 
-use crate::backend::{at_least_one, positive, BackendKind, SolverError};
+use crate::backend::{at_least_one, positive, SolverError};
 use workspace::Workspace;
 
 /// Where the SQP's Hessian model comes from.
@@ -70,8 +70,6 @@ pub struct SqpSettings {
     pub armijo: f64,
     /// Maximum step halvings in the line search (default 40).
     pub max_backtracks: u32,
-    /// Projected-gradient check of a reported convergence, relative to 1 + |f| (default 1e-6).
-    pub stationarity_tol: f64,
     /// Clarabel's gap and feasibility tolerances (default 1e-10).
     pub qp_tol: f64,
     /// Clarabel's iteration limit per QP (default 100).
@@ -92,7 +90,6 @@ impl Default for SqpSettings {
             min_curvature: 1e-8,
             armijo: 1e-4,
             max_backtracks: 40,
-            stationarity_tol: 1e-6,
             qp_tol: 1e-10,
             qp_max_iter: 100,
             active_set_tries: 16,
@@ -130,7 +127,6 @@ impl SqpSettings {
         positive("tol", self.tol)?;
         positive("min_curvature", self.min_curvature)?;
         positive("qp_tol", self.qp_tol)?;
-        positive("stationarity_tol", self.stationarity_tol)?;
         at_least_one("max_backtracks", self.max_backtracks as u64)?;
         at_least_one("qp_max_iter", self.qp_max_iter as u64)?;
         if !(self.armijo > 0.0 && self.armijo < 0.5) {
@@ -148,7 +144,8 @@ pub struct Sqp {
     settings: SqpSettings,
     ws: Option<Workspace>,
     time_limit: Option<std::time::Duration>,
-    kind: BackendKind,
+    /// The real-time iteration (its first solve of a sequence iterates further).
+    rti: bool,
     initial: bool,
 }
 
@@ -160,7 +157,7 @@ impl Sqp {
             settings,
             ws: None,
             time_limit: None,
-            kind: BackendKind::Sqp,
+            rti: false,
             initial: false,
         })
     }
@@ -172,7 +169,7 @@ impl Sqp {
     /// `settings.initial_max_iter` iterations, the initialisation of RTI.
     pub fn real_time_iteration(settings: SqpSettings) -> Result<Self, SolverError> {
         let mut s = Self::new(settings)?;
-        s.kind = BackendKind::SqpRti;
+        s.rti = true;
         Ok(s)
     }
 

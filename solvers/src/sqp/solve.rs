@@ -5,16 +5,12 @@ use super::reduced::Side;
 use super::workspace::Workspace;
 use super::{HessianMode, Sqp};
 use crate::backend::{
-    check_problem, clamp_into, finish_at, Backend, BackendKind, FailReason, SolveStats,
+    check_problem, clamp_into, finish_at, Backend, FailReason, SolveStats,
     SolveStatus, SolverError,
 };
 use crate::nlp::{projected_gradient_norm, Nlp};
 
 impl Backend for Sqp {
-    fn kind(&self) -> BackendKind {
-        self.kind
-    }
-
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
         self.time_limit = limit;
     }
@@ -60,7 +56,7 @@ impl Backend for Sqp {
         let mut first = true;
         ws.reg.last_shift = 0.0;
         // sqp-rti's initialisation of a sequence iterates further
-        let max_iter = if self.initial && self.kind == BackendKind::SqpRti {
+        let max_iter = if self.initial && self.rti {
             set.initial_max_iter
         } else {
             set.max_iter
@@ -134,7 +130,7 @@ impl Backend for Sqp {
             ws.g.copy_from_slice(&ws.g_new);
             f = f_new;
         }
-        finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
+        finish_at(nlp, x, f, &ws.g, &mut stats);
         Ok(stats)
     }
 }
