@@ -11,6 +11,15 @@ use crate::claims::{fmt_num, Hypothesis};
 /// the verdicts, and every setting's mean costs.
 pub fn markdown(st: &Study) -> String {
     let mut s = String::new();
+    summary(&mut s, st);
+    claims_section(&mut s, st);
+    outside_verdicts(&mut s, st);
+    cost_table(&mut s, st);
+    s
+}
+
+/// The heading and the paragraph on the design, the settings' statuses, the runs and the time.
+fn summary(s: &mut String, st: &Study) {
     let c = &st.config;
     let count =
         |f: &dyn Fn(&SettingStatus) -> bool| st.settings.iter().filter(|r| f(&r.status)).count();
@@ -36,8 +45,12 @@ pub fn markdown(st: &Study) -> String {
         st.counts.computed,
         st.counts.reused
     );
+}
+
+/// The claims, per start for the base setting and the settings that differ from it only in
+/// the horizon.
+fn claims_section(s: &mut String, st: &Study) {
     let _ = writeln!(s, "### Claims\n");
-    // per start: the base setting and the settings that differ from it only in the horizon
     let base = &st.settings[0].setting;
     let near_base: Vec<String> = st
         .settings
@@ -55,6 +68,10 @@ pub fn markdown(st: &Study) -> String {
         Some(&near_base),
         &|l| l.to_string(),
     ));
+}
+
+/// The degenerate and unreliable settings, each with why ("None." when every one was tested).
+fn outside_verdicts(s: &mut String, st: &Study) {
     let _ = writeln!(s, "\n### Settings outside the verdicts\n");
     let mut any = false;
     for r in &st.settings {
@@ -87,6 +104,10 @@ pub fn markdown(st: &Study) -> String {
     if !any {
         let _ = writeln!(s, "None.");
     }
+}
+
+/// The table of every setting's mean accumulated costs, verified share and episodes.
+fn cost_table(s: &mut String, st: &Study) {
     let _ = writeln!(
         s,
         "\n### Mean accumulated cost per setting [95 % two-level interval]\n\n| setting | id | N | status | MPC | RQL | SQL | verified | episodes |\n|---|---|---|---|---|---|---|---|---|"
@@ -126,7 +147,6 @@ pub fn markdown(st: &Study) -> String {
             r.episodes
         );
     }
-    s
 }
 
 /// Writes `out/study.json`, `out/study.md`, `out/episodes.csv`, `out/forest.svg` and

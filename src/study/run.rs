@@ -153,30 +153,121 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
     };
     c.check_size(&opts.origin)?;
     let settings = c.settings();
-    let base_setting = c.base_setting();
-    let o = ClaimOptions {
-        bootstrap: c.bootstrap,
-        seed: c.bootstrap_seed,
-        alpha: c.thresholds.alpha,
+    let ctx = StudyRun {
+        c,
+        opts,
+        base_setting: c.base_setting(),
+        base_origin,
+        base_digest,
+        o: ClaimOptions {
+            bootstrap: c.bootstrap,
+            seed: c.bootstrap_seed,
+            alpha: c.thresholds.alpha,
+        },
     };
-    // every setting's experiment is checked (plan size, kept steps, pred_step against dt) first
-    let origin_of =
-        |s: &Setting| format!("{} (setting {}, base {base_origin})", opts.origin, s.id());
-    let mut planned = Vec::with_capacity(settings.len());
-    for s in &settings {
-        let e = c.experiment(&base, s);
-        e.check(&origin_of(s))?;
-        let n = crate::problem::horizon_steps(&origin_of(s), None, Some(s.horizon), s.pred_step)?;
-        planned.push((e, n));
-    }
-    let mut results = Vec::new();
-    let mut cells: Vec<(usize, Cell)> = Vec::new();
-    let mut csv_rows = Vec::new();
-    let mut counts = crate::experiment::RunCounts::default();
+    let planned = ctx.plan(&base, &settings)?;
+    let mut g = Gathered::default();
     for (k, (s, (exp, n))) in settings.iter().zip(planned).enumerate() {
+        ctx.run_one(&mut g, (k, settings.len()), s, &exp, n)?;
+    }
+    if opts.shard.is_some() {
+        return Ok(None);
+    }
+    let claims = ctx.claims(g.cells, &g.results);
+    let episodes_csv = episodes_csv(g.csv_rows)?;
+    Ok(Some(Study {
+        config: c.clone(),
+        environment: crate::environment::environment(opts.jobs),
+        provenance: crate::environment::Provenance {
+            experiment: Some(opts.digest.clone()),
+            datasets: Vec::new(),
+            problems: vec![ctx.base_digest],
+        },
+        starts: c.starts.clone().unwrap_or_else(|| base.starts.clone()),
+        settings: g.results,
+        claims,
+        wall_s: t0.elapsed().as_secs_f64(),
+        counts: g.counts,
+        episodes_csv,
+    }))
+}
+
+/// What every setting's run shares: the study, its options, the base and the claims' options.
+struct StudyRun<'a> {
+    /// The study file.
+    c: &'a StudyConfig,
+    /// The run's options.
+    opts: &'a StudyOptions,
+    /// The base setting (the first value of every axis).
+    base_setting: Setting,
+    /// Where the base experiment came from.
+    base_origin: String,
+    /// The base experiment's digest.
+    base_digest: crate::environment::FileDigest,
+    /// Bootstrap and level of the claims.
+    o: ClaimOptions,
+}
+
+/// What the settings' runs gather, in the settings' order.
+#[derive(Default)]
+struct Gathered {
+    /// Per setting run (or listed), its result.
+    results: Vec<SettingResult>,
+    /// The tested settings' cells, each with its index into `results`.
+    cells: Vec<(usize, Cell)>,
+    /// Every episode's row of episodes.csv, the setting id in front.
+    csv_rows: Vec<Vec<String>>,
+    /// Episodes computed and reused.
+    counts: crate::experiment::RunCounts,
+}
+
+impl StudyRun<'_> {
+    /// Where setting `s`'s experiment came from (for errors).
+    fn origin_of(&self, s: &Setting) -> String {
+        format!(
+            "{} (setting {}, base {})",
+            self.opts.origin,
+            s.id(),
+            self.base_origin
+        )
+    }
+
+    /// Every setting's experiment and N, each checked (plan size, kept steps, pred_step against
+    /// dt) before any runs.
+    fn plan(
+        &self,
+        base: &ExperimentConfig,
+        settings: &[Setting],
+    ) -> Result<Vec<(ExperimentConfig, usize)>, HarnessError> {
+        let mut planned = Vec::with_capacity(settings.len());
+        for s in settings {
+            let e = self.c.experiment(base, s);
+            e.check(&self.origin_of(s))?;
+            let n = crate::problem::horizon_steps(
+                &self.origin_of(s),
+                None,
+                Some(s.horizon),
+                s.pred_step,
+            )?;
+            planned.push((e, n));
+        }
+        Ok(planned)
+    }
+
+    /// Lists setting `s` (number `k` of `total`, experiment `exp`, N `n`) as degenerate or runs
+    /// it, adding what it gives to `g` (a shard's setting adds its counts only).
+    fn run_one(
+        &self,
+        g: &mut Gathered,
+        (k, total): (usize, usize),
+        s: &Setting,
+        exp: &ExperimentConfig,
+        n: usize,
+    ) -> Result<(), HarnessError> {
+        let c = self.c;
         let mut result = SettingResult {
             id: s.id(),
-            change: s.change_from(&base_setting),
+            change: s.change_from(&self.base_setting),
             setting: *s,
             horizon_steps: n,
             status: SettingStatus::Tested,
@@ -186,40 +277,44 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
             starts: exp.starts.len(),
         };
         if let Some(reason) = degenerate_reason(n, &exp.weights) {
-            if let Some(say) = opts.progress {
+            if let Some(say) = self.opts.progress {
                 say(&format!(
                     "study: setting {}/{} {} is degenerate, not run: {reason}",
                     k + 1,
-                    settings.len(),
+                    total,
                     s.id()
                 ));
             }
             result.status = SettingStatus::Degenerate { reason };
-            results.push(result);
-            continue;
+            g.results.push(result);
+            return Ok(());
         }
-        if let Some(say) = opts.progress {
+        if let Some(say) = self.opts.progress {
             say(&format!(
                 "study: setting {}/{} {} ({})",
                 k + 1,
-                settings.len(),
+                total,
                 s.id(),
-                s.change_from(&base_setting)
+                s.change_from(&self.base_setting)
             ));
         }
         let Some((cell, episodes, share)) = run_setting(
-            opts,
+            self.opts,
             s,
-            &exp,
-            &base_digest,
-            &mut counts,
-            &mut csv_rows,
-            &origin_of(s),
+            exp,
+            &self.base_digest,
+            &mut g.counts,
+            &mut g.csv_rows,
+            &self.origin_of(s),
         )?
         else {
-            continue;
+            return Ok(());
         };
-        result.cost = cost_means(&cell, &o, c.bootstrap_seed.wrapping_add(1000 * k as u64));
+        result.cost = cost_means(
+            &cell,
+            &self.o,
+            c.bootstrap_seed.wrapping_add(1000 * k as u64),
+        );
         result.verified_share = share;
         result.episodes = episodes;
         if share
@@ -231,41 +326,33 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
                 min_verified: c.thresholds.min_verified,
             };
         } else {
-            cells.push((results.len(), cell));
+            g.cells.push((g.results.len(), cell));
         }
-        results.push(result);
+        g.results.push(result);
+        Ok(())
     }
-    if opts.shard.is_some() {
-        return Ok(None);
+
+    /// The claims across the tested settings' `cells` (with their `results`).
+    fn claims(&self, cells: Vec<(usize, Cell)>, results: &[SettingResult]) -> Claims {
+        let pairs = horizon_pairs(&cells, results);
+        let long_s = self
+            .c
+            .axes
+            .horizon
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let cell_list: Vec<Cell> = cells.into_iter().map(|(_, c)| c).collect();
+        claims::evaluate(&cell_list, &pairs, long_s, &self.o, STUDY_FAMILY)
     }
-    let pairs = horizon_pairs(&cells, &results);
-    let long_s = c
-        .axes
-        .horizon
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, f64::max);
-    let cell_list: Vec<Cell> = cells.into_iter().map(|(_, c)| c).collect();
-    let claims = claims::evaluate(&cell_list, &pairs, long_s, &o, STUDY_FAMILY);
+}
+
+/// The text of episodes.csv from its rows (the setting id in front of the episode columns).
+fn episodes_csv(csv_rows: Vec<Vec<String>>) -> Result<String, HarnessError> {
     let mut header = vec!["setting".to_string()];
     header.extend(crate::report::tidy::episode_columns());
-    let episodes_csv = crate::report::tidy::csv_text(&header, csv_rows.into_iter())
-        .map_err(|e| HarnessError::io("episodes.csv", e))?;
-    Ok(Some(Study {
-        config: c.clone(),
-        environment: crate::environment::environment(opts.jobs),
-        provenance: crate::environment::Provenance {
-            experiment: Some(opts.digest.clone()),
-            datasets: Vec::new(),
-            problems: vec![base_digest],
-        },
-        starts: c.starts.clone().unwrap_or_else(|| base.starts.clone()),
-        settings: results,
-        claims,
-        wall_s: t0.elapsed().as_secs_f64(),
-        counts,
-        episodes_csv,
-    }))
+    crate::report::tidy::csv_text(&header, csv_rows.into_iter())
+        .map_err(|e| HarnessError::io("episodes.csv", e))
 }
 
 /// The horizon pairs: tested settings equal but for the horizon, the shortest against the
