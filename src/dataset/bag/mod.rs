@@ -243,45 +243,75 @@ fn extract_bag(
     let mut zip = open_zip(zip_path)?;
     let bags = bags_in(&p, &mut zip)?;
     let names = member_names(&bags);
-    let list = names.join(", ");
+    let chosen = choose_bag(&p, &bags, &names, member)?;
+    let out = write_storage_files(&p, &mut zip, &chosen, dir)?;
     let base = |f: &str| base_name(f).to_string();
-    let chosen = match member {
-        // the whole folder path, else a name that picks exactly one bag
+    if out.is_empty() {
+        return Err(file_err(
+            &p,
+            format!("bag `{}` has no .db3 or .mcap file", base(&chosen)),
+        ));
+    }
+    let pos = bags.iter().position(|b| *b == chosen).unwrap_or(0);
+    Ok((
+        names.get(pos).cloned().unwrap_or_else(|| base(&chosen)),
+        out,
+    ))
+}
+
+/// The folder in the zip of the bag `member` picks among `bags` (named `names` to the user):
+/// the whole folder path, else a name that picks exactly one bag; without `member`, the only bag.
+fn choose_bag(
+    p: &str,
+    bags: &[String],
+    names: &[String],
+    member: Option<&str>,
+) -> Result<String, InputError> {
+    let list = names.join(", ");
+    match member {
         Some(m) => {
-            match bags.iter().position(|b| b == m) {
-                Some(i) => bags[i].clone(),
-                None => {
-                    let hits: Vec<&String> = bags.iter().filter(|b| base_name(b) == m).collect();
-                    match hits.as_slice() {
-                    [one] => (*one).clone(),
-                    [] => return Err(file_err(&p, format!("no bag `{m}` in the zip (bags: {list})"))),
-                    _ => {
-                        return Err(file_err(
-                            &p,
-                            format!("`{m}` names {} bags in the zip: give the folder path (bags: {list})", hits.len()),
-                        ))
-                    }
-                }
-                }
+            if let Some(i) = bags.iter().position(|b| b == m) {
+                return Ok(bags[i].clone());
+            }
+            let hits: Vec<&String> = bags.iter().filter(|b| base_name(b) == m).collect();
+            match hits.as_slice() {
+                [one] => Ok((*one).clone()),
+                [] => Err(file_err(
+                    p,
+                    format!("no bag `{m}` in the zip (bags: {list})"),
+                )),
+                _ => Err(file_err(
+                    p,
+                    format!(
+                        "`{m}` names {} bags in the zip: give the folder path (bags: {list})",
+                        hits.len()
+                    ),
+                )),
             }
         }
-        None if bags.len() == 1 => bags[0].clone(),
-        None if bags.is_empty() => {
-            return Err(file_err(
-                &p,
-                "zip holds no rosbag2 folder (no metadata.yaml)",
-            ))
-        }
-        None => {
-            return Err(file_err(
-                &p,
-                format!(
-                    "zip holds {} bags ({list}); choose one with --member NAME, or --member all",
-                    bags.len(),
-                ),
-            ))
-        }
-    };
+        None if bags.len() == 1 => Ok(bags[0].clone()),
+        None if bags.is_empty() => Err(file_err(
+            p,
+            "zip holds no rosbag2 folder (no metadata.yaml)",
+        )),
+        None => Err(file_err(
+            p,
+            format!(
+                "zip holds {} bags ({list}); choose one with --member NAME, or --member all",
+                bags.len(),
+            ),
+        )),
+    }
+}
+
+/// Writes the `.db3` and `.mcap` files directly in the zip's folder `chosen` to `dir`, under
+/// names of our own, within the size and ratio limits; returns the files written.
+fn write_storage_files(
+    p: &str,
+    zip: &mut zip::ZipArchive<std::fs::File>,
+    chosen: &str,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, InputError> {
     let prefix = if chosen.is_empty() {
         String::new()
     } else {
@@ -292,7 +322,7 @@ fn extract_bag(
     for i in 0..zip.len() {
         let mut e = zip
             .by_index(i)
-            .map_err(|e| file_err(&p, format!("corrupt zip entry {i}: {e}")))?;
+            .map_err(|e| file_err(p, format!("corrupt zip entry {i}: {e}")))?;
         let name = e.name().to_string();
         let Some(rest) = name.strip_prefix(&prefix) else {
             continue;
@@ -310,7 +340,7 @@ fn extract_bag(
         let size = e.size();
         if e.compressed_size() > 0 && size / e.compressed_size().max(1) > MAX_RATIO {
             return Err(file_err(
-                &p,
+                p,
                 format!(
                     "entry `{name}` expands {}× (limit {MAX_RATIO}×): refused",
                     size / e.compressed_size()
@@ -320,7 +350,7 @@ fn extract_bag(
         total += size;
         if total > MAX_UNCOMPRESSED {
             return Err(file_err(
-                &p,
+                p,
                 format!("bag uncompresses to more than {MAX_UNCOMPRESSED} bytes: refused"),
             ));
         }
@@ -331,26 +361,16 @@ fn extract_bag(
             cause: source,
         })?;
         let copied = std::io::copy(&mut (&mut e).take(size + 1), &mut f)
-            .map_err(|err| file_err(&p, format!("entry `{name}`: {err}")))?;
+            .map_err(|err| file_err(p, format!("entry `{name}`: {err}")))?;
         if copied != size {
             return Err(file_err(
-                &p,
+                p,
                 format!("entry `{name}`: size {copied} differs from the declared {size}"),
             ));
         }
         out.push(target);
     }
-    if out.is_empty() {
-        return Err(file_err(
-            &p,
-            format!("bag `{}` has no .db3 or .mcap file", base(&chosen)),
-        ));
-    }
-    let pos = bags.iter().position(|b| *b == chosen).unwrap_or(0);
-    Ok((
-        names.get(pos).cloned().unwrap_or_else(|| base(&chosen)),
-        out,
-    ))
+    Ok(out)
 }
 
 /// One stored message: its record number (the `.db3` row id, or the MCAP message's position in
