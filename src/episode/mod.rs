@@ -19,12 +19,12 @@ pub use config::{CriticInit, EpisodeConfig, RawEpisode};
 pub use metrics::{stabilisation_time, within_tolerance, STABLE_DISTANCE_M, STABLE_HEADING_RAD};
 pub use record::{simulate, write_dataset, Manifest};
 
-use crate::cost::{chi, running_cost, Critic, Features};
+use crate::cost::{chi, running_cost, Critic, Features, CHI};
 use crate::critic::{EpisodeDiagnostics, QReturn, TdCritic, TdSettings};
 use crate::error::{HarnessError, InputError};
 use crate::model::{to_goal_frame, Pose};
 use crate::plant::{ModelPlant, Plant};
-use crate::runner::{SolveCounts, Status, Stepper, StepperOptions};
+use crate::runner::{SolveCounts, Status, Step, Stepper, StepperOptions};
 use crate::stats::{Latency, LatencySketch};
 
 /// One control step.
@@ -211,27 +211,19 @@ pub fn stepper_options(cfg: &EpisodeConfig) -> StepperOptions {
     }
 }
 
+/// Runs an episode of `cfg` on `plant`, keeping its step records, or handing each to `sink`.
 fn run_inner(
     cfg: &EpisodeConfig,
     plant: &mut dyn Plant,
     mut sink: Option<RecordSink<'_>>,
 ) -> Result<EpisodeResult, HarnessError> {
-    let streaming = sink.is_some();
-    let mut critic = initial_critic(cfg);
-    let spec = cfg.actor_spec(critic.as_ref().map(|c| Critic {
+    let mut learner = Learner::new(cfg);
+    let spec = cfg.actor_spec(learner.critic.as_ref().map(|c| Critic {
         features: cfg.critic_features,
         theta: c.theta().to_vec(),
     }));
     let mut stepper = Stepper::new(spec, &stepper_options(cfg))?;
-    let mut records = Vec::with_capacity(if streaming { 0 } else { cfg.steps.min(1 << 20) });
-    let mut times = Vec::with_capacity(if streaming { 0 } else { cfg.steps.min(1 << 20) });
-    let mut sketch = LatencySketch::default();
-    let mut solves = SolveCounts::default();
-    let (mut fallbacks, mut acc) = (0u64, 0.0);
-    let mut measures = metrics::Running::default();
-    let mut diagnostics = critic
-        .as_ref()
-        .map(|_| EpisodeDiagnostics::new(cfg.gamma, cfg.steps));
+    let mut tally = Tally::new(cfg, sink.is_some());
     // the heading the controller saw at the previous step (see `continue_heading`)
     let mut seen_heading: Option<f64> = None;
     for k in 0..cfg.steps {
@@ -241,37 +233,12 @@ fn run_inner(
         let mut seen = to_goal_frame(plant.observe(), cfg.goal);
         seen[2] = crate::model::continue_heading(seen[2], seen_heading);
         seen_heading = Some(seen[2]);
-        let (mut td_rms, mut weight_change, mut eig) = (None, None, None);
-        if let (Some(c), Some(d)) = (critic.as_mut(), diagnostics.as_mut()) {
-            if k > 0 && k % cfg.critic_period == 0 && c.update() {
-                stepper.problem_mut().set_critic_weights(c.theta());
-                td_rms = Some(c.last_td_rms());
-                d.updated(c.last_weight_change(), c.action_eig_min());
-                weight_change = Some(c.last_weight_change());
-                eig = Some(c.action_eig_min());
-            }
-        }
+        let (td_rms, weight_change, eig) = learner.update(cfg, k, &mut stepper);
         let step = stepper.step(seen);
         let j = &step.judged;
-        if streaming {
-            sketch.add(j.time_s);
-        } else {
-            times.push(j.time_s);
-        }
-        solves.add(j);
-        fallbacks += u64::from(step.fallback);
         let action = step.action;
-        let stage_cost = running_cost(&cfg.weights, &chi(truth, action));
-        acc += stage_cost * cfg.dt;
-        measures.step(k as f64 * cfg.dt, &truth, &action);
-        let mut heldout = None;
-        if let (Some(c), Some(d)) = (critic.as_mut(), diagnostics.as_mut()) {
-            let sample = chi(seen, action);
-            let score = c.score(&sample);
-            d.step(&score);
-            heldout = score.heldout;
-            c.push(sample);
-        }
+        let stage_cost = tally.step(cfg, k, &step, &truth);
+        let heldout = learner.learn(chi(seen, action));
         plant.apply(action, cfg.dt);
         let record = StepRecord {
             t: k as f64 * cfg.dt,
@@ -291,32 +258,152 @@ fn run_inner(
         };
         match sink.as_mut() {
             Some(f) => f(&record).map_err(|e| HarnessError::io("step records", e))?,
-            None => records.push(record),
+            None => tally.records.push(record),
         }
     }
     let final_state = to_goal_frame(plant.pose(), cfg.goal);
     Ok(EpisodeResult {
         config: cfg.clone(),
         bounds_handling: stepper.bounds_handling(),
-        accumulated_cost: acc,
+        accumulated_cost: tally.acc,
         final_state,
         final_distance: final_state[0].hypot(final_state[1]),
         final_heading_error: final_state[2].abs(),
         steps: cfg.steps,
-        latency_s: if streaming {
-            sketch.latency()
-        } else {
-            Latency::of(&times)
-        },
-        solves,
-        fallbacks,
-        control_effort: measures.effort(cfg.dt),
-        stabilisation_time_s: measures.stabilisation_time(cfg.steps, cfg.dt, &final_state),
-        critic: critic
-            .zip(diagnostics)
+        latency_s: tally.latency(),
+        solves: tally.solves,
+        fallbacks: tally.fallbacks,
+        control_effort: tally.measures.effort(cfg.dt),
+        stabilisation_time_s: tally
+            .measures
+            .stabilisation_time(cfg.steps, cfg.dt, &final_state),
+        critic: learner
+            .critic
+            .zip(learner.diagnostics)
             .map(|(c, d)| critic_summary(cfg, &c, &d)),
-        records,
+        records: tally.records,
     })
+}
+
+/// What an episode adds up over its steps: records (unless streamed), solve times (a sketch
+/// when streamed), solve counts, fallbacks, the accumulated cost and the running measures.
+struct Tally {
+    /// Whether the records are streamed (then the solve times go to `sketch`).
+    streaming: bool,
+    /// The kept step records.
+    records: Vec<StepRecord>,
+    /// The solve times [s] (kept episodes).
+    times: Vec<f64>,
+    /// The solve times' histogram (streamed episodes).
+    sketch: LatencySketch,
+    /// The solves by outcome.
+    solves: SolveCounts,
+    /// Steps that applied the fallback.
+    fallbacks: u64,
+    /// The accumulated cost.
+    acc: f64,
+    /// Control effort and stabilisation.
+    measures: metrics::Running,
+}
+
+impl Tally {
+    /// Nothing added yet, room for the kept records and times of `cfg`'s steps.
+    fn new(cfg: &EpisodeConfig, streaming: bool) -> Self {
+        let cap = if streaming { 0 } else { cfg.steps.min(1 << 20) };
+        Tally {
+            streaming,
+            records: Vec::with_capacity(cap),
+            times: Vec::with_capacity(cap),
+            sketch: LatencySketch::default(),
+            solves: SolveCounts::default(),
+            fallbacks: 0,
+            acc: 0.0,
+            measures: metrics::Running::default(),
+        }
+    }
+
+    /// Adds step `k` (its solve and action, from the true state `truth`); returns its stage cost.
+    fn step(&mut self, cfg: &EpisodeConfig, k: usize, step: &Step, truth: &Pose) -> f64 {
+        let j = &step.judged;
+        if self.streaming {
+            self.sketch.add(j.time_s);
+        } else {
+            self.times.push(j.time_s);
+        }
+        self.solves.add(j);
+        self.fallbacks += u64::from(step.fallback);
+        let action = step.action;
+        let stage_cost = running_cost(&cfg.weights, &chi(*truth, action));
+        self.acc += stage_cost * cfg.dt;
+        self.measures.step(k as f64 * cfg.dt, truth, &action);
+        stage_cost
+    }
+
+    /// The solve-time statistics (from the sketch when streamed).
+    fn latency(&self) -> Latency {
+        if self.streaming {
+            self.sketch.latency()
+        } else {
+            Latency::of(&self.times)
+        }
+    }
+}
+
+/// The episode's critic (RQL and SQL) and its diagnostics; both `None` for MPC.
+struct Learner {
+    /// The critic.
+    critic: Option<TdCritic>,
+    /// Its diagnostics over the episode.
+    diagnostics: Option<EpisodeDiagnostics>,
+}
+
+impl Learner {
+    /// The initial critic of `cfg` and empty diagnostics.
+    fn new(cfg: &EpisodeConfig) -> Self {
+        let critic = initial_critic(cfg);
+        let diagnostics = critic
+            .as_ref()
+            .map(|_| EpisodeDiagnostics::new(cfg.gamma, cfg.steps));
+        Learner {
+            critic,
+            diagnostics,
+        }
+    }
+
+    /// Updates the critic at step `k` when an update is due (every `critic_period` steps) and
+    /// succeeds, handing the stepper its new weights; returns the update's TD RMS, weight change and
+    /// smallest action eigenvalue (all `None` without an update).
+    fn update(
+        &mut self,
+        cfg: &EpisodeConfig,
+        k: usize,
+        stepper: &mut Stepper,
+    ) -> (Option<f64>, Option<f64>, Option<f64>) {
+        let (mut td_rms, mut weight_change, mut eig) = (None, None, None);
+        if let (Some(c), Some(d)) = (self.critic.as_mut(), self.diagnostics.as_mut()) {
+            if k > 0 && k % cfg.critic_period == 0 && c.update() {
+                stepper.problem_mut().set_critic_weights(c.theta());
+                td_rms = Some(c.last_td_rms());
+                d.updated(c.last_weight_change(), c.action_eig_min());
+                weight_change = Some(c.last_weight_change());
+                eig = Some(c.action_eig_min());
+            }
+        }
+        (td_rms, weight_change, eig)
+    }
+
+    /// Scores the step's `sample` (seen state and action) and adds it to the critic's buffer;
+    /// returns its held-out TD error.
+    fn learn(&mut self, sample: [f64; CHI]) -> Option<f64> {
+        let (Some(c), Some(d)) = (self.critic.as_mut(), self.diagnostics.as_mut()) else {
+            return None;
+        };
+        let score = c.score(&sample);
+        d.step(&score);
+        let heldout = score.heldout;
+        c.push(sample);
+        heldout
+    }
 }
 
 /// The episode's critic (for RQL and SQL): its initial weights from a pre-trained critic or
