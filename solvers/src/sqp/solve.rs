@@ -41,7 +41,6 @@ impl Backend for Sqp {
             self.ws = Some(Workspace::new(n));
         }
         let ws = self.ws.as_mut().expect("workspace just sized");
-        let (lo, hi) = (nlp.lower(), nlp.upper());
         let exact = set.hessian == HessianMode::Exact && nlp.has_hessian();
 
         x.copy_from_slice(x0);
@@ -54,10 +53,16 @@ impl Backend for Sqp {
             ws.scaled_identity();
         }
 
-        let started = std::time::Instant::now();
-        let limit = self.time_limit;
-        let mut sticky_refine = false;
-        let mut first = true;
+        let mut it = Iteration {
+            nlp,
+            bounds: (nlp.lower(), nlp.upper()),
+            set,
+            exact,
+            started: std::time::Instant::now(),
+            limit: self.time_limit,
+            sticky_refine: false,
+            first: true,
+        };
         ws.reg.last_shift = 0.0;
         // sqp-rti's initialisation of a sequence iterates further
         let max_iter = if self.initial && self.kind == BackendKind::SqpRti {
@@ -66,77 +71,109 @@ impl Backend for Sqp {
             set.max_iter
         };
         for _ in 0..max_iter {
-            // the iterate is feasible and the best so far (each step decreases f)
-            let pg = match stop_before_step(x, f, &ws.g, (lo, hi), set.tol, limit, started) {
-                Ok(pg) => pg,
+            match it.step(ws, x, f, &mut stats) {
+                Ok(f_new) => f = f_new,
                 Err(status) => {
                     stats.status = status;
                     break;
                 }
-            };
-            // accurate QPs near a solution, and for good once a step was cut back or lost descent
-            sticky_refine |= near_solution(pg, set.tol, f);
-            let refine = sticky_refine;
-            stats.iterations += 1;
-            if exact {
-                if let Err(status) = ws.exact_model(nlp, x, set.min_curvature, &mut stats) {
-                    stats.status = status;
-                    break;
-                }
             }
-            let left = limit.map(|l| l.saturating_sub(started.elapsed()).as_secs_f64().max(1e-6));
-            let qs = match ws.qp_step(x, (lo, hi), set, (first, refine), left, &mut stats) {
-                Ok(qs) => qs,
-                Err(status) => {
-                    stats.status = status;
-                    break;
-                }
-            };
-            first = false;
-            let slope = match descent_step(x, &ws.g, &ws.model, lo, hi, &mut ws.d) {
-                Some((slope, fell_back)) => {
-                    sticky_refine |= fell_back;
-                    stats.descent_fallbacks += u64::from(fell_back);
-                    slope
-                }
-                None => {
-                    stats.status = SolveStatus::Failed(FailReason::QpSolver(format!(
-                        "no descent direction (status {qs:?})"
-                    )));
-                    break;
-                }
-            };
-            let (accepted, alpha) = ws.backtrack(nlp, x, f, slope, set, &mut stats);
-            if alpha < 1.0 {
-                sticky_refine = true;
-            }
-            if !accepted {
-                // No decrease is representable when the predicted one is below round-off of f:
-                // the point is stationary to machine precision (verified below by `finish_at`).
-                stats.status = if below_round_off(slope, f) {
-                    SolveStatus::Converged
-                } else {
-                    SolveStatus::Failed(FailReason::LineSearch)
-                };
-                break;
-            }
-            let f_new = nlp.cost_gradient(&ws.trial, &mut ws.g_new);
-            stats.cost_evals += 1;
-            stats.gradient_evals += 1;
-            if !exact {
-                for i in 0..n {
-                    ws.s[i] = ws.trial[i] - x[i];
-                    ws.y[i] = ws.g_new[i] - ws.g[i];
-                }
-                damped_bfgs(n, &mut ws.model, &ws.s, &mut ws.y, &mut ws.bs);
-            }
-            x.copy_from_slice(&ws.trial);
-            ws.g.copy_from_slice(&ws.g_new);
-            f = f_new;
         }
         finish_at(nlp, x, f, &ws.g, &mut stats, set.stationarity_tol);
         Ok(stats)
     }
+}
+
+/// One solve's SQP iterations: the problem, the settings, and what carries from one iteration
+/// to the next.
+struct Iteration<'a> {
+    /// The problem.
+    nlp: &'a dyn Nlp,
+    /// Its bounds.
+    bounds: (&'a [f64], &'a [f64]),
+    /// The settings.
+    set: &'a super::SqpSettings,
+    /// Whether the model is the exact Hessian (else BFGS).
+    exact: bool,
+    /// When the iterations started.
+    started: std::time::Instant,
+    /// The solve's time limit.
+    limit: Option<std::time::Duration>,
+    /// Accurate QPs from now on (near a solution, or once a step was cut back or lost descent).
+    sticky_refine: bool,
+    /// Whether this is the first iteration (its QP's active set read off the iterate).
+    first: bool,
+}
+
+impl Iteration<'_> {
+    /// One iteration from `x` (objective `f`, gradient in `ws.g`): the checks, the model, the QP
+    /// step, the line search and the move to the accepted point (`x`, `ws.g` and, for BFGS, the
+    /// model updated). Ok: the new objective; Err: the status to stop with.
+    fn step(
+        &mut self,
+        ws: &mut Workspace,
+        x: &mut [f64],
+        f: f64,
+        stats: &mut SolveStats,
+    ) -> Result<f64, SolveStatus> {
+        let (nlp, set) = (self.nlp, self.set);
+        let (lo, hi) = self.bounds;
+        // the iterate is feasible and the best so far (each step decreases f)
+        let pg = stop_before_step(x, f, &ws.g, (lo, hi), set.tol, self.limit, self.started)?;
+        // accurate QPs near a solution, and for good once a step was cut back or lost descent
+        self.sticky_refine |= near_solution(pg, set.tol, f);
+        let refine = self.sticky_refine;
+        stats.iterations += 1;
+        if self.exact {
+            ws.exact_model(nlp, x, set.min_curvature, stats)?;
+        }
+        let left = self.limit.map(|l| {
+            l.saturating_sub(self.started.elapsed())
+                .as_secs_f64()
+                .max(1e-6)
+        });
+        let qs = ws.qp_step(x, (lo, hi), set, (self.first, refine), left, stats)?;
+        self.first = false;
+        let Some((slope, fell_back)) = descent_step(x, &ws.g, &ws.model, lo, hi, &mut ws.d) else {
+            return Err(SolveStatus::Failed(FailReason::QpSolver(format!(
+                "no descent direction (status {qs:?})"
+            ))));
+        };
+        self.sticky_refine |= fell_back;
+        stats.descent_fallbacks += u64::from(fell_back);
+        let (accepted, alpha) = ws.backtrack(nlp, x, f, slope, set, stats);
+        if alpha < 1.0 {
+            self.sticky_refine = true;
+        }
+        if !accepted {
+            // No decrease is representable when the predicted one is below round-off of f:
+            // the point is stationary to machine precision (verified below by `finish_at`).
+            return Err(if below_round_off(slope, f) {
+                SolveStatus::Converged
+            } else {
+                SolveStatus::Failed(FailReason::LineSearch)
+            });
+        }
+        let f_new = nlp.cost_gradient(&ws.trial, &mut ws.g_new);
+        stats.cost_evals += 1;
+        stats.gradient_evals += 1;
+        if !self.exact {
+            bfgs_update(ws, x);
+        }
+        x.copy_from_slice(&ws.trial);
+        ws.g.copy_from_slice(&ws.g_new);
+        Ok(f_new)
+    }
+}
+
+/// The damped BFGS update of the model from the step `trial − x` and its gradient change.
+fn bfgs_update(ws: &mut Workspace, x: &[f64]) {
+    let n = ws.n;
+    for i in 0..n {
+        ws.s[i] = ws.trial[i] - x[i];
+        ws.y[i] = ws.g_new[i] - ws.g[i];
+    }
+    damped_bfgs(n, &mut ws.model, &ws.s, &mut ws.y, &mut ws.bs);
 }
 
 /// sqp handles the box as QP rows: every bound must be finite.
