@@ -659,7 +659,7 @@ fn input_conversions_are_checked_not_panicking() {
     );
     for (section, key) in [("lbfgs", "memory"), ("panoc", "lbfgs_memory")] {
         let text = format!(
-            "{}\n[{section}]\n{key} = 1000000000000000000\n",
+            "{}\n[backend.{section}]\n{key} = 1000000000000000000\n",
             TINY.replace("backends = [\"sqp\"]", "backends = [\"lbfgs\", \"panoc\"]")
         );
         let c = write(dir.path(), "mem.toml", &text);

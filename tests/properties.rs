@@ -130,10 +130,14 @@ fn problem() -> impl Strategy<Value = (Random, Vec<f64>)> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
 
+    /// Every backend stays in the box and never ends above its start; a backend whose own
+    /// stopping test is a stationarity test claims convergence only at a stationary point, and
+    /// whatever a backend claims, the harness's verification agrees with the projected gradient
+    /// (Nelder–Mead's simplex test is not a stationarity test: its claims are judged only there).
     #[test]
-    fn backends_stay_feasible_and_never_claim_false_convergence((p, x0) in problem()) {
+    fn backends_stay_feasible_and_their_claims_are_judged((p, x0) in problem()) {
         for kind in BackendKind::all() {
-            let tol = if kind == BackendKind::NELDER_MEAD { 1e-3 } else { 1e-6 };
+            let tol = 1e-6;
             let mut b = make_backend(&BackendSettings::default_for(kind)).unwrap();
             let mut x = vec![0.0; p.dim()];
             let st = b.solve(&p, &x0, &mut x).unwrap();
@@ -143,9 +147,11 @@ proptest! {
             let mut g = vec![0.0; p.dim()];
             let f = p.cost_gradient(&x, &mut g);
             prop_assert!((f - st.objective).abs() <= 1e-9 * (1.0 + f.abs()));
-            if st.status == SolveStatus::Converged {
-                let pg = projected_gradient_norm(&x, &g, &p.lo, &p.hi);
-                prop_assert!(pg <= tol * (1.0 + f.abs()), "{} claims convergence at projected gradient {}", kind, pg);
+            let pg = projected_gradient_norm(&x, &g, &p.lo, &p.hi);
+            let v = mpcrl::solvers::verify(&p, &x, st.objective, tol, &mut g);
+            prop_assert_eq!(v.stationary, pg <= tol * (1.0 + f.abs()));
+            if st.status == SolveStatus::Converged && kind != BackendKind::NELDER_MEAD {
+                prop_assert!(v.verified, "{} claims convergence at projected gradient {}", kind, pg);
             }
             // never worse than the start
             prop_assert!(st.objective <= p.cost(&x0) + 1e-9 * (1.0 + p.cost(&x0).abs()), "{}: {} > start {}", kind, st.objective, p.cost(&x0));

@@ -26,7 +26,7 @@ struct ToySettings {
 impl Default for ToySettings {
     fn default() -> Self {
         ToySettings {
-            max_iter: 5000,
+            max_iter: 200,
             tol: 1e-9,
         }
     }
@@ -198,7 +198,8 @@ fn the_toy_runs_an_episode_and_an_experiment_table() {
     let text = mpcrl::experiment::PAPER_TOML.replace(
         "backends = [\"sqp\", \"sqp-rti\", \"lbfgs\", \"nelder-mead\", \"panoc\"]",
         "backends = [\"toy\"]",
-    );
+    )
+    .replace("pretrained_backends = [\"sqp\"]", "pretrained_backends = [\"toy\"]");
     assert!(text.contains("[\"toy\"]"));
     let good = format!("{text}\n[backend.toy]\nmax_iter = 7\n");
     let c = mpcrl::experiment::ExperimentConfig::parse("toy.toml", &good).unwrap();
@@ -227,6 +228,8 @@ fn the_toy_runs_through_the_bench() {
     .unwrap();
     let row = b.targets.iter().find(|t| t.backend == Some(k)).unwrap();
     assert!(row.measured_s > 0.0 && row.solves.as_ref().unwrap().solves > 0);
+    // at most 200 iterations of about a microsecond: fast enough for the passes and the sweep
+    assert!(row.measured_s <= mpcrl::bench::SLOW_STEP_S, "{}", row.measured_s);
     assert!(b.scaling.iter().all(|p| p.latency_s.contains_key(&k)));
     assert!(b.exponents.contains_key("toy"));
     if cases.is_some() {
@@ -237,4 +240,34 @@ fn the_toy_runs_through_the_bench() {
     }
     let md = mpcrl::bench::markdown(&b, None);
     assert!(md.contains("toy per step"), "{md}");
+}
+
+/// Nelder–Mead's own stopping test (the simplex's spread below `sd_tol`) is not a stationarity
+/// test: stopping there is reported as its claim, `converged`, and the harness's verification,
+/// not the backend, finds the point not stationary and counts the solve as a failure.
+#[test]
+fn nelder_mead_stopping_at_its_own_test_is_its_claim_and_the_harness_judges_it() {
+    use mpcrl::runner::{Status, Stepper, StepperOptions};
+    use mpcrl::solvers::NelderMeadSettings;
+    let spec = mpcrl::bench::spec(Controller::Mpc, 12);
+    let problem = mpcrl::actor::ActorProblem::new(spec, [-2.0, -2.0, 0.0]);
+    let loose = NelderMeadSettings {
+        sd_tol: 1e-2,
+        restarts: 0,
+        ..NelderMeadSettings::default()
+    };
+    let opts = StepperOptions {
+        settings: BackendSettings::of(BackendKind::NELDER_MEAD, &loose).unwrap(),
+        ..StepperOptions::defaults(BackendKind::NELDER_MEAD)
+    };
+    let state = problem.state();
+    let dim = mpcrl::solvers::Nlp::dim(&problem);
+    let mut st = Stepper::with_problem(problem, &opts).unwrap();
+    let j = st.solve_from(state, &vec![0.0; dim]);
+    // the claim is the backend's own
+    assert_eq!(j.status(), Status::Converged, "{j:?}");
+    // the harness re-evaluates the point: the objective matches, the gradient does not vanish
+    let v = j.check.expect("a verification");
+    assert!(v.objective_matches && !v.stationary, "{v:?}");
+    assert!(j.claimed_not_verified() && j.is_failure() && j.usable());
 }

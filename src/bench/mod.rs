@@ -17,6 +17,7 @@
 //! those of [`BenchOptions`], by default every registered one. PANOC is the external peer
 //! ([`PEER`]) the others are set against.
 
+mod long_horizon;
 mod markdown;
 mod measure;
 mod oracle;

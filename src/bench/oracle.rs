@@ -77,51 +77,27 @@ pub(super) fn oracle_cases(
     let mut matched_counts: Vec<SolveCounts> = vec![SolveCounts::default(); matched.len()];
     for (i, c) in all.cases.into_iter().enumerate() {
         let file = ProblemFile::validate(&format!("{} case {i}", path.display()), c.problem)?;
-        let state = file.problem().state();
-        let mut steppers = Vec::new();
-        for &k in kinds {
-            steppers.push(Stepper::with_problem(
-                file.problem(),
-                &StepperOptions::defaults(k),
-            )?);
-        }
         let twelve = file.spec.horizon_steps == 12;
-        if twelve {
-            for opts in matched {
-                steppers.push(Stepper::with_problem(file.problem(), opts)?);
-            }
-        }
-        let x0 = vec![0.0; file.problem().dim()];
-        let mut times = vec![Vec::with_capacity(repeat); steppers.len()];
-        let mut last = Vec::new();
-        for _ in 0..repeat.max(1) {
-            last.clear();
-            for (st, t) in steppers.iter_mut().zip(times.iter_mut()) {
-                let j = st.solve_from(state, &x0);
-                t.push(j.time_s);
-                last.push(j);
-            }
-        }
+        let extra = if twelve { matched } else { &[] };
+        let solved = solve_case(&file, repeat, kinds, extra)?;
         let (mut med, mut err, mut ver) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
         let mut cold = BTreeMap::new();
-        for (idx, &k) in kinds.iter().enumerate() {
-            let j = &last[idx];
+        for (idx, (&k, traced)) in kinds.iter().zip(solved.cold).enumerate() {
+            let j = &solved.last[idx];
             counts.entry(k).or_default().add(j);
-            med.insert(k, median(&times[idx]));
+            med.insert(k, median(&solved.times[idx]));
             err.insert(k, gap(j.objective(), c.best_objective));
             ver.insert(k, j.verified());
-            let (judged, trace) = steppers[idx].traced_cold(state);
-            cold.insert(k, ColdSolve { judged, trace });
+            cold.insert(k, traced);
         }
-        if twelve {
-            for (m, (meds, cnt)) in matched_medians
-                .iter_mut()
-                .zip(&mut matched_counts)
-                .enumerate()
-            {
-                cnt.add(&last[kinds.len() + m]);
-                meds.push(median(&times[kinds.len() + m]));
-            }
+        for (m, (meds, cnt)) in matched_medians
+            .iter_mut()
+            .zip(&mut matched_counts)
+            .enumerate()
+            .filter(|_| twelve)
+        {
+            cnt.add(&solved.last[kinds.len() + m]);
+            meds.push(median(&solved.times[kinds.len() + m]));
         }
         let set = sets.entry(file.spec.horizon_steps).or_default();
         set.0.push(cold);
@@ -163,4 +139,53 @@ pub(super) fn oracle_cases(
         })
         .collect();
     Ok((rows, counts, acc, matched))
+}
+
+/// One case's solves: per configuration the timed solves' times and the last judged solve, and
+/// for each backend at its defaults a traced cold solve.
+struct CaseSolves {
+    times: Vec<Vec<f64>>,
+    last: Vec<crate::runner::Judged>,
+    cold: Vec<ColdSolve>,
+}
+
+/// Solves one case cold `repeat` times round-robin over the `kinds` at their defaults and the
+/// `extra` configurations, then traces one cold solve of each of the `kinds`.
+fn solve_case(
+    file: &ProblemFile,
+    repeat: usize,
+    kinds: &[BackendKind],
+    extra: &[StepperOptions],
+) -> Result<CaseSolves, HarnessError> {
+    let state = file.problem().state();
+    let mut steppers = Vec::new();
+    for &k in kinds {
+        steppers.push(Stepper::with_problem(
+            file.problem(),
+            &StepperOptions::defaults(k),
+        )?);
+    }
+    for opts in extra {
+        steppers.push(Stepper::with_problem(file.problem(), opts)?);
+    }
+    let x0 = vec![0.0; file.problem().dim()];
+    let mut times = vec![Vec::with_capacity(repeat); steppers.len()];
+    let mut last = Vec::new();
+    for _ in 0..repeat.max(1) {
+        last.clear();
+        for (st, t) in steppers.iter_mut().zip(times.iter_mut()) {
+            let j = st.solve_from(state, &x0);
+            t.push(j.time_s);
+            last.push(j);
+        }
+    }
+    let cold = steppers
+        .iter_mut()
+        .take(kinds.len())
+        .map(|st| {
+            let (judged, trace) = st.traced_cold(state);
+            ColdSolve { judged, trace }
+        })
+        .collect();
+    Ok(CaseSolves { times, last, cold })
 }
