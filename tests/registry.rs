@@ -95,8 +95,8 @@ impl Backend for Toy {
             iterations += 1;
             step *= 2.0;
             loop {
-                for i in 0..n {
-                    self.trial[i] = x[i] - step * self.g[i];
+                for ((t, xi), gi) in self.trial.iter_mut().zip(&*x).zip(&self.g) {
+                    *t = xi - step * gi;
                 }
                 project(nlp, &mut self.trial);
                 let ft = nlp.cost(&self.trial);
@@ -134,7 +134,17 @@ impl Backend for Toy {
 fn toy() -> BackendKind {
     static KIND: OnceLock<BackendKind> = OnceLock::new();
     *KIND.get_or_init(|| {
-        register(Entry::new("toy", "projected gradient descent (a test backend)", ToySettings::default(), |s| Ok(Box::new(Toy::new(s)?)), |_| "projection onto the box (toy)".into()).tolerance_setting("tol")).unwrap()
+        register(
+            Entry::new(
+                "toy",
+                "projected gradient descent (a test backend)",
+                ToySettings::default(),
+                |s| Ok(Box::new(Toy::new(s)?)),
+                |_| "projection onto the box (toy)".into(),
+            )
+            .tolerance_setting("tol"),
+        )
+        .unwrap()
     })
 }
 
@@ -147,7 +157,14 @@ fn the_toy_is_a_backend_by_name_with_typed_settings() {
     let k = toy();
     assert_eq!("toy".parse::<BackendKind>(), Ok(k));
     assert!(BackendKind::all().contains(&k));
-    assert!(register(Entry::new("toy", "again", ToySettings::default(), |s| Ok(Box::new(Toy::new(s)?)), |_| String::new())).is_err());
+    assert!(register(Entry::new(
+        "toy",
+        "again",
+        ToySettings::default(),
+        |s| Ok(Box::new(Toy::new(s)?)),
+        |_| String::new()
+    ))
+    .is_err());
     let s = BackendSettings::default_for(k);
     assert_eq!(s.bounds_handling(), "projection onto the box (toy)");
     let text = serde_json::to_string(&s).unwrap();
@@ -156,22 +173,33 @@ fn the_toy_is_a_backend_by_name_with_typed_settings() {
     assert_eq!(back, s);
     // a bad value is refused by the toy's own constructor, an unknown field by its type
     assert!(s.with("tol", (-1.0).into()).unwrap().build().is_err());
-    assert!(s.with("tolerance", 1.0.into()).unwrap_err().contains("tolerance"));
+    assert!(s
+        .with("tolerance", 1.0.into())
+        .unwrap_err()
+        .contains("tolerance"));
 }
 
 #[test]
 fn the_toy_solves_a_problem_file_and_the_harness_judges_it() {
     let k = toy();
-    let out =
-        mpcrl::solve::solve_file(&root().join("examples/problems/mpc_n12.json"), k, 1, None, 1e-6)
-            .unwrap();
+    let out = mpcrl::solve::solve_file(
+        &root().join("examples/problems/mpc_n12.json"),
+        k,
+        1,
+        None,
+        1e-6,
+    )
+    .unwrap();
     assert_eq!(out.backend, k);
     assert_eq!(out.bounds_handling, "projection onto the box (toy)");
     assert!(out.objective.is_finite());
     // the harness re-evaluates the toy's point: the claimed objective is the true one there
     let v = out.verification.expect("a verification");
     assert!(v.objective_matches, "{v:?}");
-    assert_eq!(out.verified, v.verified && out.status.to_string() != "failed");
+    assert_eq!(
+        out.verified,
+        v.verified && out.status.to_string() != "failed"
+    );
 }
 
 #[test]
@@ -195,11 +223,15 @@ fn the_toy_runs_an_episode_and_an_experiment_table() {
     assert!(r.final_distance < 2f64.sqrt(), "{}", r.final_distance);
 
     // an experiment file sets the toy's settings by its table; a bad field is named
-    let text = mpcrl::experiment::PAPER_TOML.replace(
-        "backends = [\"sqp\", \"sqp-rti\", \"lbfgs\", \"nelder-mead\", \"panoc\"]",
-        "backends = [\"toy\"]",
-    )
-    .replace("pretrained_backends = [\"sqp\"]", "pretrained_backends = [\"toy\"]");
+    let text = mpcrl::experiment::PAPER_TOML
+        .replace(
+            "backends = [\"sqp\", \"sqp-rti\", \"lbfgs\", \"nelder-mead\", \"panoc\"]",
+            "backends = [\"toy\"]",
+        )
+        .replace(
+            "pretrained_backends = [\"sqp\"]",
+            "pretrained_backends = [\"toy\"]",
+        );
     assert!(text.contains("[\"toy\"]"));
     let good = format!("{text}\n[backend.toy]\nmax_iter = 7\n");
     let c = mpcrl::experiment::ExperimentConfig::parse("toy.toml", &good).unwrap();
@@ -207,7 +239,10 @@ fn the_toy_runs_an_episode_and_an_experiment_table() {
     assert_eq!(s.get("max_iter"), Some(&7.into()));
     let bad = format!("{text}\n[backend.toy]\nmax_itr = 7\n");
     let e = mpcrl::experiment::ExperimentConfig::parse("toy.toml", &bad).unwrap_err();
-    assert!(e.to_string().contains("backend.toy") && e.to_string().contains("max_itr"), "{e}");
+    assert!(
+        e.to_string().contains("backend.toy") && e.to_string().contains("max_itr"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -229,14 +264,22 @@ fn the_toy_runs_through_the_bench() {
     let row = b.targets.iter().find(|t| t.backend == Some(k)).unwrap();
     assert!(row.measured_s > 0.0 && row.solves.as_ref().unwrap().solves > 0);
     // at most 200 iterations of about a microsecond: fast enough for the passes and the sweep
-    assert!(row.measured_s <= mpcrl::bench::SLOW_STEP_S, "{}", row.measured_s);
+    assert!(
+        row.measured_s <= mpcrl::bench::SLOW_STEP_S,
+        "{}",
+        row.measured_s
+    );
     assert!(b.scaling.iter().all(|p| p.latency_s.contains_key(&k)));
     assert!(b.exponents.contains_key("toy"));
     if cases.is_some() {
         assert!(b.case_solves.contains_key(&k));
         assert!(b.cases.iter().all(|c| c.verified.contains_key(&k)));
         // the toy names its stopping tolerance: it has a matched row like L-BFGS and PANOC
-        assert!(b.long_horizon.matched.contains_key(&k), "{:?}", b.long_horizon.matched);
+        assert!(
+            b.long_horizon.matched.contains_key(&k),
+            "{:?}",
+            b.long_horizon.matched
+        );
     }
     let md = mpcrl::bench::markdown(&b, None);
     assert!(md.contains("toy per step"), "{md}");

@@ -290,9 +290,10 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
     // a base whose every 10th solve fails: 90 % verified, below a 99 % threshold: every setting
     // is listed as unreliable and no claim is tested
     let base = dir.path().join("base.toml");
-    let text = std::fs::read_to_string(&base)
-        .unwrap()
-        .replace("[backend.nelder-mead]", "[faults]\nfail_every = 10\n[backend.nelder-mead]");
+    let text = std::fs::read_to_string(&base).unwrap().replace(
+        "[backend.nelder-mead]",
+        "[faults]\nfail_every = 10\n[backend.nelder-mead]",
+    );
     std::fs::write(&base, text).unwrap();
     std::fs::write(
         &cfg,

@@ -37,13 +37,13 @@ mod verify;
 pub use backend::{
     check_problem, Backend, FailReason, SolveStats, SolveStatus, SolverError, MAX_LBFGS_MEMORY,
 };
-pub use registry::{make_backend, register, BackendKind, BackendSettings, Entry};
 pub use boxqp::box_qp;
 pub use fault::{FaultInjector, Faults};
 pub use lbfgs::{Lbfgs, LbfgsSettings};
 pub use nelder_mead::{NelderMead, NelderMeadSettings};
 pub use nlp::{projected_gradient_norm, Nlp};
 pub use panoc::{Panoc, PanocSettings};
+pub use registry::{make_backend, register, BackendKind, BackendSettings, Entry};
 pub use sqp::{HessianMode, Sqp, SqpSettings};
 pub use trace::{relative_gap, time_to_reach, Traced};
 pub use verify::{verify, Verification, DEFAULT_STATIONARITY_TOL, OBJECTIVE_MATCH_TOL};

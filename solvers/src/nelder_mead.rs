@@ -16,8 +16,8 @@ use argmin::solver::neldermead::NelderMead as ArgminNelderMead;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, positive, Backend, FailReason,
-    SolveStats, SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish, positive, Backend, FailReason, SolveStats,
+    SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
 

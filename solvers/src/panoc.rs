@@ -13,8 +13,8 @@ use optimization_engine::core::{ExitStatus, Problem};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, positive, Backend, FailReason,
-    SolveStats, SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish, positive, Backend, FailReason, SolveStats,
+    SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
 

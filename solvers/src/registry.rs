@@ -136,7 +136,10 @@ pub fn register(entry: Entry) -> Result<BackendKind, String> {
         Err(poisoned) => poisoned.into_inner(),
     };
     if r.iter().any(|e| e.name == entry.name) {
-        return Err(format!("a backend named `{}` is registered already", entry.name));
+        return Err(format!(
+            "a backend named `{}` is registered already",
+            entry.name
+        ));
     }
     let index = u16::try_from(r.len()).map_err(|_| "too many backends".to_string())?;
     r.push(Box::leak(Box::new(entry)));
@@ -262,7 +265,10 @@ impl BackendSettings {
 
     /// The backend's defaults with the fields of `overrides` replaced. The error names the
     /// field that is unknown or of the wrong type.
-    pub fn with_overrides(kind: BackendKind, overrides: &Map<String, Value>) -> Result<Self, String> {
+    pub fn with_overrides(
+        kind: BackendKind,
+        overrides: &Map<String, Value>,
+    ) -> Result<Self, String> {
         let mut values = kind.entry().defaults.clone();
         if let Value::Object(m) = &mut values {
             for (k, v) in overrides {

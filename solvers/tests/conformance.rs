@@ -369,7 +369,8 @@ fn any_evaluation_cap_ends_cleanly() {
     };
     for cap in 1..200 {
         let s = NelderMeadSettings::default().with_max_evals(cap).unwrap();
-        let mut b = make_backend(&BackendSettings::of(BackendKind::NELDER_MEAD, &s).unwrap()).unwrap();
+        let mut b =
+            make_backend(&BackendSettings::of(BackendKind::NELDER_MEAD, &s).unwrap()).unwrap();
         let mut x = [0.0; 2];
         let st = b.solve(&p, &[-1.2, 1.0], &mut x).unwrap();
         assert!(
@@ -396,20 +397,32 @@ fn bounds_handling_is_written_from_the_settings_in_use() {
     use mpcrl_solvers::{
         make_backend, BackendKind, BackendSettings, LbfgsSettings, NelderMeadSettings,
     };
-    let l = make_backend(&BackendSettings::of(BackendKind::LBFGS, &LbfgsSettings {
-        start_margin: 0.02,
-        ..LbfgsSettings::default()
-    }).unwrap())
+    let l = make_backend(
+        &BackendSettings::of(
+            BackendKind::LBFGS,
+            &LbfgsSettings {
+                start_margin: 0.02,
+                ..LbfgsSettings::default()
+            },
+        )
+        .unwrap(),
+    )
     .unwrap();
     assert!(
         l.bounds_handling().contains("2e-2"),
         "{}",
         l.bounds_handling()
     );
-    let n = make_backend(&BackendSettings::of(BackendKind::NELDER_MEAD, &NelderMeadSettings {
-        penalty: 50.0,
-        ..NelderMeadSettings::default()
-    }).unwrap())
+    let n = make_backend(
+        &BackendSettings::of(
+            BackendKind::NELDER_MEAD,
+            &NelderMeadSettings {
+                penalty: 50.0,
+                ..NelderMeadSettings::default()
+            },
+        )
+        .unwrap(),
+    )
     .unwrap();
     assert!(
         n.bounds_handling().contains("5e1"),
@@ -1008,11 +1021,17 @@ fn lbfgs_evaluates_each_point_once() {
     };
     for (name, nlp) in [("quadratic", &quad as &dyn Nlp), ("rosenbrock", &rosen)] {
         let logged = Counted::new(nlp);
-        let mut b = make_backend(&BackendSettings::of(BackendKind::LBFGS, &LbfgsSettings {
-            // no Hessian-diagonal scaling: its evaluations are not the iteration's
-            precondition: false,
-            ..LbfgsSettings::default()
-        }).unwrap())
+        let mut b = make_backend(
+            &BackendSettings::of(
+                BackendKind::LBFGS,
+                &LbfgsSettings {
+                    // no Hessian-diagonal scaling: its evaluations are not the iteration's
+                    precondition: false,
+                    ..LbfgsSettings::default()
+                },
+            )
+            .unwrap(),
+        )
         .unwrap();
         let n = nlp.dim();
         let mut x = vec![0.0; n];

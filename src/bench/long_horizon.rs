@@ -11,7 +11,8 @@ use crate::report::markdown::fmt_verified;
 use crate::stats::median;
 
 /// Cold-solve speed-ups over IPOPT required of a backend (issue 10).
-pub(super) const COLD_VS_IPOPT: [(BackendKind, f64); 2] = [(BackendKind::SQP, 8.0), (BackendKind::LBFGS, 5.0)];
+pub(super) const COLD_VS_IPOPT: [(BackendKind, f64); 2] =
+    [(BackendKind::SQP, 8.0), (BackendKind::LBFGS, 5.0)];
 
 /// Warm-step speed-ups over IPOPT's cold solve required of a backend (issue 10).
 const WARM_VS_IPOPT: [(BackendKind, f64); 3] = [
@@ -19,7 +20,6 @@ const WARM_VS_IPOPT: [(BackendKind, f64); 3] = [
     (BackendKind::SQP_RTI, 60.0),
     (BackendKind::LBFGS, 10.0),
 ];
-
 
 /// One row of the long-horizon table: what, measured, required, met.
 fn lh_row(

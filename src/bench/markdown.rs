@@ -128,11 +128,7 @@ fn ipopt_summary(s: &mut String, b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>
                 let r_ip: Vec<f64> = cs.iter().map(|c| ip[&c.case] / c.median_s[name]).collect();
                 let r_pa: Vec<f64> = cs
                     .iter()
-                    .filter_map(|c| {
-                        c.median_s
-                            .get(&super::PEER)
-                            .map(|p| p / c.median_s[name])
-                    })
+                    .filter_map(|c| c.median_s.get(&super::PEER).map(|p| p / c.median_s[name]))
                     .collect();
                 let target = super::long_horizon::COLD_VS_IPOPT
                     .iter()

@@ -78,7 +78,10 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
     };
     if let Some(path) = o.cases {
         let all = load_cases(path)?;
-        for &k in converging.iter().filter(|k| k.tolerance_setting().is_some()) {
+        for &k in converging
+            .iter()
+            .filter(|k| k.tolerance_setting().is_some())
+        {
             long_horizon.matched.insert(k, loosest_matched(&all, k)?);
         }
     }

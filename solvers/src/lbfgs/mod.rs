@@ -20,8 +20,8 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, finish_at, positive, Backend,
-    FailReason, SolveStats, SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish, finish_at, positive, Backend, FailReason,
+    SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
 

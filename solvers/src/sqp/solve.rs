@@ -5,8 +5,7 @@ use super::reduced::Side;
 use super::workspace::Workspace;
 use super::{HessianMode, Sqp};
 use crate::backend::{
-    check_problem, clamp_into, finish_at, Backend, FailReason, SolveStats,
-    SolveStatus, SolverError,
+    check_problem, clamp_into, finish_at, Backend, FailReason, SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::{projected_gradient_norm, Nlp};
 
