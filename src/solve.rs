@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use crate::actor::Controller;
 use crate::environment::{digest_path, FileDigest};
-use crate::error::HarnessError;
+use crate::error::{HarnessError, InputError};
 use crate::problem::{load_init, ProblemFile};
 use crate::runner::{Outcome, SolveCounts, Status, Stepper, StepperOptions};
 use crate::solvers::{BackendKind, Nlp, Verification};
@@ -72,12 +72,64 @@ pub fn solve_file(
 ) -> Result<SolveOutput, HarnessError> {
     let file = ProblemFile::load(problem)?;
     let problem_digest = digest_path(problem)?;
+    let n = file.spec.horizon_steps;
+    let x0 = match init {
+        Some(path) => Some(load_init(path, n)?),
+        None => None,
+    };
+    let origin = problem.display().to_string();
+    solve_problem(&file, origin, problem_digest, backend, repeat, x0, tol)
+}
+
+/// Solves the problem file given as JSON `text` (`origin` names it in errors and the output),
+/// as [`solve_file`] does; `x0` holds the 2N initial actions (default all zeros), checked here.
+pub fn solve_text(
+    origin: &str,
+    text: &str,
+    backend: BackendKind,
+    repeat: u32,
+    x0: Option<Vec<f64>>,
+    tol: f64,
+) -> Result<SolveOutput, HarnessError> {
+    let raw = crate::input::parse_json(origin, text)?;
+    let file = ProblemFile::validate(origin, raw)?;
+    let digest = crate::environment::digest_bytes(origin, text.as_bytes());
+    let dim = 2 * file.spec.horizon_steps;
+    if let Some(x) = &x0 {
+        if x.len() != dim {
+            return Err(InputError::field(
+                origin,
+                "warm_start",
+                format!("has {} values, expected 2·N = {dim}", x.len()),
+            )
+            .into());
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(InputError::field(
+                origin,
+                format!("warm_start[{i}]"),
+                "is not a finite number",
+            )
+            .into());
+        }
+    }
+    solve_problem(&file, origin.to_string(), digest, backend, repeat, x0, tol)
+}
+
+/// Solves a validated problem `repeat` times from `x0` (default zeros); `origin` and `problem_digest`
+/// name it in the output.
+fn solve_problem(
+    file: &ProblemFile,
+    origin: String,
+    problem_digest: FileDigest,
+    backend: BackendKind,
+    repeat: u32,
+    x0: Option<Vec<f64>>,
+    tol: f64,
+) -> Result<SolveOutput, HarnessError> {
     let p = file.problem();
     let n = p.horizon_steps();
-    let x0 = match init {
-        Some(path) => load_init(path, n)?,
-        None => vec![0.0; p.dim()],
-    };
+    let x0 = x0.unwrap_or_else(|| vec![0.0; p.dim()]);
     let state = p.state();
     let opts = StepperOptions {
         tol,
@@ -105,7 +157,7 @@ pub fn solve_file(
         }
     };
     Ok(SolveOutput {
-        problem: problem.display().to_string(),
+        problem: origin,
         problem_digest,
         controller: file.spec.controller,
         backend,

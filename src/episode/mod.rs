@@ -7,6 +7,7 @@
 //! action that is not usable is never sent: the stepper's fallback (the shifted previous first
 //! action, saturated) is applied and counted.
 
+mod actor;
 mod config;
 mod metrics;
 mod record;
@@ -15,16 +16,17 @@ use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
+pub use actor::{Acted, Actor};
 pub use config::{CriticInit, EpisodeConfig, RawEpisode};
 pub use metrics::{stabilisation_time, within_tolerance, STABLE_DISTANCE_M, STABLE_HEADING_RAD};
 pub use record::{simulate, write_dataset, Manifest};
 
-use crate::cost::{chi, running_cost, Critic, Features, CHI};
-use crate::critic::{EpisodeDiagnostics, QReturn, TdCritic, TdSettings};
+use crate::cost::{chi, running_cost, Features};
+use crate::critic::{EpisodeDiagnostics, QReturn, TdCritic};
 use crate::error::{HarnessError, InputError};
 use crate::model::{to_goal_frame, Pose};
 use crate::plant::{ModelPlant, Plant};
-use crate::runner::{SolveCounts, Status, Step, Stepper, StepperOptions};
+use crate::runner::{SolveCounts, Status, Step, StepperOptions};
 use crate::stats::{Latency, LatencySketch};
 
 /// One control step.
@@ -217,28 +219,17 @@ fn run_inner(
     plant: &mut dyn Plant,
     mut sink: Option<RecordSink<'_>>,
 ) -> Result<EpisodeResult, HarnessError> {
-    let mut learner = Learner::new(cfg);
-    let spec = cfg.actor_spec(learner.critic.as_ref().map(|c| Critic {
-        features: cfg.critic_features,
-        theta: c.theta().to_vec(),
-    }));
-    let mut stepper = Stepper::new(spec, &stepper_options(cfg))?;
+    let mut actor = Actor::new(cfg)?;
     let mut tally = Tally::new(cfg, sink.is_some());
-    // the heading the controller saw at the previous step (see `continue_heading`)
-    let mut seen_heading: Option<f64> = None;
     for k in 0..cfg.steps {
         // a stop asked for by SIGINT/SIGTERM drops this episode (it is rerun on resume)
         HarnessError::check_interrupt()?;
         let truth = to_goal_frame(plant.pose(), cfg.goal);
-        let mut seen = to_goal_frame(plant.observe(), cfg.goal);
-        seen[2] = crate::model::continue_heading(seen[2], seen_heading);
-        seen_heading = Some(seen[2]);
-        let (td_rms, weight_change, eig) = learner.update(cfg, k, &mut stepper);
-        let step = stepper.step(seen);
+        let acted = actor.act(to_goal_frame(plant.observe(), cfg.goal));
+        let step = &acted.step;
         let j = &step.judged;
         let action = step.action;
-        let stage_cost = tally.step(cfg, k, &step, &truth);
-        let heldout = learner.learn(chi(seen, action));
+        let stage_cost = tally.step(cfg, k, step, &truth);
         plant.apply(action, cfg.dt);
         let record = StepRecord {
             t: k as f64 * cfg.dt,
@@ -251,10 +242,10 @@ fn run_inner(
             verified: j.verified(),
             iterations: j.iterations(),
             fallback: step.fallback,
-            td_rms,
-            critic_weight_change: weight_change.filter(|v| v.is_finite()),
-            critic_heldout_td: heldout.filter(|v| v.is_finite()),
-            critic_action_eig_min: eig.filter(|v| v.is_finite()),
+            td_rms: acted.td_rms,
+            critic_weight_change: acted.weight_change.filter(|v| v.is_finite()),
+            critic_heldout_td: acted.heldout.filter(|v| v.is_finite()),
+            critic_action_eig_min: acted.eig.filter(|v| v.is_finite()),
         };
         match sink.as_mut() {
             Some(f) => f(&record).map_err(|e| HarnessError::io("step records", e))?,
@@ -264,7 +255,7 @@ fn run_inner(
     let final_state = to_goal_frame(plant.pose(), cfg.goal);
     Ok(EpisodeResult {
         config: cfg.clone(),
-        bounds_handling: stepper.bounds_handling(),
+        bounds_handling: actor.bounds_handling(),
         accumulated_cost: tally.acc,
         final_state,
         final_distance: final_state[0].hypot(final_state[1]),
@@ -277,9 +268,8 @@ fn run_inner(
         stabilisation_time_s: tally
             .measures
             .stabilisation_time(cfg.steps, cfg.dt, &final_state),
-        critic: learner
-            .critic
-            .zip(learner.diagnostics)
+        critic: actor
+            .into_critic()
             .map(|(c, d)| critic_summary(cfg, &c, &d)),
         records: tally.records,
     })
@@ -347,89 +337,6 @@ impl Tally {
             Latency::of(&self.times)
         }
     }
-}
-
-/// The episode's critic (RQL and SQL) and its diagnostics; both `None` for MPC.
-struct Learner {
-    /// The critic.
-    critic: Option<TdCritic>,
-    /// Its diagnostics over the episode.
-    diagnostics: Option<EpisodeDiagnostics>,
-}
-
-impl Learner {
-    /// The initial critic of `cfg` and empty diagnostics.
-    fn new(cfg: &EpisodeConfig) -> Self {
-        let critic = initial_critic(cfg);
-        let diagnostics = critic
-            .as_ref()
-            .map(|_| EpisodeDiagnostics::new(cfg.gamma, cfg.steps));
-        Learner {
-            critic,
-            diagnostics,
-        }
-    }
-
-    /// Updates the critic at step `k` when an update is due (every `critic_period` steps) and
-    /// succeeds, handing the stepper its new weights; returns the update's TD RMS, weight change and
-    /// smallest action eigenvalue (all `None` without an update).
-    fn update(
-        &mut self,
-        cfg: &EpisodeConfig,
-        k: usize,
-        stepper: &mut Stepper,
-    ) -> (Option<f64>, Option<f64>, Option<f64>) {
-        let (mut td_rms, mut weight_change, mut eig) = (None, None, None);
-        if let (Some(c), Some(d)) = (self.critic.as_mut(), self.diagnostics.as_mut()) {
-            if k > 0 && k % cfg.critic_period == 0 && c.update() {
-                stepper.problem_mut().set_critic_weights(c.theta());
-                td_rms = Some(c.last_td_rms());
-                d.updated(c.last_weight_change(), c.action_eig_min());
-                weight_change = Some(c.last_weight_change());
-                eig = Some(c.action_eig_min());
-            }
-        }
-        (td_rms, weight_change, eig)
-    }
-
-    /// Scores the step's `sample` (seen state and action) and adds it to the critic's buffer;
-    /// returns its held-out TD error.
-    fn learn(&mut self, sample: [f64; CHI]) -> Option<f64> {
-        let (Some(c), Some(d)) = (self.critic.as_mut(), self.diagnostics.as_mut()) else {
-            return None;
-        };
-        let score = c.score(&sample);
-        d.step(&score);
-        let heldout = score.heldout;
-        c.push(sample);
-        heldout
-    }
-}
-
-/// The episode's critic (for RQL and SQL): its initial weights from a pre-trained critic or
-/// the configured start.
-fn initial_critic(cfg: &EpisodeConfig) -> Option<TdCritic> {
-    cfg.controller.uses_critic().then(|| {
-        let f = cfg.critic_features;
-        let theta = match (&cfg.critic_initial, cfg.critic_init) {
-            (Some(c), _) => c.theta.clone(),
-            (None, CriticInit::RunningCost) => f.weights_of_running_cost(&cfg.weights),
-            (None, CriticInit::Zeros) => vec![0.0; f.len()],
-            (None, CriticInit::Ones) => vec![1.0; f.len()],
-        };
-        TdCritic::new(
-            TdSettings {
-                features: f,
-                buffer: cfg.critic_buffer,
-                gamma: cfg.gamma,
-                ridge: cfg.critic_ridge,
-                bounds: cfg.critic_bounds,
-                max_weight: cfg.critic_max_weight,
-            },
-            cfg.weights,
-            theta,
-        )
-    })
 }
 
 /// The critic's summary at the end of an episode.

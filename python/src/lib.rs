@@ -1,0 +1,290 @@
+//! `mpcrl._core`: the Rust side of the Python package. Settings cross the boundary as JSON text
+//! (the fields of an episode file, the problem-file form), numbers as floats; the Python layer
+//! (`python/mpcrl/`) makes numpy arrays, the Gymnasium environment and the frames. Every error is
+//! the harness's own message, raised as `mpcrl.InputError` (a `ValueError`), `FileNotFoundError`
+//! or `RuntimeError`; no entry point unwraps.
+
+use std::path::Path;
+
+use mpcrl::episode::{Actor, EpisodeConfig, RawEpisode};
+use mpcrl::error::{HarnessError, InputError as BadInput};
+use mpcrl::model::{to_goal_frame, Pose};
+use mpcrl::plant::{ModelPlant, Plant as _};
+use mpcrl::solvers::BackendKind;
+use pyo3::create_exception;
+use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+create_exception!(
+    mpcrl,
+    InputError,
+    PyValueError,
+    "Bad input, named as the CLI names it."
+);
+
+/// The Python exception of a harness error: a missing file as `FileNotFoundError`, other input
+/// as `InputError`, the rest as `RuntimeError`; the message is the CLI's.
+fn raise(e: HarnessError) -> PyErr {
+    match &e {
+        HarnessError::Input(BadInput::Io { cause, .. })
+            if cause.kind() == std::io::ErrorKind::NotFound =>
+        {
+            PyFileNotFoundError::new_err(e.to_string())
+        }
+        HarnessError::Input(_) => InputError::new_err(e.to_string()),
+        _ => PyRuntimeError::new_err(e.to_string()),
+    }
+}
+
+fn input(e: BadInput) -> PyErr {
+    raise(HarnessError::Input(e))
+}
+
+/// An episode's settings from the JSON text of its fields (those of an episode file); `origin`
+/// names them in errors.
+fn episode_config(origin: &str, json: &str) -> PyResult<EpisodeConfig> {
+    let raw: RawEpisode = mpcrl::input::parse_json(origin, json).map_err(input)?;
+    raw.validate(origin).map_err(input)
+}
+
+fn backend(name: &str) -> PyResult<BackendKind> {
+    name.parse()
+        .map_err(|e: String| InputError::new_err(format!("backend: {e}")))
+}
+
+/// Checks an action (or observation) of `n` finite numbers; the error names `what`.
+fn finite<const N: usize>(what: &str, v: &[f64]) -> PyResult<[f64; N]> {
+    if v.len() != N {
+        return Err(InputError::new_err(format!(
+            "{what}: has {} values, expected {N}",
+            v.len()
+        )));
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(InputError::new_err(format!(
+            "{what}[{i}]: is not a finite number ({})",
+            v[i]
+        )));
+    }
+    let mut out = [0.0; N];
+    out.copy_from_slice(v);
+    Ok(out)
+}
+
+/// Solves a problem file (`path`) or its JSON text (`text`, named `origin`) with `backend`,
+/// `repeat` times from `warm_start` (default zeros), judged at relative stationarity `tol`;
+/// returns the JSON of `mpcrl solve --json`. The GIL is released while solving.
+#[pyfunction]
+#[pyo3(signature = (backend, tol, repeat, path=None, text=None, origin="<problem>", warm_start=None))]
+#[allow(clippy::too_many_arguments)]
+fn solve(
+    py: Python<'_>,
+    backend: &str,
+    tol: f64,
+    repeat: u32,
+    path: Option<String>,
+    text: Option<String>,
+    origin: &str,
+    warm_start: Option<Vec<f64>>,
+) -> PyResult<String> {
+    let kind = self::backend(backend)?;
+    if !(tol.is_finite() && tol > 0.0) {
+        return Err(InputError::new_err(format!(
+            "tol: must be a finite number > 0, got {tol}"
+        )));
+    }
+    let origin = origin.to_string();
+    let out = py.detach(move || match (path, text) {
+        (Some(p), None) => match warm_start {
+            None => mpcrl::solve::solve_file(Path::new(&p), kind, repeat, None, tol),
+            Some(x0) => {
+                let text = mpcrl::input::read_text(Path::new(&p))?;
+                mpcrl::solve::solve_text(&p, &text, kind, repeat, Some(x0), tol)
+            }
+        },
+        (None, Some(t)) => mpcrl::solve::solve_text(&origin, &t, kind, repeat, warm_start, tol),
+        _ => Err(HarnessError::Input(BadInput::field(
+            "solve",
+            "problem",
+            "give exactly one of a path and a problem",
+        ))),
+    });
+    let out = out.map_err(raise)?;
+    serde_json::to_string(&out).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+}
+
+/// The actor of an episode as a stateful controller: `act(obs)` solves from an observation in
+/// the goal frame (warm-started by shifting; RQL/SQL learn their critic online), exactly as
+/// `mpcrl episode` does at each step.
+#[pyclass(unsendable)]
+struct Controller {
+    cfg: EpisodeConfig,
+    actor: Actor,
+}
+
+#[pymethods]
+impl Controller {
+    /// A controller from the JSON of an episode's settings.
+    #[new]
+    fn new(config: &str) -> PyResult<Self> {
+        let cfg = episode_config("Controller", config)?;
+        let actor = Actor::new(&cfg).map_err(raise)?;
+        Ok(Controller { cfg, actor })
+    }
+
+    /// The action for the observation `obs` ([x, y, θ] in the goal frame) and what the solve
+    /// was: (v, ω, claimed status, verified, solve time [s], fallback).
+    fn act(&mut self, obs: Vec<f64>) -> PyResult<(f64, f64, String, bool, f64, bool)> {
+        let seen: Pose = finite("obs", &obs)?;
+        let acted = self.actor.act(seen);
+        let j = &acted.step.judged;
+        Ok((
+            acted.step.action[0],
+            acted.step.action[1],
+            j.status().to_string(),
+            j.verified(),
+            j.time_s,
+            acted.step.fallback,
+        ))
+    }
+
+    /// Back to the start of an episode: the initial critic, no warm start.
+    fn reset(&mut self) -> PyResult<()> {
+        self.actor = Actor::new(&self.cfg).map_err(raise)?;
+        Ok(())
+    }
+
+    /// The critic's weights now (RQL/SQL; empty for MPC).
+    fn critic_weights(&self) -> Vec<f64> {
+        self.actor
+            .critic_weights()
+            .map(<[f64]>::to_vec)
+            .unwrap_or_default()
+    }
+
+    /// Steps taken since the start.
+    fn steps(&self) -> usize {
+        self.actor.steps()
+    }
+}
+
+/// The model plant of an episode (exact unicycle step, seeded measurement noise, the actuator),
+/// in the goal frame, with the episode's running cost: the core of `TurtleBot3-v0`.
+#[pyclass]
+struct Plant {
+    cfg: EpisodeConfig,
+    plant: ModelPlant,
+    k: usize,
+}
+
+#[pymethods]
+impl Plant {
+    /// A plant at the start of an episode of the settings in `config` (JSON).
+    #[new]
+    fn new(config: &str) -> PyResult<Self> {
+        let cfg = episode_config("TurtleBot3-v0", config)?;
+        let plant = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
+        Ok(Plant { cfg, plant, k: 0 })
+    }
+
+    /// The observed pose in the goal frame (noisy when the settings ask for noise).
+    fn observe(&mut self) -> Vec<f64> {
+        to_goal_frame(self.plant.observe(), self.cfg.goal).to_vec()
+    }
+
+    /// The true pose in the goal frame.
+    fn state(&self) -> Vec<f64> {
+        to_goal_frame(self.plant.pose(), self.cfg.goal).to_vec()
+    }
+
+    /// Applies `action` for one control period: returns (reward = −ρ(state, action)·δ from the
+    /// true state before the step, whether the true state after it is within the stabilisation
+    /// tolerances, whether the episode's duration is reached). A non-finite action, or one outside
+    /// the profile's limits, is refused by name and never reaches the plant.
+    fn step(&mut self, action: Vec<f64>) -> PyResult<(f64, bool, bool)> {
+        let u: [f64; 2] = finite("action", &action)?;
+        let lim = self.cfg.profile.limits();
+        for (i, (x, m)) in u.iter().zip([lim.v_max, lim.omega_max]).enumerate() {
+            if x.abs() > m {
+                return Err(InputError::new_err(format!(
+                    "action[{i}]: {x} is outside the profile's limits ±{m}"
+                )));
+            }
+        }
+        let truth = to_goal_frame(self.plant.pose(), self.cfg.goal);
+        let rho = mpcrl::cost::running_cost(&self.cfg.weights, &mpcrl::cost::chi(truth, u));
+        self.plant.apply(u, self.cfg.dt);
+        self.k += 1;
+        let after = to_goal_frame(self.plant.pose(), self.cfg.goal);
+        Ok((
+            -rho * self.cfg.dt,
+            mpcrl::episode::within_tolerance(&after),
+            self.k >= self.cfg.steps,
+        ))
+    }
+
+    /// The profile's limits (v_max [m/s], ω_max [rad/s]).
+    fn limits(&self) -> (f64, f64) {
+        let l = self.cfg.profile.limits();
+        (l.v_max, l.omega_max)
+    }
+
+    /// The settings' weights, control period, steps and goal.
+    fn settings(&self) -> (Vec<f64>, f64, usize, Vec<f64>) {
+        (
+            self.cfg.weights.to_vec(),
+            self.cfg.dt,
+            self.cfg.steps,
+            self.cfg.goal.to_vec(),
+        )
+    }
+}
+
+/// A logged recording resampled to the control period `dt`: its first segment's time, pose
+/// (x, y, unwrapped heading) and actions (the logged command, else the twist, else differenced
+/// poses), and where the actions came from.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn load_trajectory(
+    py: Python<'_>,
+    path: String,
+    dt: f64,
+) -> PyResult<(Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 2]>, String)> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(InputError::new_err(format!(
+            "dt: must be a finite number > 0, got {dt}"
+        )));
+    }
+    let prepared = py
+        .detach(|| mpcrl::dataset::prepare(Path::new(&path), &Default::default(), dt))
+        .map_err(input)?;
+    let Some(tr) = prepared.segments.into_iter().next() else {
+        return Err(InputError::new_err(format!("{path}: no samples")));
+    };
+    let (actions, source) = mpcrl::dataset::actions_of(&tr);
+    let poses = (0..tr.len())
+        .map(|i| [tr.x[i], tr.y[i], tr.yaw[i]])
+        .collect();
+    Ok((tr.t.clone(), poses, actions, source.to_string()))
+}
+
+/// The registered backends' names.
+#[pyfunction]
+fn backends() -> Vec<String> {
+    BackendKind::all()
+        .into_iter()
+        .map(|k| k.name().to_string())
+        .collect()
+}
+
+/// The module.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("InputError", m.py().get_type::<InputError>())?;
+    m.add_function(wrap_pyfunction!(solve, m)?)?;
+    m.add_function(wrap_pyfunction!(load_trajectory, m)?)?;
+    m.add_function(wrap_pyfunction!(backends, m)?)?;
+    m.add_class::<Controller>()?;
+    m.add_class::<Plant>()?;
+    Ok(())
+}
