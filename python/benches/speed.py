@@ -1,6 +1,7 @@
 """Speed of the Python route, in one run: steps per second of ``mpcrl/TurtleBot3-v0`` against
 gymnasium's own ``CartPole-v1`` (pure Python), and the wall time of ``Controller.act`` against
-the Rust solve time it reports (the rest is the boundary's fixed overhead).
+the Rust step time it reports, fitted as act = slope · Rust step + a fixed overhead (the
+boundary's conversions) over five controllers and horizons.
 
     python python/benches/speed.py [--steps 20000] [--acts 300]
 
@@ -38,22 +39,32 @@ def steps_per_second(env_id: str, n: int, rounds: int = 5) -> float:
     return statistics.median(rates)
 
 
-def controller_overhead(acts: int) -> tuple[float, float]:
-    """Median wall time of Controller.act and median Rust solve time over `acts` steps of an MPC
-    episode at N = 12 (sqp), both in seconds."""
-    env = gymnasium.make("mpcrl/TurtleBot3-v0", duration=acts * 0.1)
-    ctl = mpcrl.Controller("mpc", backend="sqp", horizon_steps=12, pred_step=0.1, dt=0.1)
+def controller_times(controller: str, n: int, acts: int) -> tuple[list[float], list[float]]:
+    """Wall times of Controller.act and the Rust step times it reports, over `acts` steps of an
+    episode at N = n (sqp), both in seconds."""
+    env = gymnasium.make("mpcrl/TurtleBot3-v0", duration=acts * 0.1, normalized_actions=False)
+    ctl = mpcrl.Controller(controller, backend="sqp", horizon_steps=n, pred_step=0.1, dt=0.1)
     obs, _ = env.reset(seed=0)
-    walls, solves = [], []
+    walls, steps = [], []
     for _ in range(acts):
         t0 = time.perf_counter()
         a = ctl.act(obs)
         walls.append(time.perf_counter() - t0)
-        solves.append(ctl.last["solve_time_s"])
-        obs, _, _, trunc, _ = env.step(a)
-        if trunc:
-            break
-    return statistics.median(walls), statistics.median(solves)
+        steps.append(ctl.last["step_time_s"])
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            obs, _ = env.reset()
+            ctl.reset()
+    return walls, steps
+
+
+def fit(xs: list[float], ys: list[float]) -> tuple[float, float]:
+    """Least-squares slope and intercept of ys against xs."""
+    mx, my = statistics.fmean(xs), statistics.fmean(ys)
+    sxx = sum((x - mx) ** 2 for x in xs)
+    sxy = sum((x - mx) * (y - my) for x, y in zip(xs, ys))
+    slope = sxy / sxx
+    return slope, my - slope * mx
 
 
 def main() -> None:
@@ -67,14 +78,28 @@ def main() -> None:
         ours.append(steps_per_second("mpcrl/TurtleBot3-v0", a.steps))
         cart.append(steps_per_second("CartPole-v1", a.steps))
     o, c = statistics.median(ours), statistics.median(cart)
-    wall, solve = controller_overhead(a.acts)
-    print("| what | measured | against | ratio |")
+    print("| environment | steps/s (median of 3 × 5 rounds of", f"{a.steps:,} random steps) |")
+    print("|---|---|")
+    print(f"| mpcrl/TurtleBot3-v0 | {o:,.0f} |")
+    print(f"| CartPole-v1 (gymnasium, pure Python) | {c:,.0f} |")
+    print(f"| ratio | {o / c:.2f}× |")
+    print()
+    # Controller.act against the Rust step over horizons whose cost spans an order of magnitude:
+    # wall = slope · rust + overhead, fitted on the per-configuration medians
+    rows, xs, ys = [], [], []
+    for controller, n in [("mpc", 4), ("mpc", 12), ("rql", 12), ("mpc", 24), ("sql", 24)]:
+        walls, steps = controller_times(controller, n, a.acts)
+        w, r = statistics.median(walls), statistics.median(steps)
+        rows.append((controller, n, w, r))
+        xs.append(r)
+        ys.append(w)
+    slope, overhead = fit(xs, ys)
+    print(f"| Controller.act (sqp, median of {a.acts} steps) | act [µs] | Rust step [µs] | act ÷ (Rust step + overhead) |")
     print("|---|---|---|---|")
-    print(f"| env.step, TurtleBot3-v0 | {o:,.0f} steps/s | CartPole-v1 {c:,.0f} steps/s | {o / c:.2f}× |")
-    print(
-        f"| Controller.act, MPC N = 12, sqp (median of {a.acts}) | {wall * 1e6:.1f} µs | "
-        f"Rust solve {solve * 1e6:.1f} µs | overhead {(wall - solve) * 1e6:.1f} µs |"
-    )
+    for controller, n, w, r in rows:
+        print(f"| {controller.upper()} N = {n} | {w * 1e6:.1f} | {r * 1e6:.1f} | {w / (r + overhead):.3f} |")
+    print()
+    print(f"Fit act = slope · Rust step + overhead: slope {slope:.3f}, fixed overhead {overhead * 1e6:.1f} µs.")
 
 
 if __name__ == "__main__":

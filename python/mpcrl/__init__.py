@@ -164,11 +164,12 @@ class Controller:
     def act(self, obs: Sequence[float]) -> np.ndarray:
         """The action (v, ω) for an observation [x, y, θ] in the goal frame."""
         o = np.asarray(obs, dtype=float).ravel()
-        v, w, status, verified, time_s, fallback = self._core.act([float(x) for x in o])
+        v, w, status, verified, time_s, fallback, step_s = self._core.act([float(x) for x in o])
         self.last = {
             "status": status,
             "verified": verified,
             "solve_time_s": time_s,
+            "step_time_s": step_s,
             "fallback": fallback,
         }
         return np.array([v, w])

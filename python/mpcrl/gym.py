@@ -144,16 +144,14 @@ class TurtleBot3Env(gymnasium.Env):
         elif "seed" not in self.settings:
             over["seed"] = int(self.np_random.integers(0, 2**63 - 1))
         self._plant = _core.Plant(self._json(over))
-        obs = _obs(self._plant.observe())
-        return obs, {"state": np.asarray(self._plant.state())}
+        return np.array(self._plant.observe()), {"state": np.array(self._plant.state())}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        u = self.physical(action)
-        reward, terminated, truncated = self._plant.step([float(x) for x in u])
-        obs = _obs(self._plant.observe())
-        return obs, float(reward), bool(terminated), bool(truncated), {
-            "state": np.asarray(self._plant.state()),
-            "action": u,
+        a = action.ravel().tolist() if isinstance(action, np.ndarray) else action
+        obs, reward, terminated, truncated, state, u = self._plant.step(a, self.normalized_actions)
+        return np.array(obs), reward, terminated, truncated, {
+            "state": np.array(state),
+            "action": np.array(u),
         }
 
 

@@ -133,10 +133,13 @@ impl Controller {
     }
 
     /// The action for the observation `obs` ([x, y, θ] in the goal frame) and what the solve
-    /// was: (v, ω, claimed status, verified, solve time [s], fallback).
-    fn act(&mut self, obs: Vec<f64>) -> PyResult<(f64, f64, String, bool, f64, bool)> {
+    /// was: (v, ω, claimed status, verified, solve time [s], fallback, the whole step's time in
+    /// Rust [s]: solve, verification, critic update and the warm start's shift).
+    fn act(&mut self, obs: Vec<f64>) -> PyResult<(f64, f64, String, bool, f64, bool, f64)> {
         let seen: Pose = finite("obs", &obs)?;
+        let t0 = std::time::Instant::now();
         let acted = self.actor.act(seen);
+        let step_s = t0.elapsed().as_secs_f64();
         let j = &acted.step.judged;
         Ok((
             acted.step.action[0],
@@ -145,6 +148,7 @@ impl Controller {
             j.verified(),
             j.time_s,
             acted.step.fallback,
+            step_s,
         ))
     }
 
@@ -168,6 +172,10 @@ impl Controller {
     }
 }
 
+/// What a plant's step returns: (observation, reward, terminated, truncated, true state,
+/// physical action).
+type Transition = ([f64; 3], f64, bool, bool, [f64; 3], [f64; 2]);
+
 /// The model plant of an episode (exact unicycle step, seeded measurement noise, the actuator),
 /// in the goal frame, with the episode's running cost: the core of `TurtleBot3-v0`.
 #[pyclass]
@@ -187,24 +195,40 @@ impl Plant {
         Ok(Plant { cfg, plant, k: 0 })
     }
 
-    /// The observed pose in the goal frame (noisy when the settings ask for noise).
-    fn observe(&mut self) -> Vec<f64> {
-        to_goal_frame(self.plant.observe(), self.cfg.goal).to_vec()
+    /// The observed pose in the goal frame (noisy when the settings ask for noise), its heading
+    /// held in [−π, π] against round-off (the observation space's closed ends).
+    fn observe(&mut self) -> [f64; 3] {
+        let mut o = to_goal_frame(self.plant.observe(), self.cfg.goal);
+        o[2] = o[2].clamp(-std::f64::consts::PI, std::f64::consts::PI);
+        o
     }
 
     /// The true pose in the goal frame.
-    fn state(&self) -> Vec<f64> {
-        to_goal_frame(self.plant.pose(), self.cfg.goal).to_vec()
+    fn state(&self) -> [f64; 3] {
+        to_goal_frame(self.plant.pose(), self.cfg.goal)
     }
 
-    /// Applies `action` for one control period: returns (reward = −ρ(state, action)·δ from the
-    /// true state before the step, whether the true state after it is within the stabilisation
-    /// tolerances, whether the episode's duration is reached). A non-finite action, or one outside
-    /// the profile's limits, is refused by name and never reaches the plant.
-    fn step(&mut self, action: Vec<f64>) -> PyResult<(f64, bool, bool)> {
-        let u: [f64; 2] = finite("action", &action)?;
+    /// Applies `action` for one control period. With `normalized`, the action is in the box
+    /// [−1, 1]² and scaled by the profile's limits; otherwise it is physical (v [m/s], ω [rad/s]).
+    /// Returns (the observation after the step, reward = −ρ(state, action)·δ from the true state
+    /// before it, whether the true state after it is within the stabilisation tolerances,
+    /// whether the episode's duration is reached, the true state after it, the physical action).
+    /// A non-finite action, or one outside its box, is refused by name and never reaches the plant.
+    #[pyo3(signature = (action, normalized = false))]
+    fn step(&mut self, action: Vec<f64>, normalized: bool) -> PyResult<Transition> {
+        let a: [f64; 2] = finite("action", &action)?;
         let lim = self.cfg.profile.limits();
-        for (i, (x, m)) in u.iter().zip([lim.v_max, lim.omega_max]).enumerate() {
+        let bounds = [lim.v_max, lim.omega_max];
+        let mut u = a;
+        if normalized {
+            if a.iter().any(|x| x.abs() > 1.0) {
+                return Err(InputError::new_err(format!(
+                    "action: {a:?} is outside the normalised box [-1, 1]²"
+                )));
+            }
+            u = [a[0] * bounds[0], a[1] * bounds[1]];
+        }
+        for (i, (x, m)) in u.iter().zip(bounds).enumerate() {
             if x.abs() > m {
                 return Err(InputError::new_err(format!(
                     "action[{i}]: {x} is outside the profile's limits ±{m}"
@@ -217,9 +241,12 @@ impl Plant {
         self.k += 1;
         let after = to_goal_frame(self.plant.pose(), self.cfg.goal);
         Ok((
+            self.observe(),
             -rho * self.cfg.dt,
             mpcrl::episode::within_tolerance(&after),
             self.k >= self.cfg.steps,
+            after,
+            u,
         ))
     }
 
