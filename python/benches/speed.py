@@ -3,14 +3,16 @@ gymnasium's own ``CartPole-v1`` (pure Python), and the wall time of ``Controller
 the Rust step time it reports, fitted as act = slope · Rust step + a fixed overhead (the
 boundary's conversions) over five controllers and horizons.
 
-    python python/benches/speed.py [--steps 20000] [--acts 300]
+    python python/benches/speed.py [--steps 20000] [--acts 300] [--out FILE]
 
-Prints a Markdown table (README quotes it).
+Prints Markdown tables and, with ``--out``, writes them to FILE through a temporary file renamed
+over it (README and docs/python.md quote ``reports/reference/python/speed.md``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -71,19 +73,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--acts", type=int, default=300)
+    ap.add_argument("--out", help="also write the tables to this Markdown file")
     a = ap.parse_args()
+    lines: list[str] = []
+    out = lines.append
     # alternate the two environments so that a burst of load falls on both
     ours, cart = [], []
     for _ in range(3):
         ours.append(steps_per_second("mpcrl/TurtleBot3-v0", a.steps))
         cart.append(steps_per_second("CartPole-v1", a.steps))
     o, c = statistics.median(ours), statistics.median(cart)
-    print("| environment | steps/s (median of 3 × 5 rounds of", f"{a.steps:,} random steps) |")
-    print("|---|---|")
-    print(f"| mpcrl/TurtleBot3-v0 | {o:,.0f} |")
-    print(f"| CartPole-v1 (gymnasium, pure Python) | {c:,.0f} |")
-    print(f"| ratio | {o / c:.2f}× |")
-    print()
+    out(f"| environment | steps/s (median of 3 × 5 rounds of {a.steps:,} random steps) |")
+    out("|---|---|")
+    out(f"| mpcrl/TurtleBot3-v0 | {o:,.0f} |")
+    out(f"| CartPole-v1 (gymnasium, pure Python) | {c:,.0f} |")
+    out(f"| ratio | {o / c:.2f}× |")
+    out("")
     # Controller.act against the Rust step over horizons whose cost spans an order of magnitude:
     # wall = slope · rust + overhead, fitted on the per-configuration medians
     rows, xs, ys = [], [], []
@@ -94,12 +99,19 @@ def main() -> None:
         xs.append(r)
         ys.append(w)
     slope, overhead = fit(xs, ys)
-    print(f"| Controller.act (sqp, median of {a.acts} steps) | act [µs] | Rust step [µs] | act ÷ (Rust step + overhead) |")
-    print("|---|---|---|---|")
+    out(f"| Controller.act (sqp, median of {a.acts} steps) | act [µs] | Rust step [µs] | act ÷ (Rust step + overhead) |")
+    out("|---|---|---|---|")
     for controller, n, w, r in rows:
-        print(f"| {controller.upper()} N = {n} | {w * 1e6:.1f} | {r * 1e6:.1f} | {w / (r + overhead):.3f} |")
-    print()
-    print(f"Fit act = slope · Rust step + overhead: slope {slope:.3f}, fixed overhead {overhead * 1e6:.1f} µs.")
+        out(f"| {controller.upper()} N = {n} | {w * 1e6:.1f} | {r * 1e6:.1f} | {w / (r + overhead):.3f} |")
+    out("")
+    out(f"Fit act = slope · Rust step + overhead: slope {slope:.3f}, fixed overhead {overhead * 1e6:.1f} µs.")
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    if a.out:
+        tmp = f"{a.out}.tmp-{os.getpid()}"
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, a.out)
 
 
 if __name__ == "__main__":
