@@ -221,6 +221,7 @@ mod tests {
             hessian_evals: 0,
             qp_solves: 0,
             qp_reduced: 0,
+            qp_stagewise: 0,
             qp_refined: 0,
             descent_fallbacks: 0,
         };

@@ -19,7 +19,7 @@ use std::cell::RefCell;
 use std::fmt;
 use std::str::FromStr;
 
-use mpcrl_solvers::Nlp;
+use mpcrl_solvers::{Nlp, StageModel, Stagewise};
 use serde::{Deserialize, Serialize};
 
 use crate::cost::{Critic, CHI};
@@ -352,6 +352,86 @@ impl Nlp for ActorProblem {
             }
         }
         true
+    }
+
+    fn stagewise(&self) -> Option<&dyn Stagewise> {
+        Some(self)
+    }
+}
+
+impl Stagewise for ActorProblem {
+    fn shape(&self) -> (usize, usize, usize) {
+        (self.terms.len(), 3, 2)
+    }
+
+    /// The one rollout, then the one adjoint pass, which at each stage also writes the stage's
+    /// blocks: the Euler step's Jacobians, the stage term's Hessian (2·disc·diag(R) or M + Mᵀ)
+    /// and the dynamics' curvature weighted by the adjoint λₖ₊₁ (only θ and v enter it
+    /// nonlinearly: ∂²/∂θ² = −h v (cos θ λ₀ + sin θ λ₁), ∂²/∂θ∂v = h (cos θ λ₁ − sin θ λ₀)).
+    fn stage_model(&self, u: &[f64], m: &mut StageModel) -> bool {
+        let n = self.terms.len();
+        let h = self.spec.pred_step;
+        let w = &self.spec.weights;
+        let mut guard = self.scratch.borrow_mut();
+        let xs = &mut guard.xs;
+        rollout_adjoint(self, self.state, u, xs, None);
+        let mut ds = [0.0; CHI];
+        let mut lam = [0.0; 3];
+        for k in (0..n).rev() {
+            let xk = xs[k];
+            let (v, om) = (u[2 * k], u[2 * k + 1]);
+            let chi = [xk[0], xk[1], xk[2], v, om];
+            stage(self.terms[k], w, &self.critic_m, &chi, &mut ds);
+            let mut hs = [[0.0; CHI]; CHI];
+            match self.terms[k] {
+                StageTerm::Running(disc) => {
+                    for i in 0..CHI {
+                        hs[i][i] = 2.0 * disc * w[i];
+                    }
+                }
+                StageTerm::Critic => {
+                    for i in 0..CHI {
+                        for j in 0..CHI {
+                            hs[i][j] = self.critic_m[i][j] + self.critic_m[j][i];
+                        }
+                    }
+                }
+            }
+            let (s, c) = xk[2].sin_cos();
+            hs[2][2] += -h * v * (c * lam[0] + s * lam[1]);
+            let cross = h * (c * lam[1] - s * lam[0]);
+            hs[2][3] += cross;
+            hs[3][2] += cross;
+            let a = &mut m.a[9 * k..][..9];
+            a.copy_from_slice(&[1.0, 0.0, -h * v * s, 0.0, 1.0, h * v * c, 0.0, 0.0, 1.0]);
+            m.b[6 * k..][..6].copy_from_slice(&[h * c, 0.0, h * s, 0.0, 0.0, h]);
+            for i in 0..3 {
+                for j in 0..3 {
+                    m.hxx[9 * k + 3 * i + j] = hs[i][j];
+                }
+                for j in 0..2 {
+                    m.hxu[6 * k + 2 * i + j] = hs[i][3 + j];
+                }
+                m.lx[3 * k + i] = ds[i];
+            }
+            for i in 0..2 {
+                for j in 0..2 {
+                    m.huu[4 * k + 2 * i + j] = hs[3 + i][3 + j];
+                }
+                m.lu[2 * k + i] = ds[3 + i];
+            }
+            // λₖ = ∂J/∂x̂ₖ, as the adjoint pass of the gradient
+            let lam_theta = ds[2] + lam[2] + h * v * (c * lam[1] - s * lam[0]);
+            lam = [ds[0] + lam[0], ds[1] + lam[1], lam_theta];
+        }
+        m.a.iter()
+            .chain(&m.b)
+            .chain(&m.hxx)
+            .chain(&m.hxu)
+            .chain(&m.huu)
+            .chain(&m.lx)
+            .chain(&m.lu)
+            .all(|v| v.is_finite())
     }
 }
 

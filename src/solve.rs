@@ -52,6 +52,12 @@ pub struct SolveOutput {
     pub cost_evals: u64,
     /// Gradient evaluations of the last solve.
     pub gradient_evals: u64,
+    /// QP subproblems of the last solve (SQP backends; 0 otherwise).
+    pub qp_solves: u64,
+    /// Of those, solved by the stage-wise Riccati recursion (N ≥ `stagewise_min_stages`).
+    pub qp_stagewise: u64,
+    /// Of those, solved by the dense active-set step (the condensed Hessian).
+    pub qp_reduced: u64,
     /// Projected-gradient norm at the returned actions (the harness's).
     pub projected_gradient: f64,
     /// Median wall time of the solves [s].
@@ -175,6 +181,9 @@ fn solve_problem(
         iterations: st.iterations,
         cost_evals: st.cost_evals,
         gradient_evals: st.gradient_evals,
+        qp_solves: st.qp_solves,
+        qp_stagewise: st.qp_stagewise,
+        qp_reduced: st.qp_reduced,
         projected_gradient: j.check.map_or(f64::NAN, |c| c.projected_gradient),
         solve_time_s: median(&times),
         repeat,

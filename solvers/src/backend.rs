@@ -107,6 +107,10 @@ pub struct SolveStats {
     /// once a step was cut back or lost descent (SQP only).
     #[serde(default)]
     pub qp_refined: u64,
+    /// Of the QPs, those of a stage-wise problem solved by the Riccati recursion on a guessed
+    /// active set, verified by the QP's KKT conditions (SQP only; `stagewise_min_stages`).
+    #[serde(default)]
+    pub qp_stagewise: u64,
     /// Iterations whose QP step lost descent (to round-off near a flat stretch) and took the
     /// projected gradient step scaled by the model's diagonal instead (SQP only).
     #[serde(default)]
@@ -125,6 +129,7 @@ impl SolveStats {
             hessian_evals: 0,
             qp_solves: 0,
             qp_reduced: 0,
+            qp_stagewise: 0,
             qp_refined: 0,
             descent_fallbacks: 0,
         }

@@ -41,7 +41,7 @@ pub use boxqp::box_qp;
 pub use fault::{FaultInjector, Faults};
 pub use lbfgs::{Lbfgs, LbfgsSettings};
 pub use nelder_mead::{NelderMead, NelderMeadSettings};
-pub use nlp::{projected_gradient_norm, Nlp};
+pub use nlp::{projected_gradient_norm, Nlp, StageModel, Stagewise};
 pub use panoc::{Panoc, PanocSettings};
 pub use registry::{make_backend, register, BackendKind, BackendSettings, Entry};
 pub use sqp::{HessianMode, Sqp, SqpSettings};

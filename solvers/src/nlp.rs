@@ -24,6 +24,72 @@ pub trait Nlp {
     fn hessian(&self, _x: &[f64], _hess: &mut [f64]) -> bool {
         false
     }
+    /// The problem's stage-wise (optimal-control) structure, when it has one: backends that
+    /// exploit it (the SQP's Riccati step) ask for it; the default is none.
+    fn stagewise(&self) -> Option<&dyn Stagewise> {
+        None
+    }
+}
+
+/// A problem of optimal-control form: controls `u₀ … u_{N−1}` (the decision variables,
+/// stage-major, `nu` each), states `x₀` (fixed) … `x_{N−1}` (`nx` each) with
+/// `xₖ₊₁ = fₖ(xₖ, uₖ)`, and the objective `Σₖ ℓₖ(xₖ, uₖ)`. The Newton step of such a problem is
+/// an LQ problem over the stages, solved by a Riccati recursion in O(N) instead of a dense
+/// factorisation in O(N³).
+pub trait Stagewise {
+    /// (N, nx, nu): stages, state and control dimensions; the problem's dimension is N·nu.
+    fn shape(&self) -> (usize, usize, usize);
+    /// Writes the stage-wise second-order model at `u` into `m` (sized by [`StageModel::new`]
+    /// with [`Stagewise::shape`]). Returns `false` when it cannot (non-finite values).
+    fn stage_model(&self, u: &[f64], m: &mut StageModel) -> bool;
+}
+
+/// The stage-wise model of a [`Stagewise`] problem at a point: per stage `k`, the dynamics'
+/// Jacobians `Aₖ = ∂fₖ/∂x`, `Bₖ = ∂fₖ/∂u`, the Hessian blocks of the Lagrangian
+/// `ℓₖ + λₖ₊₁ᵀfₖ` (λₖ₊₁ = ∂J/∂xₖ₊₁, the adjoint) and the gradients of `ℓₖ`. All matrices are
+/// row-major, stage after stage. With these the LQ problem
+/// `min Σₖ ½[δx; δu]ᵀHₖ[δx; δu] + lₓᵀδx + lᵤᵀδu`, `δxₖ₊₁ = Aₖδxₖ + Bₖδuₖ`, `δx₀ = 0`, has the
+/// condensed problem's Hessian and gradient: its solution is the Newton step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageModel {
+    /// Stages N.
+    pub n: usize,
+    /// State dimension.
+    pub nx: usize,
+    /// Control dimension.
+    pub nu: usize,
+    /// `Aₖ`, nx × nx per stage.
+    pub a: Vec<f64>,
+    /// `Bₖ`, nx × nu per stage.
+    pub b: Vec<f64>,
+    /// `∂²/∂x²`, nx × nx per stage.
+    pub hxx: Vec<f64>,
+    /// `∂²/∂x∂u`, nx × nu per stage.
+    pub hxu: Vec<f64>,
+    /// `∂²/∂u²`, nu × nu per stage.
+    pub huu: Vec<f64>,
+    /// `∂ℓₖ/∂x`, nx per stage.
+    pub lx: Vec<f64>,
+    /// `∂ℓₖ/∂u`, nu per stage.
+    pub lu: Vec<f64>,
+}
+
+impl StageModel {
+    /// A zero model of the given shape.
+    pub fn new((n, nx, nu): (usize, usize, usize)) -> Self {
+        StageModel {
+            n,
+            nx,
+            nu,
+            a: vec![0.0; n * nx * nx],
+            b: vec![0.0; n * nx * nu],
+            hxx: vec![0.0; n * nx * nx],
+            hxu: vec![0.0; n * nx * nu],
+            huu: vec![0.0; n * nu * nu],
+            lx: vec![0.0; n * nx],
+            lu: vec![0.0; n * nu],
+        }
+    }
 }
 
 /// Infinity norm of the projected-gradient step `P(x − g) − x`: zero exactly at a first-order

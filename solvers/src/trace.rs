@@ -85,6 +85,9 @@ impl Nlp for Traced<'_> {
     fn hessian(&self, x: &[f64], hess: &mut [f64]) -> bool {
         self.inner.hessian(x, hess)
     }
+    fn stagewise(&self) -> Option<&dyn crate::nlp::Stagewise> {
+        self.inner.stagewise()
+    }
 }
 
 /// The first time in `trace` at which the best objective is within `eps` (relative, as

@@ -9,12 +9,17 @@
 /// Cholesky factor `L` (`a = L Lᵀ`; the strict upper triangle is left untouched). Returns `false`
 /// when the block is not (numerically) positive definite or not finite.
 pub(super) fn cholesky(m: usize, a: &mut [f64]) -> bool {
+    cholesky_above(m, a, 0.0)
+}
+
+/// [`cholesky`] with every pivot required above `floor` (`false` otherwise).
+pub(super) fn cholesky_above(m: usize, a: &mut [f64], floor: f64) -> bool {
     for j in 0..m {
         let mut d = a[j * m + j];
         for k in 0..j {
             d -= a[j * m + k] * a[j * m + k];
         }
-        if !(d > 0.0 && d.is_finite()) {
+        if !(d > floor && d.is_finite()) {
             return false;
         }
         let d = d.sqrt();

@@ -20,6 +20,15 @@
 //! guesses; Clarabel solves the QP when none passes (`active_set_tries = 0` leaves every QP to
 //! Clarabel).
 //!
+//! Stage-wise problems ([`crate::Stagewise`]: an optimal-control problem over N stages whose
+//! condensed Hessian comes from per-stage Jacobians and Hessian blocks) with at least
+//! `stagewise_min_stages` stages take a different QP step (riccati.rs): the same primal–dual
+//! active-set guesses, each solved by one backward Riccati recursion and one forward pass with
+//! the held controls as known inputs, O(N·(nx + nu)³) where the dense path factors a 2N × 2N
+//! matrix; non-convex stages get the smallest shift σ of the free controls that makes every
+//! pivot positive. When no guess passes, the dense path (exact model, Clarabel) solves that
+//! QP. `SolveStats::qp_stagewise` counts the QPs the recursion solved.
+//!
 //! The Hessian model is either the problem's exact Hessian made positive definite (active
 //! variables on their own diagonal, the free block shifted until its smallest eigenvalue is δ,
 //! δ relative to the largest |λ|), or a damped (Powell) BFGS update. The QP
@@ -31,6 +40,7 @@ mod dense;
 mod hessian;
 pub(crate) mod qp;
 mod reduced;
+mod riccati;
 mod solve;
 mod workspace;
 
@@ -78,6 +88,11 @@ pub struct SqpSettings {
     /// factorisation of the free block, accepted only when it passes the QP's KKT check) before
     /// Clarabel is called (default 16; 0: Clarabel solves every QP).
     pub active_set_tries: u32,
+    /// Stage-wise problems ([`crate::Stagewise`]) with at least this many stages get the
+    /// Riccati recursion for their QPs, O(N) per iteration instead of the dense path's O(N³);
+    /// the dense path (the condensed Hessian, Clarabel) stays below it and whenever no
+    /// active-set guess passes (default 16; 0: never).
+    pub stagewise_min_stages: usize,
 }
 
 impl Default for SqpSettings {
@@ -93,6 +108,7 @@ impl Default for SqpSettings {
             qp_tol: 1e-10,
             qp_max_iter: 100,
             active_set_tries: 16,
+            stagewise_min_stages: 16,
         }
     }
 }

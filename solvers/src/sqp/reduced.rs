@@ -73,23 +73,35 @@ pub(super) fn active_set_qp(
         if t + 1 == tries || !ws.solved {
             return false;
         }
-        let mut changed = false;
-        for i in 0..g.len() {
-            let next = match guess[i] {
-                Side::Free if d[i] < dl[i] => Side::Lower,
-                Side::Free if d[i] > du[i] => Side::Upper,
-                Side::Lower if ws.mu[i] < 0.0 => Side::Free,
-                Side::Upper if ws.mu[i] > 0.0 => Side::Free,
-                side => side,
-            };
-            changed |= next != guess[i];
-            guess[i] = next;
-        }
-        if !changed {
+        if !update_guess(guess, d, (dl, du), &ws.mu) {
             return false;
         }
     }
     false
+}
+
+/// The primal–dual update of the guess after a failed check of the step `d` (multipliers `mu`
+/// of the held variables): free variables that left their box move onto the bound they
+/// crossed, held ones whose multiplier has the wrong sign are freed. Whether anything changed.
+pub(super) fn update_guess(
+    guess: &mut [Side],
+    d: &[f64],
+    (dl, du): (&[f64], &[f64]),
+    mu: &[f64],
+) -> bool {
+    let mut changed = false;
+    for i in 0..guess.len() {
+        let next = match guess[i] {
+            Side::Free if d[i] < dl[i] => Side::Lower,
+            Side::Free if d[i] > du[i] => Side::Upper,
+            Side::Lower if mu[i] < 0.0 => Side::Free,
+            Side::Upper if mu[i] > 0.0 => Side::Free,
+            side => side,
+        };
+        changed |= next != guess[i];
+        guess[i] = next;
+    }
+    changed
 }
 
 /// Tries the QP step for the active-set guess `guess`, writing it into `d`. `b` is the row-major

@@ -37,6 +37,7 @@ impl Backend for Sqp {
         }
         let ws = self.ws.as_mut().expect("workspace just sized");
         let exact = set.hessian == HessianMode::Exact && nlp.has_hessian();
+        let stagewise = exact && ws.prepare_stagewise(nlp, set.stagewise_min_stages);
 
         x.copy_from_slice(x0);
         clamp_into(nlp, x);
@@ -53,6 +54,7 @@ impl Backend for Sqp {
             bounds: (nlp.lower(), nlp.upper()),
             set,
             exact,
+            stagewise,
             started: std::time::Instant::now(),
             limit: self.time_limit,
             sticky_refine: false,
@@ -90,6 +92,9 @@ struct Iteration<'a> {
     set: &'a super::SqpSettings,
     /// Whether the model is the exact Hessian (else BFGS).
     exact: bool,
+    /// Whether the exact model is the problem's stage-wise one, its QPs by the Riccati
+    /// recursion (the dense path when a QP's active-set guesses all fail).
+    stagewise: bool,
     /// When the iterations started.
     started: std::time::Instant,
     /// The solve's time limit.
@@ -119,17 +124,25 @@ impl Iteration<'_> {
         self.sticky_refine |= near_solution(pg, set.tol, f);
         let refine = self.sticky_refine;
         stats.iterations += 1;
-        if self.exact {
-            ws.exact_model(nlp, x, set.min_curvature, stats)?;
-        }
-        let left = self.limit.map(|l| {
-            l.saturating_sub(self.started.elapsed())
-                .as_secs_f64()
-                .max(1e-6)
-        });
-        let qs = ws.qp_step(x, (lo, hi), set, (self.first, refine), left, stats)?;
+        let by_riccati =
+            self.stagewise && ws.stagewise_step(nlp, x, (lo, hi), set, self.first, stats)?;
+        let qs = if by_riccati {
+            clarabel::solver::SolverStatus::Solved
+        } else {
+            if self.exact {
+                ws.exact_model(nlp, x, set.min_curvature, stats)?;
+            }
+            let left = self.limit.map(|l| {
+                l.saturating_sub(self.started.elapsed())
+                    .as_secs_f64()
+                    .max(1e-6)
+            });
+            let qs = ws.qp_step(x, (lo, hi), set, (self.first, refine), left, stats)?;
+            ws.diagonal_of_model();
+            qs
+        };
         self.first = false;
-        let Some((slope, fell_back)) = descent_step(x, &ws.g, &ws.model, lo, hi, &mut ws.d) else {
+        let Some((slope, fell_back)) = descent_step(x, &ws.g, &ws.diag, lo, hi, &mut ws.d) else {
             return Err(SolveStatus::Failed(FailReason::QpSolver(format!(
                 "no descent direction (status {qs:?})"
             ))));
@@ -217,12 +230,12 @@ pub(super) fn near_solution(pg: f64, tol: f64, f: f64) -> bool {
 
 /// Clamps the QP's step `d` into the box around `x` and returns its slope `gᵀd`, with `false`.
 /// Near a solution the interior-point step can lose descent to round-off; then `d` becomes the
-/// projected gradient step scaled by the model's diagonal, `clamp(x − g / B_ii) − x` (a descent
-/// step when `x` is not stationary), returned with `true`. `None`: neither step descends.
+/// projected gradient step scaled by the model's diagonal `diag`, `clamp(x − g / B_ii) − x` (a
+/// descent step when `x` is not stationary), returned with `true`. `None`: neither step descends.
 pub(super) fn descent_step(
     x: &[f64],
     g: &[f64],
-    model: &[f64],
+    diag: &[f64],
     lo: &[f64],
     hi: &[f64],
     d: &mut [f64],
@@ -239,7 +252,7 @@ pub(super) fn descent_step(
     }
     slope = 0.0;
     for i in 0..n {
-        let scale = model[i * n + i].max(f64::MIN_POSITIVE);
+        let scale = diag[i].max(f64::MIN_POSITIVE);
         d[i] = (x[i] - g[i] / scale).clamp(lo[i], hi[i]) - x[i];
         slope += g[i] * d[i];
     }
@@ -303,7 +316,7 @@ mod tests {
     fn descent_step_by_hand() {
         let x = [0.25, -0.5];
         let (lo, hi) = ([-1.0, -1.0], [1.0, 1.0]);
-        let model = [4.0, 7.0, 7.0, 2.0];
+        let model = [4.0, 2.0];
         let g = [2.0, -1.0];
         // a descent step is kept, clamped into the box: x + d = (−2.75, 0) → d = (−1.25, ½)
         let mut d = [-3.0, 0.5];

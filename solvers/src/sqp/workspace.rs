@@ -7,6 +7,7 @@ use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use super::hessian::{regularise, Regularisation};
 use super::qp::{box_rows, clarabel_settings, dense_upper_csc, pack_upper};
 use super::reduced::{active_set_qp, ReducedWorkspace, Side};
+use super::riccati::{active_set_riccati, RiccatiWorkspace};
 use super::solve::{active_set_from_duals, armijo_accepts, read_active_set};
 use crate::backend::{FailReason, SolveStats, SolveStatus};
 use crate::nlp::Nlp;
@@ -36,6 +37,10 @@ pub(super) struct Workspace {
     pub(super) guess: Vec<Side>,
     /// Settings last given to the QP solver: (refinement, time limit set).
     pub(super) applied: (bool, Option<()>),
+    /// The model's diagonal (the scale of the projected-gradient fallback step).
+    pub(super) diag: Vec<f64>,
+    /// The Riccati recursion's buffers, for a stage-wise problem.
+    pub(super) stage: Option<RiccatiWorkspace>,
 }
 
 impl Workspace {
@@ -61,6 +66,8 @@ impl Workspace {
             du: vec![0.0; n],
             guess: vec![Side::Free; n],
             applied: (false, None),
+            diag: vec![0.0; n],
+            stage: None,
         }
     }
 }
@@ -74,6 +81,81 @@ impl Workspace {
         self.model.iter_mut().for_each(|v| *v = 0.0);
         for i in 0..n {
             self.model[i * n + i] = scale;
+        }
+    }
+
+    /// Whether the QPs go to the Riccati recursion: the problem is stage-wise with at least
+    /// `min_stages` stages (0: never) and a shape matching its dimension. Sizes the recursion's
+    /// buffers once per shape.
+    pub(super) fn prepare_stagewise(&mut self, nlp: &dyn Nlp, min_stages: usize) -> bool {
+        let Some(sw) = nlp.stagewise() else {
+            return false;
+        };
+        let shape = sw.shape();
+        let (stages, nx, nu) = shape;
+        if min_stages == 0 || stages < min_stages || nx == 0 || nu == 0 || stages * nu != self.n {
+            return false;
+        }
+        if self.stage.as_ref().map(|r| r.shape()) != Some(shape) {
+            self.stage = Some(RiccatiWorkspace::new(shape));
+        }
+        true
+    }
+
+    /// The QP step of a stage-wise problem into `d`: the stage model at `x`, then the active-set
+    /// Riccati recursion from the last QP's set (read off the iterate at the `first`
+    /// iteration). Ok(true): solved (counted in `qp_stagewise`); Ok(false): no guess passed,
+    /// the caller takes the dense path; Err: the status to stop with.
+    pub(super) fn stagewise_step(
+        &mut self,
+        nlp: &dyn Nlp,
+        x: &[f64],
+        (lo, hi): (&[f64], &[f64]),
+        set: &super::SqpSettings,
+        first: bool,
+        stats: &mut SolveStats,
+    ) -> Result<bool, SolveStatus> {
+        let (Some(sw), Some(rws)) = (nlp.stagewise(), self.stage.as_mut()) else {
+            return Ok(false);
+        };
+        if !sw.stage_model(x, &mut rws.model) {
+            return Err(SolveStatus::Failed(FailReason::NonFinite));
+        }
+        stats.hessian_evals += 1;
+        for i in 0..self.n {
+            self.du[i] = hi[i] - x[i];
+            self.dl[i] = lo[i] - x[i];
+        }
+        if first {
+            read_active_set(x, &self.g, lo, hi, &mut self.guess);
+        }
+        let tries = set.active_set_tries.max(1);
+        if !active_set_riccati(
+            rws,
+            &self.g,
+            (&self.dl, &self.du),
+            &mut self.guess,
+            tries,
+            set.min_curvature,
+            &mut self.d,
+        ) {
+            return Ok(false);
+        }
+        stats.qp_solves += 1;
+        stats.qp_stagewise += 1;
+        let nu = rws.model.nu;
+        for i in 0..self.n {
+            let (k, c) = (i / nu, i % nu);
+            self.diag[i] = rws.model.huu[k * nu * nu + c * nu + c] + rws.shift;
+        }
+        Ok(true)
+    }
+
+    /// The dense model's diagonal into `diag`.
+    pub(super) fn diagonal_of_model(&mut self) {
+        let n = self.n;
+        for i in 0..n {
+            self.diag[i] = self.model[i * n + i];
         }
     }
 
