@@ -1,6 +1,8 @@
 //! Criterion benches: actor cost+gradient per controller and horizon; actor solves per backend,
 //! controller and horizon, cold (from zero) and warm (from the shifted previous solution, at the
-//! next state); one TD critic update; one closed-loop step. `cargo bench -- --test` runs each once.
+//! next state); the 1.2 s horizon at fine prediction steps (N = 60 and 120, h = 1.2 s / N:
+//! the stage-wise path of sqp and sqp-rti, and lbfgs), cold and warm; one TD critic update; one
+//! closed-loop step. `cargo bench -- --test` runs each once.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -68,6 +70,46 @@ fn solves(c: &mut Criterion) {
     g.finish();
 }
 
+/// MPC at 1.2 s with h = 1.2 s / N for N = 60 and 120: sqp and sqp-rti on the stage-wise
+/// (Riccati) path, lbfgs beside them; cold from zero and warm (the shifted solution at the
+/// state one step h later).
+fn fine_steps(c: &mut Criterion) {
+    let mut g = c.benchmark_group("fine_steps");
+    for n in [60, 120] {
+        let h = 1.2 / n as f64;
+        let mut s = spec(Controller::Mpc, n);
+        s.pred_step = h;
+        let p = ActorProblem::new(s.clone(), [-2.0, -2.0, 0.0]);
+        let u: Vec<f64> = (0..p.dim())
+            .map(|i| 0.1 * ((i as f64) * 0.7).sin())
+            .collect();
+        let mut grad = vec![0.0; p.dim()];
+        g.bench_function(
+            BenchmarkId::new("cost_gradient", format!("mpc/N{n}")),
+            |b| b.iter(|| black_box(p.cost_gradient(black_box(&u), &mut grad))),
+        );
+        for kind in [BackendKind::SQP, BackendKind::SQP_RTI, BackendKind::LBFGS] {
+            let mut p = ActorProblem::new(s.clone(), [-2.0, -2.0, 0.0]);
+            let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
+            let x0 = vec![0.0; p.dim()];
+            let mut x = vec![0.0; p.dim()];
+            let id = format!("{}/mpc/N{n}", kind.name());
+            g.bench_function(BenchmarkId::new("cold", &id), |b| {
+                b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap()))
+            });
+            backend.solve(&p, &x0, &mut x).unwrap();
+            let next = euler_step(p.state(), [x[0], x[1]], h);
+            let mut warm = x.clone();
+            shift_warm_start(&x, &mut warm);
+            p.set_state(next);
+            g.bench_function(BenchmarkId::new("warm", &id), |b| {
+                b.iter(|| black_box(backend.solve(&p, &warm, &mut x).unwrap()))
+            });
+        }
+    }
+    g.finish();
+}
+
 fn critic_update(c: &mut Criterion) {
     let mut critic = filled_critic();
     c.bench_function("critic_update/M10/quadratic", |b| {
@@ -102,6 +144,6 @@ fn closed_loop_step(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_millis(500)).sample_size(30);
-    targets = cost_gradient, solves, critic_update, closed_loop_step
+    targets = cost_gradient, solves, fine_steps, critic_update, closed_loop_step
 }
 criterion_main!(benches);

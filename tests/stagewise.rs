@@ -138,8 +138,8 @@ fn the_stage_model_is_the_dense_hessian_and_gradient() {
 /// verified by the harness, for the three controllers over N = 2 … 120 at 1.2 s and four
 /// starts; the dense path never uses the recursion, and the stage-wise one solves at least three
 /// quarters of its QPs by it, with at most one case where it solves none (counted in
-/// `qp_stagewise`; the rest fall back to the dense path. Measured: 185 of 236, none in RQL's at
-/// N = 120 from [0.3, 0.2, 3.0], near the goal facing away from it, whose 50 QPs all fall back).
+/// `qp_stagewise`; the rest fall back to the dense path. Measured: 201 of 246, none in RQL's at
+/// N = 120 from [0.3, 0.2, 3.0], near the goal facing away from it, whose QPs all fall back).
 #[test]
 fn riccati_and_dense_sqp_reach_the_same_verified_optima() {
     let base = BackendSettings::default_for(BackendKind::SQP);
@@ -194,6 +194,7 @@ fn riccati_and_dense_sqp_reach_the_same_verified_optima() {
         }
     }
     let share = by_riccati as f64 / qps as f64;
+    println!("the recursion solved {by_riccati} of {qps} QPs; none in: {none:?}");
     if share < 0.75 || none.len() > 1 {
         failures.push(format!(
             "the recursion solved {by_riccati} of {qps} QPs; none in: {}",

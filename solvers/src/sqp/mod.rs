@@ -26,7 +26,7 @@
 //! active-set guesses, each solved by one backward Riccati recursion and one forward pass with
 //! the held controls as known inputs, O(N·(nx + nu)³) where the dense path factors a 2N × 2N
 //! matrix; non-convex stages get the smallest shift σ of the free controls that makes every
-//! pivot positive. When no guess passes, the dense path (exact model, Clarabel) solves that
+//! pivot positive, and variables the gradient holds at a bound stay pinned there. When no guess passes, the dense path (exact model, Clarabel) solves that
 //! QP. `SolveStats::qp_stagewise` counts the QPs the recursion solved.
 //!
 //! The Hessian model is either the problem's exact Hessian made positive definite (active

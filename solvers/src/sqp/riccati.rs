@@ -8,8 +8,12 @@
 //! The step is accepted by the same KKT check as the dense active-set step
 //! ([`super::reduced`]): free components inside their bounds and the multipliers `(Bd + g)ᵢ` of
 //! the held ones (the gradient of the cost-to-go, read off the forward pass) with the bounds'
-//! signs. The guess is updated by the same primal–dual rule; when no guess passes, the caller
-//! falls back to the dense path (Clarabel).
+//! signs. Variables the gradient holds at a bound at the iterate are pinned there (held in every
+//! guess, their multipliers not checked), as the dense model gives them a diagonal row of their
+//! own: the QP is that of the other variables (without the pins the guesses of the actor
+//! problems at N = 60 … 120 often cycled near the goal until the dense path took over). The
+//! guess is updated by the same primal–dual rule; when no guess passes, the caller falls back
+//! to the dense path (Clarabel).
 //!
 //! Curvature: the recursion needs every stage's `Q_FF` (the free block of `Quu`) positive
 //! definite, which holds exactly when the free block of `B + σI` is. A non-convex model gets a
@@ -95,19 +99,20 @@ pub(super) fn active_set_riccati(
     ws: &mut RiccatiWorkspace,
     g: &[f64],
     (dl, du): (&[f64], &[f64]),
-    guess: &mut [Side],
+    (guess, pinned): (&mut [Side], &[Side]),
     tries: u32,
     min_curvature: f64,
     d: &mut [f64],
 ) -> bool {
     let scale = ws.model.huu.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
     let floor = min_curvature * scale;
+    pin(guess, pinned);
     for t in 0..tries {
         let Some(shift) = least_shift(ws, (dl, du), guess, (floor, scale), d) else {
             return false;
         };
         ws.shift = shift;
-        if kkt_holds(ws, g, (dl, du), guess, d) {
+        if kkt_holds(ws, g, (dl, du), (guess, pinned), d) {
             for i in 0..d.len() {
                 d[i] = d[i].clamp(dl[i], du[i]);
             }
@@ -116,11 +121,23 @@ pub(super) fn active_set_riccati(
         if t + 1 == tries {
             return false;
         }
-        if !update_guess(guess, d, (dl, du), &ws.mu) {
+        let changed = update_guess(guess, d, (dl, du), &ws.mu);
+        pin(guess, pinned);
+        if !changed {
             return false;
         }
     }
     false
+}
+
+/// Holds the pinned variables (those the gradient holds at a bound at the iterate) on their
+/// bounds in `guess`.
+fn pin(guess: &mut [Side], pinned: &[Side]) {
+    for (g, p) in guess.iter_mut().zip(pinned) {
+        if *p != Side::Free {
+            *g = *p;
+        }
+    }
 }
 
 /// The recursion for `guess` at the first shift of 0, σ₀, 10σ₀, … (at most [`MAX_SHIFTS`]) at
@@ -148,18 +165,20 @@ fn least_shift(
 }
 
 /// The KKT check of the step `d` for the guess: free components within their bounds (up to
-/// round-off), held ones' multipliers (in `ws.mu`) with the signs of their bounds.
+/// round-off), held ones' multipliers (in `ws.mu`) with the signs of their bounds, except the
+/// pinned ones (the QP is that of the other variables, as the dense model's).
 fn kkt_holds(
     ws: &RiccatiWorkspace,
     g: &[f64],
     (dl, du): (&[f64], &[f64]),
-    guess: &[Side],
+    (guess, pinned): (&[Side], &[Side]),
     d: &[f64],
 ) -> bool {
     let gscale = 1.0 + g.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     (0..d.len()).all(|i| {
         let width = (du[i] - dl[i]).max(1.0);
         match guess[i] {
+            _ if pinned[i] != Side::Free => true,
             Side::Free => d[i] >= dl[i] - KKT_TOL * width && d[i] <= du[i] + KKT_TOL * width,
             Side::Lower => ws.mu[i] >= -KKT_TOL * gscale,
             Side::Upper => ws.mu[i] <= KKT_TOL * gscale,

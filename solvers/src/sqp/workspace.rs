@@ -35,6 +35,9 @@ pub(super) struct Workspace {
     pub(super) du: Vec<f64>,
     /// The active-set guess for the next QP: the last QP's set.
     pub(super) guess: Vec<Side>,
+    /// The variables the gradient holds at a bound at the iterate (Free: not held), pinned
+    /// there in the stage-wise QP as the dense model puts them on a diagonal row of their own.
+    pinned: Vec<Side>,
     /// Settings last given to the QP solver: (refinement, time limit set).
     pub(super) applied: (bool, Option<()>),
     /// The model's diagonal (the scale of the projected-gradient fallback step).
@@ -65,6 +68,7 @@ impl Workspace {
             dl: vec![0.0; n],
             du: vec![0.0; n],
             guess: vec![Side::Free; n],
+            pinned: vec![Side::Free; n],
             applied: (false, None),
             diag: vec![0.0; n],
             stage: None,
@@ -129,12 +133,13 @@ impl Workspace {
         if first {
             read_active_set(x, &self.g, lo, hi, &mut self.guess);
         }
+        read_active_set(x, &self.g, lo, hi, &mut self.pinned);
         let tries = set.active_set_tries.max(1);
         if !active_set_riccati(
             rws,
             &self.g,
             (&self.dl, &self.du),
-            &mut self.guess,
+            (&mut self.guess, &self.pinned),
             tries,
             set.min_curvature,
             &mut self.d,
