@@ -7,7 +7,10 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{
+    criterion_group, criterion_main, BatchSize, BenchmarkGroup, BenchmarkId, Criterion,
+};
 use mpcrl::actor::{shift_warm_start, ActorProblem, Controller};
 use mpcrl::bench::{filled_critic, spec};
 use mpcrl::model::{euler_step, to_goal_frame};
@@ -42,28 +45,38 @@ const BACKENDS: [BackendKind; 4] = [
     BackendKind::PANOC,
 ];
 
+/// A backend's cold solve of `p` (from zero) and its warm one: the solution at the start,
+/// shifted one stage, solved at the state one step `dt` later.
+fn cold_and_warm(
+    g: &mut BenchmarkGroup<'_, WallTime>,
+    id: &str,
+    kind: BackendKind,
+    mut p: ActorProblem,
+    dt: f64,
+) {
+    let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
+    let x0 = vec![0.0; p.dim()];
+    let mut x = vec![0.0; p.dim()];
+    g.bench_function(BenchmarkId::new("cold", id), |b| {
+        b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap()))
+    });
+    backend.solve(&p, &x0, &mut x).unwrap();
+    let next = euler_step(p.state(), [x[0], x[1]], dt);
+    let mut warm = x.clone();
+    shift_warm_start(&x, &mut warm);
+    p.set_state(next);
+    g.bench_function(BenchmarkId::new("warm", id), |b| {
+        b.iter(|| black_box(backend.solve(&p, &warm, &mut x).unwrap()))
+    });
+}
+
 fn solves(c: &mut Criterion) {
     let mut g = c.benchmark_group("solve");
     for kind in BACKENDS {
         for controller in Controller::ALL {
             for n in [2, 12] {
-                let mut p = problem(controller, n);
-                let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
-                let x0 = vec![0.0; p.dim()];
-                let mut x = vec![0.0; p.dim()];
                 let id = format!("{}/{}/N{n}", kind.name(), controller.name());
-                g.bench_function(BenchmarkId::new("cold", &id), |b| {
-                    b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap()))
-                });
-                // warm: the solution at the start, shifted one stage, solved at the predicted next state
-                backend.solve(&p, &x0, &mut x).unwrap();
-                let next = euler_step(p.state(), [x[0], x[1]], 0.1);
-                let mut warm = x.clone();
-                shift_warm_start(&x, &mut warm);
-                p.set_state(next);
-                g.bench_function(BenchmarkId::new("warm", &id), |b| {
-                    b.iter(|| black_box(backend.solve(&p, &warm, &mut x).unwrap()))
-                });
+                cold_and_warm(&mut g, &id, kind, problem(controller, n), 0.1);
             }
         }
     }
@@ -89,22 +102,9 @@ fn fine_steps(c: &mut Criterion) {
             |b| b.iter(|| black_box(p.cost_gradient(black_box(&u), &mut grad))),
         );
         for kind in [BackendKind::SQP, BackendKind::SQP_RTI, BackendKind::LBFGS] {
-            let mut p = ActorProblem::new(s.clone(), [-2.0, -2.0, 0.0]);
-            let mut backend = make_backend(&BackendSettings::default_for(kind)).unwrap();
-            let x0 = vec![0.0; p.dim()];
-            let mut x = vec![0.0; p.dim()];
             let id = format!("{}/mpc/N{n}", kind.name());
-            g.bench_function(BenchmarkId::new("cold", &id), |b| {
-                b.iter(|| black_box(backend.solve(&p, &x0, &mut x).unwrap()))
-            });
-            backend.solve(&p, &x0, &mut x).unwrap();
-            let next = euler_step(p.state(), [x[0], x[1]], h);
-            let mut warm = x.clone();
-            shift_warm_start(&x, &mut warm);
-            p.set_state(next);
-            g.bench_function(BenchmarkId::new("warm", &id), |b| {
-                b.iter(|| black_box(backend.solve(&p, &warm, &mut x).unwrap()))
-            });
+            let p = ActorProblem::new(s.clone(), [-2.0, -2.0, 0.0]);
+            cold_and_warm(&mut g, &id, kind, p, h);
         }
     }
     g.finish();

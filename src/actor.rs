@@ -210,6 +210,7 @@ impl ActorProblem {
             u,
             &mut xs,
             None,
+            None,
         );
         xs
     }
@@ -257,12 +258,17 @@ fn stage<T: Real>(
 
 /// The one rollout and the one adjoint pass. Returns the objective; writes the gradient into
 /// `grad` when given. `xs` receives the predicted states x̂₀ … x̂_{N−1}.
+/// What the adjoint pass hands to a visitor at stage k: k, χₖ, the stage term's gradient ∂ℓₖ/∂χ
+/// and the adjoint λₖ₊₁ = ∂J/∂x̂ₖ₊₁.
+type StageVisit<'a, T> = dyn FnMut(usize, &[T; CHI], &[T; CHI], [T; 3]) + 'a;
+
 fn rollout_adjoint<T: Real>(
     p: &ActorProblem,
     x0: [T; 3],
     u: &[T],
     xs: &mut [[T; 3]],
-    grad: Option<&mut [T]>,
+    mut grad: Option<&mut [T]>,
+    mut visit: Option<&mut StageVisit<'_, T>>,
 ) -> T {
     let n = p.terms.len();
     let h = p.spec.pred_step;
@@ -282,7 +288,7 @@ fn rollout_adjoint<T: Real>(
             x[2] + om.scale(h),
         ];
     }
-    if let Some(g) = grad {
+    if grad.is_some() || visit.is_some() {
         // λ = ∂J/∂x̂ₖ₊₁ (total derivative through later stages); x̂_N enters no term
         let mut lam = [T::cst(0.0); 3];
         for k in (0..n).rev() {
@@ -291,8 +297,13 @@ fn rollout_adjoint<T: Real>(
             let chi = [xk[0], xk[1], xk[2], v, om];
             stage(p.terms[k], w, &p.critic_m, &chi, &mut ds);
             let (s, c) = xk[2].sin_cos();
-            g[2 * k] = ds[3] + (c * lam[0] + s * lam[1]).scale(h);
-            g[2 * k + 1] = ds[4] + lam[2].scale(h);
+            if let Some(g) = grad.as_deref_mut() {
+                g[2 * k] = ds[3] + (c * lam[0] + s * lam[1]).scale(h);
+                g[2 * k + 1] = ds[4] + lam[2].scale(h);
+            }
+            if let Some(f) = visit.as_deref_mut() {
+                f(k, &chi, &ds, lam);
+            }
             let lam_theta = ds[2] + lam[2] + (v * (c * lam[1] - s * lam[0])).scale(h);
             lam = [ds[0] + lam[0], ds[1] + lam[1], lam_theta];
         }
@@ -315,12 +326,12 @@ impl Nlp for ActorProblem {
 
     fn cost(&self, u: &[f64]) -> f64 {
         let mut s = self.scratch.borrow_mut();
-        rollout_adjoint(self, self.state, u, &mut s.xs, None)
+        rollout_adjoint(self, self.state, u, &mut s.xs, None, None)
     }
 
     fn cost_gradient(&self, u: &[f64], grad: &mut [f64]) -> f64 {
         let mut s = self.scratch.borrow_mut();
-        rollout_adjoint(self, self.state, u, &mut s.xs, Some(grad))
+        rollout_adjoint(self, self.state, u, &mut s.xs, Some(grad), None)
     }
 
     fn has_hessian(&self) -> bool {
@@ -337,7 +348,14 @@ impl Nlp for ActorProblem {
         }
         for j in 0..dim {
             s.dual_u[j].du = 1.0;
-            rollout_adjoint(self, x0, &s.dual_u, &mut s.dual_xs, Some(&mut s.dual_g));
+            rollout_adjoint(
+                self,
+                x0,
+                &s.dual_u,
+                &mut s.dual_xs,
+                Some(&mut s.dual_g),
+                None,
+            );
             s.dual_u[j].du = 0.0;
             for i in 0..dim {
                 hess[i * dim + j] = s.dual_g[i].du;
@@ -364,24 +382,15 @@ impl Stagewise for ActorProblem {
         (self.terms.len(), 3, 2)
     }
 
-    /// The one rollout, then the one adjoint pass, which at each stage also writes the stage's
-    /// blocks: the Euler step's Jacobians, the stage term's Hessian (2·disc·diag(R) or M + Mᵀ)
+    /// The one rollout and the one adjoint pass, whose visitor writes each stage's blocks: the Euler step's Jacobians, the stage term's Hessian (2·disc·diag(R) or M + Mᵀ)
     /// and the dynamics' curvature weighted by the adjoint λₖ₊₁ (only θ and v enter it
     /// nonlinearly: ∂²/∂θ² = −h v (cos θ λ₀ + sin θ λ₁), ∂²/∂θ∂v = h (cos θ λ₁ − sin θ λ₀)).
     fn stage_model(&self, u: &[f64], m: &mut StageModel) -> bool {
-        let n = self.terms.len();
         let h = self.spec.pred_step;
         let w = &self.spec.weights;
         let mut guard = self.scratch.borrow_mut();
-        let xs = &mut guard.xs;
-        rollout_adjoint(self, self.state, u, xs, None);
-        let mut ds = [0.0; CHI];
-        let mut lam = [0.0; 3];
-        for k in (0..n).rev() {
-            let xk = xs[k];
-            let (v, om) = (u[2 * k], u[2 * k + 1]);
-            let chi = [xk[0], xk[1], xk[2], v, om];
-            stage(self.terms[k], w, &self.critic_m, &chi, &mut ds);
+        let mut visit = |k: usize, chi: &[f64; CHI], ds: &[f64; CHI], lam: [f64; 3]| {
+            let (v, theta) = (chi[3], chi[2]);
             let mut hs = [[0.0; CHI]; CHI];
             match self.terms[k] {
                 StageTerm::Running(disc) => {
@@ -397,7 +406,7 @@ impl Stagewise for ActorProblem {
                     }
                 }
             }
-            let (s, c) = xk[2].sin_cos();
+            let (s, c) = theta.sin_cos();
             hs[2][2] += -h * v * (c * lam[0] + s * lam[1]);
             let cross = h * (c * lam[1] - s * lam[0]);
             hs[2][3] += cross;
@@ -420,10 +429,8 @@ impl Stagewise for ActorProblem {
                 }
                 m.lu[2 * k + i] = ds[3 + i];
             }
-            // λₖ = ∂J/∂x̂ₖ, as the adjoint pass of the gradient
-            let lam_theta = ds[2] + lam[2] + h * v * (c * lam[1] - s * lam[0]);
-            lam = [ds[0] + lam[0], ds[1] + lam[1], lam_theta];
-        }
+        };
+        rollout_adjoint(self, self.state, u, &mut guard.xs, None, Some(&mut visit));
         m.a.iter()
             .chain(&m.b)
             .chain(&m.hxx)
