@@ -32,6 +32,21 @@ pub struct TunePoint {
     pub latency_p50_s: f64,
     /// 95th-percentile per-step latency [s].
     pub latency_p95_s: f64,
+    /// 99th-percentile per-step latency [s].
+    #[serde(default)]
+    pub latency_p99_s: f64,
+    /// Largest per-step latency [s].
+    #[serde(default)]
+    pub latency_max_s: f64,
+    /// The control period the latencies are held to [s].
+    #[serde(default)]
+    pub dt_s: f64,
+    /// Steps whose solve took longer than the control period.
+    #[serde(default)]
+    pub deadline_misses: usize,
+    /// Steps (solves) in all.
+    #[serde(default)]
+    pub steps: u64,
     /// Episodes that stabilised ÷ episodes.
     pub stabilised_fraction: f64,
     /// Verified solves ÷ solves (the harness's check).
@@ -227,6 +242,11 @@ pub fn run(
                     cost_mean: g.accumulated_cost.mean,
                     latency_p50_s: g.latency_s.p50,
                     latency_p95_s: g.latency_s.p95,
+                    latency_p99_s: g.latency_s.p99,
+                    latency_max_s: g.latency_s.max,
+                    dt_s: g.deadline_s,
+                    deadline_misses: g.deadline_misses,
+                    steps: g.latency_s.n,
                     stabilised_fraction: g.stabilised as f64 / g.episodes as f64,
                     success_rate: g.success_rate,
                     pareto: false,
@@ -274,12 +294,15 @@ pub fn run(
 pub fn markdown(t: &Tune) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let _ = writeln!(s, "| controller | backend | horizon [s] | h [s] | N | cost mean | p50 [ms] | p95 [ms] | stabilised | verified | Pareto |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| controller | backend | horizon [s] | h [s] | N | cost mean | p50 [ms] | p95 [ms] | p99 [ms] | max [ms] | misses of δ | stabilised | verified | Pareto |");
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for p in &t.points {
         let _ = writeln!(
             s,
-            "| {} | {} | {:.1} | {:.2} | {} | {:.2} | {:.3} | {:.3} | {:.2} | {:.1} % | {} |",
+            "| {} | {} | {:.1} | {:.2} | {} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.2} | {:.1} % | {} |",
             p.controller,
             p.backend,
             p.horizon_s,
@@ -288,6 +311,13 @@ pub fn markdown(t: &Tune) -> String {
             p.cost_mean,
             p.latency_p50_s * 1e3,
             p.latency_p95_s * 1e3,
+            p.latency_p99_s * 1e3,
+            p.latency_max_s * 1e3,
+            if p.steps > 0 {
+                format!("{}/{} (δ = {} s)", p.deadline_misses, p.steps, p.dt_s)
+            } else {
+                "–".to_string()
+            },
             p.stabilised_fraction,
             100.0 * p.success_rate,
             if p.pareto { "yes" } else { "" }

@@ -260,6 +260,7 @@ fn the_toy_runs_through_the_bench() {
         scaling_ns: &[2, 4],
         backends: vec![k, BackendKind::SQP],
         closed_loop: false,
+        fine: None,
     })
     .unwrap();
     let row = b.targets.iter().find(|t| t.backend == Some(k)).unwrap();

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The benchmark table in one command: IPOPT (CasADi from PyPI, in a virtual environment this
 # script makes) and mpcrl's backends on the same oracle problems, measured in one run, then
-# `mpcrl bench` with the ratios. Usage: benches/peers/run.sh [CASES.json] [REPEAT]
+# `mpcrl bench` with the ratios. The fine-step oracle (the 1.2 s horizon at N = 12 … 120, IPOPT's
+# optima and cold times) is written by fine_cases.py into the bench output first.
+# Usage: benches/peers/run.sh [CASES.json] [REPEAT]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$here/../.."
@@ -13,4 +15,6 @@ venv="$root/target/peers-venv"
 mkdir -p "$root/reports/bench"
 cargo build --release --manifest-path "$root/Cargo.toml" -q
 "$venv/bin/python" "$here/ipopt_cases.py" "$cases" "$repeat" > "$root/reports/bench/ipopt.json"
-"$root/target/release/mpcrl" bench --cases "$cases" --repeat "$repeat" --ipopt "$root/reports/bench/ipopt.json" --out "$root/reports/bench"
+(cd "$here" && "$venv/bin/python" fine_cases.py "$root/reports/bench/fine_cases.json" 5)
+"$root/target/release/mpcrl" bench --cases "$cases" --repeat "$repeat" --ipopt "$root/reports/bench/ipopt.json" \
+  --fine "$root/reports/bench/fine_cases.json" --out "$root/reports/bench"

@@ -46,6 +46,9 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         s.push_str(&accuracy_tables(&b.accuracy));
     }
     scaling_table(&mut s, b);
+    if let Some(f) = &b.fine {
+        s.push_str(&super::fine::markdown(f));
+    }
     s
 }
 

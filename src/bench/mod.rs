@@ -17,6 +17,7 @@
 //! those of [`BenchOptions`], by default every registered one. PANOC is the external peer
 //! ([`PEER`]) the others are set against.
 
+pub mod fine;
 mod long_horizon;
 mod markdown;
 mod measure;
@@ -114,6 +115,9 @@ pub struct Bench {
     pub exponents: BTreeMap<String, f64>,
     /// The long horizon: PANOC at a matched tolerance, closed-loop costs.
     pub long_horizon: LongHorizon,
+    /// The fine prediction steps (with `--fine`).
+    #[serde(default)]
+    pub fine: Option<fine::FineSweep>,
 }
 
 /// The long horizon, N = 12: every backend that names a stopping tolerance at the tolerance

@@ -25,6 +25,8 @@ pub(super) struct Case {
 
 #[derive(Deserialize)]
 pub(super) struct Cases {
+    #[serde(default)]
+    pub(super) about: Option<String>,
     pub(super) cases: Vec<Case>,
 }
 

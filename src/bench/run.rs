@@ -29,6 +29,9 @@ pub struct BenchOptions<'a> {
     /// Closed-loop episodes per SQP variant (sqp-rti's cost against sqp's), when both are among
     /// `backends`.
     pub closed_loop: bool,
+    /// The fine-step oracle (`benches/peers/fine_cases.py`), when given: its cold solves and the
+    /// fine-step closed loops.
+    pub fine: Option<&'a Path>,
 }
 
 impl Default for BenchOptions<'_> {
@@ -39,6 +42,7 @@ impl Default for BenchOptions<'_> {
             scaling_ns: &[],
             backends: BackendKind::all(),
             closed_loop: true,
+            fine: None,
         }
     }
 }
@@ -97,12 +101,20 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
         oracle_section(o, &converging, &mut long_horizon)?;
     accuracy.extend(res.accuracy.clone());
     let (scaling, exponents) = scaling_section(&fast, o.scaling_ns)?;
+    let fine = o
+        .fine
+        .map(|p| fine::run(p, o.repeat.min(FINE_REPEAT), o.closed_loop))
+        .transpose()?;
+    let mut problems: Vec<_> = cases_file.into_iter().collect();
+    if let Some(p) = o.fine {
+        problems.push(digest_path(p)?);
+    }
     Ok(Bench {
         environment: crate::environment::environment(1),
         provenance: Provenance {
             experiment: None,
             datasets: vec![res.dataset.digest.clone()],
-            problems: cases_file.into_iter().collect(),
+            problems,
         },
         stationarity_tol: DEFAULT_STATIONARITY_TOL,
         targets,
@@ -112,8 +124,12 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
         scaling,
         exponents,
         long_horizon,
+        fine,
     })
 }
+
+/// The most timed cold solves per fine-step case and backend (N up to 120).
+pub const FINE_REPEAT: usize = 5;
 
 /// The kernels timed alone: cost and gradient per controller, the exact Hessian, one SQP
 /// iteration, at N = 12.

@@ -24,6 +24,10 @@ pub struct BenchArgs {
     /// Backends, comma-separated (default every registered one).
     #[arg(long, value_delimiter = ',', value_parser = super::backend())]
     backends: Vec<mpcrl::solvers::BackendKind>,
+    /// The fine-step oracle (from benches/peers/fine_cases.py): cold solves at N = 12 … 120 and
+    /// closed loops at δ = h.
+    #[arg(long)]
+    fine: Option<PathBuf>,
     /// Output folder (bench.json, bench.md, scaling.svg).
     #[arg(long, default_value = "reports/bench")]
     out: PathBuf,
@@ -55,6 +59,7 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
         cases: cases.as_deref(),
         repeat: a.repeat,
         scaling_ns: &a.ns,
+        fine: a.fine.as_deref(),
         ..Default::default()
     };
     if !a.backends.is_empty() {
