@@ -222,6 +222,7 @@ mod tests {
             qp_solves: 0,
             qp_reduced: 0,
             qp_stagewise: 0,
+            qp_sparse: 0,
             qp_refined: 0,
             descent_fallbacks: 0,
         };

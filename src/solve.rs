@@ -56,6 +56,9 @@ pub struct SolveOutput {
     pub qp_solves: u64,
     /// Of those, solved by the stage-wise Riccati recursion (N ≥ `stagewise_min_stages`).
     pub qp_stagewise: u64,
+    /// Of those, solved by Clarabel in the stage model's sparse form (when no active-set guess
+    /// of the recursion passed).
+    pub qp_sparse: u64,
     /// Of those, solved by the dense active-set step (the condensed Hessian).
     pub qp_reduced: u64,
     /// Projected-gradient norm at the returned actions (the harness's).
@@ -183,6 +186,7 @@ fn solve_problem(
         gradient_evals: st.gradient_evals,
         qp_solves: st.qp_solves,
         qp_stagewise: st.qp_stagewise,
+        qp_sparse: st.qp_sparse,
         qp_reduced: st.qp_reduced,
         projected_gradient: j.check.map_or(f64::NAN, |c| c.projected_gradient),
         solve_time_s: median(&times),

@@ -125,6 +125,7 @@ impl Backend for Toy {
             qp_solves: 0,
             qp_reduced: 0,
             qp_stagewise: 0,
+            qp_sparse: 0,
             qp_refined: 0,
             descent_fallbacks: 0,
         })

@@ -111,6 +111,10 @@ pub struct SolveStats {
     /// active set, verified by the QP's KKT conditions (SQP only; `stagewise_min_stages`).
     #[serde(default)]
     pub qp_stagewise: u64,
+    /// Of the QPs, those of a stage-wise problem that no active-set guess solved, solved by
+    /// Clarabel in the sparse (multiple-shooting) form of the stage model (SQP only).
+    #[serde(default)]
+    pub qp_sparse: u64,
     /// Iterations whose QP step lost descent (to round-off near a flat stretch) and took the
     /// projected gradient step scaled by the model's diagonal instead (SQP only).
     #[serde(default)]
@@ -130,6 +134,7 @@ impl SolveStats {
             qp_solves: 0,
             qp_reduced: 0,
             qp_stagewise: 0,
+            qp_sparse: 0,
             qp_refined: 0,
             descent_fallbacks: 0,
         }

@@ -26,8 +26,11 @@
 //! active-set guesses, each solved by one backward Riccati recursion and one forward pass with
 //! the held controls as known inputs, O(N·(nx + nu)³) where the dense path factors a 2N × 2N
 //! matrix; non-convex stages get the smallest shift σ of the free controls that makes every
-//! pivot positive, and variables the gradient holds at a bound stay pinned there. When no guess passes, the dense path (exact model, Clarabel) solves that
-//! QP. `SolveStats::qp_stagewise` counts the QPs the recursion solved.
+//! pivot positive, and variables the gradient holds at a bound stay pinned there. When no guess
+//! passes, Clarabel solves the QP in the stage model's sparse (multiple-shooting) form, each
+//! stage's Hessian block with its negative eigenvalues clipped (sparse.rs, O(N) per KKT
+//! factorisation); only when that fails too does the dense path (exact model, Clarabel) solve it.
+//! `SolveStats::qp_stagewise` and `qp_sparse` count the QPs of the two stage-wise steps.
 //!
 //! The Hessian model is either the problem's exact Hessian made positive definite (active
 //! variables on their own diagonal, the free block shifted until its smallest eigenvalue is δ,
@@ -42,6 +45,7 @@ pub(crate) mod qp;
 mod reduced;
 mod riccati;
 mod solve;
+mod sparse;
 mod workspace;
 
 use serde::{Deserialize, Serialize};

@@ -107,7 +107,12 @@ pub(super) fn active_set_riccati(
     let scale = ws.model.huu.iter().fold(1.0_f64, |a, v| a.max(v.abs()));
     let floor = min_curvature * scale;
     pin(guess, pinned);
-    for t in 0..tries {
+    let free = |guess: &[Side]| guess.iter().filter(|s| **s == Side::Free).count();
+    let mut last_free = free(guess);
+    // past `tries`, guesses go on only while each frees fewer variables than the one before
+    // (at most one try per variable: the guesses cannot cycle)
+    let most = tries as usize + d.len();
+    for t in 0..most {
         let Some(shift) = least_shift(ws, (dl, du), guess, (floor, scale), d) else {
             return false;
         };
@@ -118,7 +123,7 @@ pub(super) fn active_set_riccati(
             }
             return true;
         }
-        if t + 1 == tries {
+        if t + 1 == most {
             return false;
         }
         let changed = update_guess(guess, d, (dl, du), &ws.mu);
@@ -126,6 +131,11 @@ pub(super) fn active_set_riccati(
         if !changed {
             return false;
         }
+        let now = free(guess);
+        if t + 1 >= tries as usize && now >= last_free {
+            return false;
+        }
+        last_free = now;
     }
     false
 }

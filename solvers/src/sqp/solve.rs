@@ -126,17 +126,18 @@ impl Iteration<'_> {
         stats.iterations += 1;
         let by_riccati =
             self.stagewise && ws.stagewise_step(nlp, x, (lo, hi), set, self.first, stats)?;
-        let qs = if by_riccati {
+        let left = self.limit.map(|l| {
+            l.saturating_sub(self.started.elapsed())
+                .as_secs_f64()
+                .max(1e-6)
+        });
+        let by_sparse = !by_riccati && self.stagewise && ws.sparse_step(set, refine, left, stats);
+        let qs = if by_riccati || by_sparse {
             clarabel::solver::SolverStatus::Solved
         } else {
             if self.exact {
                 ws.exact_model(nlp, x, set.min_curvature, stats)?;
             }
-            let left = self.limit.map(|l| {
-                l.saturating_sub(self.started.elapsed())
-                    .as_secs_f64()
-                    .max(1e-6)
-            });
             let qs = ws.qp_step(x, (lo, hi), set, (self.first, refine), left, stats)?;
             ws.diagonal_of_model();
             qs

@@ -156,6 +156,34 @@ impl Workspace {
         Ok(true)
     }
 
+    /// The QP step of a stage-wise problem whose recursion found no active set: Clarabel on the
+    /// sparse form of the stage model `stagewise_step` left (with its step bounds), into `d`,
+    /// `guess` and `diag`. `false` when Clarabel did not solve it (the caller takes the dense
+    /// path).
+    pub(super) fn sparse_step(
+        &mut self,
+        set: &super::SqpSettings,
+        refine: bool,
+        left: Option<f64>,
+        stats: &mut SolveStats,
+    ) -> bool {
+        let Some(rws) = self.stage.as_ref() else {
+            return false;
+        };
+        let solved = super::sparse::sparse_step(
+            &rws.model,
+            (&self.dl, &self.du),
+            clarabel_settings(set, refine, left),
+            (&mut self.d, &mut self.guess, &mut self.diag),
+        )
+        .is_ok();
+        if solved {
+            stats.qp_solves += 1;
+            stats.qp_sparse += 1;
+        }
+        solved
+    }
+
     /// The dense model's diagonal into `diag`.
     pub(super) fn diagonal_of_model(&mut self) {
         let n = self.n;
