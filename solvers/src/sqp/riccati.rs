@@ -56,6 +56,9 @@ pub(super) struct RiccatiWorkspace {
     mu: Vec<f64>,
     /// The shift σ of the last QP.
     pub(super) shift: f64,
+    /// Whether the last QP that found no active set failed while its guesses were still
+    /// progressing past `active_set_tries` (its set far from the first guess).
+    pub(super) far: bool,
 }
 
 impl RiccatiWorkspace {
@@ -80,6 +83,7 @@ impl RiccatiWorkspace {
             rhs: vec![0.0; nu.max(1)],
             mu: vec![0.0; n * nu],
             shift: 0.0,
+            far: false,
         }
     }
 
@@ -112,7 +116,11 @@ pub(super) fn active_set_riccati(
     // past `tries`, guesses go on only while each frees fewer variables than the one before
     // (at most one try per variable: the guesses cannot cycle)
     let most = tries as usize + d.len();
+    ws.far = false;
     for t in 0..most {
+        // a failure after `tries` guesses that were still progressing: the set is far from the
+        // first guess (the caller then prefers the interior-point step)
+        ws.far = t >= tries as usize;
         let Some(shift) = least_shift(ws, (dl, du), guess, (floor, scale), d) else {
             return false;
         };

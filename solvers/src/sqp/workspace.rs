@@ -156,10 +156,14 @@ impl Workspace {
         Ok(true)
     }
 
-    /// The QP step of a stage-wise problem whose recursion found no active set: Clarabel on the
-    /// sparse form of the stage model `stagewise_step` left (with its step bounds), into `d`,
-    /// `guess` and `diag`. `false` when Clarabel did not solve it (the caller takes the dense
-    /// path).
+    /// The QP step of a stage-wise problem whose recursion found no active set while its guesses
+    /// were still progressing past `active_set_tries` (the set far from the first guess, where
+    /// the dense active-set step would need as many guesses, each an O(N³) factorisation):
+    /// Clarabel on the sparse form of the stage model `stagewise_step` left (with its step
+    /// bounds), into `d`, `guess` and `diag`. `false` when the set was near (the dense
+    /// active-set step from the guess is cheaper: measured at N = 120, 3.9 ms a fallback against
+    /// the interior-point method's 6.4 ms) or Clarabel did not solve it (the caller takes the
+    /// dense path).
     pub(super) fn sparse_step(
         &mut self,
         set: &super::SqpSettings,
@@ -167,7 +171,7 @@ impl Workspace {
         left: Option<f64>,
         stats: &mut SolveStats,
     ) -> bool {
-        let Some(rws) = self.stage.as_ref() else {
+        let Some(rws) = self.stage.as_ref().filter(|r| r.far) else {
             return false;
         };
         let solved = super::sparse::sparse_step(
