@@ -281,6 +281,47 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     Ok(())
 }
 
+/// The most files of an input folder compared with an output by [`refuse_over_input`].
+pub const MAX_COMPARED_FILES: usize = 10_000;
+
+/// Refuses to write `output` when it is, by identity (device and inode, links followed), one of
+/// the `inputs` the command read, or a file directly inside an input folder: writing would
+/// destroy what was read (`dataset convert A --to A`, `critic fit -o` over its recording). A
+/// missing output cannot be an input. The error names both paths.
+pub fn refuse_over_input(output: &Path, inputs: &[&Path]) -> std::io::Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        let Ok(out) = std::fs::metadata(output) else {
+            return Ok(());
+        };
+        let id = |m: &std::fs::Metadata| (m.dev(), m.ino());
+        let target = id(&out);
+        for input in inputs {
+            let Ok(m) = std::fs::metadata(input) else {
+                continue;
+            };
+            let hit = if m.is_dir() {
+                std::fs::read_dir(input).ok().is_some_and(|rd| {
+                    rd.take(MAX_COMPARED_FILES)
+                        .filter_map(Result::ok)
+                        .any(|e| std::fs::metadata(e.path()).is_ok_and(|m| id(&m) == target))
+                })
+            } else {
+                id(&m) == target
+            };
+            if hit {
+                return Err(std::io::Error::other(format!(
+                    "{} is the input {} (or a file of it): refused, writing it would destroy what was read",
+                    output.display(),
+                    input.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -640,3 +640,44 @@ fn bags_of_one_name_in_two_folders_are_picked_by_path() {
     .unwrap();
     assert_eq!(tr.len(), 30);
 }
+
+/// A zip holding two entries of one name (the central directory and local headers renamed in
+/// place: the zip crate's writer refuses duplicates) is refused, naming the entry, not read with
+/// one of the two picked silently.
+#[test]
+fn a_zip_with_duplicate_entry_names_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::bags::write_bag(dir.path(), 20);
+    let zpath = dir.path().join("dup.zip");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&zpath).unwrap());
+    let o = zip::write::SimpleFileOptions::default();
+    let db = std::fs::read(bag.join("bag_0.db3")).unwrap();
+    z.start_file("bag/metadata.yaml", o).unwrap();
+    z.write_all(&std::fs::read(bag.join("metadata.yaml")).unwrap())
+        .unwrap();
+    z.start_file("bag/bag_0.db3", o).unwrap();
+    z.write_all(&db).unwrap();
+    z.start_file("bag/bag_9.db3", o).unwrap();
+    z.write_all(&db).unwrap();
+    z.finish().unwrap();
+    // the reader reads the intact zip
+    assert!(load(&zpath, &LoadOptions::default()).is_ok());
+    let mut bytes = std::fs::read(&zpath).unwrap();
+    let (from, to) = (b"bag/bag_9.db3", b"bag/bag_0.db3");
+    let mut renamed = 0;
+    for i in 0..bytes.len() - from.len() {
+        if &bytes[i..i + from.len()] == from {
+            bytes[i..i + from.len()].copy_from_slice(to);
+            renamed += 1;
+        }
+    }
+    assert_eq!(renamed, 2, "a local header and a central-directory entry");
+    std::fs::write(&zpath, &bytes).unwrap();
+    let out = mpcrl(&["dataset", "inspect", zpath.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("dup.zip") && err.contains("two entries named \"bag/bag_0.db3\""),
+        "{err}"
+    );
+}

@@ -980,3 +980,69 @@ fn error_messages_are_short_and_say_their_cause_once() {
     );
     assert!(err.len() < 5_000, "{} bytes", err.len());
 }
+
+/// Round three, class 4: an output that is one of the command's inputs (by identity, links
+/// followed, or a file of an input folder) is refused before anything is written, and the
+/// input stays byte for byte as it was: `dataset convert A --to A` (and onto a file of the bag
+/// folder it reads), `critic fit -o` over its recording, `episode --records` over its config.
+#[test]
+fn an_output_over_an_input_is_refused_and_the_input_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = common::bags::write_bag(dir.path(), 40);
+    let db = bag.join("bag_0.db3");
+    let before = std::fs::read(&db).unwrap();
+    let (b, d) = (bag.to_str().unwrap(), db.to_str().unwrap());
+    refused(
+        &["dataset", "convert", d, "--to", d],
+        &["bag_0.db3 is the input", "refused"],
+        AT_ONCE,
+    );
+    refused(
+        &["dataset", "convert", b, "--to", d],
+        &["bag_0.db3 is the input", "refused"],
+        AT_ONCE,
+    );
+    // through a link to the bag's file
+    #[cfg(unix)]
+    {
+        let link = dir.path().join("link.mcap");
+        std::os::unix::fs::symlink(&db, &link).unwrap();
+        refused(
+            &["dataset", "convert", b, "--to", link.to_str().unwrap()],
+            &["link.mcap is the input", "refused"],
+            AT_ONCE,
+        );
+    }
+    refused(
+        &["critic", "fit", "--dataset", b, "--output", d],
+        &["bag_0.db3 is the input", "refused"],
+        AT_ONCE,
+    );
+    assert_eq!(std::fs::read(&db).unwrap(), before, "the bag was changed");
+    let cfg = write(
+        dir.path(),
+        "ep.toml",
+        "controller = \"mpc\"\nbackend = \"sqp\"\nhorizon_steps = 2\nduration = 0.5\n",
+    );
+    let text = std::fs::read(&cfg).unwrap();
+    let c = cfg.to_str().unwrap();
+    refused(
+        &["episode", "--config", c, "--records", c],
+        &["ep.toml is the input", "refused"],
+        AT_ONCE,
+    );
+    assert_eq!(std::fs::read(&cfg).unwrap(), text, "the config was changed");
+    // a fresh output beside the inputs is written
+    let ok = mpcrl(&[
+        "episode",
+        "--config",
+        c,
+        "--records",
+        dir.path().join("records.jsonl").to_str().unwrap(),
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+}

@@ -430,3 +430,48 @@ fn the_converter_writes_what_the_db3_holds() {
         assert_eq!(samples(tr), samples(reference.clone()), "{compression}");
     }
 }
+
+/// A chunk whose header declares an absurd uncompressed size (a forged `uncompressed_size`
+/// field; its compressed bytes are a small valid chunk) is refused by the declared size, naming
+/// the limit, before anything is decompressed; the same file with the true size reads.
+#[test]
+fn a_chunk_declaring_more_than_the_limit_is_refused_before_decompressing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = common::bags::write_bag(tmp.path(), 200);
+    let topics = db3_topics(&bag.join("bag_0.db3"));
+    let good = tmp.path().join("good.mcap");
+    write_mcap(&good, &topics, ZSTD);
+    let bytes = std::fs::read(&good).unwrap();
+    // walk the top-level records to the first chunk (opcode 0x06)
+    let mut at = 8;
+    while bytes[at] != 0x06 {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        at += 9 + len;
+    }
+    let size_at = at + 9 + 16;
+    let declared = u64::from_le_bytes(bytes[size_at..size_at + 8].try_into().unwrap());
+    assert!(declared > 0 && declared < 256 << 20, "{declared}");
+    let mut forged = bytes.clone();
+    forged[size_at..size_at + 8].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    let f = tmp.path().join("huge.mcap");
+    std::fs::write(&f, &forged).unwrap();
+    common::inspect_refuses(
+        &f,
+        &[
+            "huge.mcap",
+            &format!("the chunk at byte {at} declares 1048576 MiB uncompressed"),
+            "limit 256 MiB",
+            "before decompressing",
+        ],
+    );
+    // just over the limit is refused too
+    forged[size_at..size_at + 8].copy_from_slice(&((256u64 << 20) + 1).to_le_bytes());
+    std::fs::write(&f, &forged).unwrap();
+    common::inspect_refuses(&f, &["huge.mcap", "declares 256 MiB uncompressed"]);
+    let out = mpcrl(&["dataset", "inspect", good.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

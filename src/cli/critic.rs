@@ -67,6 +67,8 @@ fn fit(a: &FitArgs) -> Result<()> {
         max_sweeps: a.max_sweeps as usize,
     };
     let paths = mpcrl::fit::expand(&a.dataset)?;
+    let inputs: Vec<&std::path::Path> = paths.iter().map(|p| p.as_path()).collect();
+    mpcrl::io::refuse_over_input(&a.output, &inputs)?;
     let pb = super::progress::recordings(paths.len());
     let out = mpcrl::fit::fit(&paths, &opts, |_| pb.inc(1));
     pb.finish_and_clear();

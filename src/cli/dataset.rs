@@ -86,6 +86,7 @@ pub fn exec(cmd: &DatasetCommand) -> Result<()> {
 
 fn convert(a: &ConvertArgs) -> Result<()> {
     let chunk = (a.chunk_size > 0).then_some(a.chunk_size);
+    mpcrl::io::refuse_over_input(&a.to, &[&a.input])?;
     let n = mpcrl::dataset::convert_to_mcap(
         &a.input,
         a.member.as_deref(),

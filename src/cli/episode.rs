@@ -139,6 +139,9 @@ pub fn exec(args: &EpisodeArgs) -> Result<()> {
         None => (RawEpisode::default(), "command line".to_string()),
     };
     let cfg = base.overlay(args.raw()).validate(&origin)?;
+    if let (Some(records), Some(config)) = (&args.records, &args.config) {
+        mpcrl::io::refuse_over_input(records, &[config])?;
+    }
     let pb = spinner("episode");
     let res = match &args.records {
         None => episode::run(&cfg),

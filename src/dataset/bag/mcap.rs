@@ -101,6 +101,7 @@ pub(super) fn read(p: &str, file: &Path) -> Result<Messages, InputError> {
         path: format!("{p}: {name}"),
         cause: source,
     })?;
+    declared_chunk_sizes(file).map_err(err)?;
     let options = LinearReaderOptions::default()
         .with_prevalidate_chunk_crcs(true)
         .with_validate_data_section_crc(true)
@@ -170,6 +171,67 @@ pub(super) fn read(p: &str, file: &Path) -> Result<Messages, InputError> {
         odom: take(odom),
         cmd: take(cmd),
     })
+}
+
+/// The MCAP chunk record's opcode.
+const OP_CHUNK: u8 = 0x06;
+/// The data end record's opcode (no chunk after it).
+const OP_DATA_END: u8 = 0x0F;
+
+/// Walks the file's top-level records (opcode, length; a seek over each body) and refuses a
+/// chunk whose declared uncompressed size exceeds [`MAX_RECORD`], before anything is
+/// decompressed: the reader would otherwise inflate it up to the limit and fail late. A file
+/// that is not well-formed MCAP ends the walk quietly; the reader then names what is wrong.
+/// At most one record per 9 bytes of the file is visited.
+fn declared_chunk_sizes(file: &Path) -> Result<(), String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let Ok(mut f) = std::fs::File::open(file) else {
+        return Ok(());
+    };
+    let len = f.metadata().map_or(0, |m| m.len());
+    let mut magic = [0u8; 8];
+    if f.read_exact(&mut magic).is_err() || magic[..] != mcap::MAGIC[..] {
+        return Ok(());
+    }
+    let mut at = 8u64;
+    while at + 9 <= len {
+        let mut head = [0u8; 9];
+        if f.read_exact(&mut head).is_err() {
+            return Ok(());
+        }
+        let op = head[0];
+        let body = u64::from_le_bytes(head[1..9].try_into().expect("8 bytes"));
+        if op == OP_DATA_END {
+            return Ok(());
+        }
+        if op == OP_CHUNK && body >= 24 {
+            let mut times_and_size = [0u8; 24];
+            if f.read_exact(&mut times_and_size).is_err() {
+                return Ok(());
+            }
+            let size = u64::from_le_bytes(times_and_size[16..24].try_into().expect("8 bytes"));
+            if size > MAX_RECORD as u64 {
+                return Err(format!(
+                    "the chunk at byte {at} declares {} MiB uncompressed (limit {} MiB): refused before decompressing",
+                    size >> 20,
+                    MAX_RECORD >> 20
+                ));
+            }
+            if f.seek(SeekFrom::Current(-24)).is_err() {
+                return Ok(());
+            }
+        }
+        match at.checked_add(9).and_then(|a| a.checked_add(body)) {
+            Some(next) if next <= len => {
+                at = next;
+                if f.seek(SeekFrom::Start(at)).is_err() {
+                    return Ok(());
+                }
+            }
+            _ => return Ok(()),
+        }
+    }
+    Ok(())
 }
 
 /// A reader error in words a user can act on.
