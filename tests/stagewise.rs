@@ -46,6 +46,18 @@ fn the_stage_model_is_the_dense_hessian_and_gradient() {
             assert!(sw.stage_model(&u, &mut m));
             let mut hess = vec![0.0; dim * dim];
             assert!(p.hessian(&u, &mut hess));
+            // the condensed diagonal from the stage model (L-BFGS's preconditioner) is the dense
+            // Hessian's diagonal
+            let mut diag = vec![0.0; dim];
+            m.condensed_diagonal(&mut diag, &mut [0.0; 3], &mut [0.0; 3]);
+            for i in 0..dim {
+                let want = hess[i * dim + i];
+                assert!(
+                    (diag[i] - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                    "{controller} N={n}: diagonal {i}: {} vs {want}",
+                    diag[i]
+                );
+            }
             let mut g = vec![0.0; dim];
             p.cost_gradient(&u, &mut g);
             // the reduced gradient from the model: lu + Bᵀλ with λ from lx through Aᵀ

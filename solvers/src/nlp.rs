@@ -92,6 +92,40 @@ impl StageModel {
     }
 }
 
+impl StageModel {
+    /// The diagonal of the condensed Hessian (the Hessian in the controls alone) into `out`
+    /// (length N·nu), without forming the matrix: for control component c of stage k, the unit
+    /// step moves the states from stage k + 1 on by δxₖ₊₁ = Bₖe_c, δxⱼ₊₁ = Aⱼδxⱼ, so the entry is
+    /// `(Quu)ₖ,cc + Σⱼ₌ₖ₊₁^{N−1} δxⱼᵀ(Hxx)ⱼδxⱼ` (the cross terms vanish: the other controls do not
+    /// move). O(N²·nu·nx²), where the dense Hessian costs O(N²) dual-number passes; `dx`, `next`
+    /// are scratch of length nx.
+    pub fn condensed_diagonal(&self, out: &mut [f64], dx: &mut [f64], next: &mut [f64]) {
+        let (n, nx, nu) = (self.n, self.nx, self.nu);
+        for k in 0..n {
+            for c in 0..nu {
+                let mut d = self.huu[k * nu * nu + c * nu + c];
+                let b = &self.b[k * nx * nu..][..nx * nu];
+                for r in 0..nx {
+                    dx[r] = b[r * nu + c];
+                }
+                for j in k + 1..n {
+                    let h = &self.hxx[j * nx * nx..][..nx * nx];
+                    for r in 0..nx {
+                        let hr: f64 = (0..nx).map(|q| h[r * nx + q] * dx[q]).sum();
+                        d += dx[r] * hr;
+                    }
+                    let a = &self.a[j * nx * nx..][..nx * nx];
+                    for r in 0..nx {
+                        next[r] = (0..nx).map(|q| a[r * nx + q] * dx[q]).sum();
+                    }
+                    dx.copy_from_slice(next);
+                }
+                out[k * nu + c] = d;
+            }
+        }
+    }
+}
+
 /// Infinity norm of the projected-gradient step `P(x − g) − x`: zero exactly at a first-order
 /// stationary point of a box-constrained problem.
 pub fn projected_gradient_norm(x: &[f64], g: &[f64], lower: &[f64], upper: &[f64]) -> f64 {

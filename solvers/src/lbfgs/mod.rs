@@ -128,6 +128,9 @@ pub struct Lbfgs {
     scale: Vec<f64>,
     hess: Vec<f64>,
     grad: Vec<f64>,
+    /// The stage model of a stage-wise problem (its Hessian diagonal without the dense
+    /// Hessian), with its scratch.
+    stage: Option<(crate::nlp::StageModel, Vec<f64>, Vec<f64>)>,
     time_limit: Option<std::time::Duration>,
 }
 
@@ -141,6 +144,7 @@ impl Lbfgs {
             scale: Vec::new(),
             hess: Vec::new(),
             grad: Vec::new(),
+            stage: None,
             time_limit: None,
         })
     }
@@ -262,15 +266,13 @@ impl Lbfgs {
             .zip(z0)
             .any(|(m, z)| matches!(m, Map::Sine { .. }) && z.sin().abs() >= 0.5);
         if set.precondition && off_centre && nlp.has_hessian() {
-            self.hess.resize(n * n, 0.0);
             nlp.cost_gradient(start, &mut self.grad);
-            if nlp.hessian(start, &mut self.hess) {
+            if self.hessian_diagonal(nlp, start) {
                 let mut curv_max = 0.0_f64;
                 for i in 0..n {
                     let (m, z) = (self.maps[i], z0[i]);
                     let d = m.derivative(z);
-                    let c = (self.hess[i * n + i] * d * d + self.grad[i] * m.second_derivative(z))
-                        .abs();
+                    let c = (self.hess[i] * d * d + self.grad[i] * m.second_derivative(z)).abs();
                     self.scale[i] = c;
                     curv_max = curv_max.max(c);
                 }
@@ -285,6 +287,43 @@ impl Lbfgs {
                 }
             }
         }
+    }
+}
+
+impl Lbfgs {
+    /// The Hessian's diagonal at `u` into `hess[..n]`: from the stage model of a stage-wise
+    /// problem ([`crate::StageModel::condensed_diagonal`], O(N²) flops), otherwise read off the
+    /// dense Hessian (N = 120: 2.5 ms a warm start, about half of a step). `false` when neither
+    /// is available.
+    fn hessian_diagonal(&mut self, nlp: &dyn Nlp, u: &[f64]) -> bool {
+        let n = nlp.dim();
+        if let Some(sw) = nlp.stagewise() {
+            let shape = sw.shape();
+            let (stages, nx, nu) = shape;
+            if stages * nu == n && nx > 0 {
+                if self.stage.as_ref().map(|s| (s.0.n, s.0.nx, s.0.nu)) != Some(shape) {
+                    self.stage = Some((
+                        crate::nlp::StageModel::new(shape),
+                        vec![0.0; nx],
+                        vec![0.0; nx],
+                    ));
+                }
+                let (m, dx, next) = self.stage.as_mut().expect("sized above");
+                if sw.stage_model(u, m) {
+                    self.hess.resize(n, 0.0);
+                    m.condensed_diagonal(&mut self.hess[..n], dx, next);
+                    return self.hess[..n].iter().all(|v| v.is_finite());
+                }
+            }
+        }
+        self.hess.resize(n * n, 0.0);
+        if !nlp.hessian(u, &mut self.hess) {
+            return false;
+        }
+        for i in 0..n {
+            self.hess[i] = self.hess[i * n + i];
+        }
+        true
     }
 }
 
