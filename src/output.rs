@@ -28,12 +28,18 @@ fn pretty<T: serde::Serialize>(value: &T) -> io::Result<String> {
 }
 
 /// Copies the episode files (`episodes/*.json`, hidden files left out) of every shard's output
-/// folder into `out/episodes`, which is created. Returns the number of files copied.
+/// folder into `out/episodes`, which is created. Every file is read and checked before any is
+/// written: an unreadable one, or two shards holding one episode (one file name) with different
+/// contents, refuses the merge naming the files, and nothing is copied; the same episode with
+/// the same bytes in two shards is copied once. Returns the number of distinct files copied.
 pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessError> {
+    use std::collections::btree_map::Entry;
     let dest = out.join("episodes");
-    std::fs::create_dir_all(&dest).map_err(|e| HarnessError::io(dest.display(), e))?;
-    let mut copied = 0;
     let mut unreadable = Vec::new();
+    let mut conflicts = Vec::new();
+    // file name -> (its first path, the sha256 of its bytes)
+    let mut seen: std::collections::BTreeMap<std::ffi::OsString, (PathBuf, String)> =
+        std::collections::BTreeMap::new();
     for s in shards {
         let dir = s.join("episodes");
         if !s.is_dir() {
@@ -67,19 +73,37 @@ pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessErro
                 unreadable.push(format!("{}: not an episode file: {err}", path.display()));
                 continue;
             }
-            write_atomic(&dest.join(&name), bytes.as_bytes())
-                .map_err(|e| HarnessError::io(dest.join(&name).display(), e))?;
-            copied += 1;
+            let digest = content_digest(&bytes);
+            match seen.entry(name) {
+                Entry::Vacant(v) => {
+                    v.insert((path, digest));
+                }
+                Entry::Occupied(o) if o.get().1 != digest => conflicts.push(format!(
+                    "{} and {} hold one episode with different contents",
+                    o.get().0.display(),
+                    path.display()
+                )),
+                Entry::Occupied(_) => {} // the same bytes twice: one copy
+            }
         }
     }
-    if !unreadable.is_empty() {
-        let n = unreadable.len();
-        unreadable.truncate(40);
+    for (what, list) in [
+        ("cannot be read (rerun their shards)", &mut unreadable),
+        (
+            "conflict (rerun one of the shards, or merge the one you trust)",
+            &mut conflicts,
+        ),
+    ] {
+        if list.is_empty() {
+            continue;
+        }
+        let n = list.len();
+        list.truncate(40);
         return Err(HarnessError::Input(crate::input::InputError::File {
             path: format!("{} shard folder(s)", shards.len()),
             msg: format!(
-                "{n} episode file(s) cannot be read (rerun their shards):\n  {}{}",
-                unreadable.join("\n  "),
+                "{n} episode file(s) {what}:\n  {}{}",
+                list.join("\n  "),
                 if n > 40 {
                     format!("\n  … and {} more", n - 40)
                 } else {
@@ -88,7 +112,55 @@ pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessErro
             ),
         }));
     }
-    Ok(copied)
+    std::fs::create_dir_all(&dest).map_err(|e| HarnessError::io(dest.display(), e))?;
+    for (name, (path, digest)) in &seen {
+        HarnessError::check_interrupt()?;
+        let bytes = crate::io::read_text_input(path, crate::experiment::MAX_EPISODE_FILE)
+            .map_err(|e| HarnessError::io(path.display(), e))?;
+        if content_digest(&bytes) != *digest {
+            return Err(HarnessError::io(
+                path.display(),
+                std::io::Error::other("changed while the merge read it: rerun the merge"),
+            ));
+        }
+        write_atomic(&dest.join(name), bytes.as_bytes())
+            .map_err(|e| HarnessError::io(dest.join(name).display(), e))?;
+    }
+    Ok(seen.len())
+}
+
+/// The fields of an episode file that differ between two runs of one episode on the same
+/// inputs: wall-clock measurements and where and when it ran.
+const TIMING_FIELDS: [&str; 8] = [
+    "latency_s",
+    "solve_time_s",
+    "deadline_misses",
+    "time_s",
+    "wall_s",
+    "created",
+    "environment",
+    "jobs",
+];
+
+/// The sha256 of an episode file's JSON with its [`TIMING_FIELDS`] removed (at any depth): two
+/// shards' copies of one episode (the pre-training episodes every shard computes) agree on it
+/// exactly when their results do.
+fn content_digest(text: &str) -> String {
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for k in TIMING_FIELDS {
+                    m.remove(k);
+                }
+                m.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let mut v: serde_json::Value = serde_json::from_str(text).unwrap_or(serde_json::Value::Null);
+    strip(&mut v);
+    crate::environment::sha256_hex(v.to_string().as_bytes())
 }
 
 /// What [`write_report`] wrote.

@@ -44,10 +44,29 @@ static GLOBAL: Counting = Counting;
 /// The counter is global: the tests of this file take turns.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// Counts this thread's allocations until dropped. Declared after the turn's lock guard, it is
+/// dropped first: a finished test's thread stops counting before the next test may start, so
+/// the test harness's own allocations on that thread (reporting the result) cannot land in the
+/// next test's window (they did, 1 allocation in about 40 % of parallel runs).
+struct Counted;
+
+impl Counted {
+    fn start() -> Self {
+        COUNTED.with(|c| c.set(true));
+        Counted
+    }
+}
+
+impl Drop for Counted {
+    fn drop(&mut self) {
+        COUNTED.with(|c| c.set(false));
+    }
+}
+
 #[test]
 fn cost_gradient_and_hessian_do_not_allocate() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    COUNTED.with(|c| c.set(true));
+    let _counted = Counted::start();
     for controller in Controller::ALL {
         for n in [1, 2, 12, 48] {
             let spec = ActorSpec {
@@ -97,7 +116,7 @@ fn whole_solves_do_not_allocate_after_the_first() {
     use mpcrl::runner::{Stepper, StepperOptions};
     use mpcrl::solvers::BackendKind;
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    COUNTED.with(|c| c.set(true));
+    let _counted = Counted::start();
     for kind in [
         BackendKind::SQP,
         BackendKind::SQP_RTI,

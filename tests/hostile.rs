@@ -1046,3 +1046,58 @@ fn an_output_over_an_input_is_refused_and_the_input_kept() {
         String::from_utf8_lossy(&ok.stderr)
     );
 }
+
+/// Round three, class 3: two shards holding one episode (one file name) with different
+/// contents are refused, naming both files, and nothing is copied; identical duplicates are
+/// copied once, and the count printed is that of distinct episodes.
+#[test]
+fn merge_refuses_conflicting_duplicates_and_counts_distinct_episodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write(dir.path(), "tiny.toml", TINY);
+    let a = dir.path().join("a");
+    run_report(&cfg, &a);
+    let files: Vec<PathBuf> = std::fs::read_dir(a.join("episodes"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    assert!(!files.is_empty());
+    let copy = |to: &str| {
+        let d = dir.path().join(to);
+        std::fs::create_dir_all(d.join("episodes")).unwrap();
+        for f in &files {
+            std::fs::copy(f, d.join("episodes").join(f.file_name().unwrap())).unwrap();
+        }
+        d
+    };
+    let (same, other) = (copy("same"), copy("other"));
+    // the same bytes twice: one copy each
+    let out = dir.path().join("m1");
+    let n = mpcrl::output::merge_shards(&[a.clone(), same], &out).unwrap();
+    assert_eq!(n, files.len());
+    assert_eq!(
+        std::fs::read_dir(out.join("episodes")).unwrap().count(),
+        files.len()
+    );
+    // one episode edited in the other shard (still a well-formed episode file)
+    let edited = other.join("episodes").join(files[0].file_name().unwrap());
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&edited).unwrap()).unwrap();
+    let cost = v["result"]["accumulated_cost"].as_f64().unwrap();
+    v["result"]["accumulated_cost"] = serde_json::json!(cost * 0.5);
+    std::fs::write(&edited, serde_json::to_string(&v).unwrap()).unwrap();
+    let out = dir.path().join("m2");
+    let err = mpcrl::output::merge_shards(&[a.clone(), other], &out)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains(&files[0].display().to_string())
+            && err.contains(&edited.display().to_string())
+            && err.contains("different contents"),
+        "{err}"
+    );
+    assert!(
+        !out.join("episodes").exists(),
+        "nothing is copied on a conflict"
+    );
+}
