@@ -286,19 +286,8 @@ fn scaling_section(
         });
     }
     let fit = |ys: Vec<f64>| -> f64 {
-        let pts: Vec<(f64, f64)> = scaling
-            .iter()
-            .zip(ys)
-            .map(|(s, y)| ((s.n as f64).ln(), y.ln()))
-            .collect();
-        let m = pts.len() as f64;
-        let (sx, sy) = (
-            pts.iter().map(|p| p.0).sum::<f64>() / m,
-            pts.iter().map(|p| p.1).sum::<f64>() / m,
-        );
-        let num: f64 = pts.iter().map(|p| (p.0 - sx) * (p.1 - sy)).sum();
-        let den: f64 = pts.iter().map(|p| (p.0 - sx).powi(2)).sum();
-        num / den
+        let pts: Vec<(usize, f64)> = scaling.iter().map(|s| s.n).zip(ys).collect();
+        super::fine::fit_exponent(&pts)
     };
     let mut exponents = BTreeMap::new();
     if scaling.len() >= 2 {

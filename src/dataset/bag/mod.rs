@@ -18,6 +18,7 @@ use crate::input::InputError;
 mod cdr;
 mod db3;
 mod mcap;
+mod zipdir;
 
 pub use self::mcap::{convert_to_mcap, McapCompression};
 
@@ -199,7 +200,7 @@ fn open_zip(zip_path: &Path) -> Result<zip::ZipArchive<std::fs::File>, InputErro
     }
     // two entries of one name: which one is meant is ambiguous, and the archive's index keeps
     // one of them silently (its length counts distinct names)
-    if let Some(name) = duplicate_entry(zip_path, zip.len()) {
+    if let Some(name) = zipdir::duplicate_entry(zip_path, zip.len()) {
         return Err(file_err(
             &p,
             format!(
@@ -208,47 +209,6 @@ fn open_zip(zip_path: &Path) -> Result<zip::ZipArchive<std::fs::File>, InputErro
         ));
     }
     Ok(zip)
-}
-
-/// A name held by two entries of the zip's central directory, when its end record declares more
-/// entries than the archive's `distinct` names. Reads the end record (in the last 64 KiB) and
-/// walks the directory's headers, bounded by the declared count; a zip64 directory or a
-/// malformed one is left to the zip reader (None).
-fn duplicate_entry(zip_path: &Path, distinct: usize) -> Option<String> {
-    use std::io::{Read, Seek, SeekFrom};
-    let mut f = std::fs::File::open(zip_path).ok()?;
-    let len = f.metadata().ok()?.len();
-    let tail = len.min(65_557);
-    f.seek(SeekFrom::Start(len - tail)).ok()?;
-    let mut buf = Vec::with_capacity(tail as usize);
-    f.by_ref().take(tail).read_to_end(&mut buf).ok()?;
-    let eocd = buf.windows(4).rposition(|w| w == b"PK\x05\x06")?;
-    let e = buf.get(eocd..eocd + 22)?;
-    let u16_at = |b: &[u8], i: usize| u16::from_le_bytes([b[i], b[i + 1]]) as usize;
-    let u32_at = |b: &[u8], i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
-    let declared = u16_at(e, 10);
-    let (size, offset) = (u32_at(e, 12), u32_at(e, 16));
-    if declared == 0xFFFF || offset == u32::MAX || declared <= distinct {
-        return None;
-    }
-    f.seek(SeekFrom::Start(u64::from(offset))).ok()?;
-    let mut cd = Vec::new();
-    f.take(u64::from(size)).read_to_end(&mut cd).ok()?;
-    let mut seen = std::collections::HashSet::new();
-    let mut at = 0;
-    for _ in 0..declared {
-        let h = cd.get(at..at + 46)?;
-        if &h[..4] != b"PK\x01\x02" {
-            return None;
-        }
-        let (n, x, c) = (u16_at(h, 28), u16_at(h, 30), u16_at(h, 32));
-        let name = String::from_utf8_lossy(cd.get(at + 46..at + 46 + n)?).into_owned();
-        if !seen.insert(name.clone()) {
-            return Some(name);
-        }
-        at += 46 + n + x + c;
-    }
-    None
 }
 
 /// The bags in a zip: folders holding a metadata.yaml.
