@@ -72,7 +72,9 @@ pub const MAX_MESSAGE_LINE: usize = 300;
 /// The most lines of an error message kept.
 pub const MAX_MESSAGE_LINES: usize = 60;
 
-/// An error message fit to print: every number written with more than 17 digits (a 300-digit
+/// An error message fit to print: every control character but the line breaks shown escaped
+/// ([`crate::escape::terminal`]: input bytes quoted in a message cannot drive the terminal),
+/// every number written with more than 17 digits (a 300-digit
 /// `1e300`) in scientific form, every line cut at [`MAX_MESSAGE_LINE`] characters and the message at
 /// [`MAX_MESSAGE_LINES`] lines, each cut saying how much was left out.
 pub fn shorten(msg: &str) -> String {
@@ -80,7 +82,7 @@ pub fn shorten(msg: &str) -> String {
     let mut out: Vec<String> = lines
         .iter()
         .take(MAX_MESSAGE_LINES)
-        .map(|l| cut_line(&short_numbers(l)))
+        .map(|l| cut_line(&short_numbers(&crate::escape::terminal(l))))
         .collect();
     if lines.len() > MAX_MESSAGE_LINES {
         out.push(format!(
@@ -170,6 +172,8 @@ mod tests {
         let c = shorten(&many);
         assert_eq!(c.lines().count(), MAX_MESSAGE_LINES + 1);
         assert!(c.ends_with(&format!("({} more lines)", 1000 - MAX_MESSAGE_LINES)));
+        // escape sequences quoted from an input are shown, not sent
+        assert_eq!(shorten("bad name `\u{1b}[2J`\nnext"), "bad name `\\u{1b}[2J`\nnext");
         // multi-byte characters are cut on a character boundary
         assert!(shorten(&"é".repeat(1000)).starts_with('é'));
     }

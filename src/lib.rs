@@ -27,6 +27,7 @@ pub mod dual;
 pub mod environment;
 pub mod episode;
 pub mod error;
+pub mod escape;
 pub mod experiment;
 pub mod figures;
 pub mod fit;

@@ -14,7 +14,7 @@ use crate::episode::{self, EpisodeConfig, EpisodeResult, StepRecord};
 use crate::error::HarnessError;
 use crate::experiment::RunData;
 use crate::io::write_atomic;
-use crate::report::{self, Report};
+use crate::report::{self, manifest, Report};
 use crate::tune::Tune;
 
 /// `path: error` as an I/O error of the same kind.
@@ -48,6 +48,8 @@ pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessErro
                 std::io::Error::new(std::io::ErrorKind::NotFound, "no shard folder here"),
             ));
         }
+        // a shard that holds a report set (a whole run merged again) must hold it whole
+        manifest::verify(s)?;
         if !dir.exists() {
             continue; // a shard with no episode of its own (more shards than episodes)
         }
@@ -207,19 +209,26 @@ pub fn write_report(
             report.claims.as_ref(),
         )
     });
-    write_atomic(&out.join("report.json"), pretty(&report)?.as_bytes()).map_err(|e| at(out, e))?;
     let summary = report::summarize(&report);
-    write_atomic(&out.join("summary.md"), summary.as_bytes()).map_err(|e| at(out, e))?;
-    for (name, text) in [
+    let texts = [
+        ("report.json", pretty(&report)?),
+        ("summary.md", summary.clone()),
         ("episodes.csv", report::tidy::episodes_csv(data)?),
         ("steps.csv", report::tidy::steps_csv(data)?),
         ("groups.csv", report::tidy::groups_csv(&report)?),
-    ] {
-        write_atomic(&out.join(name), text.as_bytes()).map_err(|e| at(out, e))?;
+    ];
+    // from here until the seal, readers refuse the folder: its files may come from two runs
+    manifest::begin(out, "run").map_err(|e| at(out, e))?;
+    let mut files = Vec::new();
+    for (name, text) in texts {
+        let path = out.join(name);
+        write_atomic(&path, text.as_bytes()).map_err(|e| at(out, e))?;
+        files.push(path);
     }
     let figures =
         crate::figures::write_all(&out.join("figures"), data, &report).map_err(io::Error::other)?;
-    report::html::write(
+    files.extend(figures.iter().cloned());
+    let page = report::html::write(
         out,
         &report::html::Page {
             title: format!("mpcrl run: report `{}`", report.name),
@@ -231,6 +240,8 @@ pub fn write_report(
         },
     )
     .map_err(|e| at(out, e))?;
+    files.push(page);
+    manifest::seal(out, "run", &files).map_err(|e| at(out, e))?;
     Ok(WrittenReport {
         report,
         summary,
@@ -242,23 +253,27 @@ pub fn write_report(
 /// returns the Markdown.
 pub fn write_tune(t: &Tune, out: &Path) -> io::Result<String> {
     let md = crate::tune::markdown(t);
-    write_atomic(&out.join("tune.json"), pretty(t)?.as_bytes())?;
+    let json = pretty(t)?;
+    manifest::begin(out, "tune").map_err(|e| at(out, e))?;
+    write_atomic(&out.join("tune.json"), json.as_bytes())?;
     write_atomic(&out.join("tune.md"), md.as_bytes())?;
     let svg = out.join("tune.svg");
     crate::figures::tune::tune(t, &svg).map_err(|e| io::Error::other(e.to_string()))?;
     let note = report::timing_note(t.environment.jobs);
-    report::html::write(
+    let page = report::html::write(
         out,
         &report::html::Page {
             title: "mpcrl tune: cost against latency per horizon".into(),
             markdown: &md,
-            figures: vec![svg],
+            figures: vec![svg.clone()],
             environment: &t.environment,
             provenance: &t.provenance,
             timing_note: &note,
         },
     )
     .map_err(|e| at(out, e))?;
+    let files = [out.join("tune.json"), out.join("tune.md"), svg, page];
+    manifest::seal(out, "tune", &files).map_err(|e| at(out, e))?;
     Ok(md)
 }
 
@@ -279,7 +294,9 @@ pub fn write_bench(
     out: &Path,
 ) -> io::Result<String> {
     let md = crate::bench::markdown(b, ipopt);
-    write_atomic(&out.join("bench.json"), pretty(b)?.as_bytes())?;
+    let json = pretty(b)?;
+    manifest::begin(out, "bench").map_err(|e| at(out, e))?;
+    write_atomic(&out.join("bench.json"), json.as_bytes())?;
     write_atomic(&out.join("bench.md"), md.as_bytes())?;
     if !b.scaling.is_empty() {
         crate::figures::scaling::scaling_figure(b, &out.join("scaling.svg"))
@@ -290,7 +307,12 @@ pub fn write_bench(
     if !b.scaling.is_empty() {
         figures.insert(0, out.join("scaling.svg"));
     }
-    report::html::write(
+    let mut files = vec![out.join("bench.json"), out.join("bench.md")];
+    files.extend(figures.iter().cloned());
+    if ipopt.is_some() && out.join("ipopt.json").is_file() {
+        files.push(out.join("ipopt.json"));
+    }
+    let page = report::html::write(
         out,
         &report::html::Page {
             title: "mpcrl bench: latency targets at verified accuracy".into(),
@@ -302,6 +324,8 @@ pub fn write_bench(
         },
     )
     .map_err(|e| at(out, e))?;
+    files.push(page);
+    manifest::seal(out, "bench", &files).map_err(|e| at(out, e))?;
     Ok(md)
 }
 

@@ -229,6 +229,24 @@ def test_read_report_gives_the_tidy_tables_as_frames():
         mpcrl.read_report(ROOT / "no-such-folder")
 
 
+def test_read_report_refuses_a_set_whose_file_changed_or_whose_write_stopped(tmp_path):
+    out = tmp_path / "run"
+    o = run_cli("run", "--config", str(ROOT / "experiments" / "slurm-smoke.toml"),
+                "--out", str(out), "--jobs", "1", "--quiet")
+    assert o.returncode == 0, o.stderr
+    assert len(mpcrl.read_report(out).episodes) > 0
+    csv = out / "groups.csv"
+    csv.write_text(csv.read_text().replace("mpc", "rql", 1))
+    with pytest.raises(InputError) as e:
+        mpcrl.read_report(out)
+    assert "groups.csv" in str(e.value)
+    m = json.loads((out / "manifest.json").read_text())
+    m["complete"] = False
+    (out / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(InputError, match="incomplete"):
+        mpcrl.read_report(out)
+
+
 # ---------------------------------------------------------------- errors
 
 

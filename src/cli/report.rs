@@ -110,6 +110,8 @@ fn open(dir: &std::path::Path, launch: bool) -> Result<()> {
     } else {
         dir.to_path_buf()
     };
+    // a page whose set is incomplete or mixed is not shown
+    mpcrl::report::manifest::verify_or_warn(mpcrl::io::folder_of(&page))?;
     if !page.is_file() {
         anyhow::bail!(
             "{}: no report page (`mpcrl run`, `bench` and `tune` write report.html in their --out folder)",
@@ -141,6 +143,8 @@ fn open(dir: &std::path::Path, launch: bool) -> Result<()> {
 
 fn page(dir: &std::path::Path) -> Result<()> {
     let (bench, tune) = (dir.join("bench.json"), dir.join("tune.json"));
+    // the page is redrawn only from a whole set
+    mpcrl::report::manifest::verify_or_warn(dir)?;
     if bench.is_file() {
         let b: mpcrl::bench::Bench = mpcrl::input::read_json(&bench)?;
         b.check(&bench.display().to_string())?;

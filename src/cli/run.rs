@@ -203,7 +203,7 @@ fn baseline(
         path
     };
     let json = report_dir.join("report.json");
-    let report: mpcrl::report::Report = mpcrl::input::read_json(&json)?;
+    let report = mpcrl::report::load(&json)?;
     // the settings in which the experiments differ (their names and sources aside)
     let (a, b) = (
         serde_json::to_value(&report.settings.experiment)?,

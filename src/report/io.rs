@@ -5,13 +5,20 @@ use std::path::Path;
 use super::schema::{Report, SCHEMA_VERSION};
 use crate::input::InputError;
 
-/// Reads `DIR/report.json` (or a report file) and checks its schema version.
+/// Reads `DIR/report.json` (or a report file) and checks its schema version. The folder's
+/// report set is checked against its manifest first ([`super::manifest::verify`]): an
+/// incomplete set, or a file that differs from the one listed, is refused; a folder with no
+/// manifest is read with a warning.
 pub fn load(path: &Path) -> Result<Report, InputError> {
     let file = if path.is_dir() {
         path.join("report.json")
     } else {
         path.to_path_buf()
     };
+    let folder = crate::io::folder_of(&file);
+    if file.file_name().is_some_and(|n| n == "report.json") {
+        super::manifest::verify_or_warn(folder)?;
+    }
     #[derive(serde::Deserialize)]
     struct Version {
         schema_version: Option<u32>,

@@ -40,7 +40,7 @@ fn summary(s: &mut String, st: &Study) {
         st.starts.len(),
         c.starts_note
             .as_ref()
-            .map_or(String::new(), |n| format!(" ({})", crate::report::markdown_text(n))),
+            .map_or(String::new(), |n| format!(" ({})", crate::escape::markdown(n))),
         st.wall_s,
         st.counts.computed,
         st.counts.reused

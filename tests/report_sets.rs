@@ -1,0 +1,203 @@
+//! Report sets that commit whole (issue 28): a folder whose write stopped half-way, on a disk
+//! that filled for real, or whose files were changed afterwards, is refused by every reader;
+//! two runs on one `--out` cannot mix; episode files that were edited are refused by resume
+//! and by merge.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+mod common;
+
+fn mpcrl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+        .args(args)
+        .output()
+        .expect("run mpcrl")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A small experiment (one controller, one backend, one start, one run, 2 s).
+const TINY: &str = r#"
+name = "tiny"
+controllers = ["mpc"]
+backends = ["sqp"]
+horizons_s = [0.2]
+pred_step = 0.1
+dt = 0.1
+duration = 2.0
+goal = [0.0, 0.0, 0.0]
+starts = [[-1.0, -1.0, 0.0]]
+runs = 1
+seed = 0
+noise_std = [0.005, 0.01]
+actuator_lag = 0.05
+weights = [1.0, 10.0, 1.0, 0.0, 0.0]
+gamma = 1.0
+profile = "paper"
+critic_buffer = 10
+critic_features = "quadratic"
+critic_ridge = 100.0
+pretrained_backends = []
+probe_every = 0
+"#;
+
+fn tiny(dir: &Path) -> PathBuf {
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, TINY).unwrap();
+    p
+}
+
+fn run(cfg: &Path, out: &Path) -> Output {
+    mpcrl(&[
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "1",
+    ])
+}
+
+/// `report summarize`, `report open` and `report compare --fail-on-regression` on `dir`: each
+/// must refuse it (exit 1, no panic) with a message holding `needle`.
+fn readers_refuse(dir: &Path, needle: &str) {
+    let d = dir.to_str().unwrap();
+    for args in [
+        vec!["report", "summarize", d],
+        vec!["report", "open", d],
+        vec!["report", "compare", d, d, "--fail-on-regression"],
+    ] {
+        let o = mpcrl(&args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?} accepted a broken set: {e}");
+        assert!(!e.contains("panicked") && e.contains(needle), "{args:?}: {e}");
+    }
+}
+
+/// The readers accept `dir`.
+fn readers_accept(dir: &Path) {
+    let d = dir.to_str().unwrap();
+    for args in [
+        vec!["report", "summarize", d],
+        vec!["report", "open", d],
+        vec!["report", "compare", d, d, "--fail-on-regression"],
+    ] {
+        let o = mpcrl(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn a_changed_file_or_an_unfinished_manifest_is_refused_by_every_reader() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let o = run(&tiny(d.path()), &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    readers_accept(&out);
+    // a page from another run
+    let html = out.join("report.html");
+    let page = std::fs::read_to_string(&html).unwrap();
+    std::fs::write(&html, page.replace("tiny", "other")).unwrap();
+    readers_refuse(&out, "report.html");
+    std::fs::write(&html, &page).unwrap();
+    readers_accept(&out);
+    // the page gone
+    std::fs::remove_file(&html).unwrap();
+    readers_refuse(&out, "report.html");
+    std::fs::write(&html, &page).unwrap();
+    // a write that stopped after the manifest was opened
+    let m = out.join("manifest.json");
+    let text = std::fs::read_to_string(&m).unwrap();
+    std::fs::write(&m, text.replace("\"complete\": true", "\"complete\": false")).unwrap();
+    readers_refuse(&out, "incomplete");
+}
+
+/// A tmpfs of `size` mounted on a fresh folder (kept by the second field), unmounted when
+/// dropped.
+struct Tmpfs(PathBuf, #[allow(dead_code)] tempfile::TempDir);
+
+impl Tmpfs {
+    fn mount(size: &str) -> Option<Tmpfs> {
+        let d = tempfile::tempdir().unwrap();
+        let dir = d.path().join("fs");
+        std::fs::create_dir(&dir).unwrap();
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(&dir)
+            .output()
+            .is_ok_and(|o| o.status.success());
+        ok.then_some(Tmpfs(dir, d))
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).output();
+    }
+}
+
+/// Fills the file system of `dir` with one file, then gives back `free` bytes of it.
+fn fill_leaving(dir: &Path, free: u64) -> PathBuf {
+    use std::io::Write;
+    let path = dir.join("filler");
+    let mut f = std::fs::File::create(&path).unwrap();
+    let block = vec![0xa5u8; 1 << 16];
+    let mut len = 0u64;
+    // bounded: the tmpfs is a few MiB
+    for _ in 0..100_000 {
+        match f.write(&block) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => len += n as u64,
+        }
+    }
+    let _ = f.flush();
+    f.set_len(len.saturating_sub(free)).unwrap();
+    path
+}
+
+#[test]
+fn a_report_written_onto_a_full_disk_is_refused_until_written_whole() {
+    let Some(fs) = Tmpfs::mount("16m") else {
+        assert!(
+            !common::ci(),
+            "CI runs as root and must mount a tmpfs for the disk-full test"
+        );
+        eprintln!("skipped: cannot mount a tmpfs here (not root)");
+        return;
+    };
+    let d = tempfile::tempdir().unwrap();
+    let cfg = tiny(d.path());
+    let out = fs.0.join("out");
+    let o = run(&cfg, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    readers_accept(&out);
+    // rerun on the same folder (the episodes are reused, only the report set is rewritten) with
+    // less and less room: every run that fails leaves a folder the readers refuse
+    let mut failed = 0;
+    for free in [4096u64, 16 << 10, 64 << 10, 128 << 10, 256 << 10] {
+        let filler = fill_leaving(&fs.0, free);
+        let o = run(&cfg, &out);
+        if o.status.success() {
+            readers_accept(&out);
+        } else {
+            let e = stderr(&o);
+            assert_eq!(o.status.code(), Some(1), "{e}");
+            assert!(!e.contains("panicked"), "{e}");
+            assert!(e.contains("No space left") || e.contains("space"), "{e}");
+            readers_refuse(&out, "incomplete");
+            failed += 1;
+        }
+        std::fs::remove_file(&filler).unwrap();
+    }
+    assert!(failed > 0, "no run ran out of space: the test did not fill the disk");
+    // with room again the set is written whole and read
+    let o = run(&cfg, &out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    readers_accept(&out);
+    drop(fs);
+}
