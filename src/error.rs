@@ -173,7 +173,10 @@ mod tests {
         assert_eq!(c.lines().count(), MAX_MESSAGE_LINES + 1);
         assert!(c.ends_with(&format!("({} more lines)", 1000 - MAX_MESSAGE_LINES)));
         // escape sequences quoted from an input are shown, not sent
-        assert_eq!(shorten("bad name `\u{1b}[2J`\nnext"), "bad name `\\u{1b}[2J`\nnext");
+        assert_eq!(
+            shorten("bad name `\u{1b}[2J`\nnext"),
+            "bad name `\\u{1b}[2J`\nnext"
+        );
         // multi-byte characters are cut on a character boundary
         assert!(shorten(&"é".repeat(1000)).starts_with('é'));
     }

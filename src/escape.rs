@@ -122,19 +122,37 @@ mod tests {
 
     #[test]
     fn html_escapes_the_five_characters() {
-        assert_eq!(html("<a href=\"x\">'&'</a>"), "&lt;a href=&quot;x&quot;&gt;&#39;&amp;&#39;&lt;/a&gt;");
+        assert_eq!(
+            html("<a href=\"x\">'&'</a>"),
+            "&lt;a href=&quot;x&quot;&gt;&#39;&amp;&#39;&lt;/a&gt;"
+        );
     }
 
     #[test]
     fn terminal_shows_control_characters_escaped() {
         assert_eq!(terminal("a\u{1b}[31mred\nx"), "a\\u{1b}[31mred\\nx");
-        assert_eq!(terminal_lines("a\u{1b}]0;t\u{7}\nb\u{202e}c"), "a\\u{1b}]0;t\\u{7}\nb\\u{202e}c");
+        assert_eq!(
+            terminal_lines("a\u{1b}]0;t\u{7}\nb\u{202e}c"),
+            "a\\u{1b}]0;t\\u{7}\nb\\u{202e}c"
+        );
         assert_eq!(terminal("é ok"), "é ok");
     }
 
     #[test]
     fn numbers_have_a_bounded_width() {
-        for x in [1e300, -1e300, -1e-300, -999999.9999, 123456789.123, 0.1, -0.0, 5.0, f64::NAN, 1e9, 0.000999] {
+        for x in [
+            1e300,
+            -1e300,
+            -1e-300,
+            -999999.9999,
+            123456789.123,
+            0.1,
+            -0.0,
+            5.0,
+            f64::NAN,
+            1e9,
+            0.000999,
+        ] {
             let s = number(x);
             assert!(s.len() <= 14, "{x}: {s}");
             if x.is_finite() {

@@ -35,6 +35,7 @@ pub mod identify;
 pub mod input;
 pub mod interrupt;
 pub mod io;
+pub mod lock;
 pub mod model;
 pub mod nonfinite;
 pub mod output;

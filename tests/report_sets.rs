@@ -74,8 +74,15 @@ fn readers_refuse(dir: &Path, needle: &str) {
     ] {
         let o = mpcrl(&args);
         let e = stderr(&o);
-        assert_eq!(o.status.code(), Some(1), "{args:?} accepted a broken set: {e}");
-        assert!(!e.contains("panicked") && e.contains(needle), "{args:?}: {e}");
+        assert_eq!(
+            o.status.code(),
+            Some(1),
+            "{args:?} accepted a broken set: {e}"
+        );
+        assert!(
+            !e.contains("panicked") && e.contains(needle),
+            "{args:?}: {e}"
+        );
     }
 }
 
@@ -113,7 +120,11 @@ fn a_changed_file_or_an_unfinished_manifest_is_refused_by_every_reader() {
     // a write that stopped after the manifest was opened
     let m = out.join("manifest.json");
     let text = std::fs::read_to_string(&m).unwrap();
-    std::fs::write(&m, text.replace("\"complete\": true", "\"complete\": false")).unwrap();
+    std::fs::write(
+        &m,
+        text.replace("\"complete\": true", "\"complete\": false"),
+    )
+    .unwrap();
     readers_refuse(&out, "incomplete");
 }
 
@@ -178,26 +189,102 @@ fn a_report_written_onto_a_full_disk_is_refused_until_written_whole() {
     readers_accept(&out);
     // rerun on the same folder (the episodes are reused, only the report set is rewritten) with
     // less and less room: every run that fails leaves a folder the readers refuse
-    let mut failed = 0;
-    for free in [4096u64, 16 << 10, 64 << 10, 128 << 10, 256 << 10] {
+    // (a run that fails before its first report file leaves the earlier set whole and sealed)
+    let (mut refused, mut whole) = (0, true);
+    for free in [
+        4u64 << 10,
+        8 << 10,
+        16 << 10,
+        64 << 10,
+        128 << 10,
+        256 << 10,
+    ] {
+        let before = std::fs::read(out.join("manifest.json")).unwrap();
         let filler = fill_leaving(&fs.0, free);
         let o = run(&cfg, &out);
+        std::fs::remove_file(&filler).unwrap();
         if o.status.success() {
             readers_accept(&out);
-        } else {
-            let e = stderr(&o);
-            assert_eq!(o.status.code(), Some(1), "{e}");
-            assert!(!e.contains("panicked"), "{e}");
-            assert!(e.contains("No space left") || e.contains("space"), "{e}");
-            readers_refuse(&out, "incomplete");
-            failed += 1;
+            whole = true;
+            continue;
         }
-        std::fs::remove_file(&filler).unwrap();
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert!(!e.contains("panicked"), "{e}");
+        assert!(e.contains("No space left"), "{free} bytes free: {e}");
+        let after = std::fs::read(out.join("manifest.json")).unwrap();
+        if after == before && whole {
+            readers_accept(&out); // nothing of the whole set was touched
+        } else {
+            readers_refuse(&out, "incomplete");
+            refused += 1;
+            whole = false;
+        }
     }
-    assert!(failed > 0, "no run ran out of space: the test did not fill the disk");
+    assert!(
+        refused > 0,
+        "no run ran out of space inside its report set: the test did not test it"
+    );
     // with room again the set is written whole and read
     let o = run(&cfg, &out);
     assert!(o.status.success(), "{}", stderr(&o));
     readers_accept(&out);
     drop(fs);
+}
+
+#[test]
+fn a_second_run_on_one_out_is_refused_naming_the_holder_and_a_killed_holders_lock_is_stale() {
+    let d = tempfile::tempdir().unwrap();
+    // long enough that the first run still holds the folder when the second starts
+    let long = TINY
+        .replace("duration = 2.0", "duration = 3000.0")
+        .replace("horizons_s = [0.2]", "horizons_s = [1.2]")
+        .replace("runs = 1", "runs = 8");
+    let cfg = d.path().join("long.toml");
+    std::fs::write(&cfg, long).unwrap();
+    let out = d.path().join("out");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+        .args(["run", "--config", cfg.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--quiet", "--jobs", "1"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // the event: the lock file names the first run (bounded wait)
+    let lock = out.join(".mpcrl.lock");
+    let pid = format!("pid {}", first.id());
+    let t0 = std::time::Instant::now();
+    while !std::fs::read_to_string(&lock).is_ok_and(|t| t.contains(&pid)) {
+        assert!(
+            first.try_wait().unwrap().is_none(),
+            "the first run ended early"
+        );
+        assert!(
+            t0.elapsed().as_secs() < 60,
+            "the first run never locked its folder"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let second = run(&tiny(d.path()), &out);
+    let e = stderr(&second);
+    assert_eq!(
+        second.status.code(),
+        Some(1),
+        "a second run on a held --out ran: {e}"
+    );
+    assert!(e.contains(&pid) && e.contains("in use"), "{e}");
+    assert!(
+        first.try_wait().unwrap().is_none(),
+        "the first run ended before the check"
+    );
+    // killed: the kernel drops the lock, the file still names the holder
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let third = run(&cfg.with_file_name("tiny.toml"), &out);
+    let e = stderr(&third);
+    assert!(third.status.success(), "{e}");
+    assert!(e.contains("stale lock") && e.contains(&pid), "{e}");
+    // a clean end clears the holder's line: no stale lock the next time
+    let fourth = run(&cfg.with_file_name("tiny.toml"), &out);
+    assert!(fourth.status.success() && !stderr(&fourth).contains("stale"));
 }

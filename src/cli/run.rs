@@ -91,7 +91,27 @@ pub fn run(r: &Run<'_>) -> Result<()> {
     let out = out
         .clone()
         .unwrap_or_else(|| PathBuf::from("reports").join(&cfg.name));
+    // held to the end: no second run, merge or the same shard writes here meanwhile
+    let what = match (shard, merge) {
+        (Some((i, n)), _) => format!("run --shard {}/{n}", i + 1),
+        (None, Some(_)) => "report merge".into(),
+        (None, None) => "run".into(),
+    };
+    let _lock = mpcrl::lock::lock_or_refuse(&out, &what, shard)?;
+    let mut _shard_locks = Vec::new();
     if let Some(m) = &merge {
+        // no shard is still being written: each shard folder is locked too (once per folder)
+        let same = |a: &Path, b: &Path| matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y);
+        for (k, s) in m.shards.iter().enumerate() {
+            if same(s, &out) || m.shards[..k].iter().any(|t| same(s, t)) || !s.is_dir() {
+                continue;
+            }
+            _shard_locks.push(mpcrl::lock::lock_or_refuse(
+                s,
+                "report merge (reading)",
+                None,
+            )?);
+        }
         check_manifests(m.shards, &origin, &digest.sha256)?;
         let copied = mpcrl::output::merge_shards(m.shards, &out)?;
         eprintln!(

@@ -60,6 +60,11 @@ pub fn exec(a: &StudyArgs) -> Result<()> {
     let jobs = super::jobs_arg(a.jobs)?;
     let digest = mpcrl::environment::digest_bytes(&origin, text.as_bytes());
     let n = c.settings().len();
+    let what = match a.shard {
+        Some((i, n)) => format!("study --shard {}/{n}", i + 1),
+        None => "study".into(),
+    };
+    let _lock = mpcrl::lock::lock_or_refuse(&a.out, &what, a.shard)?;
     let st = mpcrl::study::run(
         &c,
         &StudyOptions {

@@ -51,6 +51,11 @@ pub fn exec(a: &TuneArgs) -> Result<()> {
         shard: a.shard,
         progress: Some(|m: &str| eprintln!("{m}")),
     };
+    let what = match a.shard {
+        Some((i, n)) => format!("tune --shard {}/{n}", i + 1),
+        None => "tune".into(),
+    };
+    let _lock = mpcrl::lock::lock_or_refuse(&a.out, &what, a.shard)?;
     let t0 = Instant::now();
     let pb = spinner("tuning");
     let res = mpcrl::tune::run(&cfg, &origin, &opts);

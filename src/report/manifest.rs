@@ -95,8 +95,8 @@ fn relative(out: &Path, path: &Path) -> std::io::Result<String> {
 pub fn seal(out: &Path, command: &str, files: &[PathBuf]) -> std::io::Result<Manifest> {
     let mut listed = BTreeMap::new();
     for f in files {
-        let digest =
-            file_sha256(f).map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", f.display())))?;
+        let digest = file_sha256(f)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", f.display())))?;
         listed.insert(relative(out, f)?, digest);
     }
     let m = Manifest {
@@ -158,7 +158,10 @@ pub fn verify(dir: &Path) -> Result<SetState, InputError> {
         )));
     }
     if m.files.len() > MAX_FILES {
-        return Err(bad(format!("lists {} files, over {MAX_FILES}", m.files.len())));
+        return Err(bad(format!(
+            "lists {} files, over {MAX_FILES}",
+            m.files.len()
+        )));
     }
     for (name, want) in &m.files {
         let rel = Path::new(name);
@@ -193,7 +196,7 @@ pub fn verify(dir: &Path) -> Result<SetState, InputError> {
             });
         }
     }
-    Ok(m).map(SetState::Sealed)
+    Ok(SetState::Sealed(m))
 }
 
 /// [`verify`], printing [`unsealed_warning`] to standard error for a folder with no manifest.
