@@ -9,8 +9,9 @@
 //! so the kernel releases them when their process ends, however it ends. The file also holds
 //! its holder's pid, host and command: a second process is refused naming them, and a file
 //! that still names a holder while nobody holds the lock was left by a process that was killed
-//! (a stale lock), which is reported and taken over. The lock file itself is never removed
-//! (removing it would let two processes lock two different files of one name).
+//! (a stale lock), which is reported and taken over. The lock file itself is not removed
+//! (removing it would let two processes lock two different files of one name), but for a
+//! command that created the folder and wrote nothing in it: the folder goes with its lock.
 
 use fs4::fs_std::FileExt;
 use std::fs::{File, OpenOptions};
@@ -27,6 +28,8 @@ pub struct FolderLock {
     held: Vec<(File, PathBuf)>,
     /// A stale lock left by a killed process that was taken over: its holder's line.
     pub stale: Option<String>,
+    // the folder, when this lock created it (removed again if nothing but locks is in it)
+    created: Option<PathBuf>,
 }
 
 impl Drop for FolderLock {
@@ -34,6 +37,21 @@ impl Drop for FolderLock {
         // the holder's line is cleared, so that a line found later means a killed holder
         for (f, _) in self.held.iter_mut().rev() {
             let _ = f.set_len(0);
+        }
+        // a command that failed before writing leaves no folder behind
+        if let Some(dir) = &self.created {
+            let only_locks = std::fs::read_dir(dir).is_ok_and(|rd| {
+                rd.take(100)
+                    .all(|e| e.is_ok_and(|e| self.held.iter().any(|(_, p)| *p == e.path())))
+            });
+            if only_locks {
+                for (_, p) in &self.held {
+                    let _ = std::fs::remove_file(p);
+                }
+                let _ = std::fs::remove_dir(dir);
+            }
+        }
+        for (f, _) in self.held.iter_mut().rev() {
             let _ = FileExt::unlock(f);
         }
     }
@@ -121,7 +139,8 @@ pub fn lock_folder(
     command: &str,
     shard: Option<(usize, usize)>,
 ) -> std::io::Result<FolderLock> {
-    std::fs::create_dir_all(dir)?;
+    let created = (!dir.exists()).then(|| dir.to_path_buf());
+    std::fs::create_dir_all(dir).map_err(|e| at(dir, e))?;
     let line = holder_line(command);
     let main = dir.join(LOCK_FILE);
     let mut f = open(&main).map_err(|e| at(&main, e))?;
@@ -169,7 +188,11 @@ pub fn lock_folder(
             held.push((s, path));
         }
     }
-    Ok(FolderLock { held, stale })
+    Ok(FolderLock {
+        held,
+        stale,
+        created,
+    })
 }
 
 fn at(path: &Path, e: std::io::Error) -> std::io::Error {

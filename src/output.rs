@@ -31,8 +31,14 @@ fn pretty<T: serde::Serialize>(value: &T) -> io::Result<String> {
 /// folder into `out/episodes`, which is created. Every file is read and checked before any is
 /// written: an unreadable one, or two shards holding one episode (one file name) with different
 /// contents, refuses the merge naming the files, and nothing is copied; the same episode with
-/// the same bytes in two shards is copied once. Returns the number of distinct files copied.
-pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessError> {
+/// the same bytes in two shards is copied once. A file whose digest or invariants fail
+/// ([`crate::results::EpisodeFile::check`]), or that was run for another experiment file than
+/// `experiment_sha256`, refuses the merge too. Returns the number of distinct files copied.
+pub fn merge_shards(
+    shards: &[PathBuf],
+    out: &Path,
+    experiment_sha256: Option<&str>,
+) -> Result<usize, HarnessError> {
     use std::collections::btree_map::Entry;
     let dest = out.join("episodes");
     let mut unreadable = Vec::new();
@@ -71,9 +77,27 @@ pub fn merge_shards(shards: &[PathBuf], out: &Path) -> Result<usize, HarnessErro
                     continue;
                 }
             };
-            if let Err(err) = serde_json::from_str::<crate::experiment::EpisodeFile>(&bytes) {
-                unreadable.push(format!("{}: not an episode file: {err}", path.display()));
+            let file = match serde_json::from_str::<crate::experiment::EpisodeFile>(&bytes) {
+                Ok(f) => f,
+                Err(err) => {
+                    unreadable.push(format!("{}: not an episode file: {err}", path.display()));
+                    continue;
+                }
+            };
+            if let Err(err) = file.check() {
+                unreadable.push(format!("{}: {err}", path.display()));
                 continue;
+            }
+            if let (Some(want), Some(got)) = (experiment_sha256, &file.experiment_sha256) {
+                if want != got {
+                    unreadable.push(format!(
+                        "{}: run for another experiment file (sha256 {}…, the merge's {}…)",
+                        path.display(),
+                        &got.chars().take(12).collect::<String>(),
+                        &want.chars().take(12).collect::<String>()
+                    ));
+                    continue;
+                }
             }
             let digest = content_digest(&bytes);
             match seen.entry(name) {
@@ -162,6 +186,10 @@ fn content_digest(text: &str) -> String {
     }
     let mut v: serde_json::Value = serde_json::from_str(text).unwrap_or(serde_json::Value::Null);
     strip(&mut v);
+    // the file's own digest covers its timing too
+    if let Some(m) = v.as_object_mut() {
+        m.remove("sha256");
+    }
     crate::environment::sha256_hex(v.to_string().as_bytes())
 }
 
@@ -187,6 +215,17 @@ pub struct Baseline {
     /// Its claims.
     pub claims: Option<crate::claims::Claims>,
 }
+
+/// The files a run writes directly in its folder (beside `figures/`, `episodes/` and the lock).
+pub const RUN_FILES: [&str; 7] = [
+    "report.json",
+    "summary.md",
+    "episodes.csv",
+    "steps.csv",
+    "groups.csv",
+    "report.html",
+    manifest::MANIFEST,
+];
 
 /// Builds the report of a finished run (`jobs` parallel probes and replays) and writes
 /// `out/report.json`, `out/summary.md`, the tidy tables `out/{episodes,steps,groups}.csv`, the

@@ -64,6 +64,14 @@ pub struct EpisodeFile {
     pub episode: usize,
     /// The result (its `config` is compared on resume).
     pub result: EpisodeResult,
+    /// The sha256 of the experiment file the episode was run for (with [`Self::sha256`]: merge
+    /// refuses an episode of another experiment).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub experiment_sha256: Option<String>,
+    /// The sha256 of this file's JSON without this field ([`Self::content_sha256`]): resume and
+    /// merge refuse a file edited after it was written ([`Self::check`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sha256: Option<String>,
 }
 
 fn is_zero(k: &usize) -> bool {
@@ -82,6 +90,127 @@ impl EpisodeFile {
     pub fn horizon_ms(&self) -> u32 {
         horizon_ms(self.horizon_s)
     }
+
+    /// The sha256 of the file's compact JSON with no [`Self::sha256`] (the experiment's digest
+    /// included). JSON numbers read back exactly (serde_json's `float_roundtrip`), so a file
+    /// read and written again has the same digest.
+    pub fn content_sha256(&self) -> String {
+        let mut bare = self.clone();
+        bare.sha256 = None;
+        let text = serde_json::to_vec(&bare).unwrap_or_default();
+        crate::environment::sha256_hex(&text)
+    }
+
+    /// Sets [`Self::experiment_sha256`] and then [`Self::sha256`]: the last step before the
+    /// file is written.
+    pub fn seal(&mut self, experiment_sha256: Option<&str>) {
+        self.experiment_sha256 = experiment_sha256.map(str::to_string);
+        self.sha256 = Some(self.content_sha256());
+    }
+
+    /// Refuses a file that was edited after it was written, or whose figures cannot be true:
+    /// its digest must match its content, and its result must keep the invariants of
+    /// [`EpisodeResult`] ([`check_result`]). The message says what failed.
+    pub fn check(&self) -> Result<(), String> {
+        match &self.sha256 {
+            None => {
+                return Err("it has no sha256 (written by an mpcrl before 0.1 digests, or edited):                      remove it to compute the episode again"
+                    .into())
+            }
+            Some(d) if *d != self.content_sha256() => {
+                return Err(
+                    "its sha256 does not match its content: the file was edited after it was                      written; remove it to compute the episode again"
+                        .into(),
+                )
+            }
+            Some(_) => {}
+        }
+        check_result(&self.result)
+    }
+}
+
+/// The relative difference |a − b| / max(1, |a|, |b|).
+fn rel_diff(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(1.0)
+}
+
+/// The invariants an episode's result keeps (as the harness wrote it): every count within the
+/// solves (verified, failures ≤ solves; fallbacks ≤ steps), the accumulated cost finite, ≥ 0
+/// and equal to Σ ρ·δ of the kept records, every record's ρ equal to the running cost of its
+/// state and action, every action within the episode's profile and every state finite. The
+/// message names the first that fails, with bounded numbers.
+pub fn check_result(r: &EpisodeResult) -> Result<(), String> {
+    use crate::escape::number;
+    let c = &r.solves;
+    if c.verified > c.solves || c.failures > c.solves || c.claimed_not_verified > c.solves {
+        return Err(format!(
+            "solves: {} verified, {} failures of {} solves",
+            c.verified, c.failures, c.solves
+        ));
+    }
+    if r.fallbacks > r.steps as u64 {
+        return Err(format!("{} fallbacks in {} steps", r.fallbacks, r.steps));
+    }
+    if !(r.accumulated_cost.is_finite() && r.accumulated_cost >= 0.0) {
+        return Err(format!(
+            "accumulated_cost {} is not a finite number ≥ 0",
+            number(r.accumulated_cost)
+        ));
+    }
+    if r.final_state.iter().any(|v| !v.is_finite()) {
+        return Err("final_state is not finite".into());
+    }
+    if r.records.is_empty() {
+        return Ok(());
+    }
+    if r.records.len() != r.steps {
+        return Err(format!("{} records for {} steps", r.records.len(), r.steps));
+    }
+    let cfg = &r.config;
+    let lim = cfg.profile.limits();
+    let verified = r.records.iter().filter(|k| k.verified).count() as u64;
+    if verified != c.verified {
+        return Err(format!(
+            "solves.verified is {} but {verified} records are verified",
+            c.verified
+        ));
+    }
+    let mut sum = 0.0;
+    for (k, rec) in r.records.iter().enumerate() {
+        let at = |what: String| format!("records[{k}]: {what}");
+        if rec.state.iter().any(|v| !v.is_finite()) {
+            return Err(at("state is not finite".into()));
+        }
+        let [v, w] = rec.action;
+        let inside = |x: f64, m: f64| x.is_finite() && x.abs() <= m * (1.0 + 1e-9);
+        if !inside(v, lim.v_max) || !inside(w, lim.omega_max) {
+            return Err(at(format!(
+                "action [{}, {}] is outside the `{}` profile's |v| ≤ {}, |ω| ≤ {}",
+                number(v),
+                number(w),
+                cfg.profile.name(),
+                lim.v_max,
+                lim.omega_max
+            )));
+        }
+        let rho = crate::cost::running_cost(&cfg.weights, &crate::cost::chi(rec.state, rec.action));
+        if rel_diff(rec.stage_cost, rho) > 1e-9 {
+            return Err(at(format!(
+                "stage_cost {} is not ρ(state, action) = {}",
+                number(rec.stage_cost),
+                number(rho)
+            )));
+        }
+        sum += rec.stage_cost * cfg.dt;
+    }
+    if rel_diff(r.accumulated_cost, sum) > 1e-9 {
+        return Err(format!(
+            "accumulated_cost {} is not the sum of the records' ρ·δ, {}",
+            number(r.accumulated_cost),
+            number(sum)
+        ));
+    }
+    Ok(())
 }
 
 /// Objective gaps on common states: every `probe_every`-th state of run 0 of the first

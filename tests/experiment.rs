@@ -450,7 +450,7 @@ fn a_run_writes_a_report_that_matches_the_schema() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("no report page"));
     // summarize and compare read it back
     let s = mpcrl(&["report", "summarize", out.to_str().unwrap()]);
-    assert!(s.status.success() && String::from_utf8_lossy(&s.stdout).contains("## Report `small`"));
+    assert!(s.status.success() && String::from_utf8_lossy(&s.stdout).contains("## Report small"));
     let c = mpcrl(&[
         "report",
         "compare",
@@ -683,6 +683,8 @@ fn the_same_config_and_seed_give_the_same_report_but_for_timing() {
         for e in eps {
             let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&e).unwrap()).unwrap();
             strip_timing(&mut v);
+            // the file's digest covers its timing too
+            v.as_object_mut().unwrap().remove("sha256");
             texts.push(format!(
                 "{}\n{}",
                 e.file_name().unwrap().to_string_lossy(),

@@ -376,6 +376,8 @@ fn huge_finite_inputs_are_refused_and_non_finite_outputs_read_back() {
     null_latencies(&mut v, &mut nulled);
     assert!(nulled > 0, "no latency summary in the report");
     std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    // (an edited report.json no longer matches its set's manifest: read as a hand-made folder)
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
     let s = mpcrl(&["report", "summarize", o]);
     let err = String::from_utf8_lossy(&s.stderr);
     assert!(s.status.success(), "{err}");
@@ -401,6 +403,11 @@ fn huge_finite_inputs_are_refused_and_non_finite_outputs_read_back() {
         p["cost_mean"] = serde_json::json!(1.7e308);
     }
     std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    // the edited tune.json is refused as its set's, and read as a hand-made folder's
+    let r = mpcrl(&["report", "page", t]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("tune.json"));
+    std::fs::remove_file(tune.join("manifest.json")).unwrap();
     let t0 = Instant::now();
     let r = mpcrl(&["report", "page", t]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
@@ -555,7 +562,8 @@ fn merge_refuses_mismatched_configs_and_names_every_unreadable_episode_file() {
         assert!(err.contains(f.to_str().unwrap()), "{f:?} not named: {err}");
     }
     assert!(!merged.join("report.json").exists());
-    // shards without manifests (an older version): the episodes' own settings are compared
+    // shards without manifests (an older version): each episode file's own digest of its
+    // experiment is compared
     for s in &shards {
         std::fs::remove_dir_all(s.join("shards")).unwrap();
     }
@@ -577,7 +585,7 @@ fn merge_refuses_mismatched_configs_and_names_every_unreadable_episode_file() {
             s1,
             s2,
         ],
-        &["cannot be reused", "settings differ"],
+        &["cannot be read", "run for another experiment file"],
         AT_ONCE,
     );
     // and the right config merges, computing nothing, also with a shard that got no episode
@@ -776,6 +784,8 @@ fn input_conversions_are_checked_not_panicking() {
     let (path, mut v) = run_report(&cfg, &out);
     v["environment"]["git_commit"] = serde_json::json!("aéééééééééé");
     std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    // (an edited report.json no longer matches its set's manifest: read as a hand-made folder)
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
     let s = mpcrl(&["report", "summarize", o]);
     assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
     assert!(String::from_utf8_lossy(&s.stdout).contains("aéééééééé"));
@@ -1073,21 +1083,24 @@ fn merge_refuses_conflicting_duplicates_and_counts_distinct_episodes() {
     let (same, other) = (copy("same"), copy("other"));
     // the same bytes twice: one copy each
     let out = dir.path().join("m1");
-    let n = mpcrl::output::merge_shards(&[a.clone(), same], &out).unwrap();
+    let n = mpcrl::output::merge_shards(&[a.clone(), same], &out, None).unwrap();
     assert_eq!(n, files.len());
     assert_eq!(
         std::fs::read_dir(out.join("episodes")).unwrap().count(),
         files.len()
     );
-    // one episode edited in the other shard (still a well-formed episode file)
+    // one episode of other results in the other shard (a well-formed episode file, its digest
+    // and invariants true)
     let edited = other.join("episodes").join(files[0].file_name().unwrap());
-    let mut v: serde_json::Value =
+    let mut f: mpcrl::results::EpisodeFile =
         serde_json::from_str(&std::fs::read_to_string(&edited).unwrap()).unwrap();
-    let cost = v["result"]["accumulated_cost"].as_f64().unwrap();
-    v["result"]["accumulated_cost"] = serde_json::json!(cost * 0.5);
-    std::fs::write(&edited, serde_json::to_string(&v).unwrap()).unwrap();
+    f.result.final_distance *= 0.5;
+    let exp = f.experiment_sha256.clone();
+    f.seal(exp.as_deref());
+    assert!(f.check().is_ok());
+    std::fs::write(&edited, serde_json::to_string(&f).unwrap()).unwrap();
     let out = dir.path().join("m2");
-    let err = mpcrl::output::merge_shards(&[a.clone(), other], &out)
+    let err = mpcrl::output::merge_shards(&[a.clone(), other], &out, None)
         .unwrap_err()
         .to_string();
     assert!(

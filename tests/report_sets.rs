@@ -288,3 +288,160 @@ fn a_second_run_on_one_out_is_refused_naming_the_holder_and_a_killed_holders_loc
     let fourth = run(&cfg.with_file_name("tiny.toml"), &out);
     assert!(fourth.status.success() && !stderr(&fourth).contains("stale"));
 }
+
+/// The one episode file of a TINY run in `out`.
+fn episode_file(out: &Path) -> PathBuf {
+    let dir = out.join("episodes");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    files.pop().unwrap()
+}
+
+/// An edit: what it is, the words of its refusal, and the edit.
+type Forgery = (
+    &'static str,
+    &'static str,
+    fn(&mut mpcrl::results::EpisodeFile),
+);
+
+/// The edits of an episode file that resume and merge must refuse: each applied to the parsed
+/// file, which is then sealed again with a correct digest (a forger who recomputes it), but for
+/// the first two (an edit that leaves the old digest, and no digest).
+fn forgeries() -> Vec<Forgery> {
+    vec![
+        ("edited, old digest", "does not match", |f| {
+            f.result.accumulated_cost *= 0.5
+        }),
+        ("no digest", "no sha256", |f| f.sha256 = None),
+        ("verified above solves", "verified", |f| {
+            f.result.solves.verified = f.result.solves.solves * 100
+        }),
+        ("negative cost", "accumulated_cost", |f| {
+            f.result.accumulated_cost = -1.0
+        }),
+        ("cost not the records' sum", "sum of the records", |f| {
+            f.result.accumulated_cost += 1.0
+        }),
+        (
+            "action outside the profile",
+            "outside the `paper` profile",
+            |f| f.result.records[3].action = [5.0, -40.0],
+        ),
+    ]
+}
+
+fn forge(path: &Path, i: usize) -> Vec<u8> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut f: mpcrl::results::EpisodeFile = serde_json::from_str(&text).unwrap();
+    assert!(f.check().is_ok(), "{:?}", f.check());
+    let (_, _, edit) = forgeries()[i];
+    let digest = f.sha256.clone();
+    edit(&mut f);
+    if i >= 2 {
+        let exp = f.experiment_sha256.clone();
+        f.seal(exp.as_deref());
+    } else if i == 0 {
+        f.sha256 = digest;
+    }
+    let bytes = serde_json::to_vec(&f).unwrap();
+    std::fs::write(path, &bytes).unwrap();
+    bytes
+}
+
+#[test]
+fn an_edited_or_impossible_episode_file_is_refused_by_resume_and_by_merge() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = tiny(d.path());
+    let clean = d.path().join("clean");
+    assert!(run(&cfg, &clean).status.success());
+    let original = std::fs::read(episode_file(&clean)).unwrap();
+    for (i, (what, needle, _)) in forgeries().iter().enumerate() {
+        // resume
+        let out = d.path().join(format!("resume-{i}"));
+        std::fs::create_dir_all(out.join("episodes")).unwrap();
+        let path = out
+            .join("episodes")
+            .join(episode_file(&clean).file_name().unwrap());
+        std::fs::write(&path, &original).unwrap();
+        let bytes = forge(&path, i);
+        let o = run(&cfg, &out);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{what}: resume took it: {e}");
+        assert!(
+            e.contains(needle) && e.contains(path.to_str().unwrap()),
+            "{what}: {e}"
+        );
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            bytes,
+            "{what}: the file was overwritten"
+        );
+        // merge of the forged shard
+        let merged = d.path().join(format!("merged-{i}"));
+        let o = mpcrl(&[
+            "report",
+            "merge",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+            out.to_str().unwrap(),
+        ]);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{what}: merge took it: {e}");
+        assert!(e.contains(needle), "{what}: {e}");
+        assert!(!merged.join("report.json").exists(), "{what}");
+    }
+    // the untouched file resumes and merges
+    let o = mpcrl(&[
+        "report",
+        "merge",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        d.path().join("merged").to_str().unwrap(),
+        clean.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(run(&cfg, &clean).status.success());
+}
+
+#[test]
+fn a_run_whose_report_would_overwrite_its_config_or_its_replay_dataset_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // the experiment file where the run writes its summary
+    let cfg = out.join("summary.md");
+    std::fs::write(&cfg, TINY).unwrap();
+    let o = run(&cfg, &out);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("refused") && e.contains("summary.md"), "{e}");
+    assert_eq!(std::fs::read_to_string(&cfg).unwrap(), TINY);
+    // the replay dataset where the run writes its steps table
+    let data = out.join("steps.csv");
+    let csv = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/sim-default/states.csv"),
+    )
+    .unwrap();
+    std::fs::write(&data, &csv).unwrap();
+    let with_replay = format!(
+        "{TINY}\n[replay]\ndataset = \"{}\"\ncontrollers = [\"mpc\"]\nhorizons_s = [0.2]\n",
+        data.display()
+    );
+    let cfg = d.path().join("replay.toml");
+    std::fs::write(&cfg, with_replay).unwrap();
+    let o = run(&cfg, &out);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("refused") && e.contains("steps.csv"), "{e}");
+    assert_eq!(std::fs::read_to_string(&data).unwrap(), csv);
+    // elsewhere the same run is fine
+    let o = run(&cfg, &d.path().join("elsewhere"));
+    assert!(o.status.success(), "{}", stderr(&o));
+}

@@ -148,9 +148,9 @@ pub fn markdown(c: &Comparison, label: &dyn Fn(&str) -> String) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "Against the baseline `{}` ({}), which differs in: {}. Of {} hypotheses × cells tested in both, **{} change their Holm-corrected verdict**.\n",
-        c.baseline,
-        label(&c.report),
+        "Against the baseline {} ({}), which differs in: {}. Of {} hypotheses × cells tested in both, **{} change their Holm-corrected verdict**.\n",
+        crate::escape::markdown(&c.baseline),
+        label(&crate::escape::markdown(&c.report)),
         if c.differs.is_empty() {
             "nothing".to_string()
         } else {

@@ -138,10 +138,15 @@ fn inspect(a: &InspectArgs) -> Result<()> {
 }
 
 fn print_inspection(out: &mpcrl::dataset::Inspection, dt: f64) {
-    println!("{} ({})", out.source, out.format);
+    use mpcrl::escape::{number, terminal};
+    println!("{} ({})", terminal(&out.source), out.format);
+    // bounded widths: a recording's absurd stamps give absurd rates, not 300-digit lines
     println!(
-        "samples      {} over {:.3} s, {:.2} Hz median / {:.2} Hz mean",
-        out.samples, out.duration_s, out.rate_hz_median, out.rate_hz_mean
+        "samples      {} over {} s, {} Hz median / {} Hz mean",
+        out.samples,
+        number(out.duration_s),
+        number(out.rate_hz_median),
+        number(out.rate_hz_mean)
     );
     println!(
         "fields       pose; yaw {}; twist {}; command {}",
@@ -162,18 +167,22 @@ fn print_inspection(out: &mpcrl::dataset::Inspection, dt: f64) {
         // "first at" only when the finding has positions (a whole-recording one has none)
         let mut parts = Vec::new();
         if !f.first_times.is_empty() {
-            let times: Vec<String> = f.first_times.iter().map(|t| format!("{t:.3}")).collect();
+            let times: Vec<String> = f.first_times.iter().map(|t| number(*t)).collect();
             parts.push(format!("first at t = {} s", times.join(", ")));
         }
         if let Some(w) = f.worst {
-            parts.push(format!("worst {w:.4}"));
+            parts.push(format!("worst {}", number(w)));
         }
         let first = if parts.is_empty() {
             String::new()
         } else {
             format!(" ({})", parts.join(", "))
         };
-        println!("finding      {:>6} × {}{first}", f.count, f.description);
+        println!(
+            "finding      {:>6} × {}{first}",
+            f.count,
+            terminal(&f.description)
+        );
     }
     let c = &out.cleaning;
     println!(
@@ -182,7 +191,8 @@ fn print_inspection(out: &mpcrl::dataset::Inspection, dt: f64) {
     );
     println!(
         "resampled    {} samples at dt {} s",
-        out.resampled_samples, dt
+        out.resampled_samples,
+        number(dt)
     );
 }
 

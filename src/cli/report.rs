@@ -143,8 +143,8 @@ fn open(dir: &std::path::Path, launch: bool) -> Result<()> {
 
 fn page(dir: &std::path::Path) -> Result<()> {
     let (bench, tune) = (dir.join("bench.json"), dir.join("tune.json"));
-    // the page is redrawn only from a whole set
-    mpcrl::report::manifest::verify_or_warn(dir)?;
+    // the page is redrawn only from the stored results the set was written with
+    mpcrl::report::manifest::verify_sources(dir, &["bench.json", "ipopt.json", "tune.json"])?;
     if bench.is_file() {
         let b: mpcrl::bench::Bench = mpcrl::input::read_json(&bench)?;
         b.check(&bench.display().to_string())?;

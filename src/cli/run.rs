@@ -91,6 +91,7 @@ pub fn run(r: &Run<'_>) -> Result<()> {
     let out = out
         .clone()
         .unwrap_or_else(|| PathBuf::from("reports").join(&cfg.name));
+    refuse_outputs_over_inputs(&out, config, &cfg)?;
     // held to the end: no second run, merge or the same shard writes here meanwhile
     let what = match (shard, merge) {
         (Some((i, n)), _) => format!("run --shard {}/{n}", i + 1),
@@ -113,7 +114,7 @@ pub fn run(r: &Run<'_>) -> Result<()> {
             )?);
         }
         check_manifests(m.shards, &origin, &digest.sha256)?;
-        let copied = mpcrl::output::merge_shards(m.shards, &out)?;
+        let copied = mpcrl::output::merge_shards(m.shards, &out, Some(&digest.sha256))?;
         eprintln!(
             "merged {copied} episode files from {} shard(s)",
             m.shards.len()
@@ -282,6 +283,50 @@ fn check_manifests(shards: &[PathBuf], origin: &str, sha256: &str) -> Result<()>
             sha256.get(..12).unwrap_or(sha256),
             wrong.join("\n  ")
         );
+    }
+    Ok(())
+}
+
+/// Refuses a run whose output folder, or any file it writes there, is one of the files it
+/// reads (the experiment file, the replay dataset, a critic file) or inside an input folder,
+/// by identity (device and inode, links followed): writing would destroy what was read.
+fn refuse_outputs_over_inputs(
+    out: &Path,
+    config: Option<&Path>,
+    cfg: &mpcrl::experiment::ExperimentConfig,
+) -> Result<()> {
+    let mut inputs: Vec<PathBuf> = config.into_iter().map(Path::to_path_buf).collect();
+    if let Some(r) = &cfg.replay {
+        if r.dataset != "default" {
+            inputs.push(PathBuf::from(&r.dataset));
+        }
+    }
+    inputs.extend(cfg.critic_file.iter().map(PathBuf::from));
+    let refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let Ok(o) = std::fs::metadata(out) {
+            for i in &refs {
+                if std::fs::metadata(i).is_ok_and(|m| (m.dev(), m.ino()) == (o.dev(), o.ino())) {
+                    anyhow::bail!(
+                        "{}: the output folder is the input {}: refused, the run would write into what it reads",
+                        out.display(),
+                        i.display()
+                    );
+                }
+            }
+        }
+    }
+    let mut outputs: Vec<PathBuf> = mpcrl::output::RUN_FILES
+        .iter()
+        .map(|n| out.join(n))
+        .collect();
+    if let Ok(rd) = std::fs::read_dir(out.join("figures")) {
+        outputs.extend(rd.take(1000).filter_map(|e| e.ok()).map(|e| e.path()));
+    }
+    for o in &outputs {
+        mpcrl::io::refuse_over_input(o, &refs)?;
     }
     Ok(())
 }

@@ -33,6 +33,9 @@ enum NotReused {
     Missing,
     /// A file that is not this episode: unreadable, corrupt, another id or other settings.
     Unusable(String),
+    /// This episode's file, edited after it was written or with impossible figures
+    /// ([`EpisodeFile::check`]): refused, never recomputed over.
+    Forged(String),
 }
 
 fn reuse(out: &Path, p: &Planned) -> Result<EpisodeFile, NotReused> {
@@ -63,17 +66,19 @@ fn reuse(out: &Path, p: &Planned) -> Result<EpisodeFile, NotReused> {
             )));
         }
     }
+    f.check()
+        .map_err(|m| NotReused::Forged(format!("{}: {m}", path.display())))?;
     Ok(f)
 }
 
 fn execute(
-    out: &Path,
     list: &[Planned],
-    jobs: usize,
-    reuse_only: bool,
+    opts: &RunOptions,
     bar: &dyn Progress,
     counts: &mut RunCounts,
 ) -> Result<Vec<EpisodeFile>, HarnessError> {
+    let (out, jobs, reuse_only) = (opts.out.as_path(), opts.jobs, opts.reuse_only);
+    let experiment_sha256 = opts.experiment_digest.as_ref().map(|d| d.sha256.as_str());
     if reuse_only {
         // nothing is computed: every episode must come from its file, each failure named
         let mut problems = Vec::new();
@@ -85,7 +90,7 @@ fn execute(
                 Err(NotReused::Missing) => {
                     problems.push(format!("{}: missing", episode_path(out, &p.id).display()))
                 }
-                Err(NotReused::Unusable(m)) => problems.push(m),
+                Err(NotReused::Unusable(m) | NotReused::Forged(m)) => problems.push(m),
             }
             bar.advance(1);
         }
@@ -116,13 +121,22 @@ fn execute(
     let results: Vec<Result<EpisodeFile, HarnessError>> = pool.install(|| {
         list.par_iter()
             .map(|p| {
-                if let Ok(f) = reuse(out, p) {
-                    bar.advance(1);
-                    return Ok(f);
+                match reuse(out, p) {
+                    Ok(f) => {
+                        bar.advance(1);
+                        return Ok(f);
+                    }
+                    Err(NotReused::Forged(m)) => {
+                        return Err(HarnessError::Input(crate::input::InputError::File {
+                            path: episode_path(out, &p.id).display().to_string(),
+                            msg: format!("refused for resume: {m}"),
+                        }))
+                    }
+                    Err(_) => {}
                 }
                 HarnessError::check_interrupt()?;
                 let result = episode::run(&p.cfg)?;
-                let f = EpisodeFile {
+                let mut f = EpisodeFile {
                     id: p.id.clone(),
                     start: p.start,
                     run: p.run,
@@ -130,7 +144,10 @@ fn execute(
                     mode: p.mode,
                     episode: p.episode,
                     result,
+                    experiment_sha256: None,
+                    sha256: None,
                 };
+                f.seal(experiment_sha256);
                 let path = episode_path(out, &p.id);
                 let text = serde_json::to_vec(&f).map_err(|e| HarnessError::Internal {
                     what: path.display().to_string(),
@@ -224,7 +241,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         total: p1.len() + p2.len() + chains.iter().map(Vec::len).sum::<usize>(),
         ..RunCounts::default()
     };
-    let mut episodes = execute(&opts.out, &p1, opts.jobs, opts.reuse_only, bar, &mut counts)?;
+    let mut episodes = execute(&p1, opts, bar, &mut counts)?;
     // learning chains: episode j starts from the critic episode j − 1 of its chain ended with
     for list in chains.iter_mut() {
         for p in list.iter_mut() {
@@ -236,14 +253,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
             });
             p.cfg.critic_initial = prev;
         }
-        let done = execute(
-            &opts.out,
-            list,
-            opts.jobs,
-            opts.reuse_only,
-            bar,
-            &mut counts,
-        )?;
+        let done = execute(list, opts, bar, &mut counts)?;
         episodes.extend(done);
     }
     // pre-trained critics: the warm-up's final weights
@@ -251,14 +261,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         let warm = final_critic(&episodes, p, |e| e.mode == CriticMode::Warmup);
         p.cfg.critic_initial = warm;
     }
-    episodes.extend(execute(
-        &opts.out,
-        &p2,
-        opts.jobs,
-        opts.reuse_only,
-        bar,
-        &mut counts,
-    )?);
+    episodes.extend(execute(&p2, opts, bar, &mut counts)?);
     let mut provenance = Provenance {
         experiment: opts.experiment_digest.clone(),
         ..Provenance::default()

@@ -28,21 +28,7 @@ pub struct Page<'a> {
     pub timing_note: &'a str,
 }
 
-/// Escapes `s` for HTML text and attribute values.
-fn esc(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&#39;"),
-            c => o.push(c),
-        }
-    }
-    o
-}
+use crate::escape::html as esc;
 
 /// The `id` of a figure's element: `fig-` and its file stem.
 pub fn figure_id(path: &Path) -> String {

@@ -199,6 +199,41 @@ pub fn verify(dir: &Path) -> Result<SetState, InputError> {
     Ok(SetState::Sealed(m))
 }
 
+/// Checks only the listed `sources` of the set in `dir` (the stored JSON a page is redrawn from,
+/// `report page`): each one the manifest lists must have its listed bytes. The derived files
+/// may be missing or stale, since they are all written again, and an incomplete or missing
+/// manifest is no error for the same reason.
+pub fn verify_sources(dir: &Path, sources: &[&str]) -> Result<(), InputError> {
+    let path = dir.join(MANIFEST);
+    if std::fs::symlink_metadata(&path).is_err() {
+        return Ok(());
+    }
+    let m: Manifest = crate::input::read_json(&path)?;
+    if !m.complete {
+        return Ok(());
+    }
+    for name in sources {
+        let Some(want) = m.files.get(*name) else {
+            continue;
+        };
+        let file = dir.join(name);
+        let got = file_sha256(&file).map_err(|e| InputError::File {
+            path: file.display().to_string(),
+            msg: format!("listed in {MANIFEST} but unreadable: {e}"),
+        })?;
+        if &got != want {
+            return Err(InputError::File {
+                path: file.display().to_string(),
+                msg: format!(
+                    "its bytes are not those {MANIFEST} lists: the file was changed after the \
+                     set was written"
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// [`verify`], printing [`unsealed_warning`] to standard error for a folder with no manifest.
 pub fn verify_or_warn(dir: &Path) -> Result<SetState, InputError> {
     let s = verify(dir)?;

@@ -75,8 +75,8 @@ pub fn summarize(r: &Report) -> String {
     let e = &r.environment;
     let _ = writeln!(
         s,
-        "## Report `{}` (schema {}, mpcrl {}, commit {})\n",
-        r.name,
+        "## Report {} (schema {}, mpcrl {}, commit {})\n",
+        crate::escape::markdown(&r.name),
         r.schema_version,
         e.mpcrl_version,
         e.git_commit.chars().take(10).collect::<String>()
@@ -182,8 +182,8 @@ fn replay_table(s: &mut String, r: &Report) {
     if !r.replay.is_empty() {
         let _ = writeln!(
             s,
-            "\n### Replay over `{}` (identical states for every backend, warm-started)\n",
-            r.replay[0].dataset
+            "\n### Replay over {} (identical states for every backend, warm-started)\n",
+            crate::escape::markdown(&r.replay[0].dataset)
         );
         let _ = writeln!(s, "| horizon | controller | backend | states | p50 | p95 | max | verified | failures | gap mean | gap max | best | claimed statuses |");
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -275,7 +275,7 @@ pub fn sources_table(sources: &crate::config::sources::Sources) -> String {
                 s,
                 "| `{name}` | {} | {} |",
                 src.kind.phrase(),
-                src.note.replace('|', "\\|")
+                crate::escape::markdown(&src.note)
             );
         }
     }

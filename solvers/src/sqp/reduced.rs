@@ -191,6 +191,25 @@ mod tests {
     const DL: [f64; 2] = [-1.0, -1.0];
     const DU: [f64; 2] = [1.0, 1.0];
 
+    // one variable, B = 2, g = −4, −1 ≤ d ≤ 1: the free step d = 2 leaves its box, so the guess
+    // must change (free → upper) and report the change; the second guess is the optimum d = 1
+    #[test]
+    fn a_free_step_that_leaves_its_box_changes_the_guess_and_the_next_guess_solves() {
+        let (b, g, dl, du) = ([2.0], [-4.0], [-1.0], [1.0]);
+        let mut ws = ReducedWorkspace::new(1);
+        let mut d = [0.0];
+        let mut guess = [Side::Free];
+        assert!(!try_step(&b, &g, (&dl, &du), &guess, &mut ws, &mut d));
+        assert_eq!(d, [2.0]);
+        assert!(update_guess(&mut guess, &d, (&dl, &du), &ws.mu), "the change is reported");
+        assert_eq!(guess, [Side::Upper]);
+        // nothing left to change: no change is reported
+        assert!(!update_guess(&mut guess, &[1.0], (&dl, &du), &[-2.0]));
+        let mut guess = [Side::Free];
+        assert!(active_set_qp(&b, &g, (&dl, &du), &mut guess, 3, &mut ws, &mut d));
+        assert_eq!((d, guess), ([1.0], [Side::Upper]));
+    }
+
     #[test]
     fn the_right_guess_gives_the_hand_computed_optimum() {
         let mut ws = ReducedWorkspace::new(2);
