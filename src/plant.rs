@@ -285,11 +285,13 @@ mod tests {
         a.apply([0.2, 0.0], 0.1);
         b.apply([0.2, 0.0], 0.1);
         assert!((a.pose()[0] - 0.02).abs() < 1e-12);
-        assert!(
-            b.pose()[0] > 0.0 && b.pose()[0] < 0.01 * 0.5,
-            "{:?}",
-            b.pose()
-        );
+        // the exact first-order response from rest on a straight line, τ = 0.5 s, t = 0.1 s:
+        // v(t) = v (1 − e^{−t/τ}), x(t) = v (t − τ (1 − e^{−t/τ}))
+        let e = (-0.1f64 / 0.5).exp();
+        let x = 0.2 * (0.1 - 0.5 * (1.0 - e));
+        assert!((b.pose()[0] - x).abs() < 1e-12, "{:?} vs {x}", b.pose());
+        assert!((b.velocity()[0] - 0.2 * (1.0 - e)).abs() < 1e-12);
+        assert_eq!(b.pose()[1], 0.0);
         let mut n1 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
         let mut n2 = ModelPlant::new([0.0; 3], [0.01, 0.01], 0.0, 42);
         assert_eq!(n1.observe(), n2.observe());

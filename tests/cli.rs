@@ -507,6 +507,9 @@ fn replay_runs_every_backend_on_the_same_states_and_judges_them() {
     }
 }
 
+/// The deadline, 1 µs, is shorter than any L-BFGS iteration at N = 12 (one gradient alone takes
+/// longer), so it is reached whatever the machine's speed: the event is the deadline status,
+/// not a time.
 #[test]
 fn a_deadline_from_the_flag_or_the_experiment_bounds_every_solve() {
     let out = mpcrl(&[
@@ -522,7 +525,7 @@ fn a_deadline_from_the_flag_or_the_experiment_bounds_every_solve() {
         "--duration",
         "1",
         "--deadline",
-        "0.0002",
+        "0.000001",
         "--json",
     ]);
     let v = ok_json(&out);
@@ -556,7 +559,7 @@ profile = "paper"
 critic_buffer = 10
 critic_features = "quadratic"
 critic_ridge = 100.0
-deadline = 0.0002
+deadline = 0.000001
 "#,
     );
     let out_dir = dir.path().join("out");
@@ -578,7 +581,7 @@ deadline = 0.0002
         "{}",
         g["solves"]
     );
-    assert_eq!(r["settings"]["experiment"]["deadline"], 0.0002);
+    assert_eq!(r["settings"]["experiment"]["deadline"], 0.000001);
     // a deadline too large for a duration is refused by name, not a panic
     fails_naming(
         &[

@@ -101,10 +101,11 @@ fn the_real_time_iteration_takes_one_step_per_control_step() {
     assert!(first.verified, "{first:?}");
     assert!(rti.records[1..].iter().all(|r| r.iterations <= 1));
     assert_eq!(rti.fallbacks, 0);
-    // one QP step per control step still stabilises, at a somewhat higher cost
+    // one QP step per control step still stabilises, at a cost within the 1 % docs/performance.md
+    // states
     assert!(rti.final_distance < 0.05, "{}", rti.final_distance);
     assert!(
-        rti.accumulated_cost < 1.1 * full.accumulated_cost,
+        rti.accumulated_cost < 1.01 * full.accumulated_cost,
         "{} vs {}",
         rti.accumulated_cost,
         full.accumulated_cost

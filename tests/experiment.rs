@@ -875,20 +875,45 @@ fn tune_sweeps_horizons_and_recommends_within_the_budget() {
     )
     .unwrap();
     let out = dir.path().join("tune");
-    let o = mpcrl(&[
-        "tune",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--horizons",
-        "0.2:0.6:0.2",
-        "--latency-budget",
-        "0.05",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let t: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("tune.json")).unwrap()).unwrap();
+    let tune = |budget: &str| -> Value {
+        let o = mpcrl(&[
+            "tune",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--horizons",
+            "0.2:0.6:0.2",
+            "--latency-budget",
+            budget,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_str(&std::fs::read_to_string(out.join("tune.json")).unwrap()).unwrap()
+    };
+    // a budget every point meets: the recommendation is the cheapest point of all
+    let all = tune("1000");
+    let p95 = |t: &Value| -> Vec<f64> {
+        t["points"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["latency_p95_s"].as_f64().unwrap())
+            .collect()
+    };
+    let cheapest = all["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["cost_mean"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(all["recommended"]["cost_mean"].as_f64().unwrap(), cheapest);
+    // then a budget between the measured latencies (the same sweep again reuses every episode,
+    // so its latencies are these): the event is the measurement, not the machine's speed
+    let mut sorted = p95(&all);
+    sorted.sort_by(f64::total_cmp);
+    let budget_s = sorted[sorted.len() / 2];
+    let t = tune(&format!("{budget_s:e}"));
+    assert_eq!(p95(&t), p95(&all), "the second sweep measured anew");
     let page = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(page.contains("<figure id=\"fig-tune\"><svg") && page.contains("Pareto"));
     let pts = t["points"].as_array().unwrap();
@@ -910,10 +935,10 @@ fn tune_sweeps_horizons_and_recommends_within_the_budget() {
         }));
     }
     let r = &t["recommended"];
-    assert!(r["latency_p95_s"].as_f64().unwrap() <= 0.05);
+    assert!(r["latency_p95_s"].as_f64().unwrap() <= budget_s);
     let best = pts
         .iter()
-        .filter(|p| p["latency_p95_s"].as_f64().unwrap() <= 0.05)
+        .filter(|p| p["latency_p95_s"].as_f64().unwrap() <= budget_s)
         .map(|p| p["cost_mean"].as_f64().unwrap())
         .fold(f64::INFINITY, f64::min);
     assert_eq!(r["cost_mean"].as_f64().unwrap(), best);

@@ -59,6 +59,11 @@ fn injected_faults_fall_back_and_are_counted() {
         ),
     ];
     for backend in [BackendKind::SQP, BackendKind::LBFGS] {
+        let clean = run(&raw(Controller::Mpc, backend, 6.0, 6.0)
+            .validate("test")
+            .unwrap())
+        .unwrap();
+        let start = clean.config.start[0].hypot(clean.config.start[1]);
         for (faults, status) in &cases {
             let every = faults.fail_every + faults.nan_every + faults.out_of_bounds_every;
             let mut r = raw(Controller::Mpc, backend, 6.0, 6.0);
@@ -88,11 +93,14 @@ fn injected_faults_fall_back_and_are_counted() {
                     res.solves
                 );
             }
-            // the episode still makes progress toward the goal
+            // the episode still makes the progress of the clean one: 6 s at most 0.22 m/s cover
+            // at most 1.32 m, and the clean episode ends 1.27 m closer than it started
             assert!(
-                res.final_distance < 2.8,
-                "{backend} {faults:?}: {}",
-                res.final_distance
+                (res.final_distance - clean.final_distance).abs() < 0.05
+                    && res.final_distance < start - 1.0,
+                "{backend} {faults:?}: {} (clean {}, start {start})",
+                res.final_distance,
+                clean.final_distance
             );
         }
     }
@@ -117,11 +125,14 @@ fn a_fallback_applies_the_shifted_previous_action() {
 
 /// A deadline of 1 µs is shorter than any iteration at N = 12 (an exact Hessian alone takes
 /// several µs), so every backend reaches it, whatever the machine's speed: sqp-rti at its
-/// initialisation (the first step of the episode), every other backend at every step.
+/// initialisation (the first step of the episode), every other backend at every step. That it
+/// stops the solve is seen in the iterations, not the clock: at most one where the same step
+/// without a deadline takes more.
 #[test]
 fn deadlines_bound_every_backend() {
     for backend in BackendKind::all() {
         let mut r = raw(Controller::Sql, backend, 12.0, 2.0);
+        let clean = run(&r.clone().validate("t").unwrap()).unwrap();
         r.deadline = Some(1e-6);
         let res = run(&r.validate("t").unwrap()).unwrap();
         check_actions(&res);
@@ -139,12 +150,15 @@ fn deadlines_bound_every_backend() {
             res.fallbacks, 0,
             "{backend}: a deadline iterate is feasible and usable"
         );
-        // the solve stops near the limit (generous margin for a shared machine)
-        assert!(
-            res.latency_s.p50 < 5e-3,
-            "{backend}: median {}",
-            res.latency_s.p50
-        );
+        // each solve the deadline stopped ended at its first check, where the clean one went on
+        let mut stopped = 0;
+        for (k, rec) in res.records.iter().enumerate() {
+            if rec.status == Status::Deadline {
+                assert!(rec.iterations <= 1, "{backend} step {k}: {rec:?}");
+                stopped += u64::from(clean.records[k].iterations > 1);
+            }
+        }
+        assert!(stopped > 0, "{backend}: no solve was cut short");
     }
 }
 

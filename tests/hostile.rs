@@ -838,8 +838,13 @@ fn interrupts_leave_whole_files_and_resume() {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
+        // the event: `files` episode files written (bounded in time; a slower machine only waits)
         let t0 = Instant::now();
-        while json_files(episodes).len() < files && t0.elapsed() < Duration::from_secs(120) {
+        while json_files(episodes).len() < files {
+            assert!(
+                t0.elapsed() < Duration::from_secs(600),
+                "{files} episode files never appeared"
+            );
             std::thread::sleep(Duration::from_millis(10));
         }
         let k = Command::new("kill")
@@ -872,6 +877,7 @@ fn interrupts_leave_whole_files_and_resume() {
             assert!(v["result"]["records"].is_array());
         }
     }
+    // at least the 9 awaited, and not all 24: the run was stopped (exit 143, no report)
     let before = json_files(&out.join("episodes")).len();
     assert!(
         (9..24).contains(&before),

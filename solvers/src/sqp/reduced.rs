@@ -201,12 +201,23 @@ mod tests {
         let mut guess = [Side::Free];
         assert!(!try_step(&b, &g, (&dl, &du), &guess, &mut ws, &mut d));
         assert_eq!(d, [2.0]);
-        assert!(update_guess(&mut guess, &d, (&dl, &du), &ws.mu), "the change is reported");
+        assert!(
+            update_guess(&mut guess, &d, (&dl, &du), &ws.mu),
+            "the change is reported"
+        );
         assert_eq!(guess, [Side::Upper]);
         // nothing left to change: no change is reported
         assert!(!update_guess(&mut guess, &[1.0], (&dl, &du), &[-2.0]));
         let mut guess = [Side::Free];
-        assert!(active_set_qp(&b, &g, (&dl, &du), &mut guess, 3, &mut ws, &mut d));
+        assert!(active_set_qp(
+            &b,
+            &g,
+            (&dl, &du),
+            &mut guess,
+            3,
+            &mut ws,
+            &mut d
+        ));
         assert_eq!((d, guess), ([1.0], [Side::Upper]));
     }
 
