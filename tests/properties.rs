@@ -158,3 +158,89 @@ proptest! {
         }
     }
 }
+
+/// The minimum of a convex draw (`b = 0`, |e| < 0.09 ≤ the curvatures), computed here
+/// independently of every backend: the variables between the first and the last are separate
+/// one-dimensional problems (cᵢ clamped to the box); the first and the last (coupled by e) are
+/// a two-variable box QP, solved by trying each variable at its lower bound, free (its
+/// gradient zero) or at its upper bound and keeping the best feasible candidate (the minimizer
+/// is one of them).
+fn convex_minimum(p: &Random) -> f64 {
+    let n = p.a.len();
+    let mut x: Vec<f64> = (0..n).map(|i| p.c[i].clamp(p.lo[i], p.hi[i])).collect();
+    if n == 1 {
+        // a(x − c)² + e x²
+        x[0] = (p.a[0] * p.c[0] / (p.a[0] + p.e)).clamp(p.lo[0], p.hi[0]);
+        return p.cost(&x);
+    }
+    let (i, j) = (0, n - 1);
+    let mut best = f64::INFINITY;
+    for si in 0..3 {
+        for sj in 0..3 {
+            // ∂/∂u: 2aᵢ(u − cᵢ) + e w = 0; ∂/∂w: 2aⱼ(w − cⱼ) + e u = 0
+            let fixed = |s: usize, k: usize| match s {
+                0 => Some(p.lo[k]),
+                2 => Some(p.hi[k]),
+                _ => None,
+            };
+            let (u, w) = match (fixed(si, i), fixed(sj, j)) {
+                (Some(u), Some(w)) => (u, w),
+                (Some(u), None) => (u, p.c[j] - p.e * u / (2.0 * p.a[j])),
+                (None, Some(w)) => (p.c[i] - p.e * w / (2.0 * p.a[i]), w),
+                (None, None) => {
+                    // [2aᵢ e; e 2aⱼ] (u, w) = (2aᵢcᵢ, 2aⱼcⱼ)
+                    let det = 4.0 * p.a[i] * p.a[j] - p.e * p.e;
+                    let (r1, r2) = (2.0 * p.a[i] * p.c[i], 2.0 * p.a[j] * p.c[j]);
+                    (
+                        (2.0 * p.a[j] * r1 - p.e * r2) / det,
+                        (2.0 * p.a[i] * r2 - p.e * r1) / det,
+                    )
+                }
+            };
+            if u < p.lo[i] || u > p.hi[i] || w < p.lo[j] || w > p.hi[j] {
+                continue;
+            }
+            x[i] = u;
+            x[j] = w;
+            best = best.min(p.cost(&x));
+        }
+    }
+    best
+}
+
+fn convex_problem() -> impl Strategy<Value = (Random, Vec<f64>)> {
+    (problem(), -0.09..0.09f64).prop_map(|((mut p, x0), e)| {
+        p.b = 0.0;
+        p.e = e;
+        (p, x0)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// On strictly convex draws every gradient-based backend that solves to convergence must
+    /// converge, be verified by the harness and reach the independently computed minimum;
+    /// Nelder–Mead and sqp-rti (one QP step a call) must not end below it.
+    #[test]
+    fn every_gradient_backend_converges_to_the_minimum_of_convex_draws((p, x0) in convex_problem()) {
+        let fmin = convex_minimum(&p);
+        prop_assert!(fmin.is_finite());
+        for kind in BackendKind::all() {
+            let mut b = make_backend(&BackendSettings::default_for(kind)).unwrap();
+            let mut x = vec![0.0; p.dim()];
+            let st = b.solve(&p, &x0, &mut x).unwrap();
+            let f = p.cost(&x);
+            prop_assert!(f >= fmin - 1e-9 * (1.0 + fmin.abs()), "{}: {} below the minimum {}", kind, f, fmin);
+            // Nelder–Mead has no stationarity test; sqp-rti takes one QP step per call by design
+            if kind == BackendKind::NELDER_MEAD || kind == BackendKind::SQP_RTI {
+                continue;
+            }
+            let mut g = vec![0.0; p.dim()];
+            let v = mpcrl::solvers::verify(&p, &x, st.objective, 1e-6, &mut g);
+            prop_assert_eq!(&st.status, &SolveStatus::Converged, "{}", kind);
+            prop_assert!(v.verified, "{}: not verified at {:?}", kind, x);
+            prop_assert!(f - fmin <= 1e-6 * (1.0 + fmin.abs()), "{}: {} above the minimum {}", kind, f, fmin);
+        }
+    }
+}

@@ -89,6 +89,47 @@ fn costs_of(dir: &Path) -> Costs {
     cost
 }
 
+/// The exact distribution of the two-level bootstrap's mean over `clusters` (each a list of
+/// unit values): every ordered draw of as many clusters as there are, with replacement, and of
+/// each drawn cluster's units, with replacement, equally likely. (value, probability) pairs.
+fn exact_bootstrap(clusters: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    // per cluster: the distribution of the sum of its resampled units
+    let sums: Vec<Vec<(f64, f64)>> = clusters
+        .iter()
+        .map(|c| {
+            let mut out = vec![(0.0, 1.0)];
+            for _ in 0..c.len() {
+                out = out
+                    .iter()
+                    .flat_map(|(s, w)| c.iter().map(move |v| (s + v, w / c.len() as f64)))
+                    .collect();
+            }
+            out
+        })
+        .collect();
+    let units: usize = clusters.iter().map(Vec::len).sum();
+    let k = clusters.len();
+    let mut dist = vec![(0.0, 1.0, 0usize)];
+    for _ in 0..k {
+        dist = dist
+            .iter()
+            .flat_map(|(s, w, n)| {
+                sums.iter().enumerate().flat_map(move |(ci, cs)| {
+                    cs.iter()
+                        .map(move |(v, wv)| (s + v, w * wv / k as f64, n + clusters[ci].len()))
+                })
+            })
+            .collect();
+    }
+    assert!(
+        dist.iter().all(|(_, _, n)| *n == units),
+        "equal-sized clusters only"
+    );
+    dist.into_iter()
+        .map(|(s, w, n)| (s / n as f64, w))
+        .collect()
+}
+
 #[test]
 fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
     let dir = tempfile::tempdir().unwrap();
@@ -159,6 +200,44 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
         assert!(dmin <= lo && lo <= hi && hi <= dmax, "{row}");
+        // against the exact two-level bootstrap distribution, enumerated here: starts drawn
+        // with replacement, then each drawn start's seeds with replacement; the 2000 resamples'
+        // quantiles and p-value must agree with it within their sampling error
+        let clusters: Vec<Vec<f64>> = (0..3u64)
+            .map(|st| {
+                d.iter()
+                    .filter(|(k, _)| k.0 == st)
+                    .map(|(_, v)| *v)
+                    .collect()
+            })
+            .collect();
+        let exact = exact_bootstrap(&clusters);
+        let cdf_below = |x: f64| {
+            exact
+                .iter()
+                .filter(|(v, _)| *v < x - 1e-12)
+                .map(|(_, w)| w)
+                .sum::<f64>()
+        };
+        let cdf_at = |x: f64| {
+            exact
+                .iter()
+                .filter(|(v, _)| *v <= x + 1e-12)
+                .map(|(_, w)| w)
+                .sum::<f64>()
+        };
+        // 4 standard errors of a quantile's level at B = 2000: 4·√(0.025·0.975/2000) ≈ 0.014
+        for (x, q) in [(lo, 0.025), (hi, 0.975)] {
+            assert!(
+                cdf_below(x) <= q + 0.014 && cdf_at(x) >= q - 0.014,
+                "{row}: the bootstrap's {q} quantile {x} is at the exact levels {} … {}",
+                cdf_below(x),
+                cdf_at(x)
+            );
+        }
+        let p_exact = (2.0 * cdf_at(0.0).min(1.0 - cdf_below(0.0))).min(1.0);
+        let p = i["p"].as_f64().unwrap();
+        assert!((p - p_exact).abs() <= 0.03, "{row}: p {p}, exact {p_exact}");
         assert_eq!(
             (i["clusters"].as_u64(), i["units"].as_u64()),
             (Some(3), Some(6))
