@@ -445,3 +445,57 @@ fn a_run_whose_report_would_overwrite_its_config_or_its_replay_dataset_is_refuse
     let o = run(&cfg, &d.path().join("elsewhere"));
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn compare_holds_costs_stabilisation_and_verified_shares_to_a_tolerance() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = tiny(d.path());
+    let other = d.path().join("seed.toml");
+    std::fs::write(&other, TINY.replace("seed = 0", "seed = 1")).unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    assert!(run(&cfg, &a).status.success());
+    assert!(run(&other, &b).status.success());
+    let ra: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("report.json")).unwrap()).unwrap();
+    let rb: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(b.join("report.json")).unwrap()).unwrap();
+    let cost = |r: &serde_json::Value| r["groups"][0]["accumulated_cost"]["mean"].as_f64().unwrap();
+    let rel = (cost(&rb) - cost(&ra)).abs() / cost(&ra);
+    assert!(rel > 1e-6, "the seeds gave the same cost");
+    let compare = |tol: Option<String>| {
+        let mut args = vec![
+            "report".to_string(),
+            "compare".into(),
+            a.display().to_string(),
+            b.display().to_string(),
+            "--fail-on-regression".into(),
+        ];
+        if let Some(t) = tol {
+            args.extend(["--cost-tolerance".into(), t]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        mpcrl(&args)
+    };
+    // no tolerance: another seed is no regression (no new failure, no group missing)
+    assert!(compare(None).status.success());
+    // below the cost difference: a regression, named
+    let o = compare(Some(format!("{:e}", rel / 2.0)));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("outside the tolerance: cost"));
+    // above it (and above any share difference of one group of one episode): within
+    assert!(compare(Some("1".into())).status.success());
+    // the same run within the tightest tolerance
+    let o = mpcrl(&[
+        "report",
+        "compare",
+        a.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--fail-on-regression",
+        "--cost-tolerance",
+        "0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // a tolerance that is no fraction is refused
+    let o = compare(Some("2".into()));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}

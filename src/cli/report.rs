@@ -58,6 +58,11 @@ pub enum ReportCommand {
         /// Exit with status 1 when B has new failures or misses groups of A.
         #[arg(long)]
         fail_on_regression: bool,
+        /// Also a regression: a group whose mean cost differs from A's by more than this
+        /// fraction of it, or whose shares of stabilised episodes or verified solves differ by
+        /// more than it (e.g. 1e-6).
+        #[arg(long, value_parser = parse_tolerance)]
+        cost_tolerance: Option<f64>,
     },
 }
 
@@ -92,12 +97,15 @@ pub fn exec(cmd: &ReportCommand) -> Result<()> {
             a,
             b,
             fail_on_regression,
+            cost_tolerance,
         } => {
             let (ra, rb) = (mpcrl::report::load(a)?, mpcrl::report::load(b)?);
-            let (text, regressions) = mpcrl::report::compare(&ra, &rb);
+            let (text, regressions) = mpcrl::report::compare_within(&ra, &rb, *cost_tolerance);
             print!("{text}");
             if *fail_on_regression && regressions > 0 {
-                anyhow::bail!("{regressions} group(s) regressed (new failures or missing)");
+                anyhow::bail!(
+                    "{regressions} group(s) regressed (new failures, missing, or outside the tolerance)"
+                );
             }
             Ok(())
         }
@@ -168,4 +176,16 @@ fn page(dir: &std::path::Path) -> Result<()> {
         std::path::absolute(dir.join("report.html"))?.display()
     );
     Ok(())
+}
+
+/// A relative tolerance: a finite number in [0, 1].
+fn parse_tolerance(s: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|e| format!("{e}"))?;
+    if !(0.0..=1.0).contains(&v) {
+        return Err(format!(
+            "must lie in 0 ..= 1, got {}",
+            mpcrl::escape::number(v)
+        ));
+    }
+    Ok(v)
 }

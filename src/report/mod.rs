@@ -14,7 +14,7 @@ pub mod schema;
 pub mod tidy;
 
 pub use aggregate::{build, stabilisation_time, timing_note};
-pub use compare::compare;
+pub use compare::{compare, compare_within};
 pub use io::load;
 pub use markdown::summarize;
 pub use schema::{
