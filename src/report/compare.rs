@@ -35,7 +35,8 @@ fn outside(x: &Group, y: &Group, tol: f64) -> Option<String> {
     use crate::escape::number;
     let (ca, cb) = (x.accumulated_cost.mean, y.accumulated_cost.mean);
     let rel = (cb - ca).abs() / ca.abs().max(f64::MIN_POSITIVE);
-    if !(rel <= tol) {
+    // a NaN difference is outside too
+    if rel.is_nan() || rel > tol {
         return Some(format!(
             "cost {} vs {} ({} relative)",
             number(cb),
@@ -50,7 +51,8 @@ fn outside(x: &Group, y: &Group, tol: f64) -> Option<String> {
             y.stabilised, y.episodes, x.stabilised, x.episodes
         ));
     }
-    if !((y.success_rate - x.success_rate).abs() <= tol) {
+    let dv = (y.success_rate - x.success_rate).abs();
+    if dv.is_nan() || dv > tol {
         return Some(format!(
             "verified {} vs {}",
             number(y.success_rate),
