@@ -200,7 +200,7 @@ mod tests {
         let mut d = [0.0];
         let mut guess = [Side::Free];
         assert!(!try_step(&b, &g, (&dl, &du), &guess, &mut ws, &mut d));
-        assert_eq!(d, [2.0]);
+        assert!((d[0] - 2.0).abs() < 1e-12, "{d:?}");
         assert!(
             update_guess(&mut guess, &d, (&dl, &du), &ws.mu),
             "the change is reported"
