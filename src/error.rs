@@ -23,7 +23,7 @@ pub enum HarnessError {
         cause: SolverError,
     },
     /// Writing an output (a report, step records, an episode file) failed.
-    #[error("{path}: {cause}")]
+    #[error("{}: {cause}", crate::escape::terminal(path))]
     Io {
         /// What was being written.
         path: String,

@@ -11,7 +11,7 @@ use serde::de::DeserializeOwned;
 #[derive(Debug, thiserror::Error)]
 pub enum InputError {
     /// The file could not be read.
-    #[error("{path}: {cause}")]
+    #[error("{}: {cause}", crate::escape::terminal(path))]
     Io {
         /// File path.
         path: String,
@@ -19,7 +19,7 @@ pub enum InputError {
         cause: std::io::Error,
     },
     /// The file is not valid JSON/TOML.
-    #[error("{path}: {msg}")]
+    #[error("{}: {msg}", crate::escape::terminal(path))]
     Syntax {
         /// File path.
         path: String,
@@ -27,7 +27,7 @@ pub enum InputError {
         msg: String,
     },
     /// A line of a text file is bad.
-    #[error("{path}: line {line}: {msg}")]
+    #[error("{}: line {line}: {msg}", crate::escape::terminal(path))]
     Line {
         /// File path.
         path: String,
@@ -37,7 +37,7 @@ pub enum InputError {
         msg: String,
     },
     /// A record of a binary file (a bag message) is bad.
-    #[error("{path}: record {record}: {msg}")]
+    #[error("{}: record {record}: {msg}", crate::escape::terminal(path))]
     Record {
         /// File path.
         path: String,
@@ -47,7 +47,7 @@ pub enum InputError {
         msg: String,
     },
     /// The file as a whole is unusable (wrong format, empty, corrupt).
-    #[error("{path}: {msg}")]
+    #[error("{}: {msg}", crate::escape::terminal(path))]
     File {
         /// File path.
         path: String,
@@ -55,7 +55,7 @@ pub enum InputError {
         msg: String,
     },
     /// A field is missing or has a bad value.
-    #[error("{path}: field `{field}`: {msg}")]
+    #[error("{}: field `{field}`: {msg}", crate::escape::terminal(path))]
     Field {
         /// File path (or `command line`).
         path: String,
