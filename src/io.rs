@@ -285,7 +285,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 pub const MAX_COMPARED_FILES: usize = 10_000;
 
 /// Refuses to write `output` when it is, by identity (device and inode, links followed), one of
-/// the `inputs` the command read, or a file directly inside an input folder: writing would
+/// the `inputs` the command read (an input folder included), or a file directly inside an input
+/// folder: writing would
 /// destroy what was read (`dataset convert A --to A`, `critic fit -o` over its recording). A
 /// missing output cannot be an input. The error names both paths.
 pub fn refuse_over_input(output: &Path, inputs: &[&Path]) -> std::io::Result<()> {
@@ -302,11 +303,13 @@ pub fn refuse_over_input(output: &Path, inputs: &[&Path]) -> std::io::Result<()>
                 continue;
             };
             let hit = if m.is_dir() {
-                std::fs::read_dir(input).ok().is_some_and(|rd| {
-                    rd.take(MAX_COMPARED_FILES)
-                        .filter_map(Result::ok)
-                        .any(|e| std::fs::metadata(e.path()).is_ok_and(|m| id(&m) == target))
-                })
+                // the folder itself (an output folder that is an input folder), or a file in it
+                id(&m) == target
+                    || std::fs::read_dir(input).ok().is_some_and(|rd| {
+                        rd.take(MAX_COMPARED_FILES)
+                            .filter_map(Result::ok)
+                            .any(|e| std::fs::metadata(e.path()).is_ok_and(|m| id(&m) == target))
+                    })
             } else {
                 id(&m) == target
             };

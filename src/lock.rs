@@ -199,22 +199,6 @@ fn at(path: &Path, e: std::io::Error) -> std::io::Error {
     std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }
 
-/// [`lock_folder`], printing a note to standard error when a stale lock was taken over.
-pub fn lock_or_refuse(
-    dir: &Path,
-    command: &str,
-    shard: Option<(usize, usize)>,
-) -> std::io::Result<FolderLock> {
-    let l = lock_folder(dir, command, shard)?;
-    if let Some(old) = &l.stale {
-        eprintln!(
-            "note: {}: a stale lock ({old}) left by a process that did not end cleanly was taken over",
-            crate::escape::terminal(&dir.display().to_string())
-        );
-    }
-    Ok(l)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -54,7 +54,7 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
         .as_deref()
         .map(mpcrl::bench::read_ipopt)
         .transpose()?;
-    let _lock = mpcrl::lock::lock_or_refuse(&a.out, "bench", None)?;
+    let _lock = super::lock_out(&a.out, "bench", None)?;
     let pb = spinner("benchmarking");
     let mut opts = mpcrl::bench::BenchOptions {
         cases: cases.as_deref(),

@@ -71,6 +71,7 @@ pub fn exec(cmd: &ReportCommand) -> Result<()> {
     match cmd {
         ReportCommand::Summarize { dir } => {
             let r = mpcrl::report::load(dir)?;
+            super::warn_unsealed(dir);
             print!("{}", mpcrl::report::summarize(&r));
             Ok(())
         }
@@ -100,6 +101,8 @@ pub fn exec(cmd: &ReportCommand) -> Result<()> {
             cost_tolerance,
         } => {
             let (ra, rb) = (mpcrl::report::load(a)?, mpcrl::report::load(b)?);
+            super::warn_unsealed(a);
+            super::warn_unsealed(b);
             let (text, regressions) = mpcrl::report::compare_within(&ra, &rb, *cost_tolerance);
             print!("{text}");
             if *fail_on_regression && regressions > 0 {
@@ -119,7 +122,8 @@ fn open(dir: &std::path::Path, launch: bool) -> Result<()> {
         dir.to_path_buf()
     };
     // a page whose set is incomplete or mixed is not shown
-    mpcrl::report::manifest::verify_or_warn(mpcrl::io::folder_of(&page))?;
+    mpcrl::report::manifest::verify(mpcrl::io::folder_of(&page))?;
+    super::warn_unsealed(&page);
     if !page.is_file() {
         anyhow::bail!(
             "{}: no report page (`mpcrl run`, `bench` and `tune` write report.html in their --out folder)",

@@ -98,7 +98,7 @@ pub fn run(r: &Run<'_>) -> Result<()> {
         (None, Some(_)) => "report merge".into(),
         (None, None) => "run".into(),
     };
-    let _lock = mpcrl::lock::lock_or_refuse(&out, &what, shard)?;
+    let _lock = super::lock_out(&out, &what, shard)?;
     let mut _shard_locks = Vec::new();
     if let Some(m) = &merge {
         // no shard is still being written: each shard folder is locked too (once per folder)
@@ -107,11 +107,7 @@ pub fn run(r: &Run<'_>) -> Result<()> {
             if same(s, &out) || m.shards[..k].iter().any(|t| same(s, t)) || !s.is_dir() {
                 continue;
             }
-            _shard_locks.push(mpcrl::lock::lock_or_refuse(
-                s,
-                "report merge (reading)",
-                None,
-            )?);
+            _shard_locks.push(super::lock_out(s, "report merge (reading)", None)?);
         }
         check_manifests(m.shards, &origin, &digest.sha256)?;
         let copied = mpcrl::output::merge_shards(m.shards, &out, Some(&digest.sha256))?;
@@ -225,6 +221,7 @@ fn baseline(
     };
     let json = report_dir.join("report.json");
     let report = mpcrl::report::load(&json)?;
+    super::warn_unsealed(&json);
     // the settings in which the experiments differ (their names and sources aside)
     let (a, b) = (
         serde_json::to_value(&report.settings.experiment)?,
@@ -303,21 +300,8 @@ fn refuse_outputs_over_inputs(
     }
     inputs.extend(cfg.critic_file.iter().map(PathBuf::from));
     let refs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let Ok(o) = std::fs::metadata(out) {
-            for i in &refs {
-                if std::fs::metadata(i).is_ok_and(|m| (m.dev(), m.ino()) == (o.dev(), o.ino())) {
-                    anyhow::bail!(
-                        "{}: the output folder is the input {}: refused, the run would write into what it reads",
-                        out.display(),
-                        i.display()
-                    );
-                }
-            }
-        }
-    }
+    // the folder itself first: a run would write into what it reads
+    mpcrl::io::refuse_over_input(out, &refs)?;
     let mut outputs: Vec<PathBuf> = mpcrl::output::RUN_FILES
         .iter()
         .map(|n| out.join(n))

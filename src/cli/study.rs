@@ -64,7 +64,7 @@ pub fn exec(a: &StudyArgs) -> Result<()> {
         Some((i, n)) => format!("study --shard {}/{n}", i + 1),
         None => "study".into(),
     };
-    let _lock = mpcrl::lock::lock_or_refuse(&a.out, &what, a.shard)?;
+    let _lock = super::lock_out(&a.out, &what, a.shard)?;
     let st = mpcrl::study::run(
         &c,
         &StudyOptions {

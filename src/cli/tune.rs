@@ -55,7 +55,7 @@ pub fn exec(a: &TuneArgs) -> Result<()> {
         Some((i, n)) => format!("tune --shard {}/{n}", i + 1),
         None => "tune".into(),
     };
-    let _lock = mpcrl::lock::lock_or_refuse(&a.out, &what, a.shard)?;
+    let _lock = super::lock_out(&a.out, &what, a.shard)?;
     let t0 = Instant::now();
     let pb = spinner("tuning");
     let res = mpcrl::tune::run(&cfg, &origin, &opts);

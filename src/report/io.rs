@@ -8,7 +8,7 @@ use crate::input::InputError;
 /// Reads `DIR/report.json` (or a report file) and checks its schema version. The folder's
 /// report set is checked against its manifest first ([`super::manifest::verify`]): an
 /// incomplete set, or a file that differs from the one listed, is refused; a folder with no
-/// manifest is read with a warning.
+/// manifest is read (the CLI warns: [`super::manifest::is_unsealed`]).
 pub fn load(path: &Path) -> Result<Report, InputError> {
     let file = if path.is_dir() {
         path.join("report.json")
@@ -17,7 +17,7 @@ pub fn load(path: &Path) -> Result<Report, InputError> {
     };
     let folder = crate::io::folder_of(&file);
     if file.file_name().is_some_and(|n| n == "report.json") {
-        super::manifest::verify_or_warn(folder)?;
+        super::manifest::verify(folder)?;
     }
     #[derive(serde::Deserialize)]
     struct Version {

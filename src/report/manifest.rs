@@ -175,26 +175,7 @@ pub fn verify(dir: &Path) -> Result<SetState, InputError> {
                 crate::escape::terminal(name)
             )));
         }
-        let file = dir.join(rel);
-        crate::io::check_input(&file, crate::io::MAX_RECORDING).map_err(|e| InputError::File {
-            path: file.display().to_string(),
-            msg: format!("listed in {MANIFEST} but unreadable: {e}"),
-        })?;
-        let got = file_sha256(&file).map_err(|e| InputError::File {
-            path: file.display().to_string(),
-            msg: e.to_string(),
-        })?;
-        if &got != want {
-            return Err(InputError::File {
-                path: file.display().to_string(),
-                msg: format!(
-                    "its bytes are not those {MANIFEST} lists (sha256 {}…, listed {}…): the \
-                     file was changed, or comes from another run, after the set was written",
-                    &got[..12],
-                    crate::escape::terminal(&want.chars().take(12).collect::<String>())
-                ),
-            });
-        }
+        check_listed(dir, name, want)?;
     }
     Ok(SetState::Sealed(m))
 }
@@ -213,34 +194,40 @@ pub fn verify_sources(dir: &Path, sources: &[&str]) -> Result<(), InputError> {
         return Ok(());
     }
     for name in sources {
-        let Some(want) = m.files.get(*name) else {
-            continue;
-        };
-        let file = dir.join(name);
-        let got = file_sha256(&file).map_err(|e| InputError::File {
-            path: file.display().to_string(),
-            msg: format!("listed in {MANIFEST} but unreadable: {e}"),
-        })?;
-        if &got != want {
-            return Err(InputError::File {
-                path: file.display().to_string(),
-                msg: format!(
-                    "its bytes are not those {MANIFEST} lists: the file was changed after the \
-                     set was written"
-                ),
-            });
+        if let Some(want) = m.files.get(*name) {
+            check_listed(dir, name, want)?;
         }
     }
     Ok(())
 }
 
-/// [`verify`], printing [`unsealed_warning`] to standard error for a folder with no manifest.
-pub fn verify_or_warn(dir: &Path) -> Result<SetState, InputError> {
-    let s = verify(dir)?;
-    if s == SetState::Unsealed {
-        eprintln!("{}", unsealed_warning(dir));
+/// Checks that the file `name` listed in the manifest of `dir` is a readable regular file whose
+/// sha256 is `want`; the error names the file.
+fn check_listed(dir: &Path, name: &str, want: &str) -> Result<(), InputError> {
+    let file = dir.join(name);
+    let err = |msg: String| InputError::File {
+        path: file.display().to_string(),
+        msg,
+    };
+    crate::io::check_input(&file, crate::io::MAX_RECORDING)
+        .map_err(|e| err(format!("listed in {MANIFEST} but unreadable: {e}")))?;
+    let got = file_sha256(&file).map_err(|e| err(e.to_string()))?;
+    if got != want {
+        return Err(err(format!(
+            "its bytes are not those {MANIFEST} lists (sha256 {}…, listed {}…): the file was \
+             changed, or comes from another run, after the set was written",
+            &got[..12],
+            crate::escape::terminal(&want.chars().take(12).collect::<String>())
+        )));
     }
-    Ok(s)
+    Ok(())
+}
+
+/// Whether `dir` has no manifest at all (a folder [`verify`] reads as [`SetState::Unsealed`]),
+/// without reading anything: for the warning a command prints ([`unsealed_warning`]).
+pub fn is_unsealed(dir: &Path) -> bool {
+    std::fs::symlink_metadata(dir.join(MANIFEST))
+        .is_err_and(|e| e.kind() == std::io::ErrorKind::NotFound)
 }
 
 #[cfg(test)]
