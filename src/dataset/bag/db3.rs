@@ -22,32 +22,7 @@ pub(super) fn read(p: &str, db: &Path) -> Result<Messages, InputError> {
     crate::io::check_input(db, crate::io::MAX_RECORDING)
         .map_err(|e| file_err(p, format!("{}: {e}", db.display())))?;
     let size = std::fs::metadata(db).map_or(0, |m| m.len());
-    // a log a killed recorder left beside the database holds messages the file does not: it
-    // is applied on a private copy, never ignored and never applied to the input
-    let (_private, conn) = match pending_log(p, db)? {
-        None => {
-            // read-only and immutable: SQLite then takes no locks and writes no -shm/-wal files
-            // beside the database, so a bag on read-only media reads, and no reader changes its
-            // input folder
-            let conn = Connection::open_with_flags(
-                immutable_uri(db),
-                OpenFlags::SQLITE_OPEN_READ_ONLY
-                    | OpenFlags::SQLITE_OPEN_NO_MUTEX
-                    | OpenFlags::SQLITE_OPEN_URI,
-            )
-            .map_err(sq)?;
-            (None, conn)
-        }
-        Some(log) => {
-            let (dir, copy) = private_copy(p, db, &log)?;
-            let conn = Connection::open_with_flags(
-                &copy,
-                OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_NO_MUTEX,
-            )
-            .map_err(sq)?;
-            (Some(dir), conn)
-        }
-    };
+    let (_private, conn) = open(p, db, &sq)?;
     // every statement ends within its budget (a view or a trigger cannot make it run forever)
     let budget = read_budget(size);
     let t0 = std::time::Instant::now();
@@ -124,6 +99,43 @@ pub(super) fn read(p: &str, db: &Path) -> Result<Messages, InputError> {
     Ok(Messages {
         odom: fetch(pick(ODOMETRY, "/odom"))?,
         cmd: fetch(pick(TWIST, "/cmd_vel"))?,
+    })
+}
+
+/// Opens `db`: read-only and immutable in place, or, when a log a killed recorder left beside it
+/// holds messages the file does not ([`pending_log`]), read-write on a private copy where SQLite
+/// applies the log (never ignored, never applied to the input). The copy's folder is returned
+/// with the connection, to live as long as it.
+fn open(
+    p: &str,
+    db: &Path,
+    sq: &dyn Fn(rusqlite::Error) -> InputError,
+) -> Result<(Option<tempfile::TempDir>, Connection), InputError> {
+    // a log a killed recorder left beside the database holds messages the file does not: it
+    // is applied on a private copy, never ignored and never applied to the input
+    Ok(match pending_log(p, db)? {
+        None => {
+            // read-only and immutable: SQLite then takes no locks and writes no -shm/-wal files
+            // beside the database, so a bag on read-only media reads, and no reader changes its
+            // input folder
+            let conn = Connection::open_with_flags(
+                immutable_uri(db),
+                OpenFlags::SQLITE_OPEN_READ_ONLY
+                    | OpenFlags::SQLITE_OPEN_NO_MUTEX
+                    | OpenFlags::SQLITE_OPEN_URI,
+            )
+            .map_err(sq)?;
+            (None, conn)
+        }
+        Some(log) => {
+            let (dir, copy) = private_copy(p, db, &log)?;
+            let conn = Connection::open_with_flags(
+                &copy,
+                OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+            )
+            .map_err(sq)?;
+            (Some(dir), conn)
+        }
     })
 }
 
