@@ -273,6 +273,18 @@ pub(crate) fn finish_at(nlp: &dyn Nlp, x: &[f64], f: f64, grad: &[f64], stats: &
     }
 }
 
+/// `tol` relative to the size of the objective `f` at the start: `tol·(1 + |f|)`, or `tol` itself
+/// when `f` is not finite (the stopping tolerances of L-BFGS and Nelder–Mead).
+pub(crate) fn relative_tol(tol: f64, f: f64) -> f64 {
+    tol * (1.0 + if f.is_finite() { f.abs() } else { 0.0 })
+}
+
+/// Whether the projected gradient `pg` at objective `f` is stationary within `tol`, relative to
+/// the objective: `pg ≤ tol·(1 + |f|)`, false when `f` or `pg` is not a number.
+pub(crate) fn stationary_within(pg: f64, f: f64, tol: f64) -> bool {
+    pg <= tol * (1.0 + f.abs())
+}
+
 pub(crate) fn positive(field: &'static str, v: f64) -> Result<(), SolverError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -308,5 +320,26 @@ pub(crate) fn at_least_one(field: &'static str, v: u64) -> Result<(), SolverErro
             field,
             reason: "must be at least 1".into(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tolerances_relative_to_the_objective_by_hand() {
+        assert_eq!(relative_tol(0.25, 3.0), 1.0);
+        assert_eq!(relative_tol(0.25, -3.0), 1.0);
+        assert_eq!(relative_tol(0.25, f64::NAN), 0.25);
+        assert_eq!(relative_tol(0.25, f64::INFINITY), 0.25);
+        // the boundary itself counts as stationary
+        assert!(stationary_within(1.0, 3.0, 0.25));
+        assert!(stationary_within(1.0, -3.0, 0.25));
+        assert!(!stationary_within(1.0 + 1e-12, 3.0, 0.25));
+        assert!(!stationary_within(0.5, 1.0, 0.2));
+        assert!(stationary_within(0.4, 1.0, 0.2));
+        assert!(!stationary_within(1e-9, f64::NAN, 1.0));
+        assert!(!stationary_within(f64::NAN, 1.0, 1.0));
     }
 }

@@ -16,8 +16,8 @@ use argmin::solver::neldermead::NelderMead as ArgminNelderMead;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, positive, Backend, FailReason, SolveStats,
-    SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish, positive, relative_tol, Backend, FailReason,
+    SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
 
@@ -171,6 +171,13 @@ fn simplex(nlp: &dyn Nlp, centre: &[f64], frac: f64) -> Vec<Vec<f64>> {
     vertices
 }
 
+/// Whether to restart after round `round` (0 the first simplex) ended with `status` and best
+/// objective `best`, `last_best` the best after the round before: not at the deadline, and after
+/// the first round only while a round improves the objective by more than `sd_tol`.
+fn another_round(status: &SolveStatus, round: u32, best: f64, last_best: f64, sd_tol: f64) -> bool {
+    *status != SolveStatus::Deadline && (round == 0 || best < last_best - sd_tol)
+}
+
 impl Backend for NelderMead {
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
         self.time_limit = limit;
@@ -203,7 +210,7 @@ impl Backend for NelderMead {
             capped: Cell::new(false),
         };
         let f0 = nlp.cost(&start);
-        let sd_tol = set.sd_tol * (1.0 + if f0.is_finite() { f0.abs() } else { 0.0 });
+        let sd_tol = relative_tol(set.sd_tol, f0);
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
         let mut centre = start;
         let mut last_best = f64::INFINITY;
@@ -257,8 +264,7 @@ impl Backend for NelderMead {
                 }
             }
             let best = problem.best_f.get();
-            // stop restarting at the deadline, or once a round no longer improves the objective
-            if stats.status == SolveStatus::Deadline || (round > 0 && best >= last_best - sd_tol) {
+            if !another_round(&stats.status, round, best, last_best, sd_tol) {
                 break;
             }
             last_best = best;
@@ -269,5 +275,115 @@ impl Backend for NelderMead {
         clamp_into(nlp, x);
         finish(nlp, x, &mut self.grad, &mut stats);
         Ok(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// f = (x₀ − 0.5)² on the box `lo ..= hi` (one variable per bound pair; the others are 0).
+    struct Bowl {
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    }
+
+    impl Nlp for Bowl {
+        fn dim(&self) -> usize {
+            self.lo.len()
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lo
+        }
+        fn upper(&self) -> &[f64] {
+            &self.hi
+        }
+        fn cost(&self, x: &[f64]) -> f64 {
+            (x[0] - 0.5).powi(2)
+        }
+        fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+            g.fill(0.0);
+            g[0] = 2.0 * (x[0] - 0.5);
+            self.cost(x)
+        }
+    }
+
+    /// The initial simplex by hand, with steps of a quarter of each range (exact in binary): a
+    /// finite box, a start whose step would leave the box (the step turns inwards), a step that
+    /// ends exactly on the bound (kept), a half-infinite and a free variable (the range is
+    /// max(|centre|, 1)) and a variable fixed by equal bounds (the fraction itself, inwards).
+    #[test]
+    fn the_initial_simplex_by_hand() {
+        let inf = f64::INFINITY;
+        let nlp = Bowl {
+            lo: vec![1.0, 1.0, 0.0, 0.0, -inf, 1.0],
+            hi: vec![3.0, 3.0, 4.0, inf, inf, 1.0],
+        };
+        let centre = [2.0, 2.75, 3.0, 2.0, -4.0, 1.0];
+        let s = simplex(&nlp, &centre, 0.25);
+        assert_eq!(s.len(), 7);
+        assert_eq!(s[0], centre);
+        let moved = [2.5, 2.25, 4.0, 2.5, -3.0, 0.75];
+        for (i, v) in s[1..].iter().enumerate() {
+            let mut want = centre;
+            want[i] = moved[i];
+            assert_eq!(v.as_slice(), want.as_slice(), "vertex {}", i + 1);
+        }
+    }
+
+    /// The penalised score by hand: f at the projection plus μ times the squared distance to
+    /// it; the best projected point is the first of equal objectives.
+    #[test]
+    fn the_penalised_score_by_hand() {
+        let nlp = Bowl {
+            lo: vec![0.0],
+            hi: vec![1.0],
+        };
+        let p = Penalised {
+            nlp: &nlp,
+            penalty: 10.0,
+            cap: 10,
+            u: RefCell::new(vec![0.0]),
+            best_u: RefCell::new(vec![0.0]),
+            best_f: Cell::new(f64::INFINITY),
+            evals: Cell::new(0),
+            capped: Cell::new(false),
+        };
+        let score = |x: f64| (&p).cost(&vec![x]).unwrap();
+        // outside: u = 1, f = 0.25, distance² = 0.25
+        assert_eq!(score(1.5), 0.25 + 10.0 * 0.25);
+        assert_eq!(*p.best_u.borrow(), [1.0]);
+        assert_eq!(score(0.25), 0.0625);
+        assert_eq!(score(0.75), 0.0625);
+        assert_eq!(
+            *p.best_u.borrow(),
+            [0.25],
+            "the first of two equal objectives stays"
+        );
+        assert_eq!(p.best_f.get(), 0.0625);
+        assert_eq!(p.evals.get(), 3);
+    }
+
+    /// The restart rule by hand: always a second round after the first (unless at the
+    /// deadline), then only while a round gains more than the tolerance.
+    #[test]
+    fn the_restart_rule_by_hand() {
+        let inf = f64::INFINITY;
+        let go = SolveStatus::Converged;
+        assert!(another_round(&go, 0, 5.0, inf, 0.5));
+        assert!(another_round(&go, 0, inf, inf, 0.5), "nothing finite yet");
+        assert!(!another_round(&SolveStatus::Deadline, 0, 5.0, inf, 0.5));
+        assert!(!another_round(&SolveStatus::Deadline, 2, 1.0, 5.0, 0.5));
+        assert!(another_round(&go, 1, 4.0, 5.0, 0.5), "gained 1 > 0.5");
+        assert!(!another_round(&go, 1, 4.5, 5.0, 0.5), "gained exactly 0.5");
+        assert!(!another_round(&go, 2, 5.0, 5.0, 0.5), "no gain");
+        assert!(!another_round(&go, 1, inf, inf, 0.5));
+        assert!(another_round(
+            &SolveStatus::IterationLimit,
+            3,
+            1.0,
+            5.0,
+            0.5
+        ));
     }
 }

@@ -168,7 +168,8 @@ impl Backend for Panoc {
             x.copy_from_slice(&self.start);
         }
         clamp_into(nlp, x);
-        stats.cost_evals = costs.get();
+        // OpEn's gradient callback evaluates the objective too (`Nlp::cost_gradient`)
+        stats.cost_evals = costs.get() + grads.get();
         stats.gradient_evals = grads.get();
         finish(nlp, x, &mut self.grad, &mut stats);
         Ok(stats)

@@ -5,83 +5,8 @@ use mpcrl_solvers::{
     NelderMeadSettings, Nlp, SolveStatus, SolverError, Sqp, SqpSettings,
 };
 
-/// f = Σ aᵢ (xᵢ − cᵢ)², with some cᵢ outside the box: the optimum is clamp(c).
-struct Quadratic {
-    a: Vec<f64>,
-    c: Vec<f64>,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
-}
-
-impl Nlp for Quadratic {
-    fn dim(&self) -> usize {
-        self.a.len()
-    }
-    fn lower(&self) -> &[f64] {
-        &self.lo
-    }
-    fn upper(&self) -> &[f64] {
-        &self.hi
-    }
-    fn cost(&self, x: &[f64]) -> f64 {
-        (0..x.len())
-            .map(|i| self.a[i] * (x[i] - self.c[i]).powi(2))
-            .sum()
-    }
-    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
-        for i in 0..x.len() {
-            g[i] = 2.0 * self.a[i] * (x[i] - self.c[i]);
-        }
-        self.cost(x)
-    }
-    fn has_hessian(&self) -> bool {
-        true
-    }
-    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
-        let n = x.len();
-        h.iter_mut().for_each(|v| *v = 0.0);
-        for i in 0..n {
-            h[i * n + i] = 2.0 * self.a[i];
-        }
-        true
-    }
-}
-
-/// Rosenbrock in the box [−1.5, 0.8] × [−0.5, 2]: the optimum (0.8, 0.64) has x on its bound.
-struct Rosenbrock {
-    lo: [f64; 2],
-    hi: [f64; 2],
-}
-
-impl Nlp for Rosenbrock {
-    fn dim(&self) -> usize {
-        2
-    }
-    fn lower(&self) -> &[f64] {
-        &self.lo
-    }
-    fn upper(&self) -> &[f64] {
-        &self.hi
-    }
-    fn cost(&self, x: &[f64]) -> f64 {
-        (1.0 - x[0]).powi(2) + 100.0 * (x[1] - x[0] * x[0]).powi(2)
-    }
-    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
-        g[0] = -2.0 * (1.0 - x[0]) - 400.0 * x[0] * (x[1] - x[0] * x[0]);
-        g[1] = 200.0 * (x[1] - x[0] * x[0]);
-        self.cost(x)
-    }
-    fn has_hessian(&self) -> bool {
-        true
-    }
-    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
-        h[0] = 2.0 - 400.0 * (x[1] - x[0] * x[0]) + 800.0 * x[0] * x[0];
-        h[1] = -400.0 * x[0];
-        h[2] = -400.0 * x[0];
-        h[3] = 200.0;
-        true
-    }
-}
+mod common;
+use common::{Counted, Quadratic, Rosenbrock};
 
 /// Non-convex: f = Σ (xᵢ² − 1)² + 0.3 xᵢ − 0.5·x₀x₁ … on [−2, 2]ⁿ, plus a concave coordinate
 /// (−x²) on [−1, 2] whose optimum lies on a bound.
@@ -515,57 +440,6 @@ fn a_loose_stopping_test_is_reported_as_claimed_and_judged_by_verification() {
     assert!(within(&r, &x));
     let v = verify(&r, &x, st.objective, 1e-9, &mut g);
     assert!(!v.stationary && !v.verified, "{v:?}");
-}
-
-/// Counts the calls a backend makes to a problem, to hold its reported counts to them.
-struct Counted<'a> {
-    inner: &'a dyn Nlp,
-    cost: std::cell::Cell<u64>,
-    cost_gradient: std::cell::Cell<u64>,
-    hessian: std::cell::Cell<u64>,
-    /// Every point at which the objective was evaluated (cost or cost+gradient).
-    points: std::cell::RefCell<Vec<Vec<f64>>>,
-}
-
-impl<'a> Counted<'a> {
-    fn new(inner: &'a dyn Nlp) -> Self {
-        Counted {
-            inner,
-            cost: Default::default(),
-            cost_gradient: Default::default(),
-            hessian: Default::default(),
-            points: Default::default(),
-        }
-    }
-}
-
-impl Nlp for Counted<'_> {
-    fn dim(&self) -> usize {
-        self.inner.dim()
-    }
-    fn lower(&self) -> &[f64] {
-        self.inner.lower()
-    }
-    fn upper(&self) -> &[f64] {
-        self.inner.upper()
-    }
-    fn cost(&self, x: &[f64]) -> f64 {
-        self.cost.set(self.cost.get() + 1);
-        self.points.borrow_mut().push(x.to_vec());
-        self.inner.cost(x)
-    }
-    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
-        self.cost_gradient.set(self.cost_gradient.get() + 1);
-        self.points.borrow_mut().push(x.to_vec());
-        self.inner.cost_gradient(x, g)
-    }
-    fn has_hessian(&self) -> bool {
-        self.inner.has_hessian()
-    }
-    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
-        self.hessian.set(self.hessian.get() + 1);
-        self.inner.hessian(x, h)
-    }
 }
 
 /// The SQP variants report exactly the evaluations they made (a cost+gradient call counts as

@@ -20,8 +20,8 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, finish_at, positive, Backend, FailReason,
-    SolveStats, SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish, finish_at, positive, relative_tol,
+    stationary_within, Backend, FailReason, SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
 
@@ -189,14 +189,14 @@ impl Backend for Lbfgs {
             .map(|(&u, m)| m.inverse(u, set.start_margin))
             .collect();
 
-        self.precondition(nlp, &start, &z0);
+        let (pre_grads, pre_hessians) = self.precondition(nlp, &start, &z0);
         let z0: Vec<f64> = z0.iter().zip(&self.scale).map(|(z, s)| z / s).collect();
         let problem = Reparam::new(nlp, &self.maps, &self.scale, &start);
         // argmin's start (the start pulled inside the box) is evaluated here once: argmin's
         // first cost and gradient read it from the cache; the start itself is a candidate too
         // when the pull moved it
         let f0 = problem.start_value(&z0, &start);
-        let tol_grad = set.tol_grad * (1.0 + if f0.is_finite() { f0.abs() } else { 0.0 });
+        let tol_grad = relative_tol(set.tol_grad, f0);
 
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), set.memory)
             .with_tolerance_grad(tol_grad)
@@ -223,8 +223,9 @@ impl Backend for Lbfgs {
 
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
         (stats.iterations, stats.status) = status_of(outcome, &problem);
-        stats.cost_evals = problem.cost_evals.get();
-        stats.gradient_evals = problem.grad_evals.get();
+        stats.cost_evals = problem.cost_evals.get() + pre_grads;
+        stats.gradient_evals = problem.grad_evals.get() + pre_grads;
+        stats.hessian_evals = pre_hessians;
         // the stationary iterate when the stopping test found one, else the best point evaluated
         match problem.stationary.borrow().as_deref() {
             Some(u) => x.copy_from_slice(u),
@@ -243,7 +244,11 @@ impl Backend for Lbfgs {
         // argmin stops with an error when its line search can make no more progress; if the best
         // point passes the stationarity check that is convergence, verified independently.
         if library_error
-            && stats.projected_gradient <= set.stationarity_tol * (1.0 + stats.objective.abs())
+            && stationary_within(
+                stats.projected_gradient,
+                stats.objective,
+                set.stationarity_tol,
+            )
         {
             stats.status = SolveStatus::Converged;
         }
@@ -255,7 +260,8 @@ impl Lbfgs {
     /// The diagonal scaling from the Hessian in z at the start: w = z / s with
     /// s = 1/√max(|∂²f/∂zᵢ²|, floor), floor 1e-2 of the largest, so that argmin's L-BFGS starts
     /// on unit curvatures (only with `precondition`, a Hessian, and a start off the box centre).
-    fn precondition(&mut self, nlp: &dyn Nlp, start: &[f64], z0: &[f64]) {
+    /// Returns the gradient and Hessian evaluations it made.
+    fn precondition(&mut self, nlp: &dyn Nlp, start: &[f64], z0: &[f64]) -> (u64, u64) {
         let n = nlp.dim();
         let set = &self.settings;
         self.scale.clear();
@@ -265,28 +271,32 @@ impl Lbfgs {
             .iter()
             .zip(z0)
             .any(|(m, z)| matches!(m, Map::Sine { .. }) && z.sin().abs() >= 0.5);
-        if set.precondition && off_centre && nlp.has_hessian() {
-            nlp.cost_gradient(start, &mut self.grad);
-            if self.hessian_diagonal(nlp, start) {
-                let mut curv_max = 0.0_f64;
-                for i in 0..n {
-                    let (m, z) = (self.maps[i], z0[i]);
-                    let d = m.derivative(z);
-                    let c = (self.hess[i] * d * d + self.grad[i] * m.second_derivative(z)).abs();
-                    self.scale[i] = c;
-                    curv_max = curv_max.max(c);
-                }
-                let floor = (1e-2 * curv_max).max(1e-12);
-                for v in self.scale.iter_mut() {
-                    let s = 1.0 / v.max(floor).sqrt();
-                    *v = if s.is_finite() && curv_max.is_finite() {
-                        s
-                    } else {
-                        1.0
-                    };
-                }
-            }
+        if !(set.precondition && off_centre && nlp.has_hessian()) {
+            return (0, 0);
         }
+        nlp.cost_gradient(start, &mut self.grad);
+        let mut hessians = 0;
+        if !self.hessian_diagonal(nlp, start, &mut hessians) {
+            return (1, hessians);
+        }
+        let mut curv_max = 0.0_f64;
+        for i in 0..n {
+            let (m, z) = (self.maps[i], z0[i]);
+            let d = m.derivative(z);
+            let c = (self.hess[i] * d * d + self.grad[i] * m.second_derivative(z)).abs();
+            self.scale[i] = c;
+            curv_max = curv_max.max(c);
+        }
+        let floor = (1e-2 * curv_max).max(1e-12);
+        for v in self.scale.iter_mut() {
+            let s = 1.0 / v.max(floor).sqrt();
+            *v = if s.is_finite() && curv_max.is_finite() {
+                s
+            } else {
+                1.0
+            };
+        }
+        (1, hessians)
     }
 }
 
@@ -294,8 +304,8 @@ impl Lbfgs {
     /// The Hessian's diagonal at `u` into `hess[..n]`: from the stage model of a stage-wise
     /// problem ([`crate::StageModel::condensed_diagonal`], O(N²) flops), otherwise read off the
     /// dense Hessian (N = 120: 2.5 ms a warm start, about half of a step). `false` when neither
-    /// is available.
-    fn hessian_diagonal(&mut self, nlp: &dyn Nlp, u: &[f64]) -> bool {
+    /// is available. Each evaluation of the stage model or the Hessian adds one to `evals`.
+    fn hessian_diagonal(&mut self, nlp: &dyn Nlp, u: &[f64], evals: &mut u64) -> bool {
         let n = nlp.dim();
         if let Some(sw) = nlp.stagewise() {
             let shape = sw.shape();
@@ -309,6 +319,7 @@ impl Lbfgs {
                     ));
                 }
                 let (m, dx, next) = self.stage.as_mut().expect("sized above");
+                *evals += 1;
                 if sw.stage_model(u, m) {
                     self.hess.resize(n, 0.0);
                     m.condensed_diagonal(&mut self.hess[..n], dx, next);
@@ -317,6 +328,7 @@ impl Lbfgs {
             }
         }
         self.hess.resize(n * n, 0.0);
+        *evals += 1;
         if !nlp.hessian(u, &mut self.hess) {
             return false;
         }
@@ -352,5 +364,202 @@ fn status_of(
             };
             (problem.grad_evals.get(), status)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nlp::{StageModel, Stagewise};
+
+    /// f = ½ uᵀHu + bᵀu on [−1, 1]ⁿ; its dense Hessian is reported as `reported`.
+    struct Quad {
+        h: Vec<f64>,
+        reported: Vec<f64>,
+        b: Vec<f64>,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    }
+
+    impl Nlp for Quad {
+        fn dim(&self) -> usize {
+            self.b.len()
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lo
+        }
+        fn upper(&self) -> &[f64] {
+            &self.hi
+        }
+        fn cost(&self, u: &[f64]) -> f64 {
+            let mut g = vec![0.0; u.len()];
+            self.cost_gradient(u, &mut g)
+        }
+        fn cost_gradient(&self, u: &[f64], g: &mut [f64]) -> f64 {
+            let n = u.len();
+            let mut f = 0.0;
+            for i in 0..n {
+                let hu: f64 = (0..n).map(|j| self.h[i * n + j] * u[j]).sum();
+                g[i] = hu + self.b[i];
+                f += 0.5 * u[i] * hu + self.b[i] * u[i];
+            }
+            f
+        }
+        fn has_hessian(&self) -> bool {
+            true
+        }
+        fn hessian(&self, _u: &[f64], h: &mut [f64]) -> bool {
+            h.copy_from_slice(&self.reported);
+            true
+        }
+    }
+
+    fn scales_at(nlp: &dyn Nlp, start: &[f64]) -> Vec<f64> {
+        let mut b = Lbfgs::new(LbfgsSettings::default()).unwrap();
+        b.maps = nlp
+            .lower()
+            .iter()
+            .zip(nlp.upper())
+            .map(|(&l, &h)| Map::new(l, h))
+            .collect();
+        b.grad = vec![0.0; nlp.dim()];
+        let z0: Vec<f64> = start
+            .iter()
+            .zip(&b.maps)
+            .map(|(&u, m)| m.inverse(u, 1e-3))
+            .collect();
+        b.precondition(nlp, start, &z0);
+        b.scale
+    }
+
+    /// The scaling by hand: at u = (0.8, 0) in [−1, 1]², z = (asin 0.8, 0), u′ = (0.6, 1),
+    /// u″ = (−0.8, 0), ∇f = (3.5, 0.8); the curvatures in z are |4·0.36 − 3.5·0.8| = 1.36 and
+    /// 1e-4, the second floored at 1e-2·1.36. Off the box centre only; an infinite curvature
+    /// leaves the problem unscaled.
+    #[test]
+    fn the_preconditioning_by_hand() {
+        let quad = Quad {
+            h: vec![4.0, 1.0, 1.0, 1e-4],
+            reported: vec![4.0, 1.0, 1.0, 1e-4],
+            b: vec![0.3, 0.0],
+            lo: vec![-1.0; 2],
+            hi: vec![1.0; 2],
+        };
+        let s = scales_at(&quad, &[0.8, 0.0]);
+        let want = [1.0 / 1.36_f64.sqrt(), 1.0 / 0.0136_f64.sqrt()];
+        for (got, want) in s.iter().zip(want) {
+            assert!((got - want).abs() <= 1e-12 * want, "{s:?} against {want}");
+        }
+        assert_eq!(scales_at(&quad, &[0.0, 0.0]), [1.0, 1.0], "at the centre");
+        assert_eq!(scales_at(&quad, &[0.49, -0.3]), [1.0, 1.0], "inner half");
+        let stiff = Quad {
+            reported: vec![f64::INFINITY, 1.0, 1.0, 1e-4],
+            ..quad
+        };
+        assert_eq!(scales_at(&stiff, &[0.8, 0.0]), [1.0, 1.0]);
+    }
+
+    /// x₀ = 0, xₖ₊₁ = xₖ + uₖ,₀ + 2uₖ,₁, f = ½Σₖ₌₀^{N−1}(xₖ² + |uₖ|²): the condensed Hessian's
+    /// diagonal is 1 + (N − 1 − k)·B_c², B = (1, 2). `claimed` is the shape it reports; the dense
+    /// Hessian only when `dense`.
+    struct Chain {
+        stages: usize,
+        claimed: (usize, usize, usize),
+        dense: bool,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+    }
+
+    const B: [f64; 2] = [1.0, 2.0];
+
+    impl Nlp for Chain {
+        fn dim(&self) -> usize {
+            2 * self.stages
+        }
+        fn lower(&self) -> &[f64] {
+            &self.lo
+        }
+        fn upper(&self) -> &[f64] {
+            &self.hi
+        }
+        fn cost(&self, u: &[f64]) -> f64 {
+            let mut x = 0.0;
+            let mut f = 0.0;
+            for k in 0..self.stages {
+                f += 0.5 * (x * x + u[2 * k].powi(2) + u[2 * k + 1].powi(2));
+                x += B[0] * u[2 * k] + B[1] * u[2 * k + 1];
+            }
+            f
+        }
+        fn cost_gradient(&self, u: &[f64], g: &mut [f64]) -> f64 {
+            // not read by these tests (only the Hessian's diagonal is)
+            g.fill(0.0);
+            self.cost(u)
+        }
+        fn has_hessian(&self) -> bool {
+            self.dense
+        }
+        fn hessian(&self, _u: &[f64], h: &mut [f64]) -> bool {
+            if !self.dense {
+                return false;
+            }
+            let (n, last) = (self.dim(), self.stages - 1);
+            for i in 0..n {
+                for j in 0..n {
+                    let later = last - (i / 2).max(j / 2);
+                    h[i * n + j] = f64::from(u8::from(i == j)) + B[i % 2] * B[j % 2] * later as f64;
+                }
+            }
+            true
+        }
+        fn stagewise(&self) -> Option<&dyn Stagewise> {
+            Some(self)
+        }
+    }
+
+    impl Stagewise for Chain {
+        fn shape(&self) -> (usize, usize, usize) {
+            self.claimed
+        }
+        fn stage_model(&self, _u: &[f64], m: &mut StageModel) -> bool {
+            m.a.fill(1.0);
+            for k in 0..m.n {
+                m.b[2 * k..2 * k + 2].copy_from_slice(&B);
+                m.huu[4 * k..4 * k + 4].copy_from_slice(&[1.0, 0.0, 0.0, 1.0]);
+            }
+            m.hxx.fill(1.0);
+            true
+        }
+    }
+
+    /// The Hessian's diagonal from the stage model (no dense Hessian: twice, the model built
+    /// once), and from the dense Hessian when the reported shape does not match the dimension.
+    #[test]
+    fn the_hessian_diagonal_from_the_stages_or_the_dense_matrix() {
+        let want = [3.0, 9.0, 2.0, 5.0, 1.0, 1.0];
+        let mut chain = Chain {
+            stages: 3,
+            claimed: (3, 1, 2),
+            dense: false,
+            lo: vec![-1.0; 6],
+            hi: vec![1.0; 6],
+        };
+        let mut b = Lbfgs::new(LbfgsSettings::default()).unwrap();
+        let u = [0.1; 6];
+        let mut evals = 0;
+        for _ in 0..2 {
+            assert!(b.hessian_diagonal(&chain, &u, &mut evals));
+            assert_eq!(b.hess[..6], want);
+        }
+        chain.claimed = (2, 1, 2);
+        assert!(
+            !b.hessian_diagonal(&chain, &u, &mut evals),
+            "neither a usable model nor a matrix"
+        );
+        assert_eq!(evals, 3, "two stage models and one (refused) Hessian");
+        chain.dense = true;
+        let mut b = Lbfgs::new(LbfgsSettings::default()).unwrap();
+        assert!(b.hessian_diagonal(&chain, &u, &mut evals));
+        assert_eq!(b.hess[..6], want);
     }
 }

@@ -8,7 +8,7 @@ use argmin::core::{
     TerminationStatus, KV,
 };
 
-use crate::backend::clamp_into;
+use crate::backend::{clamp_into, stationary_within};
 use crate::nlp::{projected_gradient_norm, Nlp};
 
 #[derive(Clone, Copy)]
@@ -154,7 +154,7 @@ impl Reparam<'_> {
             return false;
         }
         let pg = projected_gradient_norm(&u, &g, self.nlp.lower(), self.nlp.upper());
-        if pg > tol * (1.0 + f.abs()) {
+        if !stationary_within(pg, f, tol) {
             return false;
         }
         let mut kept = self.stationary.borrow_mut();
