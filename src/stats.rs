@@ -241,4 +241,76 @@ mod tests {
         assert_eq!(approx.n, n as u64);
         assert!((approx.sgm - exact.sgm).abs() <= 1e-9 * exact.sgm);
     }
+
+    /// Summaries, the shifted geometric mean and the percentile interval, by hand.
+    #[test]
+    fn summaries_by_hand() {
+        let s = Summary::of(&[2.0, 4.0, 9.0]).unwrap();
+        assert_eq!((s.n, s.mean, s.min, s.max), (3, 5.0, 2.0, 9.0));
+        // deviations −3, −1, 4: 26 / 2
+        assert!((s.std - 13f64.sqrt()).abs() < 1e-15);
+        let one = Summary::of(&[-7.0]).unwrap();
+        assert_eq!(
+            (one.n, one.mean, one.std, one.min, one.max),
+            (1, -7.0, 0.0, -7.0, -7.0)
+        );
+        assert!(Summary::of(&[]).is_none());
+
+        // t + s = 1e-5 and 1e-3: the geometric mean of those is 1e-4
+        let sgm = shifted_geometric_mean(&[0.0, 1e-3 - 1e-5], 1e-5).unwrap();
+        assert!((sgm - (1e-4 - 1e-5)).abs() < 1e-18, "{sgm}");
+        assert!(shifted_geometric_mean(&[], 1e-5).is_none());
+        assert!(shifted_geometric_mean(&[1.0], 0.0).is_none());
+        assert!(shifted_geometric_mean(&[1.0, -1e-9], 1e-5).is_none());
+        assert!(shifted_geometric_mean(&[1.0, f64::NAN], 1e-5).is_none());
+        assert!(shifted_geometric_mean(&[1.0, f64::INFINITY], 1e-5).is_none());
+
+        let mut v = vec![5.0, f64::NAN, 1.0, 4.0, f64::INFINITY, 2.0, 3.0];
+        assert_eq!(percentile_interval(&mut v, 0.5), (2.0, 4.0));
+        assert_eq!(v, [1.0, 2.0, 3.0, 4.0, 5.0], "kept, finite and sorted");
+        let (lo, hi) = percentile_interval(&mut vec![1.0, f64::NAN], 0.1);
+        assert!(lo.is_nan() && hi.is_nan());
+        assert_eq!(percentile_interval(&mut vec![3.0, 1.0], 0.0), (1.0, 3.0));
+
+        assert_eq!(quantile(&[1.0, 2.0, 3.0], -1.0), 1.0);
+        assert_eq!(quantile(&[1.0, 2.0, 3.0], 2.0), 3.0);
+        assert_eq!(quantile(&[1.0, 3.0], 0.25), 1.5);
+    }
+
+    /// The latency summary by hand (of unsorted times), and the sketch's on few times: its
+    /// quantiles are bin centres within 1.2 % of the order statistic nearest q·(n − 1), never
+    /// above the exact maximum; an empty sketch has no figures.
+    #[test]
+    fn latency_by_hand() {
+        let l = Latency::of(&[3.0, 1.0, 5.0, 2.0, 4.0]);
+        assert_eq!((l.p50, l.max, l.n), (3.0, 5.0, 5));
+        assert!((l.p95 - 4.8).abs() < 1e-12 && (l.p99 - 4.96).abs() < 1e-12);
+        let sgm = shifted_geometric_mean(&[1.0, 2.0, 3.0, 4.0, 5.0], SGM_SHIFT_S).unwrap();
+        assert_eq!(l.sgm, sgm);
+        let empty = Latency::of(&[]);
+        assert!(empty.p50.is_nan() && empty.max.is_nan() && empty.sgm.is_nan() && empty.n == 0);
+
+        let mut sk = LatencySketch::default();
+        let e = sk.latency();
+        assert!(e.p50.is_nan() && e.p99.is_nan() && e.max.is_nan() && e.sgm.is_nan());
+        assert_eq!(e.n, 0);
+        for t in [4e-3, 1e-3, 2e-3] {
+            sk.add(t);
+        }
+        let l = sk.latency();
+        assert_eq!((l.n, l.max), (3, 4e-3));
+        assert!((l.p50 - 2e-3).abs() <= 0.012 * 2e-3, "{l:?}");
+        assert!(
+            l.p99 <= 4e-3 && (l.p99 - 4e-3).abs() <= 0.012 * 4e-3,
+            "{l:?}"
+        );
+        let exact = shifted_geometric_mean(&[1e-3, 2e-3, 4e-3], SGM_SHIFT_S).unwrap();
+        assert!((l.sgm - exact).abs() <= 1e-12 * exact, "{l:?}");
+        // a zero time lands in the lowest bin and adds ln(shift)
+        let mut z = LatencySketch::default();
+        z.add(0.0);
+        let l = z.latency();
+        assert_eq!((l.max, l.p50, l.n), (0.0, 0.0, 1));
+        assert!(l.sgm.abs() < 1e-18, "{l:?}");
+    }
 }
