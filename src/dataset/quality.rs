@@ -253,3 +253,151 @@ pub fn clean(
     c.segments = segments.len();
     (segments, c)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trajectory(rows: &[(f64, f64, f64, f64)], twist_w: Option<Vec<f64>>) -> Trajectory {
+        Trajectory {
+            source: "hand".into(),
+            t: rows.iter().map(|r| r.0).collect(),
+            x: rows.iter().map(|r| r.1).collect(),
+            y: rows.iter().map(|r| r.2).collect(),
+            yaw: rows.iter().map(|r| r.3).collect(),
+            twist: twist_w.map(|w| w.iter().map(|&w| [0.1, w]).collect()),
+            cmd: None,
+            heading_derived: false,
+            twist_all_zero: false,
+        }
+    }
+
+    /// One fault of each kind at a known sample (default limits: 1 m/s, 3 rad/s, gaps over
+    /// 0.5 s; reach over a step of 0.1 s is 0.15 m): a spike out and back at 3, a step that
+    /// stays at 6, a gap before 8, a repeated time at 9, a heading jump at 10 and a logged turn
+    /// rate of 3.5 rad/s at 11.
+    fn faulty() -> Trajectory {
+        let rows = [
+            (0.0, 0.00, 0.0, 0.0),
+            (0.1, 0.01, 0.0, 0.0),
+            (0.2, 0.02, 0.0, 0.0),
+            (0.3, 2.00, 0.0, 0.0),
+            (0.4, 0.03, 0.0, 0.0),
+            (0.5, 0.04, 0.0, 0.0),
+            (0.6, 1.04, 0.0, 0.0),
+            (0.7, 1.05, 0.0, 0.0),
+            (1.5, 1.06, 0.0, 0.0),
+            (1.5, 1.07, 0.0, 0.0),
+            (1.6, 1.08, 0.0, 1.0),
+            (1.7, 1.09, 0.0, 1.0),
+        ];
+        let mut w = vec![0.0; 12];
+        w[11] = 3.5;
+        trajectory(&rows, Some(w))
+    }
+
+    #[test]
+    fn each_fault_is_found_where_it_is() {
+        let f = findings(&faulty(), &QualityLimits::default());
+        let kinds: Vec<FindingKind> = f.iter().map(|f| f.kind).collect();
+        use FindingKind::*;
+        assert_eq!(
+            kinds,
+            [
+                Outlier,
+                PositionJump,
+                Gap,
+                NonIncreasingTime,
+                HeadingJump,
+                TurnRateSpike
+            ]
+        );
+        let want = [
+            (3, 0.3, 1.98),
+            (6, 0.6, 10.0),
+            (8, 0.7, 0.8),
+            (9, 1.5, 0.0),
+            (10, 1.6, 10.0),
+            (11, 1.7, 3.5),
+        ];
+        for (f, (k, t, worst)) in f.iter().zip(want) {
+            assert_eq!((f.count, &f.first_indices[..]), (1, &[k][..]), "{f:?}");
+            assert_eq!(f.first_times, [t], "{f:?}");
+            assert!((f.worst.unwrap() - worst).abs() < 1e-9, "{f:?}");
+            assert_eq!(f.description, f.kind.describe());
+        }
+        // a heading derived from the path is not judged; an all-zero twist is one finding
+        let mut tr = faulty();
+        tr.heading_derived = true;
+        tr.twist = None;
+        tr.twist_all_zero = true;
+        let f = findings(&tr, &QualityLimits::default());
+        assert!(f
+            .iter()
+            .all(|f| f.kind != HeadingJump && f.kind != TurnRateSpike));
+        let zero = f.iter().find(|f| f.kind == ZeroTwist).unwrap();
+        assert_eq!((zero.count, zero.worst), (12, None));
+    }
+
+    /// Many occurrences: all counted, the first five located, the worst the largest.
+    #[test]
+    fn counts_keep_the_first_five_and_the_worst() {
+        let mut tr = faulty();
+        tr.twist = Some((0..12).map(|k| [0.0, 4.0 + k as f64 % 5.0]).collect());
+        let f = findings(&tr, &QualityLimits::default());
+        let s = f
+            .iter()
+            .find(|f| f.kind == FindingKind::TurnRateSpike)
+            .unwrap();
+        assert_eq!(s.count, 12);
+        assert_eq!(s.first_indices, [0, 1, 2, 3, 4]);
+        assert_eq!(s.first_times, [0.0, 0.1, 0.2, 0.3, 0.4]);
+        assert_eq!(s.worst, Some(8.0));
+    }
+
+    /// A spike whose neighbours are apart by more than the reach but by less than a tenth of the
+    /// spike is still one; a first or last sample far from its only neighbour is one; a step
+    /// that stays is not.
+    #[test]
+    fn spikes_edges_and_steps() {
+        let rows = [
+            (0.0, 5.0, 0.0, 0.0),
+            (0.1, 0.0, 0.0, 0.0),
+            (0.2, 0.5, 0.0, 0.0),
+            (0.3, 10.5, 0.0, 0.0),
+            (0.4, 1.0, 0.0, 0.0),
+            (0.5, 1.01, 0.0, 0.0),
+            (0.6, -4.0, 0.0, 0.0),
+        ];
+        let tr = trajectory(&rows, None);
+        assert_eq!(outliers(&tr, &QualityLimits::default()), [0, 3, 6]);
+        let step = [
+            (0.0, 0.0, 0.0, 0.0),
+            (0.1, 0.0, 0.0, 0.0),
+            (0.2, 3.0, 0.0, 0.0),
+            (0.3, 3.0, 0.0, 0.0),
+        ];
+        assert!(outliers(&trajectory(&step, None), &QualityLimits::default()).is_empty());
+    }
+
+    /// Cleaning drops the spike and splits at the gap, counting both; without the options it
+    /// returns the trajectory as it is.
+    #[test]
+    fn cleaning_drops_spikes_and_splits_at_gaps() {
+        let tr = faulty();
+        let lim = QualityLimits::default();
+        let (segs, c) = clean(&tr, &lim, true, true);
+        assert_eq!(
+            (c.outliers_dropped, c.non_increasing_dropped, c.segments),
+            (1, 0, 2)
+        );
+        assert_eq!(segs[0].t, [0.0, 0.1, 0.2, 0.4, 0.5, 0.6, 0.7]);
+        assert_eq!(segs[1].t, [1.5, 1.5, 1.6, 1.7]);
+        assert_eq!(segs[0].x[3], 0.03);
+        let (segs, c) = clean(&tr, &lim, false, false);
+        assert_eq!((c.outliers_dropped, c.segments), (0, 1));
+        assert_eq!(segs, [tr.clone()]);
+        let (segs, c) = clean(&tr, &lim, false, true);
+        assert_eq!((segs[0].len(), segs[1].len(), c.segments), (8, 4, 2));
+    }
+}
