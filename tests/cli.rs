@@ -1,18 +1,12 @@
 //! The command line: outputs, and bad input ending with a named field and a non-zero exit.
 
 mod common;
+use common::mpcrl;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use serde_json::Value;
-
-fn mpcrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .expect("run mpcrl")
-}
 
 const GOOD: &str = r#"{
   "controller": "rql",

@@ -2,6 +2,7 @@
 //! kind (an error naming file and line or record, non-zero exit, no panic), zip limits.
 
 mod common;
+use common::mpcrl;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -9,13 +10,6 @@ use std::process::Command;
 
 use common::bags::{write_bag, write_bag_stamped};
 use mpcrl::dataset::{load, FindingKind, LoadOptions};
-
-fn mpcrl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 const HEADER: &str = "t,x,y,yaw,v,omega,cmd_v,cmd_omega\n";
 

@@ -3,14 +3,9 @@
 //! and bytes of an input quoted in an error cannot drive the terminal.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn mpcrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .expect("run mpcrl")
-}
+mod common;
+use common::mpcrl;
 
 const TINY: &str = r#"
 name = "NAME"

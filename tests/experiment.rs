@@ -1,20 +1,14 @@
 //! `mpcrl run`: the report validates against reports/schema.json; a killed run resumes.
 
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
 mod common;
+use common::mpcrl;
 use common::strip_timing;
-
-fn mpcrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 /// `mpcrl run --config CFG --out OUT --quiet` (plus `extra`), which must succeed; returns the
 /// report it wrote.

@@ -3,18 +3,12 @@
 //! bounded, well-defined result.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod common;
 use common::strip_timing;
-
-fn mpcrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .expect("run mpcrl")
-}
+use common::{mpcrl, TINY};
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
@@ -55,31 +49,6 @@ fn run_report(cfg: &Path, out: &Path) -> (PathBuf, serde_json::Value) {
     let v = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     (path, v)
 }
-
-/// A small experiment (one controller, one backend, one start, one run, 2 s).
-const TINY: &str = r#"
-name = "tiny"
-controllers = ["mpc"]
-backends = ["sqp"]
-horizons_s = [0.2]
-pred_step = 0.1
-dt = 0.1
-duration = 2.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-1.0, -1.0, 0.0]]
-runs = 1
-seed = 0
-noise_std = [0.005, 0.01]
-actuator_lag = 0.05
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-pretrained_backends = []
-probe_every = 0
-"#;
 
 const PROBLEM: &str = r#"{
   "controller": "mpc",

@@ -7,20 +7,13 @@
 //! against the same reading.
 
 mod common;
+use common::mpcrl;
 
 use std::collections::BTreeMap;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use mpcrl::dataset::{load, LoadOptions, Trajectory};
-
-fn mpcrl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 /// One topic's stored rows: name, type, and (receive time, CDR bytes) in row order.
 type Topic = (String, String, Vec<(i64, Vec<u8>)>);

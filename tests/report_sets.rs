@@ -7,42 +7,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 mod common;
-
-fn mpcrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .expect("run mpcrl")
-}
+use common::{mpcrl, TINY};
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
-
-/// A small experiment (one controller, one backend, one start, one run, 2 s).
-const TINY: &str = r#"
-name = "tiny"
-controllers = ["mpc"]
-backends = ["sqp"]
-horizons_s = [0.2]
-pred_step = 0.1
-dt = 0.1
-duration = 2.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-1.0, -1.0, 0.0]]
-runs = 1
-seed = 0
-noise_std = [0.005, 0.01]
-actuator_lag = 0.05
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-pretrained_backends = []
-probe_every = 0
-"#;
 
 fn tiny(dir: &Path) -> PathBuf {
     let p = dir.join("tiny.toml");

@@ -5,6 +5,7 @@
 //! test skips with a message, except under CI (`CI` set) or `MPCRL_REQUIRE_SLURM=1`, where it fails.
 
 mod common;
+use common::mpcrl;
 
 use std::path::Path;
 use std::process::Command;
@@ -26,13 +27,6 @@ fn slurm_available() -> bool {
         eprintln!("skipping: {msg}");
     }
     have
-}
-
-fn mpcrl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 /// `JobState` of a job (or of every task of an array: the distinct states, sorted).

@@ -4,18 +4,12 @@
 //! input folder untouched.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod common;
 use common::bags::{odometry_cdr, write_bag};
-
-fn mpcrl(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .expect("run mpcrl")
-}
+use common::mpcrl;
 
 /// The bag's db3 with its tables replaced by `sql` (run after dropping `drop`).
 fn reshape(bag: &Path, sql: &str) {

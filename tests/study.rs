@@ -4,7 +4,9 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
+
+mod common;
+use common::mpcrl;
 
 use serde_json::Value;
 
@@ -28,13 +30,6 @@ duration = [3.0]
 pred_step = [0.1, 0.2]
 horizon = [0.6, 0.2]
 "#;
-
-fn mpcrl(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn study_files(dir: &Path) -> std::path::PathBuf {
     let base = dir.join("base.toml");

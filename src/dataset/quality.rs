@@ -396,7 +396,7 @@ mod tests {
         assert_eq!(segs[0].x[3], 0.03);
         let (segs, c) = clean(&tr, &lim, false, false);
         assert_eq!((c.outliers_dropped, c.segments), (0, 1));
-        assert_eq!(segs, [tr.clone()]);
+        assert_eq!(segs, std::slice::from_ref(&tr));
         let (segs, c) = clean(&tr, &lim, false, true);
         assert_eq!((segs[0].len(), segs[1].len(), c.segments), (8, 4, 2));
     }

@@ -4,8 +4,42 @@
 pub mod bags;
 
 use std::path::PathBuf;
+use std::process::{Command, Output};
 
 use serde_json::Value;
+
+/// A small experiment (one controller, one backend, one start, one run, 2 s).
+pub const TINY: &str = r#"
+name = "tiny"
+controllers = ["mpc"]
+backends = ["sqp"]
+horizons_s = [0.2]
+pred_step = 0.1
+dt = 0.1
+duration = 2.0
+goal = [0.0, 0.0, 0.0]
+starts = [[-1.0, -1.0, 0.0]]
+runs = 1
+seed = 0
+noise_std = [0.005, 0.01]
+actuator_lag = 0.05
+weights = [1.0, 10.0, 1.0, 0.0, 0.0]
+gamma = 1.0
+profile = "paper"
+critic_buffer = 10
+critic_features = "quadratic"
+critic_ridge = 100.0
+pretrained_backends = []
+probe_every = 0
+"#;
+
+/// Runs the `mpcrl` binary built for these tests with `args`; its output (any exit status).
+pub fn mpcrl(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mpcrl"))
+        .args(args)
+        .output()
+        .expect("run mpcrl")
+}
 
 /// Whether missing shared material must fail the run: under CI (`CI` set, as CI sets it) or
 /// with `MPCRL_REQUIRE_SHARED=1`.
