@@ -154,6 +154,8 @@ fn open(dir: &std::path::Path, launch: bool) -> Result<()> {
 }
 
 fn page(dir: &std::path::Path) -> Result<()> {
+    // the page and the manifest are rewritten: no other writer may hold the folder meanwhile
+    let _lock = super::lock_out(dir, "report page", None)?;
     let (bench, tune) = (dir.join("bench.json"), dir.join("tune.json"));
     // the page is redrawn only from the stored results the set was written with
     mpcrl::report::manifest::verify_sources(dir, &["bench.json", "ipopt.json", "tune.json"])?;
