@@ -794,9 +794,20 @@ fn bench_writes_verdicts_profiles_and_curves() {
             ids.contains(&"oracle_n12") && ids.contains(&"oracle_n2"),
             "{ids:?}"
         );
+        // the oracle cases are solved by the converging backends fast enough for the passes
+        // (a replay median within SLOW_STEP_S, 5 ms: a loaded machine may leave one out)
         for k in ["sqp", "lbfgs", "panoc"] {
-            assert_eq!(b["case_solves"][k]["verified"], 50, "{k}");
+            let row = rows.iter().find(|t| t["backend"] == k).unwrap();
+            if row["measured_s"].as_f64().unwrap() <= mpcrl::bench::SLOW_STEP_S {
+                assert_eq!(b["case_solves"][k]["verified"], 50, "{k}");
+            } else {
+                assert!(b["case_solves"][k].is_null(), "{k}: {row}");
+            }
         }
+        assert_eq!(
+            b["case_solves"]["sqp"]["verified"], 50,
+            "sqp, about 0.1 ms a step, is always within"
+        );
         assert_eq!(
             b["provenance"]["problems"][0]["sha256"]
                 .as_str()

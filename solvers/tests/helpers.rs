@@ -323,7 +323,10 @@ fn the_trace_keeps_feasible_improvements_only() {
 fn the_trace_is_the_problem_it_wraps() {
     let quad = quadratic();
     let tr = Traced::new(&quad, 1);
-    assert_eq!((tr.dim(), tr.lower(), tr.upper()), (4, &quad.lo[..], &quad.hi[..]));
+    assert_eq!(
+        (tr.dim(), tr.lower(), tr.upper()),
+        (4, &quad.lo[..], &quad.hi[..])
+    );
     assert!(tr.has_hessian());
     let (mut h, mut want) = (vec![0.0; 16], vec![1.0; 16]);
     assert!(tr.hessian(&[0.0; 4], &mut h));

@@ -277,3 +277,62 @@ fn lbfgs_line_search_errors_are_judged_by_stationarity() {
         }
     }
 }
+
+/// L-BFGS stops at the first iterate that is stationary in the original variables (its own
+/// test, not argmin's, here out of reach): the first point evaluated that is stationary within
+/// `tol_stationary` is the last one evaluated and the one returned (without the test, argmin
+/// went on for 28 more evaluations here).
+#[test]
+fn lbfgs_stops_at_the_first_stationary_iterate() {
+    let rosen = rosenbrock();
+    let set = LbfgsSettings {
+        tol_grad: 1e-300,
+        tol_stationary: 1e-6,
+        ..Default::default()
+    };
+    let counted = Counted::new(&rosen);
+    let mut x = [0.0; 2];
+    let st = Lbfgs::new(set)
+        .unwrap()
+        .solve(&counted, &[-1.2, 1.0], &mut x)
+        .unwrap();
+    assert!(st.status.is_converged(), "{st:?}");
+    assert!(
+        st.projected_gradient <= 1e-6 * (1.0 + st.objective),
+        "{st:?}"
+    );
+    let points = counted.points.borrow();
+    let first = points.iter().position(|p| {
+        let mut g = [0.0; 2];
+        let f = rosen.cost_gradient(p, &mut g);
+        projected_gradient_norm(p, &g, &rosen.lo, &rosen.hi) <= 1e-6 * (1.0 + f)
+    });
+    assert_eq!(first, Some(points.len() - 1), "{st:?}");
+    assert_eq!(points.last().unwrap().as_slice(), x, "{st:?}");
+}
+
+/// Stopped by its iteration limit, L-BFGS returns the best point it evaluated.
+#[test]
+fn lbfgs_returns_the_best_point_it_evaluated() {
+    let rosen = rosenbrock();
+    for max_iter in [1, 2, 3] {
+        let set = LbfgsSettings {
+            max_iter,
+            ..Default::default()
+        };
+        let counted = Counted::new(&rosen);
+        let mut x = [0.0; 2];
+        let st = Lbfgs::new(set)
+            .unwrap()
+            .solve(&counted, &[-1.2, 1.0], &mut x)
+            .unwrap();
+        assert_eq!(st.status, SolveStatus::IterationLimit, "{st:?}");
+        let best = counted
+            .points
+            .borrow()
+            .iter()
+            .map(|p| rosen.cost(p))
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(st.objective, best, "{max_iter}: {st:?}");
+    }
+}

@@ -193,3 +193,200 @@ fn the_hessian_diagonal_from_the_stages_or_the_dense_matrix() {
     assert!(b.hessian_diagonal(&chain, &u, &mut evals));
     assert_eq!(b.hess[..6], want);
 }
+
+/// The four maps by hand: values, first and second derivatives at z = 0.5 (against central
+/// differences too), and the inverse, which pulls a point on a bound `margin` inside (for the
+/// sine map, a share `margin` of the half-range) and is 0 for a box of zero width.
+#[test]
+fn the_maps_by_hand() {
+    let z = 0.5_f64;
+    let sine = Map::new(-1.0, 3.0); // c = 1, r = 2
+    let cases = [
+        (sine, 1.0 + 2.0 * z.sin(), 2.0 * z.cos(), -2.0 * z.sin()),
+        (Map::new(2.0, f64::INFINITY), 2.25, 1.0, 2.0),
+        (Map::new(f64::NEG_INFINITY, -3.0), -3.25, -1.0, -2.0),
+        (Map::new(f64::NEG_INFINITY, f64::INFINITY), 0.5, 1.0, 0.0),
+    ];
+    for (m, u, d, d2) in cases {
+        assert_eq!(m.forward(z), (u, d));
+        assert_eq!(m.derivative(z), d);
+        assert_eq!(m.second_derivative(z), d2);
+        let h = 1e-4;
+        let fd = (m.forward(z + h).0 - m.forward(z - h).0) / (2.0 * h);
+        let fd2 = (m.derivative(z + h) - m.derivative(z - h)) / (2.0 * h);
+        assert!(
+            (fd - d).abs() < 1e-7 && (fd2 - d2).abs() < 1e-7,
+            "{fd} {fd2}"
+        );
+    }
+    let m = 1e-3;
+    assert!((sine.inverse(2.0, m) - 0.5_f64.asin()).abs() < 1e-15);
+    assert!((sine.inverse(3.0, m) - (1.0 - m).asin()).abs() < 1e-15);
+    assert!((sine.inverse(-1.0, m) + (1.0 - m).asin()).abs() < 1e-15);
+    assert_eq!(Map::new(2.0, f64::INFINITY).inverse(6.0, m), 2.0);
+    assert_eq!(Map::new(2.0, f64::INFINITY).inverse(2.0, 0.25), 0.5);
+    assert_eq!(Map::new(f64::NEG_INFINITY, -3.0).inverse(-7.0, m), 2.0);
+    assert_eq!(Map::new(f64::NEG_INFINITY, -3.0).inverse(-3.0, 0.25), 0.5);
+    assert_eq!(
+        Map::new(f64::NEG_INFINITY, f64::INFINITY).inverse(-4.5, m),
+        -4.5
+    );
+    assert_eq!(Map::new(1.5, 1.5).inverse(1.5, m), 0.0);
+    assert_eq!(Map::new(1.5, 1.5).forward(0.3).0, 1.5);
+}
+
+/// f = (u₀ − a)² + (u₁ − b)² on a box with a free side: the targets of [`Reparam`]'s tests.
+/// With `hole`, f is NaN for 0.9 < u₀ < 1; the gradient is NaN for u₁ > 5.
+struct Bowl {
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    target: [f64; 2],
+    hole: bool,
+}
+
+impl Nlp for Bowl {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn lower(&self) -> &[f64] {
+        &self.lo
+    }
+    fn upper(&self) -> &[f64] {
+        &self.hi
+    }
+    fn cost(&self, u: &[f64]) -> f64 {
+        if self.hole && u[0] > 0.9 && u[0] < 1.0 {
+            return f64::NAN;
+        }
+        (u[0] - self.target[0]).powi(2) + (u[1] - self.target[1]).powi(2)
+    }
+    fn cost_gradient(&self, u: &[f64], g: &mut [f64]) -> f64 {
+        g[0] = 2.0 * (u[0] - self.target[0]);
+        g[1] = if u[1] > 5.0 {
+            f64::NAN
+        } else {
+            2.0 * (u[1] - self.target[1])
+        };
+        self.cost(u)
+    }
+}
+
+/// The start's value: the pulled start z₀ is evaluated (its objective is returned) and the
+/// start itself too when the pull moved it, and the better of the two is the best point; the
+/// start's objective stands in when z₀'s is not finite.
+#[test]
+fn the_start_and_its_pulled_point_by_hand() {
+    let bowl = Bowl {
+        lo: vec![0.0, f64::NEG_INFINITY],
+        hi: vec![1.0, f64::INFINITY],
+        target: [1.0, 0.0],
+        hole: false,
+    };
+    let maps: Vec<Map> = [(0.0, 1.0), (f64::NEG_INFINITY, f64::INFINITY)]
+        .iter()
+        .map(|&(l, h)| Map::new(l, h))
+        .collect();
+    let scale = [1.0, 1.0];
+    // the start on the upper bound, the optimum: pulled to 0.5 + 0.5·(1 − 0.1) = 0.95
+    let start = [1.0, 0.0];
+    let r = Reparam::new(&bowl, &maps, &scale, &start);
+    let z0 = [maps[0].inverse(1.0, 0.1), 0.0];
+    let f0 = r.start_value(&z0, &start);
+    assert!((f0 - 0.05f64.powi(2)).abs() < 1e-15, "{f0}");
+    assert_eq!(
+        *r.best_u.borrow(),
+        start,
+        "the start is better than its pull"
+    );
+    assert_eq!(r.best_f.get(), 0.0);
+    assert_eq!((r.cost_evals.get(), r.grad_evals.get()), (2, 1));
+    // a start inside the box is not evaluated twice
+    let inside = [0.5, 2.0];
+    let r = Reparam::new(&bowl, &maps, &scale, &inside);
+    let z0 = [maps[0].inverse(0.5, 0.1), 2.0];
+    assert_eq!(r.start_value(&z0, &inside), 0.25 + 4.0);
+    assert_eq!(r.cost_evals.get(), 1);
+    assert_eq!(*r.best_u.borrow(), inside);
+    // a NaN gradient at z₀ but a finite objective: f0 is z₀'s
+    let far = [0.5, 7.0];
+    let r = Reparam::new(&bowl, &maps, &scale, &far);
+    assert_eq!(r.start_value(&[0.0, 7.0], &far), 0.25 + 49.0);
+    // a start worse than its pull stays out of the best
+    let low = Bowl {
+        lo: bowl.lo.clone(),
+        hi: bowl.hi.clone(),
+        target: [0.0, 0.0],
+        hole: false,
+    };
+    let r = Reparam::new(&low, &maps, &scale, &start);
+    let z0 = [maps[0].inverse(1.0, 0.1), 0.0];
+    assert!((r.start_value(&z0, &start) - 0.9025).abs() < 1e-15);
+    assert!((r.best_u.borrow()[0] - 0.95).abs() < 1e-15);
+    // z₀'s objective NaN (the pull lands in the hole): the start's stands in
+    let holed = Bowl { hole: true, ..low };
+    let r = Reparam::new(&holed, &maps, &scale, &start);
+    assert_eq!(r.start_value(&z0, &start), 1.0);
+    assert_eq!(*r.best_u.borrow(), start);
+    // better points replace the best, equal and worse ones do not
+    let r = Reparam::new(&bowl, &maps, &scale, &far);
+    assert!(r.record(10.0).is_ok());
+    assert_eq!(r.best_f.get(), 10.0);
+    assert!(r.record(10.0).is_ok() && r.record(11.0).is_ok());
+    assert_eq!(r.best_f.get(), 10.0);
+    assert!(r.record(f64::NAN).is_err() && r.non_finite.get());
+}
+
+/// Stationarity in the original variables: a stationary iterate is kept (the first one), a
+/// non-stationary one or one with a non-finite gradient is not.
+#[test]
+fn stationarity_is_judged_in_the_original_variables() {
+    let bowl = Bowl {
+        lo: vec![0.0, f64::NEG_INFINITY],
+        hi: vec![1.0, f64::INFINITY],
+        target: [2.0, 0.0],
+        hole: false,
+    };
+    let maps: Vec<Map> = [(0.0, 1.0), (f64::NEG_INFINITY, f64::INFINITY)]
+        .iter()
+        .map(|&(l, h)| Map::new(l, h))
+        .collect();
+    let scale = [1.0, 1.0];
+    let r = Reparam::new(&bowl, &maps, &scale, &[0.5, 0.0]);
+    // u₀ = 1 (z = π/2) is the bound the gradient pushes against: stationary
+    let top = std::f64::consts::FRAC_PI_2;
+    assert!(!r.stationary_at(&[0.0, 0.0], 1e-8), "u₀ = 0.5 is not");
+    assert!(r.stationary.borrow().is_none());
+    assert!(!r.stationary_at(&[top, 6.0], 1e9), "a NaN gradient is not");
+    assert!(r.stationary_at(&[top, 0.0], 1e-8));
+    assert!(r.stationary_at(&[top, 1e-12], 1e-8));
+    assert_eq!(
+        *r.stationary.borrow(),
+        Some(vec![1.0, 0.0]),
+        "the first is kept"
+    );
+}
+
+/// The extra stopping test keeps the wrapped solver's name (argmin's observers read it).
+#[test]
+fn the_stopping_test_wears_the_solvers_name() {
+    let bowl = Bowl {
+        lo: vec![0.0, 0.0],
+        hi: vec![1.0, 1.0],
+        target: [0.0, 0.0],
+        hole: false,
+    };
+    let maps = [Map::new(0.0, 1.0), Map::new(0.0, 1.0)];
+    let r = Reparam::new(&bowl, &maps, &[1.0, 1.0], &[0.5, 0.5]);
+    let inner = LBFGS::<_, Vec<f64>, Vec<f64>, f64>::new(MoreThuenteLineSearch::new(), 3);
+    let want = <_ as argmin::core::Solver<&Reparam, reparam::LbfgsState>>::name(&inner).to_string();
+    let s = StopWhenStationary {
+        inner,
+        problem: &r,
+        tol: 1e-8,
+    };
+    assert_eq!(
+        argmin::core::Solver::<&Reparam, reparam::LbfgsState>::name(&s),
+        want
+    );
+    assert!(!want.is_empty());
+}
