@@ -271,21 +271,29 @@ impl Nlp for Bowl {
     }
 }
 
+/// The bowl on [0, 1] × ℝ around `target`, with its maps (sine, free).
+fn half_free(target: [f64; 2]) -> (Bowl, Vec<Map>) {
+    let bowl = Bowl {
+        lo: vec![0.0, f64::NEG_INFINITY],
+        hi: vec![1.0, f64::INFINITY],
+        target,
+        hole: false,
+    };
+    let maps = bowl
+        .lo
+        .iter()
+        .zip(&bowl.hi)
+        .map(|(&l, &h)| Map::new(l, h))
+        .collect();
+    (bowl, maps)
+}
+
 /// The start's value: the pulled start z₀ is evaluated (its objective is returned) and the
 /// start itself too when the pull moved it, and the better of the two is the best point; the
 /// start's objective stands in when z₀'s is not finite.
 #[test]
 fn the_start_and_its_pulled_point_by_hand() {
-    let bowl = Bowl {
-        lo: vec![0.0, f64::NEG_INFINITY],
-        hi: vec![1.0, f64::INFINITY],
-        target: [1.0, 0.0],
-        hole: false,
-    };
-    let maps: Vec<Map> = [(0.0, 1.0), (f64::NEG_INFINITY, f64::INFINITY)]
-        .iter()
-        .map(|&(l, h)| Map::new(l, h))
-        .collect();
+    let (bowl, maps) = half_free([1.0, 0.0]);
     let scale = [1.0, 1.0];
     // the start on the upper bound, the optimum: pulled to 0.5 + 0.5·(1 − 0.1) = 0.95
     let start = [1.0, 0.0];
@@ -340,16 +348,7 @@ fn the_start_and_its_pulled_point_by_hand() {
 /// non-stationary one or one with a non-finite gradient is not.
 #[test]
 fn stationarity_is_judged_in_the_original_variables() {
-    let bowl = Bowl {
-        lo: vec![0.0, f64::NEG_INFINITY],
-        hi: vec![1.0, f64::INFINITY],
-        target: [2.0, 0.0],
-        hole: false,
-    };
-    let maps: Vec<Map> = [(0.0, 1.0), (f64::NEG_INFINITY, f64::INFINITY)]
-        .iter()
-        .map(|&(l, h)| Map::new(l, h))
-        .collect();
+    let (bowl, maps) = half_free([2.0, 0.0]);
     let scale = [1.0, 1.0];
     let r = Reparam::new(&bowl, &maps, &scale, &[0.5, 0.0]);
     // u₀ = 1 (z = π/2) is the bound the gradient pushes against: stationary
