@@ -152,7 +152,7 @@ impl LatencySketch {
     const LO: f64 = -8.0;
     const BINS: usize = 2000;
 
-    /// Adds one time [s].
+    /// Adds one time [s]; a time outside 1e-8 … 100 s counts in the first or the last bin.
     pub fn add(&mut self, t: f64) {
         let k = ((t.max(1e-12).log10() - Self::LO) * Self::PER_DECADE)
             .floor()
@@ -312,5 +312,11 @@ mod tests {
         let l = z.latency();
         assert_eq!((l.max, l.p50, l.n), (0.0, 0.0, 1));
         assert!(l.sgm.abs() < 1e-18, "{l:?}");
+        // a time beyond the range (100 s) lands in the last bin; its maximum stays exact
+        let mut big = LatencySketch::default();
+        big.add(500.0);
+        let l = big.latency();
+        let last_centre = 10f64.powf(-8.0 + 1999.5 / 200.0);
+        assert_eq!((l.max, l.p50, l.n), (500.0, last_centre, 1));
     }
 }
