@@ -251,4 +251,43 @@ mod tests {
         assert_eq!(holm(&[0.03, 0.02], 0.05), vec![true, true]);
         assert_eq!(holm(&[], 0.05), Vec::<bool>::new());
     }
+
+    /// A p-value exactly on its Holm threshold is rejected (p ≤ α / (m − i)).
+    #[test]
+    fn holm_rejects_on_the_threshold() {
+        assert_eq!(holm(&[0.025, 0.05], 0.05), vec![true, true]);
+        assert_eq!(holm(&[0.025 + 1e-12, 0.05], 0.05), vec![false, false]);
+    }
+
+    /// The resampled sums by hand: with unit rows each resample is the vector of how often each
+    /// row was drawn, drawn as the generator draws (rows.len() uniform indices per resample);
+    /// every resample is delivered, in chunks of 100; nothing for no rows or no draws.
+    #[test]
+    fn resampled_sums_by_hand() {
+        let n = 3;
+        let rows: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect())
+            .collect();
+        let mut got = Vec::new();
+        resampled_sums(&rows, 250, 9, |r| got.push(r.to_vec()));
+        assert_eq!(got.len(), 250);
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(9);
+        for (d, r) in got.iter().enumerate() {
+            let mut counts = vec![0.0; n];
+            for _ in 0..n {
+                counts[rng.random_range(0..n)] += 1.0;
+            }
+            assert_eq!(*r, counts, "resample {d}");
+        }
+        // rows of other values: the sums of the drawn rows
+        let rows = vec![vec![1.0, 10.0], vec![2.0, 20.0]];
+        resampled_sums(&rows, 7, 3, |r| {
+            let ones = r[0] - 2.0; // r₀ = c₁·1 + c₂·2 with c₁ + c₂ = 2
+            assert!((0.0..=2.0).contains(&ones) && r[1] == 10.0 * r[0], "{r:?}");
+        });
+        let mut calls = 0;
+        resampled_sums(&[], 5, 1, |_| calls += 1);
+        resampled_sums(&rows, 0, 1, |_| calls += 1);
+        assert_eq!(calls, 0);
+    }
 }
