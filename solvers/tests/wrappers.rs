@@ -4,7 +4,6 @@
 //! than one evaluation ends the solve, the settings' ranges are exact, and the trace keeps
 //! only feasible improvements.
 
-use std::cell::Cell;
 use std::time::Duration;
 
 use mpcrl_solvers::{
@@ -13,7 +12,7 @@ use mpcrl_solvers::{
 };
 
 mod common;
-use common::{Counted, FnNlp, Quadratic, Rosenbrock, Slow};
+use common::{Counted, FnNlp, Quadratic, Rosenbrock};
 
 fn rosenbrock() -> Rosenbrock {
     Rosenbrock {
@@ -149,13 +148,9 @@ fn lbfgs_starts_at_its_start_whatever_the_scaling() {
 #[test]
 fn a_time_limit_shorter_than_one_evaluation_ends_the_solve() {
     let rosen = rosenbrock();
-    let slow = Slow {
-        inner: &rosen,
-        pause: Duration::from_millis(2),
-        slow: Cell::new(true),
-    };
+    let slow = Counted::new(&rosen);
     for (name, mut b) in wrapped() {
-        slow.slow.set(true);
+        slow.pause.set(Duration::from_millis(2));
         b.set_time_limit(Some(Duration::from_millis(1)));
         let mut x = [0.0; 2];
         let st = b.solve(&slow, &[-1.2, 1.0], &mut x).unwrap();
@@ -166,7 +161,7 @@ fn a_time_limit_shorter_than_one_evaluation_ends_the_solve() {
                 .all(|(v, (l, h))| l <= v && v <= h),
             "{name}: {x:?}"
         );
-        slow.slow.set(false);
+        slow.pause.set(Duration::ZERO);
         b.set_time_limit(None);
         let st = b.solve(&slow, &[-1.2, 1.0], &mut x).unwrap();
         assert_ne!(st.status, SolveStatus::Deadline, "{name}: {st:?}");

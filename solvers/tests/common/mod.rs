@@ -89,6 +89,9 @@ pub struct Counted<'a> {
     pub hessian: std::cell::Cell<u64>,
     /// Every point at which the objective was evaluated (cost or cost+gradient).
     pub points: std::cell::RefCell<Vec<Vec<f64>>>,
+    /// Slept in every evaluation (zero: none): a solve that cannot finish within a time limit
+    /// shorter than one evaluation, whatever the machine's speed.
+    pub pause: std::cell::Cell<std::time::Duration>,
 }
 
 impl<'a> Counted<'a> {
@@ -99,6 +102,13 @@ impl<'a> Counted<'a> {
             cost_gradient: Default::default(),
             hessian: Default::default(),
             points: Default::default(),
+            pause: Default::default(),
+        }
+    }
+
+    fn wait(&self) {
+        if !self.pause.get().is_zero() {
+            std::thread::sleep(self.pause.get());
         }
     }
 }
@@ -114,11 +124,13 @@ impl Nlp for Counted<'_> {
         self.inner.upper()
     }
     fn cost(&self, x: &[f64]) -> f64 {
+        self.wait();
         self.cost.set(self.cost.get() + 1);
         self.points.borrow_mut().push(x.to_vec());
         self.inner.cost(x)
     }
     fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+        self.wait();
         self.cost_gradient.set(self.cost_gradient.get() + 1);
         self.points.borrow_mut().push(x.to_vec());
         self.inner.cost_gradient(x, g)
@@ -170,47 +182,5 @@ impl mpcrl_solvers::Stagewise for FnNlp {
     }
     fn stage_model(&self, _u: &[f64], _m: &mut mpcrl_solvers::StageModel) -> bool {
         false
-    }
-}
-
-/// Sleeps `pause` in every evaluation while `slow` is set: a solve that cannot finish within a
-/// time limit shorter than one evaluation, whatever the machine's speed.
-pub struct Slow<'a> {
-    pub inner: &'a dyn Nlp,
-    pub pause: std::time::Duration,
-    pub slow: std::cell::Cell<bool>,
-}
-
-impl Slow<'_> {
-    fn wait(&self) {
-        if self.slow.get() {
-            std::thread::sleep(self.pause);
-        }
-    }
-}
-
-impl Nlp for Slow<'_> {
-    fn dim(&self) -> usize {
-        self.inner.dim()
-    }
-    fn lower(&self) -> &[f64] {
-        self.inner.lower()
-    }
-    fn upper(&self) -> &[f64] {
-        self.inner.upper()
-    }
-    fn cost(&self, x: &[f64]) -> f64 {
-        self.wait();
-        self.inner.cost(x)
-    }
-    fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
-        self.wait();
-        self.inner.cost_gradient(x, g)
-    }
-    fn has_hessian(&self) -> bool {
-        self.inner.has_hessian()
-    }
-    fn hessian(&self, x: &[f64], h: &mut [f64]) -> bool {
-        self.inner.hessian(x, h)
     }
 }
