@@ -14,6 +14,8 @@ mod bag;
 mod inspect;
 mod quality;
 mod readers;
+#[cfg(test)]
+mod tests;
 
 use std::fmt;
 use std::path::Path;
