@@ -22,6 +22,9 @@ use crate::problem;
 use crate::runner::{actor_spec, gap, SolveCounts, Status, Stepper, StepperOptions};
 use crate::stats::{median, Latency};
 
+#[cfg(test)]
+mod tests;
+
 /// Where the goal frame of a replay sits.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
