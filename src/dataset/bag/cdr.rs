@@ -113,66 +113,8 @@ pub(super) fn decode_twist(buf: &[u8]) -> Result<[f64; 2], String> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::cdr_writer::{odometry, Writer};
     use super::*;
-
-    /// A little-endian CDR writer from the specification: each primitive aligned to its size,
-    /// counted from the end of the 4-byte encapsulation header; strings as a u32 length that
-    /// includes the terminating NUL, then the bytes.
-    struct Writer(Vec<u8>);
-
-    impl Writer {
-        fn new(kind: u8) -> Self {
-            Writer(vec![0, kind, 0, 0])
-        }
-        fn align(&mut self, n: usize) {
-            while (self.0.len() - 4) % n != 0 {
-                self.0.push(0xAA);
-            }
-        }
-        fn i32(&mut self, v: i32) {
-            self.align(4);
-            self.0.extend_from_slice(&v.to_le_bytes());
-        }
-        fn u32(&mut self, v: u32) {
-            self.align(4);
-            self.0.extend_from_slice(&v.to_le_bytes());
-        }
-        fn f64(&mut self, v: f64) {
-            self.align(8);
-            self.0.extend_from_slice(&v.to_le_bytes());
-        }
-        fn string(&mut self, s: &str) {
-            self.u32(s.len() as u32 + 1);
-            self.0.extend_from_slice(s.as_bytes());
-            self.0.push(0);
-        }
-    }
-
-    /// An Odometry message: stamp, frame ids, pose (x, y, z, quaternion), its covariance,
-    /// twist (linear, angular) and the twist's covariance, each covariance entry distinct.
-    fn odometry(frame: &str, child: &str, stamp: (i32, u32), pose: [f64; 3], yaw: f64) -> Vec<u8> {
-        let mut w = Writer::new(0x01);
-        w.i32(stamp.0);
-        w.u32(stamp.1);
-        w.string(frame);
-        w.string(child);
-        for v in pose {
-            w.f64(v);
-        }
-        for q in [0.0, 0.0, (yaw / 2.0).sin(), (yaw / 2.0).cos()] {
-            w.f64(q);
-        }
-        for i in 0..36 {
-            w.f64(100.0 + i as f64);
-        }
-        for v in [0.18, -7.0, -8.0, -9.0, -10.0, 1.25] {
-            w.f64(v);
-        }
-        for i in 0..36 {
-            w.f64(200.0 + i as f64);
-        }
-        w.0
-    }
 
     /// Frame ids of every length modulo 8 move the alignment of everything after them.
     #[test]
@@ -183,7 +125,14 @@ mod tests {
             ("o", "ab"),
             ("odom12", "b"),
         ] {
-            let msg = odometry(frame, child, (12, 345_000_000), [1.5, -2.25, 0.0], 0.7);
+            let msg = odometry(
+                frame,
+                child,
+                (12, 345_000_000),
+                [1.5, -2.25, 0.0],
+                0.7,
+                [0.18, 1.25],
+            );
             let o = decode_odometry(&msg).unwrap();
             assert_eq!(o.stamp_ns, 12_345_000_000, "{frame:?}");
             assert_eq!(
@@ -194,7 +143,15 @@ mod tests {
             assert!((o.yaw - 0.7).abs() < 1e-15, "{frame:?}: {}", o.yaw);
         }
         // a negative second (a stamp before the epoch) with its positive nanoseconds
-        let o = decode_odometry(&odometry("a", "b", (-2, 500_000_000), [0.0; 3], 0.0)).unwrap();
+        let o = decode_odometry(&odometry(
+            "a",
+            "b",
+            (-2, 500_000_000),
+            [0.0; 3],
+            0.0,
+            [0.18, 1.25],
+        ))
+        .unwrap();
         assert_eq!(o.stamp_ns, -1_500_000_000);
     }
 
@@ -221,7 +178,7 @@ mod tests {
     /// string longer than the message, a number out of range, and the last byte missing.
     #[test]
     fn malformed_messages_are_refused_with_a_reason() {
-        let good = odometry("odom", "base", (1, 0), [1.0, 2.0, 0.0], 0.0);
+        let good = odometry("odom", "base", (1, 0), [1.0, 2.0, 0.0], 0.0, [0.18, 1.25]);
         let e = |b: &[u8]| decode_odometry(b).err().unwrap_or_default();
         assert!(
             e(&good[..3]).contains("3 bytes is too short"),
@@ -236,9 +193,16 @@ mod tests {
         let mut long = good.clone();
         long[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
         assert!(e(&long).contains("truncated"), "{}", e(&long));
-        let nan = odometry("odom", "base", (1, 0), [f64::NAN, 2.0, 0.0], 0.0);
+        let nan = odometry(
+            "odom",
+            "base",
+            (1, 0),
+            [f64::NAN, 2.0, 0.0],
+            0.0,
+            [0.18, 1.25],
+        );
         assert!(e(&nan).contains("not a finite number"), "{}", e(&nan));
-        let big = odometry("odom", "base", (1, 0), [1.0, 2e12, 0.0], 0.0);
+        let big = odometry("odom", "base", (1, 0), [1.0, 2e12, 0.0], 0.0, [0.18, 1.25]);
         assert!(e(&big).contains("above the limit"), "{}", e(&big));
         // everything up to the angular z is read: cut inside it
         let needed = good.len() - 36 * 8;

@@ -16,8 +16,12 @@ use super::{first_bytes, unwrap_angles, Trajectory};
 use crate::input::InputError;
 
 mod cdr;
+#[cfg(test)]
+mod cdr_writer;
 mod db3;
 mod mcap;
+#[cfg(test)]
+mod tests;
 mod zipdir;
 
 pub use self::mcap::{convert_to_mcap, McapCompression};
