@@ -60,6 +60,20 @@ fn delay_gain_and_two_lags_act_as_stated() {
         "{v:?}"
     );
     assert_eq!(v[1], 1.0);
+    // a lag written as −0 (which the check accepts) is no lag: the same plant to the bit
+    let minus_zero = Actuator {
+        lag_s: [0.2, -0.0],
+        ..act
+    };
+    assert!(minus_zero.check().is_ok());
+    let mut r = ModelPlant::with_actuator([0.0; 3], [0.0; 2], minus_zero, 1);
+    let mut q = ModelPlant::with_actuator([0.0; 3], [0.0; 2], act, 1);
+    for _ in 0..3 {
+        r.apply([0.2, 1.0], 0.1);
+        q.apply([0.2, 1.0], 0.1);
+    }
+    assert_eq!(r.pose(), q.pose());
+    assert_eq!(r.velocity(), q.velocity());
     // the default's one lag is the same plant as before (identical floating point)
     let mut a = ModelPlant::new([0.0; 3], [0.0; 2], 0.05, 1);
     let mut b = ModelPlant::with_actuator([0.0; 3], [0.0; 2], Actuator::lag(0.05), 1);
