@@ -128,6 +128,16 @@ fn is_mcap(p: &str, file: &Path) -> Result<bool, InputError> {
 
 /// Reads the storage files of one bag (all `.db3`, or all `.mcap`).
 fn read_files(p: &str, files: &[PathBuf]) -> Result<Messages, InputError> {
+    read_files_within(p, files, MAX_MESSAGES, MAX_KEPT)
+}
+
+/// [`read_files`] with the bag's limits on the messages and their bytes given.
+fn read_files_within(
+    p: &str,
+    files: &[PathBuf],
+    max_messages: usize,
+    max_kept: u64,
+) -> Result<Messages, InputError> {
     let mut all = Messages::default();
     let (mut count, mut kept) = (0usize, 0u64);
     for f in files {
@@ -142,12 +152,12 @@ fn read_files(p: &str, files: &[PathBuf]) -> Result<Messages, InputError> {
         kept += bytes;
         all.odom.extend(m.odom);
         all.cmd.extend(m.cmd);
-        if count > MAX_MESSAGES || kept > MAX_KEPT {
+        if count > max_messages || kept > max_kept {
             return Err(file_err(
                 p,
                 format!(
-                    "more than {MAX_MESSAGES} odometry and command messages, or more than \
-                     {MAX_KEPT} bytes of them, over its {} files: refused",
+                    "more than {max_messages} odometry and command messages, or more than \
+                     {max_kept} bytes of them, over its {} files: refused",
                     files.len()
                 ),
             ));

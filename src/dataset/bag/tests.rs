@@ -164,3 +164,67 @@ fn assembly_without_commands_or_twist_and_its_refusals() {
     let e = assemble("bag", bad).unwrap_err().to_string();
     assert!(e.starts_with("bag: record 5: big-endian"), "{e}");
 }
+
+/// A `.db3` of the rosbag2 schema with `n` odometry messages (stamps from `t0` s, 0.1 s apart)
+/// and one command.
+fn db3(path: &Path, n: usize, t0: f64) {
+    let conn = rusqlite::Connection::open(path).unwrap();
+    conn.execute_batch(
+        "CREATE TABLE topics (id INTEGER PRIMARY KEY, name TEXT, type TEXT, serialization_format TEXT, offered_qos_profiles TEXT);
+         CREATE TABLE messages (id INTEGER PRIMARY KEY, topic_id INTEGER, timestamp INTEGER, data BLOB);
+         INSERT INTO topics VALUES (1, '/odom', 'nav_msgs/msg/Odometry', 'cdr', '');
+         INSERT INTO topics VALUES (2, '/cmd_vel', 'geometry_msgs/msg/Twist', 'cdr', '');",
+    )
+    .unwrap();
+    for k in 0..n {
+        let t = t0 + 0.1 * k as f64;
+        let data = odom(0, 0, t, k as f64, 0.0, 0.1).data;
+        conn.execute(
+            "INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?1, ?2)",
+            rusqlite::params![(t * 1e9) as i64, data],
+        )
+        .unwrap();
+    }
+    conn.execute(
+        "INSERT INTO messages (topic_id, timestamp, data) VALUES (2, ?1, ?2)",
+        rusqlite::params![(t0 * 1e9) as i64, twist(0.2, 0.1)],
+    )
+    .unwrap();
+}
+
+#[test]
+fn the_limits_hold_for_the_bag_over_all_its_files_and_mcap_reads_as_mcap() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.db3"), dir.path().join("b.db3"));
+    db3(&a, 2, 1.0);
+    db3(&b, 2, 2.0);
+    let files = [a.clone(), b.clone()];
+    let one = read_files("bag", &files[..1]).unwrap();
+    let (n1, bytes1) = one.size();
+    assert_eq!(n1, 3);
+    let both = read_files("bag", &files).unwrap();
+    assert_eq!(both.size(), (2 * n1, 2 * bytes1));
+    assert_eq!(both.odom.len(), 4);
+    // exactly at the limits: read; one message or one byte fewer allowed: refused, naming both files
+    assert!(read_files_within("bag", &files, 2 * n1, 2 * bytes1).is_ok());
+    for (m, k) in [(2 * n1 - 1, 2 * bytes1), (2 * n1, 2 * bytes1 - 1)] {
+        let e = match read_files_within("bag", &files, m, k) {
+            Ok(_) => panic!("{m} messages, {k} bytes: read"),
+            Err(e) => e.to_string(),
+        };
+        assert!(e.contains(&format!("more than {m} odometry")), "{e}");
+        assert!(
+            e.contains(&format!("{k} bytes of them, over its 2 files")),
+            "{e}"
+        );
+    }
+    // an MCAP copy of the first file reads as MCAP, with the same messages
+    let m = dir.path().join("a.mcap");
+    convert_to_mcap(&a, None, &m, McapCompression::None, None).unwrap();
+    assert!(is_mcap("bag", &m).unwrap());
+    assert!(!is_mcap("bag", &a).unwrap());
+    let from_mcap = read_files("bag", &[m]).unwrap();
+    assert_eq!(from_mcap.size(), (n1, bytes1));
+    let data = |x: &Messages| x.odom.iter().map(|m| m.data.clone()).collect::<Vec<_>>();
+    assert_eq!(data(&from_mcap), data(&one));
+}
