@@ -10,6 +10,9 @@ use crate::input::InputError;
 /// below it, backward steps are quality findings (real logs have a few).
 const MAX_BACKWARD_FRACTION: f64 = 0.05;
 
+#[cfg(test)]
+mod tests;
+
 struct Table {
     path: String,
     columns: HashMap<String, usize>,
