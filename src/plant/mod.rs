@@ -214,8 +214,9 @@ impl Plant for ModelPlant {
             }
             let until = self.pending.front().map_or(end, |&(at, _)| at.min(end));
             let span = until - self.t;
-            // substeps in proportion to the span's share of dt (at least one)
-            let n = ((Self::SUBSTEPS as f64 * span / dt).ceil() as usize).max(1);
+            // substeps in proportion to the span's share of dt (at least one), the share's
+            // round-off aside: a whole period's span of 0.1000…03 s takes 20 substeps, not 21
+            let n = ((Self::SUBSTEPS as f64 * span / dt - 1e-9).ceil() as usize).max(1);
             self.advance(self.target, span, n);
             self.t = until;
         }

@@ -337,3 +337,46 @@ fn the_replay_plant_walks_its_poses() {
     let one = ReplayPlant::new(vec![[5.0, 5.0, 0.0]]);
     assert!(one.finished());
 }
+
+/// A delay of exactly one period is the same plant given every command one period later, over
+/// forty periods (times past 1 s, where the tolerance of the pending commands' times grows): the
+/// delayed plant advances each period as one span of `dt` in the full 20 substeps, so even the
+/// position, which depends on the substep count, agrees to round-off.
+#[test]
+fn a_delay_of_one_period_shifts_the_commands_by_one() {
+    let act = Actuator {
+        delay_s: 0.1,
+        lag_s: [0.12, 0.05],
+        gain: [0.9, 1.3],
+    };
+    let undelayed = Actuator {
+        delay_s: 0.0,
+        ..act
+    };
+    let mut p = ModelPlant::with_actuator([0.0; 3], [0.0; 2], act, 1);
+    let mut q = ModelPlant::with_actuator([0.0; 3], [0.0; 2], undelayed, 1);
+    let mut last = [0.0; 2];
+    for k in 0..40 {
+        let u = [
+            0.2 * ((k as f64) * 0.7).sin(),
+            2.0 * ((k as f64) * 0.3).cos(),
+        ];
+        p.apply(u, 0.1);
+        q.apply(last, 0.1);
+        last = u;
+        for i in 0..3 {
+            assert!(
+                (p.pose()[i] - q.pose()[i]).abs() < 1e-12,
+                "period {k}: {:?} vs {:?}",
+                p.pose(),
+                q.pose()
+            );
+        }
+        for i in 0..2 {
+            assert!(
+                (p.velocity()[i] - q.velocity()[i]).abs() < 1e-12,
+                "period {k}"
+            );
+        }
+    }
+}
