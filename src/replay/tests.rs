@@ -137,9 +137,11 @@ fn gaps_and_summaries_by_hand() {
     assert_eq!(gaps(s), [0.0, 0.0, f64::INFINITY]);
     assert_eq!(gaps(l), [1.0, 1e-9, 0.0]);
     let handling: BTreeMap<_, _> = [(s, "box".to_string()), (l, "reparam".to_string())].into();
-    let mut counted = SolveCounts::default();
-    counted.solves = 3;
-    counted.verified = 2;
+    let counted = SolveCounts {
+        solves: 3,
+        verified: 2,
+        ..SolveCounts::default()
+    };
     let counts: BTreeMap<_, _> = [(l, counted.clone())].into();
     let sum = summarise(&steps, handling, counts);
     let (a, b) = (&sum[&s], &sum[&l]);
