@@ -168,3 +168,60 @@ fn gaps_and_summaries_by_hand() {
     assert_eq!(sum[&s].objective_mean, 0.0);
     assert_eq!(sum[&s].best_count, 0);
 }
+
+fn embedded(cold_every: usize, max_steps: usize, goal: Goal) -> ReplayConfig {
+    ReplayConfig {
+        controller: Controller::Mpc,
+        backends: vec![BackendKind::SQP, BackendKind::LBFGS],
+        horizon_steps: 6,
+        dt: 0.1,
+        pred_step: 0.1,
+        weights: [1.0, 10.0, 1.0, 0.0, 0.0],
+        gamma: 1.0,
+        profile: Profile::Paper,
+        goal,
+        critic: None,
+        prepare: PrepareOptions::default(),
+        max_steps: Some(max_steps),
+        settings: Vec::new(),
+        tol: crate::runner::DEFAULT_STATIONARITY_TOL,
+        faults: None,
+        cold_every,
+    }
+}
+
+/// A short replay of the embedded data: its first states in the goal frame, every backend at
+/// each, and cold solves of every second state compared at equal accuracy only when asked for.
+#[test]
+fn a_replay_solves_each_state_and_compares_its_cold_share() {
+    let path = Path::new(crate::dataset::EMBEDDED_NAME);
+    let prep = prepare(path, &PrepareOptions::default(), 0.1).unwrap();
+    let (poses, times, _, _) = flatten(&prep);
+    let res = run(path, &embedded(2, 5, Goal::Final)).unwrap();
+    assert_eq!(res.steps.len(), 5);
+    assert_eq!(res.dataset.states, 5);
+    assert_eq!(res.dataset.samples, prep.raw.len());
+    assert_eq!(res.dataset.goal, poses[4]);
+    for (k, s) in res.steps.iter().enumerate() {
+        assert_eq!(s.t, times[k]);
+        assert_eq!(s.state, to_goal_frame(poses[k], poses[4]));
+        assert_eq!(s.backends.len(), 2);
+    }
+    assert_eq!(res.steps[4].state.map(f64::abs), [0.0; 3]);
+    let acc = res.accuracy.expect("cold solves asked for");
+    assert_eq!(acc.problems, 3);
+    assert_eq!(acc.id, "replay_mpc_n6");
+    assert!(acc.source.contains("every 2-th state"), "{}", acc.source);
+    assert_eq!(res.summary.len(), 2);
+    assert!(res.summary.values().all(|s| s.solves.solves == 5));
+    // no cold solves without `cold_every`; a given goal sets the frame
+    let g = [0.5, -0.25, 1.0];
+    let res = run(path, &embedded(0, 3, Goal::Pose(g))).unwrap();
+    assert!(res.accuracy.is_none());
+    assert_eq!(res.dataset.goal, g);
+    assert_eq!(res.steps[2].state, to_goal_frame(poses[2], g));
+    let e = run(path, &embedded(0, 0, Goal::Final))
+        .unwrap_err()
+        .to_string();
+    assert!(e.ends_with("no states to replay"), "{e}");
+}
