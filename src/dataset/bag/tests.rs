@@ -228,3 +228,26 @@ fn the_limits_hold_for_the_bag_over_all_its_files_and_mcap_reads_as_mcap() {
     let data = |x: &Messages| x.odom.iter().map(|m| m.data.clone()).collect::<Vec<_>>();
     assert_eq!(data(&from_mcap), data(&one));
 }
+
+/// A zip of `n` empty stored entries.
+fn zip_of(path: &Path, n: usize) {
+    let mut z = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
+    let o =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    for i in 0..n {
+        z.start_file(format!("e{i}"), o).unwrap();
+    }
+    z.finish().unwrap();
+}
+
+#[test]
+fn a_zip_may_hold_as_many_entries_as_the_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let at = dir.path().join("at.zip");
+    zip_of(&at, MAX_ZIP_ENTRIES);
+    assert_eq!(open_zip(&at).unwrap().len(), MAX_ZIP_ENTRIES);
+    let over = dir.path().join("over.zip");
+    zip_of(&over, MAX_ZIP_ENTRIES + 1);
+    let e = open_zip(&over).err().unwrap().to_string();
+    assert!(e.ends_with("zip has 10001 entries (limit 10000)"), "{e}");
+}
