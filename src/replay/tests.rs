@@ -225,3 +225,37 @@ fn a_replay_solves_each_state_and_compares_its_cold_share() {
         .to_string();
     assert!(e.ends_with("no states to replay"), "{e}");
 }
+
+/// Settings given for one backend reach that backend only.
+#[test]
+fn settings_given_for_one_backend_reach_it_alone() {
+    let path = Path::new(crate::dataset::EMBEDDED_NAME);
+    let mut cfg = embedded(0, 4, Goal::Final);
+    let one = BackendSettings::default_for(BackendKind::LBFGS)
+        .with("max_iter", serde_json::json!(1))
+        .unwrap();
+    cfg.settings = vec![one];
+    let res = run(path, &cfg).unwrap();
+    let its = |k: BackendKind| -> Vec<u64> {
+        res.steps
+            .iter()
+            .map(|s| s.backends[&k].iterations)
+            .collect()
+    };
+    assert!(
+        its(BackendKind::LBFGS).iter().all(|&i| i <= 1),
+        "{:?}",
+        its(BackendKind::LBFGS)
+    );
+    assert!(
+        its(BackendKind::SQP).iter().any(|&i| i > 1),
+        "{:?}",
+        its(BackendKind::SQP)
+    );
+    for k in [BackendKind::SQP, BackendKind::LBFGS] {
+        assert_eq!(
+            res.summary[&k].bounds_handling,
+            BackendSettings::default_for(k).bounds_handling()
+        );
+    }
+}
