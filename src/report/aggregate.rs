@@ -18,6 +18,9 @@ use crate::stats::{Latency, Summary, SGM_SHIFT_S};
 
 pub use crate::episode::stabilisation_time;
 
+#[cfg(test)]
+mod tests;
+
 fn summary_of(eps: &[&EpisodeFile], f: impl Fn(&EpisodeFile) -> f64) -> Summary {
     let v: Vec<f64> = eps.iter().map(|e| f(e)).collect();
     Summary::of(&v).expect("a group has at least one episode")

@@ -1,0 +1,111 @@
+//! By-hand tests of the critic statistics of a group: the TD residual per second of episode
+//! time, the mean final weights and the diagnostics' means.
+
+use super::*;
+use crate::episode::{EpisodeResult, RawEpisode};
+
+/// One real RQL episode's result (0.5 s, N = 3), whose records and critic the tests rewrite.
+fn rql_result() -> EpisodeResult {
+    let raw: RawEpisode = toml::from_str(
+        "controller = \"rql\"\nbackend = \"sqp\"\nhorizon_steps = 3\nstart = [-1.0, 0.5, 0.0]\nduration = 0.5\n",
+    )
+    .unwrap();
+    crate::episode::run(&raw.validate("test").unwrap()).unwrap()
+}
+
+fn file(result: EpisodeResult) -> EpisodeFile {
+    EpisodeFile {
+        id: "e".into(),
+        start: 0,
+        run: 0,
+        horizon_s: 0.3,
+        mode: CriticMode::Online,
+        episode: 0,
+        result,
+        experiment_sha256: None,
+        sha256: None,
+    }
+}
+
+/// The records' times and TD residuals replaced by `(t, td)`.
+fn with_td(mut r: EpisodeResult, td: &[(f64, Option<f64>)]) -> EpisodeResult {
+    let proto = r.records[0].clone();
+    r.records = td
+        .iter()
+        .map(|&(t, td_rms)| crate::episode::StepRecord {
+            t,
+            td_rms,
+            ..proto.clone()
+        })
+        .collect();
+    r
+}
+
+#[test]
+fn td_residuals_are_averaged_per_second_and_late_ones_land_in_the_last() {
+    let mut c = ExperimentConfig::parse("paper", crate::config::PAPER_TOML).unwrap();
+    c.duration = 2.5; // three one-second bins
+    let base = rql_result();
+    assert!(base.critic.is_some(), "an RQL episode has a critic");
+    let a = file(with_td(
+        base.clone(),
+        &[
+            (0.2, Some(1.0)),
+            (0.9, Some(3.0)),
+            (1.0, Some(5.0)),
+            (1.5, None),
+        ],
+    ));
+    // a record past the duration lands in the last bin
+    let b = file(with_td(
+        base.clone(),
+        &[(2.9, Some(7.0)), (10.0, Some(9.0))],
+    ));
+    let s = critic_stats(&c, &[&a, &b]);
+    assert_eq!(s.td_rms_over_time, [[0.0, 2.0], [1.0, 5.0], [2.0, 8.0]]);
+    // an empty second is left out
+    let d = file(with_td(base.clone(), &[(0.5, Some(4.0)), (2.0, Some(6.0))]));
+    let s = critic_stats(&c, &[&d]);
+    assert_eq!(s.td_rms_over_time, [[0.0, 4.0], [2.0, 6.0]]);
+}
+
+#[test]
+fn final_weights_updates_and_diagnostics_are_over_the_group() {
+    let c = ExperimentConfig::parse("paper", crate::config::PAPER_TOML).unwrap();
+    let base = rql_result();
+    let critic = base.critic.clone().unwrap();
+    let nf = critic.theta.len();
+    let mut r1 = base.clone();
+    let mut r2 = base.clone();
+    {
+        let c1 = r1.critic.as_mut().unwrap();
+        c1.theta = (0..nf).map(|i| i as f64).collect();
+        (c1.updates, c1.rejected) = (3, 1);
+        c1.weight_change_total = Some(2.0);
+        c1.heldout_td_rms = Some(f64::NAN);
+        c1.action_eig_min = Some(-0.5);
+        let c2 = r2.critic.as_mut().unwrap();
+        c2.theta = (0..nf).map(|i| 3.0 * i as f64 + 1.0).collect();
+        (c2.updates, c2.rejected) = (5, 2);
+        c2.weight_change_total = Some(4.0);
+        c2.heldout_td_rms = Some(1.5);
+        c2.action_eig_min = Some(0.25);
+    }
+    let (e1, e2) = (file(r1), file(r2));
+    let s = critic_stats(&c, &[&e1, &e2]);
+    let want: Vec<f64> = (0..nf)
+        .map(|i| (i as f64 + 3.0 * i as f64 + 1.0) / 2.0)
+        .collect();
+    assert_eq!(s.final_theta_mean.len(), nf);
+    for i in 0..nf {
+        assert!((s.final_theta_mean[i] - want[i]).abs() < 1e-12, "theta {i}");
+    }
+    assert_eq!((s.updates, s.rejected), (8, 3));
+    let d = s.diagnostics.expect("both have diagnostics");
+    assert_eq!(d.episodes, 2);
+    assert_eq!(d.weight_change_total_mean, 3.0);
+    // a non-finite value is left out of its mean
+    assert_eq!(d.heldout_td_rms_mean, 1.5);
+    assert_eq!(d.action_eig_min, -0.5);
+    assert_eq!(d.indefinite_episodes, 1);
+}
