@@ -108,4 +108,9 @@ fn final_weights_updates_and_diagnostics_are_over_the_group() {
     assert_eq!(d.heldout_td_rms_mean, 1.5);
     assert_eq!(d.action_eig_min, -0.5);
     assert_eq!(d.indefinite_episodes, 1);
+    // without a weight change total no episode has diagnostics
+    let mut r3 = base.clone();
+    r3.critic.as_mut().unwrap().weight_change_total = None;
+    let e3 = file(r3);
+    assert!(critic_stats(&c, &[&e3]).diagnostics.is_none());
 }
