@@ -108,6 +108,13 @@ fn final_weights_updates_and_diagnostics_are_over_the_group() {
     assert_eq!(d.heldout_td_rms_mean, 1.5);
     assert_eq!(d.action_eig_min, -0.5);
     assert_eq!(d.indefinite_episodes, 1);
+    // an eigenvalue of exactly 0 is not indefinite
+    let mut r4 = base.clone();
+    r4.critic.as_mut().unwrap().weight_change_total = Some(1.0);
+    r4.critic.as_mut().unwrap().action_eig_min = Some(0.0);
+    let e4 = file(r4);
+    let d = critic_stats(&c, &[&e4]).diagnostics.unwrap();
+    assert_eq!((d.action_eig_min, d.indefinite_episodes), (0.0, 0));
     // without a weight change total no episode has diagnostics
     let mut r3 = base.clone();
     r3.critic.as_mut().unwrap().weight_change_total = None;
