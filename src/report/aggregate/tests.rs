@@ -121,3 +121,64 @@ fn final_weights_updates_and_diagnostics_are_over_the_group() {
     let e3 = file(r3);
     assert!(critic_stats(&c, &[&e3]).diagnostics.is_none());
 }
+
+fn as_controller(mut r: EpisodeResult, ctl: Controller, cost: f64) -> EpisodeResult {
+    r.config.controller = ctl;
+    r.accumulated_cost = cost;
+    r
+}
+
+/// A group's deadline misses (a solve of exactly the period is none), its iterations, and the
+/// paper's finding drawn from the groups' mean costs.
+#[test]
+fn groups_count_deadlines_and_iterations_and_findings_compare_their_costs() {
+    let mut c = ExperimentConfig::parse("paper", crate::config::PAPER_TOML).unwrap();
+    c.horizons_s = vec![0.3];
+    c.backends = vec![BackendKind::SQP];
+    let base = rql_result();
+    let dt = base.config.dt;
+    let timed = |times: &[(f64, u64)]| {
+        let mut r = base.clone();
+        let proto = r.records[0].clone();
+        r.records = times
+            .iter()
+            .map(|&(solve_time_s, iterations)| crate::episode::StepRecord {
+                solve_time_s,
+                iterations,
+                ..proto.clone()
+            })
+            .collect();
+        r
+    };
+    let a = file(timed(&[(dt, 1), (2.0 * dt, 2)]));
+    let b = file(timed(&[(0.5 * dt, 6)]));
+    let g = group_of(&c, &[&a, &b], None);
+    assert_eq!(g.episodes, 2);
+    assert_eq!(g.deadline_s, dt);
+    assert_eq!(g.deadline_misses, 1);
+    assert_eq!((g.iterations_mean, g.iterations_max), (3.0, 6));
+    assert_eq!(g.latency_s.n, 3);
+    // MPC 10 and 12 (mean 11), RQL 8, SQL 9
+    let mut mpc = file(as_controller(base.clone(), Controller::Mpc, 10.0));
+    mpc.mode = CriticMode::None;
+    let mut mpc2 = mpc.clone();
+    mpc2.result.accumulated_cost = 12.0;
+    let rql = file(as_controller(base.clone(), Controller::Rql, 8.0));
+    let sql = file(as_controller(base.clone(), Controller::Sql, 9.0));
+    let groups = vec![
+        group_of(&c, &[&mpc, &mpc2], None),
+        group_of(&c, &[&rql], None),
+        group_of(&c, &[&sql], None),
+    ];
+    let rows = findings(&c, &groups);
+    assert_eq!(rows.len(), 1, "online only: no pretrained groups");
+    let r = &rows[0];
+    assert_eq!(
+        (r.horizon_s, r.backend, r.critic),
+        (0.3, BackendKind::SQP, CriticMode::Online)
+    );
+    assert_eq!((r.mpc, r.rql, r.sql), (11.0, 8.0, 9.0));
+    assert!(r.rql_le_mpc && !r.sql_le_rql);
+    // without an MPC group there is no finding
+    assert!(findings(&c, &groups[1..]).is_empty());
+}
