@@ -179,6 +179,17 @@ fn groups_count_deadlines_and_iterations_and_findings_compare_their_costs() {
     );
     assert_eq!((r.mpc, r.rql, r.sql), (11.0, 8.0, 9.0));
     assert!(r.rql_le_mpc && !r.sql_le_rql);
+    // equal costs count as not worse
+    let mut mpc8 = mpc.clone();
+    mpc8.result.accumulated_cost = 8.0;
+    let sql8 = file(as_controller(base.clone(), Controller::Sql, 8.0));
+    let tied = vec![
+        group_of(&c, &[&mpc8], None),
+        groups[1].clone(),
+        group_of(&c, &[&sql8], None),
+    ];
+    let r = &findings(&c, &tied)[0];
+    assert!(r.rql_le_mpc && r.sql_le_rql);
     // without an MPC group there is no finding
     assert!(findings(&c, &groups[1..]).is_empty());
 }
