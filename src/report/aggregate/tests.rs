@@ -193,3 +193,17 @@ fn groups_count_deadlines_and_iterations_and_findings_compare_their_costs() {
     // without an MPC group there is no finding
     assert!(findings(&c, &groups[1..]).is_empty());
 }
+
+#[test]
+fn the_timing_note_names_the_jobs_and_the_shift() {
+    let note = timing_note(3);
+    assert!(
+        note.contains("This run had 3 parallel episode(s)"),
+        "{note}"
+    );
+    assert!(
+        note.contains(&format!("a shift of {SGM_SHIFT_S} s")),
+        "{note}"
+    );
+    assert!(note.starts_with("Latency is the wall time of each actor solve alone"));
+}
