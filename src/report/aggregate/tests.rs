@@ -207,3 +207,42 @@ fn the_timing_note_names_the_jobs_and_the_shift() {
     );
     assert!(note.starts_with("Latency is the wall time of each actor solve alone"));
 }
+
+/// Groups come in the configured order of the backends, one group per backend.
+#[test]
+fn groups_follow_the_configured_backend_order() {
+    let mut c = ExperimentConfig::parse("paper", crate::config::PAPER_TOML).unwrap();
+    let order = [
+        BackendKind::LBFGS,
+        BackendKind::SQP,
+        BackendKind::NELDER_MEAD,
+    ];
+    c.backends = order.to_vec();
+    c.horizons_s = vec![0.3];
+    let base = rql_result();
+    let episodes = [
+        BackendKind::SQP,
+        BackendKind::NELDER_MEAD,
+        BackendKind::LBFGS,
+    ]
+    .into_iter()
+    .map(|b| {
+        let mut r = base.clone();
+        r.config.backend = b;
+        file(r)
+    })
+    .collect();
+    let data = RunData {
+        config: c,
+        episodes,
+        probes: BTreeMap::new(),
+        replays: Vec::new(),
+        accuracy: Vec::new(),
+        provenance: Default::default(),
+        counts: Default::default(),
+    };
+    let report = build(&data, 1).unwrap();
+    let got: Vec<BackendKind> = report.groups.iter().map(|g| g.backend).collect();
+    assert_eq!(got, order);
+    assert!(report.groups.iter().all(|g| g.episodes == 1));
+}
