@@ -89,7 +89,7 @@ fn final_weights_updates_and_diagnostics_are_over_the_group() {
         (c2.updates, c2.rejected) = (5, 2);
         c2.weight_change_total = Some(4.0);
         c2.heldout_td_rms = Some(1.5);
-        c2.action_eig_min = Some(0.25);
+        c2.action_eig_min = Some(-0.25);
     }
     let (e1, e2) = (file(r1), file(r2));
     let s = critic_stats(&c, &[&e1, &e2]);
@@ -107,7 +107,7 @@ fn final_weights_updates_and_diagnostics_are_over_the_group() {
     // a non-finite value is left out of its mean
     assert_eq!(d.heldout_td_rms_mean, 1.5);
     assert_eq!(d.action_eig_min, -0.5);
-    assert_eq!(d.indefinite_episodes, 1);
+    assert_eq!(d.indefinite_episodes, 2);
     // an eigenvalue of exactly 0 is not indefinite
     let mut r4 = base.clone();
     r4.critic.as_mut().unwrap().weight_change_total = Some(1.0);
