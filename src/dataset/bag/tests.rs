@@ -95,6 +95,10 @@ fn a_bag_folder_holds_one_storage() {
     std::fs::write(dir.path().join("c.mcap"), b"x").unwrap();
     let e = storage_files(dir.path()).unwrap_err().to_string();
     assert!(e.contains("holds both .db3 and .mcap files"), "{e}");
+    // a folder of MCAP files alone is one storage too
+    let only = tempfile::tempdir().unwrap();
+    std::fs::write(only.path().join("a.mcap"), b"x").unwrap();
+    assert_eq!(storage_files(only.path()).unwrap(), [only.path().join("a.mcap")]);
 }
 
 #[test]
