@@ -98,7 +98,10 @@ fn a_bag_folder_holds_one_storage() {
     // a folder of MCAP files alone is one storage too
     let only = tempfile::tempdir().unwrap();
     std::fs::write(only.path().join("a.mcap"), b"x").unwrap();
-    assert_eq!(storage_files(only.path()).unwrap(), [only.path().join("a.mcap")]);
+    assert_eq!(
+        storage_files(only.path()).unwrap(),
+        [only.path().join("a.mcap")]
+    );
 }
 
 #[test]
