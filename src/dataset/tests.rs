@@ -104,6 +104,15 @@ fn resampling_interpolates_the_pose_holds_the_twist_and_skips_repeated_times() {
     assert_eq!(v, [1.0, 1.0, 2.0, 2.0, 2.0, 3.0]);
     let w: Vec<f64> = r.cmd.as_ref().unwrap().iter().map(|u| u[1]).collect();
     assert_eq!(w, [5.0, 5.0, 6.0, 6.0, 6.0, 7.0]);
+    // the source and the flags are carried over, whichever way they are set
+    assert_eq!(r.source, "hand");
+    assert!(!r.heading_derived && !r.twist_all_zero);
+    for (derived, zero) in [(true, false), (false, true)] {
+        let mut tr = traj(&[0.0, 0.2], &[0.0, 1.0]);
+        (tr.heading_derived, tr.twist_all_zero) = (derived, zero);
+        let (r, _) = tr.resample(0.1);
+        assert_eq!((r.heading_derived, r.twist_all_zero), (derived, zero));
+    }
     // times relative to the first sample
     let (r, _) = traj(&[2.0, 2.3], &[1.0, 4.0]).resample(0.1);
     assert_eq!(r.len(), 4);

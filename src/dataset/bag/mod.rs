@@ -269,7 +269,7 @@ fn extract_bag(
     let bags = bags_in(&p, &mut zip)?;
     let names = member_names(&bags);
     let chosen = choose_bag(&p, &bags, &names, member)?;
-    let out = write_storage_files(&p, &mut zip, &chosen, dir)?;
+    let out = write_storage_files(&p, &mut zip, &chosen, dir, MAX_UNCOMPRESSED)?;
     let base = |f: &str| base_name(f).to_string();
     if out.is_empty() {
         return Err(file_err(
@@ -330,12 +330,14 @@ fn choose_bag(
 }
 
 /// Writes the `.db3` and `.mcap` files directly in the zip's folder `chosen` to `dir`, under
-/// names of our own, within the size and ratio limits; returns the files written.
+/// names of our own, within the ratio limit and `max_total` bytes in all; returns the files
+/// written.
 fn write_storage_files(
     p: &str,
     zip: &mut zip::ZipArchive<std::fs::File>,
     chosen: &str,
     dir: &Path,
+    max_total: u64,
 ) -> Result<Vec<PathBuf>, InputError> {
     let prefix = if chosen.is_empty() {
         String::new()
@@ -373,10 +375,10 @@ fn write_storage_files(
             ));
         }
         total += size;
-        if total > MAX_UNCOMPRESSED {
+        if total > max_total {
             return Err(file_err(
                 p,
-                format!("bag uncompresses to more than {MAX_UNCOMPRESSED} bytes: refused"),
+                format!("bag uncompresses to more than {max_total} bytes: refused"),
             ));
         }
         // our own file name: nothing in the entry name can leave `dir`
