@@ -125,6 +125,14 @@ fn resampling_interpolates_the_pose_holds_the_twist_and_skips_repeated_times() {
 }
 
 #[test]
+fn only_the_default_name_of_a_missing_file_is_the_embedded_dataset() {
+    assert_eq!(embedded(Path::new("default")), Some(EMBEDDED_CSV));
+    assert_eq!(embedded(Path::new("no/such/recording.csv")), None);
+    let dir = tempfile::tempdir().unwrap();
+    assert_eq!(embedded(dir.path()), None);
+}
+
+#[test]
 fn unwrapping_keeps_the_first_angle_and_removes_jumps() {
     let mut a = [3.0, -3.0, 3.1, 0.5, 0.5 + PI];
     unwrap_angles(&mut a);
@@ -137,6 +145,11 @@ fn unwrapping_keeps_the_first_angle_and_removes_jumps() {
             want[k]
         );
     }
+    // steps within ±π are kept bit for bit (a wrap through rem_euclid would round them)
+    let mut c = [0.0, 0.1, -0.6, 0.7];
+    unwrap_angles(&mut c);
+    let c2 = 0.1 + (-0.6 - 0.1);
+    assert_eq!(c, [0.0, 0.1, c2, c2 + (0.7 - c2)]);
     // a step of exactly π is kept; one just beyond goes the other way
     let mut b = [0.0, PI, PI + PI + 0.1];
     unwrap_angles(&mut b);

@@ -9,6 +9,15 @@ use crate::input::InputError;
 
 /// The `/odom` and `/cmd_vel` messages of one `.db3` file of the bag `p`.
 pub(super) fn read(p: &str, db: &Path) -> Result<Messages, InputError> {
+    read_within(p, db, read_budget)
+}
+
+/// [`read`], its statements stopped past `budget_of` the file's size.
+pub(super) fn read_within(
+    p: &str,
+    db: &Path,
+    budget_of: fn(u64) -> std::time::Duration,
+) -> Result<Messages, InputError> {
     let sq = |e: rusqlite::Error| {
         file_err(
             p,
@@ -24,7 +33,7 @@ pub(super) fn read(p: &str, db: &Path) -> Result<Messages, InputError> {
     let size = std::fs::metadata(db).map_or(0, |m| m.len());
     let (_private, conn) = open(p, db, &sq)?;
     // every statement ends within its budget (a view or a trigger cannot make it run forever)
-    let budget = read_budget(size);
+    let budget = budget_of(size);
     let t0 = std::time::Instant::now();
     conn.progress_handler(10_000, Some(move || t0.elapsed() > budget))
         .map_err(sq)?;
@@ -140,7 +149,7 @@ fn open(
 }
 
 /// The most time the statements of one `.db3` may take: a minute, and 30 s more per GiB.
-fn read_budget(size: u64) -> std::time::Duration {
+pub(super) fn read_budget(size: u64) -> std::time::Duration {
     std::time::Duration::from_secs(60 + 30 * (size >> 30))
 }
 

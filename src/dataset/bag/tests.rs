@@ -421,3 +421,25 @@ fn an_entry_holding_more_bytes_than_it_declares_is_refused() {
         "z: entry `r/a.db3`: size 1000 differs from the declared 999"
     );
 }
+
+#[test]
+fn a_db3_read_stops_past_its_budget_of_a_minute_and_30_s_a_gib() {
+    use std::time::Duration;
+    assert_eq!(db3::read_budget(0), Duration::from_secs(60));
+    assert_eq!(db3::read_budget((1 << 30) - 1), Duration::from_secs(60));
+    assert_eq!(db3::read_budget(3 << 30), Duration::from_secs(150));
+    // enough rows for SQLite to call the progress handler: read within a minute, stopped at once
+    // with no time at all, the message naming the budget
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("a.db3");
+    db3(&db, 2000, 0.0);
+    assert_eq!(db3::read("bag", &db).unwrap().odom.len(), 2000);
+    let e = db3::read_within("bag", &db, |_| Duration::ZERO)
+        .err()
+        .expect("a read with no time left")
+        .to_string();
+    assert!(
+        e.contains("a.db3: sqlite: reading took over 0 s and was stopped"),
+        "{e}"
+    );
+}
