@@ -4,20 +4,12 @@ use std::path::{Path, PathBuf};
 
 use rusqlite::{Connection, OpenFlags};
 
-use super::{file_err, pick_topic, Messages, Msg, ODOMETRY, TWIST};
+use super::{file_err, pick_topic, Bounds, Messages, Msg, ODOMETRY, TWIST};
 use crate::input::InputError;
 
-/// The `/odom` and `/cmd_vel` messages of one `.db3` file of the bag `p`.
-pub(super) fn read(p: &str, db: &Path) -> Result<Messages, InputError> {
-    read_within(p, db, read_budget)
-}
-
-/// [`read`], its statements stopped past `budget_of` the file's size.
-pub(super) fn read_within(
-    p: &str,
-    db: &Path,
-    budget_of: fn(u64) -> std::time::Duration,
-) -> Result<Messages, InputError> {
+/// The `/odom` and `/cmd_vel` messages of one `.db3` file of the bag `p`, within the bounds `b`
+/// (its statements stopped past their time budget).
+pub(super) fn read(p: &str, db: &Path, b: &Bounds) -> Result<Messages, InputError> {
     let sq = |e: rusqlite::Error| {
         file_err(
             p,
@@ -33,7 +25,7 @@ pub(super) fn read_within(
     let size = std::fs::metadata(db).map_or(0, |m| m.len());
     let (_private, conn) = open(p, db, &sq)?;
     // every statement ends within its budget (a view or a trigger cannot make it run forever)
-    let budget = budget_of(size);
+    let budget = (b.budget_of)(size);
     let t0 = std::time::Instant::now();
     conn.progress_handler(10_000, Some(move || t0.elapsed() > budget))
         .map_err(sq)?;
@@ -79,15 +71,12 @@ pub(super) fn read_within(
                 |r| Ok((r.get(0)?, r.get(1)?)),
             )
             .map_err(sq)?;
-        if n as u64 > super::MAX_MESSAGES as u64
-            || bytes as u64 + n as u64 * super::PER_MESSAGE > super::MAX_KEPT
-        {
+        if n as u64 > b.messages as u64 || bytes as u64 + n as u64 * super::PER_MESSAGE > b.kept {
             return Err(file_err(
                 p,
                 format!(
                     "{n} messages of {bytes} bytes on one topic: more than {} messages or {} bytes, refused",
-                    super::MAX_MESSAGES,
-                    super::MAX_KEPT
+                    b.messages, b.kept
                 ),
             ));
         }

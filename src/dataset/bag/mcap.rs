@@ -21,7 +21,7 @@ use crate::input::InputError;
 
 /// Largest record, or decompressed chunk, accepted: 256 MiB (rosbag2 writes 4 MiB chunks).
 const MAX_RECORD: usize = 256 << 20;
-use super::{MAX_KEPT, MAX_MESSAGES, PER_MESSAGE};
+use super::{Bounds, PER_MESSAGE};
 
 /// The message definition of `nav_msgs/msg/Odometry` in rosbag2's `ros2msg` form (the type and
 /// its dependencies), as stored in a converted bag's schema record.
@@ -83,8 +83,8 @@ float64 y
 float64 z
 ";
 
-/// The `/odom` and `/cmd_vel` messages of one `.mcap` file of the bag `p`.
-pub(super) fn read(p: &str, file: &Path) -> Result<Messages, InputError> {
+/// The `/odom` and `/cmd_vel` messages of one `.mcap` file of the bag `p`, within the bounds `b`.
+pub(super) fn read(p: &str, file: &Path, b: &Bounds) -> Result<Messages, InputError> {
     let name = file
         .file_name()
         .map_or(String::new(), |n| n.to_string_lossy().to_string());
@@ -142,10 +142,11 @@ pub(super) fn read(p: &str, file: &Path) -> Result<Messages, InputError> {
         })?;
         kept += m.data.len() as u64 + PER_MESSAGE;
         count += 1;
-        if kept > MAX_KEPT || count > MAX_MESSAGES {
+        if kept > b.kept || count > b.messages {
             return Err(err(format!(
-                "more than {MAX_MESSAGES} odometry and command messages, or more than \
-                 {MAX_KEPT} bytes of them: refused"
+                "more than {} odometry and command messages, or more than {} bytes of them: \
+                 refused",
+                b.messages, b.kept
             )));
         }
         topics

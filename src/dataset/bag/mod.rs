@@ -101,12 +101,12 @@ pub fn zip_members(path: &Path) -> Result<Vec<String>, InputError> {
 
 /// Most bytes the kept messages of a bag may take, over all its files (payload plus
 /// [`PER_MESSAGE`] each).
-pub(super) const MAX_KEPT: u64 = 4 << 30;
+const MAX_KEPT: u64 = 4 << 30;
 /// Bookkeeping charged per kept message [bytes].
 pub(super) const PER_MESSAGE: u64 = 64;
 /// Most odometry and command messages a bag may hold, over all its files (a day at 1 kHz is
 /// 86.4 million).
-pub(super) const MAX_MESSAGES: usize = 100_000_000;
+const MAX_MESSAGES: usize = 100_000_000;
 
 impl Messages {
     /// Messages held and the bytes charged for them (payload plus [`PER_MESSAGE`] each).
@@ -126,25 +126,41 @@ fn is_mcap(p: &str, file: &Path) -> Result<bool, InputError> {
     Ok(first_bytes(file, &format!("{p}: {}", file.display()))?.starts_with(MCAP_MAGIC))
 }
 
-/// Reads the storage files of one bag (all `.db3`, or all `.mcap`).
-fn read_files(p: &str, files: &[PathBuf]) -> Result<Messages, InputError> {
-    read_files_within(p, files, MAX_MESSAGES, MAX_KEPT)
+/// The bounds a bag is read within, by each of its files and by all of them.
+#[derive(Clone, Copy)]
+pub(super) struct Bounds {
+    /// Most odometry and command messages kept.
+    pub(super) messages: usize,
+    /// Most bytes charged for them (payload plus [`PER_MESSAGE`] each).
+    pub(super) kept: u64,
+    /// The time a `.db3`'s statements may take, by the file's size.
+    pub(super) budget_of: fn(u64) -> std::time::Duration,
 }
 
-/// [`read_files`] with the bag's limits on the messages and their bytes given.
-fn read_files_within(
-    p: &str,
-    files: &[PathBuf],
-    max_messages: usize,
-    max_kept: u64,
-) -> Result<Messages, InputError> {
+impl Bounds {
+    /// The bounds every bag is read within.
+    pub(super) const DEFAULT: Bounds = Bounds {
+        messages: MAX_MESSAGES,
+        kept: MAX_KEPT,
+        budget_of: db3::read_budget,
+    };
+}
+
+/// Reads the storage files of one bag (all `.db3`, or all `.mcap`).
+fn read_files(p: &str, files: &[PathBuf]) -> Result<Messages, InputError> {
+    read_files_within(p, files, &Bounds::DEFAULT)
+}
+
+/// [`read_files`] within the bounds `b`.
+fn read_files_within(p: &str, files: &[PathBuf], b: &Bounds) -> Result<Messages, InputError> {
+    let (max_messages, max_kept) = (b.messages, b.kept);
     let mut all = Messages::default();
     let (mut count, mut kept) = (0usize, 0u64);
     for f in files {
         let m = if is_mcap(p, f)? {
-            self::mcap::read(p, f)?
+            self::mcap::read(p, f, b)?
         } else {
-            db3::read(p, f)?
+            db3::read(p, f, b)?
         };
         // the limits hold for the bag, not only for each of its files
         let (n, bytes) = m.size();

@@ -4,6 +4,15 @@
 use super::cdr_writer::{odometry, twist};
 use super::*;
 
+/// The default bounds with `messages` and `kept` bytes.
+fn within(messages: usize, kept: u64) -> Bounds {
+    Bounds {
+        messages,
+        kept,
+        ..Bounds::DEFAULT
+    }
+}
+
 fn msg(record: u64, recv: i64, data: Vec<u8>) -> Msg {
     Msg { record, recv, data }
 }
@@ -213,9 +222,9 @@ fn the_limits_hold_for_the_bag_over_all_its_files_and_mcap_reads_as_mcap() {
     assert_eq!(both.size(), (2 * n1, 2 * bytes1));
     assert_eq!(both.odom.len(), 4);
     // exactly at the limits: read; one message or one byte fewer allowed: refused, naming both files
-    assert!(read_files_within("bag", &files, 2 * n1, 2 * bytes1).is_ok());
+    assert!(read_files_within("bag", &files, &within(2 * n1, 2 * bytes1)).is_ok());
     for (m, k) in [(2 * n1 - 1, 2 * bytes1), (2 * n1, 2 * bytes1 - 1)] {
-        let e = match read_files_within("bag", &files, m, k) {
+        let e = match read_files_within("bag", &files, &within(m, k)) {
             Ok(_) => panic!("{m} messages, {k} bytes: read"),
             Err(e) => e.to_string(),
         };
@@ -433,13 +442,62 @@ fn a_db3_read_stops_past_its_budget_of_a_minute_and_30_s_a_gib() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("a.db3");
     db3(&db, 2000, 0.0);
-    assert_eq!(db3::read("bag", &db).unwrap().odom.len(), 2000);
-    let e = db3::read_within("bag", &db, |_| Duration::ZERO)
-        .err()
-        .expect("a read with no time left")
-        .to_string();
+    assert_eq!(
+        db3::read("bag", &db, &Bounds::DEFAULT).unwrap().odom.len(),
+        2000
+    );
+    let e = db3::read(
+        "bag",
+        &db,
+        &Bounds {
+            budget_of: |_| Duration::ZERO,
+            ..Bounds::DEFAULT
+        },
+    )
+    .err()
+    .expect("a read with no time left")
+    .to_string();
     assert!(
         e.contains("a.db3: sqlite: reading took over 0 s and was stopped"),
         "{e}"
     );
+}
+
+#[test]
+fn each_file_is_read_within_the_bounds_on_one_topic_or_all_it_keeps() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("a.db3");
+    db3(&db, 30, 0.0);
+    let m = dir.path().join("a.mcap");
+    convert_to_mcap(&db, None, &m, McapCompression::None, None).unwrap();
+    let all = db3::read("bag", &db, &Bounds::DEFAULT).unwrap();
+    let charged =
+        |v: &[Msg]| v.iter().map(|x| x.data.len() as u64).sum::<u64>() + 64 * v.len() as u64;
+    let (odom, cmd) = (charged(&all.odom), charged(&all.cmd));
+    assert_eq!((all.odom.len(), all.cmd.len()), (30, 1));
+    // .db3: counted per topic before reading (30 odometry messages, then 1 command)
+    assert!(db3::read("bag", &db, &within(30, odom)).is_ok());
+    for (n, k) in [(29, odom), (30, odom - 1)] {
+        let e = db3::read("bag", &db, &within(n, k))
+            .err()
+            .unwrap()
+            .to_string();
+        let want = format!(
+            "30 messages of {} bytes on one topic: more than {n} messages or {k} bytes, refused",
+            odom - 64 * 30
+        );
+        assert!(e.ends_with(&want), "{e}");
+    }
+    // .mcap: counted over both topics as read
+    assert!(self::mcap::read("bag", &m, &within(31, odom + cmd)).is_ok());
+    for (n, k) in [(30, odom + cmd), (31, odom + cmd - 1)] {
+        let e = self::mcap::read("bag", &m, &within(n, k))
+            .err()
+            .unwrap()
+            .to_string();
+        let want = format!(
+            "more than {n} odometry and command messages, or more than {k} bytes of them: refused"
+        );
+        assert!(e.ends_with(&want), "{e}");
+    }
 }
