@@ -255,4 +255,22 @@ fn preparing_refuses_resampling_beyond_its_limit() {
     assert_eq!(p.format, Format::Csv);
     assert_eq!(p.raw.len(), 2);
     assert_eq!(p.segments.iter().map(|s| s.len()).sum::<usize>(), 99_901);
+    // exactly at the limit: 99999 s at 1 s plans 100000
+    let at = file(
+        &dir,
+        "at.csv",
+        b"t,x,y,yaw,v,omega,cmd_v,cmd_omega\n0,0,0,0,,,,\n99999,0,0,0,,,,\n",
+    );
+    let p = prepare(&at, &PrepareOptions::default(), 1.0).unwrap();
+    assert_eq!(p.segments[0].len(), 100_000);
+    // 2001 samples (one time repeated, dropped and counted) raise the limit to 200100: 150001
+    // planned are within it
+    let mut csv = String::from("t,x,y,yaw,v,omega,cmd_v,cmd_omega\n");
+    for t in (0..1999).chain([1998, 150_000]) {
+        csv.push_str(&format!("{t},0,0,0,,,,\n"));
+    }
+    let many = file(&dir, "many.csv", csv.as_bytes());
+    let p = prepare(&many, &PrepareOptions::default(), 1.0).unwrap();
+    assert_eq!((p.raw.len(), p.segments[0].len()), (2001, 150_001));
+    assert_eq!(p.cleaning.non_increasing_dropped, 1);
 }

@@ -151,7 +151,7 @@ const SCHEMA: [(&str, &[&str]); 2] = [
 /// Refuses a database whose `topics` or `messages` is not a plain table of the rosbag2 schema
 /// (a view, a virtual table, a generated or missing column): only plain tables are read in
 /// time bounded by the file's size.
-fn check_schema(conn: &Connection) -> Result<(), String> {
+pub(super) fn check_schema(conn: &Connection) -> Result<(), String> {
     use rusqlite::OptionalExtension;
     for (table, columns) in SCHEMA {
         let row: Option<(String, Option<String>)> = conn
@@ -212,7 +212,7 @@ fn check_schema(conn: &Connection) -> Result<(), String> {
 /// The log beside `db` that holds what its file does not yet: a `-wal` with frames (a WAL-mode
 /// bag whose recorder was killed before a checkpoint) or a hot `-journal`. Anything but a
 /// regular file there is refused.
-fn pending_log(p: &str, db: &Path) -> Result<Option<PathBuf>, InputError> {
+pub(super) fn pending_log(p: &str, db: &Path) -> Result<Option<PathBuf>, InputError> {
     for suffix in ["-wal", "-journal"] {
         let mut name = db.as_os_str().to_os_string();
         name.push(suffix);
