@@ -195,6 +195,29 @@ fn actions_come_from_the_command_then_the_twist_then_the_pose() {
     assert_eq!(actions_of(&tr), (vec![[0.3, 0.4]; 4], "logged command"));
     let (a, _) = actions_of(&traj(&[0.0], &[1.0]));
     assert_eq!(a, vec![[0.0, 0.0]]);
+    // a path driven at 0.2 m/s along a heading turning 0.3 rad a step, from (1, 3), at uneven
+    // steps: each speed and turn rate is recovered, the last sample holding the one before
+    let t = [0.0, 0.5, 1.5, 2.0, 3.0, 3.25];
+    let mut tr = traj(&t, &[0.0; 6]);
+    (tr.x[0], tr.y[0]) = (1.0, 3.0);
+    for k in 0..6 {
+        tr.yaw[k] = 0.3 * k as f64;
+        if k > 0 {
+            let step = 0.2 * (t[k] - t[k - 1]);
+            tr.x[k] = tr.x[k - 1] + step * tr.yaw[k - 1].cos();
+            tr.y[k] = tr.y[k - 1] + step * tr.yaw[k - 1].sin();
+        }
+    }
+    let (a, _) = actions_of(&tr);
+    for k in 0..5 {
+        let w = 0.3 / (t[k + 1] - t[k]);
+        assert!(
+            (a[k][0] - 0.2).abs() < 1e-12 && (a[k][1] - w).abs() < 1e-12,
+            "{k}: {:?}",
+            a[k]
+        );
+    }
+    assert_eq!(a[5], a[4]);
 }
 
 #[test]

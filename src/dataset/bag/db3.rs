@@ -257,7 +257,7 @@ fn private_copy(
 
 /// The `file:` URI of `db` opened read-only and immutable, its path percent-encoded (every byte
 /// but unreserved characters and `/`).
-fn immutable_uri(db: &Path) -> String {
+pub(super) fn immutable_uri(db: &Path) -> String {
     let abs = std::path::absolute(db).unwrap_or_else(|_| db.to_path_buf());
     let mut uri = String::from("file:");
     for &b in abs.as_os_str().as_encoded_bytes() {

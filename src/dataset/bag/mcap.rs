@@ -20,7 +20,7 @@ use super::{file_err, pick_topic, Messages, Msg, ODOMETRY, TWIST};
 use crate::input::InputError;
 
 /// Largest record, or decompressed chunk, accepted: 256 MiB (rosbag2 writes 4 MiB chunks).
-const MAX_RECORD: usize = 256 << 20;
+pub(super) const MAX_RECORD: usize = 256 << 20;
 use super::{Bounds, PER_MESSAGE};
 
 /// The message definition of `nav_msgs/msg/Odometry` in rosbag2's `ros2msg` form (the type and
@@ -184,7 +184,7 @@ const OP_DATA_END: u8 = 0x0F;
 /// decompressed: the reader would otherwise inflate it up to the limit and fail late. A file
 /// that is not well-formed MCAP ends the walk quietly; the reader then names what is wrong.
 /// At most one record per 9 bytes of the file is visited.
-fn declared_chunk_sizes(file: &Path) -> Result<(), String> {
+pub(super) fn declared_chunk_sizes(file: &Path) -> Result<(), String> {
     use std::io::{Read, Seek, SeekFrom};
     let Ok(mut f) = std::fs::File::open(file) else {
         return Ok(());

@@ -245,5 +245,6 @@ fn the_limits_hold_for_the_bag_over_all_its_files_and_mcap_reads_as_mcap() {
     assert_eq!(data(&from_mcap), data(&one));
 }
 
+mod mcap_reader;
 mod sqlite;
 mod zip;

@@ -194,3 +194,12 @@ fn a_bag_whose_recorder_was_killed_reads_whole_from_a_private_copy() {
     assert_eq!(m.odom.len(), 25);
     assert_eq!(listing(bag.path()), before, "the input folder changed");
 }
+
+#[test]
+fn the_uri_of_a_bag_escapes_all_but_unreserved_characters_and_slashes() {
+    let uri = db3::immutable_uri(Path::new("/a b/c%d_e-f.g~h/ü?#.db3"));
+    assert_eq!(
+        uri,
+        "file:/a%20b/c%25d_e-f.g~h/%C3%BC%3F%23.db3?mode=ro&immutable=1"
+    );
+}
