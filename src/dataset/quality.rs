@@ -400,4 +400,80 @@ mod tests {
         let (segs, c) = clean(&tr, &lim, false, true);
         assert_eq!((segs[0].len(), segs[1].len(), c.segments), (8, 4, 2));
     }
+
+    #[test]
+    fn a_spike_is_judged_by_the_time_between_samples_and_its_nearer_neighbour() {
+        let lim = QualityLimits::default();
+        // far from both neighbours over 0.1 s steps: an outlier, at any clock offset
+        let at = |t0: f64| {
+            let rows: Vec<_> = (0..5)
+                .map(|k| {
+                    (
+                        t0 + 0.1 * k as f64,
+                        [0.0, 0.01, 0.5, 0.02, 0.03][k],
+                        0.0,
+                        0.0,
+                    )
+                })
+                .collect();
+            outliers(&trajectory(&rows, None), &lim)
+        };
+        assert_eq!(at(0.0), [2]);
+        assert_eq!(at(100.0), [2]);
+        // neighbours 0.515 m apart (beyond their reach of 0.25 m) are close to a spike only
+        // within a tenth of its nearer neighbour's distance: 5 m (0.5 < 0.515) on either side
+        // is not a spike; 5.25 m on both would be
+        for (d_prev, d_next) in [(5.0, 5.25), (5.25, 5.0)] {
+            let gap: f64 = 0.515;
+            // the spike at d_prev from (0, 0) and d_next from (gap, 0)
+            let px = (d_prev * d_prev - d_next * d_next + gap * gap) / (2.0 * gap);
+            let py = (d_prev * d_prev - px * px).sqrt();
+            let rows = [
+                (0.0, -0.05, 0.0, 0.0),
+                (0.1, 0.0, 0.0, 0.0),
+                (0.2, px, py, 0.0),
+                (0.3, gap, 0.0, 0.0),
+                (0.4, gap + 0.05, 0.0, 0.0),
+            ];
+            let tr = trajectory(&rows, None);
+            let d = |a: usize, b: usize| (tr.x[a] - tr.x[b]).hypot(tr.y[a] - tr.y[b]);
+            assert!((d(1, 2) - d_prev).abs() < 1e-9 && (d(2, 3) - d_next).abs() < 1e-9);
+            assert_eq!(
+                outliers(&tr, &lim),
+                Vec::<usize>::new(),
+                "{d_prev}, {d_next}"
+            );
+            let mut both = rows;
+            both[2] = (
+                0.2,
+                gap / 2.0,
+                (5.25f64.powi(2) - (gap / 2.0).powi(2)).sqrt(),
+                0.0,
+            );
+            assert_eq!(outliers(&trajectory(&both, None), &lim), [2]);
+        }
+    }
+
+    #[test]
+    fn each_kind_has_its_own_words_and_findings_carry_them() {
+        use FindingKind as K;
+        let kinds = [
+            K::Outlier,
+            K::PositionJump,
+            K::Gap,
+            K::NonIncreasingTime,
+            K::HeadingJump,
+            K::TurnRateSpike,
+            K::ZeroTwist,
+        ];
+        let words: std::collections::BTreeSet<&str> = kinds.iter().map(|k| k.describe()).collect();
+        assert_eq!(words.len(), kinds.len());
+        assert!(words.iter().all(|w| w.len() > 10), "{words:?}");
+        assert_eq!(K::Gap.describe(), "gap in time");
+        let found = findings(&faulty(), &QualityLimits::default());
+        assert!(!found.is_empty());
+        for f in found {
+            assert_eq!(f.description, f.kind.describe());
+        }
+    }
 }

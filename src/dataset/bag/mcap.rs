@@ -236,7 +236,7 @@ pub(super) fn declared_chunk_sizes(file: &Path) -> Result<(), String> {
 }
 
 /// A reader error in words a user can act on.
-fn describe(e: &mcap::McapError) -> String {
+pub(super) fn describe(e: &mcap::McapError) -> String {
     use mcap::McapError as E;
     match e {
         E::BadMagic => "not an MCAP file, or its end is missing (bad magic)".into(),

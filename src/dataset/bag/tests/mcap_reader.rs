@@ -1,7 +1,7 @@
 //! By-hand tests of the `.mcap` reader: the chunk sizes declared before decompressing, and the
 //! records and files its errors name.
 
-use super::super::mcap::{declared_chunk_sizes, read, MAX_RECORD};
+use super::super::mcap::{declared_chunk_sizes, describe, read, MAX_RECORD};
 use super::super::*;
 
 /// A record: opcode, body length, body.
@@ -88,4 +88,36 @@ fn reader_errors_name_the_file_in_a_bag_and_the_message_by_its_record() {
     assert_eq!(e, format!("{p}: {what}"));
     let e = read("bag", &f, &Bounds::DEFAULT).err().unwrap().to_string();
     assert_eq!(e, format!("bag: a.mcap: {what}"));
+}
+
+#[test]
+fn reader_errors_are_told_in_words_a_user_can_act_on() {
+    use ::mcap::McapError as E;
+    let crc =
+        |what: &str| format!("corrupt {what}: CRC 0x0000abcd does not match the stored 0x00000012");
+    let (saved, calculated) = (0x12, 0xabcd);
+    let cases = [
+        (
+            E::BadMagic,
+            "not an MCAP file, or its end is missing (bad magic)".to_string(),
+        ),
+        (
+            E::UnexpectedEof,
+            "truncated file (it ends inside a record)".to_string(),
+        ),
+        (
+            E::UnexpectedEoc,
+            "truncated file (it ends inside a record)".to_string(),
+        ),
+        (E::BadChunkCrc { saved, calculated }, crc("chunk")),
+        (E::BadDataCrc { saved, calculated }, crc("data section")),
+        (
+            E::BadSummaryCrc { saved, calculated },
+            crc("summary section"),
+        ),
+        (E::BadFooter, E::BadFooter.to_string()),
+    ];
+    for (e, want) in cases {
+        assert_eq!(describe(&e), want);
+    }
 }

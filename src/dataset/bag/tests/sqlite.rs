@@ -42,7 +42,10 @@ fn each_file_is_read_within_the_bounds_on_one_topic_or_all_it_keeps() {
     let db = dir.path().join("a.db3");
     db3(&db, 30, 0.0);
     let m = dir.path().join("a.mcap");
-    convert_to_mcap(&db, None, &m, McapCompression::None, None).unwrap();
+    assert_eq!(
+        convert_to_mcap(&db, None, &m, McapCompression::None, None).unwrap(),
+        31
+    );
     let all = db3::read("bag", &db, &Bounds::DEFAULT).unwrap();
     let charged =
         |v: &[Msg]| v.iter().map(|x| x.data.len() as u64).sum::<u64>() + 64 * v.len() as u64;

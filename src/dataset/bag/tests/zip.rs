@@ -188,3 +188,29 @@ fn an_entry_holding_more_bytes_than_it_declares_is_refused() {
         "z: entry `r/a.db3`: size 1000 differs from the declared 999"
     );
 }
+
+#[test]
+fn two_entries_of_one_name_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let z = dir.path().join("dup.zip");
+    zip_of(&z, 3);
+    assert_eq!(zipdir::duplicate_entry(&z, 3), None);
+    // the third entry renamed to the first's name in its local and central headers
+    let mut bytes = std::fs::read(&z).unwrap();
+    let at: Vec<usize> = (0..bytes.len() - 1)
+        .filter(|&i| &bytes[i..i + 2] == b"e2")
+        .collect();
+    assert_eq!(at.len(), 2);
+    for i in at {
+        bytes[i + 1] = b'0';
+    }
+    std::fs::write(&z, &bytes).unwrap();
+    assert_eq!(zipdir::duplicate_entry(&z, 2).as_deref(), Some("e0"));
+    // as many distinct names as declared entries: nothing to look for
+    assert_eq!(zipdir::duplicate_entry(&z, 3), None);
+    let e = open_zip(&z).err().unwrap().to_string();
+    assert!(
+        e.ends_with("zip has two entries named \"e0\": refused (which one is meant is ambiguous)"),
+        "{e}"
+    );
+}
