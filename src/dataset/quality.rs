@@ -420,6 +420,16 @@ mod tests {
         };
         assert_eq!(at(0.0), [2]);
         assert_eq!(at(100.0), [2]);
+        // two samples exactly the reach of 0.1 s apart are not far; a nanometre more is
+        let pair = |dx: f64| {
+            outliers(
+                &trajectory(&[(0.0, 0.0, 0.0, 0.0), (0.1, dx, 0.0, 0.0)], None),
+                &lim,
+            )
+        };
+        let reach = lim.max_speed * 0.1 + 0.05;
+        assert_eq!(pair(reach), Vec::<usize>::new());
+        assert_eq!(pair(reach + 1e-9), [0, 1]);
         // neighbours 0.515 m apart (beyond their reach of 0.25 m) are close to a spike only
         // within a tenth of its nearer neighbour's distance: 5 m (0.5 < 0.515) on either side
         // is not a spike; 5.25 m on both would be

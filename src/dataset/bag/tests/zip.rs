@@ -193,8 +193,17 @@ fn an_entry_holding_more_bytes_than_it_declares_is_refused() {
 fn two_entries_of_one_name_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let z = dir.path().join("dup.zip");
-    zip_of(&z, 3);
-    assert_eq!(zipdir::duplicate_entry(&z, 3), None);
+    // a first entry of 100 kB: the end record is found in the last 64 KiB only
+    let big = vec![0u8; 100_000];
+    let empty: &[u8] = &[];
+    let entries = [
+        ("big", &big[..], false),
+        ("e0", empty, false),
+        ("e1", empty, false),
+        ("e2", empty, false),
+    ];
+    zip_with(&z, &entries);
+    assert_eq!(zipdir::duplicate_entry(&z, 4), None);
     // the third entry renamed to the first's name in its local and central headers
     let mut bytes = std::fs::read(&z).unwrap();
     let at: Vec<usize> = (0..bytes.len() - 1)
@@ -205,9 +214,9 @@ fn two_entries_of_one_name_are_refused() {
         bytes[i + 1] = b'0';
     }
     std::fs::write(&z, &bytes).unwrap();
-    assert_eq!(zipdir::duplicate_entry(&z, 2).as_deref(), Some("e0"));
+    assert_eq!(zipdir::duplicate_entry(&z, 3).as_deref(), Some("e0"));
     // as many distinct names as declared entries: nothing to look for
-    assert_eq!(zipdir::duplicate_entry(&z, 3), None);
+    assert_eq!(zipdir::duplicate_entry(&z, 4), None);
     let e = open_zip(&z).err().unwrap().to_string();
     assert!(
         e.ends_with("zip has two entries named \"e0\": refused (which one is meant is ambiguous)"),
