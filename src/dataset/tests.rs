@@ -297,3 +297,46 @@ fn preparing_refuses_resampling_beyond_its_limit() {
     assert_eq!((p.raw.len(), p.segments[0].len()), (2001, 150_001));
     assert_eq!(p.cleaning.non_increasing_dropped, 1);
 }
+
+#[test]
+fn an_inspection_reports_rates_over_the_positive_steps_and_counts_by_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    // steps 0.1, 0, 0, 0.3, 0.3 s: median rate over the positive ones 1/0.3 Hz, mean 5/0.7 Hz
+    let p = file(
+        &dir,
+        "r.csv",
+        b"t,x,y,yaw,v,omega,cmd_v,cmd_omega\n0,0,0,0,,,,\n0.1,0,0,0,,,,\n0.1,0,0,0,,,,\n\
+          0.1,0,0,0,,,,\n0.4,0,0,0,,,,\n0.7,0,0,0,,,,\n",
+    );
+    let i = inspect(&p, &PrepareOptions::default(), 0.1).unwrap();
+    assert_eq!((i.samples, i.format), (6, Format::Csv));
+    assert_eq!(i.path, p.display().to_string());
+    assert!((i.duration_s - 0.7).abs() < 1e-12);
+    assert!(
+        (i.rate_hz_median - 1.0 / 0.3).abs() < 1e-9,
+        "{}",
+        i.rate_hz_median
+    );
+    assert!(
+        (i.rate_hz_mean - 5.0 / 0.7).abs() < 1e-9,
+        "{}",
+        i.rate_hz_mean
+    );
+    assert_eq!(i.fields.yaw, "logged");
+    assert!(i.fields.pose && !i.fields.twist && !i.fields.cmd && !i.fields.twist_all_zero);
+    let by_kind: Vec<(&str, usize)> = i
+        .findings_by_kind
+        .iter()
+        .map(|(k, n)| (k.as_str(), *n))
+        .collect();
+    assert_eq!(
+        by_kind,
+        [("gap", 0), ("non-increasing-time", 2)]
+            .map(|(k, n)| (k, n))
+            .iter()
+            .filter(|(_, n)| *n > 0)
+            .cloned()
+            .collect::<Vec<_>>()
+    );
+    assert_eq!((i.resampled_dt_s, i.resampled_samples), (0.1, 8));
+}
