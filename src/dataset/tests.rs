@@ -329,14 +329,6 @@ fn an_inspection_reports_rates_over_the_positive_steps_and_counts_by_kind() {
         .iter()
         .map(|(k, n)| (k.as_str(), *n))
         .collect();
-    assert_eq!(
-        by_kind,
-        [("gap", 0), ("non-increasing-time", 2)]
-            .map(|(k, n)| (k, n))
-            .iter()
-            .filter(|(_, n)| *n > 0)
-            .cloned()
-            .collect::<Vec<_>>()
-    );
+    assert_eq!(by_kind, [("non-increasing-time", 2)]);
     assert_eq!((i.resampled_dt_s, i.resampled_samples), (0.1, 8));
 }
