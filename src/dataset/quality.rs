@@ -486,4 +486,37 @@ mod tests {
             assert_eq!(f.description, f.kind.describe());
         }
     }
+
+    #[test]
+    fn findings_carry_their_worst_values_and_a_gap_starts_past_the_threshold() {
+        // a spike at the first sample (5 m from the next) and one at 3 (2 m from 2); a step of
+        // exactly 0.5 s (not a gap) then one of 0.625 s (a gap, timed at its start), then a
+        // step back of 0.125 s
+        let rows = [
+            (0.0, 3.0, 4.0, 0.0),
+            (0.125, 0.0, 0.0, 0.0),
+            (0.25, 0.01, 0.05, 0.0),
+            (0.375, 0.01, 2.05, 0.0),
+            (0.5, 0.02, 0.05, 0.0),
+            (1.0, 0.02, 0.05, 0.0),
+            (1.625, 0.02, 0.05, 0.0),
+            (1.5, 0.02, 0.05, 0.0),
+        ];
+        let found = findings(&trajectory(&rows, None), &QualityLimits::default());
+        let of = |kind| found.iter().find(|f| f.kind == kind).unwrap();
+        let out = of(FindingKind::Outlier);
+        assert_eq!(out.first_indices, [0, 3]);
+        assert!((out.worst.unwrap() - 2.0).abs() < 1e-12, "{:?}", out.worst);
+        let gap = of(FindingKind::Gap);
+        assert_eq!(
+            (gap.count, gap.first_times.clone(), gap.worst),
+            (1, vec![1.0], Some(0.625))
+        );
+        let back = of(FindingKind::NonIncreasingTime);
+        assert_eq!(
+            (back.first_indices.clone(), back.worst),
+            (vec![7], Some(0.125))
+        );
+        assert_eq!(found.len(), 3, "{found:?}");
+    }
 }

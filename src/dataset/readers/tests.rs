@@ -84,6 +84,8 @@ fn tables_name_the_line_and_the_column() {
     assert_eq!(err("b,c\n1,2\n"), "f.csv: line 1: header has no column `a`");
     assert_eq!(err("a\n"), "f.csv: no data rows");
     assert_eq!(err(""), "f.csv: empty file (no header)");
+    // one empty field in the first line is no header either
+    assert_eq!(err("\"\"\n1\n"), "f.csv: empty file (no header)");
     assert_eq!(
         err("a,b\n1,2\n3\n"),
         "f.csv: line 3: 1 fields, expected 2 (truncated or malformed row)"
