@@ -519,4 +519,24 @@ mod tests {
         );
         assert_eq!(found.len(), 3, "{found:?}");
     }
+
+    #[test]
+    fn a_position_jump_is_a_step_beyond_reach_in_either_axis_that_stays() {
+        // 0.125 s steps (reach 0.175 m): y steps by 1 m at 3 and stays; x steps by exactly the
+        // reach at 6 (not a jump)
+        let lim = QualityLimits::default();
+        let reach = lim.max_speed * 0.125 + 0.05;
+        let y = [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 2.0];
+        let x = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, reach, reach];
+        let rows: Vec<_> = (0..8)
+            .map(|k| (0.125 * k as f64, x[k], y[k], 0.0))
+            .collect();
+        let found = findings(&trajectory(&rows, None), &lim);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(
+            (found[0].kind, found[0].first_indices.clone()),
+            (FindingKind::PositionJump, vec![3])
+        );
+        assert!((found[0].worst.unwrap() - 8.0).abs() < 1e-12);
+    }
 }

@@ -31,6 +31,12 @@ fn time_may_go_back_at_five_percent_of_the_steps_at_most() {
     );
     // three samples, one step back of two: refused
     assert!(check_order("f", &[0.0, 2.0, 1.0]).is_err());
+    // 40 samples, 39 steps: 5 % is 1.95, so two backward steps are refused
+    let mut t: Vec<f64> = (0..40).map(f64::from).collect();
+    t.swap(3, 4);
+    t.swap(10, 11);
+    let e = check_order("f", &t).unwrap_err().to_string();
+    assert!(e.ends_with("backwards at 2 of 39 steps"), "{e}");
     // equal times are not backwards
     assert!(check_order("f", &[0.0, 0.0, 0.0]).is_ok());
 }
@@ -50,6 +56,12 @@ fn pairs_twists_and_cells() {
     set_twist(&mut tr, vec![[0.0, 0.0], [0.0, -1e-4]]);
     assert!(!tr.twist_all_zero);
     assert_eq!(tr.twist, Some(vec![[0.0, 0.0], [0.0, -1e-4]]));
+    let mut tr = Trajectory::default();
+    set_twist(&mut tr, vec![[1e-4, 0.0]]);
+    assert_eq!(
+        (tr.twist_all_zero, tr.twist),
+        (false, Some(vec![[1e-4, 0.0]]))
+    );
 }
 
 #[test]
@@ -130,7 +142,9 @@ fn ros1_exports_read_stamps_quaternions_and_twists() {
          9,1000000000500000000,5,6,0,0,{},{},0,0\n",
         -s2, c2
     );
-    let tr = read_ros1(&file(&dir, "r.csv", &text)).unwrap();
+    let r = file(&dir, "r.csv", &text);
+    let tr = read_ros1(&r).unwrap();
+    assert_eq!(tr.source, r.display().to_string());
     assert_eq!(tr.t, [0.0, 0.25, 0.5]);
     assert_eq!(
         (tr.x.clone(), tr.y.clone()),
@@ -175,7 +189,9 @@ fn waffle_logs_give_times_from_the_first_the_command_and_a_derived_heading() {
 fn the_normalised_csv_keeps_partial_columns_as_nan_and_derives_a_missing_heading() {
     let dir = tempfile::tempdir().unwrap();
     let text = "t,x,y,yaw,v,omega,cmd_v,cmd_omega\n0,0,0,0.5,0.1,,,\n1,1,0,0.6,,0.2,0.3,0.4\n";
-    let tr = read_normalised(&file(&dir, "n.csv", text)).unwrap();
+    let n = file(&dir, "n.csv", text);
+    let tr = read_normalised(&n).unwrap();
+    assert_eq!(tr.source, n.display().to_string());
     assert_eq!(tr.yaw, [0.5, 0.6]);
     assert!(!tr.heading_derived);
     let tw = tr.twist.unwrap();
