@@ -539,4 +539,31 @@ mod tests {
         );
         assert!((found[0].worst.unwrap() - 8.0).abs() < 1e-12);
     }
+
+    #[test]
+    fn heading_jumps_and_turn_rate_spikes_start_past_their_thresholds() {
+        // 0.125 s steps: a heading step is a jump beyond 3 rad/s × 0.125 s + 0.05 rad; steps of
+        // 0.4 rad and of exactly the threshold are not, one of 1 rad (at 5) is; a logged turn
+        // rate of exactly 3 rad/s is not a spike, 3.0001 rad/s (at 3) is
+        let lim = QualityLimits::default();
+        let thr = lim.max_turn_rate * 0.125 + 0.05;
+        let yaw = [0.0, 0.4, 0.0, thr, 0.0, 1.0];
+        let rows: Vec<_> = (0..6)
+            .map(|k| (0.125 * k as f64, 0.0, 0.0, yaw[k]))
+            .collect();
+        let w = vec![0.0, 3.0, -3.0, -3.0001, 0.0, 0.0];
+        let found = findings(&trajectory(&rows, Some(w)), &lim);
+        let kinds: Vec<_> = found
+            .iter()
+            .map(|f| (f.kind, f.first_indices.clone()))
+            .collect();
+        assert_eq!(
+            kinds,
+            [
+                (FindingKind::HeadingJump, vec![5]),
+                (FindingKind::TurnRateSpike, vec![3])
+            ]
+        );
+        assert_eq!(found[1].worst, Some(3.0001));
+    }
 }

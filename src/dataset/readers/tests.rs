@@ -117,6 +117,9 @@ fn the_heading_points_to_the_next_sample_a_centimetre_away() {
     assert!(close(&h, &[PI / 2.0, PI / 2.0]), "{h:?}");
     assert!(close(&derive_heading(&[0.0; 3], &[0.0; 3]), &[0.0; 3]));
     assert!(derive_heading(&[], &[]).is_empty());
+    // a sample 5 mm aside is not yet a direction: the one 2 cm ahead is
+    let h = derive_heading(&[0.0, 0.0, 0.02], &[0.0, 0.005, 0.0]);
+    assert_eq!(h[0], 0.0);
     // leftwards across ±π: unwrapped
     let x = [0.0, -1.0, -2.0, -3.0];
     let y = [0.0, 0.1, 0.0, -0.1];
@@ -176,7 +179,9 @@ fn waffle_logs_give_times_from_the_first_the_command_and_a_derived_heading() {
                 10.5,0,0,1,1,0,0.1,0.2\n\
                 10.75,0,0.02,1,1,0,0.3,0.4\n\
                 11.5,0,0.04,1,1,0,0.5,0.6\n";
-    let tr = read_waffle(&file(&dir, "w.csv", text)).unwrap();
+    let w = file(&dir, "w.csv", text);
+    let tr = read_waffle(&w).unwrap();
+    assert_eq!(tr.source, w.display().to_string());
     assert_eq!(tr.t, [0.0, 0.25, 1.0]);
     assert_eq!(tr.y, [0.0, 0.02, 0.04]);
     assert!(close(&tr.yaw, &[PI / 2.0; 3]));
