@@ -9,7 +9,8 @@ earlier ones mutant by mutant, so a rerun of the survivors after new tests updat
 run's outcomes. Mutants are matched by file, description ("replace * with + in fit_offline")
 and their order among the mutants of that description in the file, not by line: new tests move
 lines. A rerun must therefore hold every mutant of each description it reruns (cargo-mutants'
--F with the description does that). A RUN after --whole reran whole files (after a change to
+-F with the function does that), and replaces all earlier outcomes of those descriptions. A
+RUN after --whole reran whole files (after a change to
 the code, whose mutants differ): it replaces every earlier outcome of the files it holds.
 "caught" counts failed tests and timeouts (the test run was stopped: the mutant changed
 behaviour); the rate is caught / viable, viable leaving out the mutants that do not build.
@@ -54,6 +55,11 @@ def read(arg, into, whole=False):
         files = {key[0] for key, _, _ in found}
         for k in [k for k, v in into.items() if v[0] in files]:
             del into[k]
+    # a rerun holds every mutant of each description it reruns: it replaces all their earlier
+    # outcomes (a function that lost an expression has fewer mutants of a description)
+    held = {key for key, _, _ in found}
+    for k in [k for k in into if k[:2] in held]:
+        del into[k]
     ordinal = {}
     for key, _, kind in found:
         k = ordinal.get(key, 0)

@@ -399,6 +399,14 @@ mod tests {
         assert_eq!(segs, std::slice::from_ref(&tr));
         let (segs, c) = clean(&tr, &lim, false, true);
         assert_eq!((segs[0].len(), segs[1].len(), c.segments), (8, 4, 2));
+        // a step of exactly the gap threshold does not split
+        let rows = [
+            (0.0, 0.0, 0.0, 0.0),
+            (0.5, 0.0, 0.0, 0.0),
+            (1.125, 0.0, 0.0, 0.0),
+        ];
+        let (segs, c) = clean(&trajectory(&rows, None), &lim, false, true);
+        assert_eq!((segs[0].len(), segs[1].len(), c.segments), (2, 1, 2));
     }
 
     #[test]
@@ -411,7 +419,7 @@ mod tests {
                     (
                         t0 + 0.1 * k as f64,
                         [0.0, 0.01, 0.5, 0.02, 0.03][k],
-                        0.0,
+                        1.0,
                         0.0,
                     )
                 })
