@@ -117,8 +117,8 @@ fn the_heading_points_to_the_next_sample_a_centimetre_away() {
     assert!(close(&h, &[PI / 2.0, PI / 2.0]), "{h:?}");
     assert!(close(&derive_heading(&[0.0; 3], &[0.0; 3]), &[0.0; 3]));
     assert!(derive_heading(&[], &[]).is_empty());
-    // a sample 5 mm aside is not yet a direction: the one 2 cm ahead is
-    let h = derive_heading(&[0.0, 0.0, 0.02], &[0.0, 0.005, 0.0]);
+    // from (1, 1), a sample 5 mm aside is not yet a direction: the one 2 cm ahead is
+    let h = derive_heading(&[1.0, 1.0, 1.02], &[1.0, 1.005, 1.0]);
     assert_eq!(h[0], 0.0);
     // leftwards across ±π: unwrapped
     let x = [0.0, -1.0, -2.0, -3.0];
