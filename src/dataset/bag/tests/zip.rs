@@ -223,3 +223,46 @@ fn two_entries_of_one_name_are_refused() {
         "{e}"
     );
 }
+
+/// A central directory header naming `name`, with `extra` and `comment` bytes after the name.
+fn central(name: &[u8], extra: usize, comment: usize) -> Vec<u8> {
+    let mut h = vec![0u8; 46];
+    h[..4].copy_from_slice(b"PK\x01\x02");
+    for (at, len) in [(28, name.len()), (30, extra), (32, comment)] {
+        h[at..at + 2].copy_from_slice(&(len as u16).to_le_bytes());
+    }
+    h.extend(name);
+    h.extend(vec![0xEE; extra]);
+    h.extend(vec![0xCC; comment]);
+    h
+}
+
+#[test]
+fn a_duplicate_name_is_found_past_extra_fields_comments_and_long_names() {
+    // a directory written by hand: 300 bytes of entries' data, then five headers (one with a
+    // 300-byte name, some with extra fields and comments), the last repeating the first's name
+    let long = vec![b'n'; 300];
+    let headers = [
+        central(b"a", 4, 0),
+        central(b"b", 0, 5),
+        central(&long, 3, 2),
+        central(b"c", 0, 0),
+        central(b"a", 0, 0),
+    ]
+    .concat();
+    let mut bytes = vec![0u8; 300];
+    let offset = bytes.len() as u32;
+    bytes.extend(&headers);
+    let mut end = vec![0u8; 22];
+    end[..4].copy_from_slice(b"PK\x05\x06");
+    end[8..10].copy_from_slice(&5u16.to_le_bytes());
+    end[10..12].copy_from_slice(&5u16.to_le_bytes());
+    end[12..16].copy_from_slice(&(headers.len() as u32).to_le_bytes());
+    end[16..20].copy_from_slice(&offset.to_le_bytes());
+    bytes.extend(end);
+    let dir = tempfile::tempdir().unwrap();
+    let z = dir.path().join("hand.zip");
+    std::fs::write(&z, &bytes).unwrap();
+    assert_eq!(zipdir::duplicate_entry(&z, 4).as_deref(), Some("a"));
+    assert_eq!(zipdir::duplicate_entry(&z, 5), None);
+}
