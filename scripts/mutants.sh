@@ -21,9 +21,10 @@
 #             its episode files (tests/experiment.rs, tests/faults.rs, tests/study.rs);
 #   replay    src/replay.rs, judged by the unit tests and tests/replay.rs (real recordings);
 #   dataset   the dataset readers (src/dataset/, src/dataset/bag/), judged by the unit tests
-#             (hand-built CDR messages, hand-placed faults) and the tests over real recordings and
-#             hostile inputs (tests/datasets.rs, dataset_input.rs, sqlite_bags.rs, mcap.rs,
-#             hostile.rs).
+#             alone (hand-built CDR messages, zips, SQLite and MCAP files, hand-placed faults;
+#             the tests over real recordings and hostile inputs, tests/datasets.rs,
+#             dataset_input.rs, sqlite_bags.rs, mcap.rs and hostile.rs, are not needed to
+#             reach the rate and would triple the build of each mutant).
 # The mpcrl parts build with the `mutants` cargo profile (Cargo.toml: the mutated crate at
 # opt-level 1, incremental, its dependencies optimised once), about 15 s a mutant here, and their
 # tests read ../shared through MPCRL_SHARED (cargo-mutants works in a copy of the tree, where
@@ -66,8 +67,7 @@ for part in "${parts[@]}"; do
       -- --lib --test experiment --test faults --test study \
       -- a_run_writes the_report_counts a_small_study learning_chains merged_shards ;;
     replay) mpcrl replay --file src/replay.rs -- --lib --test replay ;;
-    dataset) mpcrl dataset --file 'src/dataset/*.rs' --file 'src/dataset/bag/*.rs' \
-      -- --lib --test datasets --test dataset_input --test sqlite_bags --test mcap --test hostile ;;
+    dataset) mpcrl dataset --file 'src/dataset/*.rs' --file 'src/dataset/bag/*.rs' -- --lib ;;
     *) echo "mutants.sh: unknown part $part" >&2; exit 1 ;;
   esac
 done

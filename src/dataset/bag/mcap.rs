@@ -195,7 +195,7 @@ pub(super) fn declared_chunk_sizes(file: &Path) -> Result<(), String> {
         return Ok(());
     }
     let mut at = 8u64;
-    while at + 9 <= len {
+    while at.saturating_add(9) <= len {
         let mut head = [0u8; 9];
         if f.read_exact(&mut head).is_err() {
             return Ok(());
@@ -218,18 +218,14 @@ pub(super) fn declared_chunk_sizes(file: &Path) -> Result<(), String> {
                     MAX_RECORD >> 20
                 ));
             }
-            if f.seek(SeekFrom::Current(-24)).is_err() {
-                return Ok(());
-            }
         }
-        match at.checked_add(9).and_then(|a| a.checked_add(body)) {
-            Some(next) if next <= len => {
-                at = next;
-                if f.seek(SeekFrom::Start(at)).is_err() {
-                    return Ok(());
-                }
-            }
-            _ => return Ok(()),
+        // on to the next record (one past the end ends the walk)
+        let Some(next) = at.checked_add(9).and_then(|a| a.checked_add(body)) else {
+            return Ok(());
+        };
+        at = next;
+        if f.seek(SeekFrom::Start(at)).is_err() {
+            return Ok(());
         }
     }
     Ok(())

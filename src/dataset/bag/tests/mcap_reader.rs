@@ -56,7 +56,12 @@ fn a_chunk_declaring_more_than_the_limit_is_refused_before_decompressing() {
     // a record running past the end of the file ends the walk
     let mut cut = record(0x01, &[0; 4]);
     cut[1..9].copy_from_slice(&1000u64.to_le_bytes());
-    assert_eq!(check(magic, &[cut, chunk(over)]), Ok(()));
+    assert_eq!(check(magic, &[cut.clone(), chunk(over)]), Ok(()));
+    // so does one whose length runs past the largest offset, or ends just below it
+    for body in [u64::MAX - 12, u64::MAX - 20] {
+        cut[1..9].copy_from_slice(&body.to_le_bytes());
+        assert_eq!(check(magic, &[cut.clone(), chunk(over)]), Ok(()));
+    }
 }
 
 #[test]
