@@ -438,6 +438,16 @@ mod tests {
         let reach = lim.max_speed * 0.1 + 0.05;
         assert_eq!(pair(reach), Vec::<usize>::new());
         assert_eq!(pair(reach + 1e-9), [0, 1]);
+        // neighbours 0.2 m apart over 0.2 s are within their reach (0.25 m), not that of a
+        // step of 0.1 s (0.15 m) or of none (0.1 m): a spike 1 m off between them is one
+        let rows = [
+            (0.0, -0.05, 0.0, 0.0),
+            (0.1, 0.0, 0.0, 0.0),
+            (0.2, 0.1, 1.0, 0.0),
+            (0.3, 0.2, 0.0, 0.0),
+            (0.4, 0.25, 0.0, 0.0),
+        ];
+        assert_eq!(outliers(&trajectory(&rows, None), &lim), [2]);
         // neighbours 0.515 m apart (beyond their reach of 0.25 m) are close to a spike only
         // within a tenth of its nearer neighbour's distance: 5 m (0.5 < 0.515) on either side
         // is not a spike; 5.25 m on both would be
@@ -505,10 +515,10 @@ mod tests {
             (0.125, 0.0, 0.0, 0.0),
             (0.25, 0.01, 0.05, 0.0),
             (0.375, 0.01, 2.05, 0.0),
-            (0.5, 0.02, 0.05, 0.0),
-            (1.0, 0.02, 0.05, 0.0),
-            (1.625, 0.02, 0.05, 0.0),
-            (1.5, 0.02, 0.05, 0.0),
+            (0.5, 0.02, 0.07, 0.0),
+            (1.0, 0.02, 0.07, 0.0),
+            (1.625, 0.02, 0.07, 0.0),
+            (1.5, 0.02, 0.07, 0.0),
         ];
         let found = findings(&trajectory(&rows, None), &QualityLimits::default());
         let of = |kind| found.iter().find(|f| f.kind == kind).unwrap();
