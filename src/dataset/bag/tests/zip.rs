@@ -224,10 +224,12 @@ fn two_entries_of_one_name_are_refused() {
     );
 }
 
-/// A central directory header naming `name`, with `extra` and `comment` bytes after the name.
+/// A central directory header naming `name`, with `extra` and `comment` bytes after the name,
+/// for an entry of 20 MiB (every byte of the size field before the name's length non-zero).
 fn central(name: &[u8], extra: usize, comment: usize) -> Vec<u8> {
     let mut h = vec![0u8; 46];
     h[..4].copy_from_slice(b"PK\x01\x02");
+    h[24..28].copy_from_slice(&(20u32 << 20 | 0x0101).to_le_bytes());
     for (at, len) in [(28, name.len()), (30, extra), (32, comment)] {
         h[at..at + 2].copy_from_slice(&(len as u16).to_le_bytes());
     }
