@@ -236,6 +236,8 @@ mod tests {
                     objective: obj,
                     objective_matches: true,
                     projected_gradient: 0.0,
+                    gradient_scale: 1.0,
+                    stationarity: 0.0,
                     stationary: true,
                     verified: true,
                 }),

@@ -61,8 +61,10 @@ pub struct SolveOutput {
     pub qp_sparse: u64,
     /// Of those, solved by the dense active-set step (the condensed Hessian).
     pub qp_reduced: u64,
-    /// Projected-gradient norm at the returned actions (the harness's).
+    /// Projected-gradient norm at the returned actions (the harness's, unscaled: for reference).
     pub projected_gradient: f64,
+    /// The harness's scale-invariant stationarity measure at the returned actions (the test).
+    pub stationarity: f64,
     /// Median wall time of the solves [s].
     pub solve_time_s: f64,
     /// Number of solves.
@@ -136,6 +138,8 @@ fn solve_problem(
     x0: Option<Vec<f64>>,
     tol: f64,
 ) -> Result<SolveOutput, HarnessError> {
+    let tol = crate::solvers::stationarity::check_tol(tol)
+        .map_err(|e| InputError::field(&origin, "tol", e))?;
     let p = file.problem();
     let n = p.horizon_steps();
     let x0 = x0.unwrap_or_else(|| vec![0.0; p.dim()]);
@@ -189,6 +193,7 @@ fn solve_problem(
         qp_sparse: st.qp_sparse,
         qp_reduced: st.qp_reduced,
         projected_gradient: j.check.map_or(f64::NAN, |c| c.projected_gradient),
+        stationarity: j.check.map_or(f64::NAN, |c| c.stationarity),
         solve_time_s: median(&times),
         repeat,
     })

@@ -90,10 +90,11 @@ fn check(kind: BackendKind, rel_tol: f64, repeat: usize) -> Vec<String> {
         if rel_tol.is_finite() {
             if gap.abs() > rel_tol || !j.verified() {
                 failures.push(format!(
-                    "{what}: {} vs oracle {best} (rel {gap:.2e}, {}, verified {})",
+                    "{what}: {} vs oracle {best} (rel {gap:.2e}, {}, verified {}, {:?})",
                     j.objective(),
                     j.status(),
-                    j.verified()
+                    j.verified(),
+                    j.check
                 ));
             }
         } else if j.objective() > j0 {
@@ -125,9 +126,13 @@ fn sqp_rti_repeated_reaches_every_fine_step_optimum() {
     assert_none(BackendKind::SQP_RTI, check(BackendKind::SQP_RTI, 1e-6, 300));
 }
 
+/// At N = 96 and 120 three cases end at L-BFGS's iteration limit (1000) within 1e-12 of the
+/// optimum but with a stationarity measure of 1.1–2.1e-6, just above the scale-invariant test's
+/// 1e-6 (the old test, ‖pg‖ ≤ 1e-6·(1 + |f|) with |f| ≈ 4000, passed them): they must verify
+/// after warm restarts from their own point.
 #[test]
 fn lbfgs_reaches_every_fine_step_optimum() {
-    assert_none(BackendKind::LBFGS, check(BackendKind::LBFGS, 1e-6, 0));
+    assert_none(BackendKind::LBFGS, check(BackendKind::LBFGS, 1e-6, 3));
 }
 
 #[test]

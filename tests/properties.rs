@@ -6,8 +6,9 @@ use std::f64::consts::PI;
 use mpcrl::actor::{ActorProblem, ActorSpec, Controller};
 use mpcrl::cost::{Critic, Features};
 use mpcrl::model::{from_goal_frame, to_goal_frame, wrap_heading, Limits};
+use mpcrl::solvers::stationarity::stationarity;
 use mpcrl::solvers::{
-    make_backend, projected_gradient_norm, BackendKind, BackendSettings, Nlp, SolveStatus,
+    gradient_scale, make_backend, BackendKind, BackendSettings, Nlp, SolveStatus,
 };
 use proptest::prelude::*;
 
@@ -132,7 +133,8 @@ proptest! {
 
     /// Every backend stays in the box and never ends above its start; a backend whose own
     /// stopping test is a stationarity test claims convergence only at a stationary point, and
-    /// whatever a backend claims, the harness's verification agrees with the projected gradient
+    /// whatever a backend claims, the harness's verification agrees with the scale-invariant
+    /// stationarity measure
     /// (Nelder–Mead's simplex test is not a stationarity test: its claims are judged only there).
     #[test]
     fn backends_stay_feasible_and_their_claims_are_judged((p, x0) in problem()) {
@@ -147,9 +149,11 @@ proptest! {
             let mut g = vec![0.0; p.dim()];
             let f = p.cost_gradient(&x, &mut g);
             prop_assert!((f - st.objective).abs() <= 1e-9 * (1.0 + f.abs()));
-            let pg = projected_gradient_norm(&x, &g, &p.lo, &p.hi);
-            let v = mpcrl::solvers::verify(&p, &x, st.objective, tol, &mut g);
-            prop_assert_eq!(v.stationary, pg <= tol * (1.0 + f.abs()));
+            let mut r = vec![0.0; p.dim()];
+            let scale = gradient_scale(&p, &mut r, &mut vec![0.0; p.dim()]);
+            let pg = stationarity(&x, &g, &p.lo, &p.hi, scale);
+            let v = mpcrl::solvers::verify(&p, &x, st.objective, tol, &mut g, &mut r);
+            prop_assert_eq!(v.stationary, pg <= tol);
             if st.status == SolveStatus::Converged && kind != BackendKind::NELDER_MEAD {
                 prop_assert!(v.verified, "{} claims convergence at projected gradient {}", kind, pg);
             }
@@ -236,8 +240,8 @@ proptest! {
             if kind == BackendKind::NELDER_MEAD || kind == BackendKind::SQP_RTI {
                 continue;
             }
-            let mut g = vec![0.0; p.dim()];
-            let v = mpcrl::solvers::verify(&p, &x, st.objective, 1e-6, &mut g);
+            let (mut g, mut r) = (vec![0.0; p.dim()], vec![0.0; p.dim()]);
+            let v = mpcrl::solvers::verify(&p, &x, st.objective, 1e-6, &mut g, &mut r);
             prop_assert_eq!(&st.status, &SolveStatus::Converged, "{}", kind);
             prop_assert!(v.verified, "{}: not verified at {:?}", kind, x);
             prop_assert!(f - fmin <= 1e-6 * (1.0 + fmin.abs()), "{}: {} above the minimum {}", kind, f, fmin);

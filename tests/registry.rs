@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 struct ToySettings {
     /// Iteration limit.
     max_iter: u64,
-    /// Stopping test: projected gradient ≤ tol · (1 + |f|).
+    /// Stopping test (its own, judged by the harness): projected gradient ≤ tol · (1 + |f|).
     tol: f64,
 }
 

@@ -146,7 +146,7 @@ fn the_stage_model_is_the_dense_hessian_and_gradient() {
 }
 
 /// sqp with the stage-wise path forced on (`stagewise_min_stages = 1`) and off (0): the same
-/// optimum to 1e-7 relative (the SQP stops at a projected gradient of 1e-7·(1 + |J|)), both
+/// optimum to 1e-7 relative (the SQP stops at a stationarity measure of 1e-7), both
 /// verified by the harness, for the three controllers over N = 2 … 120 at 1.2 s and four
 /// starts; the dense path never uses the recursion, and the stage-wise one solves at least three
 /// quarters of its QPs by it, with at most one case where it solves none (counted in

@@ -30,7 +30,8 @@ __all__ = [
     "episode_settings",
 ]
 
-#: The harness's default relative stationarity tolerance of verification.
+#: The harness's default stationarity tolerance of verification (the scale-invariant measure;
+#: a tolerance must lie in (0, 1e-2]).
 DEFAULT_TOL = 1e-6
 
 
@@ -55,6 +56,9 @@ class SolveResult:
     stationary: bool
     in_bounds: bool
     projected_gradient: float
+    """The projected gradient's size at the actions (unscaled, for reference)."""
+    stationarity: float
+    """The harness's scale-invariant stationarity measure (the test: at most the tolerance)."""
     stationarity_tol: float
     iterations: int
     solve_time_s: float
@@ -86,7 +90,7 @@ def solve(
 ) -> SolveResult:
     """Solves one actor problem (a problem file's path, or its form as a dict) with ``backend``
     from ``warm_start`` (the 2N actions, or N pairs; default zeros), judged by the harness at
-    relative stationarity ``tol`` (default 1e-6). The GIL is released while solving."""
+    stationarity ``tol`` (default 1e-6, at most 1e-2). The GIL is released while solving."""
     args = _problem_args(problem)
     x0 = None
     if warm_start is not None:
@@ -112,6 +116,7 @@ def solve(
         stationary=bool(v.get("stationary", False)),
         in_bounds=bool(v.get("in_bounds", False)),
         projected_gradient=float(out["projected_gradient"]),
+        stationarity=float(out["stationarity"]),
         stationarity_tol=float(out["stationarity_tol"]),
         iterations=int(out["iterations"]),
         solve_time_s=float(out["solve_time_s"]),

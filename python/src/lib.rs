@@ -88,10 +88,8 @@ fn solve(
     warm_start: Option<Vec<f64>>,
 ) -> PyResult<String> {
     let kind = self::backend(backend)?;
-    if !(tol.is_finite() && tol > 0.0) {
-        return Err(InputError::new_err(format!(
-            "tol: must be a finite number > 0, got {tol}"
-        )));
+    if let Err(e) = mpcrl::solvers::stationarity::check_tol(tol) {
+        return Err(InputError::new_err(format!("tol: {e}")));
     }
     let origin = origin.to_string();
     let out = py.detach(move || match (path, text) {

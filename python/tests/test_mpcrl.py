@@ -47,12 +47,20 @@ def test_solve_equals_the_cli():
     o = run_cli("solve", "--problem", str(PROBLEM), "--backend", "sqp", "--json")
     assert o.returncode == 0, o.stderr
     c = json.loads(o.stdout)
-    for k in ("objective", "status", "verified", "iterations", "cost_evals", "projected_gradient"):
+    for k in ("objective", "status", "verified", "iterations", "cost_evals", "projected_gradient",
+              "stationarity"):
         assert r.raw[k] == c[k], k
     assert r.raw["actions"] == c["actions"]
     assert r.raw["problem_digest"] == c["problem_digest"]
     assert r.actions.shape == (12, 2)
     assert r.verified and r.stationary and r.in_bounds and r.status == "converged"
+
+
+def test_a_tolerance_that_would_verify_anything_is_refused():
+    for bad in (1e300, 1.0, 0.0, -1e-6, float("nan")):
+        with pytest.raises(mpcrl.InputError, match=r"tol: must be a number in \(0, 1e-2\]"):
+            mpcrl.solve(PROBLEM, tol=bad)
+    assert mpcrl.solve(PROBLEM, tol=1e-2).verified
 
 
 def test_a_dict_solves_as_its_file_and_a_warm_start_is_used():

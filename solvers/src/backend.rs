@@ -103,7 +103,7 @@ pub struct SolveStats {
     #[serde(default)]
     pub qp_reduced: u64,
     /// Of the QPs Clarabel solved, those with its iterative refinement on (read off Clarabel's
-    /// settings): from the first iterate within √tol·(1 + |f|) of stationarity, and for good
+    /// settings): from the first iterate within √tol of stationarity, and for good
     /// once a step was cut back or lost descent (SQP only).
     #[serde(default)]
     pub qp_refined: u64,
@@ -279,12 +279,6 @@ pub(crate) fn relative_tol(tol: f64, f: f64) -> f64 {
     tol * (1.0 + if f.is_finite() { f.abs() } else { 0.0 })
 }
 
-/// Whether the projected gradient `pg` at objective `f` is stationary within `tol`, relative to
-/// the objective: `pg ≤ tol·(1 + |f|)`, false when `f` or `pg` is not a number.
-pub(crate) fn stationary_within(pg: f64, f: f64, tol: f64) -> bool {
-    pg <= tol * (1.0 + f.abs())
-}
-
 pub(crate) fn positive(field: &'static str, v: f64) -> Result<(), SolverError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -333,13 +327,5 @@ mod tests {
         assert_eq!(relative_tol(0.25, -3.0), 1.0);
         assert_eq!(relative_tol(0.25, f64::NAN), 0.25);
         assert_eq!(relative_tol(0.25, f64::INFINITY), 0.25);
-        // the boundary itself counts as stationary
-        assert!(stationary_within(1.0, 3.0, 0.25));
-        assert!(stationary_within(1.0, -3.0, 0.25));
-        assert!(!stationary_within(1.0 + 1e-12, 3.0, 0.25));
-        assert!(!stationary_within(0.5, 1.0, 0.2));
-        assert!(stationary_within(0.4, 1.0, 0.2));
-        assert!(!stationary_within(1e-9, f64::NAN, 1.0));
-        assert!(!stationary_within(f64::NAN, 1.0, 1.0));
     }
 }

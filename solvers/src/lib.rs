@@ -31,6 +31,7 @@ mod nlp;
 mod panoc;
 mod registry;
 pub(crate) mod sqp;
+pub mod stationarity;
 mod trace;
 mod verify;
 
@@ -45,5 +46,6 @@ pub use nlp::{projected_gradient_norm, Nlp, StageModel, Stagewise};
 pub use panoc::{Panoc, PanocSettings};
 pub use registry::{make_backend, register, BackendKind, BackendSettings, Entry};
 pub use sqp::{HessianMode, Sqp, SqpSettings};
+pub use stationarity::gradient_scale;
 pub use trace::{relative_gap, time_to_reach, Traced};
 pub use verify::{verify, Verification, DEFAULT_STATIONARITY_TOL, OBJECTIVE_MATCH_TOL};

@@ -1,5 +1,6 @@
 //! Every backend on the same analytic problems, status and solution checked.
 
+use mpcrl_solvers::stationarity::stationarity;
 use mpcrl_solvers::{
     make_backend, Backend, BackendKind, BackendSettings, HessianMode, LbfgsSettings,
     NelderMeadSettings, Nlp, SolveStatus, SolverError, Sqp, SqpSettings,
@@ -409,7 +410,7 @@ fn the_real_time_iteration_is_one_exact_step() {
 
 /// A backend whose own stopping test passes at a non-stationary point reports its claim,
 /// `converged`, and the harness's verification judges it: L-BFGS stopping on any objective change
-/// below 10⁶ (after its first iteration), SQP stopping at a projected gradient of 0.5·(1 + |f|)
+/// below 10⁶ (after its first iteration), SQP stopping at a stationarity measure of 0.5
 /// on Rosenbrock, each verified at a tolerance far below.
 #[test]
 fn a_loose_stopping_test_is_reported_as_claimed_and_judged_by_verification() {
@@ -424,11 +425,11 @@ fn a_loose_stopping_test_is_reported_as_claimed_and_judged_by_verification() {
     };
     let mut b = Lbfgs::new(loose).unwrap();
     let mut x = [0.0; 2];
-    let mut g = [0.0; 2];
+    let (mut g, mut q) = ([0.0; 2], [0.0; 2]);
     let st = b.solve(&r, &[-1.2, 1.0], &mut x).unwrap();
     assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
     assert!(within(&r, &x));
-    let v = verify(&r, &x, st.objective, 1e-9, &mut g);
+    let v = verify(&r, &x, st.objective, 1e-9, &mut g, &mut q);
     assert!(v.objective_matches && !v.stationary && !v.verified, "{v:?}");
     let loose = SqpSettings {
         tol: 0.5,
@@ -438,7 +439,7 @@ fn a_loose_stopping_test_is_reported_as_claimed_and_judged_by_verification() {
     let st = b.solve(&r, &[-1.2, 1.0], &mut x).unwrap();
     assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
     assert!(within(&r, &x));
-    let v = verify(&r, &x, st.objective, 1e-9, &mut g);
+    let v = verify(&r, &x, st.objective, 1e-9, &mut g, &mut q);
     assert!(!v.stationary && !v.verified, "{v:?}");
 }
 
@@ -477,8 +478,9 @@ fn sqp_counts_are_the_evaluations_made() {
             assert_eq!(st.gradient_evals, counted.cost_gradient.get(), "{what}");
             assert_eq!(st.hessian_evals, counted.hessian.get(), "{what}");
             assert!(st.iterations >= 1, "{what}");
-            // one gradient at the start and one per accepted step
-            assert_eq!(st.gradient_evals, st.iterations + 1, "{what}");
+            // three at the gradient scale's reference points, one at the start and one per
+            // accepted step
+            assert_eq!(st.gradient_evals, st.iterations + 4, "{what}");
             assert_eq!(st.qp_solves, st.iterations, "{what}");
             if exact_hessian {
                 assert_eq!(st.hessian_evals, st.iterations, "{what}");
@@ -606,7 +608,8 @@ fn sqp_line_search_only_accepts_decrease() {
         let st = b.solve(&nlp, &[2.0, 2.0], &mut x).unwrap();
         assert!(st.status.is_converged(), "{st:?}");
         assert!(x.iter().all(|v| v.abs() < 1e-6), "{x:?}");
-        let seen = nlp.seen.borrow();
+        // the first three are the gradient scale's reference points (corners and midpoint)
+        let seen = &nlp.seen.borrow()[3..];
         assert!(seen.len() >= 3, "{seen:?}");
         assert!(
             seen.windows(2).all(|w| w[1] < w[0]),
@@ -709,11 +712,13 @@ fn sqp_unrepresentable_decrease_is_convergence() {
 type Point = (Vec<f64>, f64, Vec<f64>);
 
 /// Adds `offset` to a problem's cost and records (x, f, ∇f) at every cost+gradient call (the
-/// SQP makes one at the start and one per accepted point), and for every cost-only call (a
-/// line-search trial) how many points had been recorded before it.
+/// SQP makes one at the start and one per accepted point) after the first three (the gradient
+/// scale's reference points, kept apart), and for every cost-only call (a line-search trial)
+/// how many points had been recorded before it.
 struct Recorded<'a> {
     inner: &'a dyn Nlp,
     offset: f64,
+    references: std::cell::RefCell<Vec<Vec<f64>>>,
     points: std::cell::RefCell<Vec<Point>>,
     trials: std::cell::RefCell<Vec<usize>>,
 }
@@ -723,9 +728,20 @@ impl<'a> Recorded<'a> {
         Recorded {
             inner,
             offset,
+            references: Default::default(),
             points: Default::default(),
             trials: Default::default(),
         }
+    }
+
+    /// The problem's gradient scale, and that the solve evaluated its reference points first:
+    /// the lower corner, the midpoint, the upper corner.
+    fn scale(&self) -> f64 {
+        let (lo, hi) = (self.lower(), self.upper());
+        let mid: Vec<f64> = lo.iter().zip(hi).map(|(a, b)| 0.5 * (a + b)).collect();
+        assert_eq!(*self.references.borrow(), [lo.to_vec(), mid, hi.to_vec()]);
+        let n = self.dim();
+        mpcrl_solvers::gradient_scale(self.inner, &mut vec![0.0; n], &mut vec![0.0; n])
     }
 }
 
@@ -745,7 +761,11 @@ impl Nlp for Recorded<'_> {
     }
     fn cost_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
         let f = self.offset + self.inner.cost_gradient(x, g);
-        self.points.borrow_mut().push((x.to_vec(), f, g.to_vec()));
+        if self.references.borrow().len() < 3 {
+            self.references.borrow_mut().push(x.to_vec());
+        } else {
+            self.points.borrow_mut().push((x.to_vec(), f, g.to_vec()));
+        }
         f
     }
     fn has_hessian(&self) -> bool {
@@ -756,8 +776,8 @@ impl Nlp for Recorded<'_> {
     }
 }
 
-/// The SQP stops at the first accepted point whose projected gradient is at most
-/// tol·(1 + |f|), not before and not after: checked at every point it evaluated, on Rosenbrock
+/// The SQP stops at the first accepted point whose scale-invariant stationarity measure is at
+/// most tol, not before and not after: checked at every point it evaluated, on Rosenbrock
 /// with its optimum inside the box (f* = 0) and with 100 added to f.
 #[test]
 fn sqp_stops_at_the_first_point_meeting_its_test() {
@@ -773,10 +793,9 @@ fn sqp_stops_at_the_first_point_meeting_its_test() {
         let st = b.solve(&nlp, &[-1.2, 1.0], &mut x).unwrap();
         assert_eq!(st.status, SolveStatus::Converged, "{st:?}");
         let points = nlp.points.borrow();
-        let meets = |(x, f, g): &Point| {
-            mpcrl_solvers::projected_gradient_norm(x, g, nlp.lower(), nlp.upper())
-                <= set.tol * (1.0 + f.abs())
-        };
+        let scale = nlp.scale();
+        let meets =
+            |(x, _, g): &Point| stationarity(x, g, nlp.lower(), nlp.upper(), scale) <= set.tol;
         let (last, before) = points.split_last().unwrap();
         assert!(
             meets(last),
@@ -793,8 +812,8 @@ fn sqp_stops_at_the_first_point_meeting_its_test() {
     }
 }
 
-/// Clarabel solves a QP with its iterative refinement on from the first iterate within
-/// √tol·(1 + |f|) of stationarity, and for good from the iteration after a step was cut back:
+/// Clarabel solves a QP with its iterative refinement on from the first iterate within √tol of
+/// stationarity (the scale-invariant measure), and for good from the iteration after a step was cut back:
 /// `qp_refined` (read off Clarabel's settings) against that rule applied to the recorded
 /// iterates and line-search trials (two or more trials: the step was cut back); exactly so
 /// where no QP step lost descent (`descent_fallbacks`, which also turns it on). Those cases
@@ -824,9 +843,9 @@ fn sqp_refines_its_qps_near_a_solution_and_after_a_cut_back_step() {
             // the start, one point per iteration, and (at the solution) no QP
             assert_eq!(points.len() as u64, st.iterations + 1, "{what}");
             assert_eq!(st.qp_solves, st.iterations, "{what}");
-            let near = |(x, f, g): &Point| {
-                mpcrl_solvers::projected_gradient_norm(x, g, nlp.lower(), nlp.upper())
-                    <= set.tol.sqrt() * (1.0 + f.abs())
+            let scale = nlp.scale();
+            let near = |(x, _, g): &Point| {
+                stationarity(x, g, nlp.lower(), nlp.upper(), scale) <= set.tol.sqrt()
             };
             let (mut sticky, mut want) = (false, 0);
             let (mut seen_near, mut far_since_cut) = (false, None::<u32>);

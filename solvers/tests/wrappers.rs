@@ -6,6 +6,7 @@
 
 use std::time::Duration;
 
+use mpcrl_solvers::stationarity::stationarity;
 use mpcrl_solvers::{
     projected_gradient_norm, Backend, FailReason, Lbfgs, LbfgsSettings, NelderMead,
     NelderMeadSettings, Nlp, Panoc, PanocSettings, SolveStatus,
@@ -134,11 +135,17 @@ fn lbfgs_starts_at_its_start_whatever_the_scaling() {
         "the start is off the box centre: {st:?}"
     );
     let points = counted.points.borrow();
-    for p in &points[..2] {
+    // between them, the gradient scale's reference points: the corners and the midpoint
+    assert_eq!(
+        points[1..4],
+        [[-1.0, -1.0], [0.0, 0.0], [1.0, 1.0]],
+        "{points:?}"
+    );
+    for p in [&points[0], &points[4]] {
         assert!(
             (p[0] - 0.8).abs() < 1e-12 && (p[1] - 0.9).abs() < 1e-12,
             "{:?}",
-            &points[..3]
+            &points[..5]
         );
     }
 }
@@ -239,9 +246,10 @@ fn lbfgs_iteration_limit_is_not_turned_into_convergence() {
 }
 
 /// argmin's line search stops with an error when its direction is no descent (here the
-/// gradient of 1 + |x| at its kink, 0, reads +1 and the step to −x raises f). At the start,
-/// f = 1 and the projected gradient is 1: within `stationarity_tol`·(1 + |f|) for 0.6, so the
-/// error is convergence, and not for 0.4, so it stays a library failure.
+/// gradient of 1 + |x| at its kink, 0, reads +1 and the step to −x raises f). The gradient
+/// scale is 1 (the gradient ±1 at the corners), and at the start the scale-invariant measure is
+/// 1: within `stationarity_tol` 1.0, so the error is convergence, and not within 0.99, so it
+/// stays a library failure.
 #[test]
 fn lbfgs_line_search_errors_are_judged_by_stationarity() {
     let nlp = FnNlp {
@@ -251,7 +259,7 @@ fn lbfgs_line_search_errors_are_judged_by_stationarity() {
         g: |x, g| g[0] = x[0].signum(),
         stages: None,
     };
-    for (tol, converged) in [(0.4, false), (0.6, true)] {
+    for (tol, converged) in [(0.99, false), (1.0, true)] {
         let set = LbfgsSettings {
             stationarity_tol: tol,
             ..Default::default()
@@ -292,15 +300,12 @@ fn lbfgs_stops_at_the_first_stationary_iterate() {
         .solve(&counted, &[-1.2, 1.0], &mut x)
         .unwrap();
     assert!(st.status.is_converged(), "{st:?}");
-    assert!(
-        st.projected_gradient <= 1e-6 * (1.0 + st.objective),
-        "{st:?}"
-    );
+    let scale = mpcrl_solvers::gradient_scale(&rosen, &mut [0.0; 2], &mut [0.0; 2]);
     let points = counted.points.borrow();
     let first = points.iter().position(|p| {
         let mut g = [0.0; 2];
-        let f = rosen.cost_gradient(p, &mut g);
-        projected_gradient_norm(p, &g, &rosen.lo, &rosen.hi) <= 1e-6 * (1.0 + f)
+        rosen.cost_gradient(p, &mut g);
+        stationarity(p, &g, &rosen.lo, &rosen.hi, scale) <= 1e-6
     });
     assert_eq!(first, Some(points.len() - 1), "{st:?}");
     assert_eq!(points.last().unwrap().as_slice(), x, "{st:?}");

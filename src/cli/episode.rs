@@ -89,7 +89,7 @@ pub struct EpisodeArgs {
     /// Stream the per-step records to FILE (JSON Lines) instead of keeping them in memory.
     #[arg(long)]
     records: Option<PathBuf>,
-    /// The harness's relative stationarity tolerance of verification (default 1e-6).
+    /// The harness's stationarity tolerance of verification, in (0, 1e-2] (default 1e-6).
     #[arg(long)]
     tol: Option<f64>,
     /// Print JSON (with the per-step records).

@@ -244,6 +244,13 @@ pub fn positive_f64(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `--tol`: the harness's stationarity tolerance, in (0, 1e-2]
+/// ([`mpcrl::solvers::stationarity::check_tol`]).
+pub fn stationarity_tol(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    mpcrl::solvers::stationarity::check_tol(v)
+}
+
 /// `--jobs`: the number of cores when absent; at least 1 and at most max(16, 4 × cores), since
 /// more parallel episodes than that only thrash (and each holds a solver workspace).
 pub fn jobs_arg(jobs: Option<usize>) -> anyhow::Result<usize> {

@@ -22,10 +22,10 @@ pub struct SolveArgs {
     /// Initial actions ([[v, ω], …]); default all zeros.
     #[arg(long)]
     init: Option<PathBuf>,
-    /// The harness's relative stationarity tolerance: a solve is verified when the projected
-    /// gradient is at most TOL·(1 + |J|) (and the point is finite, in bounds, its objective
-    /// re-evaluated).
-    #[arg(long, default_value_t = mpcrl::runner::DEFAULT_STATIONARITY_TOL, value_parser = super::positive_f64)]
+    /// The harness's stationarity tolerance, in (0, 1e-2]: a solve is verified when the
+    /// scale-invariant stationarity measure ‖P(u − ∇J/σ̂) − u‖∞ (σ̂ the problem's gradient
+    /// scale) is at most TOL (and the point is finite, in bounds, its objective re-evaluated).
+    #[arg(long, default_value_t = mpcrl::runner::DEFAULT_STATIONARITY_TOL, value_parser = super::stationarity_tol)]
     tol: f64,
     /// Print JSON.
     #[arg(long)]
@@ -54,10 +54,11 @@ pub fn exec(args: &SolveArgs) -> Result<()> {
             out.status_detail, out.iterations, out.cost_evals, out.gradient_evals
         );
         println!(
-            "verified     {} (projected gradient {:.3e}, tolerance {:e}·(1 + |J|))",
+            "verified     {} (stationarity {:.3e}, tolerance {:e}; projected gradient {:.3e})",
             if out.verified { "yes" } else { "no" },
-            out.projected_gradient,
-            out.stationarity_tol
+            out.stationarity,
+            out.stationarity_tol,
+            out.projected_gradient
         );
         println!(
             "solve_time_s {:.6e} (median of {})",

@@ -183,14 +183,11 @@ impl RawEpisode {
         let (noise, actuator_lag) = self.plant_fields(origin)?;
         let c = self.critic_fields(origin)?;
         let deadline_s = self.deadline_and_faults(origin)?;
-        let stationarity_tol = crate::input::positive(
-            origin,
-            "stationarity_tol",
-            Some(
-                self.stationarity_tol
-                    .unwrap_or(crate::runner::DEFAULT_STATIONARITY_TOL),
-            ),
-        )?;
+        let stationarity_tol = crate::solvers::stationarity::check_tol(
+            self.stationarity_tol
+                .unwrap_or(crate::runner::DEFAULT_STATIONARITY_TOL),
+        )
+        .map_err(|e| InputError::field(origin, "stationarity_tol", e))?;
         Ok(EpisodeConfig {
             controller,
             backend,

@@ -83,7 +83,7 @@ pub fn summarize(r: &Report) -> String {
     );
     let _ = writeln!(
         s,
-        "{} × {} cores, {} job(s), {}; {} episodes ({} computed, {} reused). Latency in ms; sgm = shifted geometric mean (shift {} ms); stab. = stays within {} m and {} rad to the end; verified = the harness's own check (finite, in bounds, objective re-evaluated, projected gradient ≤ {:e}·(1 + |J|)) over all solves.\n",
+        "{} × {} cores, {} job(s), {}; {} episodes ({} computed, {} reused). Latency in ms; sgm = shifted geometric mean (shift {} ms); stab. = stays within {} m and {} rad to the end; verified = the harness's own check (finite, in bounds, objective re-evaluated, scale-invariant stationarity ≤ {:e}) over all solves.\n",
         e.cpu_model, e.cores, e.jobs, e.created, r.episodes.total, r.episodes.computed, r.episodes.reused,
         SGM_SHIFT_S * 1e3, STABLE_DISTANCE_M, STABLE_HEADING_RAD, r.settings.stationarity_tol
     );

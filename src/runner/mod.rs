@@ -100,6 +100,8 @@ pub struct Stepper {
     warm: Vec<f64>,
     sol: Vec<f64>,
     grad: Vec<f64>,
+    /// Scratch of the verification (its reference points).
+    point: Vec<f64>,
     zero: Vec<f64>,
 }
 
@@ -138,6 +140,7 @@ impl Stepper {
             warm: vec![0.0; m],
             sol: vec![0.0; m],
             grad: vec![0.0; m],
+            point: vec![0.0; m],
             zero: vec![0.0; m],
         })
     }
@@ -182,6 +185,7 @@ impl Stepper {
                     st.objective,
                     self.tol,
                     &mut self.grad,
+                    &mut self.point,
                 );
                 (Outcome::Solved(st), Some(c))
             }

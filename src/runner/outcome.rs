@@ -229,6 +229,8 @@ mod tests {
                 objective: 1.0,
                 objective_matches: true,
                 projected_gradient: if verified { 0.0 } else { 1.0 },
+                gradient_scale: 1.0,
+                stationarity: if verified { 0.0 } else { 1.0 },
                 stationary: verified,
                 verified,
             }),

@@ -20,8 +20,8 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
-    at_least_one, check_problem, clamp_into, finish, finish_at, positive, relative_tol,
-    stationary_within, Backend, FailReason, SolveStats, SolveStatus, SolverError,
+    at_least_one, check_problem, clamp_into, finish, finish_at, positive, relative_tol, Backend,
+    FailReason, SolveStats, SolveStatus, SolverError,
 };
 use crate::nlp::Nlp;
 
@@ -44,8 +44,8 @@ pub struct LbfgsSettings {
     pub tol_cost: f64,
     /// Relative margin by which a start on a bound is pulled inside (default 1e-3).
     pub start_margin: f64,
-    /// Stop as soon as the iterate is stationary in the original variables,
-    /// ‖P(u − ∇f) − u‖∞ ≤ tol·(1 + |f|), the harness's own measure (default 1e-8, a hundred times
+    /// Stop as soon as the iterate is stationary in the original variables by the harness's own
+    /// scale-invariant measure ([`crate::stationarity`]) within tol (default 1e-8, a hundred times
     /// below the harness's tolerance). argmin's gradient test in `z` (`tol_grad`) stays as well;
     /// near an active bound it needs `z`-gradients far below the stationarity it stands for.
     pub tol_stationary: f64,
@@ -58,7 +58,8 @@ pub struct LbfgsSettings {
     /// took longer and more often ended in another local minimum (default true).
     pub precondition: bool,
     /// Stopping rule when argmin's line search ends with an error: the best point counts as
-    /// converged when its projected gradient is at most this times 1 + |f| (default 1e-6).
+    /// converged when its scale-invariant stationarity measure ([`crate::stationarity`]) is at
+    /// most this (default 1e-6).
     pub stationarity_tol: f64,
 }
 
@@ -223,8 +224,9 @@ impl Backend for Lbfgs {
 
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
         (stats.iterations, stats.status) = status_of(outcome, &problem);
-        stats.cost_evals = problem.cost_evals.get() + pre_grads;
-        stats.gradient_evals = problem.grad_evals.get() + pre_grads;
+        // + 3: the gradient scale's reference points
+        stats.cost_evals = problem.cost_evals.get() + pre_grads + 3;
+        stats.gradient_evals = problem.grad_evals.get() + pre_grads + 3;
         stats.hessian_evals = pre_hessians;
         // the stationary iterate when the stopping test found one, else the best point evaluated
         match problem.stationary.borrow().as_deref() {
@@ -243,13 +245,14 @@ impl Backend for Lbfgs {
         }
         // argmin stops with an error when its line search can make no more progress; if the best
         // point passes the stationarity check that is convergence, verified independently.
-        if library_error
-            && stationary_within(
-                stats.projected_gradient,
-                stats.objective,
-                set.stationarity_tol,
-            )
-        {
+        let measure = crate::stationarity::stationarity(
+            x,
+            &self.grad,
+            nlp.lower(),
+            nlp.upper(),
+            problem.gradient_scale,
+        );
+        if library_error && crate::stationarity::within(measure, set.stationarity_tol) {
             stats.status = SolveStatus::Converged;
         }
         Ok(stats)

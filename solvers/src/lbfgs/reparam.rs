@@ -8,8 +8,9 @@ use argmin::core::{
     TerminationStatus, KV,
 };
 
-use crate::backend::{clamp_into, stationary_within};
-use crate::nlp::{projected_gradient_norm, Nlp};
+use crate::backend::clamp_into;
+use crate::nlp::Nlp;
+use crate::stationarity::{gradient_scale, stationarity, within};
 
 #[derive(Clone, Copy)]
 pub(super) enum Map {
@@ -85,6 +86,8 @@ pub(super) struct Reparam<'a> {
     pub(super) cost_evals: Cell<u64>,
     pub(super) grad_evals: Cell<u64>,
     pub(super) non_finite: Cell<bool>,
+    /// The problem's gradient scale ([`gradient_scale`]) of the stationarity test.
+    pub(super) gradient_scale: f64,
     /// The first iterate found stationary by [`Reparam::stationary_at`], if any.
     pub(super) stationary: RefCell<Option<Vec<f64>>>,
     /// The point of the last evaluation (argmin's `w`), its objective and its gradient in `w`:
@@ -98,20 +101,25 @@ pub(super) struct Reparam<'a> {
 }
 
 impl<'a> Reparam<'a> {
-    /// The problem over `nlp` with the maps and scaling given, its best point the start.
+    /// The problem over `nlp` with the maps and scaling given, its best point the start; the
+    /// problem's gradient scale is evaluated here (three evaluations, counted by the backend, not
+    /// here).
     pub(super) fn new(nlp: &'a dyn Nlp, maps: &'a [Map], scale: &'a [f64], start: &[f64]) -> Self {
         let n = nlp.dim();
+        let (mut u, mut g) = (vec![0.0; n], vec![0.0; n]);
+        let grad_scale = gradient_scale(nlp, &mut u, &mut g);
         Reparam {
             nlp,
             maps,
             scale,
-            u: RefCell::new(vec![0.0; n]),
-            g: RefCell::new(vec![0.0; n]),
+            u: RefCell::new(u),
+            g: RefCell::new(g),
             best_u: RefCell::new(start.to_vec()),
             best_f: Cell::new(f64::INFINITY),
             cost_evals: Cell::new(0),
             grad_evals: Cell::new(0),
             non_finite: Cell::new(false),
+            gradient_scale: grad_scale,
             stationary: RefCell::new(None),
             last_w: RefCell::new(vec![0.0; n]),
             last_f: Cell::new(f64::NAN),
@@ -153,8 +161,14 @@ impl Reparam<'_> {
         if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
             return false;
         }
-        let pg = projected_gradient_norm(&u, &g, self.nlp.lower(), self.nlp.upper());
-        if !stationary_within(pg, f, tol) {
+        let pg = stationarity(
+            &u,
+            &g,
+            self.nlp.lower(),
+            self.nlp.upper(),
+            self.gradient_scale,
+        );
+        if !within(pg, tol) {
             return false;
         }
         let mut kept = self.stationary.borrow_mut();

@@ -74,7 +74,8 @@ pub struct SqpSettings {
     /// its start, `Backend::set_initial`): the real-time iteration's initialisation, as acados
     /// converges its first solve (default 100). The plain SQP uses `max_iter` throughout.
     pub initial_max_iter: u64,
-    /// Stationarity tolerance: stop when ‖P(x − g) − x‖∞ ≤ tol·(1 + |f|) (default 1e-7).
+    /// Stationarity tolerance: stop when the scale-invariant measure of
+    /// [`crate::stationarity`] is at most tol (default 1e-7).
     pub tol: f64,
     /// Hessian model (default [`HessianMode::Exact`]).
     pub hessian: HessianMode,

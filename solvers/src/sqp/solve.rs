@@ -7,7 +7,8 @@ use super::{HessianMode, Sqp};
 use crate::backend::{
     check_problem, clamp_into, finish_at, Backend, FailReason, SolveStats, SolveStatus, SolverError,
 };
-use crate::nlp::{projected_gradient_norm, Nlp};
+use crate::nlp::Nlp;
+use crate::stationarity::{gradient_scale, stationarity, within};
 
 impl Backend for Sqp {
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
@@ -42,9 +43,11 @@ impl Backend for Sqp {
         x.copy_from_slice(x0);
         clamp_into(nlp, x);
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
+        // the problem's gradient scale, of the stopping test (the scratch buffers are free here)
+        let scale = gradient_scale(nlp, &mut ws.trial, &mut ws.g_new);
         let mut f = nlp.cost_gradient(x, &mut ws.g);
-        stats.cost_evals += 1;
-        stats.gradient_evals += 1;
+        stats.cost_evals += 4;
+        stats.gradient_evals += 4;
         if !exact {
             ws.scaled_identity();
         }
@@ -55,6 +58,7 @@ impl Backend for Sqp {
             set,
             exact,
             stagewise,
+            scale,
             started: std::time::Instant::now(),
             limit: self.time_limit,
             sticky_refine: false,
@@ -95,6 +99,8 @@ struct Iteration<'a> {
     /// Whether the exact model is the problem's stage-wise one, its QPs by the Riccati
     /// recursion (the dense path when a QP's active-set guesses all fail).
     stagewise: bool,
+    /// The problem's gradient scale ([`gradient_scale`]) of the stopping test.
+    scale: f64,
     /// When the iterations started.
     started: std::time::Instant,
     /// The solve's time limit.
@@ -119,9 +125,10 @@ impl Iteration<'_> {
         let (nlp, set) = (self.nlp, self.set);
         let (lo, hi) = self.bounds;
         // the iterate is feasible and the best so far (each step decreases f)
-        let pg = stop_before_step(x, f, &ws.g, (lo, hi), set.tol, self.limit, self.started)?;
+        let bounds = (lo, hi, self.scale);
+        let pg = stop_before_step(x, f, &ws.g, bounds, set.tol, self.limit, self.started)?;
         // accurate QPs near a solution, and for good once a step was cut back or lost descent
-        self.sticky_refine |= near_solution(pg, set.tol, f);
+        self.sticky_refine |= near_solution(pg, set.tol);
         let refine = self.sticky_refine;
         stats.iterations += 1;
         let by_riccati =
@@ -199,13 +206,14 @@ fn finite_bounds(nlp: &dyn Nlp) -> Result<(), SolverError> {
 }
 
 /// The checks at the start of an iteration, at the iterate `x` with objective `f` and gradient
-/// `g`: the deadline, a non-finite objective or gradient, the stopping test. Ok: the projected
-/// gradient norm, to go on; Err: the status to stop with.
+/// `g`: the deadline, a non-finite objective or gradient, the stopping test (the crate's one
+/// scale-invariant measure, [`crate::stationarity`], with the problem's gradient scale). Ok: the
+/// measure, to go on; Err: the status to stop with.
 fn stop_before_step(
     x: &[f64],
     f: f64,
     g: &[f64],
-    (lo, hi): (&[f64], &[f64]),
+    (lo, hi, scale): (&[f64], &[f64], f64),
     tol: f64,
     limit: Option<std::time::Duration>,
     started: std::time::Instant,
@@ -216,17 +224,17 @@ fn stop_before_step(
     if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
         return Err(SolveStatus::Failed(FailReason::NonFinite));
     }
-    let pg = projected_gradient_norm(x, g, lo, hi);
-    if pg <= tol * (1.0 + f.abs()) {
+    let pg = stationarity(x, g, lo, hi, scale);
+    if within(pg, tol) {
         return Err(SolveStatus::Converged);
     }
     Ok(pg)
 }
 
-/// Whether the projected gradient norm `pg` is within `√tol · (1 + |f|)`: near a solution, where
-/// the QPs are solved with Clarabel's iterative refinement.
-pub(super) fn near_solution(pg: f64, tol: f64, f: f64) -> bool {
-    pg <= tol.sqrt() * (1.0 + f.abs())
+/// Whether the stationarity measure `pg` is within `√tol`: near a solution, where the QPs are
+/// solved with Clarabel's iterative refinement.
+pub(super) fn near_solution(pg: f64, tol: f64) -> bool {
+    pg <= tol.sqrt()
 }
 
 /// Clamps the QP's step `d` into the box around `x` and returns its slope `gᵀd`, with `false`.
@@ -303,13 +311,12 @@ pub(super) fn read_active_set(x: &[f64], g: &[f64], lo: &[f64], hi: &[f64], out:
 mod tests {
     use super::*;
 
-    /// tol = 1e-8 and f = −3: the refinement threshold is 1e-4 · (1 + 3) = 4e-4.
+    /// tol = 1e-8: the refinement threshold is √tol = 1e-4 on the scale-invariant measure.
     #[test]
     fn near_solution_by_hand() {
-        assert!(near_solution(3.9e-4, 1e-8, -3.0));
-        assert!(!near_solution(4.1e-4, 1e-8, -3.0));
-        assert!(near_solution(0.0, 1e-8, 0.0));
-        assert!(!near_solution(1.1e-4, 1e-8, 0.0));
+        assert!(near_solution(0.99e-4, 1e-8));
+        assert!(!near_solution(1.01e-4, 1e-8));
+        assert!(near_solution(0.0, 1e-8));
     }
 
     /// x = (¼, −½) in the box [−1, 1]², g = (2, −1), model diagonal (4, 2) with off-diagonal 7.
