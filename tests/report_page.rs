@@ -222,17 +222,15 @@ fn the_reference_page_shows_every_group_and_figure_in_a_browser() {
     for f in report["claims"]["families"].as_array().unwrap() {
         let id = f["hypothesis"].as_str().unwrap();
         let n = table.iter().filter(|c| c[0] == id).count();
-        // its family row and one row per test, and for the cost claims one per-start row per test
+        // its family row and one row per test (the not testable ones too), and for the cost
+        // claims one per-start row per test
         let per_test = if id.ends_with("-below-mpc") || id == "sql-below-rql" {
             2
         } else {
             1
         };
-        assert_eq!(
-            n,
-            1 + per_test * f["tests"].as_u64().unwrap() as usize,
-            "{id}"
-        );
+        let tests = f["tests"].as_u64().unwrap() + f["not_testable"].as_u64().unwrap();
+        assert_eq!(n, 1 + per_test * tests as usize, "{id}");
     }
     let replays = report["replay"].as_array().unwrap().len();
     assert!(replays > 0 && dom.contains("Replay over"));

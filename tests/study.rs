@@ -12,6 +12,7 @@ use serde_json::Value;
 
 const STUDY: &str = r#"
 base = "BASE"
+primary = "PRIMARY"
 backend = "sqp"
 runs = 2
 design = "full"
@@ -42,9 +43,152 @@ fn study_files(dir: &Path) -> std::path::PathBuf {
         "starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.141592653589793]]",
     );
     std::fs::write(&base, text).unwrap();
+    let primary = dir.join("claims.toml");
+    std::fs::write(&primary, PRIMARY).unwrap();
     let f = dir.join("study.toml");
-    std::fs::write(&f, STUDY.replace("BASE", base.to_str().unwrap())).unwrap();
+    let text = STUDY
+        .replace("BASE", base.to_str().unwrap())
+        .replace("PRIMARY", primary.to_str().unwrap());
+    std::fs::write(&f, text).unwrap();
     f
+}
+
+/// Runs `mpcrl study` on `cfg` into `out` (it must succeed) and reads its study.json.
+fn run_study(cfg: &Path, out: &Path) -> Value {
+    let o = mpcrl(&[
+        "study",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap()
+}
+
+/// The small study's primary analysis: its base setting at its two horizons.
+const PRIMARY: &str = r#"
+alpha = 0.05
+bootstrap = 2000
+family = "the primary tests"
+[setting]
+critic_features = "quadratic"
+critic_solve = { ridge = 100.0 }
+critic_buffer = 10
+action_weight = 0.0
+duration = 3.0
+pred_step = 0.1
+horizons = [0.2, 0.6]
+[sources]
+all = "the test's"
+[[test]]
+claim = "RQL beats MPC"
+hypothesis = "rql-below-mpc"
+horizon = 0.2
+[[test]]
+claim = "SQL beats MPC"
+hypothesis = "sql-below-mpc"
+horizon = 0.2
+[[test]]
+claim = "SQL least effort"
+hypothesis = "sql-least-effort"
+horizon = 0.6
+[[test]]
+claim = "MPC better long"
+hypothesis = "mpc-better-long"
+[[test]]
+claim = "RQL advantage larger short"
+hypothesis = "rql-advantage-larger-short"
+"#;
+
+/// `mpcrl study` writes the primary table of its claims file apart from the exploratory one,
+/// each primary row the exploratory test of the same hypothesis and setting (estimate and
+/// interval alike at the same resamples) but corrected across the primary family; and its
+/// verdicts are the same for five bootstrap seeds (the episodes reused, only the claims redone).
+#[test]
+fn the_primary_table_is_written_apart_and_its_verdicts_do_not_move_with_the_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = study_files(dir.path());
+    let out = dir.path().join("out");
+    let mut seen: Vec<Vec<(String, String, String)>> = Vec::new();
+    for seed in 1..=5 {
+        let text = std::fs::read_to_string(&cfg)
+            .unwrap()
+            .replace("bootstrap_seed = 3", &format!("bootstrap_seed = {seed}"));
+        std::fs::write(&cfg, text).unwrap();
+        let st = run_study(&cfg, &out);
+        let p = &st["primary"];
+        assert_eq!(
+            p["settings"],
+            serde_json::json!([
+                "f15-ridge100-m10-a0-t3-h0.1-H0.2",
+                "f15-ridge100-m10-a0-t3-h0.1-H0.6"
+            ])
+        );
+        let rows = p["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), 5);
+        assert_eq!(rows[0]["claim"], "RQL beats MPC");
+        assert_eq!(rows[0]["row"]["hypothesis"], "rql-below-mpc");
+        assert_eq!(rows[3]["row"]["horizons_s"], serde_json::json!([0.2, 0.6]));
+        // the same test in the exploratory table: the same estimate
+        let ex = st["exploratory"]["rows"].as_array().unwrap();
+        let twin = ex
+            .iter()
+            .find(|r| {
+                r["hypothesis"] == "rql-below-mpc"
+                    && r["cell"] == "f15-ridge100-m10-a0-t3-h0.1-H0.2"
+            })
+            .unwrap();
+        assert_eq!(
+            twin["interval"]["estimate"],
+            rows[0]["row"]["interval"]["estimate"]
+        );
+        // Holm across the primary family, from its rows' p-values
+        let ps: Vec<f64> = rows
+            .iter()
+            .filter(|r| r["row"]["verdict"] != "not-testable")
+            .map(|r| r["row"]["interval"]["p"].as_f64().unwrap())
+            .collect();
+        let tested: Vec<&Value> = rows
+            .iter()
+            .filter(|r| r["row"]["verdict"] != "not-testable")
+            .collect();
+        for (r, rej) in tested.iter().zip(holm(&ps, 0.05)) {
+            let want = if rej {
+                r["row"]["verdict"].clone()
+            } else {
+                "undecided".into()
+            };
+            assert_eq!(r["row"]["corrected"], want, "{r}");
+        }
+        let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+        let (primary, exploratory) = md.split_once("### Exploratory").unwrap();
+        assert!(
+            primary.contains("### Primary analysis (pre-registered"),
+            "{md}"
+        );
+        assert!(
+            primary.contains("| RQL beats MPC | `rql-below-mpc` |"),
+            "{primary}"
+        );
+        assert!(exploratory.contains("| `rql-below-mpc` |"));
+        if seed > 1 {
+            assert_eq!(st["counts"]["computed"], 0, "the episodes are reused");
+        }
+        seen.push(
+            rows.iter()
+                .map(|r| {
+                    (
+                        r["row"]["hypothesis"].to_string(),
+                        r["row"]["verdict"].to_string(),
+                        r["row"]["corrected"].to_string(),
+                    )
+                })
+                .collect(),
+        );
+    }
+    assert!(seen.iter().all(|s| *s == seen[0]), "{seen:?}");
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -130,17 +274,7 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = study_files(dir.path());
     let out = dir.path().join("out");
-    let o = mpcrl(&[
-        "study",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let st: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("study.json")).unwrap()).unwrap();
+    let st = run_study(&cfg, &out);
     let settings = st["settings"].as_array().unwrap();
     assert_eq!(settings.len(), 4);
     // h = 0.2 s at a 0.2 s horizon is N = 1: listed as degenerate with its reason, never run
@@ -155,7 +289,7 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
         .unwrap()
         .contains("N = 1"));
     assert!(!out.join(deg[0]["id"].as_str().unwrap()).exists());
-    let rows = st["claims"]["rows"].as_array().unwrap();
+    let rows = st["exploratory"]["rows"].as_array().unwrap();
     assert!(rows.iter().all(|r| !r["cell"]
         .as_str()
         .unwrap()
@@ -281,11 +415,12 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
             .count(),
         2
     );
-    // Holm within each family, recomputed here from the rows' p-values
-    for f in st["claims"]["families"].as_array().unwrap() {
+    // Holm within each family, recomputed here from the rows' p-values (the not testable rows,
+    // with no p-value, in no family)
+    for f in st["exploratory"]["families"].as_array().unwrap() {
         let fam: Vec<&Value> = rows
             .iter()
-            .filter(|r| r["hypothesis"] == f["hypothesis"])
+            .filter(|r| r["hypothesis"] == f["hypothesis"] && r["verdict"] != "not-testable")
             .collect();
         assert_eq!(f["tests"].as_u64().unwrap() as usize, fam.len());
         let p: Vec<f64> = fam
@@ -360,7 +495,8 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
     let st2: Value =
         serde_json::from_str(&std::fs::read_to_string(sh.join("study.json")).unwrap()).unwrap();
     assert_eq!(st2["settings"], st["settings"]);
-    assert_eq!(st2["claims"], st["claims"]);
+    assert_eq!(st2["exploratory"], st["exploratory"]);
+    assert_eq!(st2["primary"], st["primary"]);
     // a base whose every 10th solve fails: 90 % verified, below a 99 % threshold: every setting
     // is listed as unreliable and no claim is tested
     let base = dir.path().join("base.toml");
@@ -373,6 +509,7 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
         &cfg,
         STUDY
             .replace("BASE", base.to_str().unwrap())
+            .replace("PRIMARY", dir.path().join("claims.toml").to_str().unwrap())
             .replace("min_verified = 0.5", "min_verified = 0.99"),
     )
     .unwrap();
@@ -408,7 +545,17 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
         let v = s["status"]["verified"].as_f64().unwrap();
         assert!(v < 0.99 && (v - s["verified_share"].as_f64().unwrap()).abs() < 1e-15);
     }
-    assert!(st3["claims"]["rows"].as_array().unwrap().is_empty());
+    assert!(st3["exploratory"]["rows"].as_array().unwrap().is_empty());
+    // the primary analysis cannot be made, and says why
+    assert!(
+        st3["primary"]["not_made"]
+            .as_str()
+            .unwrap()
+            .contains("unreliable"),
+        "{}",
+        st3["primary"]
+    );
+    assert!(st3["primary"]["rows"].as_array().unwrap().is_empty());
     let md = std::fs::read_to_string(un.join("study.md")).unwrap();
     assert!(md.contains("unreliable: "), "{md}");
     // bad study files name their field

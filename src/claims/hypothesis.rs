@@ -91,24 +91,24 @@ impl Hypothesis {
                 "cost(SQL) − cost(RQL)",
             ),
             Hypothesis::SqlLeastEffort => (
-                "SQL has the lowest control (energy) effort",
-                "max over X ∈ {MPC, RQL} of effort(SQL) − effort(X)",
+                "SQL has the lowest control (energy) effort, at equal outcome",
+                "max over X ∈ {MPC, RQL} of the mean of effort(SQL) − effort(X) over the matched pairs in which both stabilise (effort = Σ(v² + ω²)·δ; the unconditional difference is shown, not tested)",
             ),
             Hypothesis::SqlFastestStabilisation => (
-                "SQL stabilises soonest (never-stabilised episodes censored at the episode length)",
+                "SQL stabilises soonest (stabilised: within 0.05 m and 0.1 rad for the last 2 s or more; others censored at the episode length; not testable when nothing stabilises)",
                 "max over X of time(SQL) − time(X), restricted mean times",
             ),
             Hypothesis::SqlSmallestFinalError => (
-                "SQL is the most accurate at the long horizon",
-                "max over X of final distance(SQL) − final distance(X)",
+                "SQL is the most accurate at the long horizon, in position and heading",
+                "both parts: max over X of final distance(SQL) − final distance(X), and of |final heading|(SQL) − |final heading|(X)",
             ),
             Hypothesis::RqlAdvantageLargerShort => (
-                "RQL's advantage over MPC is larger at the short horizon",
-                "rel(RQL, short) − rel(RQL, long), rel = (cost(RQL) − cost(MPC)) / cost(MPC)",
+                "RQL beats MPC at the short horizon, by more (relatively) than at the long one",
+                "both parts: rel(RQL, short) − rel(RQL, long), rel = (cost(RQL) − cost(MPC)) / cost(MPC), and cost(RQL, short) − cost(MPC, short)",
             ),
             Hypothesis::SqlAdvantageLargerShort => (
-                "SQL's advantage over MPC is larger at the short horizon",
-                "rel(SQL, short) − rel(SQL, long)",
+                "SQL beats MPC at the short horizon, by more (relatively) than at the long one",
+                "both parts: rel(SQL, short) − rel(SQL, long), and cost(SQL, short) − cost(MPC, short)",
             ),
             Hypothesis::MpcBetterLong => (
                 "MPC does better at the longer horizon",
@@ -122,6 +122,19 @@ impl Hypothesis {
                 "SQL does better at the longer horizon",
                 "cost(SQL, long) − cost(SQL, short)",
             ),
+        }
+    }
+
+    /// The critics whose quality stands beside its verdict: 0 RQL's, 1 SQL's (none for MPC's
+    /// own claim).
+    pub fn critics(self) -> &'static [usize] {
+        match self {
+            Hypothesis::MpcBetterLong => &[],
+            Hypothesis::RqlBelowMpc
+            | Hypothesis::RqlAdvantageLargerShort
+            | Hypothesis::RqlBetterLong => &[0],
+            Hypothesis::SqlBelowRql => &[0, 1],
+            _ => &[1],
         }
     }
 
@@ -149,6 +162,10 @@ pub enum Verdict {
     Fails,
     /// The interval contains 0 (or, corrected, the null was not rejected).
     Undecided,
+    /// The test could not be made: no data for its statistic (no pair in which both
+    /// controllers stabilise, for the effort), or no episode stabilised at all (stabilisation
+    /// time). In no family's correction.
+    NotTestable,
 }
 
 impl Verdict {
@@ -169,6 +186,7 @@ impl Verdict {
             Verdict::Holds => "holds",
             Verdict::Fails => "fails",
             Verdict::Undecided => "undecided",
+            Verdict::NotTestable => "not testable",
         }
     }
 }

@@ -18,6 +18,8 @@ mod hypothesis;
 mod markdown;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_estimands;
 
 use std::collections::BTreeMap;
 
@@ -28,7 +30,7 @@ use crate::episode::EpisodeResult;
 use crate::stats::{cluster_bootstrap, holm, Interval, Statistic};
 
 pub use hypothesis::{Hypothesis, Scope, Verdict};
-pub use markdown::{fmt_num, markdown};
+pub use markdown::{fmt_num, markdown, row_line, ROW_HEADER};
 
 /// What one episode contributes to the claims.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -44,6 +46,32 @@ pub struct Metrics {
     pub stabilised: f64,
     /// Final distance to the goal [m].
     pub final_distance: f64,
+    /// Final heading error |θ| [rad] (0 in files written before it).
+    #[serde(default)]
+    pub final_heading: f64,
+    /// The largest distance to the goal over the hold window, infinity when the heading left
+    /// its tolerance there ([`crate::episode::hold_distance`]; NaN when unknown): stabilised at
+    /// a position tolerance d exactly when this is at most d.
+    #[serde(default = "nan", with = "crate::nonfinite")]
+    pub hold_distance: f64,
+    /// The critic's correlation of Q̂ with the closed loop's Monte-Carlo return (RQL, SQL; NaN
+    /// for MPC and when it could not be computed).
+    #[serde(default = "nan", with = "crate::nonfinite")]
+    pub critic_corr: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// Reads `per_start` with `null` for an estimate that is not a number (as serde_json writes it).
+fn per_start_with_nulls<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<Vec<(usize, f64, usize)>, D::Error> {
+    let v: Vec<(usize, Option<f64>, usize)> = Deserialize::deserialize(d)?;
+    Ok(v.into_iter()
+        .map(|(s, x, n)| (s, x.unwrap_or(f64::NAN), n))
+        .collect())
 }
 
 impl Metrics {
@@ -56,6 +84,14 @@ impl Metrics {
             stabilisation_time_s: censored_time(stab, length),
             stabilised: if stab.is_some() { 1.0 } else { 0.0 },
             final_distance: e.final_distance,
+            final_heading: e.final_heading_error.abs(),
+            hold_distance: crate::episode::hold_distance(e),
+            critic_corr: e
+                .critic
+                .as_ref()
+                .and_then(|c| c.q_return.as_ref())
+                .and_then(|q| q.corr)
+                .unwrap_or(f64::NAN),
         }
     }
 }
@@ -105,11 +141,70 @@ pub struct ClaimRow {
     pub verdict: Verdict,
     /// Verdict after Holm's correction within the family.
     pub corrected: Verdict,
-    /// The statistic per start (the start's own matched episodes): (start, estimate, episodes).
+    /// The statistic per start (the start's own matched episodes): (start, estimate, episodes);
+    /// an estimate that is not a number (a start with no pair for the statistic) is `null`.
+    #[serde(deserialize_with = "per_start_with_nulls")]
     pub per_start: Vec<(usize, f64, usize)>,
     /// Stabilised shares of MPC, RQL, SQL with intervals (stabilisation only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stabilised_share: Option<[Interval; 3]>,
+    /// The parts of an intersection–union test, or of a test with a figure shown beside it
+    /// (empty for a single statistic): the row's verdict holds only when every verdict part
+    /// holds, and its p-value is the parts' largest (the smallest failing one when it fails).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<Part>,
+    /// The critic's quality beside an RL verdict: the mean correlation of Q̂ with the closed
+    /// loop's Monte-Carlo return over the RL controllers' episodes (the smaller of RQL's and
+    /// SQL's when both are in the claim); None for MPC's claim or when not computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_q_return_corr: Option<f64>,
+    /// Whether that correlation reaches [`CRITIC_CORR_MIN`] (false: "critic not learning").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_learning: Option<bool>,
+    /// The bootstrap resamples behind this test (0 in files written before it).
+    #[serde(default)]
+    pub bootstrap: usize,
+    /// Its p-value is within three Monte-Carlo errors of the threshold deciding its verdict even
+    /// at [`MAX_BOOTSTRAP`] resamples: its verdict may differ for another bootstrap seed.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub near_threshold: bool,
+}
+
+impl ClaimRow {
+    fn with_shares(mut self, shares: Option<[Interval; 3]>, bootstrap: usize) -> Self {
+        self.stabilised_share = shares;
+        self.bootstrap = bootstrap;
+        self
+    }
+}
+
+/// One part of a test ([`ClaimRow::parts`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Part {
+    /// What it measures.
+    pub name: String,
+    /// Whether it enters the verdict (else it is shown beside it only).
+    pub in_verdict: bool,
+    /// Its estimate, interval and p-value.
+    pub interval: Interval,
+    /// Its own verdict.
+    pub verdict: Verdict,
+}
+
+/// The stabilised share of one controller of one cell against the position tolerance (the
+/// heading tolerance and the hold time fixed).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CurveRow {
+    /// The cell's label.
+    pub cell: String,
+    /// Its horizon [s].
+    pub horizon_s: f64,
+    /// The controller.
+    pub controller: Controller,
+    /// Episodes behind it.
+    pub episodes: usize,
+    /// The share stabilised at each of [`CURVE_TOLERANCES_M`].
+    pub shares: Vec<f64>,
 }
 
 /// The verdict counts of one family.
@@ -121,12 +216,16 @@ pub struct Family {
     pub claim: String,
     /// The statistic below 0 when it holds.
     pub statistic: String,
-    /// Tests in the family (cells or pairs).
+    /// Tests in the family (cells or pairs), the not testable ones left out.
     pub tests: usize,
     /// Raw holds, fails, undecided.
     pub raw: [usize; 3],
     /// Holm-corrected holds, fails, undecided.
     pub corrected: [usize; 3],
+    /// Tests that could not be made (no data for the statistic, or nothing stabilised in any
+    /// episode): in no family's correction, counted apart.
+    #[serde(default)]
+    pub not_testable: usize,
 }
 
 /// Bootstrap and level of the claims.
@@ -155,6 +254,11 @@ impl Default for ClaimOptions {
 pub struct Claims {
     /// Bootstrap and level.
     pub options: ClaimOptions,
+    /// The bootstrap resamples used: at least `options.bootstrap`, at least what the largest
+    /// family needs ([`bootstrap_for_family`]), more while a p-value was near its threshold
+    /// (0 in files written before it).
+    #[serde(default)]
+    pub bootstrap_used: usize,
     /// How a family is defined, in words.
     pub family_definition: String,
     /// How many starts the intervals resample (the largest over the tests).
@@ -167,6 +271,97 @@ pub struct Claims {
     /// settings apart).
     #[serde(default)]
     pub excluded: Vec<Excluded>,
+    /// The stabilised share against the position tolerance, per cell and controller.
+    #[serde(default)]
+    pub tolerance_curve: Vec<CurveRow>,
+    /// A run's other backends: each of their tests beside the primary backend's same test
+    /// (same hypothesis, critic mode and horizons), made apart and in no family.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub agreement: Vec<Agreement>,
+}
+
+/// One test of a run's other backend beside the primary backend's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Agreement {
+    /// The other backend.
+    pub backend: String,
+    /// The hypothesis.
+    pub hypothesis: Hypothesis,
+    /// The primary backend's cell label (its critic mode).
+    pub cell: String,
+    /// Horizons [s].
+    pub horizons_s: Vec<f64>,
+    /// The primary backend's corrected verdict.
+    pub primary: Verdict,
+    /// The other backend's verdict, corrected within its own tests.
+    pub other: Verdict,
+    /// The two are the same.
+    pub agrees: bool,
+}
+
+/// The other backend's tests (`other`, named `backend`) beside the primary's: matched by
+/// hypothesis, horizons and critic mode (the label after the backend's name).
+pub fn agreement_of(primary: &Claims, other: &Claims, backend: &str) -> Vec<Agreement> {
+    let mode = |label: &str| {
+        label
+            .split_once(", ")
+            .map_or(label.to_string(), |x| x.1.to_string())
+    };
+    other
+        .rows
+        .iter()
+        .filter_map(|r| {
+            let p = primary.rows.iter().find(|p| {
+                p.hypothesis == r.hypothesis
+                    && p.horizons_s == r.horizons_s
+                    && mode(&p.cell) == mode(&r.cell)
+            })?;
+            Some(Agreement {
+                backend: backend.to_string(),
+                hypothesis: r.hypothesis,
+                cell: p.cell.clone(),
+                horizons_s: r.horizons_s.clone(),
+                primary: p.corrected,
+                other: r.corrected,
+                agrees: p.corrected == r.corrected,
+            })
+        })
+        .collect()
+}
+
+impl Claims {
+    /// The thresholds deciding row `r`'s verdicts: α (raw) and its Holm step's α/(m − i) (m
+    /// the family's testable rows, i the row's rank by p from 0).
+    fn thresholds(&self, r: &ClaimRow) -> [f64; 2] {
+        let a = self.options.alpha;
+        let mut ps: Vec<f64> = self
+            .rows
+            .iter()
+            .filter(|x| x.hypothesis == r.hypothesis && x.interval.p.is_finite())
+            .map(|x| x.interval.p)
+            .collect();
+        ps.sort_by(f64::total_cmp);
+        let i = ps.partition_point(|p| *p < r.interval.p);
+        [a, a / (ps.len() - i.min(ps.len().saturating_sub(1))) as f64]
+    }
+
+    /// Whether row `r`'s p-value lies within three Monte-Carlo errors of a threshold deciding it.
+    fn near_threshold_row(&self, r: &ClaimRow) -> bool {
+        let (p, e) = (r.interval.p, r.interval.p_mc_error);
+        p.is_finite() && self.thresholds(r).iter().any(|t| (p - t).abs() <= 3.0 * e)
+    }
+
+    /// Whether any of `rows` (one test unit's, as corrected here) is near its threshold.
+    fn near(&self, rows: &[ClaimRow]) -> bool {
+        rows.iter().any(|r| {
+            self.rows
+                .iter()
+                .find(|x| {
+                    x.hypothesis == r.hypothesis && x.cell == r.cell && x.horizons_s == r.horizons_s
+                })
+                .is_some_and(|x| self.near_threshold_row(x))
+        })
+    }
 }
 
 /// A cell kept out of the verdicts.
@@ -225,31 +420,80 @@ fn distance(m: &Metrics) -> f64 {
 fn stabilised(m: &Metrics) -> f64 {
     m.stabilised
 }
+fn heading(m: &Metrics) -> f64 {
+    m.final_heading
+}
 
-/// Within a cell the unit is [cost, effort, time, distance, stabilised] × [MPC, RQL, SQL].
-const CELL_PICK: [fn(&Metrics) -> f64; 5] = [cost, effort, time, distance, stabilised];
+/// Within a cell the unit is [cost, effort, time, distance, stabilised, heading] × [MPC, RQL,
+/// SQL], then (appended by [`with_paired_effort`]) the pairs in which SQL and the other both
+/// stabilise: [both(SQL, MPC), both·(effort(SQL) − effort(MPC)), both(SQL, RQL), both·(…)].
+const CELL_PICK: [fn(&Metrics) -> f64; 6] = [cost, effort, time, distance, stabilised, heading];
+
+/// Appends to each cell unit the effort differences over the pairs that both stabilise.
+fn with_paired_effort(by_start: &mut BTreeMap<usize, Vec<Vec<f64>>>) {
+    for u in by_start.values_mut().flatten() {
+        let (e, st) = ([u[3], u[4], u[5]], [u[12], u[13], u[14]]);
+        for x in 0..2 {
+            let both = st[2] * st[x];
+            u.push(both);
+            u.push(both * (e[2] - e[x]));
+        }
+    }
+}
 
 fn sql_least(v: &[f64], block: usize) -> f64 {
     let b = 3 * block;
     (v[b + 2] - v[b]).max(v[b + 2] - v[b + 1])
 }
 
-/// The statistic of a hypothesis on a unit's mean vector (cell: `CELL_PICK` layout; pair:
-/// costs [MPC, RQL, SQL] short, then long).
-fn statistic(h: Hypothesis, v: &[f64]) -> f64 {
-    let rel = |k: usize, base: usize| (v[base + k] - v[base]) / v[base];
+/// The parts of a hypothesis: each a statistic that must be below 0, with its name, and whether
+/// it enters the verdict (an intersection–union test: the claim holds only when every verdict
+/// part holds) or is only shown beside it.
+fn parts(h: Hypothesis) -> &'static [(&'static str, bool)] {
     match h {
-        Hypothesis::RqlBelowMpc => v[1] - v[0],
-        Hypothesis::SqlBelowMpc => v[2] - v[0],
-        Hypothesis::SqlBelowRql => v[2] - v[1],
-        Hypothesis::SqlLeastEffort => sql_least(v, 1),
-        Hypothesis::SqlFastestStabilisation => sql_least(v, 2),
-        Hypothesis::SqlSmallestFinalError => sql_least(v, 3),
-        Hypothesis::RqlAdvantageLargerShort => rel(1, 0) - rel(1, 3),
-        Hypothesis::SqlAdvantageLargerShort => rel(2, 0) - rel(2, 3),
-        Hypothesis::MpcBetterLong => v[3] - v[0],
-        Hypothesis::RqlBetterLong => v[4] - v[1],
-        Hypothesis::SqlBetterLong => v[5] - v[2],
+        Hypothesis::SqlLeastEffort => &[
+            ("effort over the pairs that both stabilise", true),
+            ("unconditional effort (shown, not tested)", false),
+        ],
+        Hypothesis::SqlSmallestFinalError => {
+            &[("final distance", true), ("final heading error", true)]
+        }
+        Hypothesis::RqlAdvantageLargerShort | Hypothesis::SqlAdvantageLargerShort => &[
+            ("relative advantage larger at the short horizon", true),
+            ("beats MPC at the short horizon", true),
+        ],
+        _ => &[("statistic", true)],
+    }
+}
+
+/// The statistic of part `k` of a hypothesis on a unit's mean vector (cell: `CELL_PICK` layout
+/// with the paired effort; pair: costs [MPC, RQL, SQL] short, then long).
+fn statistic(h: Hypothesis, k: usize, v: &[f64]) -> f64 {
+    let rel = |c: usize, base: usize| (v[base + c] - v[base]) / v[base];
+    // a mean over the pairs that both stabilise: NaN when there is none
+    let paired = |x: usize| {
+        if v[18 + 2 * x] > 0.0 {
+            v[19 + 2 * x] / v[18 + 2 * x]
+        } else {
+            f64::NAN
+        }
+    };
+    match (h, k) {
+        (Hypothesis::RqlBelowMpc, _) => v[1] - v[0],
+        (Hypothesis::SqlBelowMpc, _) => v[2] - v[0],
+        (Hypothesis::SqlBelowRql, _) => v[2] - v[1],
+        (Hypothesis::SqlLeastEffort, 0) => paired(0).max(paired(1)),
+        (Hypothesis::SqlLeastEffort, _) => sql_least(v, 1),
+        (Hypothesis::SqlFastestStabilisation, _) => sql_least(v, 2),
+        (Hypothesis::SqlSmallestFinalError, 0) => sql_least(v, 3),
+        (Hypothesis::SqlSmallestFinalError, _) => sql_least(v, 5),
+        (Hypothesis::RqlAdvantageLargerShort, 0) => rel(1, 0) - rel(1, 3),
+        (Hypothesis::RqlAdvantageLargerShort, _) => v[1] - v[0],
+        (Hypothesis::SqlAdvantageLargerShort, 0) => rel(2, 0) - rel(2, 3),
+        (Hypothesis::SqlAdvantageLargerShort, _) => v[2] - v[0],
+        (Hypothesis::MpcBetterLong, _) => v[3] - v[0],
+        (Hypothesis::RqlBetterLong, _) => v[4] - v[1],
+        (Hypothesis::SqlBetterLong, _) => v[5] - v[2],
     }
 }
 
@@ -269,34 +513,109 @@ fn mean_vector(units: &[Vec<f64>]) -> Vec<f64> {
     m
 }
 
+/// Every part of every hypothesis in `hs` over the same resamples: per hypothesis, its parts'
+/// intervals and the main part's per-start estimates.
 fn test(
     hs: &[Hypothesis],
     by_start: &BTreeMap<usize, Vec<Vec<f64>>>,
+    b: usize,
     o: &ClaimOptions,
     seed: u64,
-) -> Vec<(Interval, PerStart)> {
+) -> Vec<(Vec<Interval>, PerStart)> {
     let clusters: Vec<Vec<Vec<f64>>> = by_start.values().cloned().collect();
-    let fs: Vec<BoxedStatistic> = hs
+    let index: Vec<(Hypothesis, usize)> = hs
         .iter()
-        .map(|&h| Box::new(move |v: &[f64]| statistic(h, v)) as BoxedStatistic)
+        .flat_map(|&h| (0..parts(h).len()).map(move |k| (h, k)))
+        .collect();
+    let fs: Vec<BoxedStatistic> = index
+        .iter()
+        .map(|&(h, k)| Box::new(move |v: &[f64]| statistic(h, k, v)) as BoxedStatistic)
         .collect();
     let refs: Vec<Statistic<'_>> = fs.iter().map(|f| f.as_ref()).collect();
-    let ints = cluster_bootstrap(&clusters, &refs, o.bootstrap, seed, o.alpha);
+    let mut ints = cluster_bootstrap(&clusters, &refs, b, seed, o.alpha).into_iter();
     hs.iter()
-        .zip(ints)
-        .map(|(&h, i)| {
+        .map(|&h| {
+            let part_ints: Vec<Interval> = ints.by_ref().take(parts(h).len()).collect();
             let per = by_start
                 .iter()
-                .map(|(s, u)| (*s, statistic(h, &mean_vector(u)), u.len()))
+                .map(|(s, u)| (*s, statistic(h, 0, &mean_vector(u)), u.len()))
                 .collect();
-            (i, per)
+            (part_ints, per)
         })
         .collect()
 }
 
+/// The verdict of a test from its parts' intervals (the verdict parts of [`parts`]): not
+/// testable when the main estimate is not a number; else holds when every verdict part holds,
+/// fails when any fails, undecided otherwise. Its p-value (Holm's): the largest of the parts'
+/// when it does not fail, the smallest of the failing parts' when it fails (NaN: not testable).
+fn combine(h: Hypothesis, ints: &[Interval]) -> (Verdict, Interval) {
+    let mut main = ints[0];
+    let used: Vec<&Interval> = parts(h)
+        .iter()
+        .zip(ints)
+        .filter(|((_, v), _)| *v)
+        .map(|(_, i)| i)
+        .collect();
+    if !main.estimate.is_finite() || used.iter().any(|i| !i.p.is_finite()) {
+        main.p = f64::NAN;
+        main.p_mc_error = f64::NAN;
+        return (Verdict::NotTestable, main);
+    }
+    let verdicts: Vec<Verdict> = used.iter().map(|i| Verdict::of(i)).collect();
+    let failing = || {
+        used.iter()
+            .zip(&verdicts)
+            .filter(|(_, v)| **v == Verdict::Fails)
+    };
+    let (verdict, at) = if verdicts.contains(&Verdict::Fails) {
+        let at = failing()
+            .map(|(i, _)| **i)
+            .min_by(|a, b| a.p.total_cmp(&b.p))
+            .expect("a failing part");
+        (Verdict::Fails, at)
+    } else {
+        let at = used
+            .iter()
+            .map(|i| **i)
+            .max_by(|a, b| a.p.total_cmp(&b.p))
+            .expect("a verdict part");
+        let all_hold = verdicts.iter().all(|v| *v == Verdict::Holds);
+        (
+            if all_hold {
+                Verdict::Holds
+            } else {
+                Verdict::Undecided
+            },
+            at,
+        )
+    };
+    main.p = at.p;
+    main.p_mc_error = at.p_mc_error;
+    (verdict, main)
+}
+
+/// The smallest bootstrap size for a family of `m` tests at level `alpha`: the smallest
+/// attainable p-value, 2/(B + 1), at most α/(10·m), so that Holm's first threshold α/m is ten
+/// times the resolution.
+pub fn bootstrap_for_family(m: usize, alpha: f64) -> usize {
+    (20.0 * m.max(1) as f64 / alpha).ceil() as usize
+}
+
+/// The most resamples [`evaluate`] goes to while some p-value is within three Monte-Carlo errors
+/// of a threshold that decides its verdict.
+pub const MAX_BOOTSTRAP: usize = 320_000;
+
 /// Tests every hypothesis on `cells` (each already eligible: not degenerate, reliable) and on
 /// the horizon `pairs` (indices into `cells`: short, long); `long_s` is the longest horizon,
 /// where the final-error claim is tested.
+///
+/// The bootstrap size is at least `o.bootstrap` and at least [`bootstrap_for_family`] of the
+/// largest family. While a p-value lies within three Monte-Carlo errors of the threshold that
+/// decides it (α for the raw verdict, its Holm step's α/(m − i)), the cell or pair it belongs to
+/// is resampled again with four times as many resamples, up to [`MAX_BOOTSTRAP`], so that a
+/// verdict does not depend on the bootstrap's seed; a p-value still that near at the most
+/// resamples is marked ([`ClaimRow::near_threshold`]).
 pub fn evaluate(
     cells: &[Cell],
     pairs: &[(usize, usize)],
@@ -304,9 +623,45 @@ pub fn evaluate(
     o: &ClaimOptions,
     family_definition: &str,
 ) -> Claims {
+    let m = cells.len().max(pairs.len());
+    let b0 = o.bootstrap.max(bootstrap_for_family(m, o.alpha));
+    let mut b = vec![b0; cells.len() + pairs.len()];
+    let mut tested: Vec<Vec<ClaimRow>> = (0..b.len())
+        .map(|k| test_unit(cells, pairs, long_s, o, k, b[k]))
+        .collect();
+    loop {
+        let c = correct(&tested, o, family_definition, cells);
+        let grow: Vec<usize> = (0..b.len())
+            .filter(|&k| b[k] < MAX_BOOTSTRAP && c.near(&tested[k]))
+            .collect();
+        if grow.is_empty() {
+            let mut c = c;
+            let near: Vec<bool> = c.rows.iter().map(|r| c.near_threshold_row(r)).collect();
+            for (r, n) in c.rows.iter_mut().zip(near) {
+                r.near_threshold = n;
+            }
+            return c;
+        }
+        for k in grow {
+            b[k] = (4 * b[k]).min(MAX_BOOTSTRAP);
+            tested[k] = test_unit(cells, pairs, long_s, o, k, b[k]);
+        }
+    }
+}
+
+/// The rows of test unit `k`: cell k, or pair k − cells.len(), with `b` resamples.
+fn test_unit(
+    cells: &[Cell],
+    pairs: &[(usize, usize)],
+    long_s: f64,
+    o: &ClaimOptions,
+    k: usize,
+    b: usize,
+) -> Vec<ClaimRow> {
     let mut rows = Vec::new();
-    for (k, cell) in cells.iter().enumerate() {
-        let by_start = units(&[cell], &CELL_PICK);
+    if let Some(cell) = cells.get(k) {
+        let mut by_start = units(&[cell], &CELL_PICK);
+        with_paired_effort(&mut by_start);
         let mut hs: Vec<Hypothesis> = Hypothesis::ALL
             .into_iter()
             .filter(|h| h.scope() == Scope::Cell)
@@ -318,48 +673,69 @@ pub fn evaluate(
         let shares = {
             let clusters: Vec<Vec<Vec<f64>>> = by_start.values().cloned().collect();
             let f = |i: usize| move |v: &[f64]| v[12 + i];
-            let (a, b, c) = (f(0), f(1), f(2));
-            let r = cluster_bootstrap(&clusters, &[&a, &b, &c], o.bootstrap, seed + 1, o.alpha);
+            let (a, c, d) = (f(0), f(1), f(2));
+            let r = cluster_bootstrap(&clusters, &[&a, &c, &d], b, seed + 1, o.alpha);
             [r[0], r[1], r[2]]
         };
-        for (h, (interval, per_start)) in hs.iter().zip(test(&hs, &by_start, o, seed)) {
-            rows.push(ClaimRow {
-                hypothesis: *h,
-                cell: cell.label.clone(),
-                horizons_s: vec![cell.horizon_s],
-                verdict: Verdict::of(&interval),
-                corrected: Verdict::Undecided,
+        let corr = critic_corr(&[cell]);
+        for (h, (ints, per_start)) in hs.iter().zip(test(&hs, &by_start, b, o, seed)) {
+            let (mut verdict, mut interval) = combine(*h, &ints);
+            // a stabilisation test with no stabilised episode at all compares censored lengths
+            if *h == Hypothesis::SqlFastestStabilisation && shares.iter().all(|s| s.estimate == 0.0)
+            {
+                verdict = Verdict::NotTestable;
+                interval.p = f64::NAN;
+                interval.p_mc_error = f64::NAN;
+            }
+            let r = row(
+                *h,
+                cell.label.clone(),
+                vec![cell.horizon_s],
+                verdict,
                 interval,
+                ints,
                 per_start,
-                stabilised_share: (*h == Hypothesis::SqlFastestStabilisation).then_some(shares),
-            });
+                corr,
+            );
+            rows.push(r.with_shares(
+                (*h == Hypothesis::SqlFastestStabilisation).then_some(shares),
+                b,
+            ));
         }
+        return rows;
     }
-    for (k, &(s, l)) in pairs.iter().enumerate() {
-        let by_start = units(&[&cells[s], &cells[l]], &[cost]);
-        let hs: Vec<Hypothesis> = Hypothesis::ALL
-            .into_iter()
-            .filter(|h| h.scope() == Scope::Pair)
-            .collect();
-        let seed = o.seed.wrapping_add(1_000_000 + 1_000 * k as u64);
-        for (h, (interval, per_start)) in hs.iter().zip(test(&hs, &by_start, o, seed)) {
-            rows.push(ClaimRow {
-                hypothesis: *h,
-                // a run's pair is one cell at two horizons; a study's, two settings
-                cell: if cells[s].label == cells[l].label {
-                    cells[s].label.clone()
-                } else {
-                    format!("{} vs {}", cells[s].label, cells[l].label)
-                },
-                horizons_s: vec![cells[s].horizon_s, cells[l].horizon_s],
-                verdict: Verdict::of(&interval),
-                corrected: Verdict::Undecided,
-                interval,
-                per_start,
-                stabilised_share: None,
-            });
-        }
+    let pk = k - cells.len();
+    let (s, l) = pairs[pk];
+    let by_start = units(&[&cells[s], &cells[l]], &[cost]);
+    let hs: Vec<Hypothesis> = Hypothesis::ALL
+        .into_iter()
+        .filter(|h| h.scope() == Scope::Pair)
+        .collect();
+    let seed = o.seed.wrapping_add(1_000_000 + 1_000 * pk as u64);
+    let corr = critic_corr(&[&cells[s], &cells[l]]);
+    for (h, (ints, per_start)) in hs.iter().zip(test(&hs, &by_start, b, o, seed)) {
+        let (verdict, interval) = combine(*h, &ints);
+        // a run's pair is one cell at two horizons; a study's, two settings
+        let cell = if cells[s].label == cells[l].label {
+            cells[s].label.clone()
+        } else {
+            format!("{} vs {}", cells[s].label, cells[l].label)
+        };
+        let horizons = vec![cells[s].horizon_s, cells[l].horizon_s];
+        let r = row(*h, cell, horizons, verdict, interval, ints, per_start, corr);
+        rows.push(r.with_shares(None, b));
     }
+    rows
+}
+
+/// Holm's correction within each family over the tested rows, and the families' counts.
+fn correct(
+    tested: &[Vec<ClaimRow>],
+    o: &ClaimOptions,
+    family_definition: &str,
+    cells: &[Cell],
+) -> Claims {
+    let mut rows: Vec<ClaimRow> = tested.iter().flatten().cloned().collect();
     let mut families = Vec::new();
     for h in Hypothesis::ALL {
         let idx: Vec<usize> = (0..rows.len())
@@ -367,41 +743,148 @@ pub fn evaluate(
             .collect();
         let p: Vec<f64> = idx.iter().map(|&i| rows[i].interval.p).collect();
         for (&i, rejected) in idx.iter().zip(holm(&p, o.alpha)) {
-            rows[i].corrected = if rejected {
-                rows[i].verdict
-            } else {
-                Verdict::Undecided
+            rows[i].corrected = match rows[i].verdict {
+                Verdict::NotTestable => Verdict::NotTestable,
+                v if rejected => v,
+                _ => Verdict::Undecided,
             };
         }
         let count = |f: &dyn Fn(&ClaimRow) -> Verdict| {
             let mut c = [0; 3];
             for &i in &idx {
-                c[match f(&rows[i]) {
-                    Verdict::Holds => 0,
-                    Verdict::Fails => 1,
-                    Verdict::Undecided => 2,
-                }] += 1;
+                match f(&rows[i]) {
+                    Verdict::Holds => c[0] += 1,
+                    Verdict::Fails => c[1] += 1,
+                    Verdict::Undecided => c[2] += 1,
+                    Verdict::NotTestable => {}
+                }
             }
             c
         };
+        let not_testable = idx
+            .iter()
+            .filter(|&&i| rows[i].verdict == Verdict::NotTestable)
+            .count();
         let (claim, stat) = h.statement();
         families.push(Family {
             hypothesis: h,
             claim: claim.into(),
             statistic: stat.into(),
-            tests: idx.len(),
+            tests: idx.len() - not_testable,
             raw: count(&|r| r.verdict),
             corrected: count(&|r| r.corrected),
+            not_testable,
         });
     }
     Claims {
         options: *o,
+        bootstrap_used: rows.iter().map(|r| r.bootstrap).max().unwrap_or(0),
         family_definition: family_definition.into(),
         starts: rows.iter().map(|r| r.interval.clusters).max().unwrap_or(0),
         families,
         rows,
         excluded: Vec::new(),
+        tolerance_curve: cells.iter().flat_map(tolerance_curve).collect(),
+        agreement: Vec::new(),
     }
+}
+
+/// The mean correlation of Q̂ with the return of RQL's and SQL's episodes in `cells`.
+fn critic_corr(cells: &[&Cell]) -> [f64; 2] {
+    let mut out = [f64::NAN; 2];
+    for (o, ctl) in out.iter_mut().zip([Controller::Rql, Controller::Sql]) {
+        let v: Vec<f64> = cells
+            .iter()
+            .filter_map(|c| c.episodes.get(&ctl))
+            .flat_map(|m| m.values().map(|e| e.critic_corr))
+            .filter(|x| x.is_finite())
+            .collect();
+        if !v.is_empty() {
+            *o = v.iter().sum::<f64>() / v.len() as f64;
+        }
+    }
+    out
+}
+
+/// The correlation of Q̂ with the Monte-Carlo return below which an RL verdict is marked
+/// "critic not learning".
+pub const CRITIC_CORR_MIN: f64 = 0.5;
+
+#[allow(clippy::too_many_arguments)]
+fn row(
+    h: Hypothesis,
+    cell: String,
+    horizons_s: Vec<f64>,
+    verdict: Verdict,
+    interval: Interval,
+    ints: Vec<Interval>,
+    per_start: PerStart,
+    corr: [f64; 2],
+) -> ClaimRow {
+    let names = parts(h);
+    let parts = if names.len() > 1 {
+        names
+            .iter()
+            .zip(&ints)
+            .map(|((name, in_verdict), i)| Part {
+                name: (*name).into(),
+                in_verdict: *in_verdict,
+                interval: *i,
+                verdict: Verdict::of(i),
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let critic_q_return_corr = match h.critics() {
+        [] => None,
+        cs => Some(cs.iter().map(|&c| corr[c]).fold(f64::INFINITY, f64::min)),
+    }
+    .filter(|c| c.is_finite());
+    ClaimRow {
+        hypothesis: h,
+        cell,
+        horizons_s,
+        verdict,
+        corrected: Verdict::Undecided,
+        interval,
+        per_start,
+        stabilised_share: None,
+        parts,
+        critic_q_return_corr,
+        critic_learning: critic_q_return_corr.map(|c| c >= CRITIC_CORR_MIN),
+        bootstrap: 0,
+        near_threshold: false,
+    }
+}
+
+/// The tolerances [m] of the stabilised-share curve: 0.02, 0.04, …, 0.20.
+pub const CURVE_TOLERANCES_M: [f64; 10] =
+    [0.02, 0.04, 0.06, 0.08, 0.10, 0.12, 0.14, 0.16, 0.18, 0.20];
+
+/// The stabilised share of each controller of a cell at each of [`CURVE_TOLERANCES_M`].
+fn tolerance_curve(cell: &Cell) -> Vec<CurveRow> {
+    CTL.iter()
+        .filter_map(|ctl| {
+            let d: Vec<f64> = cell
+                .episodes
+                .get(ctl)?
+                .values()
+                .map(|m| m.hold_distance)
+                .filter(|d| !d.is_nan())
+                .collect();
+            (!d.is_empty()).then(|| CurveRow {
+                cell: cell.label.clone(),
+                horizon_s: cell.horizon_s,
+                controller: *ctl,
+                episodes: d.len(),
+                shares: CURVE_TOLERANCES_M
+                    .iter()
+                    .map(|t| d.iter().filter(|x| **x <= *t).count() as f64 / d.len() as f64)
+                    .collect(),
+            })
+        })
+        .collect()
 }
 
 /// Why a setting cannot test the claims, or None: with N = 1 the actor's only stage is the

@@ -9,6 +9,9 @@ fn m(cost: f64, stab: Option<f64>) -> Metrics {
         stabilisation_time_s: censored_time(stab, 20.0),
         stabilised: if stab.is_some() { 1.0 } else { 0.0 },
         final_distance: cost / 100.0,
+        final_heading: 0.0,
+        hold_distance: if stab.is_some() { 0.01 } else { 1.0 },
+        critic_corr: f64::NAN,
     }
 }
 
@@ -134,10 +137,10 @@ fn pairs_compare_relative_advantages_and_holm_corrects_within_a_family() {
 }
 
 #[test]
-fn a_family_too_large_for_the_resamples_is_flagged_and_rejects_nothing() {
+fn the_resamples_follow_the_family_so_that_holm_can_reject() {
     // three cells where RQL is 10 below MPC on every episode: every resample agrees, so
-    // p = 2/(B + 1) = 2/101 > α/3; the raw verdicts hold, Holm keeps none, and the
-    // Markdown says why
+    // p = 2/(B + 1). Asked for 100 resamples (p ≥ 2/101 > α/3: Holm could reject none), the
+    // claims take 20·m/α = 1200 for the family of m = 3, and Holm keeps all three
     let cells: Vec<Cell> = (0..3)
         .map(|k| {
             let mut c = Cell {
@@ -169,30 +172,25 @@ fn a_family_too_large_for_the_resamples_is_flagged_and_rejects_nothing() {
         seed: 1,
         alpha: 0.05,
     };
+    assert_eq!(bootstrap_for_family(3, 0.05), 1200);
+    assert_eq!(bootstrap_for_family(148, 0.05), 59_200);
     let c = evaluate(&cells, &[], 1.2, &o, "test");
+    assert_eq!(c.bootstrap_used, 1200);
     let fam = c
         .families
         .iter()
         .find(|f| f.hypothesis == Hypothesis::RqlBelowMpc)
         .unwrap();
-    assert_eq!((fam.raw, fam.corrected), ([3, 0, 0], [0, 0, 3]));
+    assert_eq!((fam.raw, fam.corrected), ([3, 0, 0], [3, 0, 0]));
     for r in c
         .rows
         .iter()
         .filter(|r| r.hypothesis == Hypothesis::RqlBelowMpc)
     {
-        assert_eq!(r.interval.p, 2.0 / 101.0);
+        assert_eq!(r.interval.p, 2.0 / 1201.0);
+        let e = (r.interval.p * (1.0 - r.interval.p) / 1200.0).sqrt();
+        assert!((r.interval.p_mc_error - e).abs() < 1e-15, "{r:?}");
     }
-    let md = markdown(&c, None, &|l| l.to_string());
-    assert!(md.contains("cannot pass Holm's first step"), "{md}");
-    // with 10 000 resamples the same family rejects all three
-    let c = evaluate(&cells, &[], 1.2, &ClaimOptions::default(), "test");
-    let fam = c
-        .families
-        .iter()
-        .find(|f| f.hypothesis == Hypothesis::RqlBelowMpc)
-        .unwrap();
-    assert_eq!(fam.corrected, [3, 0, 0]);
     assert!(!markdown(&c, None, &|l| l.to_string()).contains("cannot pass"));
 }
 

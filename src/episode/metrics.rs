@@ -9,30 +9,63 @@ use crate::model::Pose;
 pub const STABLE_DISTANCE_M: f64 = 0.05;
 /// Heading tolerance [rad] of the stabilisation test.
 pub const STABLE_HEADING_RAD: f64 = 0.1;
+/// Hold time [s]: an episode is stabilised only when it stays within the tolerances for at least
+/// this long up to its end; an entry later than the episode's length − `HOLD_S` is censored (an
+/// episode that entered in its last second is not counted as stabilised).
+pub const HOLD_S: f64 = 2.0;
+
+/// A time of entry into the tolerances (stayed in to the end) of an episode of `length` seconds,
+/// kept only when it leaves the hold time [`HOLD_S`] before the end (round-off of 1e-9 s allowed).
+pub fn held(entry: Option<f64>, length: f64) -> Option<f64> {
+    entry.filter(|t| *t <= length - HOLD_S + 1e-9)
+}
 
 /// Whether a state in the goal frame is within the stabilisation tolerances.
 pub fn within_tolerance(s: &Pose) -> bool {
     s[0].hypot(s[1]) <= STABLE_DISTANCE_M && s[2].abs() <= STABLE_HEADING_RAD
 }
 
-/// First time after which the robot stays within the tolerances to the end (None if never): from
-/// the records when the episode kept them, else (a streamed episode) the time the episode
-/// measured while it ran.
+/// First time after which the robot stays within the tolerances to the end, provided that leaves
+/// at least the hold time [`HOLD_S`] before the end (None otherwise: never entered, or entered too
+/// late, censored): from the records when the episode kept them, else (a streamed episode) the
+/// time the episode measured while it ran.
 pub fn stabilisation_time(e: &EpisodeResult) -> Option<f64> {
+    let length = e.steps as f64 * e.config.dt;
     if e.records.is_empty() && e.steps > 0 {
-        return e.stabilisation_time_s;
+        return held(e.stabilisation_time_s, length);
     }
     if !within_tolerance(&e.final_state) {
         return None;
     }
-    let mut t = e.steps as f64 * e.config.dt;
+    let mut t = length;
     for r in e.records.iter().rev() {
         if !within_tolerance(&r.state) {
             break;
         }
         t = r.t;
     }
-    Some(t)
+    held(Some(t), length)
+}
+
+/// The largest distance to the goal [m] over the hold window (the last [`HOLD_S`] seconds: the
+/// states recorded at t ≥ length − `HOLD_S`, and the final state), or infinity when the heading
+/// leaves its tolerance there: the episode is stabilised at a position tolerance d (heading
+/// tolerance fixed) exactly when this is at most d, which gives the stabilised share as a curve
+/// over d. NaN for a streamed episode (no records).
+pub fn hold_distance(e: &EpisodeResult) -> f64 {
+    if e.records.is_empty() && e.steps > 0 {
+        return f64::NAN;
+    }
+    let from = e.steps as f64 * e.config.dt - HOLD_S - 1e-9;
+    let tail = e.records.iter().filter(|r| r.t >= from).map(|r| &r.state);
+    let mut worst = 0.0f64;
+    for s in tail.chain(std::iter::once(&e.final_state)) {
+        if s[2].abs() > STABLE_HEADING_RAD {
+            return f64::INFINITY;
+        }
+        worst = worst.max(s[0].hypot(s[1]));
+    }
+    worst
 }
 
 /// The effort and stabilisation of an episode measured step by step, without keeping the steps:
@@ -62,9 +95,14 @@ impl Running {
         self.squares * dt
     }
 
-    /// The stabilisation time of an episode of `steps` steps of `dt` that ended at `last`.
+    /// The stabilisation time of an episode of `steps` steps of `dt` that ended at `last`, with
+    /// the hold time ([`held`]).
     pub(crate) fn stabilisation_time(&self, steps: usize, dt: f64, last: &Pose) -> Option<f64> {
-        within_tolerance(last).then(|| self.entered.unwrap_or(steps as f64 * dt))
+        let length = steps as f64 * dt;
+        held(
+            within_tolerance(last).then(|| self.entered.unwrap_or(length)),
+            length,
+        )
     }
 }
 
@@ -72,20 +110,27 @@ impl Running {
 mod tests {
     use super::*;
 
-    /// Hand-made paths: in, out and in again; in only at the very end (after the last step); in
-    /// from the start; out at the end.
+    /// Hand-made paths with steps of 0.5 s (the hold time 2 s: an entry at most length − 2 s
+    /// counts): in, out and in again at 1.5 s of 4 s; in only at the very end, censored; the
+    /// same entry at 1.5 s of 3 s, censored (later than 1 s); in from the start; out at the end.
     #[test]
     fn stabilisation_by_hand() {
         let inside = [0.03, -0.03, 0.05]; // 0.042 m, 0.05 rad
         let far = [0.1, 0.0, 0.0];
         let turned = [0.0, 0.0, 0.2];
         let dt = 0.5;
-        let cases: [(&[Pose], Pose, Option<f64>); 5] = [
-            (&[far, inside, turned, inside, inside], inside, Some(1.5)),
-            (&[far, far], inside, Some(1.0)),
-            (&[inside, inside, inside], inside, Some(0.0)),
+        let cases: [(&[Pose], Pose, Option<f64>); 7] = [
+            (
+                &[far, inside, turned, inside, inside, inside, inside, inside],
+                inside,
+                Some(1.5),
+            ),
+            (&[far, far], inside, None),
+            (&[far, far, far, far, far, far], inside, None),
+            (&[far, inside, turned, inside, inside, inside], inside, None),
+            (&[inside, inside, inside, inside], inside, Some(0.0)),
             (&[inside, inside], far, None),
-            (&[], inside, Some(0.0)),
+            (&[], inside, None),
         ];
         for (states, last, want) in cases {
             let mut r = Running::default();
@@ -98,6 +143,10 @@ mod tests {
                 "{states:?}"
             );
         }
+        // exactly at the hold time's edge: entered at 2 s of 4 s counts, at 2.5 s does not
+        assert_eq!(held(Some(2.0), 4.0), Some(2.0));
+        assert_eq!(held(Some(2.5), 4.0), None);
+        assert_eq!(held(None, 4.0), None);
         assert!(within_tolerance(&[0.05, 0.0, -0.1]));
         assert!(!within_tolerance(&[0.04, 0.04, 0.0]));
     }

@@ -18,7 +18,10 @@ use serde::{Deserialize, Serialize};
 
 pub use actor::{Acted, Actor};
 pub use config::{CriticInit, EpisodeConfig, RawEpisode};
-pub use metrics::{stabilisation_time, within_tolerance, STABLE_DISTANCE_M, STABLE_HEADING_RAD};
+pub use metrics::{
+    held, hold_distance, stabilisation_time, within_tolerance, HOLD_S, STABLE_DISTANCE_M,
+    STABLE_HEADING_RAD,
+};
 pub use record::{simulate, write_dataset, Manifest};
 
 use crate::cost::{chi, running_cost, Features};

@@ -125,6 +125,7 @@ fn draw_row(chart: &mut Panel, r: &ClaimRow, y: f64) -> Result<(), String> {
         Verdict::Holds => RGBColor(44, 160, 44),
         Verdict::Fails => RGBColor(214, 39, 40),
         Verdict::Undecided => RGBColor(120, 120, 120),
+        Verdict::NotTestable => RGBColor(200, 200, 200),
     };
     for p in r.per_start.iter().filter(|p| p.1.is_finite()) {
         chart
@@ -142,11 +143,12 @@ fn draw_row(chart: &mut Panel, r: &ClaimRow, y: f64) -> Result<(), String> {
                 colour.stroke_width(2),
             ))
             .map_err(|e| e.to_string())?;
-        let dot = if r.corrected == r.verdict && r.verdict != Verdict::Undecided {
-            colour.filled()
-        } else {
-            colour.stroke_width(2)
-        };
+        let dot =
+            if r.corrected == r.verdict && matches!(r.verdict, Verdict::Holds | Verdict::Fails) {
+                colour.filled()
+            } else {
+                colour.stroke_width(2)
+            };
         chart
             .draw_series(std::iter::once(Circle::new((i.estimate, y), 4, dot)))
             .map_err(|e| e.to_string())?;

@@ -83,9 +83,9 @@ pub fn summarize(r: &Report) -> String {
     );
     let _ = writeln!(
         s,
-        "{} × {} cores, {} job(s), {}; {} episodes ({} computed, {} reused). Latency in ms; sgm = shifted geometric mean (shift {} ms); stab. = stays within {} m and {} rad to the end; verified = the harness's own check (finite, in bounds, objective re-evaluated, scale-invariant stationarity ≤ {:e}) over all solves.\n",
+        "{} × {} cores, {} job(s), {}; {} episodes ({} computed, {} reused). Latency in ms; sgm = shifted geometric mean (shift {} ms); stab. = stays within {} m and {} rad for at least the last {} s (an entry later is censored); verified = the harness's own check (finite, in bounds, objective re-evaluated, scale-invariant stationarity ≤ {:e}) over all solves.\n",
         e.cpu_model, e.cores, e.jobs, e.created, r.episodes.total, r.episodes.computed, r.episodes.reused,
-        SGM_SHIFT_S * 1e3, STABLE_DISTANCE_M, STABLE_HEADING_RAD, r.settings.stationarity_tol
+        SGM_SHIFT_S * 1e3, STABLE_DISTANCE_M, STABLE_HEADING_RAD, crate::episode::HOLD_S, r.settings.stationarity_tol
     );
     let _ = writeln!(s, "| horizon | controller | critic | backend | cost mean ± std | min … max | stab. | stab. time [s] | final dist [m] | p50 | p95 | p99 | max | sgm | misses | verified | failures | gap mean / max | claimed statuses |");
     let _ = writeln!(

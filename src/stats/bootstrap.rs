@@ -26,9 +26,13 @@ pub struct Interval {
     #[serde(with = "crate::nonfinite")]
     pub hi: f64,
     /// Two-sided bootstrap p-value of "the statistic is 0": 2·(min(#{T* ≤ 0}, #{T* ≥ 0}) + 1)
-    /// / (B + 1), at most 1.
+    /// / (B + 1), at most 1, over the B resamples whose statistic is a number.
     #[serde(with = "crate::nonfinite")]
     pub p: f64,
+    /// The p-value's Monte-Carlo error, √(p(1 − p)/B): how far another draw of B resamples may
+    /// move it (0 in files written before it).
+    #[serde(default, with = "crate::nonfinite")]
+    pub p_mc_error: f64,
     /// Clusters (starts) behind it.
     pub clusters: usize,
     /// Units (episodes, or matched episode sets) behind it.
@@ -43,6 +47,7 @@ impl Interval {
             lo: f64::NAN,
             hi: f64::NAN,
             p: f64::NAN,
+            p_mc_error: f64::NAN,
             clusters: 0,
             units: 0,
         }
@@ -55,7 +60,9 @@ pub type Statistic<'a> = &'a dyn Fn(&[f64]) -> f64;
 /// The two-level percentile bootstrap of several statistics over the same resamples: `b`
 /// resamples, seeded, at level `alpha` (0.05: a 95 % interval). Every unit must have the same
 /// length; empty clusters are ignored. With no unit at all every interval is
-/// [`Interval::empty`].
+/// [`Interval::empty`]. A resample whose statistic is not a number (a ratio whose denominator
+/// the resample made 0) is left out of that statistic's interval and p-value; with none left the
+/// interval is empty but for the estimate.
 pub fn cluster_bootstrap(
     clusters: &[Vec<Vec<f64>>],
     stats: &[Statistic<'_>],
@@ -101,14 +108,26 @@ pub fn cluster_bootstrap(
         .into_iter()
         .zip(stats)
         .map(|(mut t, f)| {
+            t.retain(|x| !x.is_nan());
+            let b = t.len();
+            if b == 0 {
+                return Interval {
+                    estimate: f(&all),
+                    clusters: k,
+                    units,
+                    ..Interval::empty()
+                };
+            }
             t.sort_by(f64::total_cmp);
             let le = t.iter().filter(|x| **x <= 0.0).count();
             let ge = t.iter().filter(|x| **x >= 0.0).count();
+            let p = (2.0 * (le.min(ge) + 1) as f64 / (b + 1) as f64).min(1.0);
             Interval {
                 estimate: f(&all),
                 lo: quantile(&t, alpha / 2.0),
                 hi: quantile(&t, 1.0 - alpha / 2.0),
-                p: (2.0 * (le.min(ge) + 1) as f64 / (b + 1) as f64).min(1.0),
+                p,
+                p_mc_error: (p * (1.0 - p) / b as f64).sqrt(),
                 clusters: k,
                 units,
             }

@@ -17,6 +17,7 @@
 //! verdicts, and Holm-corrected ones within each claim's family across the settings.
 
 mod output;
+pub mod primary;
 mod run;
 
 use serde::{Deserialize, Serialize};
@@ -106,6 +107,10 @@ pub struct StudyConfig {
     /// The thresholds of the verdicts.
     #[serde(default)]
     pub thresholds: Thresholds,
+    /// The pre-registered primary analysis: a file's path (absent: the embedded
+    /// experiments/claims.toml).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub primary: Option<String>,
 }
 
 /// The thresholds of a study's verdicts.
@@ -304,6 +309,29 @@ impl StudyConfig {
             pred_step: a.pred_step[0],
             horizon: a.horizon[0],
         }
+    }
+
+    /// The primary analysis the study makes: its file, or the embedded experiments/claims.toml.
+    pub fn primary_config(&self) -> Result<primary::PrimaryConfig, InputError> {
+        match &self.primary {
+            None => primary::PrimaryConfig::parse("experiments/claims.toml", primary::CLAIMS_TOML),
+            Some(p) => {
+                let text = crate::input::read_text(std::path::Path::new(p))?;
+                primary::PrimaryConfig::parse(p, &text)
+            }
+        }
+    }
+
+    /// The settings the study runs: the design's, the base first, then the primary analysis's
+    /// two settings unless the design has them.
+    pub fn settings_with(&self, primary: &primary::PrimaryConfig) -> Vec<Setting> {
+        let mut out = self.settings();
+        for s in primary.settings() {
+            if !out.iter().any(|t| t.id() == s.id()) {
+                out.push(s);
+            }
+        }
+        out
     }
 
     /// The settings of the design, the base first.

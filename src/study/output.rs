@@ -12,6 +12,7 @@ use crate::claims::{fmt_num, Hypothesis};
 pub fn markdown(st: &Study) -> String {
     let mut s = String::new();
     summary(&mut s, st);
+    primary_section(&mut s, st);
     claims_section(&mut s, st);
     outside_verdicts(&mut s, st);
     cost_table(&mut s, st);
@@ -47,10 +48,59 @@ fn summary(s: &mut String, st: &Study) {
     );
 }
 
+/// The pre-registered primary analysis: its setting with the sources, its table, the claims
+/// it does not test.
+fn primary_section(s: &mut String, st: &Study) {
+    let Some(p) = &st.primary else {
+        return;
+    };
+    let c = &p.config;
+    let _ = writeln!(
+        s,
+        "### Primary analysis (pre-registered: experiments/claims.toml)\n\nOne test per claim of the paper's results section, fixed before the runs, at the settings {} and {}; α = {}, family: {}; {} bootstrap resamples (at least {}).\n",
+        p.settings[0], p.settings[1], c.alpha, c.family, p.bootstrap_used, c.bootstrap
+    );
+    if let Some(why) = &p.not_made {
+        let _ = writeln!(s, "**Not made:** {why}.\n");
+    } else {
+        let header = crate::claims::ROW_HEADER.replacen("|---|", "|---|---|", 1);
+        let _ = writeln!(s, "| claim {header}");
+        for r in &p.rows {
+            let _ = writeln!(
+                s,
+                "| {} {}",
+                r.claim,
+                crate::claims::row_line(&r.row, &|l| l.to_string())
+            );
+        }
+        let testable = p
+            .rows
+            .iter()
+            .filter(|r| r.row.verdict != crate::claims::Verdict::NotTestable)
+            .count();
+        let _ = writeln!(
+            s,
+            "\n{testable} of {} primary tests testable; \"Holm\" is corrected across them.",
+            p.rows.len()
+        );
+    }
+    for u in &c.untested {
+        let _ = writeln!(s, "\nNot tested: {u}.");
+    }
+    let _ = writeln!(s, "\nWhere the primary setting's values come from:\n");
+    for (k, v) in &c.sources {
+        let _ = writeln!(s, "- `{k}`: {v}");
+    }
+    let _ = writeln!(s);
+}
+
 /// The claims, per start for the base setting and the settings that differ from it only in
 /// the horizon.
 fn claims_section(s: &mut String, st: &Study) {
-    let _ = writeln!(s, "### Claims\n");
+    let _ = writeln!(
+        s,
+        "### Exploratory: the claims across every tested setting\n"
+    );
     let base = &st.settings[0].setting;
     let near_base: Vec<String> = st
         .settings
@@ -64,7 +114,7 @@ fn claims_section(s: &mut String, st: &Study) {
         .map(|r| r.id.clone())
         .collect();
     s.push_str(&crate::claims::markdown(
-        &st.claims,
+        &st.exploratory,
         Some(&near_base),
         &|l| l.to_string(),
     ));
@@ -165,7 +215,7 @@ pub fn write(st: &Study, out: &Path) -> std::io::Result<String> {
         .map(|r| (r.id.clone(), r.change.clone()))
         .unzip();
     crate::figures::claims::forest(
-        &st.claims,
+        &st.exploratory,
         &[
             Hypothesis::RqlBelowMpc,
             Hypothesis::SqlBelowMpc,

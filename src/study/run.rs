@@ -71,8 +71,13 @@ pub struct Study {
     pub starts: Vec<Vec<f64>>,
     /// Per setting, the base first.
     pub settings: Vec<SettingResult>,
-    /// The paper's claims across the tested settings.
-    pub claims: Claims,
+    /// The pre-registered primary analysis (experiments/claims.toml): one test per claim at one
+    /// setting, one family (absent in files written before it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub primary: Option<super::primary::Primary>,
+    /// The exploratory sensitivity analysis: the paper's claims across every tested setting.
+    #[serde(alias = "claims")]
+    pub exploratory: Claims,
     /// Wall time of the run [s] (episodes reused from an earlier run take none).
     pub wall_s: f64,
     /// Episodes computed in this invocation and reused from earlier episode files.
@@ -152,7 +157,8 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         ExperimentConfig::source(Some(std::path::Path::new(&c.base)))?
     };
     c.check_size(&opts.origin)?;
-    let settings = c.settings();
+    let primary = c.primary_config()?;
+    let settings = c.settings_with(&primary);
     let ctx = StudyRun {
         c,
         opts,
@@ -173,6 +179,25 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
     if opts.shard.is_some() {
         return Ok(None);
     }
+    let primary = super::primary::analyse(&primary, c.bootstrap_seed, &|id| {
+        let k = g.results.iter().position(|r| r.id == id);
+        match k.map(|k| (k, &g.results[k].status)) {
+            None => Err(format!("setting {id} was not run")),
+            Some((k, SettingStatus::Tested)) => Ok(g
+                .cells
+                .iter()
+                .find(|(r, _)| *r == k)
+                .map(|(_, c)| c.clone())
+                .expect("a tested setting has its cell")),
+            Some((_, SettingStatus::Degenerate { reason })) => {
+                Err(format!("setting {id} is degenerate: {reason}"))
+            }
+            Some((_, SettingStatus::Unreliable { verified, .. })) => Err(format!(
+                "setting {id} is unreliable: {:.1} % of its solves verified",
+                100.0 * verified
+            )),
+        }
+    });
     let claims = ctx.claims(g.cells, &g.results);
     let episodes_csv = episodes_csv(g.csv_rows)?;
     Ok(Some(Study {
@@ -185,7 +210,8 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         },
         starts: c.starts.clone().unwrap_or_else(|| base.starts.clone()),
         settings: g.results,
-        claims,
+        primary: Some(primary),
+        exploratory: claims,
         wall_s: t0.elapsed().as_secs_f64(),
         counts: g.counts,
         episodes_csv,
