@@ -66,13 +66,99 @@ fn holder_line(command: &str) -> String {
     )
 }
 
+/// Opens (creating) the lock file `path` for reading and writing, refusing anything but a
+/// regular file of one link: a symbolic link (never followed: `O_NOFOLLOW`), a FIFO (never
+/// waited on: `O_NONBLOCK`), a directory, a device or socket, or a hard link to another file
+/// (its holder line would be written over that file and its text shown as a stale holder).
 fn open(path: &Path) -> std::io::Result<File> {
-    OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(path)
+    refuse_special(path)?;
+    let mut o = OpenOptions::new();
+    o.read(true).write(true).create(true).truncate(false);
+    no_follow(&mut o);
+    let f = o.open(path).map_err(|e| match e.raw_os_error() {
+        Some(libc::ELOOP) => refusal(path, "a symbolic link"),
+        _ => e,
+    })?;
+    regular(path, &f)?;
+    Ok(f)
+}
+
+/// Opens an existing lock file `path` for reading, with the checks of [`open`].
+fn open_read(path: &Path) -> std::io::Result<File> {
+    refuse_special(path)?;
+    let mut o = OpenOptions::new();
+    o.read(true);
+    no_follow(&mut o);
+    let f = o.open(path)?;
+    regular(path, &f)?;
+    Ok(f)
+}
+
+#[cfg(unix)]
+fn no_follow(o: &mut OpenOptions) {
+    use std::os::unix::fs::OpenOptionsExt;
+    o.custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
+}
+
+#[cfg(not(unix))]
+fn no_follow(_: &mut OpenOptions) {}
+
+/// A lock path that exists as anything but a regular file is refused by its kind.
+fn refuse_special(path: &Path) -> std::io::Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if !m.file_type().is_file() => Err(refusal(path, kind_of(&m.file_type()))),
+        _ => Ok(()),
+    }
+}
+
+/// The opened lock file must be a regular file with no other hard link.
+fn regular(path: &Path, f: &File) -> std::io::Result<()> {
+    let m = f.metadata()?;
+    if !m.file_type().is_file() {
+        return Err(refusal(path, kind_of(&m.file_type())));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if m.nlink() > 1 {
+            return Err(refusal(path, "a file with other hard links"));
+        }
+    }
+    Ok(())
+}
+
+fn kind_of(t: &std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+        if t.is_block_device() || t.is_char_device() {
+            return "a device";
+        }
+    }
+    if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// The refusal of lock file `_path` (named by the caller, [`at`]) for being `kind`.
+fn refusal(_path: &Path, kind: &str) -> std::io::Error {
+    std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!(
+            "the lock file is {kind}; a lock must be a regular file of its own (it is written \
+             and read), so it is left untouched: remove it or choose another --out"
+        ),
+    )
 }
 
 /// The holder's line stored in a lock file (at most 300 characters, escaped for a terminal).
@@ -117,7 +203,7 @@ fn shard_holders(dir: &Path) -> String {
         for e in entries.flatten().take(10_000) {
             let n = e.file_name().to_string_lossy().into_owned();
             if n.starts_with(".mpcrl-shard-") && n.ends_with(".lock") {
-                if let Ok(mut f) = File::open(e.path()) {
+                if let Ok(mut f) = open_read(&e.path()) {
                     let l = read_line(&mut f);
                     if !l.is_empty() {
                         names.push(l);
