@@ -1258,13 +1258,27 @@ fn duplicates_plan_bombs_and_absurd_jobs_are_refused_before_any_work() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("bad.toml");
     let out = dir.path().join("out");
-    let cases: [(String, &str); 6] = [
+    let starts = |v: &str| SMALL.replace("starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]", v);
+    let cases: [(String, &str); 9] = [
         (
             SMALL.replace(
                 "backends = [\"sqp\", \"nelder-mead\"]",
                 "backends = [\"sqp\", \"sqp\"]",
             ),
             "`backends`: lists sqp twice",
+        ),
+        // starts are poses: ±0 equal, headings modulo 2π; a bad one is named by its index
+        (
+            starts("starts = [[-1.0, -1.0, 0.0], [-1.0, -1.0, -0.0]]"),
+            "`starts[1]`: [-1.0, -1.0, -0.0] is the same pose as starts[0]",
+        ),
+        (
+            starts("starts = [[0.0, 1.0, 3.141592653589793], [-0.0, 1.0, -3.141592653589793]]"),
+            "the same pose as starts[0]",
+        ),
+        (
+            starts("starts = [[0.0, 1.0, 0.0], [1e300, 1.0, 0.0]]"),
+            "`starts[1][0]`",
         ),
         (
             SMALL.replace(
@@ -1282,7 +1296,7 @@ fn duplicates_plan_bombs_and_absurd_jobs_are_refused_before_any_work() {
                 "starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]",
                 "starts = [[-2.0, -2.0, 0.0], [-2.0, -2.0, 0.0]]",
             ),
-            "`starts`",
+            "`starts[1]`",
         ),
         (
             SMALL.replace("runs = 2", "runs = 1000000000"),
@@ -1610,4 +1624,35 @@ fn the_schema_lists_every_backend_of_the_solver_crate() {
         .map(|k| k.name())
         .collect();
     assert_eq!(listed, registry);
+}
+
+/// Issue 39, class 6: a misspelt `baseline` (an experiment file or a report folder) is refused
+/// before any episode runs, naming the field and the path; nothing is written into the folder's
+/// episodes (it was found only after every episode had run, in words that named no field).
+#[test]
+fn a_misspelt_baseline_is_refused_before_any_episode() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("with-baseline.toml");
+    for (spec, needle) in [
+        ("papr.toml", "papr.toml"),
+        (
+            "no-such-folder",
+            "expected an experiment file (.toml) or a report folder",
+        ),
+    ] {
+        let out = dir.path().join(format!("out-{spec}"));
+        std::fs::write(&cfg, format!("baseline = \"{spec}\"\n{SMALL}")).unwrap();
+        let o = mpcrl(&[
+            "run",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert!(e.contains("`baseline`") && e.contains(needle), "{e}");
+        assert!(!out.join("episodes").exists(), "{spec}: episodes were run");
+    }
 }

@@ -116,6 +116,11 @@ pub fn run(r: &Run<'_>) -> Result<()> {
             m.shards.len()
         );
     }
+    // the baseline is resolved before the first episode: a misspelt file is refused now, naming
+    // the field, not after every episode has run
+    if let Some(spec) = &cfg.baseline {
+        check_baseline(spec, config)?;
+    }
     let t0 = Instant::now();
     let data = mpcrl::experiment::run(
         &cfg,
@@ -183,6 +188,37 @@ pub fn run(r: &Run<'_>) -> Result<()> {
     Ok(())
 }
 
+/// Where the baseline `spec` is: relative to the experiment file's folder.
+fn baseline_path(spec: &str, config: Option<&Path>) -> std::path::PathBuf {
+    config
+        .and_then(Path::parent)
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .join(spec)
+}
+
+/// Checks the baseline before any episode runs: an experiment file that parses and names no
+/// baseline of its own, or a report folder whose report.json reads. Errors name the field.
+fn check_baseline(spec: &str, config: Option<&Path>) -> Result<()> {
+    let path = baseline_path(spec, config);
+    let from = config.map_or("experiment".into(), |p| p.display().to_string());
+    let refuse = |e: String| anyhow::anyhow!("{from}: `baseline`: {}: {e}", path.display());
+    if spec.ends_with(".toml") {
+        let (b, _, _) =
+            experiment_config(Some(&path), "", "").map_err(|e| refuse(e.to_string()))?;
+        if b.baseline.is_some() {
+            return Err(refuse("names a baseline of its own".into()));
+        }
+    } else {
+        mpcrl::report::load(&path.join("report.json")).map_err(|e| {
+            refuse(format!(
+                "expected an experiment file (.toml) or a report folder with report.json: {e}"
+            ))
+        })?;
+    }
+    Ok(())
+}
+
 /// The baseline `spec` names (relative to the experiment file's folder): an experiment file,
 /// run into `out/baseline` (it must not name a baseline itself), or a report folder.
 fn baseline(
@@ -192,11 +228,7 @@ fn baseline(
     jobs: usize,
     cfg: &mpcrl::experiment::ExperimentConfig,
 ) -> Result<mpcrl::output::Baseline> {
-    let dir = config
-        .and_then(Path::parent)
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let path = dir.join(spec);
+    let path = baseline_path(spec, config);
     let report_dir = if spec.ends_with(".toml") {
         let (b, _, _) = experiment_config(Some(&path), "", "")?;
         if b.baseline.is_some() {

@@ -156,11 +156,7 @@ impl ExperimentConfig {
         if let Some(x) = twice_sorted(&self.horizons_s, |h| h.to_bits()) {
             return err("horizons_s", &format!("lists {x} s twice"));
         }
-        if let Some(x) = twice_sorted(&self.starts, |s| {
-            s.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-        }) {
-            return err("starts", &format!("lists {x:?} twice"));
-        }
+        self.check_starts(origin)?;
         // horizons are keyed by whole milliseconds (episode ids, groups): each must have its own
         if let Some(h) = self.horizons_s.iter().find(|h| !(**h > 0.0 && **h <= 1e6)) {
             return err("horizons_s", &format!("{h} s is outside (0, 10^6] s"));
@@ -173,6 +169,29 @@ impl ExperimentConfig {
                     crate::results::horizon_ms(h)
                 ),
             );
+        }
+        Ok(())
+    }
+
+    /// Every start a finite pose, named by its index (`starts[k]`), and no pose twice: starts
+    /// are compared as poses, ±0 equal and headings modulo 2π (π and −π are one heading), since
+    /// the same pose twice would be counted twice by the intervals.
+    fn check_starts(&self, origin: &str) -> Result<(), InputError> {
+        let mut seen: Vec<[u64; 3]> = Vec::with_capacity(self.starts.len());
+        for (k, s) in self.starts.iter().enumerate() {
+            let p = crate::problem::pose(origin, &format!("starts[{k}]"), Some(s))?;
+            let key = pose_key(p);
+            if let Some(j) = seen.iter().position(|q| *q == key) {
+                return Err(InputError::field(
+                    origin,
+                    format!("starts[{k}]"),
+                    format!(
+                        "{s:?} is the same pose as starts[{j}] {:?} (poses are compared with ±0 equal and headings modulo 2π)",
+                        self.starts[j]
+                    ),
+                ));
+            }
+            seen.push(key);
         }
         Ok(())
     }
@@ -250,4 +269,12 @@ fn twice_sorted<T: Clone, K: Ord>(v: &[T], key: impl Fn(&T) -> K) -> Option<T> {
     idx.windows(2)
         .find(|w| key(&v[w[0]]) == key(&v[w[1]]))
         .map(|w| v[w[0]].clone())
+}
+
+/// A pose as a comparable key: −0 as +0, the heading taken modulo 2π.
+fn pose_key(p: crate::model::Pose) -> [u64; 3] {
+    let h = p[2].rem_euclid(std::f64::consts::TAU);
+    // a heading a hair below 2π rounds to 2π itself: that is heading 0
+    let h = if h >= std::f64::consts::TAU { 0.0 } else { h };
+    [p[0] + 0.0, p[1] + 0.0, h + 0.0].map(f64::to_bits)
 }
