@@ -219,21 +219,60 @@ fn critic(origin: &str, raw: Option<&RawCritic>) -> Result<Critic, InputError> {
     Ok(Critic { features, theta })
 }
 
-/// An initial action sequence: `[[v, ω], …]` or `{"actions": [[v, ω], …]}`.
-#[derive(Deserialize)]
-#[serde(untagged)]
-enum RawInit {
-    Pairs(Vec<Vec<f64>>),
-    Object { actions: Vec<Vec<f64>> },
-}
-
-/// Reads an initial action sequence of `n` actions, flattened stage-major.
+/// Reads an initial action sequence of `n` actions, flattened stage-major: `[[v, ω], …]` or
+/// `{"actions": [[v, ω], …]}`; any other form is refused saying which forms are accepted.
 pub fn load_init(path: &Path, n: usize) -> Result<Vec<f64>, InputError> {
     let p = path.display().to_string();
-    let raw: RawInit = read_json(path)?;
-    let pairs = match raw {
-        RawInit::Pairs(v) | RawInit::Object { actions: v } => v,
+    let raw: serde_json::Value = read_json(path)?;
+    let forms = "expected [[v, omega], …] or {\"actions\": [[v, omega], …]}";
+    let list = match &raw {
+        serde_json::Value::Array(v) => v,
+        serde_json::Value::Object(m) => match m.get("actions") {
+            Some(serde_json::Value::Array(v)) => v,
+            Some(other) => {
+                return Err(InputError::field(
+                    &p,
+                    "actions",
+                    format!("{forms}; `actions` is {}", json_kind(other)),
+                ))
+            }
+            None => {
+                return Err(InputError::field(
+                    &p,
+                    "actions",
+                    format!("{forms}; the object has no `actions`"),
+                ))
+            }
+        },
+        other => {
+            return Err(InputError::field(
+                &p,
+                "actions",
+                format!("{forms}, got {}", json_kind(other)),
+            ))
+        }
     };
+    let mut pairs = Vec::with_capacity(list.len());
+    for (k, a) in list.iter().enumerate() {
+        let pair: Option<Vec<f64>> = a
+            .as_array()
+            .map(|v| {
+                v.iter()
+                    .map(serde_json::Value::as_f64)
+                    .collect::<Option<Vec<f64>>>()
+            })
+            .unwrap_or(None);
+        match pair {
+            Some(v) => pairs.push(v),
+            None => {
+                return Err(InputError::field(
+                    &p,
+                    format!("actions[{k}]"),
+                    format!("expected [v, omega] (two numbers), got {}", json_kind(a)),
+                ))
+            }
+        }
+    }
     if pairs.len() != n {
         return Err(InputError::field(
             &p,
@@ -256,4 +295,16 @@ pub fn load_init(path: &Path, n: usize) -> Result<Vec<f64>, InputError> {
         out.extend_from_slice(a);
     }
     Ok(out)
+}
+
+/// What a JSON value is, in words (for errors).
+fn json_kind(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "a list that is not two numbers",
+        serde_json::Value::Object(_) => "an object",
+    }
 }

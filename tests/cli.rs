@@ -150,6 +150,47 @@ fn solve_accepts_a_horizon_in_seconds_and_an_initial_guess() {
         ],
         "actions",
     );
+    // wrong forms say which forms are accepted, and where (not "data did not match any variant
+    // of untagged enum RawInit")
+    for (name, text, needle) in [
+        (
+            "number.json",
+            "3",
+            "expected [[v, omega], …] or {\"actions\": [[v, omega], …]}, got a number",
+        ),
+        (
+            "noactions.json",
+            "{\"acts\": []}",
+            "the object has no `actions`",
+        ),
+        (
+            "strings.json",
+            "[[0.1, 0.0], [\"a\", 0.0]]",
+            "`actions[1]`: expected [v, omega] (two numbers), got a list",
+        ),
+        (
+            "scalar.json",
+            "{\"actions\": [[0.1, 0.0], 7]}",
+            "`actions[1]`: expected [v, omega] (two numbers), got a number",
+        ),
+    ] {
+        let f = write(dir.path(), name, text);
+        let args = [
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            "sqp",
+            "--init",
+            f.to_str().unwrap(),
+        ];
+        let o = mpcrl(&args);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && e.contains(needle) && !e.contains("untagged"),
+            "{name}: {e}"
+        );
+    }
 }
 
 #[test]
