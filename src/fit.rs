@@ -89,6 +89,16 @@ pub enum FitError {
         "the critic fit failed (no transitions, or a singular or diverging least-squares problem)"
     )]
     Failed,
+    /// Fewer transitions than the critic has weights: the fit would be the ridge's, not the data's.
+    #[error(
+        "the recordings give {got} transition(s), but a critic of {need} weights needs at least {need} (about one per resampled sample)"
+    )]
+    TooFew {
+        /// Transitions found.
+        got: usize,
+        /// Weights of the critic.
+        need: usize,
+    },
 }
 
 /// Fits the critic on the transitions of every recording in `paths` (see [`expand`]); calls
@@ -113,6 +123,12 @@ pub fn fit(
             from.push(how.to_string());
         }
         sources.push(prep.raw.source.clone());
+    }
+    if all.len() < opts.features.len() {
+        return Err(FitError::TooFew {
+            got: all.len(),
+            need: opts.features.len(),
+        });
     }
     let fit = fit_offline(
         &all,

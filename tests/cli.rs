@@ -1149,3 +1149,62 @@ fn episode_json_carries_the_critic_diagnostics() {
     assert!(m["critic"].is_null());
     assert!(m["records"][1].get("critic_heldout_td").is_none());
 }
+
+/// Issue 39, class 7: `critic fit` on a recording too short for the critic's weights is refused,
+/// saying how many transitions it found and needs, and writes no critic (it reported "1
+/// transitions … converged"); `dataset identify` on recordings of two samples exits 1 saying
+/// nothing could be fitted, and writes nothing (it exited 0 with "0 row(s)").
+#[test]
+fn fits_with_too_little_data_are_refused_saying_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let o = mpcrl(&[
+        "dataset",
+        "simulate",
+        "-o",
+        sim.to_str().unwrap(),
+        "--duration",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let critic = dir.path().join("critic.json");
+    let csv = sim.join("states.csv");
+    let o = mpcrl(&[
+        "critic",
+        "fit",
+        "--dataset",
+        csv.to_str().unwrap(),
+        "--goal",
+        "0,0,0",
+        "-o",
+        critic.to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{e}");
+    assert!(
+        e.contains("10 transition(s)") && e.contains("needs at least 15"),
+        "{e}"
+    );
+    assert!(!critic.exists());
+    // two samples with commands: nothing to identify
+    let two = write(
+        dir.path(),
+        "two.csv",
+        "t,x,y,yaw,v,omega,cmd_v,cmd_omega\n0.0,0.0,0.0,0.0,0.0,0.0,0.1,0.0\n0.1,0.01,0.0,0.0,0.1,0.0,0.1,0.0\n",
+    );
+    let out = dir.path().join("identify");
+    let o = mpcrl(&[
+        "dataset",
+        "identify",
+        two.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{e}");
+    assert!(
+        e.contains("no recording could be fitted") && e.contains("two.csv"),
+        "{e}"
+    );
+    assert!(!out.join("identify.json").exists());
+}

@@ -80,6 +80,18 @@ pub fn exec(a: &IdentifyArgs) -> Result<()> {
     let out = mpcrl::identify::run(&inputs, &opts, |_| pb.inc(1));
     pb.finish_and_clear();
     let out = out?;
+    if out.rows.is_empty() {
+        anyhow::bail!(
+            "{}: no recording could be fitted ({} read): each needs enough samples with commands \
+             that are not all zero; nothing written",
+            a.paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            out.recordings.len()
+        );
+    }
     let command = format!(
         "mpcrl {}",
         std::env::args().skip(1).collect::<Vec<_>>().join(" ")
