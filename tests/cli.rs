@@ -634,30 +634,33 @@ deadline = 0.000001
     );
 }
 
-#[test]
-fn critic_fit_writes_a_critic_that_episodes_read() {
-    let dir = tempfile::tempdir().unwrap();
-    let sim = dir.path().join("sim");
+/// `mpcrl dataset simulate` for `secs` seconds into `dir/sim` (it must succeed).
+fn simulated(dir: &Path, secs: &str) -> PathBuf {
+    let sim = dir.join("sim");
     let o = mpcrl(&[
         "dataset",
         "simulate",
         "-o",
         sim.to_str().unwrap(),
         "--duration",
-        "10",
+        secs,
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    sim
+}
+
+/// `mpcrl critic fit` of the recording `csv` toward the origin into `critic`.
+fn critic_fit(csv: &Path, critic: &Path) -> Output {
+    let (c, o) = (csv.to_str().unwrap(), critic.to_str().unwrap());
+    mpcrl(&["critic", "fit", "--dataset", c, "--goal", "0,0,0", "-o", o])
+}
+
+#[test]
+fn critic_fit_writes_a_critic_that_episodes_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulated(dir.path(), "10");
     let critic = dir.path().join("critic.json");
-    let o = mpcrl(&[
-        "critic",
-        "fit",
-        "--dataset",
-        sim.join("states.csv").to_str().unwrap(),
-        "--goal",
-        "0,0,0",
-        "-o",
-        critic.to_str().unwrap(),
-    ]);
+    let o = critic_fit(&sim.join("states.csv"), &critic);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let c: Value = serde_json::from_str(&std::fs::read_to_string(&critic).unwrap()).unwrap();
     assert_eq!(c["features"], "quadratic");
@@ -1157,28 +1160,10 @@ fn episode_json_carries_the_critic_diagnostics() {
 #[test]
 fn fits_with_too_little_data_are_refused_saying_so() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = dir.path().join("sim");
-    let o = mpcrl(&[
-        "dataset",
-        "simulate",
-        "-o",
-        sim.to_str().unwrap(),
-        "--duration",
-        "1",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sim = simulated(dir.path(), "1");
     let critic = dir.path().join("critic.json");
     let csv = sim.join("states.csv");
-    let o = mpcrl(&[
-        "critic",
-        "fit",
-        "--dataset",
-        csv.to_str().unwrap(),
-        "--goal",
-        "0,0,0",
-        "-o",
-        critic.to_str().unwrap(),
-    ]);
+    let o = critic_fit(&csv, &critic);
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{e}");
     assert!(
