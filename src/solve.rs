@@ -71,8 +71,8 @@ pub struct SolveOutput {
     pub repeat: u32,
 }
 
-/// Solves the problem in `problem` with `backend` (default settings) `repeat` times (at least
-/// once), each from the initial actions in `init` (default all zeros), judges every solve with
+/// Solves the problem in `problem` with `backend` (default settings) `repeat` times (1 ..=
+/// [`MAX_REPEAT`], else an error naming `repeat`), each from the initial actions in `init` (default all zeros), judges every solve with
 /// the relative stationarity tolerance `tol`, and reports the last solve with the median time.
 pub fn solve_file(
     problem: &Path,
@@ -127,8 +127,11 @@ pub fn solve_text(
     solve_problem(&file, origin.to_string(), digest, backend, repeat, x0, tol)
 }
 
-/// Solves a validated problem `repeat` times from `x0` (default zeros); `origin` and `problem_digest`
-/// name it in the output.
+/// The most solves one call may repeat (`--repeat`, Python's `repeat`): each keeps its time.
+pub const MAX_REPEAT: u32 = 100_000;
+
+/// Solves a validated problem `repeat` times (1 ..= [`MAX_REPEAT`]) from `x0` (default zeros);
+/// `origin` and `problem_digest` name it in the output.
 fn solve_problem(
     file: &ProblemFile,
     origin: String,
@@ -140,6 +143,14 @@ fn solve_problem(
 ) -> Result<SolveOutput, HarnessError> {
     let tol = crate::solvers::stationarity::check_tol(tol)
         .map_err(|e| InputError::field(&origin, "tol", e))?;
+    if !(1..=MAX_REPEAT).contains(&repeat) {
+        return Err(InputError::field(
+            &origin,
+            "repeat",
+            format!("must lie in 1 ..= {MAX_REPEAT}, got {repeat}"),
+        )
+        .into());
+    }
     let p = file.problem();
     let n = p.horizon_steps();
     let x0 = x0.unwrap_or_else(|| vec![0.0; p.dim()]);
@@ -149,7 +160,6 @@ fn solve_problem(
         ..StepperOptions::defaults(backend)
     };
     let mut stepper = Stepper::with_problem(p, &opts)?;
-    let repeat = repeat.max(1);
     let mut times = Vec::with_capacity(repeat as usize);
     let mut solves = SolveCounts::default();
     let mut last = None;

@@ -17,7 +17,7 @@ pub struct SolveArgs {
     #[arg(long, value_parser = backend())]
     backend: BackendKind,
     /// Solve K times and report the median solve time (K at most 100000).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=mpcrl::solve::MAX_REPEAT as i64))]
     repeat: u32,
     /// Initial actions ([[v, ω], …]); default all zeros.
     #[arg(long)]

@@ -3,9 +3,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 
-use super::windows::{
-    derived_twist, errors, logged_at, roll_euler, roll_exact, scan, Skipped, Target, Window,
-};
+use super::windows::{derived_twist, errors, logged_at, Samples, Skipped, Target, Window};
 use super::{GroupKind, Input, PredictOptions, Predictor, RecordingInfo, Row, Stats};
 use crate::dataset::{clean, derive_heading, findings, load, LoadOptions, Trajectory};
 use crate::input::InputError;
@@ -177,12 +175,13 @@ fn command_cells(
     cells: &mut BTreeMap<Key, Cell>,
     line: &mut Line,
 ) {
+    let samples = Samples::new(&tr.t, cmd, opts.limits.gap_s);
     for (hi, &h) in opts.horizons_s.iter().enumerate() {
         let steps = (h / opts.pred_step_s).round() as usize;
         let label = format!("{h} s");
         let (mut eu, mut ex) = (Cell::default(), Cell::default());
         for i in 0..tr.len() {
-            let w = match scan(&tr.t, cmd, opts.limits.gap_s, i, Target::Horizon(h)) {
+            let w = match samples.scan(i, Target::Horizon(h)) {
                 Ok(w) => w,
                 Err(s) => {
                     eu.skipped.add(s);
@@ -192,8 +191,8 @@ fn command_cells(
             };
             let logged = logged_at(tr, &w);
             let p0 = tr.pose(i);
-            let pe = roll_euler(&tr.t, cmd, &w, p0, opts.pred_step_s, steps);
-            let px = roll_exact(&tr.t, cmd, &w, p0);
+            let pe = samples.roll_euler(&w, p0, opts.pred_step_s, steps);
+            let px = samples.roll_exact(&w, p0);
             for (cell, pred, p) in [
                 (&mut eu, pe, Predictor::Euler),
                 (&mut ex, px, Predictor::Exact),
@@ -245,8 +244,9 @@ fn twist_cells(
 ) {
     let mut et = Cell::default();
     let (mut start, mut end) = (Cell::default(), Cell::default());
+    let samples = Samples::new(&tr.t, tw, gap_s);
     for i in 0..tr.len() {
-        let w = match scan(&tr.t, tw, gap_s, i, Target::NextSample) {
+        let w = match samples.scan(i, Target::NextSample) {
             Ok(w) => w,
             Err(s) => {
                 for c in [&mut et, &mut start, &mut end] {
@@ -255,7 +255,7 @@ fn twist_cells(
                 continue;
             }
         };
-        let (dp, dh) = errors(roll_exact(&tr.t, tw, &w, tr.pose(i)), tr.pose(w.end));
+        let (dp, dh) = errors(samples.roll_exact(&w, tr.pose(i)), tr.pose(w.end));
         et.used += 1;
         et.position.push(dp);
         et.heading.push(dh);
