@@ -31,6 +31,7 @@ pub mod escape;
 pub mod experiment;
 pub mod figures;
 pub mod fit;
+pub mod gym;
 pub mod identify;
 pub mod input;
 pub mod interrupt;

@@ -468,3 +468,45 @@ fn compare_holds_costs_stabilisation_and_verified_shares_to_a_tolerance() {
     let o = compare(Some("2".into()));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
+
+#[test]
+fn an_unsealed_folder_is_held_to_the_schema_by_every_reader() {
+    let d = tempfile::tempdir().unwrap();
+    let cfg = tiny(d.path());
+    let a = d.path().join("a");
+    assert!(run(&cfg, &a).status.success());
+    // by hand, without a manifest: one broken value at a time
+    let text = std::fs::read_to_string(a.join("report.json")).unwrap();
+    let good: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let cases: [(&str, fn(&mut serde_json::Value)); 4] = [
+        ("/groups/0/success_rate", |r| {
+            r["groups"][0]["success_rate"] = 7.5.into()
+        }),
+        ("/groups/0/latency_s/p50", |r| {
+            r["groups"][0]["latency_s"]["p50"] = (-1.0).into()
+        }),
+        ("groups[1]", |r| {
+            let g = r["groups"][0].clone();
+            r["groups"].as_array_mut().unwrap().push(g)
+        }),
+        ("schema_version", |r| *r = serde_json::json!([1, 2])),
+    ];
+    for (k, (needle, break_it)) in cases.into_iter().enumerate() {
+        let b = d.path().join(format!("unsealed{k}"));
+        std::fs::create_dir(&b).unwrap();
+        for f in ["episodes.csv", "groups.csv"] {
+            std::fs::copy(a.join(f), b.join(f)).unwrap();
+        }
+        let mut r = good.clone();
+        break_it(&mut r);
+        std::fs::write(b.join("report.json"), r.to_string()).unwrap();
+        readers_refuse(&b, needle);
+    }
+    // the unbroken copy passes, with the warning
+    let b = d.path().join("unsealed");
+    std::fs::create_dir(&b).unwrap();
+    for f in ["report.json", "episodes.csv", "groups.csv"] {
+        std::fs::copy(a.join(f), b.join(f)).unwrap();
+    }
+    readers_accept(&b);
+}

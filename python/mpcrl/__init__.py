@@ -30,6 +30,9 @@ __all__ = [
     "episode_settings",
 ]
 
+#: The most solves one call may repeat (as the CLI's ``--repeat``; Rust checks it too).
+MAX_REPEAT = 100_000
+
 #: The harness's default stationarity tolerance of verification (the scale-invariant measure;
 #: a tolerance must lie in (0, 1e-2]).
 DEFAULT_TOL = 1e-6
@@ -69,10 +72,33 @@ class SolveResult:
     """The whole JSON of ``mpcrl solve --json``."""
 
 
+def _nonfinite(v: Any, at: str) -> Optional[str]:
+    """Where in `v` (a setting's value: a number, or nested lists and dicts) a non-finite
+    number is, as ``name[i]`` or ``name.key``; None when there is none."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return at
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            found = _nonfinite(x, f"{at}[{i}]")
+            if found:
+                return found
+    if isinstance(v, Mapping):
+        for k, x in v.items():
+            found = _nonfinite(x, f"{at}.{k}" if at else str(k))
+            if found:
+                return found
+    return None
+
+
 def _problem_args(problem: Union[str, os.PathLike, Mapping[str, Any]]) -> dict:
     if isinstance(problem, (str, os.PathLike)):
         return {"path": os.fspath(problem)}
     if isinstance(problem, Mapping):
+        bad = _nonfinite(dict(problem), "")
+        if bad:
+            raise InputError(f"<problem>: {bad}: is not a finite number")
         try:
             text = json.dumps(dict(problem), allow_nan=False)
         except (TypeError, ValueError) as e:
@@ -95,8 +121,8 @@ def solve(
     x0 = None
     if warm_start is not None:
         x0 = [float(v) for v in np.asarray(warm_start, dtype=float).ravel()]
-    if not isinstance(repeat, int) or repeat < 1:
-        raise InputError(f"repeat: must be an integer ≥ 1, got {repeat!r}")
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or not 1 <= repeat <= MAX_REPEAT:
+        raise InputError(f"repeat: must be an integer in 1 ..= {MAX_REPEAT}, got {repeat!r}")
     out = json.loads(
         _core.solve(
             backend,
@@ -144,8 +170,9 @@ def episode_settings(**settings: Any) -> str:
             v = v.tolist()
         elif isinstance(v, tuple):
             v = list(v)
-        if isinstance(v, float) and not math.isfinite(v):
-            raise InputError(f"{k}: is not a finite number ({v})")
+        bad = _nonfinite(v, k)
+        if bad:
+            raise InputError(f"{bad}: is not a finite number")
         out[_ALIASES.get(k, k)] = v
     try:
         return json.dumps(out, allow_nan=False)
@@ -159,7 +186,10 @@ class Controller:
     and SQL update their critic online), and :meth:`reset` starts a new episode.
 
     Settings are the episode file's fields, e.g.
-    ``Controller("rql", backend="sqp", horizon_s=1.2, dt=0.1, pred_step=0.1)``."""
+    ``Controller("rql", backend="sqp", horizon_s=1.2, dt=0.1, pred_step=0.1)``.
+
+    A controller may be used from any thread; calls from several threads at once take turns
+    (one lock, held without the GIL while solving), and ``last`` is the latest call's."""
 
     def __init__(self, controller: str = "rql", backend: str = "sqp", **settings: Any):
         self.settings = dict(controller=controller, backend=backend, **settings)
@@ -168,7 +198,10 @@ class Controller:
 
     def act(self, obs: Sequence[float]) -> np.ndarray:
         """The action (v, ω) for an observation [x, y, θ] in the goal frame."""
-        o = np.asarray(obs, dtype=float).ravel()
+        try:
+            o = np.asarray(obs, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise InputError(f"obs: must be three numbers [x, y, θ], got {obs!r}") from None
         v, w, status, verified, time_s, fallback, step_s = self._core.act([float(x) for x in o])
         self.last = {
             "status": status,

@@ -5,7 +5,9 @@
 the actuator's delay, lags and gains) with a profile's limits, in the goal frame:
 
 - observation: the observed pose [x, y, θ] in the goal frame (θ in [−π, π]; x and y within the
-  start's distance to the goal plus v_max times the duration plus 1 m, which no episode leaves);
+  start's distance to the goal plus v_max times the duration, six deviations of the position
+  noise and 1 m, which no episode leaves); a reset's ``options`` start and goal are held to the
+  bound of the settings given at make();
 - action: [v, ω] as a share of the profile's box, in [−1, 1]² (gymnasium's checker asks for a
   normalised box): the plant applies (a₀·v_max, a₁·ω_max); ``normalized_actions=False`` takes
   [v, ω] in m/s and rad/s inside the profile's box instead; ``env.unwrapped.normalise(u)`` turns
@@ -16,6 +18,12 @@ the actuator's delay, lags and gains) with a profile's limits, in the goal frame
 - terminated: the true state within the stabilisation tolerances (5 cm, 0.1 rad);
 - truncated: the episode's duration reached.
 
+A step after the episode's duration (truncated), or before the first reset, raises
+``gymnasium.error.ResetNeeded``; a step after terminated warns once and goes on (the CLI's
+episodes run to their duration, and so may this one); any call after ``close()`` raises
+``gymnasium.error.ClosedEnvironmentError``. The settings are checked in Rust by the validators of
+an episode file, so the environment refuses what the CLI refuses, naming the field.
+
 Vectorised: ``gymnasium.make_vec("mpcrl/TurtleBot3-v0", num_envs=K, vectorization_mode="sync")``
 runs K starts at once.
 """
@@ -23,6 +31,7 @@ runs K starts at once.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Optional
 
 import gymnasium
@@ -69,6 +78,28 @@ def _obs(v: Any) -> np.ndarray:
     return o
 
 
+def _pose(what: str, v: Any) -> list[float]:
+    """Three numbers of a pose (checked finite in Rust, which names the field)."""
+    try:
+        p = np.asarray(v, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: must be three numbers [x, y, θ], got {v!r}") from None
+    if p.shape != (3,):
+        raise InputError(f"{what}: must be three numbers [x, y, θ], got {p.size}")
+    if not np.all(np.isfinite(p)):
+        i = int(np.flatnonzero(~np.isfinite(p))[0])
+        raise InputError(f"{what}[{i}]: is not a finite number ({p[i]})")
+    return [float(x) for x in p]
+
+
+def _action(action: Any) -> list[float]:
+    """An action as a list of floats (its checks are Rust's: count, finite, box)."""
+    try:
+        return [float(x) for x in np.asarray(action, dtype=float).ravel()]
+    except (TypeError, ValueError):
+        raise InputError(f"action: must be two numbers [v, ω], got {action!r}") from None
+
+
 class TurtleBot3Env(gymnasium.Env):
     """The model plant of an episode of the given settings (those of an episode file: start,
     goal, duration, dt, weights, profile, noise_std, actuator_lag or plant, seed)."""
@@ -93,15 +124,14 @@ class TurtleBot3Env(gymnasium.Env):
         self.action_space = (
             _action_space(1.0, 1.0) if normalized_actions else _action_space(v_max, w_max)
         )
-        self.reach = self._reach(self.settings.get("start"))
+        #: how far from the goal an episode of these settings can get [m] (the Rust rule: the
+        #: start's distance, v_max times the duration, six noise deviations, 1 m)
+        self.reach = float(self._plant.reach())
         self.observation_space = _obs_space(self.reach)
         self.render_mode = render_mode
-
-    def _reach(self, start: Any) -> float:
-        """How far from the goal an episode from `start` can get (observation noise included)."""
-        g = np.asarray(self.settings.get("goal", [0.0, 0.0, 0.0]), dtype=float)
-        s = np.asarray(start if start is not None else g, dtype=float)
-        return float(math.hypot(*(s[:2] - g[:2])) + self.limits[0] * self.dt * self.max_steps + 1.0)
+        self._done = True  # reset() first (gymnasium's order)
+        self._terminated = self._warned = False
+        self._closed = False
 
     def normalise(self, u: Any) -> np.ndarray:
         """A physical action [v, ω] in this environment's action units."""
@@ -126,33 +156,61 @@ class TurtleBot3Env(gymnasium.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """A new episode: ``seed`` seeds the plant's noise (and ``np_random``); ``options`` may
         give ``start`` and ``goal`` poses [x, y, θ]."""
+        self._check_open()
         super().reset(seed=seed)
         over: dict[str, Any] = {}
+        if options is not None and not isinstance(options, dict):
+            raise InputError(f"options: must be a dict, got {type(options).__name__}")
         for k in ("start", "goal"):
             if options and k in options:
-                over[k] = [float(x) for x in np.asarray(options[k], dtype=float).ravel()]
+                over[k] = _pose(f"options.{k}", options[k])
         if options and set(options) - {"start", "goal"}:
             raise InputError(f"options: unknown keys {sorted(set(options) - {'start', 'goal'})}")
-        start = over.get("start", self.settings.get("start"))
-        if start is not None and self._reach(start) > self.reach:
-            raise InputError(
-                f"options.start: {start} is farther from the goal than this environment's "
-                f"observation space allows (make it with that start)"
-            )
         if seed is not None:
             over["seed"] = int(seed)
         elif "seed" not in self.settings:
             over["seed"] = int(self.np_random.integers(0, 2**63 - 1))
-        self._plant = _core.Plant(self._json(over))
+        # the new start and goal are checked in Rust against this observation space's bound
+        self._plant = _core.Plant(self._json(over), self.reach)
+        self._done = self._terminated = self._warned = False
         return np.array(self._plant.observe()), {"state": np.array(self._plant.state())}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = action.ravel().tolist() if isinstance(action, np.ndarray) else action
-        obs, reward, terminated, truncated, state, u = self._plant.step(a, self.normalized_actions)
+        self._check_open()
+        if self._done:
+            raise gymnasium.error.ResetNeeded(
+                "TurtleBot3-v0: step() after the episode's duration was reached (truncated), or "
+                "before the first reset(): call reset()"
+            )
+        if self._terminated and not self._warned:
+            # the CLI's episodes run to their duration, so this one may too, but say so once
+            warnings.warn(
+                "TurtleBot3-v0: step() after terminated (the robot is within the tolerances): "
+                "the episode goes on to its duration, as the CLI's episodes do; call reset() "
+                "for a new one",
+                stacklevel=2,
+            )
+            self._warned = True
+        obs, reward, terminated, truncated, state, u = self._plant.step(
+            _action(action), self.normalized_actions
+        )
+        self._terminated = self._terminated or terminated
+        self._done = truncated
         return np.array(obs), reward, terminated, truncated, {
             "state": np.array(state),
             "action": np.array(u),
         }
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise gymnasium.error.ClosedEnvironmentError(
+                "TurtleBot3-v0: the environment is closed: make a new one"
+            )
+
+    def close(self) -> None:
+        """Closes the environment: any later reset() or step() raises."""
+        self._closed = True
+        super().close()
 
 
 class ReplayEnv(gymnasium.Env):
@@ -160,7 +218,8 @@ class ReplayEnv(gymnasium.Env):
     control period: the observations are the logged poses in the goal frame, one per step,
     whatever the action (for offline RL); the reward is −ρ(χ)·δ of the logged pose and the given
     action; ``info["logged_action"]`` is what the robot was commanded; truncated at the end of
-    the log."""
+    the log, after which a step raises ``gymnasium.error.ResetNeeded``. The settings (goal,
+    weights, dt, profile) are checked in Rust as an episode file's are."""
 
     metadata = {"render_modes": []}
 
@@ -173,43 +232,69 @@ class ReplayEnv(gymnasium.Env):
         profile: str = "paper",
         render_mode: Optional[str] = None,
     ):
-        self.t, poses, actions, self.action_source = _core.load_trajectory(str(dataset), dt)
-        if len(poses) < 2:
-            raise InputError(f"{dataset}: fewer than two samples at dt = {dt} s")
-        g = np.asarray(goal, dtype=float)
-        p = np.asarray(poses, dtype=float)
-        c, s = math.cos(g[2]), math.sin(g[2])
-        dx, dy = p[:, 0] - g[0], p[:, 1] - g[1]
-        th = np.mod(p[:, 2] - g[2] + math.pi, 2 * math.pi) - math.pi
-        self.poses = np.stack([c * dx + s * dy, -s * dx + c * dy, th], axis=1)
+        self._replay = _core.Replay(
+            str(dataset), _number("dt", dt), _numbers("goal", goal), _numbers("weights", weights),
+            str(profile),
+        )
+        t, poses, actions, self.action_source = self._replay.data()
+        self.t = np.asarray(t, dtype=float)
+        self.poses = np.asarray(poses, dtype=float)
         self.logged_actions = np.asarray(actions, dtype=float)
-        self.weights = np.asarray(weights, dtype=float)
-        self.dt = float(dt)
-        plant = _core.Plant(episode_settings(**_ACTOR, profile=profile, start=[0.0, 0.0, 0.0]))
-        self.action_space = _action_space(*plant.limits())
+        goal_, weights_, self.dt, limits = self._replay.settings()
+        self.goal = np.asarray(goal_)
+        self.weights = np.asarray(weights_)
+        self.action_space = _action_space(*limits)
         self.observation_space = _obs_space(float(np.abs(self.poses[:, :2]).max()) + 1.0)
         self.render_mode = render_mode
-        self._k = 0
+        self._started = False
+        self._closed = False
 
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        self._check_open()
         super().reset(seed=seed)
-        self._k = 0
-        return _obs(self.poses[0].copy()), {"t": self.t[0]}
+        if options:
+            raise InputError(f"options: a replay takes none, got {sorted(options)}")
+        obs, t = self._replay.reset()
+        self._started = True
+        return _obs(obs), {"t": t}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64).ravel()
-        if a.shape != (2,) or not np.all(np.isfinite(a)):
-            raise InputError(f"action: must be two finite numbers, got {a.tolist()}")
-        if not self.action_space.contains(a):
-            raise InputError(f"action: {a.tolist()} is outside the profile's limits")
-        chi = np.concatenate([self.poses[self._k], a])
-        reward = -float(np.dot(self.weights, chi * chi)) * self.dt
-        info = {"t": self.t[self._k], "logged_action": self.logged_actions[self._k]}
-        self._k += 1
-        truncated = self._k >= len(self.poses) - 1
-        return _obs(self.poses[self._k].copy()), reward, False, truncated, info
+        self._check_open()
+        if not self._started or self._replay.ended():
+            raise gymnasium.error.ResetNeeded(
+                "TurtleBot3Replay-v0: step() after the log ended (truncated), or before the "
+                "first reset(): call reset()"
+            )
+        obs, reward, truncated, t, logged = self._replay.step(_action(action))
+        info = {"t": t, "logged_action": np.asarray(logged)}
+        return _obs(obs), reward, False, truncated, info
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise gymnasium.error.ClosedEnvironmentError(
+                "TurtleBot3Replay-v0: the environment is closed: make a new one"
+            )
+
+    def close(self) -> None:
+        """Closes the environment: any later reset() or step() raises."""
+        self._closed = True
+        super().close()
+
+
+def _number(what: str, v: Any) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: must be a number, got {v!r}") from None
+
+
+def _numbers(what: str, v: Any) -> list[float]:
+    try:
+        return [float(x) for x in np.asarray(v, dtype=float).ravel()]
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: must be a list of numbers, got {v!r}") from None
 
 
 gymnasium.register(id="mpcrl/TurtleBot3-v0", entry_point=TurtleBot3Env)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import warnings
@@ -10,6 +9,9 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import pandas as pd
+
+from . import _core
+from ._core import InputError
 
 
 @dataclass
@@ -30,82 +32,48 @@ class Report:
     """The whole report.json."""
 
 
-def _frame(path: str, required: bool) -> Optional[pd.DataFrame]:
-    if not os.path.exists(path):
-        if required:
-            raise FileNotFoundError(f"{path}: No such file or directory")
-        return None
-    return pd.read_csv(path)
-
-
 MANIFEST = "manifest.json"
 """The report set's manifest (written last by ``mpcrl run``; see reports/README.md)."""
 
 
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 16), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def check_manifest(folder: str) -> bool:
-    """Checks a report folder against its manifest, as ``mpcrl report`` does: raises
-    :class:`mpcrl.InputError` naming the manifest or the file when the set is incomplete (its
-    write stopped) or a listed file is missing or has other bytes. Returns False, with a
-    warning, for a folder with no manifest (written before manifests existed)."""
-    from . import InputError
-
-    mp = os.path.join(folder, MANIFEST)
-    if not os.path.lexists(mp):
+def check_manifest(folder: "str | os.PathLike[str]") -> bool:
+    """Checks a report folder against its manifest with the CLI's reader (``mpcrl report``):
+    raises :class:`mpcrl.InputError` naming the manifest or the file when the set is incomplete
+    (its write stopped) or a listed file is missing, special or has other bytes. Returns False,
+    with a warning, for a folder with no manifest (written before manifests existed)."""
+    folder = os.fspath(folder) or "."
+    sealed = _core.check_manifest(folder)
+    if not sealed:
         warnings.warn(f"{folder}: no {MANIFEST}, so its files cannot be checked to come from one run")
-        return False
-    try:
-        with open(mp, encoding="utf-8") as f:
-            m = json.load(f)
-    except (OSError, ValueError) as e:
-        raise InputError(f"{mp}: {e}") from None
-    if not isinstance(m, dict) or m.get("format") != "mpcrl-report-set/1":
-        raise InputError(f"{mp}: format: not mpcrl-report-set/1")
-    if m.get("complete") is not True:
-        raise InputError(f"{mp}: the report set is incomplete (its write stopped); run again")
-    files = m.get("files")
-    if not isinstance(files, dict):
-        raise InputError(f"{mp}: files: not a table")
-    for name, want in files.items():
-        parts = name.split("/")
-        if os.path.isabs(name) or any(x in ("", ".", "..") for x in parts):
-            raise InputError(f"{mp}: lists {name!r}, which is not a path inside the folder")
-        fp = os.path.join(folder, *parts)
-        if not os.path.isfile(fp):
-            raise InputError(f"{fp}: listed in {MANIFEST} but missing")
-        if _sha256(fp) != want:
-            raise InputError(f"{fp}: its bytes are not those {MANIFEST} lists")
-    return True
+    return sealed
 
 
 def read_report(path: "str | os.PathLike[str]") -> Report:
-    """Reads a report folder (or its report.json): the frames ``episodes``, ``steps`` and
-    ``groups`` from the tidy CSVs, with the settings and provenance of report.json both on the
-    result and in every frame's ``attrs``. The folder is checked against its manifest first
-    (:func:`check_manifest`)."""
+    """Reads a report folder (or its report.json) with the CLI's reader, so with its checks:
+    the manifest (:func:`check_manifest`), special files (a FIFO, a device) and size limits,
+    the schema version, reports/schema.json and unique groups; each error is an
+    :class:`mpcrl.InputError` naming the file (``FileNotFoundError`` for a missing one). Gives
+    the frames ``episodes``, ``steps`` and ``groups`` from the tidy CSVs, with the settings and
+    provenance of report.json both on the result and in every frame's ``attrs``."""
     p = os.fspath(path)
-    folder = os.path.dirname(p) if p.endswith(".json") else p
-    rj = os.path.join(folder, "report.json")
-    if not os.path.exists(rj):
-        raise FileNotFoundError(f"{rj}: No such file or directory")
-    check_manifest(folder or ".")
-    with open(rj, encoding="utf-8") as f:
+    text, sealed, tables = _core.read_report(p)
+    if not sealed:
+        folder = os.path.dirname(p) if p.endswith(".json") else p
+        warnings.warn(f"{folder}: no {MANIFEST}, so its files cannot be checked to come from one run")
+    report: dict[str, Any] = json.loads(text)
+    for name in ("episodes.csv", "groups.csv"):
+        if name not in tables:
+            folder = os.path.dirname(p) if p.endswith(".json") else p
+            raise FileNotFoundError(f"{os.path.join(folder, name)}: No such file or directory")
+    frames = {}
+    for name, fp in tables.items():
         try:
-            report: dict[str, Any] = json.load(f)
-        except json.JSONDecodeError as e:
-            from . import InputError
-
-            raise InputError(f"{rj}: {e}") from None
-    episodes = _frame(os.path.join(folder, "episodes.csv"), True)
-    steps = _frame(os.path.join(folder, "steps.csv"), False)
-    groups = _frame(os.path.join(folder, "groups.csv"), True)
+            frames[name] = pd.read_csv(fp)
+        except (ValueError, UnicodeDecodeError) as e:
+            raise InputError(f"{fp}: {e}") from None
+    episodes = frames["episodes.csv"]
+    steps = frames.get("steps.csv")
+    groups = frames["groups.csv"]
     settings = report.get("settings", {})
     provenance = report.get("provenance", {})
     for df in (episodes, steps, groups):

@@ -5,6 +5,7 @@
 //! or `RuntimeError`; no entry point unwraps.
 
 use std::path::Path;
+use std::sync::{Mutex, MutexGuard};
 
 use mpcrl::episode::{Actor, EpisodeConfig, RawEpisode};
 use mpcrl::error::{HarnessError, InputError as BadInput};
@@ -113,11 +114,23 @@ fn solve(
 
 /// The actor of an episode as a stateful controller: `act(obs)` solves from an observation in
 /// the goal frame (warm-started by shifting; RQL/SQL learn their critic online), exactly as
-/// `mpcrl episode` does at each step.
-#[pyclass(unsendable)]
+/// `mpcrl episode` does at each step. It may be used from any thread: one lock serialises the
+/// calls, which the GIL does not hold while solving.
+#[pyclass]
 struct Controller {
     cfg: EpisodeConfig,
-    actor: Actor,
+    actor: Mutex<Actor>,
+}
+
+impl Controller {
+    /// The actor, locked; a lock left by a call that failed half-way is an error, not a panic.
+    fn actor(&self) -> PyResult<MutexGuard<'_, Actor>> {
+        self.actor.lock().map_err(|_| {
+            PyRuntimeError::new_err(
+                "Controller: an earlier call failed half-way; make a new Controller",
+            )
+        })
+    }
 }
 
 #[pymethods]
@@ -126,18 +139,25 @@ impl Controller {
     #[new]
     fn new(config: &str) -> PyResult<Self> {
         let cfg = episode_config("Controller", config)?;
-        let actor = Actor::new(&cfg).map_err(raise)?;
+        let actor = Mutex::new(Actor::new(&cfg).map_err(raise)?);
         Ok(Controller { cfg, actor })
     }
 
     /// The action for the observation `obs` ([x, y, θ] in the goal frame) and what the solve
     /// was: (v, ω, claimed status, verified, solve time [s], fallback, the whole step's time in
     /// Rust [s]: solve, verification, critic update and the warm start's shift).
-    fn act(&mut self, obs: Vec<f64>) -> PyResult<(f64, f64, String, bool, f64, bool, f64)> {
+    fn act(
+        &self,
+        py: Python<'_>,
+        obs: Vec<f64>,
+    ) -> PyResult<(f64, f64, String, bool, f64, bool, f64)> {
         let seen: Pose = finite("obs", &obs)?;
-        let t0 = std::time::Instant::now();
-        let acted = self.actor.act(seen);
-        let step_s = t0.elapsed().as_secs_f64();
+        let (acted, step_s) = py.detach(|| {
+            let mut actor = self.actor()?;
+            let t0 = std::time::Instant::now();
+            let acted = actor.act(seen);
+            PyResult::Ok((acted, t0.elapsed().as_secs_f64()))
+        })?;
         let j = &acted.step.judged;
         Ok((
             acted.step.action[0],
@@ -151,22 +171,29 @@ impl Controller {
     }
 
     /// Back to the start of an episode: the initial critic, no warm start.
-    fn reset(&mut self) -> PyResult<()> {
-        self.actor = Actor::new(&self.cfg).map_err(raise)?;
+    fn reset(&self) -> PyResult<()> {
+        let fresh = Actor::new(&self.cfg).map_err(raise)?;
+        // a poisoned lock is cleared by a fresh actor
+        let mut a = self.actor.lock().unwrap_or_else(|p| {
+            self.actor.clear_poison();
+            p.into_inner()
+        });
+        *a = fresh;
         Ok(())
     }
 
     /// The critic's weights now (RQL/SQL; empty for MPC).
-    fn critic_weights(&self) -> Vec<f64> {
-        self.actor
+    fn critic_weights(&self) -> PyResult<Vec<f64>> {
+        Ok(self
+            .actor()?
             .critic_weights()
             .map(<[f64]>::to_vec)
-            .unwrap_or_default()
+            .unwrap_or_default())
     }
 
     /// Steps taken since the start.
-    fn steps(&self) -> usize {
-        self.actor.steps()
+    fn steps(&self) -> PyResult<usize> {
+        Ok(self.actor()?.steps())
     }
 }
 
@@ -185,12 +212,24 @@ struct Plant {
 
 #[pymethods]
 impl Plant {
-    /// A plant at the start of an episode of the settings in `config` (JSON).
+    /// A plant at the start of an episode of the settings in `config` (JSON). With `bound`, the
+    /// observation bound of an environment made earlier, an episode that could leave it (a
+    /// reset's start or goal farther apart) is refused ([`mpcrl::gym::check_reach`]).
     #[new]
-    fn new(config: &str) -> PyResult<Self> {
+    #[pyo3(signature = (config, bound = None))]
+    fn new(config: &str, bound: Option<f64>) -> PyResult<Self> {
         let cfg = episode_config("TurtleBot3-v0", config)?;
+        if let Some(b) = bound {
+            mpcrl::gym::check_reach("TurtleBot3-v0", &cfg, b).map_err(input)?;
+        }
         let plant = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
         Ok(Plant { cfg, plant, k: 0 })
+    }
+
+    /// How far from the goal an episode of these settings can get [m]: the observation
+    /// space's bound ([`mpcrl::gym::reach`]).
+    fn reach(&self) -> f64 {
+        mpcrl::gym::reach(&self.cfg)
     }
 
     /// The observed pose in the goal frame (noisy when the settings ask for noise), its heading
@@ -211,27 +250,17 @@ impl Plant {
     /// Returns (the observation after the step, reward = −ρ(state, action)·δ from the true state
     /// before it, whether the true state after it is within the stabilisation tolerances,
     /// whether the episode's duration is reached, the true state after it, the physical action).
-    /// A non-finite action, or one outside its box, is refused by name and never reaches the plant.
+    /// A non-finite action, or one outside its box, is refused by name and never reaches the plant
+    /// ([`mpcrl::gym::check_action`]).
     #[pyo3(signature = (action, normalized = false))]
     fn step(&mut self, action: Vec<f64>, normalized: bool) -> PyResult<Transition> {
-        let a: [f64; 2] = finite("action", &action)?;
-        let lim = self.cfg.profile.limits();
-        let bounds = [lim.v_max, lim.omega_max];
-        let mut u = a;
-        if normalized {
-            if a.iter().any(|x| x.abs() > 1.0) {
-                return Err(InputError::new_err(format!(
-                    "action: {a:?} is outside the normalised box [-1, 1]²"
-                )));
-            }
-            u = [a[0] * bounds[0], a[1] * bounds[1]];
-        }
-        for (i, (x, m)) in u.iter().zip(bounds).enumerate() {
-            if x.abs() > m {
-                return Err(InputError::new_err(format!(
-                    "action[{i}]: {x} is outside the profile's limits ±{m}"
-                )));
-            }
+        let u = mpcrl::gym::check_action("TurtleBot3-v0", &action, self.cfg.profile, normalized)
+            .map_err(input)?;
+        if self.k >= self.cfg.steps {
+            return Err(InputError::new_err(
+                "TurtleBot3-v0: step: the episode's duration is reached (the last step returned \
+                 truncated): call reset()",
+            ));
         }
         let truth = to_goal_frame(self.plant.pose(), self.cfg.goal);
         let rho = mpcrl::cost::running_cost(&self.cfg.weights, &mpcrl::cost::chi(truth, u));
@@ -265,32 +294,116 @@ impl Plant {
     }
 }
 
-/// A logged recording resampled to the control period `dt`: its first segment's time, pose
-/// (x, y, unwrapped heading) and actions (the logged command, else the twist, else differenced
-/// poses), and where the actions came from.
+/// A logged recording stepped as an environment (the core of `TurtleBot3Replay-v0`): the
+/// settings checked as an episode file's, the logged poses in the goal frame, the end of the
+/// log `truncated` and no step past it ([`mpcrl::gym::Replay`]).
+#[pyclass]
+struct Replay {
+    replay: mpcrl::gym::Replay,
+}
+
+/// What a replay step returns: (observation, reward, truncated, time [s], logged action).
+type ReplayTransition = ([f64; 3], f64, bool, f64, [f64; 2]);
+
+#[pymethods]
+impl Replay {
+    /// The recording at `path` (`default`: the embedded one) resampled to `dt`, seen from
+    /// `goal`, with the running cost's `weights` and the `profile`'s limits.
+    #[new]
+    fn new(
+        py: Python<'_>,
+        path: String,
+        dt: f64,
+        goal: Vec<f64>,
+        weights: Vec<f64>,
+        profile: &str,
+    ) -> PyResult<Self> {
+        let set = mpcrl::gym::ReplaySettings::validate(
+            "TurtleBot3Replay-v0",
+            &goal,
+            &weights,
+            dt,
+            profile,
+        )
+        .map_err(input)?;
+        let replay = py
+            .detach(|| mpcrl::gym::Replay::load(Path::new(&path), set))
+            .map_err(input)?;
+        Ok(Replay { replay })
+    }
+
+    /// Back to the first pose; returns it and its time.
+    fn reset(&mut self) -> ([f64; 3], f64) {
+        (self.replay.reset(), self.replay.t[0])
+    }
+
+    /// One step with the physical action `action`.
+    fn step(&mut self, action: Vec<f64>) -> PyResult<ReplayTransition> {
+        let s = self.replay.step(&action).map_err(input)?;
+        Ok((s.obs, s.reward, s.truncated, s.t, s.logged_action))
+    }
+
+    /// Whether the log has ended.
+    fn ended(&self) -> bool {
+        self.replay.ended()
+    }
+
+    /// (times, poses in the goal frame, logged actions, where the actions came from).
+    #[allow(clippy::type_complexity)]
+    fn data(&self) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 2]>, String) {
+        let r = &self.replay;
+        (
+            r.t.clone(),
+            r.poses.clone(),
+            r.logged.clone(),
+            r.action_source.clone(),
+        )
+    }
+
+    /// The checked settings: (goal, weights, dt, the profile's limits).
+    fn settings(&self) -> (Vec<f64>, Vec<f64>, f64, (f64, f64)) {
+        let s = &self.replay.settings;
+        let l = s.profile.limits();
+        (
+            s.goal.to_vec(),
+            s.weights.to_vec(),
+            s.dt,
+            (l.v_max, l.omega_max),
+        )
+    }
+}
+
+/// A report folder (or its report.json) read by the CLI's reader, every check passed
+/// ([`mpcrl::report::io::read_set`]: the manifest, special files and sizes, the schema version,
+/// reports/schema.json, unique groups): (report.json's text, whether the folder is sealed by a
+/// manifest, the tidy tables present as name → path).
 #[pyfunction]
-#[allow(clippy::type_complexity)]
-fn load_trajectory(
+fn read_report(
     py: Python<'_>,
     path: String,
-    dt: f64,
-) -> PyResult<(Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 2]>, String)> {
-    if !(dt.is_finite() && dt > 0.0) {
-        return Err(InputError::new_err(format!(
-            "dt: must be a finite number > 0, got {dt}"
-        )));
-    }
-    let prepared = py
-        .detach(|| mpcrl::dataset::prepare(Path::new(&path), &Default::default(), dt))
+) -> PyResult<(String, bool, std::collections::BTreeMap<String, String>)> {
+    let set = py
+        .detach(|| mpcrl::report::io::read_set(Path::new(&path)))
         .map_err(input)?;
-    let Some(tr) = prepared.segments.into_iter().next() else {
-        return Err(InputError::new_err(format!("{path}: no samples")));
-    };
-    let (actions, source) = mpcrl::dataset::actions_of(&tr);
-    let poses = (0..tr.len())
-        .map(|i| [tr.x[i], tr.y[i], tr.yaw[i]])
+    let tables = set
+        .tables
+        .into_iter()
+        .map(|(k, p)| (k, p.display().to_string()))
         .collect();
-    Ok((tr.t.clone(), poses, actions, source.to_string()))
+    Ok((set.json.to_string(), set.sealed, tables))
+}
+
+/// Checks a report folder against its manifest as every reader does; true when sealed, false
+/// when it has none.
+#[pyfunction]
+fn check_manifest(py: Python<'_>, folder: String) -> PyResult<bool> {
+    let state = py
+        .detach(|| mpcrl::report::manifest::verify(Path::new(&folder)))
+        .map_err(input)?;
+    Ok(matches!(
+        state,
+        mpcrl::report::manifest::SetState::Sealed(_)
+    ))
 }
 
 /// The registered backends' names.
@@ -307,9 +420,11 @@ fn backends() -> Vec<String> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", m.py().get_type::<InputError>())?;
     m.add_function(wrap_pyfunction!(solve, m)?)?;
-    m.add_function(wrap_pyfunction!(load_trajectory, m)?)?;
     m.add_function(wrap_pyfunction!(backends, m)?)?;
     m.add_class::<Controller>()?;
     m.add_class::<Plant>()?;
+    m.add_class::<Replay>()?;
+    m.add_function(wrap_pyfunction!(read_report, m)?)?;
+    m.add_function(wrap_pyfunction!(check_manifest, m)?)?;
     Ok(())
 }

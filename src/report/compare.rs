@@ -9,9 +9,11 @@ use super::schema::{Group, Report};
 use crate::actor::Controller;
 use crate::results::CriticMode;
 
-type Key = (u32, Controller, CriticMode, BackendKind);
+/// What identifies a group in a report: horizon, controller, critic mode, backend.
+pub type Key = (u32, Controller, CriticMode, BackendKind);
 
-fn key(g: &Group) -> Key {
+/// The group's [`Key`].
+pub fn key(g: &Group) -> Key {
     (g.horizon_ms, g.controller, g.critic, g.backend)
 }
 
