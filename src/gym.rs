@@ -77,7 +77,10 @@ pub fn check_action(
             return Err(InputError::field(
                 origin,
                 format!("action[{i}]"),
-                format!("{} is outside the normalised box [-1, 1]", a[i]),
+                format!(
+                    "{} is outside the normalised box [-1, 1]",
+                    crate::escape::number(a[i])
+                ),
             ));
         }
         [a[0] * bounds[0], a[1] * bounds[1]]
@@ -89,7 +92,10 @@ pub fn check_action(
             return Err(InputError::field(
                 origin,
                 format!("action[{i}]"),
-                format!("{x} is outside the profile's limits ±{m}"),
+                format!(
+                    "{} is outside the profile's limits ±{m}",
+                    crate::escape::number(*x)
+                ),
             ));
         }
     }

@@ -123,7 +123,12 @@ pub fn parse_json<T: DeserializeOwned>(origin: &str, text: &str) -> Result<T, In
             let path = e.path().to_string();
             let inner = e.into_inner();
             if inner.is_syntax() || inner.is_eof() {
-                // NaN and Infinity are not JSON: read them as JSON5 so validation can name the field
+                // NaN and Infinity are not JSON: read them as JSON5 so validation can name the
+                // field; but not text nested past serde_json's limit, which the JSON5 parser
+                // would follow until the stack overflows (an abort, not an error)
+                if nesting(text) > MAX_NESTING {
+                    return Err(syntax(&inner));
+                }
                 return json5::from_str::<T>(text).map_err(|_| syntax(&inner));
             }
             return Err(if path == "." || path.is_empty() {
@@ -138,6 +143,35 @@ pub fn parse_json<T: DeserializeOwned>(origin: &str, text: &str) -> Result<T, In
     };
     de.end().map_err(|e| syntax(&e))?;
     Ok(value)
+}
+
+/// The deepest nesting of lists and tables a JSON input may have (serde_json's own limit).
+const MAX_NESTING: usize = 128;
+
+/// The deepest nesting of `[` and `{` in `text`, outside strings, in one pass.
+fn nesting(text: &str) -> usize {
+    let (mut depth, mut max, mut in_str, mut escaped) = (0usize, 0usize, false, false);
+    for b in text.bytes() {
+        if in_str {
+            match b {
+                _ if escaped => escaped = false,
+                b'\\' => escaped = true,
+                b'"' => in_str = false,
+                _ => {}
+            }
+            continue;
+        }
+        match b {
+            b'"' => in_str = true,
+            b'[' | b'{' => {
+                depth += 1;
+                max = max.max(depth);
+            }
+            b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    max
 }
 
 /// The largest magnitude any number of an input may have (a pose, a weight, a time, a critic

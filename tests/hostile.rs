@@ -1089,3 +1089,65 @@ fn merge_refuses_conflicting_duplicates_and_counts_distinct_episodes() {
         "nothing is copied on a conflict"
     );
 }
+
+#[test]
+fn json_nested_past_the_limit_is_an_error_not_a_stack_overflow() {
+    // 10⁵ nested lists once aborted every JSON reader (the JSON5 fallback recursed until the
+    // stack overflowed): a report, a problem, an episode's settings
+    let d = tempfile::tempdir().unwrap();
+    let deep = format!("{}{}", "[".repeat(100_000), "]".repeat(100_000));
+    let rep = d.path().join("rep");
+    std::fs::create_dir(&rep).unwrap();
+    write(&rep, "report.json", &deep);
+    refused(
+        &["report", "summarize", rep.to_str().unwrap()],
+        &["report.json", "recursion limit"],
+        AT_ONCE,
+    );
+    let p = write(d.path(), "problem.json", &deep);
+    refused(
+        &[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            "sqp",
+        ],
+        &["problem.json"],
+        AT_ONCE,
+    );
+    // nested deeply with a NaN inside, which the JSON5 reader would be asked to read
+    let p = write(
+        d.path(),
+        "nan.json",
+        &format!("{{\"x\": {}NaN{}}}", "[".repeat(50_000), "]".repeat(50_000)),
+    );
+    refused(
+        &[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            "sqp",
+        ],
+        &["nan.json"],
+        AT_ONCE,
+    );
+    // a shallow NaN is still read as JSON5 so that validation names the field
+    let p = write(
+        d.path(),
+        "shallow.json",
+        r#"{"controller": "mpc", "horizon_steps": 2, "state": [NaN, 0, 0]}"#,
+    );
+    refused(
+        &[
+            "solve",
+            "--problem",
+            p.to_str().unwrap(),
+            "--backend",
+            "sqp",
+        ],
+        &["state"],
+        AT_ONCE,
+    );
+}

@@ -500,12 +500,25 @@ fn an_unsealed_folder_is_held_to_the_schema_by_every_reader() {
         let mut r = good.clone();
         break_it(&mut r);
         std::fs::write(b.join("report.json"), r.to_string()).unwrap();
-        readers_refuse(&b, needle);
+        // the readers of report.json (`report open` shows the page only)
+        let d = b.to_str().unwrap();
+        for args in [
+            vec!["report", "summarize", d],
+            vec!["report", "compare", d, d, "--fail-on-regression"],
+        ] {
+            let o = mpcrl(&args);
+            let e = stderr(&o);
+            assert_eq!(o.status.code(), Some(1), "{args:?} accepted: {e}");
+            assert!(
+                !e.contains("panicked") && e.contains(needle),
+                "{args:?}: {e}"
+            );
+        }
     }
     // the unbroken copy passes, with the warning
     let b = d.path().join("unsealed");
     std::fs::create_dir(&b).unwrap();
-    for f in ["report.json", "episodes.csv", "groups.csv"] {
+    for f in ["report.json", "report.html", "episodes.csv", "groups.csv"] {
         std::fs::copy(a.join(f), b.join(f)).unwrap();
     }
     readers_accept(&b);

@@ -120,7 +120,10 @@ def solve(
     args = _problem_args(problem)
     x0 = None
     if warm_start is not None:
-        x0 = [float(v) for v in np.asarray(warm_start, dtype=float).ravel()]
+        try:
+            x0 = [float(v) for v in np.asarray(warm_start, dtype=float).ravel()]
+        except (TypeError, ValueError):
+            raise InputError(f"warm_start: must be 2N numbers, got {warm_start!r}") from None
     if isinstance(repeat, bool) or not isinstance(repeat, int) or not 1 <= repeat <= MAX_REPEAT:
         raise InputError(f"repeat: must be an integer in 1 ..= {MAX_REPEAT}, got {repeat!r}")
     out = json.loads(

@@ -92,8 +92,12 @@ def _pose(what: str, v: Any) -> list[float]:
     return [float(x) for x in p]
 
 
-def _action(action: Any) -> list[float]:
+def _action(action: Any) -> Any:
     """An action as a list of floats (its checks are Rust's: count, finite, box)."""
+    if isinstance(action, np.ndarray):
+        return action.ravel().tolist()
+    if isinstance(action, list):
+        return action  # Rust takes the floats, and names a non-number
     try:
         return [float(x) for x in np.asarray(action, dtype=float).ravel()]
     except (TypeError, ValueError):

@@ -409,10 +409,12 @@ pub fn prepare(path: &Path, opts: &PrepareOptions, dt: f64) -> Result<Prepared, 
         return Err(InputError::File {
             path: path.display().to_string(),
             msg: format!(
-                "resampling {} samples over {:.1} s at dt {dt} s would make {planned:.0} samples (limit {limit:.0}): \
+                "resampling {} samples over {:.1} s at dt {} s would make {} samples (limit {limit:.0}): \
                  check the time column, or split at gaps (--split-at-gaps)",
                 raw.len(),
-                raw.duration()
+                raw.duration(),
+                crate::escape::number(dt),
+                crate::escape::number(planned)
             ),
         });
     }
