@@ -478,7 +478,8 @@ fn an_unsealed_folder_is_held_to_the_schema_by_every_reader() {
     // by hand, without a manifest: one broken value at a time
     let text = std::fs::read_to_string(a.join("report.json")).unwrap();
     let good: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let cases: [(&str, fn(&mut serde_json::Value)); 4] = [
+    type Break = fn(&mut serde_json::Value);
+    let cases: [(&str, Break); 4] = [
         ("/groups/0/success_rate", |r| {
             r["groups"][0]["success_rate"] = 7.5.into()
         }),

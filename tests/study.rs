@@ -580,3 +580,72 @@ fn a_small_study_tests_every_claim_and_agrees_with_its_episodes() {
         assert!(!o.status.success() && err.contains(field), "{err}");
     }
 }
+
+/// An `[[extra]]` setting (the short horizon at a finer prediction step and control period)
+/// runs beside the design under its own id, and the study says per horizon, h and δ how many
+/// of each controller's episodes stabilised, counts recomputed here from episodes.csv.
+#[test]
+fn an_extra_setting_runs_and_stabilisation_is_reported_per_horizon() {
+    let d = tempfile::tempdir().unwrap();
+    let f = study_files(d.path());
+    let text = std::fs::read_to_string(&f)
+        .unwrap()
+        .replace("runs = 2", "runs = 1")
+        .replace("design = \"full\"", "design = \"one-at-a-time\"")
+        + "[[extra]]\nhorizon = 0.2\npred_step = 0.05\ndt = 0.05\n";
+    std::fs::write(&f, text).unwrap();
+    let out = d.path().join("out");
+    let st = run_study(&f, &out);
+    let settings = st["settings"].as_array().unwrap();
+    let extra = settings
+        .iter()
+        .find(|s| s["id"] == "f15-ridge100-m10-a0-t3-h0.05-H0.2-d0.05")
+        .expect("the extra setting ran under its own id");
+    assert_eq!(extra["horizon_steps"], 4);
+    assert_eq!(extra["setting"]["dt"], 0.05);
+    // its episodes ran at δ = 0.05 s: 60 steps over 3 s
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let of_extra: Vec<&Vec<&str>> = rows
+        .iter()
+        .filter(|r| r[0] == extra["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(of_extra.len(), 3 * 3, "three controllers from three starts");
+    assert!(of_extra
+        .iter()
+        .all(|r| r[col("dt_s")] == "0.05" && r[col("steps")] == "60"));
+    // each setting's counts are those of its episodes
+    for s in settings.iter().filter(|s| s["episodes"].as_u64() > Some(0)) {
+        for (k, ctl) in ["mpc", "rql", "sql"].iter().enumerate() {
+            let mine: Vec<_> = rows
+                .iter()
+                .filter(|r| r[0] == s["id"].as_str().unwrap() && r[col("controller")] == *ctl)
+                .collect();
+            let won = mine
+                .iter()
+                .filter(|r| r[col("stabilised")] == "true")
+                .count();
+            assert_eq!(
+                s["stabilised"][k],
+                serde_json::json!([won, mine.len()]),
+                "{} {ctl}",
+                s["id"]
+            );
+        }
+    }
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("### Does anything stabilise?"), "{md}");
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| 0.200 | 0.050 | 0.050 | 4 | 1 |"))
+        .expect("a row for the 0.2 s horizon at h = δ = 0.05 s");
+    let w = &extra["stabilised"];
+    let any = (0..3).any(|k| w[k][0].as_u64() > Some(0));
+    assert!(
+        row.ends_with(if any { "| yes |" } else { "| no |" }),
+        "{row}"
+    );
+}

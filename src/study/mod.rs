@@ -107,6 +107,10 @@ pub struct StudyConfig {
     /// The thresholds of the verdicts.
     #[serde(default)]
     pub thresholds: Thresholds,
+    /// Settings beyond the design, each the base with another horizon, prediction step and
+    /// control period.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra: Vec<Extra>,
     /// The pre-registered primary analysis: a file's path (absent: the embedded
     /// experiments/claims.toml).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -150,6 +154,24 @@ pub struct Setting {
     pub pred_step: f64,
     /// Horizon [s].
     pub horizon: f64,
+    /// The control period [s] when it is not the base experiment's (an extra setting's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+}
+
+/// A setting beyond the design: the base with its horizon, prediction step and, if given,
+/// control period replaced (the short horizon at finer steps, where an N of 2 cannot
+/// stabilise).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Extra {
+    /// Horizon [s].
+    pub horizon: f64,
+    /// Prediction step h [s].
+    pub pred_step: f64,
+    /// Control period δ [s] (default: the base experiment's); h must be a multiple of it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
 }
 
 impl Setting {
@@ -160,8 +182,9 @@ impl Setting {
             CriticSolve::Ridge(l) => format!("ridge{l}"),
             CriticSolve::Bounded => "bounded".into(),
         };
+        let dt = self.dt.map_or(String::new(), |d| format!("-d{d}"));
         format!(
-            "f{f}-{solve}-m{}-a{}-t{}-h{}-H{}",
+            "f{f}-{solve}-m{}-a{}-t{}-h{}-H{}{dt}",
             self.critic_buffer, self.action_weight, self.duration, self.pred_step, self.horizon
         )
     }
@@ -189,6 +212,11 @@ impl Setting {
         }
         if self.horizon != base.horizon {
             d.push(format!("horizon {} s", self.horizon));
+        }
+        if self.dt != base.dt {
+            if let Some(dt) = self.dt {
+                d.push(format!("δ = {dt} s"));
+            }
         }
         if d.is_empty() {
             "base".into()
@@ -261,6 +289,16 @@ impl StudyConfig {
         if c.starts.as_ref().is_some_and(|s| s.is_empty()) {
             return err("starts", "must list at least one start".into());
         }
+        for (i, x) in c.extra.iter().enumerate() {
+            let ok = |v: f64| v.is_finite() && v > 0.0 && v <= 1e4;
+            if !(ok(x.horizon) && ok(x.pred_step) && x.dt.is_none_or(ok)) {
+                return Err(InputError::field(
+                    origin,
+                    format!("extra[{i}]"),
+                    "horizon, pred_step and dt must be finite numbers in (0, 1e4] s",
+                ));
+            }
+        }
         c.check_size(origin)?;
         Ok(c)
     }
@@ -277,10 +315,11 @@ impl StudyConfig {
             a.pred_step.len(),
             a.horizon.len(),
         ];
-        match self.design {
+        let design = match self.design {
             Design::Full => lens.iter().map(|&n| n as f64).product(),
             Design::OneAtATime => 1.0 + lens.iter().map(|&n| n as f64 - 1.0).sum::<f64>(),
-        }
+        };
+        design + self.extra.len() as f64
     }
 
     /// Refuses a design of more than [`MAX_SETTINGS`] settings (checked again when `--full`
@@ -308,6 +347,7 @@ impl StudyConfig {
             duration: a.duration[0],
             pred_step: a.pred_step[0],
             horizon: a.horizon[0],
+            dt: None,
         }
     }
 
@@ -388,6 +428,7 @@ impl StudyConfig {
                                                 duration,
                                                 pred_step,
                                                 horizon,
+                                                dt: None,
                                             });
                                         }
                                     }
@@ -396,6 +437,17 @@ impl StudyConfig {
                         }
                     }
                 }
+            }
+        }
+        for x in &self.extra {
+            let e = Setting {
+                horizon: x.horizon,
+                pred_step: x.pred_step,
+                dt: x.dt,
+                ..base
+            };
+            if !out.iter().any(|t| t.id() == e.id()) {
+                out.push(e);
             }
         }
         out
@@ -409,6 +461,9 @@ impl StudyConfig {
         c.backends = vec![self.backend];
         c.horizons_s = vec![s.horizon];
         c.pred_step = s.pred_step;
+        if let Some(dt) = s.dt {
+            c.dt = dt;
+        }
         c.duration = s.duration;
         c.runs = self.runs;
         c.weights[3] = s.action_weight;

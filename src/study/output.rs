@@ -15,8 +15,55 @@ pub fn markdown(st: &Study) -> String {
     primary_section(&mut s, st);
     claims_section(&mut s, st);
     outside_verdicts(&mut s, st);
+    stabilisation_table(&mut s, st);
     cost_table(&mut s, st);
     s
+}
+
+/// Per horizon, prediction step and control period: how many settings were run there, and how
+/// many of each controller's episodes stabilised in them: whether anything can stabilise there.
+fn stabilisation_table(s: &mut String, st: &Study) {
+    use std::collections::BTreeMap;
+    let base_dt = st.base_dt;
+    /// N, settings, and per controller [stabilised, episodes].
+    type Row = (usize, usize, [[usize; 2]; 3]);
+    // keyed by horizon, h and δ in µs (exact for the values a study file gives)
+    let mut by: BTreeMap<(u64, u64, u64), Row> = BTreeMap::new();
+    for r in st.settings.iter().filter(|r| r.episodes > 0) {
+        let us = |x: f64| (x * 1e6).round() as u64;
+        let e = by
+            .entry((
+                us(r.setting.horizon),
+                us(r.setting.pred_step),
+                us(r.setting.dt.unwrap_or(base_dt)),
+            ))
+            .or_insert((r.horizon_steps, 0, [[0; 2]; 3]));
+        e.1 += 1;
+        for k in 0..3 {
+            e.2[k][0] += r.stabilised[k][0];
+            e.2[k][1] += r.stabilised[k][1];
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n### Does anything stabilise? Per horizon, prediction step h and control period δ\n\nStabilised episodes (within 0.05 m and 0.1 rad for the last 2 s and more) over every run setting there.\n\n| horizon [s] | h [s] | δ [s] | N | settings | MPC | RQL | SQL | any stabilises |\n|---|---|---|---|---|---|---|---|---|"
+    );
+    for ((h, p, d), (n, settings, won)) in &by {
+        let sec = |x: u64| fmt_num(x as f64 / 1e6);
+        let cell = |w: [usize; 2]| format!("{}/{}", w[0], w[1]);
+        let any = won.iter().any(|w| w[0] > 0);
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {n} | {settings} | {} | {} | {} | {} |",
+            sec(*h),
+            sec(*p),
+            sec(*d),
+            cell(won[0]),
+            cell(won[1]),
+            cell(won[2]),
+            if any { "yes" } else { "no" }
+        );
+    }
 }
 
 /// The heading and the paragraph on the design, the settings' statuses, the runs and the time.

@@ -69,6 +69,7 @@ impl PrimarySetting {
             duration: self.duration,
             pred_step: self.pred_step,
             horizon: h,
+            dt: None,
         }
     }
 }

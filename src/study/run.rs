@@ -56,6 +56,10 @@ pub struct SettingResult {
     pub episodes: usize,
     /// Starts behind it.
     pub starts: usize,
+    /// Episodes of MPC, RQL and SQL that stabilised (within the tolerances for the hold time
+    /// up to the end), out of their episodes.
+    #[serde(default)]
+    pub stabilised: [[usize; 2]; 3],
 }
 
 /// The study.
@@ -69,6 +73,9 @@ pub struct Study {
     pub provenance: crate::environment::Provenance,
     /// The starts every setting ran from.
     pub starts: Vec<Vec<f64>>,
+    /// The base experiment's control period [s] (a setting's own when it gives one).
+    #[serde(default, with = "crate::nonfinite")]
+    pub base_dt: f64,
     /// Per setting, the base first.
     pub settings: Vec<SettingResult>,
     /// The pre-registered primary analysis (experiments/claims.toml): one test per claim at one
@@ -209,6 +216,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
             problems: vec![ctx.base_digest],
         },
         starts: c.starts.clone().unwrap_or_else(|| base.starts.clone()),
+        base_dt: base.dt,
         settings: g.results,
         primary: Some(primary),
         exploratory: claims,
@@ -301,6 +309,7 @@ impl StudyRun<'_> {
             verified_share: f64::NAN,
             episodes: 0,
             starts: exp.starts.len(),
+            stabilised: [[0; 2]; 3],
         };
         if let Some(reason) = degenerate_reason(n, &exp.weights) {
             if let Some(say) = self.opts.progress {
@@ -343,6 +352,15 @@ impl StudyRun<'_> {
         );
         result.verified_share = share;
         result.episodes = episodes;
+        for (k, ctl) in [Controller::Mpc, Controller::Rql, Controller::Sql]
+            .iter()
+            .enumerate()
+        {
+            if let Some(m) = cell.episodes.get(ctl) {
+                let won = m.values().filter(|e| e.stabilised == 1.0).count();
+                result.stabilised[k] = [won, m.len()];
+            }
+        }
         if share
             .partial_cmp(&c.thresholds.min_verified)
             .is_none_or(|o| o.is_lt())
