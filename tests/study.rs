@@ -649,3 +649,94 @@ fn an_extra_setting_runs_and_stabilisation_is_reported_per_horizon() {
         "{row}"
     );
 }
+
+/// The primary run's baselines: MPC with a terminal cost κ·ρ (RQL frozen at Q̂ = κ·ρ) and RQL
+/// and SQL frozen at a warm-up's final weights run at both primary settings, their critics
+/// never change, RQL frozen at Q̂ = ρ is MPC exactly, and the table's means and paired
+/// differences are those of episodes.csv.
+#[test]
+fn the_baselines_separate_learning_from_structure() {
+    let d = tempfile::tempdir().unwrap();
+    let f = study_files(d.path());
+    let claims = d.path().join("claims.toml");
+    let text = std::fs::read_to_string(&claims).unwrap().replacen(
+        "[setting]",
+        "[baselines]\nterminal_kappa = [3.0]\nfrozen = true\n\n[setting]",
+        1,
+    );
+    std::fs::write(&claims, text).unwrap();
+    let text = std::fs::read_to_string(&f)
+        .unwrap()
+        .replace("runs = 2", "runs = 1")
+        .replace("design = \"full\"", "design = \"one-at-a-time\"");
+    std::fs::write(&f, text).unwrap();
+    let out = d.path().join("out");
+    let st = run_study(&f, &out);
+    let rows = st["primary"]["baselines"].as_array().unwrap();
+    // per horizon: MPC, RQL, SQL, κ = 3, RQL frozen, SQL frozen
+    assert_eq!(rows.len(), 2 * 6, "{rows:#?}");
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let rows_csv: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let costs = |setting: &str, ctl: &str, critic: &str| -> BTreeMap<(String, String), f64> {
+        rows_csv
+            .iter()
+            .filter(|r| {
+                r[0] == setting && r[col("controller")] == ctl && r[col("critic")] == critic
+            })
+            .map(|r| {
+                (
+                    (r[col("start")].to_string(), r[col("seed")].to_string()),
+                    r[col("accumulated_cost")].parse().unwrap(),
+                )
+            })
+            .collect()
+    };
+    for (h, id) in [
+        (0.2, "f15-ridge100-m10-a0-t3-h0.1-H0.2"),
+        (0.6, "f15-ridge100-m10-a0-t3-h0.1-H0.6"),
+    ] {
+        let mpc = costs(id, "mpc", "none");
+        assert_eq!(mpc.len(), 3);
+        // RQL frozen at Q̂ = ρ (the frozen run's online episodes): MPC, bit for bit
+        let same = costs(&format!("{id}-frozen"), "rql", "online");
+        assert_eq!(same, mpc, "{id}");
+        // no baseline critic ever changed
+        for r in rows_csv
+            .iter()
+            .filter(|r| r[0].starts_with(&format!("{id}-")))
+        {
+            assert_eq!(r[col("critic_weight_change_total")], "0", "{r:?}");
+        }
+        let term = costs(&format!("{id}-terminal-k3"), "rql", "online");
+        let row = rows
+            .iter()
+            .find(|r| r["horizon_s"] == h && r["kind"]["terminal"]["kappa"] == 3.0)
+            .expect("the κ = 3 row");
+        let mean = term.values().sum::<f64>() / term.len() as f64;
+        let est = row["cost"]["estimate"].as_f64().unwrap();
+        assert!((est - mean).abs() <= 1e-9 * mean.abs(), "{est} vs {mean}");
+        let diff = term.iter().map(|(k, c)| c - mpc[k]).sum::<f64>() / term.len() as f64;
+        let est = row["vs_mpc"]["estimate"].as_f64().unwrap();
+        assert!(
+            (est - diff).abs() <= 1e-9 * (1.0 + diff.abs()),
+            "{est} vs {diff}"
+        );
+        let frozen = costs(&format!("{id}-frozen"), "sql", "pretrained");
+        let online = costs(id, "sql", "online");
+        let row = rows
+            .iter()
+            .find(|r| r["horizon_s"] == h && r["kind"] == "frozen" && r["controller"] == "sql")
+            .expect("the frozen SQL row");
+        let diff = frozen.iter().map(|(k, c)| c - online[k]).sum::<f64>() / frozen.len() as f64;
+        let est = row["vs_learner"]["estimate"].as_f64().unwrap();
+        assert!(
+            (est - diff).abs() <= 1e-9 * (1.0 + diff.abs()),
+            "{est} vs {diff}"
+        );
+    }
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("#### Learning against structure"), "{md}");
+}

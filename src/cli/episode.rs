@@ -102,6 +102,8 @@ impl EpisodeArgs {
     pub fn raw(&self) -> RawEpisode {
         RawEpisode {
             stationarity_tol: self.tol,
+            critic_frozen: None,
+            critic_init_scale: None,
             controller: self.controller,
             backend: self.backend,
             horizon_steps: self.horizon_steps.map(f64::from),

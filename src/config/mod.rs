@@ -132,6 +132,15 @@ pub struct ExperimentConfig {
     /// Backends on which RQL/SQL also run with a critic pre-trained on earlier episodes.
     #[serde(default)]
     pub pretrained_backends: Vec<BackendKind>,
+    /// RQL/SQL critics that never update, in every episode but the warm-ups (which learn the
+    /// weights a pre-trained episode then keeps): baselines that separate learning from
+    /// structure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_frozen: Option<bool>,
+    /// A factor κ on the initial critic weights, in every episode but the warm-ups (with
+    /// `critic_frozen` and `critic_init = "running-cost"`, RQL is MPC with a terminal cost κ·ρ).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_init_scale: Option<f64>,
     /// Learning across episodes: from each start and run, K episodes in a row, each starting
     /// with the critic weights the previous one ended with (RQL/SQL with an online critic; MPC
     /// runs the same K seeds for pairing). Absent: one episode. The report's groups use the
@@ -260,6 +269,8 @@ impl ExperimentConfig {
             critic_init: self.critic_init,
             critic_bounds: self.critic_bounds.clone(),
             critic: self.critic_file.clone(),
+            critic_frozen: self.critic_frozen,
+            critic_init_scale: self.critic_init_scale,
             deadline: self.deadline,
             critic_max_weight: self.critic_max_weight,
             faults: self.faults.clone(),

@@ -131,7 +131,7 @@ impl Learner {
     ) -> (Option<f64>, Option<f64>, Option<f64>) {
         let (mut td_rms, mut weight_change, mut eig) = (None, None, None);
         if let (Some(c), Some(d)) = (self.critic.as_mut(), self.diagnostics.as_mut()) {
-            if k > 0 && k % cfg.critic_period == 0 && c.update() {
+            if !cfg.critic_frozen && k > 0 && k % cfg.critic_period == 0 && c.update() {
                 stepper.problem_mut().set_critic_weights(c.theta());
                 td_rms = Some(c.last_td_rms());
                 d.updated(c.last_weight_change(), c.action_eig_min());
@@ -161,12 +161,13 @@ impl Learner {
 fn initial_critic(cfg: &EpisodeConfig) -> Option<TdCritic> {
     cfg.controller.uses_critic().then(|| {
         let f = cfg.critic_features;
-        let theta = match (&cfg.critic_initial, cfg.critic_init) {
+        let mut theta = match (&cfg.critic_initial, cfg.critic_init) {
             (Some(c), _) => c.theta.clone(),
             (None, CriticInit::RunningCost) => f.weights_of_running_cost(&cfg.weights),
             (None, CriticInit::Zeros) => vec![0.0; f.len()],
             (None, CriticInit::Ones) => vec![1.0; f.len()],
         };
+        theta.iter_mut().for_each(|t| *t *= cfg.critic_init_scale);
         TdCritic::new(
             TdSettings {
                 features: f,

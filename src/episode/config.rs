@@ -85,6 +85,14 @@ pub struct RawEpisode {
     pub faults: Option<Faults>,
     /// The harness's relative stationarity tolerance of verification (default 1e-6).
     pub stationarity_tol: Option<f64>,
+    /// A critic that never updates (default false): its initial weights throughout, for
+    /// baselines that separate learning from structure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_frozen: Option<bool>,
+    /// A factor on the initial critic weights (default 1): with `critic_frozen`, RQL's terminal
+    /// Q̂ = κ·ρ is MPC with a terminal cost κ·ρ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_init_scale: Option<f64>,
 }
 
 impl RawEpisode {
@@ -130,7 +138,9 @@ impl RawEpisode {
             faults,
             critic_init,
             critic,
-            stationarity_tol
+            stationarity_tol,
+            critic_frozen,
+            critic_init_scale
         )
     }
 
@@ -223,6 +233,8 @@ impl RawEpisode {
             critic_max_weight: c.critic_max_weight,
             faults: self.faults.clone().filter(Faults::any),
             stationarity_tol,
+            critic_frozen: self.critic_frozen.unwrap_or(false),
+            critic_init_scale: c.critic_init_scale,
         })
     }
 
@@ -320,6 +332,13 @@ impl RawEpisode {
             "critic_ridge",
             Some(self.critic_ridge.unwrap_or(100.0)),
         )?;
+        let critic_init_scale = self.critic_init_scale.unwrap_or(1.0);
+        if !(critic_init_scale.is_finite() && critic_init_scale > 0.0 && critic_init_scale <= 1e6) {
+            return Err(err(
+                "critic_init_scale",
+                format!("must lie in (0, 1e6], got {critic_init_scale}"),
+            ));
+        }
         Ok(CriticFields {
             critic_buffer,
             critic_period,
@@ -327,6 +346,7 @@ impl RawEpisode {
             file: critic_file,
             critic_max_weight,
             critic_ridge,
+            critic_init_scale,
         })
     }
 
@@ -364,6 +384,7 @@ struct CriticFields {
     file: Option<crate::cost::Critic>,
     critic_max_weight: f64,
     critic_ridge: f64,
+    critic_init_scale: f64,
 }
 
 /// Validated episode settings.
@@ -434,6 +455,24 @@ pub struct EpisodeConfig {
     /// The harness's relative stationarity tolerance of verification.
     #[serde(default = "default_tol")]
     pub stationarity_tol: f64,
+    /// The critic never updates (its initial weights throughout).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub critic_frozen: bool,
+    /// The factor on the initial critic weights.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub critic_init_scale: f64,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
 }
 
 impl EpisodeConfig {

@@ -49,9 +49,13 @@ fn plan_one(
         // later episodes of a learning chain: other noise draws, the same for every controller
         _ => c.seed + start as u64 * 1000 + run as u64 + episode as u64 * 10_000_000,
     };
-    let mut cfg = c
-        .episode_raw(controller, backend, h, start, seed)
-        .validate(origin)?;
+    let mut raw = c.episode_raw(controller, backend, h, start, seed);
+    if mode == CriticMode::Warmup {
+        // a warm-up learns from the configured start, whatever the episodes it pre-trains keep
+        raw.critic_frozen = None;
+        raw.critic_init_scale = None;
+    }
+    let mut cfg = raw.validate(origin)?;
     cfg.backend_settings = Some(c.backend_settings(backend)?);
     let id = match mode {
         CriticMode::Warmup => format!(

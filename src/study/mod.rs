@@ -16,6 +16,7 @@
 //! the paper ([`crate::claims`]): two-level bootstrap intervals over starts and seeds, raw
 //! verdicts, and Holm-corrected ones within each claim's family across the settings.
 
+pub mod baselines;
 mod output;
 pub mod primary;
 mod run;

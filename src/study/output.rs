@@ -131,6 +131,7 @@ fn primary_section(s: &mut String, st: &Study) {
             p.rows.len()
         );
     }
+    baselines_table(s, p);
     for u in &c.untested {
         let _ = writeln!(s, "\nNot tested: {u}.");
     }
@@ -139,6 +140,46 @@ fn primary_section(s: &mut String, st: &Study) {
         let _ = writeln!(s, "- `{k}`: {v}");
     }
     let _ = writeln!(s);
+}
+
+/// The baselines of the primary run: learning against structure.
+fn baselines_table(s: &mut String, p: &super::primary::Primary) {
+    if p.baselines.is_empty() {
+        return;
+    }
+    let ci = |m: &crate::stats::Interval| {
+        if m.estimate.is_finite() {
+            format!(
+                "{} [{}, {}]",
+                fmt_num(m.estimate),
+                fmt_num(m.lo),
+                fmt_num(m.hi)
+            )
+        } else {
+            "–".into()
+        }
+    };
+    let _ = writeln!(
+        s,
+        "\n#### Learning against structure: baselines in the primary run\n\nAt each primary setting: MPC with a fixed terminal cost κ·ρ (RQL's objective with its critic frozen at Q̂ = κ·ρ), and RQL and SQL with their critic frozen at the final weights of a warm-up episode (another seed from the same start). Differences are paired by start and seed (this − the other; negative: cheaper), 95 % two-level intervals over starts.\n\n| horizon [s] | run | mean cost | stabilised | − MPC | − its learner |\n|---|---|---|---|---|---|"
+    );
+    for r in &p.baselines {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {}/{} | {} | {} |",
+            fmt_num(r.horizon_s),
+            r.label,
+            ci(&r.cost),
+            r.stabilised[0],
+            r.stabilised[1],
+            if r.kind.is_none() && r.controller == crate::actor::Controller::Mpc {
+                "–".into()
+            } else {
+                ci(&r.vs_mpc)
+            },
+            r.vs_learner.as_ref().map_or("–".into(), ci)
+        );
+    }
 }
 
 /// The claims, per start for the base setting and the settings that differ from it only in

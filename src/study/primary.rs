@@ -36,6 +36,9 @@ pub struct PrimaryConfig {
     /// The primary tests, one per claim.
     #[serde(rename = "test")]
     pub tests: Vec<PrimaryTest>,
+    /// Baselines run at the primary settings: learning against structure.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baselines: Option<super::baselines::Baselines>,
 }
 
 /// The primary setting: a study setting at two horizons.
@@ -117,6 +120,9 @@ impl PrimaryConfig {
         if c.tests.is_empty() {
             return err("test".into(), "must list at least one primary test".into());
         }
+        if let Some(b) = &c.baselines {
+            b.check(origin)?;
+        }
         for (i, t) in c.tests.iter().enumerate() {
             let pair = t.hypothesis.scope() == Scope::Pair;
             match t.horizon {
@@ -184,6 +190,9 @@ pub struct Primary {
     pub rows: Vec<PrimaryRow>,
     /// The bootstrap resamples used (the most of any test).
     pub bootstrap_used: usize,
+    /// The baselines at each primary setting, the setting's own MPC, RQL and SQL first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub baselines: Vec<super::baselines::Row>,
 }
 
 /// One primary test with its result.
@@ -212,6 +221,7 @@ pub fn analyse(
         not_made: None,
         rows: Vec::new(),
         bootstrap_used: 0,
+        baselines: Vec::new(),
     };
     let cells = match (cell_of(&ids[0]), cell_of(&ids[1])) {
         (Ok(a), Ok(b)) => [a, b],

@@ -183,10 +183,12 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
     for (k, (s, (exp, n))) in settings.iter().zip(planned).enumerate() {
         ctx.run_one(&mut g, (k, settings.len()), s, &exp, n)?;
     }
+    let baseline_runs = ctx.run_baselines(&mut g, &base, &primary)?;
     if opts.shard.is_some() {
         return Ok(None);
     }
-    let primary = super::primary::analyse(&primary, c.bootstrap_seed, &|id| {
+    let primary_config = primary.clone();
+    let mut primary = super::primary::analyse(&primary, c.bootstrap_seed, &|id| {
         let k = g.results.iter().position(|r| r.id == id);
         match k.map(|k| (k, &g.results[k].status)) {
             None => Err(format!("setting {id} was not run")),
@@ -205,6 +207,24 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
             )),
         }
     });
+    for (id, runs) in &baseline_runs {
+        if let Some((_, cell)) = g
+            .results
+            .iter()
+            .position(|r| &r.id == id)
+            .and_then(|k| g.cells.iter().find(|(r, _)| *r == k))
+        {
+            primary.baselines.extend(super::baselines::rows(
+                cell,
+                runs,
+                (
+                    primary_config.bootstrap,
+                    c.bootstrap_seed + 77,
+                    primary_config.alpha,
+                ),
+            ));
+        }
+    }
     let claims = ctx.claims(g.cells, &g.results);
     let episodes_csv = episodes_csv(g.csv_rows)?;
     Ok(Some(Study {
@@ -225,6 +245,9 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         episodes_csv,
     }))
 }
+
+/// A baseline's metrics per controller, per (start, seed).
+type BaselineMetrics = super::baselines::ByController;
 
 /// What every setting's run shares: the study, its options, the base and the claims' options.
 struct StudyRun<'a> {
@@ -376,6 +399,52 @@ impl StudyRun<'_> {
         Ok(())
     }
 
+    /// Runs the primary analysis's baselines at each of its tested settings (listed apart from
+    /// the settings, in no claim); per setting id, each baseline's metrics (none for a shard).
+    #[allow(clippy::type_complexity)]
+    fn run_baselines(
+        &self,
+        g: &mut Gathered,
+        base: &ExperimentConfig,
+        primary: &super::primary::PrimaryConfig,
+    ) -> Result<Vec<(String, Vec<(super::baselines::Kind, BaselineMetrics)>)>, HarnessError> {
+        let mut out = Vec::new();
+        let Some(b) = &primary.baselines else {
+            return Ok(out);
+        };
+        for s in primary.settings() {
+            let id = s.id();
+            let tested = g
+                .results
+                .iter()
+                .any(|r| r.id == id && matches!(r.status, SettingStatus::Tested));
+            if !tested && self.opts.shard.is_none() {
+                continue;
+            }
+            let mut runs = Vec::new();
+            for p in super::baselines::plan(b, &id, &self.c.experiment(base, &s)) {
+                let origin = format!("{} (baseline {})", self.opts.origin, p.id);
+                p.experiment.check(&origin)?;
+                if let Some(say) = self.opts.progress {
+                    say(&format!("study: baseline {}", p.id));
+                }
+                if let Some(data) = run_experiment(
+                    self.opts,
+                    &p.id,
+                    &p.experiment,
+                    &self.base_digest,
+                    &mut g.counts,
+                    &mut g.csv_rows,
+                    &origin,
+                )? {
+                    runs.push((p.kind, super::baselines::metrics(p.kind, &data)));
+                }
+            }
+            out.push((id, runs));
+        }
+        Ok(out)
+    }
+
     /// The claims across the tested settings' `cells` (with their `results`).
     fn claims(&self, cells: Vec<(usize, Cell)>, results: &[SettingResult]) -> Claims {
         let pairs = horizon_pairs(&cells, results);
@@ -421,22 +490,22 @@ fn horizon_pairs(cells: &[(usize, Cell)], results: &[SettingResult]) -> Vec<(usi
         .collect()
 }
 
-/// Runs one tested setting (its experiment `exp`) and adds its episodes to `csv_rows` and its
-/// counts to `counts`: its cell, episodes in groups and verified share (None for a shard).
+/// Runs the experiment `exp` into `OUT/<id>/` and adds its episodes in groups to `csv_rows`
+/// (under `id`) and its counts to `counts`; None for a shard.
 #[allow(clippy::too_many_arguments)]
-fn run_setting(
+fn run_experiment(
     opts: &StudyOptions,
-    s: &Setting,
+    id: &str,
     exp: &ExperimentConfig,
     base_digest: &crate::environment::FileDigest,
     counts: &mut crate::experiment::RunCounts,
     csv_rows: &mut Vec<Vec<String>>,
     origin: &str,
-) -> Result<Option<(Cell, usize, f64)>, HarnessError> {
+) -> Result<Option<RunData>, HarnessError> {
     let data = crate::experiment::run(
         exp,
         &RunOptions {
-            out: opts.out.join(s.id()),
+            out: opts.out.join(id),
             jobs: opts.jobs,
             progress: crate::progress::silent(),
             origin: origin.to_string(),
@@ -451,12 +520,33 @@ fn run_setting(
     if opts.shard.is_some() {
         return Ok(None);
     }
+    for e in data.episodes.iter().filter(|e| e.in_groups()) {
+        let mut row = vec![id.to_string()];
+        row.extend(crate::report::tidy::episode_row(e));
+        csv_rows.push(row);
+    }
+    Ok(Some(data))
+}
+
+/// Runs one tested setting (its experiment `exp`) and adds its episodes to `csv_rows` and its
+/// counts to `counts`: its cell, episodes in groups and verified share (None for a shard).
+#[allow(clippy::too_many_arguments)]
+fn run_setting(
+    opts: &StudyOptions,
+    s: &Setting,
+    exp: &ExperimentConfig,
+    base_digest: &crate::environment::FileDigest,
+    counts: &mut crate::experiment::RunCounts,
+    csv_rows: &mut Vec<Vec<String>>,
+    origin: &str,
+) -> Result<Option<(Cell, usize, f64)>, HarnessError> {
+    let Some(data) = run_experiment(opts, &s.id(), exp, base_digest, counts, csv_rows, origin)?
+    else {
+        return Ok(None);
+    };
     let mut solves = crate::runner::SolveCounts::default();
     for e in data.episodes.iter().filter(|e| e.in_groups()) {
         solves.merge(&e.result.solves);
-        let mut row = vec![s.id()];
-        row.extend(crate::report::tidy::episode_row(e));
-        csv_rows.push(row);
     }
     let cell = cell_of(&s.id(), &data, s.horizon);
     let episodes = data.episodes.iter().filter(|e| e.in_groups()).count();

@@ -1,0 +1,306 @@
+//! Learning against structure, in the primary run: at each primary setting, MPC with a fixed
+//! terminal cost κ·ρ (RQL's objective with its critic frozen at Q̂ = κ·ρ, for a few κ) shows
+//! whether any terminal cost does what RQL's learned critic does; RQL and SQL with their critic
+//! frozen at the final weights of a warm-up episode (another seed from the same start) show
+//! whether learning during the episode matters. Each baseline is compared with MPC and with
+//! the learner it stands beside, paired by start and seed, with two-level intervals over starts.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::actor::Controller;
+use crate::claims::{Cell, Metrics};
+use crate::experiment::{ExperimentConfig, RunData};
+use crate::input::InputError;
+use crate::results::CriticMode;
+use crate::stats::{cluster_bootstrap, Interval};
+
+/// The baselines the primary analysis runs (`[baselines]` of experiments/claims.toml).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Baselines {
+    /// κ of MPC with a terminal cost κ·ρ.
+    pub terminal_kappa: Vec<f64>,
+    /// RQL and SQL with their critic frozen at a warm-up episode's final weights.
+    pub frozen: bool,
+}
+
+impl Baselines {
+    /// Checks κ (1 to 10 values, each finite in (0, 1e6], none twice).
+    pub fn check(&self, origin: &str) -> Result<(), InputError> {
+        let k = &self.terminal_kappa;
+        let bad = k.len() > 10
+            || k.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x <= 1e6))
+            || k.iter().enumerate().any(|(i, x)| k[..i].contains(x));
+        if bad {
+            return Err(InputError::field(
+                origin,
+                "baselines.terminal_kappa",
+                format!("must list at most 10 distinct numbers in (0, 1e6], got {k:?}"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Each controller's metrics per (start, seed).
+pub type ByController = BTreeMap<Controller, BTreeMap<(usize, u64), Metrics>>;
+
+/// One baseline's experiment at a setting.
+pub(crate) struct Planned {
+    /// The folder and setting id (the setting's id with the baseline's).
+    pub id: String,
+    /// What it is.
+    pub kind: Kind,
+    /// Its experiment.
+    pub experiment: ExperimentConfig,
+}
+
+/// A baseline.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// MPC with a terminal cost κ·ρ.
+    Terminal {
+        /// κ.
+        kappa: f64,
+    },
+    /// RQL and SQL with a frozen pre-trained critic.
+    Frozen,
+}
+
+/// The baselines' experiments at a setting of id `id` whose experiment is `e`.
+pub(crate) fn plan(b: &Baselines, id: &str, e: &ExperimentConfig) -> Vec<Planned> {
+    let mut out = Vec::new();
+    for &kappa in &b.terminal_kappa {
+        let mut x = e.clone();
+        x.name = format!("{id}-terminal-k{kappa}");
+        x.controllers = vec![Controller::Rql];
+        x.critic_init = Some(crate::episode::CriticInit::RunningCost);
+        x.critic_file = None;
+        x.critic_frozen = Some(true);
+        x.critic_init_scale = Some(kappa);
+        out.push(Planned {
+            id: x.name.clone(),
+            kind: Kind::Terminal { kappa },
+            experiment: x,
+        });
+    }
+    if b.frozen {
+        let mut x = e.clone();
+        x.name = format!("{id}-frozen");
+        x.controllers = vec![Controller::Rql, Controller::Sql];
+        x.pretrained_backends = x.backends.clone();
+        x.critic_frozen = Some(true);
+        out.push(Planned {
+            id: x.name.clone(),
+            kind: Kind::Frozen,
+            experiment: x,
+        });
+    }
+    out
+}
+
+/// The metrics of a baseline's run: for a terminal cost its RQL episodes (frozen at κ·ρ), for
+/// the frozen critics the pre-trained episodes of RQL and SQL; keyed by controller, then by
+/// (start, seed).
+pub(crate) fn metrics(kind: Kind, data: &RunData) -> ByController {
+    let mode = match kind {
+        Kind::Terminal { .. } => CriticMode::Online,
+        Kind::Frozen => CriticMode::Pretrained,
+    };
+    let mut out = ByController::new();
+    for e in data
+        .episodes
+        .iter()
+        .filter(|e| e.mode == mode && e.episode == 0)
+    {
+        let stab = crate::episode::stabilisation_time(&e.result);
+        out.entry(e.result.config.controller).or_default().insert(
+            (e.start, e.result.config.seed),
+            Metrics::of(&e.result, stab),
+        );
+    }
+    out
+}
+
+/// One row of the baselines' table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// What the row is, in words.
+    pub label: String,
+    /// The baseline (None for the primary setting's own MPC, RQL and SQL).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<Kind>,
+    /// The controller whose episodes these are.
+    pub controller: Controller,
+    /// Mean accumulated cost [two-level interval over starts].
+    pub cost: Interval,
+    /// Episodes stabilised, out of its episodes.
+    pub stabilised: [usize; 2],
+    /// Mean paired difference from MPC (this − MPC; negative: cheaper), over the (start,
+    /// seed) pairs both ran.
+    pub vs_mpc: Interval,
+    /// For a baseline, the mean paired difference from the learner it stands beside (this −
+    /// the online critic's controller: RQL for a terminal cost, the same controller for a
+    /// frozen critic).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vs_learner: Option<Interval>,
+}
+
+/// The mean of `a`'s costs, its paired difference from `b` over the pairs both have, as
+/// two-level intervals over starts.
+fn intervals(
+    a: &BTreeMap<(usize, u64), Metrics>,
+    b: Option<&BTreeMap<(usize, u64), Metrics>>,
+    boot: (usize, u64, f64),
+) -> (Interval, Option<Interval>) {
+    let (n, seed, alpha) = boot;
+    let by_start = |rows: Vec<(usize, f64)>| -> Vec<Vec<Vec<f64>>> {
+        let mut m: BTreeMap<usize, Vec<Vec<f64>>> = BTreeMap::new();
+        for (s, v) in rows {
+            m.entry(s).or_default().push(vec![v]);
+        }
+        m.into_values().collect()
+    };
+    let mean = |v: &[f64]| v[0];
+    let cost = cluster_bootstrap(
+        &by_start(a.iter().map(|(k, m)| (k.0, m.cost)).collect()),
+        &[&mean],
+        n,
+        seed,
+        alpha,
+    )[0];
+    let diff = b.map(|b| {
+        let rows = a
+            .iter()
+            .filter_map(|(k, m)| b.get(k).map(|r| (k.0, m.cost - r.cost)))
+            .collect();
+        cluster_bootstrap(&by_start(rows), &[&mean], n, seed + 1, alpha)[0]
+    });
+    (cost, diff)
+}
+
+fn stabilised(m: &BTreeMap<(usize, u64), Metrics>) -> [usize; 2] {
+    [m.values().filter(|e| e.stabilised == 1.0).count(), m.len()]
+}
+
+/// The rows at one primary setting: its MPC, RQL and SQL (`cell`), then each baseline
+/// (`runs`: kind and metrics), each against MPC and its learner.
+pub(crate) fn rows(
+    cell: &Cell,
+    runs: &[(Kind, ByController)],
+    boot: (usize, u64, f64),
+) -> Vec<Row> {
+    let empty = BTreeMap::new();
+    let own = |c: Controller| cell.episodes.get(&c).unwrap_or(&empty);
+    let mpc = own(Controller::Mpc);
+    let mut out = Vec::new();
+    let mut k = 0u64;
+    let mut push = |label: String,
+                    kind: Option<Kind>,
+                    controller: Controller,
+                    m: &BTreeMap<(usize, u64), Metrics>,
+                    learner: Option<&BTreeMap<(usize, u64), Metrics>>| {
+        k += 1;
+        let (cost, vs_mpc) = intervals(m, Some(mpc), (boot.0, boot.1 + 10 * k, boot.2));
+        let vs_learner = learner.map(|l| {
+            intervals(m, Some(l), (boot.0, boot.1 + 10 * k + 5, boot.2))
+                .1
+                .unwrap()
+        });
+        out.push(Row {
+            horizon_s: cell.horizon_s,
+            label,
+            kind,
+            controller,
+            cost,
+            stabilised: stabilised(m),
+            vs_mpc: vs_mpc.unwrap(),
+            vs_learner,
+        });
+    };
+    push("MPC".into(), None, Controller::Mpc, mpc, None);
+    push(
+        "RQL, critic learning online".into(),
+        None,
+        Controller::Rql,
+        own(Controller::Rql),
+        None,
+    );
+    push(
+        "SQL, critic learning online".into(),
+        None,
+        Controller::Sql,
+        own(Controller::Sql),
+        None,
+    );
+    for (kind, m) in runs {
+        match kind {
+            Kind::Terminal { kappa } => {
+                if let Some(r) = m.get(&Controller::Rql) {
+                    push(
+                        format!("MPC + terminal cost κ·ρ, κ = {kappa} (vs RQL)"),
+                        Some(*kind),
+                        Controller::Rql,
+                        r,
+                        Some(own(Controller::Rql)),
+                    );
+                }
+            }
+            Kind::Frozen => {
+                for c in [Controller::Rql, Controller::Sql] {
+                    if let Some(r) = m.get(&c) {
+                        push(
+                            format!(
+                                "{}, critic frozen at a warm-up's final weights (vs online)",
+                                c.name().to_uppercase()
+                            ),
+                            Some(*kind),
+                            c,
+                            r,
+                            Some(own(c)),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kappas_are_checked_and_each_baseline_is_its_own_experiment() {
+        let ok = Baselines {
+            terminal_kappa: vec![2.0, 5.0],
+            frozen: true,
+        };
+        ok.check("c").unwrap();
+        for k in [vec![0.0], vec![f64::NAN], vec![2.0, 2.0], vec![1.0; 11]] {
+            let b = Baselines {
+                terminal_kappa: k,
+                frozen: false,
+            };
+            let e = b.check("c").unwrap_err().to_string();
+            assert!(e.contains("baselines.terminal_kappa"), "{e}");
+        }
+        let (base, _, _) = ExperimentConfig::source(None).unwrap();
+        let p = plan(&ok, "s", &base);
+        let ids: Vec<&str> = p.iter().map(|p| p.id.as_str()).collect();
+        assert_eq!(ids, ["s-terminal-k2", "s-terminal-k5", "s-frozen"]);
+        assert_eq!(p[1].experiment.critic_init_scale, Some(5.0));
+        assert_eq!(p[1].experiment.controllers, [Controller::Rql]);
+        assert!(p.iter().all(|p| p.experiment.critic_frozen == Some(true)));
+        assert_eq!(p[2].experiment.pretrained_backends, base.backends);
+        for x in &p {
+            x.experiment.check(&x.id).unwrap();
+        }
+    }
+}
