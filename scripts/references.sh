@@ -142,7 +142,7 @@ if selected rcognita; then  # docs/protocol.md: 42 s (30 episodes of 10 000 step
     step rcognita "$MPCRL" run --config experiments/rcognita.toml "${J[@]}" --out "$REFS/rcognita"
 fi
 
-if selected study; then     # docs/claims.md, README: 1800 episodes in 33 s
+if selected study; then     # docs/claims.md, README: 3228 episodes in 52 s
     fresh "$REFS/study"
     step study "$MPCRL" study "${J[@]}" --out "$REFS/study"
 fi

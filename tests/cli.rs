@@ -1153,7 +1153,7 @@ fn episode_json_carries_the_critic_diagnostics() {
     assert!(m["records"][1].get("critic_heldout_td").is_none());
 }
 
-/// Issue 39, class 7: `critic fit` on a recording too short for the critic's weights is refused,
+/// `critic fit` on a recording too short for the critic's weights is refused,
 /// saying how many transitions it found and needs, and writes no critic (it reported "1
 /// transitions … converged"); `dataset identify` on recordings of two samples exits 1 saying
 /// nothing could be fitted, and writes nothing (it exited 0 with "0 row(s)").

@@ -1626,7 +1626,7 @@ fn the_schema_lists_every_backend_of_the_solver_crate() {
     assert_eq!(listed, registry);
 }
 
-/// Issue 39, class 6: a misspelt `baseline` (an experiment file or a report folder) is refused
+/// A misspelt `baseline` (an experiment file or a report folder) is refused
 /// before any episode runs, naming the field and the path; nothing is written into the folder's
 /// episodes (it was found only after every episode had run, in words that named no field).
 #[test]
