@@ -147,7 +147,7 @@ if selected study; then     # docs/claims.md, README: 3228 episodes in 52 s
     step study "$MPCRL" study "${J[@]}" --out "$REFS/study"
 fi
 
-if selected study-full; then  # docs/claims.md: 21 min 57 s (1317 s), 15 552 episodes (README: 22 min)
+if selected study-full; then  # docs/claims.md: 1266 s, 16 080 episodes
     fresh "$REFS/study-full"
     step study-full "$MPCRL" study --full --runs 2 "${J[@]}" --out "$REFS/study-full"
 fi
