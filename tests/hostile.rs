@@ -1104,50 +1104,32 @@ fn json_nested_past_the_limit_is_an_error_not_a_stack_overflow() {
         &["report.json", "recursion limit"],
         AT_ONCE,
     );
-    let p = write(d.path(), "problem.json", &deep);
-    refused(
-        &[
+    // a problem nested deeply, and one with a NaN inside, which the JSON5 reader would be asked
+    // to read
+    let nan = format!("{{\"x\": {}NaN{}}}", "[".repeat(50_000), "]".repeat(50_000));
+    for (name, text) in [("problem.json", &deep), ("nan.json", &nan)] {
+        let p = write(d.path(), name, text);
+        let args = [
             "solve",
             "--problem",
             p.to_str().unwrap(),
             "--backend",
             "sqp",
-        ],
-        &["problem.json"],
-        AT_ONCE,
-    );
-    // nested deeply with a NaN inside, which the JSON5 reader would be asked to read
-    let p = write(
-        d.path(),
-        "nan.json",
-        &format!("{{\"x\": {}NaN{}}}", "[".repeat(50_000), "]".repeat(50_000)),
-    );
-    refused(
-        &[
-            "solve",
-            "--problem",
-            p.to_str().unwrap(),
-            "--backend",
-            "sqp",
-        ],
-        &["nan.json"],
-        AT_ONCE,
-    );
+        ];
+        refused(&args, &[name], AT_ONCE);
+    }
     // a shallow NaN is still read as JSON5 so that validation names the field
     let p = write(
         d.path(),
         "shallow.json",
         r#"{"controller": "mpc", "horizon_steps": 2, "state": [NaN, 0, 0]}"#,
     );
-    refused(
-        &[
-            "solve",
-            "--problem",
-            p.to_str().unwrap(),
-            "--backend",
-            "sqp",
-        ],
-        &["state"],
-        AT_ONCE,
-    );
+    let args = [
+        "solve",
+        "--problem",
+        p.to_str().unwrap(),
+        "--backend",
+        "sqp",
+    ];
+    refused(&args, &["state"], AT_ONCE);
 }

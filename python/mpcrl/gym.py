@@ -104,11 +104,31 @@ def _action(action: Any) -> Any:
         raise InputError(f"action: must be two numbers [v, ω], got {action!r}") from None
 
 
-class TurtleBot3Env(gymnasium.Env):
+class _Closable(gymnasium.Env):
+    """The close rule both environments share: after ``close()`` any reset() or step() raises
+    ``gymnasium.error.ClosedEnvironmentError``."""
+
+    _name = "env"
+    _closed = False
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise gymnasium.error.ClosedEnvironmentError(
+                f"{self._name}: the environment is closed: make a new one"
+            )
+
+    def close(self) -> None:
+        """Closes the environment: any later reset() or step() raises."""
+        self._closed = True
+        super().close()
+
+
+class TurtleBot3Env(_Closable):
     """The model plant of an episode of the given settings (those of an episode file: start,
     goal, duration, dt, weights, profile, noise_std, actuator_lag or plant, seed)."""
 
     metadata = {"render_modes": []}
+    _name = "TurtleBot3-v0"
 
     def __init__(
         self,
@@ -135,7 +155,6 @@ class TurtleBot3Env(gymnasium.Env):
         self.render_mode = render_mode
         self._done = True  # reset() first (gymnasium's order)
         self._terminated = self._warned = False
-        self._closed = False
 
     def normalise(self, u: Any) -> np.ndarray:
         """A physical action [v, ω] in this environment's action units."""
@@ -205,19 +224,9 @@ class TurtleBot3Env(gymnasium.Env):
             "action": np.array(u),
         }
 
-    def _check_open(self) -> None:
-        if self._closed:
-            raise gymnasium.error.ClosedEnvironmentError(
-                "TurtleBot3-v0: the environment is closed: make a new one"
-            )
-
-    def close(self) -> None:
-        """Closes the environment: any later reset() or step() raises."""
-        self._closed = True
-        super().close()
 
 
-class ReplayEnv(gymnasium.Env):
+class ReplayEnv(_Closable):
     """A logged recording (a dataset path, or ``default`` for the embedded one) resampled to the
     control period: the observations are the logged poses in the goal frame, one per step,
     whatever the action (for offline RL); the reward is −ρ(χ)·δ of the logged pose and the given
@@ -226,6 +235,7 @@ class ReplayEnv(gymnasium.Env):
     weights, dt, profile) are checked in Rust as an episode file's are."""
 
     metadata = {"render_modes": []}
+    _name = "TurtleBot3Replay-v0"
 
     def __init__(
         self,
@@ -251,7 +261,6 @@ class ReplayEnv(gymnasium.Env):
         self.observation_space = _obs_space(float(np.abs(self.poses[:, :2]).max()) + 1.0)
         self.render_mode = render_mode
         self._started = False
-        self._closed = False
 
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
@@ -275,16 +284,6 @@ class ReplayEnv(gymnasium.Env):
         info = {"t": t, "logged_action": np.asarray(logged)}
         return _obs(obs), reward, False, truncated, info
 
-    def _check_open(self) -> None:
-        if self._closed:
-            raise gymnasium.error.ClosedEnvironmentError(
-                "TurtleBot3Replay-v0: the environment is closed: make a new one"
-            )
-
-    def close(self) -> None:
-        """Closes the environment: any later reset() or step() raises."""
-        self._closed = True
-        super().close()
 
 
 def _number(what: str, v: Any) -> float:

@@ -142,23 +142,25 @@ fn primary_section(s: &mut String, st: &Study) {
     let _ = writeln!(s);
 }
 
+/// An interval as `estimate [lo, hi]`, or "–" when it has no estimate.
+fn ci(m: &crate::stats::Interval) -> String {
+    if m.estimate.is_finite() {
+        format!(
+            "{} [{}, {}]",
+            fmt_num(m.estimate),
+            fmt_num(m.lo),
+            fmt_num(m.hi)
+        )
+    } else {
+        "–".into()
+    }
+}
+
 /// The baselines of the primary run: learning against structure.
 fn baselines_table(s: &mut String, p: &super::primary::Primary) {
     if p.baselines.is_empty() {
         return;
     }
-    let ci = |m: &crate::stats::Interval| {
-        if m.estimate.is_finite() {
-            format!(
-                "{} [{}, {}]",
-                fmt_num(m.estimate),
-                fmt_num(m.lo),
-                fmt_num(m.hi)
-            )
-        } else {
-            "–".into()
-        }
-    };
     let _ = writeln!(
         s,
         "\n#### Learning against structure: baselines in the primary run\n\nAt each primary setting: MPC with a fixed terminal cost κ·ρ (RQL's objective with its critic frozen at Q̂ = κ·ρ), and RQL and SQL with their critic frozen at the final weights of a warm-up episode (another seed from the same start). Differences are paired by start and seed (this − the other; negative: cheaper), 95 % two-level intervals over starts.\n\n| horizon [s] | run | mean cost | stabilised | − MPC | − its learner |\n|---|---|---|---|---|---|"
@@ -250,18 +252,6 @@ fn cost_table(s: &mut String, st: &Study) {
         s,
         "\n### Mean accumulated cost per setting [95 % two-level interval]\n\n| setting | id | N | status | MPC | RQL | SQL | verified | episodes |\n|---|---|---|---|---|---|---|---|---|"
     );
-    let ci = |m: &crate::stats::Interval| {
-        if m.estimate.is_finite() {
-            format!(
-                "{} [{}, {}]",
-                fmt_num(m.estimate),
-                fmt_num(m.lo),
-                fmt_num(m.hi)
-            )
-        } else {
-            "–".into()
-        }
-    };
     for r in &st.settings {
         let status = match r.status {
             SettingStatus::Tested => "tested",
