@@ -1,6 +1,7 @@
 //! The claims against hand-computed values.
 
 use super::*;
+use crate::actor::Controller;
 
 fn m(cost: f64, stab: Option<f64>) -> Metrics {
     Metrics {
