@@ -17,6 +17,7 @@
 //! verdicts, and Holm-corrected ones within each claim's family across the settings.
 
 pub mod baselines;
+mod execute;
 mod output;
 pub mod primary;
 mod run;
