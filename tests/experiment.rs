@@ -240,6 +240,7 @@ fn check_tidy_tables(out: &Path, report: &Value) {
         for (col, ptr) in [
             ("critic_weight_change_total", "/critic/weight_change_total"),
             ("critic_heldout_td_rms", "/critic/heldout_td_rms"),
+            ("critic_heldout_td_trend", "/critic/heldout_td_trend"),
             ("critic_q_return_rms", "/critic/q_return/rms"),
             ("critic_q_return_corr", "/critic/q_return/corr"),
             ("critic_action_eig_min", "/critic/action_eig_min"),

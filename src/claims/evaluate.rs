@@ -199,18 +199,35 @@ pub(super) fn correct(
     }
 }
 
-/// The mean correlation of Q̂ with the return of RQL's and SQL's episodes in `cells`.
-pub(super) fn critic_corr(cells: &[&Cell]) -> [f64; 2] {
-    let mut out = [f64::NAN; 2];
+/// The critic's quality in RQL's and SQL's episodes of `cells`, per controller (RQL, SQL): the
+/// mean correlation of Q̂ with the return, the median held-out TD trend and the share of
+/// episodes stabilised (NaN where none).
+pub(super) fn critic_corr(cells: &[&Cell]) -> [[f64; 3]; 2] {
+    let mut out = [[f64::NAN; 3]; 2];
     for (o, ctl) in out.iter_mut().zip([Controller::Rql, Controller::Sql]) {
-        let v: Vec<f64> = cells
+        let eps: Vec<&crate::claims::Metrics> = cells
             .iter()
             .filter_map(|c| c.episodes.get(&ctl))
-            .flat_map(|m| m.values().map(|e| e.critic_corr))
+            .flat_map(|m| m.values())
+            .collect();
+        let v: Vec<f64> = eps
+            .iter()
+            .map(|e| e.critic_corr)
             .filter(|x| x.is_finite())
             .collect();
         if !v.is_empty() {
-            *o = v.iter().sum::<f64>() / v.len() as f64;
+            o[0] = v.iter().sum::<f64>() / v.len() as f64;
+        }
+        let t: Vec<f64> = eps
+            .iter()
+            .map(|e| e.critic_trend)
+            .filter(|x| x.is_finite())
+            .collect();
+        if !t.is_empty() {
+            o[1] = crate::stats::median(&t);
+        }
+        if !eps.is_empty() {
+            o[2] = eps.iter().map(|e| e.stabilised).sum::<f64>() / eps.len() as f64;
         }
     }
     out
@@ -229,7 +246,7 @@ pub(super) fn row(
     interval: Interval,
     ints: Vec<Interval>,
     per_start: PerStart,
-    corr: [f64; 2],
+    corr: [[f64; 3]; 2],
 ) -> ClaimRow {
     let names = parts(h);
     let parts = if names.len() > 1 {
@@ -246,11 +263,22 @@ pub(super) fn row(
     } else {
         Vec::new()
     };
-    let critic_q_return_corr = match h.critics() {
-        [] => None,
-        cs => Some(cs.iter().map(|&c| corr[c]).fold(f64::INFINITY, f64::min)),
-    }
-    .filter(|c| c.is_finite());
+    // the worse of the claim's critics: the smaller correlation and share, the larger trend
+    let worst = |i: usize, min: bool| {
+        match h.critics() {
+            [] => None,
+            cs => Some(cs.iter().map(|&c| corr[c][i]).fold(
+                if min {
+                    f64::INFINITY
+                } else {
+                    f64::NEG_INFINITY
+                },
+                |a, b| if min { a.min(b) } else { a.max(b) },
+            )),
+        }
+        .filter(|c| c.is_finite())
+    };
+    let critic_q_return_corr = worst(0, true);
     ClaimRow {
         hypothesis: h,
         cell,
@@ -263,6 +291,8 @@ pub(super) fn row(
         parts,
         critic_q_return_corr,
         critic_learning: critic_q_return_corr.map(|c| c >= CRITIC_CORR_MIN),
+        critic_td_trend: worst(1, false),
+        critic_stabilised: worst(2, true),
         bootstrap: 0,
         near_threshold: false,
     }

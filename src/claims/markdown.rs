@@ -226,11 +226,17 @@ pub fn row_line(r: &ClaimRow, label: &dyn Fn(&str) -> String) -> String {
     if r.near_threshold {
         add("p within 3 Monte-Carlo errors of its threshold at the most resamples");
     }
-    let critic = match (r.critic_q_return_corr, r.critic_learning) {
+    let mut critic = match (r.critic_q_return_corr, r.critic_learning) {
         (Some(c), Some(false)) => format!("{c:.2}, critic not learning"),
         (Some(c), _) => format!("{c:.2}"),
         _ => "–".into(),
     };
+    if let Some(t) = r.critic_td_trend {
+        critic.push_str(&format!("; TD trend {t:.2}"));
+    }
+    if let Some(sh) = r.critic_stabilised {
+        critic.push_str(&format!("; stabilised {:.0} %", 100.0 * sh));
+    }
     format!(
         "| `{}` | {} | {} | {} [{}, {}] | {} | {} | {} | {} | {} | {} | {} |",
         r.hypothesis.id(),
@@ -250,7 +256,7 @@ pub fn row_line(r: &ClaimRow, label: &dyn Fn(&str) -> String) -> String {
 }
 
 /// The header of [`row_line`]'s table.
-pub const ROW_HEADER: &str = "| hypothesis | setting | horizon | estimate [95 % CI] | p | verdict | Holm | starts | episodes | critic: corr(Q̂, return) | note |\n|---|---|---|---|---|---|---|---|---|---|---|";
+pub const ROW_HEADER: &str = "| hypothesis | setting | horizon | estimate [95 % CI] | p | verdict | Holm | starts | episodes | critic: corr(Q̂, return); held-out TD trend; the learner's stabilised share | note |\n|---|---|---|---|---|---|---|---|---|---|---|";
 
 /// The stabilised share against the position tolerance (heading 0.1 rad, hold time fixed).
 fn curve_table(s: &mut String, c: &Claims, label: &dyn Fn(&str) -> String) {

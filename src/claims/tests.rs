@@ -13,6 +13,7 @@ fn m(cost: f64, stab: Option<f64>) -> Metrics {
         final_heading: 0.0,
         hold_distance: if stab.is_some() { 0.01 } else { 1.0 },
         critic_corr: f64::NAN,
+        critic_trend: f64::NAN,
     }
 }
 

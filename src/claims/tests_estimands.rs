@@ -15,6 +15,7 @@ fn ep(cost: f64, effort: f64, stab: Option<f64>) -> Metrics {
         final_heading: 0.05,
         hold_distance: if stab.is_some() { 0.02 } else { 0.5 },
         critic_corr: f64::NAN,
+        critic_trend: f64::NAN,
     }
 }
 

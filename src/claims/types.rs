@@ -36,6 +36,10 @@ pub struct Metrics {
     /// for MPC and when it could not be computed).
     #[serde(default = "nan", with = "crate::nonfinite")]
     pub critic_corr: f64,
+    /// The trend of the critic's held-out TD residual (second half ÷ first, relative to the TD
+    /// target; below 1 improving; NaN for MPC and when it could not be computed).
+    #[serde(default = "nan", with = "crate::nonfinite")]
+    pub critic_trend: f64,
 }
 
 pub(super) fn nan() -> f64 {
@@ -69,6 +73,11 @@ impl Metrics {
                 .as_ref()
                 .and_then(|c| c.q_return.as_ref())
                 .and_then(|q| q.corr)
+                .unwrap_or(f64::NAN),
+            critic_trend: e
+                .critic
+                .as_ref()
+                .and_then(|c| c.heldout_td_trend)
                 .unwrap_or(f64::NAN),
         }
     }
@@ -139,6 +148,16 @@ pub struct ClaimRow {
     /// Whether that correlation reaches [`CRITIC_CORR_MIN`] (false: "critic not learning").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub critic_learning: Option<bool>,
+    /// Beside it, the median trend of the critic's held-out TD residual over the same episodes
+    /// (second half ÷ first, relative to the TD target; below 1 improving; the larger of RQL's
+    /// and SQL's when both are in the claim).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_td_trend: Option<f64>,
+    /// And the closed loop's stability over the same episodes: the share of the RL controller's
+    /// episodes that stabilised (hold time included; the smaller of RQL's and SQL's when both
+    /// are in the claim), since a critic can track the return of a loop that drives away.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_stabilised: Option<f64>,
     /// The bootstrap resamples behind this test (0 in files written before it).
     #[serde(default)]
     pub bootstrap: usize,

@@ -83,6 +83,16 @@ impl ExperimentConfig {
     /// Exactly one of `actuator_lag` and `[plant]`, the plant's values in range.
     fn check_plant(&self, origin: &str) -> Result<(), InputError> {
         let err = |f: &str, m: &str| Err::<(), _>(InputError::field(origin, f, m));
+        if let Some(d) = &self.plant_draws {
+            if self.actuator_lag.is_some() || self.plant.is_some() {
+                return err(
+                    "plant_draws",
+                    "draws each run's actuator: give neither actuator_lag nor a [plant] table",
+                );
+            }
+            d.load()?;
+            return Ok(());
+        }
         match (&self.actuator_lag, &self.plant) {
             (None, None) => {
                 return err(
@@ -272,7 +282,7 @@ fn twice_sorted<T: Clone, K: Ord>(v: &[T], key: impl Fn(&T) -> K) -> Option<T> {
 }
 
 /// A pose as a comparable key: −0 as +0, the heading taken modulo 2π.
-fn pose_key(p: crate::model::Pose) -> [u64; 3] {
+pub(crate) fn pose_key(p: crate::model::Pose) -> [u64; 3] {
     let h = p[2].rem_euclid(std::f64::consts::TAU);
     // a heading a hair below 2π rounds to 2π itself: that is heading 0
     let h = if h >= std::f64::consts::TAU { 0.0 } else { h };

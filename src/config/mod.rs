@@ -3,6 +3,7 @@
 //! compiled in. Running one is [`crate::experiment`]'s.
 
 mod check;
+pub(crate) use check::pose_key;
 pub mod sources;
 
 use std::collections::BTreeMap;
@@ -104,6 +105,10 @@ pub struct ExperimentConfig {
     /// fragment `mpcrl dataset identify` writes).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plant: Option<PlantSection>,
+    /// Runs like repeated robot runs: each (start, run) draws its actuator from a per-recording
+    /// identification ([`crate::plant::draws`]), in place of `actuator_lag` and `[plant]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_draws: Option<crate::plant::draws::PlantDraws>,
     /// Running-cost weights.
     pub weights: Vec<f64>,
     /// Discount.

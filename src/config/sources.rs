@@ -122,6 +122,7 @@ pub const SETTINGS: &[&str] = &[
     "noise_std",
     "actuator_lag",
     "plant",
+    "plant_draws",
     "weights",
     "gamma",
     "profile",

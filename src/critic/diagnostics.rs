@@ -138,6 +138,12 @@ pub struct EpisodeDiagnostics {
     heldout_n: u64,
     eig_min: Option<f64>,
     returns: ReturnSums,
+    /// Per half of the episode's steps: Σ e², Σ (TD target)², count of held-out residuals.
+    halves: [(f64, f64, u64); 2],
+    gamma: f64,
+    half: usize,
+    seen: usize,
+    prev_rho: Option<f64>,
 }
 
 impl EpisodeDiagnostics {
@@ -149,6 +155,11 @@ impl EpisodeDiagnostics {
             heldout_n: 0,
             eig_min: None,
             returns: ReturnSums::new(gamma, steps),
+            halves: [(0.0, 0.0, 0); 2],
+            gamma,
+            half: steps.div_ceil(2),
+            seen: 0,
+            prev_rho: None,
         }
     }
 
@@ -164,8 +175,29 @@ impl EpisodeDiagnostics {
         if let Some(e) = score.heldout {
             self.heldout_sq += e * e;
             self.heldout_n += 1;
+            if let Some(r) = self.prev_rho {
+                // e = Q̂(χₖ₋₁) − target, target = ρ(χₖ₋₁) + γ Q̂(χₖ)
+                let target = r + self.gamma * score.q;
+                let h = &mut self.halves[usize::from(self.seen >= self.half)];
+                h.0 += e * e;
+                h.1 += target * target;
+                h.2 += 1;
+            }
         }
+        self.prev_rho = Some(score.rho);
+        self.seen += 1;
         self.returns.push(score.rho, score.q);
+    }
+
+    /// The trend of the held-out TD residual over the episode: its size relative to the TD
+    /// target, rms(e)/rms(ρ + γQ̂), over the second half of the steps ÷ the same over the first
+    /// half. Below 1: the critic predicts the next step better as the episode goes on (relative
+    /// to the values involved, which shrink toward the goal). None without residuals in both
+    /// halves or with a zero target.
+    pub fn heldout_trend(&self) -> Option<f64> {
+        let rel = |(e2, t2, n): (f64, f64, u64)| (n > 0 && t2 > 0.0).then(|| (e2 / t2).sqrt());
+        let (a, b) = (rel(self.halves[0])?, rel(self.halves[1])?);
+        (a > 0.0).then(|| b / a).filter(|x| x.is_finite())
     }
 
     /// RMS of the held-out TD residuals (None without any).

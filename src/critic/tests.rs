@@ -274,3 +274,55 @@ fn the_weight_change_of_an_update_by_hand() {
     );
     assert!((c.action_eig_min() - 0.2).abs() < 1e-15);
 }
+
+/// The held-out trend by hand: four steps (halves of two), Q̂ = 0 and ρ = 1, 2, 3, 4, so the TD
+/// targets ρ(χₖ₋₁) of steps 1, 2, 3 are 1, 2, 3. Residuals 0.5 (first half) and 0.2, 0.3
+/// (second): relative sizes 0.5 and √((0.04 + 0.09)/(4 + 9)) = 0.1, a trend of 0.2.
+#[test]
+fn the_heldout_trend_by_hand() {
+    use crate::critic::{EpisodeDiagnostics, Score};
+    let mut d = EpisodeDiagnostics::new(0.5, 4);
+    for (k, e) in [None, Some(0.5), Some(0.2), Some(-0.3)]
+        .into_iter()
+        .enumerate()
+    {
+        d.step(&Score {
+            heldout: e,
+            q: 0.0,
+            rho: (k + 1) as f64,
+        });
+    }
+    assert!((d.heldout_trend().unwrap() - 0.2).abs() < 1e-12);
+    // a target of γQ̂ counts too: Q̂ = 2 at step 3 makes its target 3 + 0.5·2 = 4
+    let mut d = EpisodeDiagnostics::new(0.5, 4);
+    for (k, (e, q)) in [
+        (None, 0.0),
+        (Some(0.5), 0.0),
+        (Some(0.2), 0.0),
+        (Some(0.3), 2.0),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        d.step(&Score {
+            heldout: e,
+            q,
+            rho: (k + 1) as f64,
+        });
+    }
+    let want = ((0.04f64 + 0.09) / (4.0 + 16.0)).sqrt() / 0.5;
+    assert!((d.heldout_trend().unwrap() - want).abs() < 1e-12);
+    // residuals in the first half only: no trend
+    let mut d = EpisodeDiagnostics::new(0.5, 4);
+    d.step(&Score {
+        heldout: None,
+        q: 0.0,
+        rho: 1.0,
+    });
+    d.step(&Score {
+        heldout: Some(-1.0),
+        q: 0.0,
+        rho: 1.0,
+    });
+    assert_eq!(d.heldout_trend(), None);
+}

@@ -91,6 +91,10 @@ pub struct CriticSummary {
     /// RMS over the episode of the held-out TD residuals ([`StepRecord::critic_heldout_td`]).
     #[serde(default)]
     pub heldout_td_rms: Option<f64>,
+    /// The trend of the held-out TD residual: relative to the TD target, its RMS over the second
+    /// half of the steps ÷ over the first ([`EpisodeDiagnostics::heldout_trend`]; below 1: improving).
+    #[serde(default)]
+    pub heldout_td_trend: Option<f64>,
     /// Q̂ₖ(χₖ) at the weights in use at step k against the closed loop's Monte-Carlo return
     /// Gₖ = Σ_{j≥k} γ^{j−k} ρ(χⱼ) over the rest of the episode, over its first half of steps.
     #[serde(default)]
@@ -353,6 +357,7 @@ fn critic_summary(cfg: &EpisodeConfig, c: &TdCritic, d: &EpisodeDiagnostics) -> 
         td_rms_last: finite(c.last_td_rms()),
         weight_change_total: finite(d.weight_change_total),
         heldout_td_rms: d.heldout_rms().and_then(finite),
+        heldout_td_trend: d.heldout_trend(),
         q_return: d.q_return(),
         action_eig_min: d.eig_min().and_then(finite),
         action_eig_final: finite(c.action_eig_min()),

@@ -43,6 +43,7 @@ fn plan_one(
     run: usize,
     mode: CriticMode,
     episode: usize,
+    draws: Option<&crate::plant::draws::Draws>,
 ) -> Result<Planned, InputError> {
     let seed = match mode {
         CriticMode::Warmup => c.seed + 1_000_000 + start as u64 * 1000,
@@ -50,6 +51,11 @@ fn plan_one(
         _ => c.seed + start as u64 * 1000 + run as u64 + episode as u64 * 10_000_000,
     };
     let mut raw = c.episode_raw(controller, backend, h, start, seed);
+    if let Some(d) = draws {
+        // the robot of this (start, run, episode), the same for every controller
+        raw.actuator_lag = None;
+        raw.plant = Some(d.pick(seed).actuator);
+    }
     if mode == CriticMode::Warmup {
         // a warm-up learns from the configured start, whatever the episodes it pre-trains keep
         raw.critic_frozen = None;
@@ -97,6 +103,8 @@ pub fn plan(
     origin: &str,
 ) -> Result<(Vec<Planned>, Vec<Planned>), InputError> {
     let (mut p1, mut p2) = (Vec::new(), Vec::new());
+    let loaded = draws_of(c)?;
+    let draws = loaded.as_ref();
     for &controller in &c.controllers {
         for &backend in &c.backends {
             for &h in &c.horizons_s {
@@ -108,7 +116,7 @@ pub fn plan(
                     };
                     for run in 0..c.runs {
                         p1.push(plan_one(
-                            c, origin, controller, backend, h, start, run, mode, 0,
+                            c, origin, controller, backend, h, start, run, mode, 0, draws,
                         )?);
                     }
                     if controller.uses_critic() && c.pretrained_backends.contains(&backend) {
@@ -122,6 +130,7 @@ pub fn plan(
                             0,
                             CriticMode::Warmup,
                             0,
+                            draws,
                         )?);
                         for run in 0..c.runs {
                             p2.push(plan_one(
@@ -134,6 +143,7 @@ pub fn plan(
                                 run,
                                 CriticMode::Pretrained,
                                 0,
+                                draws,
                             )?);
                         }
                     }
@@ -150,6 +160,8 @@ pub fn plan(
 pub fn plan_learning(c: &ExperimentConfig, origin: &str) -> Result<Vec<Vec<Planned>>, InputError> {
     let k = c.learning_episodes.unwrap_or(1);
     let mut out = Vec::new();
+    let loaded = draws_of(c)?;
+    let draws = loaded.as_ref();
     for episode in 1..k {
         let mut list = Vec::new();
         for &controller in &c.controllers {
@@ -163,7 +175,7 @@ pub fn plan_learning(c: &ExperimentConfig, origin: &str) -> Result<Vec<Vec<Plann
                     for start in 0..c.starts.len() {
                         for run in 0..c.runs {
                             list.push(plan_one(
-                                c, origin, controller, backend, h, start, run, mode, episode,
+                                c, origin, controller, backend, h, start, run, mode, episode, draws,
                             )?);
                         }
                     }
@@ -173,4 +185,9 @@ pub fn plan_learning(c: &ExperimentConfig, origin: &str) -> Result<Vec<Vec<Plann
         out.push(list);
     }
     Ok(out)
+}
+
+/// The actuators an experiment's runs draw from (`[plant_draws]`), loaded once per plan.
+fn draws_of(c: &ExperimentConfig) -> Result<Option<crate::plant::draws::Draws>, InputError> {
+    c.plant_draws.as_ref().map(|d| d.load()).transpose()
 }

@@ -9,6 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{zoh_step, Pose};
 
+pub mod draws;
+
 /// Something that holds a robot pose, can be observed and driven.
 pub trait Plant {
     /// The true pose (world frame).

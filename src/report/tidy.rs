@@ -69,9 +69,10 @@ fn episode_key(e: &EpisodeFile) -> Vec<String> {
 
 /// The critic's diagnostics of an episode, the last columns of `episodes.csv` (empty for MPC and
 /// for episode files written before them).
-const CRITIC_EPISODE_COLUMNS: [&str; 6] = [
+const CRITIC_EPISODE_COLUMNS: [&str; 7] = [
     "critic_weight_change_total",
     "critic_heldout_td_rms",
+    "critic_heldout_td_trend",
     "critic_q_return_rms",
     "critic_q_return_corr",
     "critic_action_eig_min",
@@ -141,6 +142,7 @@ pub fn episode_row(e: &EpisodeFile) -> Vec<String> {
     row.extend([
         opt(c.and_then(|c| c.weight_change_total)),
         opt(c.and_then(|c| c.heldout_td_rms)),
+        opt(c.and_then(|c| c.heldout_td_trend)),
         opt(q.map(|q| q.rms)),
         opt(q.and_then(|q| q.corr)),
         opt(c.and_then(|c| c.action_eig_min)),

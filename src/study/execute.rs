@@ -2,7 +2,6 @@
 //! its episodes gathered for episodes.csv.
 
 use super::run::{cell_of, StudyOptions};
-use super::Setting;
 use crate::claims::Cell;
 use crate::error::HarnessError;
 use crate::experiment::{ExperimentConfig, RunData, RunOptions};
@@ -45,27 +44,26 @@ pub(super) fn run_experiment(
     Ok(Some(data))
 }
 
-/// Runs one tested setting (its experiment `exp`) and adds its episodes to `csv_rows` and its
+/// Runs one tested setting (its id and horizon, its experiment `exp`) and adds its episodes to `csv_rows` and its
 /// counts to `counts`: its cell, episodes in groups and verified share (None for a shard).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn run_setting(
     opts: &StudyOptions,
-    s: &Setting,
+    (id, horizon): (&str, f64),
     exp: &ExperimentConfig,
     base_digest: &crate::environment::FileDigest,
     counts: &mut crate::experiment::RunCounts,
     csv_rows: &mut Vec<Vec<String>>,
     origin: &str,
 ) -> Result<Option<(Cell, usize, f64)>, HarnessError> {
-    let Some(data) = run_experiment(opts, &s.id(), exp, base_digest, counts, csv_rows, origin)?
-    else {
+    let Some(data) = run_experiment(opts, id, exp, base_digest, counts, csv_rows, origin)? else {
         return Ok(None);
     };
     let mut solves = crate::runner::SolveCounts::default();
     for e in data.episodes.iter().filter(|e| e.in_groups()) {
         solves.merge(&e.result.solves);
     }
-    let cell = cell_of(&s.id(), &data, s.horizon);
+    let cell = cell_of(id, &data, horizon);
     let episodes = data.episodes.iter().filter(|e| e.in_groups()).count();
     Ok(Some((cell, episodes, solves.success_rate)))
 }

@@ -21,6 +21,8 @@ mod execute;
 mod output;
 pub mod primary;
 mod run;
+pub mod search;
+mod variants;
 
 use serde::{Deserialize, Serialize};
 

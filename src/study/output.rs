@@ -132,6 +132,8 @@ fn primary_section(s: &mut String, st: &Study) {
         );
     }
     baselines_table(s, p);
+    search_table(s, p);
+    variants_tables(s, p);
     for u in &c.untested {
         let _ = writeln!(s, "\nNot tested: {u}.");
     }
@@ -140,6 +142,133 @@ fn primary_section(s: &mut String, st: &Study) {
         let _ = writeln!(s, "- `{k}`: {v}");
     }
     let _ = writeln!(s);
+}
+
+/// The critic search: every candidate as scored on its own episodes, the chosen one marked.
+fn search_table(s: &mut String, p: &super::primary::Primary) {
+    let Some(sel) = &p.critic_selection else {
+        return;
+    };
+    let x = p.config.critic_search.as_ref();
+    let _ = writeln!(
+        s,
+        "\n#### The critic search (before the primary tests, on episodes of its own)\n\nRQL and SQL at both primary horizons from {} starts of the search's own, {} runs each, seeds from {}. Rule: {}.\n\n| critic | score: mean corr(Q̂, return) | RQL | SQL | stabilised at {} s: RQL | SQL | median final distance at {} s [m]: RQL | SQL | verified |\n|---|---|---|---|---|---|---|---|---|",
+        x.map_or(0, |x| x.starts.len()),
+        x.map_or(0, |x| x.runs),
+        x.map_or(0, |x| x.seed),
+        sel.rule,
+        p.config.setting.horizons[1],
+        p.config.setting.horizons[1],
+    );
+    for (i, c) in sel.scored.iter().enumerate() {
+        let mark = if i == sel.best { " **(chosen)**" } else { "" };
+        let _ = writeln!(
+            s,
+            "| {}{mark} | {:.2} | {:.2} | {:.2} | {}/{} | {}/{} | {} | {} | {:.1} % |",
+            c.candidate.label(),
+            c.score,
+            c.corr[0],
+            c.corr[1],
+            c.stabilised_long[0][0],
+            c.stabilised_long[0][1],
+            c.stabilised_long[1][0],
+            c.stabilised_long[1][1],
+            fmt_num(c.final_distance_long[0]),
+            fmt_num(c.final_distance_long[1]),
+            100.0 * c.verified_share
+        );
+    }
+    let best = &sel.scored[sel.best];
+    let _ = writeln!(
+        s,
+        "\n{}",
+        if sel.learns {
+            format!(
+                "The chosen critic learns: its score {:.2} reaches the threshold {}.",
+                best.score,
+                crate::claims::CRITIC_CORR_MIN
+            )
+        } else {
+            format!(
+                "No candidate learns: the best score {:.2} is below the threshold {}. The claims are made again under it all the same, as the best critic found, not as one that learns.",
+                best.score,
+                crate::claims::CRITIC_CORR_MIN
+            )
+        }
+    );
+}
+
+/// The primary tests made again: under the chosen critic, and in robot-like runs.
+fn variants_tables(s: &mut String, p: &super::primary::Primary) {
+    for v in &p.variants {
+        let title = match v.name.as_str() {
+            "best-critic" => "The primary tests under the critic the search chose",
+            "robot-runs" => "The primary tests in runs like repeated robot runs",
+            _ => "The primary tests made again",
+        };
+        let _ = writeln!(
+            s,
+            "\n#### {title} (`{}`)\n\nWhat differs: {}. Settings {} and {}; the same tests, level and family (Holm across these tests); {} bootstrap resamples.\n",
+            v.name, v.change, v.settings[0], v.settings[1], v.bootstrap_used
+        );
+        if v.name == "robot-runs" {
+            if let Some(d) = &p.robot_draws {
+                let sp: Vec<String> = super::super::plant::draws::PARAMETERS
+                    .iter()
+                    .zip(&d.shrinkage)
+                    .map(|(n, r)| format!("{n} {} ± {}", fmt_num(r[0]), fmt_num(r[1])))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    "Drawn from {} of {} recordings of {} ({} with a parameter not identified and {} with an invalid actuator left out); pooled value ± spread between recordings: {}.\n",
+                    d.drawable.len(),
+                    d.recordings,
+                    d.robot,
+                    d.not_identified,
+                    d.invalid,
+                    sp.join(", ")
+                );
+            }
+        }
+        if let Some(why) = &v.not_made {
+            let _ = writeln!(s, "**Not made:** {why}.\n");
+            continue;
+        }
+        let header = crate::claims::ROW_HEADER.replacen("|---|", "|---|---|", 1);
+        let _ = writeln!(s, "| claim {header}");
+        for r in &v.rows {
+            let _ = writeln!(
+                s,
+                "| {} {}",
+                r.claim,
+                crate::claims::row_line(&r.row, &|l| l.to_string())
+            );
+        }
+        // beside each row: the primary table's verdict, so a changed one shows
+        let changed: Vec<String> = v
+            .rows
+            .iter()
+            .zip(&p.rows)
+            .filter(|(a, b)| a.row.corrected != b.row.corrected)
+            .map(|(a, b)| {
+                format!(
+                    "`{}` {} (primary: {})",
+                    a.row.hypothesis.id(),
+                    a.row.corrected.word(),
+                    b.row.corrected.word()
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "\nHolm verdicts that differ from the primary table: {}.",
+            if changed.is_empty() {
+                "none".into()
+            } else {
+                changed.join(", ")
+            }
+        );
+    }
 }
 
 /// An interval as `estimate [lo, hi]`, or "–" when it has no estimate.

@@ -39,6 +39,14 @@ pub struct PrimaryConfig {
     /// Baselines run at the primary settings: learning against structure.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub baselines: Option<super::baselines::Baselines>,
+    /// The critic search: candidates judged on separate episodes, the best fixed before the
+    /// primary tests run, which are then made again under it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_search: Option<super::search::CriticSearch>,
+    /// Runs like repeated robot runs: the primary tests made again with each run's actuator
+    /// drawn from a per-recording identification.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_runs: Option<crate::plant::draws::PlantDraws>,
 }
 
 /// The primary setting: a study setting at two horizons.
@@ -123,6 +131,12 @@ impl PrimaryConfig {
         if let Some(b) = &c.baselines {
             b.check(origin)?;
         }
+        if let Some(x) = &c.critic_search {
+            x.check(origin)?;
+        }
+        if let Some(d) = &c.robot_runs {
+            d.load()?;
+        }
         for (i, t) in c.tests.iter().enumerate() {
             let pair = t.hypothesis.scope() == Scope::Pair;
             match t.horizon {
@@ -193,6 +207,47 @@ pub struct Primary {
     /// The baselines at each primary setting, the setting's own MPC, RQL and SQL first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub baselines: Vec<super::baselines::Row>,
+    /// The critic search's candidates as scored on their separate episodes, and the one chosen.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_selection: Option<super::search::Selection>,
+    /// The actuators the robot-like runs drew from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_draws: Option<crate::plant::draws::Draws>,
+    /// The primary tests made again: under the chosen critic, and in robot-like runs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub variants: Vec<Variant>,
+}
+
+/// The primary tests made again under other conditions (same tests, level and family rule).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Variant {
+    /// Its name (`best-critic`, `robot-runs`).
+    pub name: String,
+    /// What differs from the primary run, in words.
+    pub change: String,
+    /// The ids of its two settings (short, long).
+    pub settings: [String; 2],
+    /// Why it could not be made, if so.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub not_made: Option<String>,
+    /// One row per primary test, corrected by Holm across the variant's tests.
+    pub rows: Vec<PrimaryRow>,
+    /// The bootstrap resamples used.
+    pub bootstrap_used: usize,
+}
+
+impl Variant {
+    /// The variant `name` (`change` in words) from an analysis of its two settings.
+    pub fn of(name: &str, change: String, p: Primary) -> Self {
+        Variant {
+            name: name.into(),
+            change,
+            settings: p.settings,
+            not_made: p.not_made,
+            rows: p.rows,
+            bootstrap_used: p.bootstrap_used,
+        }
+    }
 }
 
 /// One primary test with its result.
@@ -211,10 +266,10 @@ pub struct PrimaryRow {
 pub fn analyse(
     c: &PrimaryConfig,
     seed: u64,
+    ids: [String; 2],
     cell_of: &dyn Fn(&str) -> Result<Cell, String>,
 ) -> Primary {
     let [short, long] = c.settings();
-    let ids = [short.id(), long.id()];
     let mut out = Primary {
         config: c.clone(),
         settings: ids.clone(),
@@ -222,6 +277,9 @@ pub fn analyse(
         rows: Vec::new(),
         bootstrap_used: 0,
         baselines: Vec::new(),
+        critic_selection: None,
+        robot_draws: None,
+        variants: Vec::new(),
     };
     let cells = match (cell_of(&ids[0]), cell_of(&ids[1])) {
         (Ok(a), Ok(b)) => [a, b],

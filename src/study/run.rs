@@ -181,33 +181,32 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
     };
     let planned = ctx.plan(&base, &settings)?;
     let mut g = Gathered::default();
+    // the critic is chosen before any primary test runs, on episodes of its own
+    let selection = ctx.run_search(&mut g, &base, &primary)?;
     for (k, (s, (exp, n))) in settings.iter().zip(planned).enumerate() {
         ctx.run_one(&mut g, (k, settings.len()), s, &exp, n)?;
     }
     let baseline_runs = ctx.run_baselines(&mut g, &base, &primary)?;
+    let variant_runs = ctx.run_variants(&mut g, &base, &primary, selection.as_ref())?;
     if opts.shard.is_some() {
         return Ok(None);
     }
     let primary_config = primary.clone();
-    let mut primary = super::primary::analyse(&primary, c.bootstrap_seed, &|id| {
-        let k = g.results.iter().position(|r| r.id == id);
-        match k.map(|k| (k, &g.results[k].status)) {
-            None => Err(format!("setting {id} was not run")),
-            Some((k, SettingStatus::Tested)) => Ok(g
-                .cells
-                .iter()
-                .find(|(r, _)| *r == k)
-                .map(|(_, c)| c.clone())
-                .expect("a tested setting has its cell")),
-            Some((_, SettingStatus::Degenerate { reason })) => {
-                Err(format!("setting {id} is degenerate: {reason}"))
-            }
-            Some((_, SettingStatus::Unreliable { verified, .. })) => Err(format!(
-                "setting {id} is unreliable: {:.1} % of its solves verified",
-                100.0 * verified
-            )),
-        }
+    let ids = primary.settings().map(|s| s.id());
+    let mut primary = super::primary::analyse(&primary, c.bootstrap_seed, ids, &|id| {
+        g.cell_for(id)
+            .unwrap_or_else(|| Err(format!("setting {id} was not run")))
     });
+    primary.variants = variant_runs
+        .into_iter()
+        .map(|v| v.analyse(&primary_config, c.bootstrap_seed))
+        .collect();
+    primary.critic_selection = selection;
+    primary.robot_draws = primary_config
+        .robot_runs
+        .as_ref()
+        .map(|d| d.load())
+        .transpose()?;
     for (id, runs) in &baseline_runs {
         if let Some((_, cell)) = g
             .results
@@ -251,32 +250,54 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
 type BaselineMetrics = super::baselines::ByController;
 
 /// What every setting's run shares: the study, its options, the base and the claims' options.
-struct StudyRun<'a> {
+pub(super) struct StudyRun<'a> {
     /// The study file.
-    c: &'a StudyConfig,
+    pub(super) c: &'a StudyConfig,
     /// The run's options.
-    opts: &'a StudyOptions,
+    pub(super) opts: &'a StudyOptions,
     /// The base setting (the first value of every axis).
     base_setting: Setting,
     /// Where the base experiment came from.
     base_origin: String,
     /// The base experiment's digest.
-    base_digest: crate::environment::FileDigest,
+    pub(super) base_digest: crate::environment::FileDigest,
     /// Bootstrap and level of the claims.
     o: ClaimOptions,
 }
 
 /// What the settings' runs gather, in the settings' order.
 #[derive(Default)]
-struct Gathered {
+pub(super) struct Gathered {
     /// Per setting run (or listed), its result.
-    results: Vec<SettingResult>,
+    pub(super) results: Vec<SettingResult>,
     /// The tested settings' cells, each with its index into `results`.
-    cells: Vec<(usize, Cell)>,
+    pub(super) cells: Vec<(usize, Cell)>,
     /// Every episode's row of episodes.csv, the setting id in front.
-    csv_rows: Vec<Vec<String>>,
+    pub(super) csv_rows: Vec<Vec<String>>,
     /// Episodes computed and reused.
-    counts: crate::experiment::RunCounts,
+    pub(super) counts: crate::experiment::RunCounts,
+}
+
+impl Gathered {
+    /// The cell of the setting `id` when it was tested, else why not (None: not run).
+    pub(super) fn cell_for(&self, id: &str) -> Option<Result<Cell, String>> {
+        let k = self.results.iter().position(|r| r.id == id)?;
+        Some(match &self.results[k].status {
+            SettingStatus::Tested => Ok(self
+                .cells
+                .iter()
+                .find(|(r, _)| *r == k)
+                .map(|(_, c)| c.clone())
+                .expect("a tested setting has its cell")),
+            SettingStatus::Degenerate { reason } => {
+                Err(format!("setting {id} is degenerate: {reason}"))
+            }
+            SettingStatus::Unreliable { verified, .. } => Err(format!(
+                "setting {id} is unreliable: {:.1} % of its solves verified",
+                100.0 * verified
+            )),
+        })
+    }
 }
 
 impl StudyRun<'_> {
@@ -359,7 +380,7 @@ impl StudyRun<'_> {
         }
         let Some((cell, episodes, share)) = run_setting(
             self.opts,
-            s,
+            (&s.id(), s.horizon),
             exp,
             &self.base_digest,
             &mut g.counts,
