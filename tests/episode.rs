@@ -111,3 +111,47 @@ fn the_real_time_iteration_takes_one_step_per_control_step() {
         full.accumulated_cost
     );
 }
+
+/// rcognita's pairing (issue 38, item 8): with `critic_pairing = "previous-action"` each critic
+/// sample is [xₖ, uₖ₋₁]. With the critic frozen at Q̂ = ρ, the held-out residual of step k is
+/// ρ(χₖ₋₁) − γρ(χₖ) − ρ(χₖ₋₁) = −γρ(χₖ), so it shows which action χₖ holds: the previous one
+/// under rcognita's pairing, the applied one by default.
+#[test]
+fn the_critic_pairs_each_state_with_the_previous_or_the_applied_action() {
+    use mpcrl::critic::CriticPairing;
+    for pairing in [CriticPairing::Applied, CriticPairing::PreviousAction] {
+        let mut raw = episode(Controller::Rql, BackendKind::SQP, 4.0, 0.1, 2.0);
+        raw.weights = Some(vec![1.0, 10.0, 1.0, 0.5, 0.5]);
+        raw.critic_frozen = Some(true);
+        raw.critic_pairing = Some(pairing);
+        let cfg = raw.validate("test").unwrap();
+        let res = run(&cfg).unwrap();
+        let w = cfg.weights;
+        let rho = |s: [f64; 3], u: [f64; 2]| {
+            w[0] * s[0] * s[0]
+                + w[1] * s[1] * s[1]
+                + w[2] * s[2] * s[2]
+                + w[3] * u[0] * u[0]
+                + w[4] * u[1] * u[1]
+        };
+        let mut differ = 0;
+        for k in 1..res.records.len() {
+            let r = &res.records[k];
+            let (applied, previous) = (r.action, res.records[k - 1].action);
+            let u = match pairing {
+                CriticPairing::Applied => applied,
+                CriticPairing::PreviousAction => previous,
+            };
+            let want = -cfg.gamma * rho(r.state, u);
+            let got = r.critic_heldout_td.unwrap();
+            assert!(
+                (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                "{pairing:?} step {k}: {got} vs {want}"
+            );
+            if (rho(r.state, applied) - rho(r.state, previous)).abs() > 1e-6 {
+                differ += 1;
+            }
+        }
+        assert!(differ > 5, "the two pairings would not differ: {differ}");
+    }
+}

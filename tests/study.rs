@@ -740,3 +740,159 @@ fn the_baselines_separate_learning_from_structure() {
     let md = std::fs::read_to_string(out.join("study.md")).unwrap();
     assert!(md.contains("#### Learning against structure"), "{md}");
 }
+
+/// The critic search (issue 38, item 5) chooses on episodes of its own — other starts, other
+/// seeds — by the rule recomputed here from episodes.csv, before the primary tests; and the
+/// primary tests are made again under the chosen critic and in robot-like runs (item 7), whose
+/// robots are drawn per (start, run), the same for MPC, RQL and SQL.
+#[test]
+fn the_critic_search_chooses_on_its_own_episodes_and_the_variants_are_made() {
+    let d = tempfile::tempdir().unwrap();
+    let f = study_files(d.path());
+    let claims = d.path().join("claims.toml");
+    let text = std::fs::read_to_string(&claims).unwrap().replacen(
+        "[setting]",
+        r#"[critic_search]
+starts = [[1.5, 0.5, 0.3], [-1.0, 1.2, 2.0]]
+seed = 1000000000
+runs = 1
+candidates = [
+    { critic_features = "quadratic", critic_solve = { ridge = 100.0 }, critic_buffer = 10 },
+    { critic_features = "quad-nomix", critic_solve = "bounded", critic_buffer = 10 },
+]
+
+[robot_runs]
+identification = "embedded"
+
+[setting]"#,
+        1,
+    );
+    std::fs::write(&claims, text).unwrap();
+    let text = std::fs::read_to_string(&f)
+        .unwrap()
+        .replace("design = \"full\"", "design = \"one-at-a-time\"");
+    std::fs::write(&f, text).unwrap();
+    let out = d.path().join("out");
+    let st = run_study(&f, &out);
+    let p = &st["primary"];
+    let sel = &p["critic_selection"];
+    let scored = sel["scored"].as_array().unwrap();
+    assert_eq!(scored.len(), 2);
+
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let study_seeds: std::collections::BTreeSet<&str> = rows
+        .iter()
+        .filter(|r| !r[0].starts_with("search-"))
+        .map(|r| r[col("seed")])
+        .collect();
+    // the score by hand: the mean correlation over RQL's and SQL's episodes, empty counts 0
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (i, s) in scored.iter().enumerate() {
+        let ids: Vec<&str> = s["settings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        let mine: Vec<&Vec<&str>> = rows.iter().filter(|r| ids.contains(&r[0])).collect();
+        assert_eq!(
+            mine.len(),
+            2 * 2 * 2,
+            "2 horizons × RQL, SQL × 2 starts × 1 run"
+        );
+        for r in &mine {
+            assert!(["rql", "sql"].contains(&r[col("controller")]));
+            assert!(!study_seeds.contains(r[col("seed")]), "a study seed: {r:?}");
+        }
+        let v: Vec<f64> = mine
+            .iter()
+            .map(|r| r[col("critic_q_return_corr")].parse().unwrap_or(0.0))
+            .collect();
+        let score = v.iter().sum::<f64>() / v.len() as f64;
+        let got = s["score"].as_f64().unwrap();
+        assert!((got - score).abs() < 1e-12, "{got} vs {score}");
+        if score > best.0 {
+            best = (score, i);
+        }
+    }
+    assert_eq!(sel["best"].as_u64().unwrap() as usize, best.1);
+
+    let variants = p["variants"].as_array().unwrap();
+    let names: Vec<&str> = variants
+        .iter()
+        .map(|v| v["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["best-critic", "robot-runs"]);
+    let chosen = &scored[best.1]["candidate"];
+    let f = if chosen["critic_features"] == "quadratic" {
+        "f15-ridge100-m10"
+    } else {
+        "f5-bounded-m10"
+    };
+    assert_eq!(
+        variants[0]["settings"][0].as_str().unwrap(),
+        format!("{f}-a0-t3-h0.1-H0.2")
+    );
+    for v in variants {
+        assert_eq!(v["rows"].as_array().unwrap().len(), 5, "{v:#}");
+        assert!(v.get("not_made").is_none(), "{v:#}");
+    }
+
+    // robot-like runs: one robot per (start, run), the same for every controller, and robots
+    // that differ between runs; the primary rows' estimate recomputed from their episodes
+    let id = "f15-ridge100-m10-a0-t3-h0.1-H0.2-robot";
+    let mut robots: BTreeMap<(u64, u64), Vec<Value>> = BTreeMap::new();
+    for e in std::fs::read_dir(out.join(id).join("episodes")).unwrap() {
+        let v: Value =
+            serde_json::from_str(&std::fs::read_to_string(e.unwrap().path()).unwrap()).unwrap();
+        let key = (v["start"].as_u64().unwrap(), v["run"].as_u64().unwrap());
+        assert!(v["result"]["config"]["plant"].is_object(), "{v:#}");
+        robots
+            .entry(key)
+            .or_default()
+            .push(v["result"]["config"]["plant"].clone());
+    }
+    assert_eq!(robots.len(), 3 * 2, "3 starts × 2 runs");
+    for r in robots.values() {
+        assert_eq!(r.len(), 3, "MPC, RQL, SQL");
+        assert!(r.iter().all(|x| *x == r[0]), "{r:?}");
+    }
+    let distinct: std::collections::BTreeSet<String> =
+        robots.values().map(|r| r[0].to_string()).collect();
+    assert!(distinct.len() > 1, "every run the same robot: {distinct:?}");
+    let cost = |ctl: &str| -> BTreeMap<(String, String), f64> {
+        rows.iter()
+            .filter(|r| r[0] == id && r[col("controller")] == ctl)
+            .map(|r| {
+                (
+                    (r[col("start")].to_string(), r[col("seed")].to_string()),
+                    r[col("accumulated_cost")].parse().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (rql, mpc) = (cost("rql"), cost("mpc"));
+    // the mean over starts of each start's mean paired difference
+    let mut by_start: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    for ((s, seed), c) in &rql {
+        by_start
+            .entry(s)
+            .or_default()
+            .push(c - mpc[&(s.clone(), seed.clone())]);
+    }
+    let want = mean(&by_start.values().map(|v| mean(v)).collect::<Vec<_>>());
+    let row = &variants[1]["rows"][0]["row"];
+    assert_eq!(row["hypothesis"], "rql-below-mpc");
+    let got = row["interval"]["estimate"].as_f64().unwrap();
+    assert!(
+        (got - want).abs() <= 1e-9 * (1.0 + want.abs()),
+        "{got} vs {want}"
+    );
+    let md = std::fs::read_to_string(out.join("study.md")).unwrap();
+    assert!(md.contains("#### The critic search"), "{md}");
+    assert!(md.contains("runs like repeated robot runs"), "{md}");
+}

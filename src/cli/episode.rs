@@ -80,6 +80,10 @@ pub struct EpisodeArgs {
     /// Initial critic weights (default running-cost).
     #[arg(long, value_enum)]
     critic_init: Option<CriticInit>,
+    /// Which action a critic sample pairs with its state (default applied; rcognita's
+    /// previous-action).
+    #[arg(long, value_enum)]
+    critic_pairing: Option<mpcrl::critic::CriticPairing>,
     /// Critic file from `mpcrl critic fit` (initial weights; overrides --critic-init).
     #[arg(long)]
     critic: Option<PathBuf>,
@@ -104,6 +108,7 @@ impl EpisodeArgs {
             stationarity_tol: self.tol,
             critic_frozen: None,
             critic_init_scale: None,
+            critic_pairing: self.critic_pairing,
             controller: self.controller,
             backend: self.backend,
             horizon_steps: self.horizon_steps.map(f64::from),

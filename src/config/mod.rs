@@ -146,6 +146,10 @@ pub struct ExperimentConfig {
     /// `critic_frozen` and `critic_init = "running-cost"`, RQL is MPC with a terminal cost κ·ρ).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub critic_init_scale: Option<f64>,
+    /// Which action a critic sample pairs with its state (default `applied`; rcognita's
+    /// `previous-action`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_pairing: Option<crate::critic::CriticPairing>,
     /// Learning across episodes: from each start and run, K episodes in a row, each starting
     /// with the critic weights the previous one ended with (RQL/SQL with an online critic; MPC
     /// runs the same K seeds for pairing). Absent: one episode. The report's groups use the
@@ -276,6 +280,7 @@ impl ExperimentConfig {
             critic: self.critic_file.clone(),
             critic_frozen: self.critic_frozen,
             critic_init_scale: self.critic_init_scale,
+            critic_pairing: self.critic_pairing,
             deadline: self.deadline,
             critic_max_weight: self.critic_max_weight,
             faults: self.faults.clone(),

@@ -132,6 +132,7 @@ pub const SETTINGS: &[&str] = &[
     "critic_period",
     "critic_init",
     "critic_bounds",
+    "critic_pairing",
     "critic_file",
     "pretrained_backends",
     "learning_episodes",

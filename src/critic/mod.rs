@@ -33,6 +33,27 @@ use crate::cost::{running_cost, Features, CHI};
 pub use diagnostics::{action_block_min_eig, EpisodeDiagnostics, QReturn, Score};
 pub use offline::{fit_offline, OfflineFit, Transition};
 
+/// Which action a buffered sample pairs with the state the controller saw.
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum CriticPairing {
+    /// χₖ = [xₖ, uₖ]: the action applied at the state, as the paper's Q̂(x, u) reads.
+    #[default]
+    Applied,
+    /// χₖ = [xₖ, uₖ₋₁]: the action that led to the state (rcognita's buffer rows [yₖ, uₖ₋₁];
+    /// u₋₁ = 0, the robot starting at rest).
+    PreviousAction,
+}
+
+impl CriticPairing {
+    /// Whether this is the default pairing (serde's `skip_serializing_if`).
+    pub fn is_applied(&self) -> bool {
+        *self == CriticPairing::Applied
+    }
+}
+
 /// Settings of the TD critic.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TdSettings {

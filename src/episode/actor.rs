@@ -38,6 +38,8 @@ pub struct Actor {
     seen_heading: Option<f64>,
     /// Steps taken.
     k: usize,
+    /// The action applied at the previous step (zero before the first: the robot at rest).
+    previous_action: [f64; 2],
 }
 
 impl Actor {
@@ -55,6 +57,7 @@ impl Actor {
             stepper,
             seen_heading: None,
             k: 0,
+            previous_action: [0.0; 2],
         })
     }
 
@@ -67,7 +70,12 @@ impl Actor {
         let (td_rms, weight_change, eig) =
             self.learner.update(&self.cfg, self.k, &mut self.stepper);
         let step = self.stepper.step(seen);
-        let heldout = self.learner.learn(chi(seen, step.action));
+        let paired = match self.cfg.critic_pairing {
+            crate::critic::CriticPairing::Applied => step.action,
+            crate::critic::CriticPairing::PreviousAction => self.previous_action,
+        };
+        self.previous_action = step.action;
+        let heldout = self.learner.learn(chi(seen, paired));
         self.k += 1;
         Acted {
             step,

@@ -93,6 +93,10 @@ pub struct RawEpisode {
     /// Q̂ = κ·ρ is MPC with a terminal cost κ·ρ.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub critic_init_scale: Option<f64>,
+    /// Which action a critic sample pairs with its state (default `applied`; rcognita's
+    /// `previous-action`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic_pairing: Option<crate::critic::CriticPairing>,
 }
 
 impl RawEpisode {
@@ -140,7 +144,8 @@ impl RawEpisode {
             critic,
             stationarity_tol,
             critic_frozen,
-            critic_init_scale
+            critic_init_scale,
+            critic_pairing
         )
     }
 
@@ -235,6 +240,7 @@ impl RawEpisode {
             stationarity_tol,
             critic_frozen: self.critic_frozen.unwrap_or(false),
             critic_init_scale: c.critic_init_scale,
+            critic_pairing: self.critic_pairing.unwrap_or_default(),
         })
     }
 
@@ -461,6 +467,12 @@ pub struct EpisodeConfig {
     /// The factor on the initial critic weights.
     #[serde(default = "one", skip_serializing_if = "is_one")]
     pub critic_init_scale: f64,
+    /// Which action a critic sample pairs with its state.
+    #[serde(
+        default,
+        skip_serializing_if = "crate::critic::CriticPairing::is_applied"
+    )]
+    pub critic_pairing: crate::critic::CriticPairing,
 }
 
 fn is_false(b: &bool) -> bool {

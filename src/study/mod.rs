@@ -32,6 +32,7 @@ pub use run::{run, SettingResult, SettingStatus, Study, StudyOptions};
 
 use crate::actor::Controller;
 use crate::cost::Features;
+use crate::critic::CriticPairing;
 use crate::experiment::ExperimentConfig;
 use crate::input::InputError;
 
@@ -161,6 +162,10 @@ pub struct Setting {
     /// The control period [s] when it is not the base experiment's (an extra setting's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt: Option<f64>,
+    /// Which action a critic sample pairs with its state (the critic search's rcognita pairing;
+    /// default `applied`).
+    #[serde(default, skip_serializing_if = "CriticPairing::is_applied")]
+    pub critic_pairing: CriticPairing,
 }
 
 /// A setting beyond the design: the base with its horizon, prediction step and, if given,
@@ -187,8 +192,12 @@ impl Setting {
             CriticSolve::Bounded => "bounded".into(),
         };
         let dt = self.dt.map_or(String::new(), |d| format!("-d{d}"));
+        let pair = match self.critic_pairing {
+            CriticPairing::Applied => "",
+            CriticPairing::PreviousAction => "-prev",
+        };
         format!(
-            "f{f}-{solve}-m{}-a{}-t{}-h{}-H{}{dt}",
+            "f{f}-{solve}-m{}{pair}-a{}-t{}-h{}-H{}{dt}",
             self.critic_buffer, self.action_weight, self.duration, self.pred_step, self.horizon
         )
     }
@@ -204,6 +213,9 @@ impl Setting {
         }
         if self.critic_buffer != base.critic_buffer {
             d.push(format!("M = {}", self.critic_buffer));
+        }
+        if self.critic_pairing != base.critic_pairing {
+            d.push("previous-action pairing".into());
         }
         if self.action_weight != base.action_weight {
             d.push(format!("action weights {}", self.action_weight));
@@ -352,6 +364,7 @@ impl StudyConfig {
             pred_step: a.pred_step[0],
             horizon: a.horizon[0],
             dt: None,
+            critic_pairing: CriticPairing::Applied,
         }
     }
 
@@ -433,6 +446,7 @@ impl StudyConfig {
                                                 pred_step,
                                                 horizon,
                                                 dt: None,
+                                                critic_pairing: CriticPairing::Applied,
                                             });
                                         }
                                     }
@@ -474,6 +488,7 @@ impl StudyConfig {
         c.weights[4] = s.action_weight;
         c.critic_features = s.critic_features;
         c.critic_buffer = s.critic_buffer;
+        c.critic_pairing = (!s.critic_pairing.is_applied()).then_some(s.critic_pairing);
         match s.critic_solve {
             CriticSolve::Ridge(l) => {
                 c.critic_ridge = l;

@@ -81,6 +81,7 @@ impl PrimarySetting {
             pred_step: self.pred_step,
             horizon: h,
             dt: None,
+            critic_pairing: Default::default(),
         }
     }
 }

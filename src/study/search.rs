@@ -12,6 +12,7 @@ use super::{CriticSolve, Setting};
 use crate::actor::Controller;
 use crate::claims::{Cell, CRITIC_CORR_MIN};
 use crate::cost::Features;
+use crate::critic::CriticPairing;
 use crate::input::InputError;
 
 /// The search as written.
@@ -39,6 +40,10 @@ pub struct Candidate {
     pub critic_solve: CriticSolve,
     /// Buffer size M.
     pub critic_buffer: usize,
+    /// Which action a sample pairs with its state (default `applied`; rcognita's
+    /// `previous-action`).
+    #[serde(default, skip_serializing_if = "CriticPairing::is_applied")]
+    pub critic_pairing: CriticPairing,
 }
 
 impl Candidate {
@@ -48,6 +53,7 @@ impl Candidate {
             critic_features: self.critic_features,
             critic_solve: self.critic_solve,
             critic_buffer: self.critic_buffer,
+            critic_pairing: self.critic_pairing,
             ..*s
         }
     }
@@ -55,10 +61,15 @@ impl Candidate {
     /// In words.
     pub fn label(&self) -> String {
         format!(
-            "{} features, {}, M = {}",
+            "{} features, {}, M = {}{}",
             self.critic_features.len(),
             self.critic_solve.label(),
-            self.critic_buffer
+            self.critic_buffer,
+            if self.critic_pairing.is_applied() {
+                ""
+            } else {
+                ", rcognita's pairing (previous action)"
+            }
         )
     }
 }
@@ -286,6 +297,7 @@ mod tests {
             critic_features: Features::Quadratic,
             critic_solve: CriticSolve::Ridge(100.0),
             critic_buffer: 10,
+            critic_pairing: CriticPairing::Applied,
         };
         let b = Candidate {
             critic_buffer: 50,
@@ -324,6 +336,7 @@ mod tests {
                 critic_features: Features::Quadratic,
                 critic_solve: CriticSolve::Ridge(100.0),
                 critic_buffer: 10,
+                critic_pairing: CriticPairing::PreviousAction,
             }],
         };
         x.check("c.toml").unwrap();
