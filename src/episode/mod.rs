@@ -9,6 +9,7 @@
 
 mod actor;
 mod config;
+mod critic_fields;
 mod metrics;
 mod record;
 

@@ -1,7 +1,11 @@
-//! Running one setting's experiment (a design setting or a baseline) inside the study's folder,
-//! its episodes gathered for episodes.csv.
+//! Running one setting's experiment (a design setting, a baseline, a search candidate or a
+//! variant) inside the study's folder, its episodes gathered for episodes.csv; the horizon pairs
+//! of the claims and the text of episodes.csv.
 
-use super::run::{cell_of, StudyOptions};
+use std::collections::BTreeMap;
+
+use super::run::{cell_of, SettingResult, StudyOptions};
+use super::Setting;
 use crate::claims::Cell;
 use crate::error::HarnessError;
 use crate::experiment::{ExperimentConfig, RunData, RunOptions};
@@ -66,4 +70,37 @@ pub(super) fn run_setting(
     let cell = cell_of(id, &data, horizon);
     let episodes = data.episodes.iter().filter(|e| e.in_groups()).count();
     Ok(Some((cell, episodes, solves.success_rate)))
+}
+
+/// The text of episodes.csv from its rows (the setting id in front of the episode columns).
+pub(super) fn episodes_csv(csv_rows: Vec<Vec<String>>) -> Result<String, HarnessError> {
+    let mut header = vec!["setting".to_string()];
+    header.extend(crate::report::tidy::episode_columns());
+    crate::report::tidy::csv_text(&header, csv_rows.into_iter())
+        .map_err(|e| HarnessError::io("episodes.csv", e))
+}
+
+/// The horizon pairs: tested settings equal but for the horizon, the shortest against the
+/// longest (indices into `cells`).
+pub(super) fn horizon_pairs(
+    cells: &[(usize, Cell)],
+    results: &[SettingResult],
+) -> Vec<(usize, usize)> {
+    let mut by_rest: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for (i, (r, _)) in cells.iter().enumerate() {
+        let s = &results[*r].setting;
+        by_rest
+            .entry(Setting { horizon: 0.0, ..*s }.id())
+            .or_default()
+            .push(i);
+    }
+    let h = |i: usize| cells[i].1.horizon_s;
+    by_rest
+        .values()
+        .filter_map(|v| {
+            let short = *v.iter().min_by(|a, b| h(**a).total_cmp(&h(**b)))?;
+            let long = *v.iter().max_by(|a, b| h(**a).total_cmp(&h(**b)))?;
+            (h(short) < h(long)).then_some((short, long))
+        })
+        .collect()
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::execute::{run_experiment, run_setting};
+use super::execute::{episodes_csv, horizon_pairs, run_experiment, run_setting};
 use super::{degenerate_reason, Setting, StudyConfig};
 use crate::actor::Controller;
 use crate::claims::{self, Cell, ClaimOptions, Claims};
@@ -480,34 +480,4 @@ impl StudyRun<'_> {
         let cell_list: Vec<Cell> = cells.into_iter().map(|(_, c)| c).collect();
         claims::evaluate(&cell_list, &pairs, long_s, &self.o, STUDY_FAMILY)
     }
-}
-
-/// The text of episodes.csv from its rows (the setting id in front of the episode columns).
-fn episodes_csv(csv_rows: Vec<Vec<String>>) -> Result<String, HarnessError> {
-    let mut header = vec!["setting".to_string()];
-    header.extend(crate::report::tidy::episode_columns());
-    crate::report::tidy::csv_text(&header, csv_rows.into_iter())
-        .map_err(|e| HarnessError::io("episodes.csv", e))
-}
-
-/// The horizon pairs: tested settings equal but for the horizon, the shortest against the
-/// longest (indices into `cells`).
-fn horizon_pairs(cells: &[(usize, Cell)], results: &[SettingResult]) -> Vec<(usize, usize)> {
-    let mut by_rest: BTreeMap<String, Vec<usize>> = BTreeMap::new();
-    for (i, (r, _)) in cells.iter().enumerate() {
-        let s = &results[*r].setting;
-        by_rest
-            .entry(Setting { horizon: 0.0, ..*s }.id())
-            .or_default()
-            .push(i);
-    }
-    let h = |i: usize| cells[i].1.horizon_s;
-    by_rest
-        .values()
-        .filter_map(|v| {
-            let short = *v.iter().min_by(|a, b| h(**a).total_cmp(&h(**b)))?;
-            let long = *v.iter().max_by(|a, b| h(**a).total_cmp(&h(**b)))?;
-            (h(short) < h(long)).then_some((short, long))
-        })
-        .collect()
 }
