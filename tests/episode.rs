@@ -112,7 +112,7 @@ fn the_real_time_iteration_takes_one_step_per_control_step() {
     );
 }
 
-/// rcognita's pairing (issue 38, item 8): with `critic_pairing = "previous-action"` each critic
+/// rcognita's pairing: with `critic_pairing = "previous-action"` each critic
 /// sample is [xₖ, uₖ₋₁]. With the critic frozen at Q̂ = ρ, the held-out residual of step k is
 /// ρ(χₖ₋₁) − γρ(χₖ) − ρ(χₖ₋₁) = −γρ(χₖ), so it shows which action χₖ holds: the previous one
 /// under rcognita's pairing, the applied one by default.

@@ -1,4 +1,4 @@
-//! `mpcrl study` (issue 11): a small study run end to end. Its intervals and verdicts are
+//! `mpcrl study`: a small study run end to end. Its intervals and verdicts are
 //! recomputed here from the episode files (paired by start and seed), the forest plot and page
 //! are written, and two shards in one folder aggregate to the unsharded study.
 
@@ -741,9 +741,9 @@ fn the_baselines_separate_learning_from_structure() {
     assert!(md.contains("#### Learning against structure"), "{md}");
 }
 
-/// The critic search (issue 38, item 5) chooses on episodes of its own — other starts, other
+/// The critic search chooses on episodes of its own — other starts, other
 /// seeds — by the rule recomputed here from episodes.csv, before the primary tests; and the
-/// primary tests are made again under the chosen critic and in robot-like runs (item 7), whose
+/// primary tests are made again under the chosen critic and in robot-like runs, whose
 /// robots are drawn per (start, run), the same for MPC, RQL and SQL.
 #[test]
 fn the_critic_search_chooses_on_its_own_episodes_and_the_variants_are_made() {

@@ -87,7 +87,7 @@ pub(super) fn test_unit(
             let r = cluster_bootstrap(&clusters, &[&a, &c, &d], b, seed + 1, o.alpha);
             [r[0], r[1], r[2]]
         };
-        let corr = critic_corr(&[cell]);
+        let corr = critic_quality(&[cell]);
         for (h, (ints, per_start)) in hs.iter().zip(test(&hs, &by_start, b, o, seed)) {
             let (mut verdict, mut interval) = combine(*h, &ints);
             // a stabilisation test with no stabilised episode at all compares censored lengths
@@ -122,7 +122,7 @@ pub(super) fn test_unit(
         .filter(|h| h.scope() == Scope::Pair)
         .collect();
     let seed = o.seed.wrapping_add(1_000_000 + 1_000 * pk as u64);
-    let corr = critic_corr(&[&cells[s], &cells[l]]);
+    let corr = critic_quality(&[&cells[s], &cells[l]]);
     for (h, (ints, per_start)) in hs.iter().zip(test(&hs, &by_start, b, o, seed)) {
         let (verdict, interval) = combine(*h, &ints);
         // a run's pair is one cell at two horizons; a study's, two settings
@@ -202,7 +202,7 @@ pub(super) fn correct(
 /// The critic's quality in RQL's and SQL's episodes of `cells`, per controller (RQL, SQL): the
 /// mean correlation of Q̂ with the return, the median held-out TD trend and the share of
 /// episodes stabilised (NaN where none).
-pub(super) fn critic_corr(cells: &[&Cell]) -> [[f64; 3]; 2] {
+pub(super) fn critic_quality(cells: &[&Cell]) -> [[f64; 3]; 2] {
     let mut out = [[f64::NAN; 3]; 2];
     for (o, ctl) in out.iter_mut().zip([Controller::Rql, Controller::Sql]) {
         let eps: Vec<&crate::claims::Metrics> = cells

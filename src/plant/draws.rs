@@ -113,107 +113,173 @@ struct Row {
     values: [(f64, f64, bool); 5],
 }
 
+/// An identify.csv's robot and recording rows.
+struct Table {
+    /// The robots, in the order first seen.
+    robots: Vec<String>,
+    /// Per robot with all five identified, its pooled estimates.
+    pooled: Vec<(String, [f64; 5])>,
+    /// The recordings' rows with their robot.
+    rows: Vec<(String, Row)>,
+}
+
+/// Reads an identify.csv's text (`origin` names it): errors name the line and column.
+fn read_table(origin: &str, text: &str) -> Result<Table, InputError> {
+    let mut r = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+    let header = r
+        .headers()
+        .map_err(|e| InputError::File {
+            path: origin.into(),
+            msg: format!("not an identify.csv: {e}"),
+        })?
+        .clone();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| InputError::File {
+                path: origin.into(),
+                msg: format!("not an identify.csv: no column `{name}`"),
+            })
+    };
+    let (kind, group, robot_col) = (col("group_kind")?, col("group")?, col("robot")?);
+    let mut cols = Vec::new();
+    for p in PARAMETERS {
+        cols.push([
+            col(p)?,
+            col(&format!("{p}_lo"))?,
+            col(&format!("{p}_hi"))?,
+            col(&format!("{p}_identified"))?,
+        ]);
+    }
+    let mut robots: Vec<String> = Vec::new();
+    let mut pooled: Vec<(String, [f64; 5])> = Vec::new();
+    let mut rows: Vec<(String, Row)> = Vec::new();
+    for (i, rec) in r.records().enumerate() {
+        let line = i as u64 + 2;
+        let bad = |msg: String| InputError::Line {
+            path: origin.into(),
+            line,
+            msg,
+        };
+        let rec = rec.map_err(|e| bad(e.to_string()))?;
+        let get = |c: usize| rec.get(c).unwrap_or("");
+        let num = |c: usize| -> Result<f64, InputError> {
+            let s = get(c);
+            s.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| bad(format!("column `{}`: not a number: {s:?}", &header[c])))
+        };
+        let k = get(kind);
+        if k != "robot" && k != "recording" {
+            continue;
+        }
+        let rb = get(robot_col).to_string();
+        if !robots.contains(&rb) {
+            robots.push(rb.clone());
+        }
+        let mut values = [(f64::NAN, f64::NAN, false); 5];
+        for (v, c) in values.iter_mut().zip(&cols) {
+            let identified = match get(c[3]) {
+                "true" => true,
+                "false" => false,
+                s => {
+                    return Err(bad(format!(
+                        "column `{}`: must be true or false, got {s:?}",
+                        &header[c[3]]
+                    )))
+                }
+            };
+            if identified {
+                let x = num(c[0])?;
+                // a point estimate has no interval: its error is unknown (NaN), not shrunk
+                let se = if get(c[1]).is_empty() && get(c[2]).is_empty() {
+                    f64::NAN
+                } else {
+                    let (lo, hi) = (num(c[1])?, num(c[2])?);
+                    if !(lo <= x && x <= hi) {
+                        return Err(bad(format!(
+                            "column `{}`: the estimate {x} lies outside its interval [{lo}, {hi}]",
+                            &header[c[0]]
+                        )));
+                    }
+                    (hi - lo) / 3.92
+                };
+                *v = (x, se, true);
+            }
+        }
+        if k == "robot" {
+            if values.iter().all(|v| v.2) {
+                pooled.push((rb, values.map(|v| v.0)));
+            }
+        } else {
+            rows.push((
+                rb,
+                Row {
+                    recording: get(group).to_string(),
+                    values,
+                },
+            ));
+        }
+    }
+    Ok(Table {
+        robots,
+        pooled,
+        rows,
+    })
+}
+
+/// Per parameter: the pooled value μ (the robot's own estimate, else the recordings' mean), the
+/// spread τ between recordings and the RMS standard error (NaN: point estimates, not shrunk).
+fn shrinkage(full: &[&Row], pooled: Option<&[f64; 5]>) -> Vec<[f64; 3]> {
+    let n = full.len() as f64;
+    (0..5)
+        .map(|p| {
+            let xs: Vec<f64> = full.iter().map(|r| r.values[p].0).collect();
+            let mean = xs.iter().sum::<f64>() / n;
+            let mu = pooled.map_or(mean, |v| v[p]);
+            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            // shrunk only when every recording's estimate has its interval
+            let se2 = full.iter().map(|r| r.values[p].1.powi(2)).sum::<f64>() / n;
+            let tau2 = if se2.is_finite() {
+                (var - se2).max(0.0)
+            } else {
+                var
+            };
+            [mu, tau2.sqrt(), se2.sqrt()]
+        })
+        .collect()
+}
+
+/// A recording's actuator, each estimate shrunk toward μ by τ²/(τ² + s²) (1 when s is unknown).
+fn shrunk(r: &Row, shrinkage: &[[f64; 3]]) -> Actuator {
+    let s = |p: usize| {
+        let [mu, tau, _] = shrinkage[p];
+        let (x, se, _) = r.values[p];
+        let (t2, s2) = (tau * tau, se * se);
+        let b = if !s2.is_finite() || t2 + s2 == 0.0 {
+            1.0
+        } else {
+            t2 / (t2 + s2)
+        };
+        mu + b * (x - mu)
+    };
+    Actuator {
+        delay_s: s(0),
+        lag_s: [s(1), s(2)],
+        gain: [s(3), s(4)],
+    }
+}
+
 impl Draws {
     /// The draws of `robot` (None: the only robot) from an identify.csv's text; `origin` names it.
     pub fn parse(origin: &str, text: &str, robot: Option<&str>) -> Result<Draws, InputError> {
-        let mut r = csv::ReaderBuilder::new().from_reader(text.as_bytes());
-        let header = r
-            .headers()
-            .map_err(|e| InputError::File {
-                path: origin.into(),
-                msg: format!("not an identify.csv: {e}"),
-            })?
-            .clone();
-        let col = |name: &str| {
-            header
-                .iter()
-                .position(|h| h == name)
-                .ok_or_else(|| InputError::File {
-                    path: origin.into(),
-                    msg: format!("not an identify.csv: no column `{name}`"),
-                })
-        };
-        let (kind, group, robot_col) = (col("group_kind")?, col("group")?, col("robot")?);
-        let mut cols = Vec::new();
-        for p in PARAMETERS {
-            cols.push([
-                col(p)?,
-                col(&format!("{p}_lo"))?,
-                col(&format!("{p}_hi"))?,
-                col(&format!("{p}_identified"))?,
-            ]);
-        }
-        let mut robots: Vec<String> = Vec::new();
-        let mut pooled: Vec<(String, [f64; 5])> = Vec::new();
-        let mut rows: Vec<(String, Row)> = Vec::new();
-        for (i, rec) in r.records().enumerate() {
-            let line = i as u64 + 2;
-            let bad = |msg: String| InputError::Line {
-                path: origin.into(),
-                line,
-                msg,
-            };
-            let rec = rec.map_err(|e| bad(e.to_string()))?;
-            let get = |c: usize| rec.get(c).unwrap_or("");
-            let num = |c: usize| -> Result<f64, InputError> {
-                let s = get(c);
-                s.parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| bad(format!("column `{}`: not a number: {s:?}", &header[c])))
-            };
-            let k = get(kind);
-            if k != "robot" && k != "recording" {
-                continue;
-            }
-            let rb = get(robot_col).to_string();
-            if !robots.contains(&rb) {
-                robots.push(rb.clone());
-            }
-            let mut values = [(f64::NAN, f64::NAN, false); 5];
-            for (v, c) in values.iter_mut().zip(&cols) {
-                let identified = match get(c[3]) {
-                    "true" => true,
-                    "false" => false,
-                    s => {
-                        return Err(bad(format!(
-                            "column `{}`: must be true or false, got {s:?}",
-                            &header[c[3]]
-                        )))
-                    }
-                };
-                if identified {
-                    let x = num(c[0])?;
-                    // a point estimate has no interval: its error is unknown (NaN), not shrunk
-                    let se = if get(c[1]).is_empty() && get(c[2]).is_empty() {
-                        f64::NAN
-                    } else {
-                        let (lo, hi) = (num(c[1])?, num(c[2])?);
-                        if !(lo <= x && x <= hi) {
-                            return Err(bad(format!(
-                                "column `{}`: the estimate {x} lies outside its interval [{lo}, {hi}]",
-                                &header[c[0]]
-                            )));
-                        }
-                        (hi - lo) / 3.92
-                    };
-                    *v = (x, se, true);
-                }
-            }
-            if k == "robot" {
-                if values.iter().all(|v| v.2) {
-                    pooled.push((rb, values.map(|v| v.0)));
-                }
-            } else {
-                rows.push((
-                    rb,
-                    Row {
-                        recording: get(group).to_string(),
-                        values,
-                    },
-                ));
-            }
-        }
+        let Table {
+            robots,
+            pooled,
+            rows,
+        } = read_table(origin, text)?;
         let robot = match robot {
             Some(name) if robots.iter().any(|r| r == name) => name.to_string(),
             Some(name) => {
@@ -251,44 +317,12 @@ impl Draws {
                 ),
             });
         }
-        let n = full.len() as f64;
-        let mut shrinkage = Vec::new();
-        for p in 0..5 {
-            let xs: Vec<f64> = full.iter().map(|r| r.values[p].0).collect();
-            let mean = xs.iter().sum::<f64>() / n;
-            let mu = pooled
-                .iter()
-                .find(|(r, _)| *r == robot)
-                .map_or(mean, |(_, v)| v[p]);
-            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-            // shrunk only when every recording's estimate has its interval
-            let se2 = full.iter().map(|r| r.values[p].1.powi(2)).sum::<f64>() / n;
-            let tau2 = if se2.is_finite() {
-                (var - se2).max(0.0)
-            } else {
-                var
-            };
-            shrinkage.push([mu, tau2.sqrt(), se2.sqrt()]);
-        }
+        let pooled = pooled.iter().find(|(r, _)| *r == robot).map(|(_, v)| v);
+        let shrinkage = shrinkage(&full, pooled);
         let mut drawable = Vec::new();
         let mut invalid = 0;
         for r in &full {
-            let s = |p: usize| {
-                let [mu, tau, _] = shrinkage[p];
-                let (x, se, _) = r.values[p];
-                let (t2, s2) = (tau * tau, se * se);
-                let b = if !s2.is_finite() || t2 + s2 == 0.0 {
-                    1.0
-                } else {
-                    t2 / (t2 + s2)
-                };
-                mu + b * (x - mu)
-            };
-            let a = Actuator {
-                delay_s: s(0),
-                lag_s: [s(1), s(2)],
-                gain: [s(3), s(4)],
-            };
+            let a = shrunk(r, &shrinkage);
             if a.check().is_ok() {
                 drawable.push(Drawable {
                     recording: r.recording.clone(),

@@ -110,16 +110,7 @@ fn primary_section(s: &mut String, st: &Study) {
     if let Some(why) = &p.not_made {
         let _ = writeln!(s, "**Not made:** {why}.\n");
     } else {
-        let header = crate::claims::ROW_HEADER.replacen("|---|", "|---|---|", 1);
-        let _ = writeln!(s, "| claim {header}");
-        for r in &p.rows {
-            let _ = writeln!(
-                s,
-                "| {} {}",
-                r.claim,
-                crate::claims::row_line(&r.row, &|l| l.to_string())
-            );
-        }
+        primary_rows(s, &p.rows);
         let testable = p
             .rows
             .iter()
@@ -142,6 +133,20 @@ fn primary_section(s: &mut String, st: &Study) {
         let _ = writeln!(s, "- `{k}`: {v}");
     }
     let _ = writeln!(s);
+}
+
+/// A table of primary tests: the claim in front of each test's row.
+fn primary_rows(s: &mut String, rows: &[super::primary::PrimaryRow]) {
+    let header = crate::claims::ROW_HEADER.replacen("|---|", "|---|---|", 1);
+    let _ = writeln!(s, "| claim {header}");
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} {}",
+            r.claim,
+            crate::claims::row_line(&r.row, &|l| l.to_string())
+        );
+    }
 }
 
 /// The critic search: every candidate as scored on its own episodes, the chosen one marked.
@@ -234,16 +239,7 @@ fn variants_tables(s: &mut String, p: &super::primary::Primary) {
             let _ = writeln!(s, "**Not made:** {why}.\n");
             continue;
         }
-        let header = crate::claims::ROW_HEADER.replacen("|---|", "|---|---|", 1);
-        let _ = writeln!(s, "| claim {header}");
-        for r in &v.rows {
-            let _ = writeln!(
-                s,
-                "| {} {}",
-                r.claim,
-                crate::claims::row_line(&r.row, &|l| l.to_string())
-            );
-        }
+        primary_rows(s, &v.rows);
         // beside each row: the primary table's verdict, so a changed one shows
         let changed: Vec<String> = v
             .rows

@@ -187,7 +187,14 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         ctx.run_one(&mut g, (k, settings.len()), s, &exp, n)?;
     }
     let baseline_runs = ctx.run_baselines(&mut g, &base, &primary)?;
-    let variant_runs = ctx.run_variants(&mut g, &base, &primary, selection.as_ref())?;
+    let robot_draws = primary.robot_runs.as_ref().map(|d| d.load()).transpose()?;
+    let variant_runs = ctx.run_variants(
+        &mut g,
+        &base,
+        &primary,
+        selection.as_ref(),
+        robot_draws.as_ref(),
+    )?;
     if opts.shard.is_some() {
         return Ok(None);
     }
@@ -202,11 +209,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         .map(|v| v.analyse(&primary_config, c.bootstrap_seed))
         .collect();
     primary.critic_selection = selection;
-    primary.robot_draws = primary_config
-        .robot_runs
-        .as_ref()
-        .map(|d| d.load())
-        .transpose()?;
+    primary.robot_draws = robot_draws;
     for (id, runs) in &baseline_runs {
         if let Some((_, cell)) = g
             .results
@@ -278,6 +281,14 @@ pub(super) struct Gathered {
     pub(super) counts: crate::experiment::RunCounts,
 }
 
+/// Why the setting `id` is in no verdict: only `share` of its solves verified.
+pub(super) fn unreliable(id: &str, share: f64) -> String {
+    format!(
+        "setting {id} is unreliable: {:.1} % of its solves verified",
+        100.0 * share
+    )
+}
+
 impl Gathered {
     /// The cell of the setting `id` when it was tested, else why not (None: not run).
     pub(super) fn cell_for(&self, id: &str) -> Option<Result<Cell, String>> {
@@ -292,10 +303,7 @@ impl Gathered {
             SettingStatus::Degenerate { reason } => {
                 Err(format!("setting {id} is degenerate: {reason}"))
             }
-            SettingStatus::Unreliable { verified, .. } => Err(format!(
-                "setting {id} is unreliable: {:.1} % of its solves verified",
-                100.0 * verified
-            )),
+            SettingStatus::Unreliable { verified, .. } => Err(unreliable(id, *verified)),
         })
     }
 }

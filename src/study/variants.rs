@@ -6,7 +6,7 @@
 
 use super::execute::{run_experiment, run_setting};
 use super::primary::{PrimaryConfig, Variant};
-use super::run::{cell_of, Gathered, StudyRun};
+use super::run::{cell_of, unreliable, Gathered, StudyRun};
 use super::search::{self, Selection};
 use crate::actor::Controller;
 use crate::claims::Cell;
@@ -109,13 +109,14 @@ impl StudyRun<'_> {
     }
 
     /// Runs the variants' settings (a setting the study ran already is reused): under the
-    /// critic `selection` chose, and with `[robot_runs]`'s drawn actuators.
+    /// critic `selection` chose, and with `[robot_runs]`'s drawn actuators (`draws`, loaded).
     pub(super) fn run_variants(
         &self,
         g: &mut Gathered,
         base: &ExperimentConfig,
         primary: &PrimaryConfig,
         selection: Option<&Selection>,
+        draws: Option<&crate::plant::draws::Draws>,
     ) -> Result<Vec<VariantRuns>, HarnessError> {
         let mut out = Vec::new();
         if let Some(sel) = selection {
@@ -136,7 +137,7 @@ impl StudyRun<'_> {
             );
             out.push(self.run_variant(g, "best-critic", change, runs)?);
         }
-        if let Some(d) = &primary.robot_runs {
+        if let (Some(d), Some(loaded)) = (&primary.robot_runs, draws) {
             let runs = primary.settings().map(|s| {
                 let id = format!("{}-robot", s.id());
                 let mut e = self.c.experiment(base, &s);
@@ -146,12 +147,7 @@ impl StudyRun<'_> {
                 e.plant_draws = Some(d.clone());
                 (id, s.horizon, e)
             });
-            let shrunk = d
-                .load()?
-                .shrinkage
-                .iter()
-                .filter(|r| r[2].is_finite())
-                .count();
+            let shrunk = loaded.shrinkage.iter().filter(|r| r[2].is_finite()).count();
             let change = format!(
                 "each (start, run) on its own robot: delay, lags and gains drawn from the per-recording identification ({}), the same robot for MPC, RQL and SQL; {}",
                 d.identification,
@@ -197,10 +193,7 @@ impl StudyRun<'_> {
                 let r = if share >= min {
                     Ok(cell)
                 } else {
-                    Err(format!(
-                        "setting {id} is unreliable: {:.1} % of its solves verified",
-                        100.0 * share
-                    ))
+                    Err(unreliable(&id, share))
                 };
                 cells.push((id, r));
             }
