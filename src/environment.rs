@@ -28,6 +28,9 @@ pub struct Environment {
     pub jobs: usize,
     /// Creation time (RFC 3339, UTC).
     pub created: String,
+    /// Versions of the external peers a bench ran (CasADi, Python, …; empty otherwise).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub peers: BTreeMap<String, String>,
 }
 
 const CARGO_LOCK: &str = include_str!("../Cargo.lock");
@@ -96,6 +99,7 @@ pub fn environment(jobs: usize) -> Environment {
         os: std::env::consts::OS.into(),
         jobs,
         created: humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string(),
+        peers: BTreeMap::new(),
     }
 }
 

@@ -346,6 +346,9 @@ pub fn write_bench(
     if !b.scaling.is_empty() {
         figures.insert(0, out.join("scaling.svg"));
     }
+    if let Some(p) = b.fine.as_ref().and_then(|f| f.peers.as_ref()) {
+        figures.extend(crate::figures::peers::write(out, p).map_err(io::Error::other)?);
+    }
     let mut files = vec![out.join("bench.json"), out.join("bench.md")];
     files.extend(figures.iter().cloned());
     if ipopt.is_some() && out.join("ipopt.json").is_file() {

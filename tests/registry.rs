@@ -262,6 +262,8 @@ fn the_toy_runs_through_the_bench() {
         backends: vec![k, BackendKind::SQP],
         closed_loop: false,
         fine: None,
+        peers: None,
+        require_peers: false,
     })
     .unwrap();
     let row = b.targets.iter().find(|t| t.backend == Some(k)).unwrap();

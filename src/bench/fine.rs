@@ -108,6 +108,9 @@ pub struct FineSweep {
     pub cold_exponents: BTreeMap<String, f64>,
     /// Fitted p of the closed loops' p50 step ∝ N^p per backend.
     pub warm_exponents: BTreeMap<String, f64>,
+    /// The peers at matched accuracy (with `--peers`).
+    #[serde(default)]
+    pub peers: Option<super::peers::PeerComparison>,
 }
 
 /// Least-squares slope of ln y against ln n.
@@ -226,6 +229,7 @@ pub fn run(path: &Path, repeat: usize, closed_loop: bool) -> Result<FineSweep, H
         closed_loop: loops,
         cold_exponents,
         warm_exponents,
+        peers: None,
     })
 }
 
@@ -395,6 +399,9 @@ pub fn markdown(f: &FineSweep) -> String {
             .get(name)
             .map_or_else(|| "–".to_string(), |w| format!("{w:.2}"));
         let _ = writeln!(s, "| {name} | {p:.2} | {w} |");
+    }
+    if let Some(p) = &f.peers {
+        s.push_str(&super::peers::markdown(p));
     }
     s.push_str(&targets(f));
     s

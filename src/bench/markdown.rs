@@ -33,6 +33,10 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         e.cores,
         e.created
     );
+    if !e.peers.is_empty() {
+        let v: Vec<String> = e.peers.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        let _ = writeln!(s, "Peers: {}.\n", v.join(", "));
+    }
     targets_table(&mut s, b);
     ipopt_summary(&mut s, b, ipopt);
     s.push_str(&super::long_horizon::markdown(b, ipopt));

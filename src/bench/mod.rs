@@ -22,6 +22,7 @@ mod long_horizon;
 mod markdown;
 mod measure;
 mod oracle;
+pub mod peers;
 mod run;
 
 use std::collections::BTreeMap;

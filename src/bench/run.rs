@@ -32,6 +32,11 @@ pub struct BenchOptions<'a> {
     /// The fine-step oracle (`benches/peers/fine_cases.py`), when given: its cold solves and the
     /// fine-step closed loops.
     pub fine: Option<&'a Path>,
+    /// The peer script's answers (`benches/peers/peers.py`) on the fine-step cases, when given
+    /// (with `fine`): verified and set against the backends.
+    pub peers: Option<&'a Path>,
+    /// Whether a missing peer fails the bench (under CI).
+    pub require_peers: bool,
 }
 
 impl Default for BenchOptions<'_> {
@@ -43,6 +48,8 @@ impl Default for BenchOptions<'_> {
             backends: BackendKind::all(),
             closed_loop: true,
             fine: None,
+            peers: None,
+            require_peers: false,
         }
     }
 }
@@ -101,16 +108,45 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
         oracle_section(o, &converging, &mut long_horizon)?;
     accuracy.extend(res.accuracy.clone());
     let (scaling, exponents) = scaling_section(&fast, o.scaling_ns)?;
-    let fine = o
+    let mut fine = o
         .fine
         .map(|p| fine::run(p, o.repeat.min(FINE_REPEAT), o.closed_loop))
         .transpose()?;
+    if let (Some(f), Some(fine_path), Some(peers_path)) = (fine.as_mut(), o.fine, o.peers) {
+        let tail = f
+            .closed_loop
+            .iter()
+            .find(|l| l.backend == BackendKind::SQP && l.horizon_steps == 120)
+            .map(|l| l.latency.p99 / l.latency.p50);
+        let cmp = super::peers::compare(peers_path, fine_path, &f.cases, tail)?;
+        let missing = cmp.missing();
+        if o.require_peers && !missing.is_empty() {
+            let list: Vec<String> = missing.iter().map(|(n, m)| format!("{n} ({m})")).collect();
+            return Err(crate::input::InputError::field(
+                &peers_path.display().to_string(),
+                "peers",
+                format!(
+                    "peers missing from this machine (required under CI): {}",
+                    list.join(", ")
+                ),
+            )
+            .into());
+        }
+        f.peers = Some(cmp);
+    }
     let mut problems: Vec<_> = cases_file.into_iter().collect();
     if let Some(p) = o.fine {
         problems.push(digest_path(p)?);
     }
+    if let Some(p) = o.peers.filter(|_| o.fine.is_some()) {
+        problems.push(digest_path(p)?);
+    }
+    let mut environment = crate::environment::environment(1);
+    if let Some(p) = fine.as_ref().and_then(|f| f.peers.as_ref()) {
+        environment.peers = p.versions.clone();
+    }
     Ok(Bench {
-        environment: crate::environment::environment(1),
+        environment,
         provenance: Provenance {
             experiment: None,
             datasets: vec![res.dataset.digest.clone()],

@@ -28,6 +28,11 @@ pub struct BenchArgs {
     /// closed loops at δ = h.
     #[arg(long)]
     fine: Option<PathBuf>,
+    /// The peers' answers on the fine-step cases (from benches/peers/peers.py), verified by the
+    /// harness and set against the backends (needs --fine). Under CI (the CI variable set) a
+    /// missing peer fails the bench.
+    #[arg(long, requires = "fine")]
+    peers: Option<PathBuf>,
     /// Output folder (bench.json, bench.md, scaling.svg).
     #[arg(long, default_value = "reports/bench")]
     out: PathBuf,
@@ -61,6 +66,8 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
         repeat: a.repeat,
         scaling_ns: &a.ns,
         fine: a.fine.as_deref(),
+        peers: a.peers.as_deref(),
+        require_peers: std::env::var_os("CI").is_some(),
         ..Default::default()
     };
     if !a.backends.is_empty() {

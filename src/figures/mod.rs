@@ -10,6 +10,7 @@ pub mod accuracy;
 pub mod claims;
 pub mod identify;
 pub mod learning;
+pub mod peers;
 pub mod predict;
 pub mod scaling;
 pub mod tune;

@@ -183,6 +183,9 @@ pub fn render(page: &Page) -> std::io::Result<String> {
     for (k, v) in &env.solver_crates {
         row(k, v);
     }
+    for (k, v) in &env.peers {
+        row(&format!("peer: {k}"), v);
+    }
     o.push_str("</tbody></table>\n</section>\n<section id=\"inputs\">\n<h2>Inputs (sha256)</h2>\n");
     let digests = digest_rows(page.provenance);
     if digests.is_empty() {
