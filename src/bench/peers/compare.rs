@@ -1,0 +1,386 @@
+//! The comparison: each peer held at its matched tolerance, the backends' closed loops over the
+//! peers' loops, the fastest verified peer per case and loop, exponents and targets.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use mpcrl_solvers::BackendKind;
+
+use super::file::{
+    judge, load_fine, read_peers, template, verified_run, warm_median, FineProblem, PeerRun,
+    VerifiedCold,
+};
+use super::{
+    cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, PeerSummary,
+    PeerTarget, LOOP_BACKENDS, OPEN_PANOC, PEER_NAMES, RTI_PEER,
+};
+use crate::actor::Controller;
+use crate::bench::fine::{fit_exponent, FineCase};
+use crate::error::HarnessError;
+use crate::model::euler_step;
+use crate::runner::{Stepper, StepperOptions};
+
+/// Reads the peer script's answers, verifies them, runs the backends' closed loops over the same
+/// loops and sets everything side by side. `sweep` holds the backends' cold solves of the same
+/// fine-step cases.
+pub fn compare(
+    path: &Path,
+    fine_path: &Path,
+    sweep: &[FineCase],
+    tail_n120: Option<f64>,
+) -> Result<PeerComparison, HarnessError> {
+    let fine = load_fine(fine_path)?;
+    let file = read_peers(path, &fine)?;
+    let mut peers = Vec::new();
+    // per peer: the run it is held at
+    let mut held: Vec<(&str, &PeerRun, VerifiedCold)> = Vec::new();
+    for name in PEER_NAMES {
+        if !file.peers.iter().any(|p| p.name == name) {
+            peers.push(PeerSummary {
+                name: name.into(),
+                solver: "–".into(),
+                formulation: "–".into(),
+                qpsol: None,
+                options: serde_json::Value::Null,
+                tolerance_option: None,
+                missing: Some("not in the peer script's output".into()),
+                tried: vec![],
+                matched: None,
+                all_verified: false,
+            });
+        }
+    }
+    for p in &file.peers {
+        let mut s = PeerSummary {
+            name: p.name.clone(),
+            solver: p.solver.clone(),
+            formulation: p.formulation.clone(),
+            qpsol: p.qpsol.clone(),
+            options: p.options.clone(),
+            tolerance_option: p.tolerance_option.clone(),
+            missing: (!p.available)
+                .then(|| p.missing.clone().unwrap_or_else(|| "unavailable".into())),
+            tried: vec![],
+            matched: None,
+            all_verified: false,
+        };
+        if p.available && s.missing.is_none() && p.runs.is_empty() {
+            s.missing = Some("no runs in the peer script's output".into());
+        }
+        if s.missing.is_none() {
+            let mut verified: Vec<(usize, VerifiedCold)> = p
+                .runs
+                .iter()
+                .enumerate()
+                .map(|(j, r)| (j, verified_run(&p.name, r, &fine)))
+                .collect();
+            for (_, v) in &verified {
+                let ok = v.cases.values().filter(|c| c.0).count();
+                s.tried.push((v.tolerance, ok, v.cases.len()));
+            }
+            // loosest first; a run without cold answers (the real-time iteration) is held as is
+            verified.sort_by(|a, b| {
+                b.1.tolerance
+                    .unwrap_or(0.0)
+                    .total_cmp(&a.1.tolerance.unwrap_or(0.0))
+            });
+            let pick = verified
+                .iter()
+                .position(|(_, v)| !v.cases.is_empty() && v.cases.values().all(|c| c.0));
+            let idx = match pick {
+                Some(i) => {
+                    s.matched = verified[i].1.tolerance;
+                    s.all_verified = true;
+                    i
+                }
+                None => verified.len() - 1,
+            };
+            let (j, v) = verified.swap_remove(idx);
+            held.push((p.name.as_str(), &p.runs[j], v));
+        }
+        peers.push(s);
+    }
+    // cold: per case
+    let mut cold = Vec::new();
+    for c in sweep {
+        let mut row = PeerCase {
+            case: c.case,
+            controller: c.controller,
+            horizon_steps: c.horizon_steps,
+            peer_s: BTreeMap::new(),
+            peer_verified: BTreeMap::new(),
+            peer_gap: BTreeMap::new(),
+            peer_iterations: BTreeMap::new(),
+            best_peer: None,
+            best_peer_s: None,
+            backend_s: c.median_s.clone(),
+            backend_verified: c.verified.clone(),
+        };
+        for (name, _, v) in &held {
+            if let Some(&(ok, gap, t)) = v.cases.get(&c.case) {
+                row.peer_s.insert(name.to_string(), t);
+                row.peer_verified.insert(name.to_string(), ok);
+                row.peer_gap.insert(name.to_string(), gap);
+                row.peer_iterations.insert(
+                    name.to_string(),
+                    v.iterations.get(&c.case).copied().unwrap_or(-1),
+                );
+            }
+        }
+        if let (Some(&t), Some(&ok)) = (
+            c.median_s.get(&BackendKind::PANOC),
+            c.verified.get(&BackendKind::PANOC),
+        ) {
+            row.peer_s.insert(OPEN_PANOC.into(), t);
+            row.peer_verified.insert(OPEN_PANOC.into(), ok);
+            row.peer_gap
+                .insert(OPEN_PANOC.into(), c.rel_error[&BackendKind::PANOC]);
+            row.peer_iterations.insert(
+                OPEN_PANOC.into(),
+                c.iterations
+                    .get(&BackendKind::PANOC)
+                    .map_or(-1, |&i| i as i64),
+            );
+        }
+        if let Some((n, t)) = fastest(&row.peer_s, &row.peer_verified, |_| true) {
+            row.best_peer = Some(n);
+            row.best_peer_s = Some(t);
+        }
+        cold.push(row);
+    }
+    // warm: the loops of the script, the backends over the same loops
+    let mut warm: Vec<PeerLoop> = Vec::new();
+    let mut keys: Vec<(Controller, usize, usize)> = held
+        .iter()
+        .flat_map(|(_, r, _)| {
+            r.warm
+                .iter()
+                .map(|l| (l.controller, l.horizon_steps, l.start))
+        })
+        .collect();
+    keys.sort_by_key(|k| (k.1, k.0, k.2));
+    keys.dedup();
+    for (controller, n, start) in keys {
+        let tpl = template(&fine, controller, n).expect("checked in read_peers");
+        let mut row = PeerLoop {
+            controller,
+            horizon_steps: n,
+            start,
+            peer_s: BTreeMap::new(),
+            peer_verified: BTreeMap::new(),
+            best_peer: None,
+            best_peer_s: None,
+            backend_s: BTreeMap::new(),
+            backend_verified: BTreeMap::new(),
+        };
+        for (name, r, _) in &held {
+            let Some(l) = r
+                .warm
+                .iter()
+                .find(|l| l.controller == controller && l.horizon_steps == n && l.start == start)
+            else {
+                continue;
+            };
+            let times: Vec<f64> = l
+                .steps
+                .iter()
+                .map(|s| s.time_s.unwrap_or(f64::NAN))
+                .collect();
+            let mut problem = tpl.file.problem();
+            let (mut ok, mut seen) = (0usize, 0usize);
+            for s in l.steps.iter().filter(|s| s.actions.is_some()) {
+                problem.set_state(s.state);
+                seen += 1;
+                ok += usize::from(judge(&problem, s.actions.as_deref(), s.objective).0);
+            }
+            row.peer_s.insert(name.to_string(), warm_median(&times));
+            row.peer_verified.insert(
+                name.to_string(),
+                if seen == 0 {
+                    f64::NAN
+                } else {
+                    ok as f64 / seen as f64
+                },
+            );
+        }
+        let s0 = file.warm_starts[start];
+        for k in LOOP_BACKENDS {
+            let (t, share) = backend_loop(k, tpl, s0, n)?;
+            row.backend_s.insert(k, t);
+            row.backend_verified.insert(k, share);
+        }
+        row.peer_s
+            .insert(OPEN_PANOC.into(), row.backend_s[&BackendKind::PANOC]);
+        row.peer_verified
+            .insert(OPEN_PANOC.into(), row.backend_verified[&BackendKind::PANOC]);
+        let all_ok: BTreeMap<String, bool> = row
+            .peer_verified
+            .iter()
+            .map(|(k, v)| (k.clone(), *v >= 1.0))
+            .collect();
+        if let Some((name, t)) = fastest(&row.peer_s, &all_ok, |n| n != RTI_PEER) {
+            row.best_peer = Some(name);
+            row.best_peer_s = Some(t);
+        }
+        warm.push(row);
+    }
+    let mut cmp = PeerComparison {
+        about: file.about,
+        versions: file.versions,
+        warm_starts: file.warm_starts,
+        peers,
+        cold,
+        warm,
+        cold_exponents: BTreeMap::new(),
+        warm_exponents: BTreeMap::new(),
+        targets: vec![],
+    };
+    exponents(&mut cmp);
+    cmp.targets = targets(&cmp, tail_n120);
+    Ok(cmp)
+}
+
+/// The fastest of `times` whose entry in `ok` is true and whose name passes `keep`.
+fn fastest(
+    times: &BTreeMap<String, f64>,
+    ok: &BTreeMap<String, bool>,
+    keep: impl Fn(&str) -> bool,
+) -> Option<(String, f64)> {
+    times
+        .iter()
+        .filter(|(n, t)| keep(n) && ok.get(*n) == Some(&true) && t.is_finite())
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(n, t)| (n.clone(), *t))
+}
+
+/// One backend's closed loop: N steps of δ = h on the Euler model from `start`, warm-started
+/// from the shifted previous solution (the first step cold); (median warm step, share verified).
+fn backend_loop(
+    kind: BackendKind,
+    tpl: &FineProblem,
+    start: [f64; 3],
+    n: usize,
+) -> Result<(f64, f64), HarnessError> {
+    let mut st = Stepper::with_problem(tpl.file.problem(), &StepperOptions::defaults(kind))?;
+    let h = tpl.file.spec.pred_step;
+    let mut s = start;
+    let (mut times, mut ok) = (Vec::with_capacity(n), 0usize);
+    for _ in 0..n {
+        let step = st.step(s);
+        times.push(step.judged.time_s);
+        ok += usize::from(step.judged.verified());
+        s = euler_step(s, step.action, h);
+    }
+    Ok((warm_median(&times), ok as f64 / n.max(1) as f64))
+}
+
+fn exponents(c: &mut PeerComparison) {
+    for name in series(c) {
+        if name != RTI_PEER && name != BackendKind::SQP_RTI.name() {
+            let pts = per_n(&c.cold, |r| r.horizon_steps, |r| cold_time(r, &name));
+            c.cold_exponents.insert(name.clone(), fit_exponent(&pts));
+        }
+        let pts = per_n(&c.warm, |r| r.horizon_steps, |r| warm_time(r, &name));
+        if pts.iter().any(|p| p.1.is_finite()) {
+            c.warm_exponents.insert(name, fit_exponent(&pts));
+        }
+    }
+}
+
+/// sqp cold ≥ 3× the best peer's cold solve.
+pub const COLD_VS_BEST: f64 = 3.0;
+/// sqp warm step ≥ 10× the best peer's warm step.
+pub const WARM_VS_BEST: f64 = 10.0;
+/// sqp-rti step ≥ 10× one warm `sqpmethod` + HPIPM iteration.
+pub const RTI_VS_HPIPM: f64 = 10.0;
+/// lbfgs warm step ≥ 1× the best peer's at N = 120.
+pub const LBFGS_WARM_VS_BEST: f64 = 1.0;
+/// lbfgs's warm growth exponent at most this.
+pub const LBFGS_MAX_EXPONENT: f64 = 1.2;
+/// sqp's closed-loop p99 / p50 at N = 120 at most this.
+pub const SQP_MAX_TAIL: f64 = 4.0;
+
+fn targets(c: &PeerComparison, tail_n120: Option<f64>) -> Vec<PeerTarget> {
+    let ns = c.ns();
+    let ratio_cold = |k: BackendKind| -> BTreeMap<usize, f64> {
+        per_n(
+            &c.cold,
+            |r| r.horizon_steps,
+            |r| {
+                let t = *r.backend_s.get(&k)?;
+                Some(r.best_peer_s? / t)
+            },
+        )
+        .into_iter()
+        .collect()
+    };
+    let ratio_warm =
+        |k: BackendKind, reference: &dyn Fn(&PeerLoop) -> Option<f64>| -> BTreeMap<usize, f64> {
+            per_n(
+                &c.warm,
+                |r| r.horizon_steps,
+                |r| {
+                    let t = *r.backend_s.get(&k)?;
+                    Some(reference(r)? / t)
+                },
+            )
+            .into_iter()
+            .collect()
+        };
+    let at_least = |what: &str, req: f64, values: BTreeMap<usize, f64>| PeerTarget {
+        what: what.into(),
+        required: format!("≥ {req}× at every N"),
+        met: (!values.is_empty() && values.values().any(|v| v.is_finite()))
+            .then(|| values.values().all(|v| *v >= req)),
+        values,
+    };
+    let mut out = vec![
+        at_least(
+            "sqp cold / best verified peer's cold (median of per-case ratios)",
+            COLD_VS_BEST,
+            ratio_cold(BackendKind::SQP),
+        ),
+        at_least(
+            "sqp warm step / best verified peer's warm step (median of per-loop ratios)",
+            WARM_VS_BEST,
+            ratio_warm(BackendKind::SQP, &|r| r.best_peer_s),
+        ),
+        at_least(
+            "sqp-rti step / one warm sqpmethod + HPIPM iteration (median of per-loop ratios)",
+            RTI_VS_HPIPM,
+            ratio_warm(BackendKind::SQP_RTI, &|r| r.peer_s.get(RTI_PEER).copied()),
+        ),
+    ];
+    let lb = ratio_warm(BackendKind::LBFGS, &|r| r.best_peer_s);
+    let n120: BTreeMap<usize, f64> = lb
+        .iter()
+        .filter(|(n, _)| **n == 120)
+        .map(|(n, v)| (*n, *v))
+        .collect();
+    out.push(PeerTarget {
+        what: "lbfgs warm step / best verified peer's warm step, N = 120".into(),
+        required: format!("≥ {LBFGS_WARM_VS_BEST}×"),
+        met: n120.get(&120).map(|v| *v >= LBFGS_WARM_VS_BEST),
+        values: n120,
+    });
+    let p = c
+        .warm_exponents
+        .get(BackendKind::LBFGS.name())
+        .copied()
+        .unwrap_or(f64::NAN);
+    let span: BTreeMap<usize, f64> = ns.last().map(|&n| (n, p)).into_iter().collect();
+    out.push(PeerTarget {
+        what: format!("lbfgs warm step growth exponent over N = {ns:?}"),
+        required: format!("≤ {LBFGS_MAX_EXPONENT}"),
+        met: p.is_finite().then_some(p <= LBFGS_MAX_EXPONENT),
+        values: span,
+    });
+    let tail: BTreeMap<usize, f64> = tail_n120.map(|t| (120, t)).into_iter().collect();
+    out.push(PeerTarget {
+        what: "sqp closed-loop p99 / p50 (MPC, 20 s episodes, the fine-step closed loop)".into(),
+        required: format!("≤ {SQP_MAX_TAIL}"),
+        met: tail_n120.map(|t| t <= SQP_MAX_TAIL),
+        values: tail,
+    });
+    out
+}
