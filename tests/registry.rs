@@ -262,7 +262,7 @@ fn the_toy_runs_through_the_bench() {
         backends: vec![k, BackendKind::SQP],
         closed_loop: false,
         fine: None,
-        peers: None,
+        peers: &[],
         require_peers: false,
     })
     .unwrap();

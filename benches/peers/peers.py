@@ -20,8 +20,17 @@ delta = h = 1.2/N on the noise-free Euler plant from each warm start, the first 
 later one warm-started from the previous solution shifted one stage (primal, and the multipliers
 where the solver takes them). Only `solver(...)` is timed (time.perf_counter).
 
-Usage: peers.py FINE_CASES.json OUT.json [--repeat R] [--tolerances 1e-4,1e-6,1e-8]
+Every answer is the solver's actions clipped into the box (interior-point and SQP peers end up to
+~1e-8 outside it; a plant only takes actions in the box), with the single-shooting objective
+CasADi evaluates there as its claimed objective: the harness re-evaluates it with its own code and
+checks both agree (1e-8), then judges stationarity.
+
+Usage: peers.py FINE_CASES.json OUT.json [--repeat R] [--tolerances 1e-6,1e-8,1e-10]
        [--peers a,b] [--warm-starts 0,1] [--no-warm] [--at name=tol,name=tol]
+       [--warm-at name=tol,name=none]
+--at: cold solves only, once, at one tolerance per named peer (tests/peers_oracle.rs).
+--warm-at: closed loops only, at one tolerance per named peer (the tolerances `mpcrl bench
+--held-tolerances` prints from the cold pass; benches/peers/run.sh).
 
 NOTES (evidence in the CasADi 3.8 sources, casadi/interfaces/*):
 - fatrop: `convexify_strategy` is accepted by FatropInterface::init (it replaces the Hessian's
@@ -32,8 +41,20 @@ NOTES (evidence in the CasADi 3.8 sources, casadi/interfaces/*):
   so acceptable_iter 0 would stop at the first acceptable iterate: it is disabled by a large count.
   fatrop 1.1.x has no warm-start option (only the primal initial guess; its equality multipliers
   are recomputed by least squares and bound multipliers reset).
-- sqpmethod: the eigen-clip of a dense single-shooting Hessian fails with the default
-  max_iter_eig (200; casadi issue #2973, "Failure in convexification"): max_iter_eig is raised.
+- sqpmethod's eigen-clip (CasADi's own symmetric QR, Convexify): on the dense single-shooting
+  Hessian it fails with the default max_iter_eig 200 from N = 12 ("Failure in convexification",
+  casadi issue #2973), needs ~1000 at N = 48, ~2000 at N = 60 and fails even at 20000 for some
+  N = 120 Hessians; its work vector, 2 (n - 1) max_iter_eig doubles, is allocated per call (1e5
+  cost ~30 ms a call at N = 12). sqp-daqp uses 2000 (see DAQP_MAX_ITER_EIG). When it fails,
+  sqpmethod returns the initial point without a return_status (stats() raises; recorded as
+  such). The 5x5 stage blocks of the multiple-shooting Hessian need only the default. Clipping
+  also slows the SQP to linear convergence where the Hessian is indefinite: sqp-hpipm gets
+  max_iter 1000 (sql from start 3 takes ~110 iterations at 1e-6, ~530 at 1e-8, N = 120); sqp-daqp
+  keeps CasADi's default 50, as its dense iterations cost 4-60 ms from N = 48 (and it does not
+  converge within 50 there anyway).
+- HPIPM is left at the interface's defaults (mode "robust"): tighter res_*_max (1e-10) and
+  iter_max 100 gave the same optima 5-10x slower. DAQP's primal_tol is 1e-10 (default 1e-6: its
+  QP solutions broke the bounds by ~5e-8, above tol_pr 1e-8).
 - HPIPM (doc_conic("hpipm")): variables [x0 u0 x1 u1 ...], constraints [gap0 lincon0 gap1 ...],
   gaps A_k x_k + B_k u_k - I x_{k+1}; either all of N, nx, nu, ng or none (automatic detection);
   the interface asserts len(nu) == N + 1 (the doc's "length N" is outdated).
@@ -57,7 +78,7 @@ sys.path.insert(0, HERE)
 import fine_cases  # noqa: E402  (NS, STARTS, problem())
 
 PEER_NAMES = ["ipopt-ss", "ipopt-ms", "fatrop", "sqp-hpipm", "sqp-hpipm-rti", "sqp-daqp", "alpaqa"]
-DEFAULT_TOLERANCES = [1e-4, 1e-6, 1e-8]
+DEFAULT_TOLERANCES = [1e-6, 1e-8, 1e-10]
 CONTROLLERS = ["mpc", "rql", "sql"]
 BIG = 1_000_000  # "never" for fatrop's acceptable_iter
 
@@ -131,20 +152,29 @@ def ms_nlp(p):
 
 # ---- the peers ---------------------------------------------------------------------------------
 
-SQP_COMMON = {"hessian_approximation": "exact", "convexify_strategy": "eigen-clip", "max_iter_eig": 100000.0,
-              "max_iter": 200, "print_header": False, "print_iteration": False, "print_status": False,
-              "print_time": False}
+SQP_COMMON = {"hessian_approximation": "exact", "convexify_strategy": "eigen-clip", "print_header": False,
+              "print_iteration": False, "print_status": False, "print_time": False}
 IPOPT_COMMON = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.hessian_approximation": "exact",
                 "ipopt.linear_solver": "mumps", "ipopt.bound_relax_factor": 0.0, "ipopt.acceptable_iter": 0}
-# IPOPT's warm start (options reference, "Warm Start"): take the given primal-dual point, and push
-# it (and the slacks and bound multipliers) only marginally off the bounds; mu_init small so the
-# barrier does not throw the point back to the centre.
-IPOPT_WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
-              "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
-              "ipopt.warm_start_slack_bound_frac": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
-              "ipopt.mu_init": 1e-4}
-HPIPM_QP = {"hpipm": {"mode": "robust", "iter_max": 100, "res_g_max": 1e-10, "res_b_max": 1e-10, "res_d_max": 1e-10,
-                      "res_m_max": 1e-10}, "error_on_fail": False}
+# IPOPT's warm start (options reference, "Warm Start"; Ipopt docs "Warm-starting"): take the given
+# primal-dual point (warm_start_init_point), push it, the slacks and the bound multipliers only
+# marginally off the bounds (the warm_start_* pushes, default 1e-3), and start the barrier small
+# (mu_init, default 0.1) so the point is not thrown back to the centre. 1e-6 for all: of
+# {defaults, 1e-9 pushes with mu_init 1e-4 / 1e-6, 1e-6 pushes with mu_init 1e-6}, tried on the
+# N = 48 loops, the fewest iterations.
+IPOPT_WARM = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
+              "ipopt.warm_start_bound_frac": 1e-6, "ipopt.warm_start_slack_bound_push": 1e-6,
+              "ipopt.warm_start_slack_bound_frac": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+              "ipopt.mu_init": 1e-6}
+HPIPM_QP = {"error_on_fail": False}  # HPIPM at the interface's defaults (mode "robust")
+# the dense eigen-clip of sqp-daqp: CasADi's default max_iter_eig (200) fails from N = 12 (issue
+# #2973). 2000 covers what the dense Hessians need up to N = 60 at most points (measured: 500 at
+# N = 12, 1000 at N = 48, 2000 at N = 60); at N = 96, 120 they need 5000-20000+ QR sweeps or fail,
+# and at 5000 a warm N = 96 step took 2.9 s (50 SQP iterations of ~60 ms, unconverged), the loops
+# of N = 96, 120 alone more than an hour. At 2000 they fail at the convexification (sqpmethod
+# returns its initial point). The work vector is 2 (2N - 1) max_iter_eig doubles, per call.
+DAQP_MAX_ITER_EIG = 2000.0
+DAQP_QP = {"error_on_fail": False, "daqp": {"primal_tol": 1e-10}}
 
 
 class Peer:
@@ -155,6 +185,10 @@ class Peer:
     @property
     def ms(self):
         return self.formulation == "multiple-shooting"
+
+    @property
+    def ipopt(self):
+        return self.plugin == "ipopt"
 
     def options(self, n, tol, warm=False, describe=False):
         """The nlpsol options at horizon n and tolerance tol (tol None: without the tolerance;
@@ -178,14 +212,19 @@ class Peer:
                 qp.update({"N": "N", "nx": "[3] * (N + 1)", "nu": "[2] * N + [0]", "ng": "[0] * (N + 1)"})
             else:
                 qp.update({"N": n, "nx": [3] * (n + 1), "nu": [2] * n + [0], "ng": [0] * (n + 1)})
-            o = dict(SQP_COMMON, qpsol="hpipm", qpsol_options=qp)
+            # eigen-clip can leave sqpmethod converging linearly (sql from start 3: ~0.96 per
+            # iteration), so not CasADi's default max_iter of 50
+            o = dict(SQP_COMMON, qpsol="hpipm", qpsol_options=qp, max_iter=1000)
             if name == "sqp-hpipm-rti":
                 o["max_iter"] = 1
             if tol is not None:
                 o["tol_du"] = tol
                 o["tol_pr"] = tol
         elif name == "sqp-daqp":
-            o = dict(SQP_COMMON, qpsol="daqp", qpsol_options={"error_on_fail": False})
+            # CasADi's default max_iter (50): the dense eigen-clip leaves it converging linearly at
+            # 4-50 ms an iteration from N = 48, so 1000 iterations would be tens of seconds a solve
+            o = dict(SQP_COMMON, qpsol="daqp", qpsol_options=copy.deepcopy(DAQP_QP), max_iter_eig=DAQP_MAX_ITER_EIG,
+                     max_iter=50)
             if tol is not None:
                 o["tol_du"] = tol
                 o["tol_pr"] = tol
@@ -194,10 +233,26 @@ class Peer:
             o = {"alpaqa": {"alm": alm, "panoc": {"max_iter": 20000}}, "print_time": False}
         else:
             raise KeyError(name)
+        if describe and name in self.SHARES_HESSIAN:
+            o["hess_lag"] = ("CasADi's own nlp_hess_l of the problem's first nlpsol, handed to its other tolerances "
+                             "and variants (build time only)")
         return o
 
-    def build(self, nlp, n, tol, warm=False):
-        return ca.nlpsol(self.name.replace("-", "_"), self.plugin, nlp, self.options(n, tol, warm))
+    # single shooting's dense Hessian takes CasADi seconds to generate at N = 120: the nlp_hess_l
+    # CasADi generates for the first nlpsol of a problem is handed to the later ones (other
+    # tolerances, IPOPT's warm-start variant) through the plugins' `hess_lag` option. The same
+    # Function, so the same solve; only the build is shorter.
+    SHARES_HESSIAN = ("ipopt-ss", "sqp-daqp")
+
+    def build(self, nlp, n, tol, warm=False, hess_cache=None):
+        o = self.options(n, tol, warm)
+        share = hess_cache is not None and self.name in self.SHARES_HESSIAN
+        if share and "hess" in hess_cache:
+            o["hess_lag"] = hess_cache["hess"]
+        S = ca.nlpsol(self.name.replace("-", "_"), self.plugin, nlp, o)
+        if share and "hess" not in hess_cache:
+            hess_cache["hess"] = S.get_function("nlp_hess_l")
+        return S
 
 
 PEERS = {
@@ -224,6 +279,10 @@ def finite(v):
     return v is not None and isinstance(v, (int, float)) and math.isfinite(v)
 
 
+def within(f, best, rel=1e-6):
+    return finite(f) and abs(f - best) <= rel * abs(best)
+
+
 def clean(v):
     """JSON-safe: non-finite floats become null."""
     if isinstance(v, float):
@@ -242,6 +301,18 @@ class Problem:
         self.p, self.ms, self.n, self.h = p, ms, horizon(p), p["pred_step"]
         self.vmax, self.wmax = p["v_max"], p["omega_max"]
         self.nlp = ms_nlp(p) if ms else ss_nlp(p)
+        ss = self.nlp if not ms else ss_nlp(p)
+        self.f_ss = ca.Function("f_ss", [ss["x"], ss["p"]], [ss["f"]])
+
+    def answer(self, x, s):
+        """The answer of a solve: its actions clipped into the box, and the single-shooting
+        objective at them (goal-frame state s)."""
+        acts = [[min(max(a[0], -self.vmax), self.vmax), min(max(a[1], -self.wmax), self.wmax)]
+                for a in self.actions(x)]
+        if not all(math.isfinite(v) for a in acts for v in a):
+            return acts, None
+        flat = [v for a in acts for v in a]
+        return acts, float(self.f_ss(ca.DM(flat), ca.DM(list(s))))
 
     def nx(self):
         return 5 * self.n + 3 if self.ms else 2 * self.n
@@ -321,8 +392,9 @@ class Problem:
 def stats_of(solver):
     try:
         st = solver.stats()
-    except Exception as e:  # sqpmethod's stats() raises when return_status was never set
-        return -1, False, f"stats unavailable: {str(e).splitlines()[-1]}"
+    except Exception as e:  # sqpmethod's stats() raises when it stopped before setting return_status
+        return -1, False, ("no return_status: sqpmethod stopped early (a failed convexification or evaluation; "
+                           f"stats(): {str(e).strip().splitlines()[-1]})")
     it = st.get("iter_count", -1)
     it = int(it) if isinstance(it, (int, float)) and it is not None else -1
     rs = st.get("return_status")
@@ -367,8 +439,9 @@ def cold_case(peer, prob, solver, case_i, p, repeat):
         out["status"] = f"exception: {err}"
         return out
     it, ok, status = stats_of(solver)
-    x, _, _, f = unpack(prob, r)
-    out.update(iterations=it, success=ok, status=status, objective=f, actions=prob.actions(x))
+    x, _, _, _ = unpack(prob, r)
+    acts, f = prob.answer(x, s)
+    out.update(iterations=it, success=ok, status=status, objective=f, actions=acts)
     return out
 
 
@@ -397,14 +470,16 @@ def warm_loop(peer, prob, solver_cold, solver_warm, controller, n, start_i, star
                "actions": None}
         good = False
         if r is not None:
-            x, lam_x, lam_g, f = unpack(prob, r)
+            x, lam_x, lam_g, _ = unpack(prob, r)
             acts = prob.actions(x)
             it, ok, status = stats_of(solver)
-            rec.update(iterations=it, objective=f)
+            rec["iterations"] = it
+            if not ok:
+                rec["status"] = status
             if all(math.isfinite(v) for a in acts for v in a):
                 good = True
                 rec["success"] = ok
-                u0 = acts[0]
+                u0 = [min(max(acts[0][0], -prob.vmax), prob.vmax), min(max(acts[0][1], -prob.wmax), prob.wmax)]
                 plan = (x, lam_x, lam_g)
         if not good:
             # the shifted previous plan's first action, clamped to the box (zero at the first step)
@@ -418,7 +493,7 @@ def warm_loop(peer, prob, solver_cold, solver_warm, controller, n, start_i, star
             if r is None:
                 rec["status"] = f"exception: {err}"
         if (i == 0 or i % every == 0) and r is not None:
-            rec["actions"] = prob.actions(unpack(prob, r)[0])
+            rec["actions"], rec["objective"] = prob.answer(unpack(prob, r)[0], gs)
         steps.append(rec)
         v, w = u0
         s = [s[0] + h * v * math.cos(s[2]), s[1] + h * v * math.sin(s[2]), s[2] + h * w]
@@ -453,19 +528,30 @@ def main():
     ap.add_argument("--warm-starts", default="0,1")
     ap.add_argument("--no-warm", action="store_true")
     ap.add_argument("--at", default=None, help="name=tol,...: one tolerance per named peer, cold only, repeat 1")
+    ap.add_argument("--warm-at", default=None, help="name=tol,...: one tolerance per named peer (none: without), closed loops only")
     a = ap.parse_args()
 
     cases = json.load(open(a.fine_cases))["cases"]
     tolerances = [float(t) for t in a.tolerances.split(",") if t.strip()]
     names = [n.strip() for n in a.peers.split(",") if n.strip()]
     repeat, warm_on = a.repeat, not a.no_warm
-    at = None
-    if a.at:
-        at = {}
-        for kv in a.at.split(","):
+    at, cold_on = None, True
+
+    def per_peer(text):
+        out = {}
+        for kv in text.split(","):
+            if not kv.strip():
+                continue
             k, v = kv.split("=")
-            at[k.strip()] = None if v.strip().lower() in ("null", "none") else float(v)
+            out[k.strip()] = None if v.strip().lower() in ("null", "none") else float(v)
+        return out
+
+    if a.at:
+        at = per_peer(a.at)
         names, repeat, warm_on = list(at), 1, False
+    elif a.warm_at:
+        at = per_peer(a.warm_at)
+        names, warm_on, cold_on = list(at), True, False
     for nm in names:
         if nm not in PEERS:
             sys.exit(f"unknown peer {nm!r} (known: {', '.join(PEER_NAMES)})")
@@ -503,21 +589,23 @@ def main():
             continue
         tols = [at[nm]] if at is not None else (tolerances if peer.cold else [None])
         t_peer = time.perf_counter()
-        for tol in tols:
-            run = {"tolerance": tol, "cold": [], "warm": []}
-            do_cold = peer.cold and (at is None or tol is not None)
-            for g in order:
-                p = g["p"]
-                n = horizon(p)
-                want_cold = do_cold and g["cases"]
-                want_warm = warm_on and g["loops"]
+        runs = [{"tolerance": tol, "cold": [], "warm": []} for tol in tols]
+        for g in order:
+            p = g["p"]
+            n = horizon(p)
+            prob = None
+            hc = {}  # this problem's nlp_hess_l, shared across its tolerances (see Peer.build)
+            for tol, run in zip(tols, runs):
+                want_cold = cold_on and peer.cold and tol is not None and bool(g["cases"])
+                want_warm = warm_on and bool(g["loops"])
                 if not (want_cold or want_warm):
                     continue
                 tb = time.perf_counter()
-                prob = Problem(p, peer.ms)
+                if prob is None:
+                    prob = Problem(p, peer.ms)
                 try:
-                    S = peer.build(prob.nlp, n, tol)
-                    Sw = peer.build(prob.nlp, n, tol, warm=True) if (want_warm and nm.startswith("ipopt")) else S
+                    S = peer.build(prob.nlp, n, tol, hess_cache=hc)
+                    Sw = peer.build(prob.nlp, n, tol, warm=True, hess_cache=hc) if (want_warm and peer.ipopt) else S
                     build_err = None
                 except Exception as e:
                     S = Sw = None
@@ -542,15 +630,20 @@ def main():
                 cold_part = ""
                 if want_cold:
                     rows = [r for r in run["cold"] if r["case"] in g["cases"]]
-                    ok = sum(1 for r in rows if finite(r["objective"]) and
-                             abs(r["objective"] - cases[r["case"]]["best_objective"]) <= 1e-6 * abs(cases[r["case"]]["best_objective"]))
+                    ok = sum(1 for r in rows if within(r["objective"], cases[r["case"]]["best_objective"]))
                     meds = sorted(r["median_s"] for r in rows if finite(r["median_s"]))
-                    cold_part = f" cold {meds[len(meds) // 2] * 1e3:.2f} ms ({ok}/{len(rows)} within 1e-6)" if meds else ""
-                log(f"{nm} tol {tol} {p['controller']} N={n}: build {tb:.2f} s,{cold_part} [cold {tc:.1f} s, warm {tw:.1f} s]"
+                    cold_part = f" cold {meds[len(meds) // 2] * 1e3:.2f} ms ({ok}/{len(rows)} within 1e-6)," if meds else ""
+                warm_part = ""
+                if want_warm:
+                    ts = sorted(st["time_s"] for l in run["warm"] if l["horizon_steps"] == n and l["controller"] == p["controller"]
+                                for st in l["steps"][1:])
+                    warm_part = f" warm step {ts[len(ts) // 2] * 1e3:.2f} ms," if ts else ""
+                log(f"{nm} tol {tol} {p['controller']} N={n}: build {tb:.2f} s,{cold_part}{warm_part} [cold {tc:.1f} s, warm {tw:.1f} s]"
                     + (f" BUILD FAILED: {build_err}" if build_err else ""))
+        for run in runs:
             run["cold"].sort(key=lambda r: r["case"])
             run["warm"].sort(key=lambda l: (l["horizon_steps"], CONTROLLERS.index(l["controller"]), l["start"]))
-            entry["runs"].append(run)
+        entry["runs"] = runs
         log(f"{nm}: {time.perf_counter() - t_peer:.1f} s")
         peers_out.append(entry)
 
@@ -582,11 +675,10 @@ def summary(doc, cases):
             for n in ns:
                 rows = [c for c in r["cold"] if horizon(cases[c["case"]]["problem"]) == n]
                 cells.append(f"N={n}: {med([c['median_s'] for c in rows]) * 1e3:8.2f}")
-            within = sum(1 for c in r["cold"] if finite(c["objective"]) and
-                         abs(c["objective"] - cases[c["case"]]["best_objective"]) <= 1e-6 * abs(cases[c["case"]]["best_objective"]))
+            ok = sum(1 for c in r["cold"] if within(c["objective"], cases[c["case"]]["best_objective"]))
             succ = sum(1 for c in r["cold"] if c["success"])
             log(f"  {e['name']:14s} tol {r['tolerance']!s:6s} " + " ".join(cells) +
-                f"  within {within}/{len(r['cold'])}, success {succ}/{len(r['cold'])}")
+                f"  within {ok}/{len(r['cold'])}, success {succ}/{len(r['cold'])}")
     log("warm: median step over the loops of each N (the first, cold step left out) [ms]")
     for e in doc["peers"]:
         for r in e["runs"]:

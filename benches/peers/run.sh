@@ -4,8 +4,9 @@
 # `mpcrl bench` with the ratios. The fine-step oracle (the 1.2 s horizon at N = 12 … 120, IPOPT's
 # optima and cold times) is written by fine_cases.py into the bench output first; then peers.py
 # times CasADi's solvers at their best (IPOPT single and multiple shooting, fatrop, sqpmethod with
-# HPIPM and DAQP, alpaqa) on those cases, cold and in closed loop, at each tolerance of a grid, and
-# `mpcrl bench --peers` verifies every answer and sets the backends against the best verified peer.
+# HPIPM and DAQP, alpaqa) on those cases: cold at each tolerance of a grid, then in closed loop at
+# the tolerance each is held at; `mpcrl bench --peers` verifies every answer and sets the backends
+# against the best verified peer. Keep the machine otherwise quiet while it runs (about an hour).
 # Usage: benches/peers/run.sh [CASES.json] [REPEAT]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -20,6 +21,13 @@ cargo build --release --manifest-path "$root/Cargo.toml" -q
 "$venv/bin/python" "$here/ipopt_cases.py" "$cases" "$repeat" > "$root/reports/bench/ipopt.json"
 (cd "$here" && "$venv/bin/python" fine_cases.py "$root/reports/bench/fine_cases.json" 5)
 mkdir -p "$root/target/peers"
-"$venv/bin/python" "$here/peers.py" "$root/reports/bench/fine_cases.json" "$root/target/peers/peers.json"
-"$root/target/release/mpcrl" bench --cases "$cases" --repeat "$repeat" --ipopt "$root/reports/bench/ipopt.json" \
-  --fine "$root/reports/bench/fine_cases.json" --peers "$root/target/peers/peers.json" --out "$root/reports/bench"
+fine="$root/reports/bench/fine_cases.json"
+mpcrl="$root/target/release/mpcrl"
+# two passes: the cold solves at every tolerance of the grid, then the closed loops at the one
+# tolerance each peer is held at (the loosest whose cold answers the harness verifies)
+"$venv/bin/python" "$here/peers.py" "$fine" "$root/target/peers/cold.json" --no-warm --repeat 3
+held="$("$mpcrl" bench --fine "$fine" --peers "$root/target/peers/cold.json" --held-tolerances)"
+echo "peers held at: $held" >&2
+"$venv/bin/python" "$here/peers.py" "$fine" "$root/target/peers/warm.json" --warm-at "$held"
+"$mpcrl" bench --cases "$cases" --repeat "$repeat" --ipopt "$root/reports/bench/ipopt.json" \
+  --fine "$fine" --peers "$root/target/peers/cold.json,$root/target/peers/warm.json" --out "$root/reports/bench"

@@ -34,7 +34,7 @@ pub struct BenchOptions<'a> {
     pub fine: Option<&'a Path>,
     /// The peer script's answers (`benches/peers/peers.py`) on the fine-step cases, when given
     /// (with `fine`): verified and set against the backends.
-    pub peers: Option<&'a Path>,
+    pub peers: &'a [&'a Path],
     /// Whether a missing peer fails the bench (under CI).
     pub require_peers: bool,
 }
@@ -48,7 +48,7 @@ impl Default for BenchOptions<'_> {
             backends: BackendKind::all(),
             closed_loop: true,
             fine: None,
-            peers: None,
+            peers: &[],
             require_peers: false,
         }
     }
@@ -112,13 +112,13 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
         .fine
         .map(|p| fine::run(p, o.repeat.min(FINE_REPEAT), o.closed_loop))
         .transpose()?;
-    if let (Some(f), Some(fine_path), Some(peers_path)) = (fine.as_mut(), o.fine, o.peers) {
+    if let (Some(f), Some(fine_path), Some(peers_path)) = (fine.as_mut(), o.fine, o.peers.first()) {
         let tail = f
             .closed_loop
             .iter()
             .find(|l| l.backend == BackendKind::SQP && l.horizon_steps == 120)
             .map(|l| l.latency.p99 / l.latency.p50);
-        let cmp = super::peers::compare(peers_path, fine_path, &f.cases, tail)?;
+        let cmp = super::peers::compare(o.peers, fine_path, &f.cases, tail)?;
         let missing = cmp.missing();
         if o.require_peers && !missing.is_empty() {
             let list: Vec<String> = missing.iter().map(|(n, m)| format!("{n} ({m})")).collect();
@@ -138,7 +138,7 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
     if let Some(p) = o.fine {
         problems.push(digest_path(p)?);
     }
-    if let Some(p) = o.peers.filter(|_| o.fine.is_some()) {
+    for p in o.peers.iter().filter(|_| o.fine.is_some()) {
         problems.push(digest_path(p)?);
     }
     let mut environment = crate::environment::environment(1);

@@ -28,11 +28,16 @@ pub struct BenchArgs {
     /// closed loops at δ = h.
     #[arg(long)]
     fine: Option<PathBuf>,
-    /// The peers' answers on the fine-step cases (from benches/peers/peers.py), verified by the
-    /// harness and set against the backends (needs --fine). Under CI (the CI variable set) a
-    /// missing peer fails the bench.
-    #[arg(long, requires = "fine")]
-    peers: Option<PathBuf>,
+    /// The peers' answers on the fine-step cases (from benches/peers/peers.py; comma-separated
+    /// files are merged: its cold pass and its closed loops), verified by the harness and set
+    /// against the backends (needs --fine). Under CI (the CI variable set) a missing peer fails
+    /// the bench.
+    #[arg(long, requires = "fine", value_delimiter = ',')]
+    peers: Vec<PathBuf>,
+    /// Only print the tolerance each peer of --peers is held at (`name=tol,…`: the loosest whose
+    /// cold answers the harness verifies, for peers.py --warm-at) and exit.
+    #[arg(long, requires = "peers")]
+    held_tolerances: bool,
     /// Output folder (bench.json, bench.md, scaling.svg).
     #[arg(long, default_value = "reports/bench")]
     out: PathBuf,
@@ -53,6 +58,17 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
     if let Some(n) = a.ns.iter().find(|n| !(1..=max_n).contains(*n)) {
         anyhow::bail!("invalid value for --ns: every N must lie in 1 ..= {max_n}, got {n}");
     }
+    let peers: Vec<&std::path::Path> = a.peers.iter().map(PathBuf::as_path).collect();
+    if a.held_tolerances {
+        let Some(fine) = a.fine.as_deref() else {
+            anyhow::bail!("--held-tolerances needs --fine");
+        };
+        println!(
+            "{}",
+            mpcrl::bench::peers::held_tolerances(&peers, fine)?.join(",")
+        );
+        return Ok(());
+    }
     let cases = a.cases.clone().or_else(mpcrl::bench::default_cases);
     let ipopt = a
         .ipopt
@@ -66,7 +82,7 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
         repeat: a.repeat,
         scaling_ns: &a.ns,
         fine: a.fine.as_deref(),
-        peers: a.peers.as_deref(),
+        peers: &peers,
         require_peers: std::env::var_os("CI").is_some(),
         ..Default::default()
     };

@@ -7,8 +7,8 @@ use std::path::Path;
 use mpcrl_solvers::BackendKind;
 
 use super::file::{
-    judge, load_fine, read_peers, template, verified_run, warm_median, FineProblem, PeerRun,
-    VerifiedCold,
+    judge, load_fine, read_all, template, verified_run, warm_median, FineProblem, PeerRun,
+    PeersFile, VerifiedCold,
 };
 use super::{
     cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, PeerSummary,
@@ -24,82 +24,14 @@ use crate::runner::{Stepper, StepperOptions};
 /// loops and sets everything side by side. `sweep` holds the backends' cold solves of the same
 /// fine-step cases.
 pub fn compare(
-    path: &Path,
+    paths: &[&Path],
     fine_path: &Path,
     sweep: &[FineCase],
     tail_n120: Option<f64>,
 ) -> Result<PeerComparison, HarnessError> {
     let fine = load_fine(fine_path)?;
-    let file = read_peers(path, &fine)?;
-    let mut peers = Vec::new();
-    // per peer: the run it is held at
-    let mut held: Vec<(&str, &PeerRun, VerifiedCold)> = Vec::new();
-    for name in PEER_NAMES {
-        if !file.peers.iter().any(|p| p.name == name) {
-            peers.push(PeerSummary {
-                name: name.into(),
-                solver: "–".into(),
-                formulation: "–".into(),
-                qpsol: None,
-                options: serde_json::Value::Null,
-                tolerance_option: None,
-                missing: Some("not in the peer script's output".into()),
-                tried: vec![],
-                matched: None,
-                all_verified: false,
-            });
-        }
-    }
-    for p in &file.peers {
-        let mut s = PeerSummary {
-            name: p.name.clone(),
-            solver: p.solver.clone(),
-            formulation: p.formulation.clone(),
-            qpsol: p.qpsol.clone(),
-            options: p.options.clone(),
-            tolerance_option: p.tolerance_option.clone(),
-            missing: (!p.available)
-                .then(|| p.missing.clone().unwrap_or_else(|| "unavailable".into())),
-            tried: vec![],
-            matched: None,
-            all_verified: false,
-        };
-        if p.available && s.missing.is_none() && p.runs.is_empty() {
-            s.missing = Some("no runs in the peer script's output".into());
-        }
-        if s.missing.is_none() {
-            let mut verified: Vec<(usize, VerifiedCold)> = p
-                .runs
-                .iter()
-                .enumerate()
-                .map(|(j, r)| (j, verified_run(&p.name, r, &fine)))
-                .collect();
-            for (_, v) in &verified {
-                let ok = v.cases.values().filter(|c| c.0).count();
-                s.tried.push((v.tolerance, ok, v.cases.len()));
-            }
-            // loosest first; a run without cold answers (the real-time iteration) is held as is
-            verified.sort_by(|a, b| {
-                b.1.tolerance
-                    .unwrap_or(0.0)
-                    .total_cmp(&a.1.tolerance.unwrap_or(0.0))
-            });
-            let pick = verified
-                .iter()
-                .position(|(_, v)| !v.cases.is_empty() && v.cases.values().all(|c| c.0));
-            let idx = match pick {
-                Some(i) => {
-                    s.matched = verified[i].1.tolerance;
-                    s.all_verified = true;
-                    i
-                }
-                None => verified.len() - 1,
-            };
-            let (j, v) = verified.swap_remove(idx);
-            held.push((p.name.as_str(), &p.runs[j], v));
-        }
-        peers.push(s);
-    }
+    let file = read_all(paths, &fine)?;
+    let (peers, held) = hold(&file, &fine);
     // cold: per case
     let mut cold = Vec::new();
     for c in sweep {
@@ -238,6 +170,103 @@ pub fn compare(
     exponents(&mut cmp);
     cmp.targets = targets(&cmp, tail_n120);
     Ok(cmp)
+}
+
+/// Each peer of `file` summarised and held at the loosest tolerance whose cold answers all
+/// verify (else the tightest tried): the summaries and, per peer that ran, its held run.
+#[allow(clippy::type_complexity)]
+fn hold<'a>(
+    file: &'a PeersFile,
+    fine: &[FineProblem],
+) -> (Vec<PeerSummary>, Vec<(&'a str, &'a PeerRun, VerifiedCold)>) {
+    let mut peers = Vec::new();
+    // per peer: the run it is held at
+    let mut held: Vec<(&str, &PeerRun, VerifiedCold)> = Vec::new();
+    for name in PEER_NAMES {
+        if !file.peers.iter().any(|p| p.name == name) {
+            peers.push(PeerSummary {
+                name: name.into(),
+                solver: "–".into(),
+                formulation: "–".into(),
+                qpsol: None,
+                options: serde_json::Value::Null,
+                tolerance_option: None,
+                missing: Some("not in the peer script's output".into()),
+                tried: vec![],
+                matched: None,
+                all_verified: false,
+            });
+        }
+    }
+    for p in &file.peers {
+        let mut s = PeerSummary {
+            name: p.name.clone(),
+            solver: p.solver.clone(),
+            formulation: p.formulation.clone(),
+            qpsol: p.qpsol.clone(),
+            options: p.options.clone(),
+            tolerance_option: p.tolerance_option.clone(),
+            missing: (!p.available)
+                .then(|| p.missing.clone().unwrap_or_else(|| "unavailable".into())),
+            tried: vec![],
+            matched: None,
+            all_verified: false,
+        };
+        if p.available && s.missing.is_none() && p.runs.is_empty() {
+            s.missing = Some("no runs in the peer script's output".into());
+        }
+        if s.missing.is_none() {
+            let mut verified: Vec<(usize, VerifiedCold)> = p
+                .runs
+                .iter()
+                .enumerate()
+                .map(|(j, r)| (j, verified_run(&p.name, r, fine)))
+                .collect();
+            for (_, v) in &verified {
+                let ok = v.cases.values().filter(|c| c.0).count();
+                s.tried.push((v.tolerance, ok, v.cases.len()));
+            }
+            // loosest first; a run without cold answers (the real-time iteration) is held as is
+            verified.sort_by(|a, b| {
+                b.1.tolerance
+                    .unwrap_or(0.0)
+                    .total_cmp(&a.1.tolerance.unwrap_or(0.0))
+            });
+            let pick = verified
+                .iter()
+                .position(|(_, v)| !v.cases.is_empty() && v.cases.values().all(|c| c.0));
+            let idx = match pick {
+                Some(i) => {
+                    s.matched = verified[i].1.tolerance;
+                    s.all_verified = true;
+                    i
+                }
+                None => verified.len() - 1,
+            };
+            let (j, v) = verified.swap_remove(idx);
+            held.push((p.name.as_str(), &p.runs[j], v));
+        }
+        peers.push(s);
+    }
+    (peers, held)
+}
+
+/// The tolerance each peer that ran is held at (`name=tol`, `name=none` for the real-time
+/// iteration), from the peer script's cold answers: what its closed loops are then run at.
+pub fn held_tolerances(paths: &[&Path], fine_path: &Path) -> Result<Vec<String>, HarnessError> {
+    let fine = load_fine(fine_path)?;
+    let file = read_all(paths, &fine)?;
+    let (_, held) = hold(&file, &fine);
+    Ok(held
+        .iter()
+        .map(|(name, r, _)| {
+            format!(
+                "{name}={}",
+                r.tolerance
+                    .map_or_else(|| "none".into(), |t| format!("{t:e}"))
+            )
+        })
+        .collect())
 }
 
 /// The fastest of `times` whose entry in `ok` is true and whose name passes `keep`.

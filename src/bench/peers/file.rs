@@ -246,6 +246,61 @@ pub(super) fn read_peers(path: &Path, fine: &[FineProblem]) -> Result<PeersFile,
     Ok(f)
 }
 
+/// Reads the peer script's files and merges them: a peer's runs from every file, the cold answers
+/// and the closed loops of one tolerance joined (the script's cold pass and its closed loops at
+/// the matched tolerances may come in two files). The warm starts must agree.
+pub(super) fn read_all(paths: &[&Path], fine: &[FineProblem]) -> Result<PeersFile, HarnessError> {
+    let mut all: Option<PeersFile> = None;
+    for path in paths {
+        let f = read_peers(path, fine)?;
+        let Some(acc) = all.as_mut() else {
+            all = Some(f);
+            continue;
+        };
+        let has_warm = |f: &PeersFile| {
+            f.peers
+                .iter()
+                .flat_map(|p| &p.runs)
+                .any(|r| !r.warm.is_empty())
+        };
+        if has_warm(&f) {
+            if has_warm(acc) && acc.warm_starts != f.warm_starts {
+                return Err(InputError::field(
+                    &path.display().to_string(),
+                    "warm_starts",
+                    "differ from those of the files before it",
+                )
+                .into());
+            }
+            acc.warm_starts = f.warm_starts.clone();
+        }
+        for (k, v) in f.versions {
+            acc.versions.entry(k).or_insert(v);
+        }
+        for p in f.peers {
+            match acc.peers.iter_mut().find(|q| q.name == p.name) {
+                None => acc.peers.push(p),
+                Some(q) => {
+                    q.available &= p.available;
+                    if q.missing.is_none() {
+                        q.missing = p.missing;
+                    }
+                    for r in p.runs {
+                        match q.runs.iter_mut().find(|x| x.tolerance == r.tolerance) {
+                            None => q.runs.push(r),
+                            Some(x) => {
+                                x.cold.extend(r.cold);
+                                x.warm.extend(r.warm);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    all.ok_or_else(|| InputError::field("--peers", "files", "no peer file given").into())
+}
+
 /// The first fine-step case of `controller` at N (its problem, moved to each loop's states).
 pub(super) fn template(
     fine: &[FineProblem],

@@ -131,7 +131,11 @@ pub fn markdown(c: &PeerComparison) -> String {
     head(&mut s, "ratio");
     let ratio_row = |s: &mut String, label: &str, v: Vec<(usize, f64)>| {
         let _ = write!(s, "| {label} |");
-        for (_, r) in v {
+        for &n in &ns {
+            let r = v
+                .iter()
+                .find(|(m, _)| *m == n)
+                .map_or(f64::NAN, |(_, r)| *r);
             let _ = write!(
                 s,
                 " {} |",

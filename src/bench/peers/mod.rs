@@ -22,8 +22,8 @@ use crate::actor::Controller;
 use crate::stats::median;
 
 pub use compare::{
-    compare, COLD_VS_BEST, LBFGS_MAX_EXPONENT, LBFGS_WARM_VS_BEST, RTI_VS_HPIPM, SQP_MAX_TAIL,
-    WARM_VS_BEST,
+    compare, held_tolerances, COLD_VS_BEST, LBFGS_MAX_EXPONENT, LBFGS_WARM_VS_BEST, RTI_VS_HPIPM,
+    SQP_MAX_TAIL, WARM_VS_BEST,
 };
 pub use file::{judge, load_fine, verify_cold, FineProblem, VerifiedCold};
 pub use markdown::markdown;
