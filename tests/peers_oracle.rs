@@ -1,8 +1,10 @@
 //! Every CasADi peer of `benches/peers/peers.py` against the fine-step oracle (IPOPT's optima from
 //! 8 starts at tol 1e-10 in `reports/reference/bench/fine_cases.json`): each peer, at the
 //! tolerance the kept bench holds it at (`reports/reference/bench/bench.json`), solves every case
-//! cold from zero; the harness must verify each answer and find its objective within 1e-6 of the
-//! optimum, as `tests/fine_oracle.rs` asks of the backends.
+//! cold from zero; every answer the harness verifies must have its objective within 1e-6 of the
+//! optimum, as `tests/fine_oracle.rs` asks of the backends. A peer the kept bench held at a
+//! matched tolerance must verify every case; one that matched none (its failures counted in the
+//! bench) must verify at least as many cases as the bench counted, and its failures are printed.
 //!
 //! The peers need Python with CasADi 3.8.2: `MPCRL_PEERS_PYTHON`, else `target/peers-venv` (made by
 //! `benches/peers/run.sh`). Without it the test skips with a message, except under CI (or
@@ -49,8 +51,18 @@ fn python() -> Option<PathBuf> {
     None
 }
 
-/// The tolerance the kept bench holds each peer at.
-fn held_tolerances() -> Vec<(String, f64)> {
+/// A peer as the kept bench holds it: its tolerance, whether every cold answer verified there, and
+/// how many did.
+struct Held {
+    name: String,
+    tol: f64,
+    all_verified: bool,
+    verified: usize,
+}
+
+/// Each peer's tolerance in the kept bench: the matched one, or (none matched) the tightest tried,
+/// where its failures are counted.
+fn held_tolerances() -> Vec<Held> {
     let text = std::fs::read_to_string(root().join(BENCH)).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let peers = v["fine"]["peers"]["peers"]
@@ -61,10 +73,29 @@ fn held_tolerances() -> Vec<(String, f64)> {
         .filter(|p| p["name"] != RTI_PEER)
         .map(|p| {
             let name = p["name"].as_str().unwrap().to_string();
-            let tol = p["matched"]
-                .as_f64()
-                .unwrap_or_else(|| panic!("the kept bench holds {name} at no tolerance"));
-            (name, tol)
+            let tried: Vec<(f64, usize)> = p["tried"]
+                .as_array()
+                .unwrap_or_else(|| panic!("the kept bench tried no tolerance of {name}"))
+                .iter()
+                .map(|t| (t[0].as_f64().unwrap(), t[1].as_u64().unwrap() as usize))
+                .collect();
+            let all_verified = p["all_verified"].as_bool().unwrap();
+            let tol = if all_verified {
+                p["matched"].as_f64().unwrap()
+            } else {
+                tried.iter().map(|t| t.0).fold(f64::INFINITY, f64::min)
+            };
+            let verified = tried
+                .iter()
+                .find(|t| t.0 == tol)
+                .unwrap_or_else(|| panic!("{name}: its tolerance {tol:e} is not among those tried"))
+                .1;
+            Held {
+                name,
+                tol,
+                all_verified,
+                verified,
+            }
         })
         .collect()
 }
@@ -75,13 +106,16 @@ fn every_peer_reaches_the_fine_step_optima_and_is_verified() {
     let held = held_tolerances();
     for name in PEER_NAMES.iter().filter(|n| **n != RTI_PEER) {
         assert!(
-            held.iter().any(|(n, _)| n == name),
+            held.iter().any(|h| h.name == *name),
             "{name} is not in the kept bench"
         );
     }
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("peers.json");
-    let at: Vec<String> = held.iter().map(|(n, t)| format!("{n}={t:e}")).collect();
+    let at: Vec<String> = held
+        .iter()
+        .map(|h| format!("{}={:e}", h.name, h.tol))
+        .collect();
     let run = Command::new(&py)
         .arg(root().join("benches/peers/peers.py"))
         .arg(root().join(FINE))
@@ -97,19 +131,43 @@ fn every_peer_reaches_the_fine_step_optima_and_is_verified() {
     let fine = load_fine(Path::new(&root().join(FINE))).unwrap();
     let verified = verify_cold(&out, &fine).unwrap();
     let mut failures = Vec::new();
-    for (name, tol) in &held {
+    for h in &held {
+        let name = &h.name;
         let Some(v) = verified.iter().find(|v| &v.peer == name) else {
             failures.push(format!("{name}: no answers"));
             continue;
         };
-        assert_eq!(v.tolerance, Some(*tol), "{name} ran at another tolerance");
+        assert_eq!(v.tolerance, Some(h.tol), "{name} ran at another tolerance");
         assert_eq!(v.cases.len(), fine.len(), "{name}: not every case answered");
+        let mut unverified = Vec::new();
         for (case, (ok, gap, _)) in &v.cases {
-            if !ok || gap.is_nan() || *gap > 1e-6 {
+            if !ok {
+                unverified.push(*case);
+            } else if gap.is_nan() || *gap > 1e-6 {
+                // a verified answer must be the oracle's optimum
                 failures.push(format!(
-                    "{name} at {tol:e}, case {case}: verified {ok}, gap to the oracle {gap:.2e}"
+                    "{name} at {:e}, case {case}: verified, but {gap:.2e} from the oracle's optimum",
+                    h.tol
                 ));
             }
+        }
+        let now = v.cases.len() - unverified.len();
+        if h.all_verified && !unverified.is_empty() {
+            failures.push(format!(
+                "{name} at {:e}: the kept bench verified every case, now cases {unverified:?} fail",
+                h.tol
+            ));
+        } else if now < h.verified {
+            failures.push(format!(
+                "{name} at {:e}: {now} cases verify, the kept bench counted {}",
+                h.tol, h.verified
+            ));
+        } else if !unverified.is_empty() {
+            // the bench counts these as failures of the peer (its profile and ratios); reported
+            eprintln!(
+                "{name} at {:e}: cases {unverified:?} unverified, counted as failures in the bench",
+                h.tol
+            );
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

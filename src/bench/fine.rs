@@ -291,14 +291,6 @@ fn fine_loop(kind: BackendKind, n: usize) -> Result<FineLoop, HarnessError> {
     })
 }
 
-/// The required ratios and bounds of the fine steps (issue 27).
-const COLD_VS_IPOPT_N120: f64 = 30.0;
-/// Warm steps at N = 120 against IPOPT's cold solve, per backend.
-const WARM_VS_IPOPT_N120: [(BackendKind, f64); 3] = [
-    (BackendKind::SQP, 100.0),
-    (BackendKind::SQP_RTI, 500.0),
-    (BackendKind::LBFGS, 100.0),
-];
 /// The largest growth exponent of the warm p50 from N = 12 to 120.
 const MAX_WARM_EXPONENT: f64 = 1.2;
 /// The largest p99 / p50 of sqp's closed loop.
@@ -407,7 +399,8 @@ pub fn markdown(f: &FineSweep) -> String {
     s
 }
 
-/// The issue's targets at N = 120 (and the tails at N = 12 and 120), measured in this run.
+/// The closed loops' growth from N = 12 to 120 and sqp's tails at N = 12 and 120, measured in this
+/// run (their ratios against the best peer are in the peers comparison).
 fn targets(f: &FineSweep) -> String {
     use super::markdown::fmt_t;
     use std::fmt::Write as _;
@@ -418,11 +411,9 @@ fn targets(f: &FineSweep) -> String {
     if n120.is_empty() {
         return s;
     }
-    let ipopt = median(&n120.iter().map(|c| c.ipopt_s).collect::<Vec<_>>());
     let _ = writeln!(
         s,
-        "\nTargets at N = 120 (IPOPT cold: the median of its N = 120 cases, {}, measured in this run):\n",
-        fmt_t(ipopt)
+        "\nThe closed loops' growth and tails at δ = h (their speed against the peers leads this file):\n"
     );
     let _ = writeln!(s, "| target | measured | value | required | met |");
     let _ = writeln!(s, "|---|---|---|---|---|");
@@ -441,44 +432,11 @@ fn targets(f: &FineSweep) -> String {
             }
         );
     };
-    let sqp: Vec<f64> = n120
-        .iter()
-        .map(|c| c.ipopt_s / c.median_s[&BackendKind::SQP])
-        .collect();
-    let r = median(&sqp);
-    line(
-        "sqp cold vs IPOPT cold (median of per-case ratios)".into(),
-        format!(
-            "{} vs {}",
-            fmt_t(median(
-                &n120
-                    .iter()
-                    .map(|c| c.median_s[&BackendKind::SQP])
-                    .collect::<Vec<_>>()
-            )),
-            fmt_t(ipopt)
-        ),
-        r,
-        format!("≥ {COLD_VS_IPOPT_N120}"),
-        r >= COLD_VS_IPOPT_N120,
-    );
     let lp = |k: BackendKind, n: usize| {
         f.closed_loop
             .iter()
             .find(|l| l.backend == k && l.horizon_steps == n)
     };
-    for (k, req) in WARM_VS_IPOPT_N120 {
-        if let Some(l) = lp(k, 120) {
-            let r = ipopt / l.latency.p50;
-            line(
-                format!("{k} warm step (closed-loop p50, δ = h = 0.01 s) vs IPOPT cold"),
-                format!("{} vs {}", fmt_t(l.latency.p50), fmt_t(ipopt)),
-                r,
-                format!("≥ {req}"),
-                r >= req,
-            );
-        }
-    }
     for k in FINE_LOOP_BACKENDS {
         if let (Some(a), Some(b)) = (lp(k, 12), lp(k, 120)) {
             let p = fit_exponent(&[(12, a.latency.p50), (120, b.latency.p50)]);

@@ -37,6 +37,10 @@ pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
         let v: Vec<String> = e.peers.iter().map(|(k, v)| format!("{k} {v}")).collect();
         let _ = writeln!(s, "Peers: {}.\n", v.join(", "));
     }
+    if let Some(p) = b.fine.as_ref().and_then(|f| f.peers.as_ref()) {
+        s.push_str(&super::peers::lead(p));
+        s.push('\n');
+    }
     targets_table(&mut s, b);
     ipopt_summary(&mut s, b, ipopt);
     s.push_str(&super::long_horizon::markdown(b, ipopt));

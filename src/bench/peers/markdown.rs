@@ -7,8 +7,8 @@ use mpcrl_solvers::{BackendKind, DEFAULT_STATIONARITY_TOL};
 use super::{cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, RTI_PEER};
 use crate::stats::median;
 
-/// The comparison's Markdown: the peers, cold and warm times per N, the ratios against the best
-/// peer, the targets.
+/// The comparison's Markdown in detail: the peers, the tolerances they are held at, cold and warm
+/// times per N, the growth exponents (the targets and ratios are in [`lead`]).
 pub fn markdown(c: &PeerComparison) -> String {
     use crate::bench::markdown::fmt_t;
     use std::fmt::Write as _;
@@ -124,6 +124,75 @@ pub fn markdown(c: &PeerComparison) -> String {
         }
         s.push('\n');
     }
+    let _ = writeln!(s, "\nGrowth exponents p of time ∝ N^p (least squares over N = {ns:?}; cold: median over each N's cases, warm: median over each N's loops):\n");
+    let _ = writeln!(s, "| peer or backend | cold | warm |");
+    let _ = writeln!(s, "|---|---|---|");
+    for name in &names {
+        let f = |m: &BTreeMap<String, f64>| {
+            m.get(name)
+                .filter(|v| v.is_finite())
+                .map_or_else(|| "–".into(), |v| format!("{v:.2}"))
+        };
+        let _ = writeln!(
+            s,
+            "| {name} | {} | {} |",
+            f(&c.cold_exponents),
+            f(&c.warm_exponents)
+        );
+    }
+    s
+}
+
+/// What bench.md leads with: the targets against the best verified peer and the ratios per N.
+pub fn lead(c: &PeerComparison) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let ns = c.ns();
+    let head = |s: &mut String, first: &str| {
+        let _ = write!(s, "| {first} |");
+        for n in &ns {
+            let _ = write!(s, " N = {n} |");
+        }
+        let _ = write!(s, "\n|---|");
+        for _ in &ns {
+            let _ = write!(s, "---|");
+        }
+        s.push('\n');
+    };
+    let _ = writeln!(
+        s,
+        "Against the best verified peer (CasADi's solvers at their best on the fine-step problems; per case and loop the fastest peer whose answer the harness verifies is the reference; IPOPT at tol 1e-10 is the oracle, not a peer at its best; details under \"Peers at their best\"). The targets, ratios measured in this run at matched accuracy (medians over cases or loops):\n"
+    );
+    let _ = write!(s, "| target | required |");
+    for n in &ns {
+        let _ = write!(s, " N = {n} |");
+    }
+    let _ = write!(s, " met |\n|---|---|");
+    for _ in &ns {
+        let _ = write!(s, "---|");
+    }
+    let _ = writeln!(s, "---|");
+    for t in &c.targets {
+        let _ = write!(s, "| {} | {} |", t.what, t.required);
+        for n in &ns {
+            let v = t.values.get(n).copied().unwrap_or(f64::NAN);
+            let _ = write!(
+                s,
+                " {} |",
+                if v.is_finite() {
+                    format!("{v:.2}")
+                } else {
+                    "–".into()
+                }
+            );
+        }
+        let met = match t.met {
+            Some(true) => "yes",
+            Some(false) => "no",
+            None => "–",
+        };
+        let _ = writeln!(s, " {met} |");
+    }
     let _ = writeln!(
         s,
         "\nThe best verified peer's time ÷ the backend's (median of per-case or per-loop ratios; > 1: the backend is faster), and how often each peer is the best:\n"
@@ -202,55 +271,5 @@ pub fn markdown(c: &PeerComparison) -> String {
         let _ = write!(s, " {txt} |");
     }
     s.push('\n');
-    let _ = writeln!(s, "\nGrowth exponents p of time ∝ N^p (least squares over N = {ns:?}; cold: median over each N's cases, warm: median over each N's loops):\n");
-    let _ = writeln!(s, "| peer or backend | cold | warm |");
-    let _ = writeln!(s, "|---|---|---|");
-    for name in &names {
-        let f = |m: &BTreeMap<String, f64>| {
-            m.get(name)
-                .filter(|v| v.is_finite())
-                .map_or_else(|| "–".into(), |v| format!("{v:.2}"))
-        };
-        let _ = writeln!(
-            s,
-            "| {name} | {} | {} |",
-            f(&c.cold_exponents),
-            f(&c.warm_exponents)
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nTargets against the peers (ratios measured in this run at matched accuracy):\n"
-    );
-    let _ = write!(s, "| target | required |");
-    for n in &ns {
-        let _ = write!(s, " N = {n} |");
-    }
-    let _ = write!(s, " met |\n|---|---|");
-    for _ in &ns {
-        let _ = write!(s, "---|");
-    }
-    let _ = writeln!(s, "---|");
-    for t in &c.targets {
-        let _ = write!(s, "| {} | {} |", t.what, t.required);
-        for n in &ns {
-            let v = t.values.get(n).copied().unwrap_or(f64::NAN);
-            let _ = write!(
-                s,
-                " {} |",
-                if v.is_finite() {
-                    format!("{v:.2}")
-                } else {
-                    "–".into()
-                }
-            );
-        }
-        let met = match t.met {
-            Some(true) => "yes",
-            Some(false) => "no",
-            None => "–",
-        };
-        let _ = writeln!(s, " {met} |");
-    }
     s
 }

@@ -26,7 +26,7 @@ pub use compare::{
     SQP_MAX_TAIL, WARM_VS_BEST,
 };
 pub use file::{judge, load_fine, verify_cold, FineProblem, VerifiedCold};
-pub use markdown::markdown;
+pub use markdown::{lead, markdown};
 
 /// The peers the script must supply: a peer missing from the file, or marked unavailable, is
 /// reported as missing (and fails the bench under CI).
