@@ -15,8 +15,8 @@ Loopback only: `--loopback` (the default when `ROS_LOCALHOST_ONLY=1` or
 multicast off, the interface 127.0.0.1 and the one unicast peer 127.0.0.1.
 
 Every run is bounded: `--duration` seconds (default 120). `--silent-after S` stops publishing odometry
-after S seconds (the watchdog test); `--log FILE` writes one JSON line per command received (monotonic
-receive time, v, ω) and one per odometry sample published, then a summary line at exit.
+after S seconds (the watchdog test); `--log FILE` writes one JSON line per command received (receive
+time since the start and on the system clock, v, ω) and one per odometry sample published, then a summary line at exit.
 
 Usage: scripts/turtlebot3_standin.py [--start X,Y,THETA] [--cmd-type twist|twist-stamped]
        [--delay S] [--lag S] [--gain G] [--duration S] [--silent-after S] [--log FILE] [--loopback]
@@ -56,6 +56,12 @@ def parse_args(argv):
     p.add_argument("--silent-after", type=float, default=None, help="stop publishing odometry after S s")
     p.add_argument("--log", default=None, help="JSON lines of commands received and odometry sent")
     p.add_argument("--loopback", action="store_true", help="loopback unicast only (see the docstring)")
+    # `--start -2,-2,0`: a value that starts with a minus sign is still the option's value
+    argv = list(argv)
+    for i, s in enumerate(argv[:-1]):
+        if s == "--start":
+            argv[i : i + 2] = [f"--start={argv[i + 1]}"]
+            break
     a = p.parse_args(argv)
     try:
         a.start = [float(s) for s in a.start.split(",")]
@@ -213,6 +219,7 @@ def main(argv):
     t0 = time.monotonic()
     dt = 1.0 / a.rate
     next_tick = t0
+    sim_t = 0.0  # the robot's time integrated so far [s since t0]
     next_odom = t0
     received = 0
     published = 0
@@ -230,16 +237,27 @@ def main(argv):
             received += 1
             queue.append((now + a.delay, v, w))
             if log:
-                log.write(json.dumps({"kind": "cmd", "t": now - t0, "v": v, "w": w}) + "\n")
+                log.write(
+                    json.dumps({"kind": "cmd", "t": now - t0, "wall": time.time(), "v": v, "w": w})
+                    + "\n"
+                )
         while queue and queue[0][0] <= now:
             _, v_cmd, w_cmd = queue.pop(0)
-        # first-order lag toward the commanded speeds, then the unicycle, Euler at the fixed rate
-        k = 1.0 if a.lag == 0.0 else 1.0 - math.exp(-dt / a.lag)
-        v_act += k * (a.gain * v_cmd - v_act)
-        w_act += k * (a.gain * w_cmd - w_act)
-        x += dt * v_act * math.cos(th)
-        y += dt * v_act * math.sin(th)
-        th = math.atan2(math.sin(th + dt * w_act), math.cos(th + dt * w_act))
+        # first-order lag toward the commanded speeds, then the unicycle, Euler in steps of the
+        # fixed rate up to the wall clock (a late loop catches up rather than slowing the robot's
+        # time; past 0.5 s behind, the backlog is dropped)
+        steps = 0
+        while sim_t + dt <= now - t0 and steps < 50:
+            k = 1.0 if a.lag == 0.0 else 1.0 - math.exp(-dt / a.lag)
+            v_act += k * (a.gain * v_cmd - v_act)
+            w_act += k * (a.gain * w_cmd - w_act)
+            x += dt * v_act * math.cos(th)
+            y += dt * v_act * math.sin(th)
+            th = math.atan2(math.sin(th + dt * w_act), math.cos(th + dt * w_act))
+            sim_t += dt
+            steps += 1
+        if now - t0 - sim_t > 0.5:
+            sim_t = now - t0
         if now >= next_odom and (a.silent_after is None or now - t0 < a.silent_after):
             next_odom += 1.0 / a.odom_rate
             wall = time.time()

@@ -36,6 +36,12 @@ pub enum HarnessError {
         /// The signal's number.
         signal: i32,
     },
+    /// The plant failed (a live robot's link or odometry): the message names the topic or domain.
+    #[error("robot: {msg}")]
+    Plant {
+        /// What went wrong.
+        msg: String,
+    },
     /// Anything else the harness itself could not do (thread pool, serialisation).
     #[error("{what}: {msg}")]
     Internal {

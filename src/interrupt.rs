@@ -15,6 +15,17 @@ static FLAGS: OnceLock<Flags> = OnceLock::new();
 /// Installs the handlers of SIGINT and SIGTERM (once; later calls do nothing). Without them (a
 /// library user who did not call this) the signals keep their default action.
 pub fn install() -> std::io::Result<()> {
+    install_with(true)
+}
+
+/// [`install`] for a command that drives a robot (`mpcrl drive`): every signal only asks for the
+/// stop, none exits at once, so that the zero command always goes out first (its loops are
+/// bounded in time; SIGKILL still ends it).
+pub fn install_for_robot() -> std::io::Result<()> {
+    install_with(false)
+}
+
+fn install_with(second_exits: bool) -> std::io::Result<()> {
     if FLAGS.get().is_some() {
         return Ok(());
     }
@@ -23,7 +34,9 @@ pub fn install() -> std::io::Result<()> {
     #[cfg(unix)]
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         // a second signal, once `stop` is set, exits at once with 128 + its number
-        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&stop))?;
+        if second_exits {
+            signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&stop))?;
+        }
         signal_hook::flag::register_usize(sig, Arc::clone(&signal), sig as usize)?;
         signal_hook::flag::register(sig, Arc::clone(&stop))?;
     }

@@ -23,6 +23,7 @@ pub mod config;
 pub mod cost;
 pub mod critic;
 pub mod dataset;
+pub mod drive;
 pub mod dual;
 pub mod environment;
 pub mod episode;

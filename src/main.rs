@@ -22,9 +22,15 @@ fn main() -> ExitCode {
             eprintln!("warning: no SIGINT/SIGTERM handler: {e}");
         }
     }
+    if matches!(&cli.command, Command::Drive(_)) {
+        if let Err(e) = mpcrl::interrupt::install_for_robot() {
+            eprintln!("warning: no SIGINT/SIGTERM handler: {e}");
+        }
+    }
     let result = match &cli.command {
         Command::Solve(a) => cli::solve::exec(a),
         Command::Episode(a) => cli::episode::exec(a),
+        Command::Drive(a) => cli::drive::exec(a),
         Command::Dataset(c) => cli::dataset::exec(c),
         Command::Replay(a) => cli::replay::exec(a),
         Command::Critic(c) => cli::critic::exec(c),

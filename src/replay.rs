@@ -365,6 +365,7 @@ fn replay_backend(
         faults: cfg.faults.clone(),
         deadline: None,
         tol: cfg.tol,
+        deadline_fallback: false,
     };
     let mut stepper = Stepper::new(spec.clone(), &opts)?;
     let handling = stepper.bounds_handling();

@@ -72,7 +72,11 @@ fn injected_faults_fall_back_and_are_counted() {
             check_actions(&res);
             assert_eq!(res.fallbacks, 60 / every, "{backend} {faults:?}");
             for (k, rec) in res.records.iter().enumerate() {
-                assert_eq!(rec.fallback, (k as u64 + 1) % every == 0, "step {k}");
+                assert_eq!(
+                    rec.fallback,
+                    (k as u64 + 1).is_multiple_of(every),
+                    "step {k}"
+                );
                 if rec.fallback {
                     assert!(
                         !rec.verified,

@@ -60,7 +60,7 @@ impl FaultInjector {
 }
 
 fn hits(every: u64, call: u64) -> bool {
-    every > 0 && call % every == 0
+    every > 0 && call.is_multiple_of(every)
 }
 
 impl Backend for FaultInjector {

@@ -102,6 +102,21 @@ pub struct EpisodeArgs {
 }
 
 impl EpisodeArgs {
+    /// `--config`.
+    pub fn config_path(&self) -> Option<&PathBuf> {
+        self.config.as_ref()
+    }
+
+    /// `--records`.
+    pub fn records_path(&self) -> Option<&PathBuf> {
+        self.records.as_ref()
+    }
+
+    /// `--json`.
+    pub fn json_output(&self) -> bool {
+        self.json
+    }
+
     /// The settings given on the command line.
     pub fn raw(&self) -> RawEpisode {
         RawEpisode {
@@ -159,35 +174,40 @@ pub fn exec(args: &EpisodeArgs) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&res)?);
     } else {
-        let c = &res.config;
-        println!(
-            "episode           {} / {} N={} (h {} s, dt {} s), profile {}, start {:?} -> goal {:?}",
-            c.controller, c.backend, c.horizon_steps, c.pred_step, c.dt, c.profile, c.start, c.goal
-        );
-        println!("steps             {}", res.steps);
-        println!("accumulated_cost  {:.6}", res.accumulated_cost);
-        println!(
-            "final_state       [{:+.4}, {:+.4}, {:+.4}] (goal frame)",
-            res.final_state[0], res.final_state[1], res.final_state[2]
-        );
-        println!("final_distance    {:.4} m", res.final_distance);
-        let l = &res.latency_s;
-        println!(
-            "latency_s         p50 {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e}",
-            l.p50, l.p95, l.p99, l.max
-        );
-        println!(
-            "status            claimed {}; verified {}; fallbacks {}",
-            mpcrl::report::markdown::fmt_status(&res.solves.claimed),
-            mpcrl::report::markdown::fmt_verified(&res.solves),
-            res.fallbacks
-        );
-        if let Some(cr) = &res.critic {
-            println!(
-                "critic            {} updates, {} rejected, last TD rms {:?}",
-                cr.updates, cr.rejected, cr.td_rms_last
-            );
-        }
+        print_summary(&res);
     }
     Ok(())
+}
+
+/// The summary `mpcrl episode` prints (also `mpcrl drive`'s first lines).
+pub fn print_summary(res: &episode::EpisodeResult) {
+    let c = &res.config;
+    println!(
+        "episode           {} / {} N={} (h {} s, dt {} s), profile {}, start {:?} -> goal {:?}",
+        c.controller, c.backend, c.horizon_steps, c.pred_step, c.dt, c.profile, c.start, c.goal
+    );
+    println!("steps             {}", res.steps);
+    println!("accumulated_cost  {:.6}", res.accumulated_cost);
+    println!(
+        "final_state       [{:+.4}, {:+.4}, {:+.4}] (goal frame)",
+        res.final_state[0], res.final_state[1], res.final_state[2]
+    );
+    println!("final_distance    {:.4} m", res.final_distance);
+    let l = &res.latency_s;
+    println!(
+        "latency_s         p50 {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e}",
+        l.p50, l.p95, l.p99, l.max
+    );
+    println!(
+        "status            claimed {}; verified {}; fallbacks {}",
+        mpcrl::report::markdown::fmt_status(&res.solves.claimed),
+        mpcrl::report::markdown::fmt_verified(&res.solves),
+        res.fallbacks
+    );
+    if let Some(cr) = &res.critic {
+        println!(
+            "critic            {} updates, {} rejected, last TD rms {:?}",
+            cr.updates, cr.rejected, cr.td_rms_last
+        );
+    }
 }

@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod critic;
 pub mod dataset;
+pub mod drive;
 pub mod episode;
 pub mod identify;
 pub mod predict;
@@ -42,6 +43,9 @@ pub enum Command {
     Solve(solve::SolveArgs),
     /// Run one closed-loop episode on the model plant.
     Episode(Box<episode::EpisodeArgs>),
+    /// Run one closed-loop episode on a live ROS 2 robot over DDS (or the stand-in
+    /// scripts/turtlebot3_standin.py), stopping it on every exit.
+    Drive(Box<drive::DriveArgs>),
     /// Logged trajectories: inspect, simulate, convert, predict, identify.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),

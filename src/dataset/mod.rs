@@ -23,7 +23,9 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-pub use bag::{convert_to_mcap, zip_members, McapCompression};
+pub use bag::{
+    convert_to_mcap, decode_odometry_cdr, decode_twist_cdr, write_bag, zip_members, McapCompression,
+};
 pub use inspect::{inspect, Fields, Inspection};
 pub use quality::{clean, findings, Cleaning, Finding, FindingKind, QualityLimits};
 pub use readers::derive_heading;

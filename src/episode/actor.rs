@@ -139,7 +139,7 @@ impl Learner {
     ) -> (Option<f64>, Option<f64>, Option<f64>) {
         let (mut td_rms, mut weight_change, mut eig) = (None, None, None);
         if let (Some(c), Some(d)) = (self.critic.as_mut(), self.diagnostics.as_mut()) {
-            if !cfg.critic_frozen && k > 0 && k % cfg.critic_period == 0 && c.update() {
+            if !cfg.critic_frozen && k > 0 && k.is_multiple_of(cfg.critic_period) && c.update() {
                 stepper.problem_mut().set_critic_weights(c.theta());
                 td_rms = Some(c.last_td_rms());
                 d.updated(c.last_weight_change(), c.action_eig_min());

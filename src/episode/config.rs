@@ -241,6 +241,7 @@ impl RawEpisode {
             critic_frozen: self.critic_frozen.unwrap_or(false),
             critic_init_scale: c.critic_init_scale,
             critic_pairing: self.critic_pairing.unwrap_or_default(),
+            deadline_fallback: false,
         })
     }
 
@@ -383,6 +384,10 @@ pub struct EpisodeConfig {
         skip_serializing_if = "crate::critic::CriticPairing::is_applied"
     )]
     pub critic_pairing: crate::critic::CriticPairing,
+    /// A solve stopped by the deadline sends the shifted previous plan's next action
+    /// (`mpcrl drive` on a live robot).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub deadline_fallback: bool,
 }
 
 fn is_false(b: &bool) -> bool {

@@ -218,6 +218,7 @@ pub fn stepper_options(cfg: &EpisodeConfig) -> StepperOptions {
             .deadline_s
             .and_then(|d| Duration::try_from_secs_f64(d).ok()),
         tol: cfg.stationarity_tol,
+        deadline_fallback: cfg.deadline_fallback,
     }
 }
 
@@ -239,6 +240,9 @@ fn run_inner(
         let action = step.action;
         let stage_cost = tally.step(cfg, k, step, &truth);
         plant.apply(action, cfg.dt);
+        if let Some(msg) = plant.fault() {
+            return Err(HarnessError::Plant { msg });
+        }
         let record = StepRecord {
             t: k as f64 * cfg.dt,
             state: truth,

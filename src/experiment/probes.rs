@@ -44,6 +44,7 @@ pub(crate) fn probes(
                     faults: None,
                     deadline: None,
                     tol: cfg.stationarity_tol,
+                    deadline_fallback: false,
                 };
                 Stepper::new(spec.clone(), &opts)
             })

@@ -19,6 +19,11 @@ pub trait Plant {
     fn observe(&mut self) -> Pose;
     /// Applies the action `u` for `dt` seconds.
     fn apply(&mut self, u: [f64; 2], dt: f64);
+    /// A failure of the plant since the last call (a live robot's stale odometry, a link that
+    /// broke), which ends the episode with an error; simulated plants never fail.
+    fn fault(&mut self) -> Option<String> {
+        None
+    }
 }
 
 /// How the commands reach the motion: a pure delay, then for v and ω each a gain and a

@@ -60,6 +60,9 @@ pub struct StepperOptions {
     pub deadline: Option<Duration>,
     /// The harness's relative stationarity tolerance.
     pub tol: f64,
+    /// A solve stopped by the deadline sends the fallback (the shifted previous plan's next
+    /// action) instead of its best iterate: a live robot's choice (`mpcrl drive`).
+    pub deadline_fallback: bool,
 }
 
 impl StepperOptions {
@@ -70,6 +73,7 @@ impl StepperOptions {
             faults: None,
             deadline: None,
             tol: DEFAULT_STATIONARITY_TOL,
+            deadline_fallback: false,
         }
     }
 }
@@ -92,6 +96,7 @@ pub struct Stepper {
     kind: BackendKind,
     problem: ActorProblem,
     tol: f64,
+    deadline_fallback: bool,
     prepared: bool,
     /// Whether `prev` holds a previous step's solution (false until the first step and after a
     /// reset: that step starts the sequence, `Backend::set_initial`).
@@ -134,6 +139,7 @@ impl Stepper {
             kind,
             problem,
             tol: opts.tol,
+            deadline_fallback: opts.deadline_fallback,
             prepared: false,
             has_prev: false,
             prev: vec![0.0; m],
@@ -222,7 +228,8 @@ impl Stepper {
         let judged = self.judged(out, time_s);
         let limits = self.problem.spec().limits;
         let proposed = [self.sol[0], self.sol[1]];
-        if judged.usable() && limits.admits(proposed) {
+        let in_time = !(self.deadline_fallback && judged.status() == Status::Deadline);
+        if judged.usable() && in_time && limits.admits(proposed) {
             self.prev.copy_from_slice(&self.sol);
             Step {
                 judged,

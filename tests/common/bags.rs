@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 pub fn odometry_cdr(sec: i32, nsec: u32, x: f64, y: f64, yaw: f64, v: f64, w: f64) -> Vec<u8> {
     let mut b = vec![0u8, 1, 0, 0];
     let align = |b: &mut Vec<u8>, a: usize| {
-        while (b.len() - 4) % a != 0 {
+        while !(b.len() - 4).is_multiple_of(a) {
             b.push(0);
         }
     };

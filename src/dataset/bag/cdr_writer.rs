@@ -10,7 +10,7 @@ impl Writer {
         Writer(vec![0, kind, 0, 0])
     }
     pub(super) fn align(&mut self, n: usize) {
-        while (self.0.len() - 4) % n != 0 {
+        while !(self.0.len() - 4).is_multiple_of(n) {
             self.0.push(0xAA);
         }
     }

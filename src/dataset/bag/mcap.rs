@@ -272,8 +272,50 @@ pub fn convert_to_mcap(
     compression: McapCompression,
     chunk_size: Option<u64>,
 ) -> Result<usize, InputError> {
-    let p = input.display().to_string();
     let (msgs, _) = super::read_bag(input, member)?;
+    write_messages(
+        &input.display().to_string(),
+        &msgs,
+        output,
+        compression,
+        chunk_size,
+    )
+}
+
+/// Writes a ROS 2 MCAP bag of `odom` (`/odom`, `nav_msgs/msg/Odometry`) and `cmd` (`/cmd_vel`,
+/// `geometry_msgs/msg/Twist`): each message its log time [ns since the epoch] and its CDR bytes
+/// (with the encapsulation header), zstd-compressed in chunks, written to a temporary file and
+/// renamed over `output`. Returns the messages written.
+pub fn write_bag(
+    output: &Path,
+    odom: &[(i64, Vec<u8>)],
+    cmd: &[(i64, Vec<u8>)],
+) -> Result<usize, InputError> {
+    let msgs = |l: &[(i64, Vec<u8>)]| -> Vec<Msg> {
+        l.iter()
+            .enumerate()
+            .map(|(k, (t, d))| Msg {
+                record: k as u64 + 1,
+                recv: *t,
+                data: d.clone(),
+            })
+            .collect()
+    };
+    let m = Messages {
+        odom: msgs(odom),
+        cmd: msgs(cmd),
+    };
+    write_messages("drive", &m, output, McapCompression::Zstd, Some(1 << 20))
+}
+
+/// The MCAP writer of [`convert_to_mcap`] and [`write_bag`]; `p` names the source in errors.
+fn write_messages(
+    p: &str,
+    msgs: &Messages,
+    output: &Path,
+    compression: McapCompression,
+    chunk_size: Option<u64>,
+) -> Result<usize, InputError> {
     let mut out = Cursor::new(Vec::new());
     let o = output.display().to_string();
     let werr = |e: mcap::McapError| file_err(&o, format!("writing MCAP: {e}"));
@@ -303,7 +345,7 @@ pub fn convert_to_mcap(
             .map_err(werr)?;
         for (seq, m) in list.iter().enumerate() {
             let time = u64::try_from(m.recv)
-                .map_err(|_| file_err(&p, format!("record {}: negative time", m.record)))?;
+                .map_err(|_| file_err(p, format!("record {}: negative time", m.record)))?;
             w.write_to_known_channel(
                 &mcap::records::MessageHeader {
                     channel_id: channel,

@@ -24,7 +24,19 @@ mod mcap;
 mod tests;
 mod zipdir;
 
-pub use self::mcap::{convert_to_mcap, McapCompression};
+pub use self::mcap::{convert_to_mcap, write_bag, McapCompression};
+
+/// Decodes a `nav_msgs/msg/Odometry` as a bag stores it (CDR with its encapsulation header): the
+/// header stamp [ns], the pose [x, y, yaw] and the twist [v, ω].
+pub fn decode_odometry_cdr(buf: &[u8]) -> Result<(i64, [f64; 3], [f64; 2]), String> {
+    let o = cdr::decode_odometry(buf)?;
+    Ok((o.stamp_ns, [o.x, o.y, o.yaw], [o.v, o.omega]))
+}
+
+/// Decodes a `geometry_msgs/msg/Twist` as a bag stores it: [v, ω].
+pub fn decode_twist_cdr(buf: &[u8]) -> Result<[f64; 2], String> {
+    cdr::decode_twist(buf)
+}
 
 /// The ROS 2 type of the odometry messages read.
 const ODOMETRY: &str = "nav_msgs/msg/Odometry";

@@ -1,0 +1,341 @@
+//! `mpcrl drive`: one closed-loop episode on a live ROS 2 robot (or Gazebo, or the stand-in
+//! `scripts/turtlebot3_standin.py`) over DDS, through the one runner of every episode
+//! ([`crate::episode::run_on`]) with the robot as its [`Plant`].
+//!
+//! Safety, in this order: every command is checked finite and clamped to the profile before it
+//! is published; a zero command is published on every way out (the end, SIGINT/SIGTERM, an
+//! error, a panic: [`RosPlant`]'s `Drop`); odometry older than the stale limit stops the robot and
+//! ends the run with an error naming the topic and the age; no odometry within the start timeout
+//! is an error naming the domain and the topic; a command topic read only as another type is an
+//! error naming both types (a Jazzy TurtleBot3 drops a plain `Twist` without a word).
+
+use std::time::{Duration, Instant, SystemTime};
+
+use serde::Serialize;
+
+use crate::episode::{EpisodeConfig, EpisodeResult};
+use crate::error::HarnessError;
+use crate::model::{Limits, Pose};
+use crate::plant::Plant;
+use crate::runner::Status;
+use crate::stats::quantile;
+
+pub mod link;
+pub mod msg;
+
+pub use link::{CmdType, Link, LinkOptions, Network};
+
+/// How `drive` watches the robot.
+#[derive(Clone, Debug)]
+pub struct DriveOptions {
+    /// The DDS link.
+    pub link: LinkOptions,
+    /// Odometry older than this stops the robot [s].
+    pub stale_s: f64,
+    /// The first odometry must arrive within this [s].
+    pub start_timeout_s: f64,
+}
+
+/// What `drive` adds to an episode's result: the link and the live timings.
+#[derive(Clone, Debug, Serialize)]
+pub struct DriveSummary {
+    /// DDS domain.
+    pub domain: u16,
+    /// Network restriction.
+    pub network: Network,
+    /// Odometry topic.
+    pub odom_topic: String,
+    /// Command topic.
+    pub cmd_topic: String,
+    /// Command type.
+    pub cmd_type: CmdType,
+    /// Odometry messages received.
+    pub odometry_received: usize,
+    /// Commands published (zero commands on exit included).
+    pub commands_sent: usize,
+    /// Commands that had to be clamped or replaced (non-finite) before publishing.
+    pub commands_clamped: usize,
+    /// Steps whose solve took longer than the deadline (the shifted plan's action was sent).
+    pub deadline_misses: usize,
+    /// The deadline of a solve [s].
+    pub deadline_s: f64,
+    /// End-to-end latency from the odometry stamp used to the command sent [s]: p50, p95, p99, max.
+    pub odom_to_command_s: [f64; 4],
+    /// Largest age of the odometry used at a step [s].
+    pub max_odometry_age_s: f64,
+}
+
+/// A message as it went by, for the bag: receive (or send) time [ns since the epoch] and its
+/// value.
+#[derive(Clone, Debug)]
+pub struct Logged<T> {
+    /// Nanoseconds since the Unix epoch.
+    pub t_ns: i64,
+    /// The message.
+    pub msg: T,
+}
+
+/// Receives the messages that went by (odometry as received, commands as sent), for the bag.
+pub type BagSink<'a> = &'a mut dyn FnMut(&[Logged<msg::Odometry>], &[Logged<[f64; 2]>]);
+
+/// The robot behind a DDS link, as the runner's plant.
+pub struct RosPlant {
+    link: Link,
+    limits: Limits,
+    stale: Duration,
+    /// The latest odometry: world pose, header stamp [s since epoch], when it arrived.
+    latest: Option<(Pose, f64, Instant)>,
+    next_tick: Option<Instant>,
+    fault: Option<String>,
+    /// Odometry received, for the bag.
+    pub odom_log: Vec<Logged<msg::Odometry>>,
+    /// Commands sent (v, ω), for the bag.
+    pub cmd_log: Vec<Logged<[f64; 2]>>,
+    e2e: Vec<f64>,
+    max_age: f64,
+    clamped: usize,
+    stopped: bool,
+}
+
+fn now_ns() -> i64 {
+    (link::unix_secs(SystemTime::now()) * 1e9) as i64
+}
+
+impl RosPlant {
+    /// Opens the link and waits for the first odometry (within the start timeout) and for a
+    /// reader of the commands of our type. The errors name the domain, the topic and the types.
+    pub fn connect(opts: &DriveOptions, limits: Limits) -> Result<Self, HarnessError> {
+        let plant_err = |msg: String| HarnessError::Plant { msg };
+        let link = Link::open(&opts.link).map_err(plant_err)?;
+        let mut p = RosPlant {
+            link,
+            limits,
+            stale: Duration::from_secs_f64(opts.stale_s),
+            latest: None,
+            next_tick: None,
+            fault: None,
+            odom_log: Vec::new(),
+            cmd_log: Vec::new(),
+            e2e: Vec::new(),
+            max_age: 0.0,
+            clamped: 0,
+            stopped: false,
+        };
+        let t0 = Instant::now();
+        let limit = Duration::from_secs_f64(opts.start_timeout_s);
+        let o = &opts.link;
+        while p.latest.is_none() {
+            HarnessError::check_interrupt()?;
+            if t0.elapsed() > limit {
+                return Err(plant_err(format!(
+                    "no odometry on {} (DDS topic {}, nav_msgs/msg/Odometry) in domain {} within {} s; is the robot up, and are ROS_DOMAIN_ID and ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE the same on both sides?",
+                    o.odom_topic,
+                    link::dds_topic(&o.odom_topic).unwrap_or_default(),
+                    o.domain,
+                    opts.start_timeout_s
+                )));
+            }
+            p.poll();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        // a reader of the commands: ours matched, or one of another type (the mismatch a Jazzy
+        // robot would otherwise hide)
+        while p.link.matched_readers() == 0 {
+            HarnessError::check_interrupt()?;
+            let others: Vec<String> = p
+                .link
+                .command_readers()
+                .into_iter()
+                .filter(|t| t != o.cmd_type.dds_type())
+                .collect();
+            if let Some(t) = others.first() {
+                return Err(plant_err(format!(
+                    "type mismatch on {}: the robot reads {} ({t}), this run sends {}; run with --cmd-type {}",
+                    o.cmd_topic,
+                    link::ros_type_name(t),
+                    link::ros_type_name(o.cmd_type.dds_type()),
+                    if t == msg::TWIST_STAMPED_TYPE { "twist-stamped" } else { "twist" }
+                )));
+            }
+            if t0.elapsed() > limit {
+                return Err(plant_err(format!(
+                    "no reader of {} ({}) in domain {} within {} s: the commands would go nowhere",
+                    o.cmd_topic,
+                    link::ros_type_name(o.cmd_type.dds_type()),
+                    o.domain,
+                    opts.start_timeout_s
+                )));
+            }
+            p.poll();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(p)
+    }
+
+    /// Takes the odometry waiting; a message without a finite pose is logged and not used.
+    fn poll(&mut self) {
+        for r in self.link.take_odometry() {
+            let t_ns = (link::unix_secs(r.at) * 1e9) as i64;
+            if let Some(pose) = r.msg.planar() {
+                self.latest = Some((pose, r.msg.header.stamp.secs(), Instant::now()));
+            }
+            self.odom_log.push(Logged { t_ns, msg: r.msg });
+        }
+    }
+
+    /// Publishes `u` after checking it: non-finite → zero, then clamped to the profile.
+    fn publish(&mut self, u: [f64; 2]) -> Result<(), String> {
+        let safe = if u.iter().all(|v| v.is_finite()) {
+            self.limits.saturate(u)
+        } else {
+            [0.0, 0.0]
+        };
+        if safe != u {
+            self.clamped += 1;
+        }
+        self.link.send(safe, SystemTime::now())?;
+        self.cmd_log.push(Logged {
+            t_ns: now_ns(),
+            msg: safe,
+        });
+        Ok(())
+    }
+
+    /// Publishes zero and waits (at most 200 ms) for the readers to acknowledge it. Idempotent
+    /// in effect; the run's last word to the robot.
+    pub fn stop(&mut self) {
+        for _ in 0..3 {
+            let _ = self.publish([0.0, 0.0]);
+        }
+        self.link.flush(Duration::from_millis(200));
+        self.stopped = true;
+    }
+
+    /// The live summary of the run, with `misses` deadline misses out of the result.
+    pub fn summary(&self, cfg: &EpisodeConfig, misses: usize) -> DriveSummary {
+        let o = self.link.options();
+        let mut e = self.e2e.clone();
+        e.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            if e.is_empty() {
+                f64::NAN
+            } else {
+                quantile(&e, p / 100.0)
+            }
+        };
+        DriveSummary {
+            domain: o.domain,
+            network: o.network.clone(),
+            odom_topic: o.odom_topic.clone(),
+            cmd_topic: o.cmd_topic.clone(),
+            cmd_type: o.cmd_type,
+            odometry_received: self.odom_log.len(),
+            commands_sent: self.cmd_log.len(),
+            commands_clamped: self.clamped,
+            deadline_misses: misses,
+            deadline_s: cfg.deadline_s.unwrap_or(f64::NAN),
+            odom_to_command_s: [
+                q(50.0),
+                q(95.0),
+                q(99.0),
+                e.last().copied().unwrap_or(f64::NAN),
+            ],
+            max_odometry_age_s: self.max_age,
+        }
+    }
+}
+
+impl Plant for RosPlant {
+    fn pose(&self) -> Pose {
+        self.latest.map_or([0.0; 3], |l| l.0)
+    }
+
+    fn observe(&mut self) -> Pose {
+        self.poll();
+        if let Some((_, _, at)) = self.latest {
+            self.max_age = self.max_age.max(at.elapsed().as_secs_f64());
+        }
+        self.pose()
+    }
+
+    fn apply(&mut self, u: [f64; 2], dt: f64) {
+        if let Err(e) = self.publish(u) {
+            self.fault = Some(e);
+            return;
+        }
+        if let Some((_, stamp, _)) = self.latest {
+            self.e2e.push(link::unix_secs(SystemTime::now()) - stamp);
+        }
+        let period = Duration::from_secs_f64(dt);
+        let tick = match self.next_tick {
+            Some(t) => t + period,
+            None => Instant::now() + period,
+        };
+        // a late step does not try to catch up: the next period starts now
+        let tick = tick.max(Instant::now());
+        self.next_tick = Some(tick);
+        // wait out the period, reading odometry, watching its age and the stop signal
+        loop {
+            self.poll();
+            let age = self.latest.map_or(Duration::MAX, |l| l.2.elapsed());
+            if age > self.stale {
+                self.stop();
+                self.fault = Some(format!(
+                    "odometry on {} is {:.3} s old (limit {} s, --stale): the robot was stopped",
+                    self.link.options().odom_topic,
+                    age.as_secs_f64(),
+                    self.stale.as_secs_f64()
+                ));
+                return;
+            }
+            let now = Instant::now();
+            if now >= tick || crate::interrupt::requested() {
+                return;
+            }
+            std::thread::sleep((tick - now).min(Duration::from_millis(2)));
+        }
+    }
+
+    fn fault(&mut self) -> Option<String> {
+        self.fault.take()
+    }
+}
+
+impl Drop for RosPlant {
+    fn drop(&mut self) {
+        // every way out, a panic's unwinding included, ends with the robot told to stop
+        self.stop();
+    }
+}
+
+/// The result of a drive: the episode as the runner reports it and the live summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct DriveResult {
+    /// The episode (the same fields as `mpcrl episode --json`).
+    pub episode: EpisodeResult,
+    /// The link and the live timings.
+    pub drive: DriveSummary,
+}
+
+/// Runs the episode `cfg` on the robot behind `opts`; `bag` receives the messages (also when the
+/// run fails: what went by is kept). The robot is told to stop on every way out.
+pub fn drive(
+    cfg: &EpisodeConfig,
+    opts: &DriveOptions,
+    bag: BagSink<'_>,
+) -> Result<DriveResult, HarnessError> {
+    let mut plant = RosPlant::connect(opts, cfg.profile.limits())?;
+    let res = crate::episode::run_on(cfg, &mut plant);
+    plant.stop();
+    bag(&plant.odom_log, &plant.cmd_log);
+    let episode = res?;
+    let misses = episode
+        .records
+        .iter()
+        .filter(|r| {
+            r.status == Status::Deadline || r.solve_time_s > cfg.deadline_s.unwrap_or(f64::INFINITY)
+        })
+        .count();
+    let drive = plant.summary(cfg, misses);
+    Ok(DriveResult { episode, drive })
+}
