@@ -353,8 +353,9 @@ fn stale_odometry_stops_the_robot() {
     assert!(last["v"] == 0.0 && last["w"] == 0.0, "last command {last}");
 }
 
-/// A plain Twist towards a TwistStamped robot is an error naming both types, not a silent loss;
-/// with no robot at all the error names the domain and the topic.
+/// A plain Twist towards a TwistStamped robot is an error naming both types, not a silent loss,
+/// and `--cmd-type twist-stamped` drives it (its bag readable with the commands); with no robot
+/// at all the error names the domain and the topic.
 #[test]
 fn a_type_mismatch_and_a_missing_robot_are_errors() {
     let Some(py) = python() else { return };
@@ -380,6 +381,27 @@ fn a_type_mismatch_and_a_missing_robot_are_errors() {
             && err.contains("--cmd-type twist-stamped"),
         "{err}"
     );
+    // the stamped command reaches it, and the bag keeps the commands as sent (stamped)
+    let (status, err) = run(domain, &["--cmd-type", "twist-stamped"]);
+    assert!(status.success(), "{err}");
+    let got = log_lines(&log)
+        .iter()
+        .filter(|e| e["kind"] == "cmd")
+        .count();
+    assert!(got >= 40, "{got} stamped commands reached the stand-in");
+    let inspect = common::mpcrl(&[
+        "dataset",
+        "inspect",
+        out.join("bag.mcap").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        inspect.status.success(),
+        "{}",
+        String::from_utf8_lossy(&inspect.stderr)
+    );
+    let i: serde_json::Value = serde_json::from_slice(&inspect.stdout).unwrap();
+    assert_eq!(i["fields"]["cmd"], true, "{i}");
     drop(s);
     let (status, err) = run(65, &["--start-timeout", "1"]);
     assert_eq!(status.code(), Some(1), "{err}");

@@ -82,20 +82,25 @@ pub fn exec(args: &DriveArgs) -> Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     let bag_path = args.out.join("bag.mcap");
     let mut bag_result = Ok(0);
+    let stamped = args.cmd_type == CmdType::TwistStamped;
     let mut write_bag = |odom: &[drive::Logged<msg::Odometry>], cmd: &[drive::Logged<[f64; 2]>]| {
         let odom: Vec<(i64, Vec<u8>)> = odom
             .iter()
             .filter_map(|l| msg::cdr_message(&l.msg).ok().map(|b| (l.t_ns, b)))
             .collect();
+        // the commands as sent: stamped with their send time when they went out stamped
         let cmd: Vec<(i64, Vec<u8>)> = cmd
             .iter()
             .filter_map(|l| {
-                msg::cdr_message(&msg::Twist::of(l.msg))
-                    .ok()
-                    .map(|b| (l.t_ns, b))
+                let bytes = if stamped {
+                    msg::cdr_message(&drive::link::stamped(l.msg, l.t_ns))
+                } else {
+                    msg::cdr_message(&msg::Twist::of(l.msg))
+                };
+                bytes.ok().map(|b| (l.t_ns, b))
             })
             .collect();
-        bag_result = mpcrl::dataset::write_bag(&bag_path, &odom, &cmd);
+        bag_result = mpcrl::dataset::write_bag(&bag_path, &odom, &cmd, stamped);
     };
     let res = drive::drive(&cfg, &opts, &mut write_bag);
     let written = bag_result?;

@@ -151,6 +151,23 @@ pub struct Link {
     cmd_dds: String,
 }
 
+/// Nanoseconds since the Unix epoch of a system time (0 before it).
+pub fn unix_nanos(t: SystemTime) -> i64 {
+    t.duration_since(UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
+/// The stamped command of `u` sent at `t_ns` [ns since the epoch], as `send` publishes it.
+pub fn stamped(u: [f64; 2], t_ns: i64) -> TwistStamped {
+    TwistStamped {
+        header: Header {
+            stamp: Time::from_nanos(t_ns),
+            frame_id: "base_footprint".into(),
+        },
+        twist: Twist::of(u),
+    }
+}
+
 /// Seconds since the Unix epoch of a system time (0 before it).
 pub fn unix_secs(t: SystemTime) -> f64 {
     t.duration_since(UNIX_EPOCH)
@@ -260,20 +277,10 @@ impl Link {
 
     /// Publishes the command `u` stamped `stamp` (TwistStamped only). The error names the topic.
     pub fn send(&self, u: [f64; 2], stamp: SystemTime) -> Result<(), String> {
-        let twist = Twist::of(u);
         let r = match &self.cmd {
-            CmdWriter::Plain(w) => w.write(twist, None).map_err(|e| format!("{e:?}")),
+            CmdWriter::Plain(w) => w.write(Twist::of(u), None).map_err(|e| format!("{e:?}")),
             CmdWriter::Stamped(w) => w
-                .write(
-                    TwistStamped {
-                        header: Header {
-                            stamp: Time::from_secs(unix_secs(stamp)),
-                            frame_id: "base_footprint".into(),
-                        },
-                        twist,
-                    },
-                    None,
-                )
+                .write(stamped(u, unix_nanos(stamp)), None)
                 .map_err(|e| format!("{e:?}")),
         };
         r.map_err(|e| format!("publishing on {}: {e}", self.opts.cmd_topic))

@@ -97,10 +97,6 @@ pub struct RosPlant {
     stopped: bool,
 }
 
-fn now_ns() -> i64 {
-    (link::unix_secs(SystemTime::now()) * 1e9) as i64
-}
-
 impl RosPlant {
     /// Opens the link and waits for the first odometry (within the start timeout) and for a
     /// reader of the commands of our type. The errors name the domain, the topic and the types.
@@ -175,7 +171,7 @@ impl RosPlant {
     /// Takes the odometry waiting; a message without a finite pose is logged and not used.
     fn poll(&mut self) {
         for r in self.link.take_odometry() {
-            let t_ns = (link::unix_secs(r.at) * 1e9) as i64;
+            let t_ns = link::unix_nanos(r.at);
             if let Some(pose) = r.msg.planar() {
                 self.latest = Some((pose, r.msg.header.stamp.secs(), Instant::now()));
             }
@@ -193,9 +189,10 @@ impl RosPlant {
         if safe != u {
             self.clamped += 1;
         }
-        self.link.send(safe, SystemTime::now())?;
+        let at = SystemTime::now();
+        self.link.send(safe, at)?;
         self.cmd_log.push(Logged {
-            t_ns: now_ns(),
+            t_ns: link::unix_nanos(at),
             msg: safe,
         });
         Ok(())

@@ -31,6 +31,14 @@ impl Time {
         }
     }
 
+    /// The time `ns` nanoseconds since the Unix epoch.
+    pub fn from_nanos(ns: i64) -> Self {
+        Time {
+            sec: ns.div_euclid(1_000_000_000) as i32,
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        }
+    }
+
     /// Seconds since the Unix epoch.
     pub fn secs(&self) -> f64 {
         f64::from(self.sec) + f64::from(self.nanosec) * 1e-9
@@ -280,5 +288,48 @@ mod tests {
         m.pose.pose.orientation.w = 1.0;
         m.pose.pose.position.x = f64::NAN;
         assert!(m.planar().is_none());
+    }
+
+    /// A drive's bag reads back through the dataset reader with the commands as sent, plain or
+    /// stamped (the reader takes a `TwistStamped` topic's twist).
+    #[test]
+    fn the_bag_reads_back_plain_and_stamped() {
+        let dir = tempfile::tempdir().unwrap();
+        let sec = 1_000_000_000i64;
+        let odom: Vec<(i64, Vec<u8>)> = (1..=3)
+            .map(|k| {
+                let mut m = Odometry::default();
+                m.header.stamp = Time::from_nanos(k * sec);
+                m.pose.pose.position.x = k as f64;
+                (k * sec + 1000, super::cdr_message(&m).unwrap())
+            })
+            .collect();
+        for stamped in [false, true] {
+            let cmd: Vec<(i64, Vec<u8>)> = [(sec / 2, 0.1), (3 * sec / 2, 0.2)]
+                .iter()
+                .map(|&(t, v)| {
+                    let b = if stamped {
+                        super::cdr_message(&crate::drive::link::stamped([v, -v], t))
+                    } else {
+                        super::cdr_message(&Twist::of([v, -v]))
+                    };
+                    (t, b.unwrap())
+                })
+                .collect();
+            let path = dir.path().join(format!("bag-{stamped}.mcap"));
+            assert_eq!(
+                crate::dataset::write_bag(&path, &odom, &cmd, stamped).unwrap(),
+                5
+            );
+            let (_, tr) =
+                crate::dataset::load(&path, &crate::dataset::LoadOptions::default()).unwrap();
+            assert_eq!(tr.x, [1.0, 2.0, 3.0]);
+            assert_eq!(tr.t, [0.0, 1.0, 2.0]);
+            assert_eq!(
+                tr.cmd.unwrap(),
+                [[0.1, -0.1], [0.2, -0.2], [0.2, -0.2]],
+                "stamped {stamped}"
+            );
+        }
     }
 }

@@ -103,6 +103,20 @@ pub(super) fn decode_odometry(buf: &[u8]) -> Result<Odometry, String> {
     })
 }
 
+/// The `geometry_msgs/msg/Twist` inside a `TwistStamped` (its header skipped), as the CDR bytes of
+/// a plain `Twist`: a bag's stamped commands read as the plain ones are.
+pub(super) fn twist_of_stamped(buf: &[u8]) -> Result<Vec<u8>, String> {
+    let mut c = Cdr::new(buf)?;
+    c.i32()?; // header.stamp.sec
+    c.u32()?; // header.stamp.nanosec
+    c.string()?; // header.frame_id
+    let mut out = vec![0x00, 0x01, 0x00, 0x00];
+    for _ in 0..6 {
+        out.extend_from_slice(&c.f64()?.to_le_bytes());
+    }
+    Ok(out)
+}
+
 pub(super) fn decode_twist(buf: &[u8]) -> Result<[f64; 2], String> {
     let mut c = Cdr::new(buf)?;
     let v = c.f64()?;

@@ -16,7 +16,7 @@ use std::path::Path;
 
 use mcap::sans_io::LinearReaderOptions;
 
-use super::{file_err, pick_topic, Messages, Msg, ODOMETRY, TWIST};
+use super::{file_err, pick_topic, Messages, Msg, ODOMETRY, TWIST, TWIST_STAMPED};
 use crate::input::InputError;
 
 /// Largest record, or decompressed chunk, accepted: 256 MiB (rosbag2 writes 4 MiB chunks).
@@ -83,6 +83,29 @@ float64 y
 float64 z
 ";
 
+/// The message definition of `geometry_msgs/msg/TwistStamped` in `ros2msg` form.
+const TWIST_STAMPED_DEFINITION: &str = "\
+std_msgs/Header header
+geometry_msgs/Twist twist
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Twist
+geometry_msgs/Vector3 linear
+geometry_msgs/Vector3 angular
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+";
+
 /// The `/odom` and `/cmd_vel` messages of one `.mcap` file of the bag `p`, within the bounds `b`.
 pub(super) fn read(p: &str, file: &Path, b: &Bounds) -> Result<Messages, InputError> {
     let name = file
@@ -119,7 +142,7 @@ pub(super) fn read(p: &str, file: &Path, b: &Bounds) -> Result<Messages, InputEr
         let Some(schema) = ch.schema.as_ref() else {
             continue;
         };
-        if schema.name != ODOMETRY && schema.name != TWIST {
+        if schema.name != ODOMETRY && schema.name != TWIST && schema.name != TWIST_STAMPED {
             continue;
         }
         if !matches!(schema.encoding.as_str(), "ros2msg" | "ros2idl") {
@@ -161,16 +184,29 @@ pub(super) fn read(p: &str, file: &Path, b: &Bounds) -> Result<Messages, InputEr
     let keys: Vec<(String, String)> = topics.keys().cloned().collect();
     let names: Vec<(&str, &str)> = keys.iter().map(|(t, s)| (t.as_str(), s.as_str())).collect();
     let odom = pick_topic(&names, ODOMETRY, "/odom").map(|i| keys[i].clone());
-    let cmd = pick_topic(&names, TWIST, "/cmd_vel").map(|i| keys[i].clone());
+    let cmd = pick_topic(&names, TWIST, "/cmd_vel")
+        .or_else(|| pick_topic(&names, TWIST_STAMPED, "/cmd_vel"))
+        .map(|i| keys[i].clone());
+    let stamped = cmd.as_ref().is_some_and(|k| k.1 == TWIST_STAMPED);
     let mut take = |key: Option<(String, String)>| {
         let mut v = key.and_then(|k| topics.remove(&k)).unwrap_or_default();
         // the order the sqlite storage reads in: receive time, then record
         v.sort_by_key(|m| (m.recv, m.record));
         v
     };
+    let mut cmd = take(cmd);
+    if stamped {
+        for m in &mut cmd {
+            m.data = super::cdr::twist_of_stamped(&m.data).map_err(|msg| InputError::Record {
+                path: p.to_string(),
+                record: m.record,
+                msg,
+            })?;
+        }
+    }
     Ok(Messages {
         odom: take(odom),
-        cmd: take(cmd),
+        cmd,
     })
 }
 
@@ -279,17 +315,19 @@ pub fn convert_to_mcap(
         output,
         compression,
         chunk_size,
+        (TWIST, TWIST_DEFINITION),
     )
 }
 
 /// Writes a ROS 2 MCAP bag of `odom` (`/odom`, `nav_msgs/msg/Odometry`) and `cmd` (`/cmd_vel`,
-/// `geometry_msgs/msg/Twist`): each message its log time [ns since the epoch] and its CDR bytes
-/// (with the encapsulation header), zstd-compressed in chunks, written to a temporary file and
-/// renamed over `output`. Returns the messages written.
+/// `geometry_msgs/msg/Twist`, or `TwistStamped` when `cmd_stamped`): each message its log time
+/// [ns since the epoch] and its CDR bytes (with the encapsulation header), zstd-compressed in
+/// chunks, written to a temporary file and renamed over `output`. Returns the messages written.
 pub fn write_bag(
     output: &Path,
     odom: &[(i64, Vec<u8>)],
     cmd: &[(i64, Vec<u8>)],
+    cmd_stamped: bool,
 ) -> Result<usize, InputError> {
     let msgs = |l: &[(i64, Vec<u8>)]| -> Vec<Msg> {
         l.iter()
@@ -305,7 +343,19 @@ pub fn write_bag(
         odom: msgs(odom),
         cmd: msgs(cmd),
     };
-    write_messages("drive", &m, output, McapCompression::Zstd, Some(1 << 20))
+    let cmd_schema = if cmd_stamped {
+        (TWIST_STAMPED, TWIST_STAMPED_DEFINITION)
+    } else {
+        (TWIST, TWIST_DEFINITION)
+    };
+    write_messages(
+        "drive",
+        &m,
+        output,
+        McapCompression::Zstd,
+        Some(1 << 20),
+        cmd_schema,
+    )
 }
 
 /// The MCAP writer of [`convert_to_mcap`] and [`write_bag`]; `p` names the source in errors.
@@ -315,6 +365,7 @@ fn write_messages(
     output: &Path,
     compression: McapCompression,
     chunk_size: Option<u64>,
+    (cmd_type, cmd_definition): (&str, &str),
 ) -> Result<usize, InputError> {
     let mut out = Cursor::new(Vec::new());
     let o = output.display().to_string();
@@ -334,7 +385,7 @@ fn write_messages(
     let mut written = 0;
     for (topic, ty, def, list) in [
         ("/odom", ODOMETRY, ODOMETRY_DEFINITION, &msgs.odom),
-        ("/cmd_vel", TWIST, TWIST_DEFINITION, &msgs.cmd),
+        ("/cmd_vel", cmd_type, cmd_definition, &msgs.cmd),
     ] {
         if list.is_empty() {
             continue;

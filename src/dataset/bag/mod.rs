@@ -42,6 +42,8 @@ pub fn decode_twist_cdr(buf: &[u8]) -> Result<[f64; 2], String> {
 const ODOMETRY: &str = "nav_msgs/msg/Odometry";
 /// The ROS 2 type of the command messages read.
 const TWIST: &str = "geometry_msgs/msg/Twist";
+/// The ROS 2 type of stamped command messages (ROS 2 Jazzy's TurtleBot3), read as their twist.
+const TWIST_STAMPED: &str = "geometry_msgs/msg/TwistStamped";
 /// The first bytes of a zip file.
 const ZIP_MAGIC: &[u8; 4] = b"PK\x03\x04";
 /// The first bytes of an MCAP file.
