@@ -152,6 +152,17 @@ fn udp_sockets(pid: u32) -> Vec<(String, String)> {
     out
 }
 
+/// `mpcrl dataset inspect --json` of a drive's bag (the dataset reader, not the drive's own code).
+fn inspect_bag(bag: &Path) -> serde_json::Value {
+    let inspect = common::mpcrl(&["dataset", "inspect", bag.to_str().unwrap(), "--json"]);
+    assert!(
+        inspect.status.success(),
+        "{}",
+        String::from_utf8_lossy(&inspect.stderr)
+    );
+    serde_json::from_slice(&inspect.stdout).unwrap()
+}
+
 fn unix_now() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -256,18 +267,7 @@ fn drive_stabilises_the_standin_like_the_model_plant() {
     let d = &res["drive"];
     assert!(d["odometry_received"].as_u64().unwrap() > 200);
     // the bag: every message the drive logged, read back by the dataset reader
-    let inspect = common::mpcrl(&[
-        "dataset",
-        "inspect",
-        out.join("bag.mcap").to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(
-        inspect.status.success(),
-        "{}",
-        String::from_utf8_lossy(&inspect.stderr)
-    );
-    let i: serde_json::Value = serde_json::from_slice(&inspect.stdout).unwrap();
+    let i = inspect_bag(&out.join("bag.mcap"));
     let samples = i["samples"].as_u64().unwrap_or(0);
     assert_eq!(
         samples,
@@ -389,18 +389,7 @@ fn a_type_mismatch_and_a_missing_robot_are_errors() {
         .filter(|e| e["kind"] == "cmd")
         .count();
     assert!(got >= 40, "{got} stamped commands reached the stand-in");
-    let inspect = common::mpcrl(&[
-        "dataset",
-        "inspect",
-        out.join("bag.mcap").to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(
-        inspect.status.success(),
-        "{}",
-        String::from_utf8_lossy(&inspect.stderr)
-    );
-    let i: serde_json::Value = serde_json::from_slice(&inspect.stdout).unwrap();
+    let i = inspect_bag(&out.join("bag.mcap"));
     assert_eq!(i["fields"]["cmd"], true, "{i}");
     drop(s);
     let (status, err) = run(65, &["--start-timeout", "1"]);

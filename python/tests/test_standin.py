@@ -34,7 +34,7 @@ def dds():
             pytest.fail("CI must have cyclonedds in the test environment")
         pytest.skip("cyclonedds is not installed: pip install cyclonedds")
     m = standin_module()
-    os.environ.setdefault("CYCLONEDDS_URI", m.LOOPBACK_URI)
+    os.environ["CYCLONEDDS_URI"] = m.LOOPBACK_URI  # loopback unicast only, whatever the caller set
     return m
 
 

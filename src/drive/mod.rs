@@ -191,6 +191,7 @@ impl RosPlant {
         }
         let at = SystemTime::now();
         self.link.send(safe, at)?;
+        self.stopped = false;
         self.cmd_log.push(Logged {
             t_ns: link::unix_nanos(at),
             msg: safe,
@@ -198,8 +199,8 @@ impl RosPlant {
         Ok(())
     }
 
-    /// Publishes zero and waits (at most 200 ms) for the readers to acknowledge it. Idempotent
-    /// in effect; the run's last word to the robot.
+    /// Publishes zero and waits (at most 200 ms) for the readers to acknowledge it: the run's
+    /// last word to the robot.
     pub fn stop(&mut self) {
         for _ in 0..3 {
             let _ = self.publish([0.0, 0.0]);
@@ -300,8 +301,11 @@ impl Plant for RosPlant {
 
 impl Drop for RosPlant {
     fn drop(&mut self) {
-        // every way out, a panic's unwinding included, ends with the robot told to stop
-        self.stop();
+        // every way out, a panic's unwinding included, ends with the robot told to stop (once:
+        // not again when the last thing sent already was the stop)
+        if !self.stopped {
+            self.stop();
+        }
     }
 }
 

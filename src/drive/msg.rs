@@ -22,15 +22,6 @@ pub struct Time {
 }
 
 impl Time {
-    /// The time `t` seconds since the Unix epoch (ROS's system clock).
-    pub fn from_secs(t: f64) -> Self {
-        let sec = t.floor();
-        Time {
-            sec: sec as i32,
-            nanosec: (((t - sec) * 1e9) as u32).min(999_999_999),
-        }
-    }
-
     /// The time `ns` nanoseconds since the Unix epoch.
     pub fn from_nanos(ns: i64) -> Self {
         Time {

@@ -14,17 +14,6 @@ pub fn markdown(c: &PeerComparison) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let ns = c.ns();
-    let head = |s: &mut String, first: &str| {
-        let _ = write!(s, "| {first} |");
-        for n in &ns {
-            let _ = write!(s, " N = {n} |");
-        }
-        let _ = write!(s, "\n|---|");
-        for _ in &ns {
-            let _ = write!(s, "---|");
-        }
-        s.push('\n');
-    };
     let _ = writeln!(
         s,
         "\nPeers at their best ({}; CasADi {}, Python {}): each peer at the loosest of its tolerances at which the harness verifies every cold answer (relative stationarity {DEFAULT_STATIONARITY_TOL:e}, the claimed objective equal to the harness's); an unverified answer is a failure. The reference of every ratio is, per case, the fastest verified peer.\n",
@@ -71,7 +60,7 @@ pub fn markdown(c: &PeerComparison) -> String {
         "\nCold solves from zero of the {} fine-step cases: the median over each N's cases of the per-case median, and (verified cases / cases):\n",
         c.cold.len()
     );
-    head(&mut s, "peer or backend");
+    head(&mut s, &ns, "peer or backend");
     for name in names.iter().filter(|n| n.as_str() != RTI_PEER) {
         let _ = write!(s, "| {name} |");
         for &n in &ns {
@@ -100,7 +89,7 @@ pub fn markdown(c: &PeerComparison) -> String {
         "\nWarm steps in closed loop: N steps of δ = h from each of the {} starts, MPC, RQL and SQL, on the Euler model, warm-started from the shifted previous solution (with multipliers where the peer takes them; the first, cold step left out); the median over each N's loops of the per-loop median, and the share of sampled steps verified:\n",
         c.warm_starts.len()
     );
-    head(&mut s, "peer or backend");
+    head(&mut s, &ns, "peer or backend");
     for name in &names {
         let _ = write!(s, "| {name} |");
         for &n in &ns {
@@ -143,22 +132,25 @@ pub fn markdown(c: &PeerComparison) -> String {
     s
 }
 
+/// A table's header: `first`, then a column per N.
+fn head(s: &mut String, ns: &[usize], first: &str) {
+    use std::fmt::Write as _;
+    let _ = write!(s, "| {first} |");
+    for n in ns {
+        let _ = write!(s, " N = {n} |");
+    }
+    let _ = write!(s, "\n|---|");
+    for _ in ns {
+        let _ = write!(s, "---|");
+    }
+    s.push('\n');
+}
+
 /// What bench.md leads with: the targets against the best verified peer and the ratios per N.
 pub fn lead(c: &PeerComparison) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let ns = c.ns();
-    let head = |s: &mut String, first: &str| {
-        let _ = write!(s, "| {first} |");
-        for n in &ns {
-            let _ = write!(s, " N = {n} |");
-        }
-        let _ = write!(s, "\n|---|");
-        for _ in &ns {
-            let _ = write!(s, "---|");
-        }
-        s.push('\n');
-    };
     let _ = writeln!(
         s,
         "Against the best verified peer (CasADi's solvers at their best on the fine-step problems; per case and loop the fastest peer whose answer the harness verifies is the reference; IPOPT at tol 1e-10 is the oracle, not a peer at its best; details under \"Peers at their best\"). The targets, ratios measured in this run at matched accuracy (medians over cases or loops):\n"
@@ -197,7 +189,7 @@ pub fn lead(c: &PeerComparison) -> String {
         s,
         "\nThe best verified peer's time ÷ the backend's (median of per-case or per-loop ratios; > 1: the backend is faster), and how often each peer is the best:\n"
     );
-    head(&mut s, "ratio");
+    head(&mut s, &ns, "ratio");
     let ratio_row = |s: &mut String, label: &str, v: Vec<(usize, f64)>| {
         let _ = write!(s, "| {label} |");
         for &n in &ns {
