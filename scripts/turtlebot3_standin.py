@@ -191,6 +191,7 @@ def main(argv):
     from cyclonedds.domain import DomainParticipant
     from cyclonedds.pub import DataWriter
     from cyclonedds.sub import DataReader
+    from cyclonedds.internal import InvalidSample
     from cyclonedds.topic import Topic
 
     m = ros_types()
@@ -229,6 +230,8 @@ def main(argv):
             stop["why"] = "duration"
             break
         for s in cmd_reader.take(N=100):
+            if isinstance(s, InvalidSample):
+                continue  # a writer that went away (disposed or unregistered): no command
             tw = s.twist if a.cmd_type == "twist-stamped" else s
             v, w = float(tw.linear.x), float(tw.angular.z)
             if not (math.isfinite(v) and math.isfinite(w)):

@@ -237,6 +237,19 @@ pub fn write_report(
     jobs: usize,
     baseline: Option<&Baseline>,
 ) -> io::Result<WrittenReport> {
+    write_report_set(data, out, jobs, baseline, "run", &[])
+}
+
+/// [`write_report`] for the command `command`, its manifest also listing `extra` (files the
+/// command wrote into `out` before: an episode file, a drive's log and bag).
+pub fn write_report_set(
+    data: &RunData,
+    out: &Path,
+    jobs: usize,
+    baseline: Option<&Baseline>,
+    command: &str,
+    extra: &[PathBuf],
+) -> io::Result<WrittenReport> {
     let mut report = report::build(data, jobs)
         .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e.to_string()))?;
     report.baseline = baseline.map(|b| {
@@ -257,8 +270,8 @@ pub fn write_report(
         ("groups.csv", report::tidy::groups_csv(&report)?),
     ];
     // from here until the seal, readers refuse the folder: its files may come from two runs
-    manifest::begin(out, "run").map_err(|e| at(out, e))?;
-    let mut files = Vec::new();
+    manifest::begin(out, command).map_err(|e| at(out, e))?;
+    let mut files = extra.to_vec();
     for (name, text) in texts {
         let path = out.join(name);
         write_atomic(&path, text.as_bytes()).map_err(|e| at(out, e))?;
@@ -280,7 +293,7 @@ pub fn write_report(
     )
     .map_err(|e| at(out, e))?;
     files.push(page);
-    manifest::seal(out, "run", &files).map_err(|e| at(out, e))?;
+    manifest::seal(out, command, &files).map_err(|e| at(out, e))?;
     Ok(WrittenReport {
         report,
         summary,

@@ -41,6 +41,39 @@ impl CriticMode {
     }
 }
 
+/// What a run on a live robot adds to its episode (`mpcrl drive`): the link and the live
+/// timings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LiveSummary {
+    /// DDS domain.
+    pub domain: u16,
+    /// Where the participant talked: `default` (every interface) or the addresses it was
+    /// limited to.
+    pub network: String,
+    /// Odometry topic.
+    pub odom_topic: String,
+    /// Command topic.
+    pub cmd_topic: String,
+    /// The command's ROS 2 type.
+    pub cmd_type: String,
+    /// Odometry messages received.
+    pub odometry_received: usize,
+    /// Commands published (zero commands on exit included).
+    pub commands_sent: usize,
+    /// Commands that had to be clamped or replaced (non-finite) before publishing.
+    pub commands_clamped: usize,
+    /// Steps whose solve took longer than the deadline (the shifted plan's action was sent).
+    pub deadline_misses: usize,
+    /// The deadline of a solve [s].
+    pub deadline_s: Option<f64>,
+    /// End-to-end latency from the odometry stamp used to the command sent [s]: p50, p95, p99,
+    /// max (none when no command went out).
+    pub odom_to_command_s: Option<[f64; 4]>,
+    /// Largest age of the odometry used at a step [s].
+    pub max_odometry_age_s: f64,
+}
+
 /// A horizon in whole milliseconds: the integer key of groups.
 pub fn horizon_ms(horizon_s: f64) -> u32 {
     (horizon_s * 1000.0).round() as u32
@@ -264,4 +297,6 @@ pub struct RunData {
     pub provenance: Provenance,
     /// Counts.
     pub counts: RunCounts,
+    /// The live link and timings, when the episode ran on a robot (`mpcrl drive`).
+    pub live: Option<LiveSummary>,
 }

@@ -163,6 +163,49 @@ fn inspect_bag(bag: &Path) -> serde_json::Value {
     serde_json::from_slice(&inspect.stdout).unwrap()
 }
 
+/// `mpcrl episode` on the model plant with the drive's settings `flags`, its report set in
+/// `out`; its JSON.
+fn model_episode(out: &Path, flags: &[&str]) -> serde_json::Value {
+    let args = [
+        &["episode", "--json", "--out", out.to_str().unwrap()][..],
+        &[
+            "--controller",
+            "mpc",
+            "--backend",
+            "sqp",
+            "--horizon",
+            "1.2",
+        ][..],
+        flags,
+    ]
+    .concat();
+    let model = common::mpcrl(&args);
+    assert!(
+        model.status.success(),
+        "{}",
+        String::from_utf8_lossy(&model.stderr)
+    );
+    serde_json::from_slice(&model.stdout).unwrap()
+}
+
+/// `mpcrl report compare MODEL LIVE --fail-on-regression` succeeds and lists the one group.
+fn compare_with_model(model: &Path, live: &Path) {
+    let cmp = common::mpcrl(&[
+        "report",
+        "compare",
+        model.to_str().unwrap(),
+        live.to_str().unwrap(),
+        "--fail-on-regression",
+    ]);
+    let text = String::from_utf8_lossy(&cmp.stdout);
+    assert!(
+        cmp.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&cmp.stderr)
+    );
+    assert!(text.contains("| 1200 ms | mpc | none | sqp |"), "{text}");
+}
+
 fn unix_now() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -232,24 +275,10 @@ fn drive_stabilises_the_standin_like_the_model_plant() {
         serde_json::from_str(&std::fs::read_to_string(out.join("drive.json")).unwrap()).unwrap();
     let ep = &res["episode"];
     let dist = ep["final_distance"].as_f64().unwrap();
-    // the model plant with the same settings
-    let model = common::mpcrl(
-        &[
-            &[
-                "episode",
-                "--json",
-                "--controller",
-                "mpc",
-                "--backend",
-                "sqp",
-            ][..],
-            &["--horizon", "1.2"][..],
-            &flags[..],
-        ]
-        .concat(),
-    );
-    assert!(model.status.success());
-    let m: serde_json::Value = serde_json::from_slice(&model.stdout).unwrap();
+    // the model plant with the same settings, into a report set of its own
+    let model_dir = dir.path().join("model");
+    let model = model_episode(&model_dir, &flags);
+    let m = model;
     let (live, sim) = (
         ep["accumulated_cost"].as_f64().unwrap(),
         m["accumulated_cost"].as_f64().unwrap(),
@@ -266,6 +295,23 @@ fn drive_stabilises_the_standin_like_the_model_plant() {
     );
     let d = &res["drive"];
     assert!(d["odometry_received"].as_u64().unwrap() > 200);
+    // the drive's report set reads like an episode's, with the live link and timings, and
+    // compares with the model plant's
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["live"]["odometry_received"], d["odometry_received"]);
+    assert_eq!(
+        report["groups"][0]["accumulated_cost"]["mean"],
+        ep["accumulated_cost"]
+    );
+    let summary = common::mpcrl(&["report", "summarize", out.to_str().unwrap()]);
+    assert!(summary.status.success());
+    let text = String::from_utf8_lossy(&summary.stdout);
+    assert!(
+        text.contains("| 1.2 s (N=12) | mpc | none | sqp |") && text.contains("On the robot"),
+        "{text}"
+    );
+    compare_with_model(&model_dir, &out);
     // the bag: every message the drive logged, read back by the dataset reader
     let i = inspect_bag(&out.join("bag.mcap"));
     let samples = i["samples"].as_u64().unwrap_or(0);
@@ -274,6 +320,77 @@ fn drive_stabilises_the_standin_like_the_model_plant() {
         d["odometry_received"].as_u64().unwrap(),
         "bag odometry samples: {i}"
     );
+}
+
+/// From the paper protocol's four starts (2.8 m from the goal, headings 0, π/2, −π/2, π; 1.2 s,
+/// lag 0.05 s, no noise), driven at once on four domains for 30 s: MPC brings the stand-in
+/// within 0.10 m of the goal from each (the model plant ends 0.034–0.047 m away and stays within
+/// the harness's 0.05 m after 16–27 s; the live runs of scripts/drive_standin.sh end within
+/// 0.073 m at 20 s), and each drive's cost is within 5 % of the model plant's from that start
+/// (0.1–0.4 % in that script's runs, one at a time; four at once on two cores start their steps
+/// later), with no new failure in `report compare`.
+#[test]
+fn drive_stabilises_the_standin_from_the_papers_four_starts() {
+    let Some(py) = python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let starts = [
+        "-2,-2,0",
+        "2,-2,1.5707963267948966",
+        "-2,2,-1.5707963267948966",
+        "2,2,3.141592653589793",
+    ];
+    let mut runs = Vec::new();
+    for (i, start) in starts.iter().enumerate() {
+        let domain = 66 + i as u16;
+        let log = dir.path().join(format!("standin{i}.jsonl"));
+        let st = format!("--start={start}");
+        let s = standin(&py, domain, &log, &[&st, "--lag", "0.05"]);
+        let out = dir.path().join(format!("drive{i}"));
+        let flags = [
+            "--dt".to_string(),
+            "0.1".into(),
+            st.clone(),
+            "--duration".into(),
+            "30".into(),
+            "--actuator-lag".into(),
+            "0.05".into(),
+        ];
+        let f: Vec<&str> = flags.iter().map(String::as_str).collect();
+        let child = drive(domain, &out, &f)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        runs.push((s, child, out, flags));
+    }
+    for (i, (_s, mut child, out, flags)) in runs.into_iter().enumerate() {
+        let status = wait_bounded(&mut child, Duration::from_secs(90));
+        let err = stderr_of(&mut child);
+        assert!(status.success(), "drive from {} failed: {err}", starts[i]);
+        let res: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("drive.json")).unwrap())
+                .unwrap();
+        let f: Vec<&str> = flags.iter().map(String::as_str).collect();
+        let model_dir = dir.path().join(format!("model{i}"));
+        let m = model_episode(&model_dir, &f);
+        let ep = &res["episode"];
+        let (dist, live, sim) = (
+            ep["final_distance"].as_f64().unwrap(),
+            ep["accumulated_cost"].as_f64().unwrap(),
+            m["accumulated_cost"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "from {}: live cost {live}, final distance {dist} m; model cost {sim}, final distance {} m",
+            starts[i], m["final_distance"]
+        );
+        assert!(dist < 0.10, "from {}: {dist} m from the goal", starts[i]);
+        assert!(
+            (live - sim).abs() <= 0.05 * sim,
+            "from {}: live cost {live} against the model plant's {sim}",
+            starts[i]
+        );
+        compare_with_model(&model_dir, &out);
+    }
 }
 
 /// SIGINT while the robot moves: the stand-in receives a zero command within 100 ms, and the

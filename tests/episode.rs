@@ -1,5 +1,7 @@
 //! Closed-loop episodes on the model plant.
 
+mod common;
+
 use mpcrl::actor::Controller;
 use mpcrl::episode::{run, RawEpisode};
 use mpcrl::solvers::BackendKind;
@@ -154,4 +156,92 @@ fn the_critic_pairs_each_state_with_the_previous_or_the_applied_action() {
         }
         assert!(differ > 5, "the two pairings would not differ: {differ}");
     }
+}
+
+/// `mpcrl episode --out` writes the report set a one-episode `mpcrl run` writes: the run of an
+/// experiment file written here by hand with the same settings (noise on, so the seed counts)
+/// has the same cost, statuses and stabilisation (`report compare` at a cost tolerance of
+/// 1e-12 finds no regression), and the set is sealed with its episode file listed.
+#[test]
+fn an_episode_writes_the_report_set_of_a_one_episode_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = dir.path().join("one.toml");
+    std::fs::write(
+        &toml,
+        r#"name = "one"
+controllers = ["rql"]
+backends = ["sqp"]
+horizons_s = [0.5]
+pred_step = 0.1
+dt = 0.1
+duration = 6.0
+goal = [0.5, 0.0, 0.0]
+starts = [[-1.0, -1.0, 0.5]]
+runs = 1
+seed = 7
+noise_std = [0.005, 0.01]
+actuator_lag = 0.05
+weights = [1.0, 10.0, 1.0, 0.1, 0.1]
+gamma = 1.0
+profile = "paper"
+critic_buffer = 10
+critic_features = "quadratic"
+critic_ridge = 100.0
+"#,
+    )
+    .unwrap();
+    let (run, ep) = (dir.path().join("run"), dir.path().join("episode"));
+    let r = common::mpcrl(&[
+        "run",
+        "--config",
+        toml.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let e = common::mpcrl(&[
+        "episode",
+        "--controller",
+        "rql",
+        "--backend",
+        "sqp",
+        "--horizon",
+        "0.5",
+        "--duration",
+        "6",
+        "--goal",
+        "0.5,0,0",
+        "--start=-1,-1,0.5",
+        "--seed",
+        "7",
+        "--noise-std",
+        "0.005,0.01",
+        "--actuator-lag",
+        "0.05",
+        "--weights",
+        "1,10,1,0.1,0.1",
+        "--out",
+        ep.to_str().unwrap(),
+    ]);
+    assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
+    let cmp = common::mpcrl(&[
+        "report",
+        "compare",
+        run.to_str().unwrap(),
+        ep.to_str().unwrap(),
+        "--cost-tolerance",
+        "1e-12",
+        "--fail-on-regression",
+    ]);
+    let text = String::from_utf8_lossy(&cmp.stdout);
+    assert!(cmp.status.success(), "{text}");
+    assert!(text.contains("| 500 ms | rql | online | sqp |"), "{text}");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ep.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["complete"], true);
+    assert_eq!(m["command"], "episode");
+    assert!(m["files"]
+        .as_object()
+        .unwrap()
+        .contains_key("episodes/rql-sqp-h500ms-s0-r0-online.json"));
 }

@@ -38,9 +38,6 @@ pub struct DriveArgs {
     /// The first odometry (and a reader of the commands) must appear within this [s].
     #[arg(long, default_value_t = 5.0)]
     start_timeout: f64,
-    /// Folder of the outputs: drive.json (the episode and the live timings) and bag.mcap.
-    #[arg(long, default_value = "reports/drive")]
-    out: PathBuf,
 }
 
 /// Drives the robot for one episode, writes drive.json and the bag, prints the summary.
@@ -78,9 +75,17 @@ pub fn exec(args: &DriveArgs) -> Result<()> {
         stale_s: args.stale,
         start_timeout_s: args.start_timeout,
     };
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let bag_path = args.out.join("bag.mcap");
+    let out = e
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("reports/drive"));
+    let c = mpcrl::experiment::single::experiment_of(&cfg, "drive");
+    super::run::refuse_outputs_over_inputs(&out, e.config_path().map(PathBuf::as_path), &c)?;
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    // readers refuse the folder from here until the report set is sealed
+    mpcrl::report::manifest::begin(&out, "drive")
+        .with_context(|| format!("writing into {}", out.display()))?;
+    let bag_path = out.join("bag.mcap");
     let mut bag_result = Ok(0);
     let stamped = args.cmd_type == CmdType::TwistStamped;
     let mut write_bag = |odom: &[drive::Logged<msg::Odometry>], cmd: &[drive::Logged<[f64; 2]>]| {
@@ -106,33 +111,40 @@ pub fn exec(args: &DriveArgs) -> Result<()> {
     let written = bag_result?;
     let res = res?;
     let json = serde_json::to_string_pretty(&res)?;
-    mpcrl::io::write_atomic(&args.out.join("drive.json"), json.as_bytes())
-        .with_context(|| format!("writing {}", args.out.join("drive.json").display()))?;
+    let log = out.join("drive.json");
+    mpcrl::io::write_atomic(&log, json.as_bytes())
+        .with_context(|| format!("writing {}", log.display()))?;
+    super::episode::write_set(
+        &out,
+        "drive",
+        &res.episode,
+        Some(res.drive.clone()),
+        e.config_path().map(PathBuf::as_path),
+        &[log.clone(), bag_path.clone()],
+    )?;
     if e.json_output() {
         println!("{json}");
     } else {
         super::episode::print_summary(&res.episode);
         let d = &res.drive;
         println!(
-            "link              domain {}, {:?}, {} ({}) -> {}",
-            d.domain,
-            d.network,
-            d.cmd_topic,
-            drive::link::ros_type_name(d.cmd_type.dds_type()),
-            d.odom_topic
+            "link              domain {}, network {}, {} ({}) -> {}",
+            d.domain, d.network, d.cmd_topic, d.cmd_type, d.odom_topic
         );
         println!(
             "live              odometry {} received, commands {} sent ({} clamped), deadline misses {} (deadline {:.3} s)",
-            d.odometry_received, d.commands_sent, d.commands_clamped, d.deadline_misses, d.deadline_s
+            d.odometry_received, d.commands_sent, d.commands_clamped, d.deadline_misses, d.deadline_s.unwrap_or(f64::NAN)
         );
-        let l = d.odom_to_command_s;
+        if let Some(l) = d.odom_to_command_s {
+            println!(
+                "odom->command     p50 {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e} s; oldest odometry used {:.3} s",
+                l[0], l[1], l[2], l[3], d.max_odometry_age_s
+            );
+        }
         println!(
-            "odom->command     p50 {:.3e}  p95 {:.3e}  p99 {:.3e}  max {:.3e} s; oldest odometry used {:.3} s",
-            l[0], l[1], l[2], l[3], d.max_odometry_age_s
-        );
-        println!(
-            "written           {} and {} ({written} messages)",
-            args.out.join("drive.json").display(),
+            "written           {} (the report set), {} and {} ({written} messages)",
+            out.display(),
+            log.display(),
             bag_path.display()
         );
     }

@@ -99,6 +99,12 @@ pub struct EpisodeArgs {
     /// Print JSON (with the per-step records).
     #[arg(long)]
     json: bool,
+    /// Also write the episode's report set into this folder, as a one-episode `mpcrl run`
+    /// writes it (report.json, summary.md, the tidy tables, figures, report.html,
+    /// episodes/<id>.json): `mpcrl report summarize | compare` read it [drive: default
+    /// reports/drive].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 impl EpisodeArgs {
@@ -164,6 +170,13 @@ pub fn exec(args: &EpisodeArgs) -> Result<()> {
     if let (Some(records), Some(config)) = (&args.records, &args.config) {
         mpcrl::io::refuse_over_input(records, &[config])?;
     }
+    if let Some(out) = &args.out {
+        if args.records.is_some() {
+            anyhow::bail!("--records and --out: the report set keeps the step records (steps.csv)");
+        }
+        let c = mpcrl::experiment::single::experiment_of(&cfg, "episode");
+        super::run::refuse_outputs_over_inputs(out, args.config.as_deref(), &c)?;
+    }
     let pb = spinner("episode");
     let res = match &args.records {
         None => episode::run(&cfg),
@@ -171,11 +184,33 @@ pub fn exec(args: &EpisodeArgs) -> Result<()> {
     };
     pb.finish_and_clear();
     let res = res?;
+    if let Some(out) = &args.out {
+        write_set(out, "episode", &res, None, args.config.as_deref(), &[])?;
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&res)?);
     } else {
         print_summary(&res);
     }
+    Ok(())
+}
+
+/// Writes the report set of `res` into `out` for `command` ([`mpcrl::experiment::single`]),
+/// with a drive's `live` summary, the digest of the settings file `config` and the manifest
+/// listing `extra` too.
+pub fn write_set(
+    out: &std::path::Path,
+    command: &str,
+    res: &episode::EpisodeResult,
+    live: Option<mpcrl::results::LiveSummary>,
+    config: Option<&std::path::Path>,
+    extra: &[PathBuf],
+) -> Result<()> {
+    let input = match config {
+        Some(p) => Some(mpcrl::environment::digest_path(p)?),
+        None => None,
+    };
+    mpcrl::experiment::single::write_set(out, command, command, res.clone(), live, input, extra)?;
     Ok(())
 }
 

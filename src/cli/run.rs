@@ -319,7 +319,7 @@ fn check_manifests(shards: &[PathBuf], origin: &str, sha256: &str) -> Result<()>
 /// Refuses a run whose output folder, or any file it writes there, is one of the files it
 /// reads (the experiment file, the replay dataset, a critic file) or inside an input folder,
 /// by identity (device and inode, links followed): writing would destroy what was read.
-fn refuse_outputs_over_inputs(
+pub(super) fn refuse_outputs_over_inputs(
     out: &Path,
     config: Option<&Path>,
     cfg: &mpcrl::experiment::ExperimentConfig,

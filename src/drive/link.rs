@@ -71,6 +71,19 @@ pub enum Network {
     Only(Vec<IpAddr>),
 }
 
+impl std::fmt::Display for Network {
+    /// `default`, or the addresses joined by `,`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Network::Default => f.write_str("default"),
+            Network::Only(a) => {
+                let list: Vec<String> = a.iter().map(IpAddr::to_string).collect();
+                f.write_str(&list.join(","))
+            }
+        }
+    }
+}
+
 impl Network {
     /// `--network ADDR` when given, else ROS 2's own switches: `ROS_LOCALHOST_ONLY=1` (Humble)
     /// or `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` (Jazzy) mean 127.0.0.1; `OFF` is refused

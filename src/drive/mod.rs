@@ -17,6 +17,7 @@ use crate::episode::{EpisodeConfig, EpisodeResult};
 use crate::error::HarnessError;
 use crate::model::{Limits, Pose};
 use crate::plant::Plant;
+use crate::results::LiveSummary;
 use crate::runner::Status;
 use crate::stats::quantile;
 
@@ -34,35 +35,6 @@ pub struct DriveOptions {
     pub stale_s: f64,
     /// The first odometry must arrive within this [s].
     pub start_timeout_s: f64,
-}
-
-/// What `drive` adds to an episode's result: the link and the live timings.
-#[derive(Clone, Debug, Serialize)]
-pub struct DriveSummary {
-    /// DDS domain.
-    pub domain: u16,
-    /// Network restriction.
-    pub network: Network,
-    /// Odometry topic.
-    pub odom_topic: String,
-    /// Command topic.
-    pub cmd_topic: String,
-    /// Command type.
-    pub cmd_type: CmdType,
-    /// Odometry messages received.
-    pub odometry_received: usize,
-    /// Commands published (zero commands on exit included).
-    pub commands_sent: usize,
-    /// Commands that had to be clamped or replaced (non-finite) before publishing.
-    pub commands_clamped: usize,
-    /// Steps whose solve took longer than the deadline (the shifted plan's action was sent).
-    pub deadline_misses: usize,
-    /// The deadline of a solve [s].
-    pub deadline_s: f64,
-    /// End-to-end latency from the odometry stamp used to the command sent [s]: p50, p95, p99, max.
-    pub odom_to_command_s: [f64; 4],
-    /// Largest age of the odometry used at a step [s].
-    pub max_odometry_age_s: f64,
 }
 
 /// A message as it went by, for the bag: receive (or send) time [ns since the epoch] and its
@@ -210,34 +182,23 @@ impl RosPlant {
     }
 
     /// The live summary of the run, with `misses` deadline misses out of the result.
-    pub fn summary(&self, cfg: &EpisodeConfig, misses: usize) -> DriveSummary {
+    pub fn summary(&self, cfg: &EpisodeConfig, misses: usize) -> LiveSummary {
         let o = self.link.options();
         let mut e = self.e2e.clone();
         e.sort_by(f64::total_cmp);
-        let q = |p: f64| {
-            if e.is_empty() {
-                f64::NAN
-            } else {
-                quantile(&e, p / 100.0)
-            }
-        };
-        DriveSummary {
+        let q = |p: f64| quantile(&e, p / 100.0);
+        LiveSummary {
             domain: o.domain,
-            network: o.network.clone(),
+            network: o.network.to_string(),
             odom_topic: o.odom_topic.clone(),
             cmd_topic: o.cmd_topic.clone(),
-            cmd_type: o.cmd_type,
+            cmd_type: link::ros_type_name(o.cmd_type.dds_type()),
             odometry_received: self.odom_log.len(),
             commands_sent: self.cmd_log.len(),
             commands_clamped: self.clamped,
             deadline_misses: misses,
-            deadline_s: cfg.deadline_s.unwrap_or(f64::NAN),
-            odom_to_command_s: [
-                q(50.0),
-                q(95.0),
-                q(99.0),
-                e.last().copied().unwrap_or(f64::NAN),
-            ],
+            deadline_s: cfg.deadline_s,
+            odom_to_command_s: e.last().map(|&max| [q(50.0), q(95.0), q(99.0), max]),
             max_odometry_age_s: self.max_age,
         }
     }
@@ -315,7 +276,7 @@ pub struct DriveResult {
     /// The episode (the same fields as `mpcrl episode --json`).
     pub episode: EpisodeResult,
     /// The link and the live timings.
-    pub drive: DriveSummary,
+    pub drive: LiveSummary,
 }
 
 /// Runs the episode `cfg` on the robot behind `opts`; `bag` receives the messages (also when the

@@ -276,6 +276,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
             accuracy: Vec::new(),
             provenance,
             counts,
+            live: None,
         });
     }
     bar.phase("probes and replays");
@@ -290,6 +291,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         accuracy,
         provenance,
         counts,
+        live: None,
     })
 }
 

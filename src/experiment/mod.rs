@@ -10,6 +10,7 @@
 mod execute;
 mod plan;
 mod probes;
+pub mod single;
 
 pub use crate::config::{
     sources, ExperimentConfig, PlantSection, ReplaySection, MAX_EPISODES, MAX_RUN_STEPS, PAPER_TOML,

@@ -32,6 +32,38 @@ pub struct Planned {
     pub cfg: EpisodeConfig,
 }
 
+/// The id of a planned episode (its file is `episodes/<id>.json`).
+pub(crate) fn episode_id(
+    controller: Controller,
+    backend: BackendKind,
+    h: f64,
+    start: usize,
+    run: usize,
+    mode: CriticMode,
+    episode: usize,
+) -> String {
+    match mode {
+        CriticMode::Warmup => format!(
+            "{}-{}-h{}ms-s{start}-warmup",
+            controller.name(),
+            backend.name(),
+            horizon_ms(h)
+        ),
+        _ => format!(
+            "{}-{}-h{}ms-s{start}-r{run}-{}{}",
+            controller.name(),
+            backend.name(),
+            horizon_ms(h),
+            mode.name(),
+            if episode > 0 {
+                format!("-e{episode}")
+            } else {
+                String::new()
+            }
+        ),
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn plan_one(
     c: &ExperimentConfig,
@@ -63,26 +95,7 @@ fn plan_one(
     }
     let mut cfg = raw.validate(origin)?;
     cfg.backend_settings = Some(c.backend_settings(backend)?);
-    let id = match mode {
-        CriticMode::Warmup => format!(
-            "{}-{}-h{}ms-s{start}-warmup",
-            controller.name(),
-            backend.name(),
-            horizon_ms(h)
-        ),
-        _ => format!(
-            "{}-{}-h{}ms-s{start}-r{run}-{}{}",
-            controller.name(),
-            backend.name(),
-            horizon_ms(h),
-            mode.name(),
-            if episode > 0 {
-                format!("-e{episode}")
-            } else {
-                String::new()
-            }
-        ),
-    };
+    let id = episode_id(controller, backend, h, start, run, mode, episode);
     Ok(Planned {
         id,
         controller,

@@ -323,5 +323,6 @@ pub fn build(data: &RunData, jobs: usize) -> Result<Report, InputError> {
         groups,
         replay,
         accuracy: data.accuracy.clone(),
+        live: data.live.clone(),
     })
 }

@@ -124,6 +124,7 @@ pub fn summarize(r: &Report) -> String {
     }
     replay_table(&mut s, r);
     per_start_table(&mut s, r);
+    live_table(&mut s, r);
     if !r.accuracy.is_empty() {
         let _ = writeln!(
             s,
@@ -210,6 +211,45 @@ fn replay_table(s: &mut String, r: &Report) {
             }
         }
     }
+}
+
+/// The link and live timings of a run on a robot, with each group's control effort.
+fn live_table(s: &mut String, r: &Report) {
+    let Some(l) = &r.live else { return };
+    let _ = writeln!(
+        s,
+        "\n### On the robot (`mpcrl drive`; effort = Σ(v² + ω²)·δ; latency from the odometry's stamp to the command sent)\n"
+    );
+    let _ = writeln!(
+        s,
+        "| domain | network | command | odometry | received | sent | clamped | deadline [ms] | misses | effort | odom→command p50 / p95 / p99 / max [ms] | oldest odometry used [ms] |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let effort: Vec<String> = r
+        .groups
+        .iter()
+        .map(|g| format!("{:.3}", g.control_effort.mean))
+        .collect();
+    let e2e = l.odom_to_command_s.map_or("–".to_string(), |q| {
+        q.map(|x| format!("{:.1}", 1e3 * x)).join(" / ")
+    });
+    let _ = writeln!(
+        s,
+        "| {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} |",
+        l.domain,
+        crate::escape::markdown(&l.network),
+        crate::escape::markdown(&l.cmd_topic),
+        crate::escape::markdown(&l.cmd_type),
+        crate::escape::markdown(&l.odom_topic),
+        l.odometry_received,
+        l.commands_sent,
+        l.commands_clamped,
+        l.deadline_s
+            .map_or("–".to_string(), |d| format!("{:.1}", 1e3 * d)),
+        l.deadline_misses,
+        effort.join(", "),
+        e2e,
+        1e3 * l.max_odometry_age_s
+    );
 }
 
 /// Per start, as the paper averages.

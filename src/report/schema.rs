@@ -228,4 +228,7 @@ pub struct Report {
     /// Costs and efforts averaged per start, as the paper averages.
     #[serde(default)]
     pub per_start: Vec<StartRow>,
+    /// The live link and timings of a run on a robot (`mpcrl drive`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub live: Option<crate::results::LiveSummary>,
 }

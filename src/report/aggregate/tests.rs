@@ -240,6 +240,7 @@ fn groups_follow_the_configured_backend_order() {
         accuracy: Vec::new(),
         provenance: Default::default(),
         counts: Default::default(),
+        live: None,
     };
     let report = build(&data, 1).unwrap();
     let got: Vec<BackendKind> = report.groups.iter().map(|g| g.backend).collect();
