@@ -11,6 +11,99 @@ use crate::cost::{chi, running_cost, CHI};
 use crate::episode::EpisodeConfig;
 use crate::input::InputError;
 use crate::model::{to_goal_frame, Pose, Profile};
+use crate::plant::{ModelPlant, Plant as _};
+
+/// One step of [`Env`]: the observation after it, reward = −ρ(state, action)·δ from the true state
+/// before it, whether the true state after it is within the stabilisation tolerances, whether
+/// the episode's duration is reached, the true state after it and the physical action applied.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    /// The observed pose after the step, goal frame.
+    pub obs: Pose,
+    /// −ρ·δ.
+    pub reward: f64,
+    /// Within the stabilisation tolerances after the step.
+    pub terminated: bool,
+    /// The episode's duration reached.
+    pub truncated: bool,
+    /// The true pose after the step, goal frame.
+    pub state: Pose,
+    /// The physical action [v, ω].
+    pub action: [f64; 2],
+}
+
+/// The model plant of an episode as an environment (the core of `TurtleBot3-v0` and its vector
+/// form): the exact unicycle step with the episode's actuator and seeded noise, in the goal
+/// frame, rewarded with the episode's running cost; no step past the episode's duration.
+pub struct Env {
+    cfg: EpisodeConfig,
+    plant: ModelPlant,
+    k: usize,
+}
+
+impl Env {
+    /// An environment at the start of an episode of `cfg`.
+    pub fn new(cfg: EpisodeConfig) -> Self {
+        let plant = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
+        Env { cfg, plant, k: 0 }
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EpisodeConfig {
+        &self.cfg
+    }
+
+    /// The observed pose in the goal frame (noisy when the settings ask for noise; each call
+    /// draws), its heading held in [−π, π] against round-off (the observation space's closed
+    /// ends).
+    pub fn observe(&mut self) -> Pose {
+        let mut o = to_goal_frame(self.plant.observe(), self.cfg.goal);
+        o[2] = o[2].clamp(-std::f64::consts::PI, std::f64::consts::PI);
+        o
+    }
+
+    /// The true pose in the goal frame.
+    pub fn state(&self) -> Pose {
+        to_goal_frame(self.plant.pose(), self.cfg.goal)
+    }
+
+    /// Whether the episode's duration is reached (a step would be refused).
+    pub fn finished(&self) -> bool {
+        self.k >= self.cfg.steps
+    }
+
+    /// Applies `action` for one control period ([`check_action`] first: an action that fails
+    /// never reaches the plant); `origin` names the environment in errors.
+    pub fn step(
+        &mut self,
+        origin: &str,
+        action: &[f64],
+        normalized: bool,
+    ) -> Result<Transition, InputError> {
+        let u = check_action(origin, action, self.cfg.profile, normalized)?;
+        if self.finished() {
+            return Err(InputError::File {
+                path: origin.to_string(),
+                msg: "step: the episode's duration is reached (the last step returned \
+                      truncated): call reset()"
+                    .into(),
+            });
+        }
+        let truth = self.state();
+        let rho = running_cost(&self.cfg.weights, &chi(truth, u));
+        self.plant.apply(u, self.cfg.dt);
+        self.k += 1;
+        let state = self.state();
+        Ok(Transition {
+            obs: self.observe(),
+            reward: -rho * self.cfg.dt,
+            terminated: crate::episode::within_tolerance(&state),
+            truncated: self.k >= self.cfg.steps,
+            state,
+            action: u,
+        })
+    }
+}
 
 /// How far from the goal [m] an episode of `cfg` can get: the start's distance, plus the
 /// profile's top speed over the duration, plus six standard deviations of the position noise,

@@ -25,6 +25,7 @@ __all__ = [
     "SolveResult",
     "Controller",
     "solve",
+    "solve_batch",
     "read_report",
     "backends",
     "episode_settings",
@@ -68,7 +69,7 @@ class SolveResult:
     backend: str
     controller: str
     horizon_steps: int
-    raw: dict = field(repr=False)
+    raw: dict[str, Any] = field(repr=False)
     """The whole JSON of ``mpcrl solve --json``."""
 
 
@@ -92,7 +93,7 @@ def _nonfinite(v: Any, at: str) -> Optional[str]:
     return None
 
 
-def _problem_args(problem: Union[str, os.PathLike, Mapping[str, Any]]) -> dict:
+def _problem_args(problem: Union[str, os.PathLike[str], Mapping[str, Any]]) -> dict[str, Any]:
     if isinstance(problem, (str, os.PathLike)):
         return {"path": os.fspath(problem)}
     if isinstance(problem, Mapping):
@@ -108,7 +109,7 @@ def _problem_args(problem: Union[str, os.PathLike, Mapping[str, Any]]) -> dict:
 
 
 def solve(
-    problem: Union[str, os.PathLike, Mapping[str, Any]],
+    problem: Union[str, os.PathLike[str], Mapping[str, Any]],
     backend: str = "sqp",
     tol: Optional[float] = None,
     warm_start: Optional[Sequence[float]] = None,
@@ -118,12 +119,7 @@ def solve(
     from ``warm_start`` (the 2N actions, or N pairs; default zeros), judged by the harness at
     stationarity ``tol`` (default 1e-6, at most 1e-2). The GIL is released while solving."""
     args = _problem_args(problem)
-    x0 = None
-    if warm_start is not None:
-        try:
-            x0 = [float(v) for v in np.asarray(warm_start, dtype=float).ravel()]
-        except (TypeError, ValueError):
-            raise InputError(f"warm_start: must be 2N numbers, got {warm_start!r}") from None
+    x0 = _warm_start("warm_start", warm_start)
     if isinstance(repeat, bool) or not isinstance(repeat, int) or not 1 <= repeat <= MAX_REPEAT:
         raise InputError(f"repeat: must be an integer in 1 ..= {MAX_REPEAT}, got {repeat!r}")
     out = json.loads(
@@ -135,6 +131,64 @@ def solve(
             **args,
         )
     )
+    return _result(out)
+
+
+def _warm_start(what: str, warm_start: Optional[Sequence[float]]) -> Optional[list[float]]:
+    if warm_start is None:
+        return None
+    try:
+        return [float(v) for v in np.asarray(warm_start, dtype=float).ravel()]
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: must be 2N numbers, got {warm_start!r}") from None
+
+
+def _threads(threads: Optional[int]) -> Optional[int]:
+    if threads is None:
+        return None
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InputError(f"threads: must be a positive integer, got {threads!r}")
+    return threads
+
+
+def solve_batch(
+    problems: Sequence[Union[str, os.PathLike[str], Mapping[str, Any]]],
+    backend: str = "sqp",
+    tol: Optional[float] = None,
+    warm_starts: Optional[Sequence[Optional[Sequence[float]]]] = None,
+    threads: Optional[int] = None,
+) -> list[SolveResult]:
+    """Solves many actor problems (paths or dicts, as :func:`solve` takes) with ``backend`` on
+    ``threads`` Rust threads (default: one per core) with the GIL released; each result equals
+    :func:`solve` of that problem (the times aside). ``warm_starts[i]`` is problem i's (default
+    zeros). The first bad problem refuses the batch, named ``problems[i]``."""
+    texts = []
+    for i, p in enumerate(problems):
+        if isinstance(p, (str, os.PathLike)):
+            try:
+                with open(os.fspath(p), encoding="utf-8") as f:
+                    texts.append(f.read())
+            except OSError as e:
+                raise FileNotFoundError(f"problems[{i}]: {os.fspath(p)}: {e.strerror}") from None
+        else:
+            args = _problem_args(p)
+            texts.append(args["text"])
+    x0 = None
+    if warm_starts is not None:
+        if len(warm_starts) != len(texts):
+            raise InputError(f"warm_starts: {len(warm_starts)} for {len(texts)} problems")
+        x0 = [_warm_start(f"warm_starts[{i}]", w) for i, w in enumerate(warm_starts)]
+    out = _core.solve_batch(
+        backend,
+        DEFAULT_TOL if tol is None else float(tol),
+        texts,
+        warm_starts=x0,
+        threads=_threads(threads),
+    )
+    return [_result(json.loads(o)) for o in out]
+
+
+def _result(out: dict[str, Any]) -> SolveResult:
     v = out.get("verification") or {}
     return SolveResult(
         actions=np.asarray(out["actions"], dtype=float).reshape(-1, 2),
@@ -197,7 +251,8 @@ class Controller:
     def __init__(self, controller: str = "rql", backend: str = "sqp", **settings: Any):
         self.settings = dict(controller=controller, backend=backend, **settings)
         self._core = _core.Controller(episode_settings(**self.settings))
-        self.last: dict = {}
+        self.last: dict[str, Any] = {}
+        self.last_batch: list[dict[str, Any]] = []
 
     def act(self, obs: Sequence[float]) -> np.ndarray:
         """The action (v, ω) for an observation [x, y, θ] in the goal frame."""
@@ -215,10 +270,37 @@ class Controller:
         }
         return np.array([v, w])
 
+    def act_batch(self, obs: Any, threads: Optional[int] = None) -> np.ndarray:
+        """The actions, shape (n, 2), for n observations [x, y, θ] (shape (n, 3)): each from
+        its own actor of these settings (made at the first call; warm-started from its own
+        previous solve, learning its own critic), as n controllers acting one by one would
+        give, solved on ``threads`` Rust threads (default: one per core) with the GIL released.
+        ``last_batch`` holds what each solve was. :meth:`reset` drops the batch."""
+        try:
+            o = np.asarray(obs, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"obs: must be n observations [x, y, θ], got {obs!r}") from None
+        if o.ndim != 2 or o.shape[1] != 3:
+            raise InputError(f"obs: must have shape (n, 3), got {o.shape}")
+        out = self._core.act_batch(o.ravel().tolist(), threads=_threads(threads))
+        self.last_batch = [
+            {
+                "status": status,
+                "verified": verified,
+                "solve_time_s": time_s,
+                "step_time_s": step_s,
+                "fallback": fallback,
+            }
+            for (_v, _w, status, verified, time_s, fallback, step_s) in out
+        ]
+        return np.array([[v, w] for (v, w, *_rest) in out], dtype=float).reshape(-1, 2)
+
     def reset(self) -> None:
-        """A new episode: the initial critic, nothing to warm-start from."""
+        """A new episode: the initial critic, nothing to warm-start from (the batch of
+        :meth:`act_batch` too)."""
         self._core.reset()
         self.last = {}
+        self.last_batch = []
 
     @property
     def critic_weights(self) -> np.ndarray:

@@ -24,19 +24,25 @@ episodes run to their duration, and so may this one); any call after ``close()``
 ``gymnasium.error.ClosedEnvironmentError``. The settings are checked in Rust by the validators of
 an episode file, so the environment refuses what the CLI refuses, naming the field.
 
-Vectorised: ``gymnasium.make_vec("mpcrl/TurtleBot3-v0", num_envs=K, vectorization_mode="sync")``
-runs K starts at once.
+Vectorised: ``gymnasium.make_vec("mpcrl/TurtleBot3-v0", num_envs=K)`` (the
+``vector_entry_point``, :class:`TurtleBot3VectorEnv`) steps K plants in one Rust call with the GIL
+released, autoresetting as ``autoreset_mode=`` says (``NEXT_STEP``, the default, or
+``SAME_STEP``); ``vectorization_mode="sync"`` gives Gymnasium's ``SyncVectorEnv`` over K single
+environments instead, which it equals step for step under the same seeds.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
 from . import _core, episode_settings
 from ._core import InputError
@@ -158,29 +164,27 @@ class TurtleBot3Env(_Closable):
 
     def normalise(self, u: Any) -> np.ndarray:
         """A physical action [v, ω] in this environment's action units."""
-        u = np.asarray(u, dtype=np.float64).ravel()
-        return u / self.limits if self.normalized_actions else u
+        x: np.ndarray = np.asarray(u, dtype=np.float64).ravel()
+        return np.asarray(x / self.limits) if self.normalized_actions else x
 
     def physical(self, a: Any) -> np.ndarray:
         """The physical action [v, ω] of an action in this environment's units."""
-        a = np.asarray(a, dtype=np.float64).ravel()
+        x: np.ndarray = np.asarray(a, dtype=np.float64).ravel()
         if self.normalized_actions:
-            if a.shape == (2,) and np.all(np.isfinite(a)) and np.any(np.abs(a) > 1.0):
-                raise InputError(f"action: {a.tolist()} is outside the normalised box [-1, 1]²")
-            return a * self.limits if a.shape == (2,) else a
-        return a
+            if x.shape == (2,) and np.all(np.isfinite(x)) and np.any(np.abs(x) > 1.0):
+                raise InputError(f"action: {x.tolist()} is outside the normalised box [-1, 1]²")
+            return np.asarray(x * self.limits) if x.shape == (2,) else x
+        return x
 
     def _json(self, over: dict[str, Any]) -> str:
         s = {**_ACTOR, **self.settings, **over}
         return episode_settings(**s)
 
-    def reset(
-        self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        """A new episode: ``seed`` seeds the plant's noise (and ``np_random``); ``options`` may
-        give ``start`` and ``goal`` poses [x, y, θ]."""
-        self._check_open()
-        super().reset(seed=seed)
+    def _overrides(
+        self, seed: Optional[int], options: Optional[dict[str, Any]], rng: Any
+    ) -> dict[str, Any]:
+        """The settings a reset changes: ``options``' start and goal, and the noise seed (``seed``,
+        else a draw of ``rng()``, the environment's ``np_random``, unless the settings fix it)."""
         over: dict[str, Any] = {}
         if options is not None and not isinstance(options, dict):
             raise InputError(f"options: must be a dict, got {type(options).__name__}")
@@ -192,7 +196,17 @@ class TurtleBot3Env(_Closable):
         if seed is not None:
             over["seed"] = int(seed)
         elif "seed" not in self.settings:
-            over["seed"] = int(self.np_random.integers(0, 2**63 - 1))
+            over["seed"] = int(rng().integers(0, 2**63 - 1))
+        return over
+
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """A new episode: ``seed`` seeds the plant's noise (and ``np_random``); ``options`` may
+        give ``start`` and ``goal`` poses [x, y, θ]."""
+        self._check_open()
+        super().reset(seed=seed)
+        over = self._overrides(seed, options, lambda: self.np_random)
         # the new start and goal are checked in Rust against this observation space's bound
         self._plant = _core.Plant(self._json(over), self.reach)
         self._done = self._terminated = self._warned = False
@@ -224,6 +238,166 @@ class TurtleBot3Env(_Closable):
             "action": np.array(u),
         }
 
+
+
+class TurtleBot3VectorEnv(VectorEnv):
+    """``num_envs`` model plants of ``TurtleBot3-v0`` (the same settings, keyword arguments as
+    :class:`TurtleBot3Env`'s) stepped in one Rust call with the GIL released: the
+    ``vector_entry_point`` of ``mpcrl/TurtleBot3-v0``.
+
+    It is Gymnasium's ``SyncVectorEnv`` over the single environment, step for step: each plant
+    has its own ``np_random``; ``reset(seed=s)`` seeds plant i with ``s + i`` (a list: one seed,
+    or None, per plant); an autoreset draws the plant's next noise seed from its own
+    ``np_random``, as a single environment's reset() does. ``autoreset_mode`` (declared in
+    ``metadata["autoreset_mode"]``):
+
+    - ``NEXT_STEP`` (default): the step after a plant's episode ended resets it instead of
+      stepping (its action is not used; reward 0, not terminated, not truncated);
+    - ``SAME_STEP``: a plant whose episode ends is reset in the same step; ``infos["final_obs"]``
+      and ``infos["final_info"]`` (masked by ``_final_obs``, ``_final_info``) hold its last
+      observation and step info.
+
+    Every action of a step is checked (finite, in the box) before any plant moves: one bad
+    action refuses the whole step, naming the plant."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        render_mode: Optional[str] = None,
+        normalized_actions: bool = True,
+        autoreset_mode: Any = AutoresetMode.NEXT_STEP,
+        **settings: Any,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise InputError(f"num_envs: must be a positive integer, got {num_envs!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise InputError(
+                f"autoreset_mode: must be NEXT_STEP or SAME_STEP, got {autoreset_mode!r}"
+            ) from None
+        if mode == AutoresetMode.DISABLED:
+            raise InputError("autoreset_mode: DISABLED is not offered; use NEXT_STEP or SAME_STEP")
+        # the single environment of these settings: its spaces, limits and settings' JSON
+        self._single = TurtleBot3Env(
+            render_mode=render_mode, normalized_actions=normalized_actions, **settings
+        )
+        self._batch = _core.PlantBatch(int(num_envs))
+        self.num_envs = int(num_envs)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        self.render_mode = render_mode
+        self.normalized_actions = normalized_actions
+        self.single_observation_space = self._single.observation_space
+        self.single_action_space = self._single.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._rngs: list[Optional[np.random.Generator]] = [None] * self.num_envs
+        self._ended = np.zeros(self.num_envs, dtype=np.bool_)
+        self._started = False
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random()
+        rng = self._rngs[i]
+        assert rng is not None
+        return rng
+
+    def _reset_one(
+        self, i: int, seed: Optional[int], options: Optional[dict[str, Any]]
+    ) -> tuple[list[float], list[float]]:
+        if seed is not None:
+            self._rngs[i], _ = seeding.np_random(seed)
+        over = self._single._overrides(seed, options, lambda: self._rng(i))
+        obs, state = self._batch.reset_one(i, self._single._json(over), self._single.reach)
+        return obs, state
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise gymnasium.error.ClosedEnvironmentError(
+                "TurtleBot3-v0 (vector): the environment is closed: make a new one"
+            )
+
+    def reset(
+        self,
+        *,
+        seed: Optional[Union[int, list[Optional[int]]]] = None,
+        options: Optional[dict[str, Any]] = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Resets every plant: ``seed`` an int (plant i gets ``seed + i``), a list of one seed
+        or None per plant, or None; ``options`` (``start``, ``goal``) apply to every plant."""
+        self._check_open()
+        n = self.num_envs
+        if seed is None:
+            seeds: list[Optional[int]] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple)) and len(seed) == n:
+            seeds = [None if s is None else int(s) for s in seed]
+        else:
+            raise InputError(f"seed: must be an int, None, or a list of {n} seeds, got {seed!r}")
+        obs = np.zeros((n, 3))
+        state = np.zeros((n, 3))
+        for i in range(n):
+            obs[i], state[i] = self._reset_one(i, seeds[i], options)
+        self._ended[:] = False
+        self._started = True
+        return obs, {"state": state, "_state": np.ones(n, dtype=np.bool_)}
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        self._check_open()
+        if not self._started:
+            raise gymnasium.error.ResetNeeded("TurtleBot3-v0 (vector): step() before reset()")
+        n = self.num_envs
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"actions: must be {n} actions [v, ω], got {actions!r}") from None
+        if a.shape != (n, 2):
+            raise InputError(f"actions: must have shape ({n}, 2), got {a.shape}")
+        same = self.autoreset_mode == AutoresetMode.SAME_STEP
+        stepping = np.ones(n, dtype=np.bool_) if same else ~self._ended
+        o, r, te, tr, st, u = self._batch.step(
+            a.ravel().tolist(), stepping.tolist(), self.normalized_actions
+        )
+        obs = np.asarray(o, dtype=np.float64).reshape(n, 3)
+        rewards = np.asarray(r, dtype=np.float64)
+        terminated = np.asarray(te, dtype=np.bool_)
+        truncated = np.asarray(tr, dtype=np.bool_)
+        state = np.asarray(st, dtype=np.float64).reshape(n, 3)
+        applied = np.asarray(u, dtype=np.float64).reshape(n, 2)
+        ended = terminated | truncated
+        infos: dict[str, Any] = {}
+        if same:
+            resetting, stepped = ended, ~ended
+            if ended.any():
+                final_obs = np.full(n, None, dtype=object)
+                for i in np.flatnonzero(ended):
+                    final_obs[i] = obs[i].copy()
+                infos["final_obs"], infos["_final_obs"] = final_obs, ended.copy()
+                infos["final_info"] = {
+                    "state": np.where(ended[:, None], state, 0.0),
+                    "_state": ended.copy(),
+                    "action": np.where(ended[:, None], applied, 0.0),
+                    "_action": ended.copy(),
+                }
+                infos["_final_info"] = ended.copy()
+        else:
+            resetting, stepped = self._ended.copy(), stepping
+        for i in np.flatnonzero(resetting):
+            obs[i], state[i] = self._reset_one(int(i), None, None)
+            if not same:
+                rewards[i], terminated[i], truncated[i] = 0.0, False, False
+        infos["state"], infos["_state"] = state, np.ones(n, dtype=np.bool_)
+        if stepped.any():
+            infos["action"] = np.where(stepped[:, None], applied, 0.0)
+            infos["_action"] = stepped.copy()
+        self._ended = np.zeros(n, dtype=np.bool_) if same else terminated | truncated
+        return obs, rewards, terminated, truncated, infos
 
 
 class ReplayEnv(_Closable):
@@ -300,5 +474,9 @@ def _numbers(what: str, v: Any) -> list[float]:
         raise InputError(f"{what}: must be a list of numbers, got {v!r}") from None
 
 
-gymnasium.register(id="mpcrl/TurtleBot3-v0", entry_point=TurtleBot3Env)
-gymnasium.register(id="mpcrl/TurtleBot3Replay-v0", entry_point=ReplayEnv)
+gymnasium.register(
+    id="mpcrl/TurtleBot3-v0",
+    entry_point=TurtleBot3Env,
+    vector_entry_point=TurtleBot3VectorEnv,
+)
+gymnasium.register(id="mpcrl/TurtleBot3Replay-v0", entry_point="mpcrl.gym:ReplayEnv")

@@ -24,11 +24,11 @@ class Report:
     """One row per step (steps.csv; None when the folder keeps none)."""
     groups: pd.DataFrame
     """One row per group (groups.csv)."""
-    settings: dict = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
     """report.json's ``settings``."""
-    provenance: dict = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
     """report.json's ``provenance`` (the inputs' digests)."""
-    report: dict = field(default_factory=dict, repr=False)
+    report: dict[str, Any] = field(default_factory=dict, repr=False)
     """The whole report.json."""
 
 

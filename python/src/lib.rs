@@ -9,8 +9,7 @@ use std::sync::{Mutex, MutexGuard};
 
 use mpcrl::episode::{Actor, EpisodeConfig, RawEpisode};
 use mpcrl::error::{HarnessError, InputError as BadInput};
-use mpcrl::model::{to_goal_frame, Pose};
-use mpcrl::plant::{ModelPlant, Plant as _};
+use mpcrl::model::Pose;
 use mpcrl::solvers::BackendKind;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
@@ -112,6 +111,72 @@ fn solve(
     serde_json::to_string(&out).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// The most threads a batch may use.
+const MAX_THREADS: usize = 1024;
+
+/// A pool of `threads` worker threads (None: one per core).
+fn pool(threads: Option<usize>) -> PyResult<rayon::ThreadPool> {
+    if let Some(t) = threads {
+        if t == 0 || t > MAX_THREADS {
+            return Err(InputError::new_err(format!(
+                "threads: must be from 1 to {MAX_THREADS}, got {t}"
+            )));
+        }
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(format!("threads: {e}")))
+}
+
+/// Solves the problems `texts` (JSON texts of the problem-file form) with `backend`, each once
+/// from its warm start (`warm_starts[i]`, default zeros), judged at `tol`, on `threads` worker
+/// threads with the GIL released; returns each solve's JSON (that of `mpcrl solve --json`), in
+/// order. The first bad problem refuses the batch, named `problems[i]`.
+#[pyfunction]
+#[pyo3(signature = (backend, tol, texts, warm_starts=None, threads=None))]
+fn solve_batch(
+    py: Python<'_>,
+    backend: &str,
+    tol: f64,
+    texts: Vec<String>,
+    warm_starts: Option<Vec<Option<Vec<f64>>>>,
+    threads: Option<usize>,
+) -> PyResult<Vec<String>> {
+    use rayon::prelude::*;
+    let kind = self::backend(backend)?;
+    if let Err(e) = mpcrl::solvers::stationarity::check_tol(tol) {
+        return Err(InputError::new_err(format!("tol: {e}")));
+    }
+    let starts = warm_starts.unwrap_or_else(|| vec![None; texts.len()]);
+    if starts.len() != texts.len() {
+        return Err(InputError::new_err(format!(
+            "warm_starts: {} for {} problems",
+            starts.len(),
+            texts.len()
+        )));
+    }
+    let pool = pool(threads)?;
+    let out: Result<Vec<String>, HarnessError> = py.detach(|| {
+        pool.install(|| {
+            texts
+                .par_iter()
+                .zip(starts.into_par_iter())
+                .enumerate()
+                .map(|(i, (t, x0))| {
+                    let origin = format!("problems[{i}]");
+                    let r = mpcrl::solve::solve_text(&origin, t, kind, 1, x0, tol)?;
+                    serde_json::to_string(&r).map_err(|e| HarnessError::Internal {
+                        what: origin,
+                        msg: e.to_string(),
+                    })
+                })
+                .collect()
+        })
+    });
+    out.map_err(raise)
+}
+
 /// The actor of an episode as a stateful controller: `act(obs)` solves from an observation in
 /// the goal frame (warm-started by shifting; RQL/SQL learn their critic online), exactly as
 /// `mpcrl episode` does at each step. It may be used from any thread: one lock serialises the
@@ -120,6 +185,29 @@ fn solve(
 struct Controller {
     cfg: EpisodeConfig,
     actor: Mutex<Actor>,
+    /// The actors of `act_batch`, one per observation of the batch (made at its first call).
+    batch: Mutex<Vec<Actor>>,
+}
+
+/// What one act returns: (v, ω, claimed status, verified, solve time [s], fallback, the whole
+/// step's time in Rust [s]).
+type Acted = (f64, f64, String, bool, f64, bool, f64);
+
+/// One step of `actor` from `seen`, timed.
+fn act_once(actor: &mut Actor, seen: Pose) -> Acted {
+    let t0 = std::time::Instant::now();
+    let acted = actor.act(seen);
+    let step_s = t0.elapsed().as_secs_f64();
+    let j = &acted.step.judged;
+    (
+        acted.step.action[0],
+        acted.step.action[1],
+        j.status().to_string(),
+        j.verified(),
+        j.time_s,
+        acted.step.fallback,
+        step_s,
+    )
 }
 
 impl Controller {
@@ -140,37 +228,79 @@ impl Controller {
     fn new(config: &str) -> PyResult<Self> {
         let cfg = episode_config("Controller", config)?;
         let actor = Mutex::new(Actor::new(&cfg).map_err(raise)?);
-        Ok(Controller { cfg, actor })
+        Ok(Controller {
+            cfg,
+            actor,
+            batch: Mutex::new(Vec::new()),
+        })
     }
 
     /// The action for the observation `obs` ([x, y, θ] in the goal frame) and what the solve
     /// was: (v, ω, claimed status, verified, solve time [s], fallback, the whole step's time in
     /// Rust [s]: solve, verification, critic update and the warm start's shift).
-    fn act(
+    fn act(&self, py: Python<'_>, obs: Vec<f64>) -> PyResult<Acted> {
+        let seen: Pose = finite("obs", &obs)?;
+        py.detach(|| {
+            let mut actor = self.actor()?;
+            Ok(act_once(&mut actor, seen))
+        })
+    }
+
+    /// The actions for a batch of observations (`obs` flat, three per observation), each from
+    /// its own actor of these settings, as many controllers would act one by one (made at the
+    /// first call, each warm-started from its own previous solve and learning its own critic),
+    /// on `threads` worker threads with the GIL released.
+    #[pyo3(signature = (obs, threads = None))]
+    fn act_batch(
         &self,
         py: Python<'_>,
         obs: Vec<f64>,
-    ) -> PyResult<(f64, f64, String, bool, f64, bool, f64)> {
-        let seen: Pose = finite("obs", &obs)?;
-        let (acted, step_s) = py.detach(|| {
-            let mut actor = self.actor()?;
-            let t0 = std::time::Instant::now();
-            let acted = actor.act(seen);
-            PyResult::Ok((acted, t0.elapsed().as_secs_f64()))
+        threads: Option<usize>,
+    ) -> PyResult<Vec<Acted>> {
+        use rayon::prelude::*;
+        if obs.is_empty() || !obs.len().is_multiple_of(3) {
+            return Err(InputError::new_err(format!(
+                "obs: must be one or more observations [x, y, θ], got {} numbers",
+                obs.len()
+            )));
+        }
+        let seen: Vec<Pose> = obs
+            .chunks(3)
+            .enumerate()
+            .map(|(i, o)| finite(&format!("obs[{i}]"), o))
+            .collect::<PyResult<_>>()?;
+        let pool = pool(threads)?;
+        let mut batch = self.batch.lock().map_err(|_| {
+            PyRuntimeError::new_err(
+                "Controller: an earlier batch failed half-way; call reset() or make a new Controller",
+            )
         })?;
-        let j = &acted.step.judged;
-        Ok((
-            acted.step.action[0],
-            acted.step.action[1],
-            j.status().to_string(),
-            j.verified(),
-            j.time_s,
-            acted.step.fallback,
-            step_s,
-        ))
+        if batch.is_empty() {
+            *batch = (0..seen.len())
+                .map(|_| Actor::new(&self.cfg))
+                .collect::<Result<_, _>>()
+                .map_err(raise)?;
+        } else if batch.len() != seen.len() {
+            return Err(InputError::new_err(format!(
+                "obs: {} observations for a batch of {} (reset() starts a batch of another size)",
+                seen.len(),
+                batch.len()
+            )));
+        }
+        let actors = &mut *batch;
+        Ok(py.detach(|| {
+            pool.install(|| {
+                actors
+                    .par_iter_mut()
+                    .zip(seen.into_par_iter())
+                    .map(|(a, o)| act_once(a, o))
+                    .collect()
+            })
+        }))
     }
 
-    /// Back to the start of an episode: the initial critic, no warm start.
+    /// Back to the start of an episode: the initial critic, no warm start; the batch's actors
+    /// are dropped (the next `act_batch` makes a batch of its size).
     fn reset(&self) -> PyResult<()> {
         let fresh = Actor::new(&self.cfg).map_err(raise)?;
         // a poisoned lock is cleared by a fresh actor
@@ -179,6 +309,11 @@ impl Controller {
             p.into_inner()
         });
         *a = fresh;
+        let mut b = self.batch.lock().unwrap_or_else(|p| {
+            self.batch.clear_poison();
+            p.into_inner()
+        });
+        b.clear();
         Ok(())
     }
 
@@ -202,12 +337,35 @@ impl Controller {
 type Transition = ([f64; 3], f64, bool, bool, [f64; 3], [f64; 2]);
 
 /// The model plant of an episode (exact unicycle step, seeded measurement noise, the actuator),
-/// in the goal frame, with the episode's running cost: the core of `TurtleBot3-v0`.
+/// in the goal frame, with the episode's running cost: the core of `TurtleBot3-v0`
+/// ([`mpcrl::gym::Env`]).
 #[pyclass]
 struct Plant {
-    cfg: EpisodeConfig,
-    plant: ModelPlant,
-    k: usize,
+    env: mpcrl::gym::Env,
+}
+
+/// The settings of an environment's episode from JSON, checked against `bound` (the observation
+/// bound of an environment made earlier, [`mpcrl::gym::check_reach`]) when given.
+fn env_config(config: &str, bound: Option<f64>) -> PyResult<EpisodeConfig> {
+    let cfg = episode_config(ENV, config)?;
+    if let Some(b) = bound {
+        mpcrl::gym::check_reach(ENV, &cfg, b).map_err(input)?;
+    }
+    Ok(cfg)
+}
+
+/// The name of the model plant's environment in errors.
+const ENV: &str = "TurtleBot3-v0";
+
+fn transition(t: mpcrl::gym::Transition) -> Transition {
+    (
+        t.obs,
+        t.reward,
+        t.terminated,
+        t.truncated,
+        t.state,
+        t.action,
+    )
 }
 
 #[pymethods]
@@ -218,31 +376,26 @@ impl Plant {
     #[new]
     #[pyo3(signature = (config, bound = None))]
     fn new(config: &str, bound: Option<f64>) -> PyResult<Self> {
-        let cfg = episode_config("TurtleBot3-v0", config)?;
-        if let Some(b) = bound {
-            mpcrl::gym::check_reach("TurtleBot3-v0", &cfg, b).map_err(input)?;
-        }
-        let plant = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
-        Ok(Plant { cfg, plant, k: 0 })
+        Ok(Plant {
+            env: mpcrl::gym::Env::new(env_config(config, bound)?),
+        })
     }
 
     /// How far from the goal an episode of these settings can get [m]: the observation
     /// space's bound ([`mpcrl::gym::reach`]).
     fn reach(&self) -> f64 {
-        mpcrl::gym::reach(&self.cfg)
+        mpcrl::gym::reach(self.env.config())
     }
 
     /// The observed pose in the goal frame (noisy when the settings ask for noise), its heading
     /// held in [−π, π] against round-off (the observation space's closed ends).
     fn observe(&mut self) -> [f64; 3] {
-        let mut o = to_goal_frame(self.plant.observe(), self.cfg.goal);
-        o[2] = o[2].clamp(-std::f64::consts::PI, std::f64::consts::PI);
-        o
+        self.env.observe()
     }
 
     /// The true pose in the goal frame.
     fn state(&self) -> [f64; 3] {
-        to_goal_frame(self.plant.pose(), self.cfg.goal)
+        self.env.state()
     }
 
     /// Applies `action` for one control period. With `normalized`, the action is in the box
@@ -254,43 +407,142 @@ impl Plant {
     /// ([`mpcrl::gym::check_action`]).
     #[pyo3(signature = (action, normalized = false))]
     fn step(&mut self, action: Vec<f64>, normalized: bool) -> PyResult<Transition> {
-        let u = mpcrl::gym::check_action("TurtleBot3-v0", &action, self.cfg.profile, normalized)
-            .map_err(input)?;
-        if self.k >= self.cfg.steps {
-            return Err(InputError::new_err(
-                "TurtleBot3-v0: step: the episode's duration is reached (the last step returned \
-                 truncated): call reset()",
-            ));
-        }
-        let truth = to_goal_frame(self.plant.pose(), self.cfg.goal);
-        let rho = mpcrl::cost::running_cost(&self.cfg.weights, &mpcrl::cost::chi(truth, u));
-        self.plant.apply(u, self.cfg.dt);
-        self.k += 1;
-        let after = to_goal_frame(self.plant.pose(), self.cfg.goal);
-        Ok((
-            self.observe(),
-            -rho * self.cfg.dt,
-            mpcrl::episode::within_tolerance(&after),
-            self.k >= self.cfg.steps,
-            after,
-            u,
-        ))
+        self.env
+            .step(ENV, &action, normalized)
+            .map(transition)
+            .map_err(input)
     }
 
     /// The profile's limits (v_max [m/s], ω_max [rad/s]).
     fn limits(&self) -> (f64, f64) {
-        let l = self.cfg.profile.limits();
+        let l = self.env.config().profile.limits();
         (l.v_max, l.omega_max)
     }
 
     /// The settings' weights, control period, steps and goal.
     fn settings(&self) -> (Vec<f64>, f64, usize, Vec<f64>) {
-        (
-            self.cfg.weights.to_vec(),
-            self.cfg.dt,
-            self.cfg.steps,
-            self.cfg.goal.to_vec(),
-        )
+        let c = self.env.config();
+        (c.weights.to_vec(), c.dt, c.steps, c.goal.to_vec())
+    }
+}
+
+/// What a batch step returns, flat per environment: (observations 3n, rewards n, terminated n,
+/// truncated n, true states 3n, physical actions 2n).
+type BatchTransition = (Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>, Vec<f64>, Vec<f64>);
+
+/// n model plants stepped in one call with the GIL released: the core of the vector form of
+/// `TurtleBot3-v0`. Each is reset on its own (`reset_one`, from its settings' JSON); `step`
+/// steps those of a mask.
+#[pyclass]
+struct PlantBatch {
+    envs: Vec<Option<mpcrl::gym::Env>>,
+}
+
+#[pymethods]
+impl PlantBatch {
+    /// n plants, none reset yet.
+    #[new]
+    fn new(n: usize) -> PyResult<Self> {
+        if n == 0 || n > 1 << 20 {
+            return Err(InputError::new_err(format!(
+                "num_envs: must be from 1 to {}, got {n}",
+                1 << 20
+            )));
+        }
+        Ok(PlantBatch {
+            envs: (0..n).map(|_| None).collect(),
+        })
+    }
+
+    /// Environment `i` at the start of an episode of `config` (JSON) within `bound` (as
+    /// `Plant`); returns its first observation and true state.
+    #[pyo3(signature = (i, config, bound = None))]
+    fn reset_one(
+        &mut self,
+        i: usize,
+        config: &str,
+        bound: Option<f64>,
+    ) -> PyResult<([f64; 3], [f64; 3])> {
+        let n = self.envs.len();
+        let slot = self
+            .envs
+            .get_mut(i)
+            .ok_or_else(|| InputError::new_err(format!("reset: environment {i} of {n}")))?;
+        let mut env = mpcrl::gym::Env::new(env_config(config, bound)?);
+        let first = (env.observe(), env.state());
+        *slot = Some(env);
+        Ok(first)
+    }
+
+    /// Steps the environments whose `mask` entry is true with their actions (`actions` flat,
+    /// two per environment, as `Plant.step`); the others' entries are zeros. Every stepped
+    /// environment's action is checked before any plant moves: one bad action refuses the
+    /// whole step, naming the environment, and so does one whose episode's duration is
+    /// reached.
+    #[pyo3(signature = (actions, mask, normalized = false))]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: Vec<f64>,
+        mask: Vec<bool>,
+        normalized: bool,
+    ) -> PyResult<BatchTransition> {
+        let n = self.envs.len();
+        if actions.len() != 2 * n || mask.len() != n {
+            return Err(InputError::new_err(format!(
+                "actions: expected {n} actions of 2 numbers and a mask of {n}, got {} numbers and \
+                 {} flags",
+                actions.len(),
+                mask.len()
+            )));
+        }
+        for (i, env) in self.envs.iter().enumerate() {
+            if !mask[i] {
+                continue;
+            }
+            let name = format!("{ENV}[{i}]");
+            let Some(env) = env else {
+                return Err(InputError::new_err(format!("{name}: step before reset")));
+            };
+            mpcrl::gym::check_action(
+                &name,
+                &actions[2 * i..2 * i + 2],
+                env.config().profile,
+                normalized,
+            )
+            .map_err(input)?;
+            if env.finished() {
+                return Err(InputError::new_err(format!(
+                    "{name}: step: the episode's duration is reached (the last step returned \
+                     truncated): reset it"
+                )));
+            }
+        }
+        let envs = &mut self.envs;
+        let out = py.detach(move || {
+            let mut o: BatchTransition = (
+                vec![0.0; 3 * n],
+                vec![0.0; n],
+                vec![false; n],
+                vec![false; n],
+                vec![0.0; 3 * n],
+                vec![0.0; 2 * n],
+            );
+            for (i, env) in envs.iter_mut().enumerate() {
+                let Some(env) = env.as_mut().filter(|_| mask[i]) else {
+                    continue;
+                };
+                let t = env.step(ENV, &actions[2 * i..2 * i + 2], normalized)?;
+                o.0[3 * i..3 * i + 3].copy_from_slice(&t.obs);
+                o.1[i] = t.reward;
+                o.2[i] = t.terminated;
+                o.3[i] = t.truncated;
+                o.4[i * 3..3 * i + 3].copy_from_slice(&t.state);
+                o.5[2 * i..2 * i + 2].copy_from_slice(&t.action);
+            }
+            Ok::<_, BadInput>(o)
+        });
+        out.map_err(input)
     }
 }
 
@@ -373,6 +625,64 @@ impl Replay {
     }
 }
 
+/// One offline episode: (source, observations 3(T+1), normalised actions 2T, rewards T,
+/// terminations T, truncations T).
+type OfflineEpisode = (String, Vec<f64>, Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>);
+
+/// The offline-RL episodes of the recordings `paths` (`default`: the embedded one) or, with
+/// `run`, of a run's episode files, under the settings (goal, weights, dt, profile), as
+/// [`mpcrl::dataset::offline`] makes them: (episodes, the sources' (path, sha256, bytes), actions
+/// clipped into the box, samples skipped).
+#[pyfunction]
+#[pyo3(signature = (paths, run, dt, goal, weights, profile))]
+#[allow(clippy::type_complexity)]
+fn offline_episodes(
+    py: Python<'_>,
+    paths: Vec<String>,
+    run: Option<String>,
+    dt: f64,
+    goal: Vec<f64>,
+    weights: Vec<f64>,
+    profile: &str,
+) -> PyResult<(
+    Vec<OfflineEpisode>,
+    Vec<(String, String, u64)>,
+    usize,
+    usize,
+)> {
+    let set = mpcrl::gym::ReplaySettings::validate("export", &goal, &weights, dt, profile)
+        .map_err(input)?;
+    let off = py
+        .detach(|| match &run {
+            Some(dir) => mpcrl::dataset::offline::from_run(Path::new(dir), &set),
+            None => {
+                let ps: Vec<&Path> = paths.iter().map(Path::new).collect();
+                mpcrl::dataset::offline::from_recordings(&ps, &set)
+            }
+        })
+        .map_err(input)?;
+    let episodes = off
+        .episodes
+        .into_iter()
+        .map(|e| {
+            (
+                e.source,
+                e.observations.concat(),
+                e.actions.concat(),
+                e.rewards,
+                e.terminations,
+                e.truncations,
+            )
+        })
+        .collect();
+    let sources = off
+        .sources
+        .into_iter()
+        .map(|d| (d.path, d.sha256, d.bytes))
+        .collect();
+    Ok((episodes, sources, off.clipped, off.skipped))
+}
+
 /// A report folder (or its report.json) read by the CLI's reader, every check passed
 /// ([`mpcrl::report::io::read_set`]: the manifest, special files and sizes, the schema version,
 /// reports/schema.json, unique groups): (report.json's text, whether the folder is sealed by a
@@ -420,9 +730,12 @@ fn backends() -> Vec<String> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", m.py().get_type::<InputError>())?;
     m.add_function(wrap_pyfunction!(solve, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(offline_episodes, m)?)?;
     m.add_function(wrap_pyfunction!(backends, m)?)?;
     m.add_class::<Controller>()?;
     m.add_class::<Plant>()?;
+    m.add_class::<PlantBatch>()?;
     m.add_class::<Replay>()?;
     m.add_function(wrap_pyfunction!(read_report, m)?)?;
     m.add_function(wrap_pyfunction!(check_manifest, m)?)?;

@@ -29,6 +29,53 @@ pub enum DatasetCommand {
     /// with commands, with bootstrap intervals per robot and controller, and write an
     /// experiment-file fragment per robot (identify.json, .csv, .md, .svg, plant-<robot>.toml).
     Identify(super::identify::IdentifyArgs),
+    /// Export recordings (or a run's episodes) as a Minari offline-RL dataset with the spaces of
+    /// mpcrl/TurtleBot3-v0, where Minari looks (MINARI_DATASETS_PATH): runs the Python package's
+    /// exporter, `python -m mpcrl.minari` (pip install ./python "minari[hdf5]" pillow).
+    Export(ExportArgs),
+}
+
+/// The formats `dataset export` writes.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// Farama's Minari (HDF5).
+    Minari,
+}
+
+#[derive(Args)]
+pub struct ExportArgs {
+    /// The format.
+    #[arg(long, value_enum)]
+    to: ExportFormat,
+    /// The dataset id, namespace/name-v0.
+    #[arg(long)]
+    id: String,
+    /// A run's folder: export its episodes/*.json instead of recordings.
+    #[arg(long)]
+    run: Option<PathBuf>,
+    /// The Python with mpcrl and minari installed (default: $MPCRL_PYTHON, else python3).
+    #[arg(long)]
+    python: Option<PathBuf>,
+    /// Control period [s].
+    #[arg(long, default_value = "0.1")]
+    dt: String,
+    /// Goal pose X,Y,THETA.
+    #[arg(long, default_value = "0,0,0", allow_hyphen_values = true)]
+    goal: String,
+    /// Running-cost weights on x, y, θ, v, ω.
+    #[arg(long, default_value = "1,10,1,0,0")]
+    weights: String,
+    /// Robot limit profile.
+    #[arg(long, default_value = "paper")]
+    profile: String,
+    /// The environment's episode length [s] (its observation bound grows with it).
+    #[arg(long, default_value = "20")]
+    duration: String,
+    /// Replace an existing dataset of this id.
+    #[arg(long)]
+    overwrite: bool,
+    /// Recordings (none: the embedded dataset).
+    paths: Vec<PathBuf>,
 }
 
 #[derive(Args)]
@@ -81,6 +128,7 @@ pub fn exec(cmd: &DatasetCommand) -> Result<()> {
         DatasetCommand::Convert(a) => convert(a),
         DatasetCommand::Predict(a) => super::predict::exec(a),
         DatasetCommand::Identify(a) => super::identify::exec(a),
+        DatasetCommand::Export(a) => export(a),
     }
 }
 
@@ -230,5 +278,41 @@ fn simulate(a: &SimulateArgs) -> Result<()> {
         cfg.dt,
         a.output.display()
     );
+    Ok(())
+}
+
+/// `dataset export --to minari`: the Python package's exporter, with this command's arguments.
+fn export(a: &ExportArgs) -> Result<()> {
+    let ExportFormat::Minari = a.to;
+    let py = a
+        .python
+        .clone()
+        .or_else(|| std::env::var_os("MPCRL_PYTHON").map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("python3"));
+    let mut cmd = std::process::Command::new(&py);
+    cmd.args(["-m", "mpcrl.minari", "--id", &a.id])
+        .args(["--dt", &a.dt, "--goal", &a.goal, "--weights", &a.weights])
+        .args(["--profile", &a.profile, "--duration", &a.duration]);
+    if let Some(r) = &a.run {
+        cmd.arg("--run").arg(r);
+    }
+    if a.overwrite {
+        cmd.arg("--overwrite");
+    }
+    cmd.arg("--").args(&a.paths);
+    let status = cmd.status().with_context(|| {
+        format!(
+            "running {} (the Python with mpcrl and minari: --python or MPCRL_PYTHON)",
+            py.display()
+        )
+    })?;
+    if !status.success() {
+        anyhow::bail!(
+            "the Minari export failed ({}): {} -m mpcrl.minari needs the Python package and \
+             minari (pip install ./python \"minari[hdf5]\" pillow)",
+            status,
+            py.display()
+        );
+    }
     Ok(())
 }

@@ -12,6 +12,7 @@
 
 mod bag;
 mod inspect;
+pub mod offline;
 mod quality;
 mod readers;
 #[cfg(test)]
