@@ -18,7 +18,7 @@
 #   plant     src/plant/, judged by the unit tests (an independent RK4 integration of the
 #             delayed, lagged unicycle), tests/episode.rs and tests/faults.rs;
 #   aggregate src/report/aggregate.rs, judged by the tests that recompute a report's groups from
-#             its episode files (tests/experiment.rs, tests/faults.rs, tests/study.rs);
+#             its episode files (tests/experiment.rs, resume.rs, protocols.rs, faults.rs, study.rs);
 #   replay    src/replay.rs, judged by the unit tests and tests/replay.rs (real recordings);
 #   dataset   the dataset readers (src/dataset/, src/dataset/bag/), judged by the unit tests
 #             alone (hand-built CDR messages, zips, SQLite and MCAP files, hand-placed faults;
@@ -64,7 +64,7 @@ for part in "${parts[@]}"; do
     stats) mpcrl stats --file src/stats.rs --file src/stats/bootstrap.rs -- --lib --test study ;;
     plant) mpcrl plant --file src/plant/mod.rs -- --lib --test episode --test faults ;;
     aggregate) mpcrl aggregate --file src/report/aggregate.rs \
-      -- --lib --test experiment --test faults --test study \
+      -- --lib --test experiment --test resume --test protocols --test faults --test study \
       -- a_run_writes the_report_counts a_small_study learning_chains merged_shards ;;
     replay) mpcrl replay --file src/replay.rs -- --lib --test replay ;;
     dataset) mpcrl dataset --file 'src/dataset/*.rs' --file 'src/dataset/bag/*.rs' -- --lib ;;

@@ -42,6 +42,13 @@ pub enum HarnessError {
         /// What went wrong.
         msg: String,
     },
+    /// A command refused before doing its work (a locked output folder, an output over an
+    /// input, shards of another experiment, a baseline that does not read): the message whole.
+    #[error("{msg}")]
+    Refused {
+        /// Why.
+        msg: String,
+    },
     /// Anything else the harness itself could not do (thread pool, serialisation).
     #[error("{what}: {msg}")]
     Internal {

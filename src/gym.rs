@@ -11,7 +11,7 @@ use crate::cost::{chi, running_cost, CHI};
 use crate::episode::EpisodeConfig;
 use crate::input::InputError;
 use crate::model::{to_goal_frame, Pose, Profile};
-use crate::plant::{ModelPlant, Plant as _};
+use crate::plant::{ModelPlant, Plant};
 
 /// One step of [`Env`]: the observation after it, reward = −ρ(state, action)·δ from the true state
 /// before it, whether the true state after it is within the stabilisation tolerances, whether
@@ -32,20 +32,36 @@ pub struct Transition {
     pub action: [f64; 2],
 }
 
-/// The model plant of an episode as an environment (the core of `TurtleBot3-v0` and its vector
-/// form): the exact unicycle step with the episode's actuator and seeded noise, in the goal
-/// frame, rewarded with the episode's running cost; no step past the episode's duration.
-pub struct Env {
+/// An episode's plant as an environment, in the goal frame: the one the episode loop steps
+/// ([`crate::episode::run_on`], any plant) and the core of `TurtleBot3-v0` and its vector form
+/// (the model plant: the exact unicycle step with the episode's actuator and seeded noise),
+/// rewarded with the episode's running cost; no step past the episode's duration.
+pub struct Env<P: Plant = ModelPlant> {
     cfg: EpisodeConfig,
-    plant: ModelPlant,
+    plant: P,
     k: usize,
 }
 
-impl Env {
-    /// An environment at the start of an episode of `cfg`.
+impl Env<ModelPlant> {
+    /// The model plant at the start of an episode of `cfg`.
     pub fn new(cfg: EpisodeConfig) -> Self {
         let plant = ModelPlant::with_actuator(cfg.start, cfg.noise_std, cfg.actuator(), cfg.seed);
         Env { cfg, plant, k: 0 }
+    }
+}
+
+impl<P: Plant> Env<P> {
+    /// `plant` at the start of an episode of `cfg`.
+    pub fn on(cfg: EpisodeConfig, plant: P) -> Self {
+        Env { cfg, plant, k: 0 }
+    }
+
+    /// Applies the runner's `action` (inside the profile's box by construction) for one control
+    /// period; the plant's failure, if it reports one, as its message.
+    pub fn apply(&mut self, action: [f64; 2]) -> Result<(), String> {
+        self.plant.apply(action, self.cfg.dt);
+        self.k += 1;
+        self.plant.fault().map_or(Ok(()), Err)
     }
 
     /// The settings.

@@ -28,24 +28,55 @@ fn pretty<T: serde::Serialize>(value: &T) -> io::Result<String> {
 }
 
 /// Copies the episode files (`episodes/*.json`, hidden files left out) of every shard's output
-/// folder into `out/episodes`, which is created. Every file is read and checked before any is
-/// written: an unreadable one, or two shards holding one episode (one file name) with different
-/// contents, refuses the merge naming the files, and nothing is copied; the same episode with
-/// the same bytes in two shards is copied once. A file whose digest or invariants fail
-/// ([`crate::results::EpisodeFile::check`]), or that was run for another experiment file than
-/// `experiment_sha256`, refuses the merge too. Returns the number of distinct files copied.
+/// folder into `out/episodes`, which is created: [`check_shards`], then [`commit_shards`].
+/// Returns the number of distinct files copied.
 pub fn merge_shards(
     shards: &[PathBuf],
     out: &Path,
     experiment_sha256: Option<&str>,
 ) -> Result<usize, HarnessError> {
+    let checked = check_shards(shards, experiment_sha256)?;
+    commit_shards(&checked, out)
+}
+
+/// The episode files a merge copies, checked: file name → (its first path, the sha256 of its
+/// bytes).
+pub struct CheckedShards(BTreeMap<std::ffi::OsString, (PathBuf, String)>);
+
+/// A reason a shard's episode file is refused, or `None` for a good one: unreadable, not an
+/// episode file, failing its digest or invariants ([`crate::results::EpisodeFile::check`]), or
+/// run for another experiment file than `experiment_sha256`.
+fn refusal(path: &Path, bytes: &str, experiment_sha256: Option<&str>) -> Option<String> {
+    let file = match serde_json::from_str::<crate::experiment::EpisodeFile>(bytes) {
+        Ok(f) => f,
+        Err(err) => return Some(format!("{}: not an episode file: {err}", path.display())),
+    };
+    if let Err(err) = file.check() {
+        return Some(format!("{}: {err}", path.display()));
+    }
+    match (experiment_sha256, &file.experiment_sha256) {
+        (Some(want), Some(got)) if want != got => Some(format!(
+            "{}: run for another experiment file (sha256 {}…, the merge's {}…)",
+            path.display(),
+            &got.chars().take(12).collect::<String>(),
+            &want.chars().take(12).collect::<String>()
+        )),
+        _ => None,
+    }
+}
+
+/// Reads and checks every episode file of the shards before anything is written: an unreadable
+/// or refused one ([`refusal`]), or two shards holding one episode (one file name) with
+/// different contents, refuses the merge naming the files; the same episode with the same bytes
+/// in two shards is kept once. A shard that holds a report set must hold it whole.
+pub fn check_shards(
+    shards: &[PathBuf],
+    experiment_sha256: Option<&str>,
+) -> Result<CheckedShards, HarnessError> {
     use std::collections::btree_map::Entry;
-    let dest = out.join("episodes");
     let mut unreadable = Vec::new();
     let mut conflicts = Vec::new();
-    // file name -> (its first path, the sha256 of its bytes)
-    let mut seen: std::collections::BTreeMap<std::ffi::OsString, (PathBuf, String)> =
-        std::collections::BTreeMap::new();
+    let mut seen: BTreeMap<std::ffi::OsString, (PathBuf, String)> = BTreeMap::new();
     for s in shards {
         let dir = s.join("episodes");
         if !s.is_dir() {
@@ -77,27 +108,9 @@ pub fn merge_shards(
                     continue;
                 }
             };
-            let file = match serde_json::from_str::<crate::experiment::EpisodeFile>(&bytes) {
-                Ok(f) => f,
-                Err(err) => {
-                    unreadable.push(format!("{}: not an episode file: {err}", path.display()));
-                    continue;
-                }
-            };
-            if let Err(err) = file.check() {
-                unreadable.push(format!("{}: {err}", path.display()));
+            if let Some(why) = refusal(&path, &bytes, experiment_sha256) {
+                unreadable.push(why);
                 continue;
-            }
-            if let (Some(want), Some(got)) = (experiment_sha256, &file.experiment_sha256) {
-                if want != got {
-                    unreadable.push(format!(
-                        "{}: run for another experiment file (sha256 {}…, the merge's {}…)",
-                        path.display(),
-                        &got.chars().take(12).collect::<String>(),
-                        &want.chars().take(12).collect::<String>()
-                    ));
-                    continue;
-                }
             }
             let digest = content_digest(&bytes);
             match seen.entry(name) {
@@ -138,8 +151,15 @@ pub fn merge_shards(
             ),
         }));
     }
+    Ok(CheckedShards(seen))
+}
+
+/// Copies the checked episode files into `out/episodes`, each read again and refused when its
+/// bytes changed since the check; returns how many.
+pub fn commit_shards(checked: &CheckedShards, out: &Path) -> Result<usize, HarnessError> {
+    let dest = out.join("episodes");
     std::fs::create_dir_all(&dest).map_err(|e| HarnessError::io(dest.display(), e))?;
-    for (name, (path, digest)) in &seen {
+    for (name, (path, digest)) in &checked.0 {
         HarnessError::check_interrupt()?;
         let bytes = crate::io::read_text_input(path, crate::experiment::MAX_EPISODE_FILE)
             .map_err(|e| HarnessError::io(path.display(), e))?;
@@ -152,7 +172,7 @@ pub fn merge_shards(
         write_atomic(&dest.join(name), bytes.as_bytes())
             .map_err(|e| HarnessError::io(dest.join(name).display(), e))?;
     }
-    Ok(seen.len())
+    Ok(checked.0.len())
 }
 
 /// The fields of an episode file that differ between two runs of one episode on the same

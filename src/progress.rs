@@ -16,6 +16,9 @@ pub trait Progress: Send + Sync + Debug {
     fn advance(&self, _n: u64) {}
     /// The operation ended (successfully or not, when it returns normally).
     fn end(&self) {}
+    /// Something the user should read now (a merge's count, a stale lock taken over, where a
+    /// baseline runs), one line.
+    fn note(&self, _line: &str) {}
 }
 
 /// Reports nothing.

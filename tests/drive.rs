@@ -320,6 +320,42 @@ fn drive_stabilises_the_standin_like_the_model_plant() {
         d["odometry_received"].as_u64().unwrap(),
         "bag odometry samples: {i}"
     );
+    // the live bag through the dataset tools: the prediction error and the identification read
+    // its odometry and its commands
+    let bag = out.join("bag.mcap");
+    for (tool, file) in [("predict", "predict.json"), ("identify", "identify.json")] {
+        let o = dir.path().join(tool);
+        let r = common::mpcrl(&[
+            "dataset",
+            tool,
+            "--out",
+            o.to_str().unwrap(),
+            bag.to_str().unwrap(),
+        ]);
+        assert!(
+            r.status.success(),
+            "dataset {tool}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(o.join(file)).unwrap()).unwrap();
+        let rec = &j["recordings"][0];
+        assert_eq!(
+            rec["samples"], d["odometry_received"],
+            "dataset {tool}: {rec}"
+        );
+    }
+    let id: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("identify/identify.json")).unwrap(),
+    )
+    .unwrap();
+    // one row for the group, one for the recording: the bag's commands were fitted
+    assert_eq!(
+        id["rows"].as_array().map(Vec::len),
+        Some(2),
+        "{}",
+        id["rows"]
+    );
 }
 
 /// From the paper protocol's four starts (2.8 m from the goal, headings 0, π/2, −π/2, π; 1.2 s,

@@ -168,13 +168,12 @@ class TurtleBot3Env(_Closable):
         return np.asarray(x / self.limits) if self.normalized_actions else x
 
     def physical(self, a: Any) -> np.ndarray:
-        """The physical action [v, ω] of an action in this environment's units."""
-        x: np.ndarray = np.asarray(a, dtype=np.float64).ravel()
-        if self.normalized_actions:
-            if x.shape == (2,) and np.all(np.isfinite(x)) and np.any(np.abs(x) > 1.0):
-                raise InputError(f"action: {x.tolist()} is outside the normalised box [-1, 1]²")
-            return np.asarray(x * self.limits) if x.shape == (2,) else x
-        return x
+        """The physical action [v, ω] of an action in this environment's units, checked as a
+        step checks it (Rust's one action check: two finite numbers inside the box)."""
+        u = _core.physical_action(
+            _action(a), str(self.settings["profile"]), self.normalized_actions
+        )
+        return np.asarray(u, dtype=np.float64)
 
     def _json(self, over: dict[str, Any]) -> str:
         s = {**_ACTOR, **self.settings, **over}

@@ -44,8 +44,13 @@ def check_manifest(folder: "str | os.PathLike[str]") -> bool:
     folder = os.fspath(folder) or "."
     sealed = _core.check_manifest(folder)
     if not sealed:
-        warnings.warn(f"{folder}: no {MANIFEST}, so its files cannot be checked to come from one run")
+        warnings.warn(_unsealed(folder))
     return sealed
+
+
+def _unsealed(folder: str) -> str:
+    """The CLI's warning for a folder with no manifest (without its ``warning:`` prefix)."""
+    return _core.unsealed_warning(folder).removeprefix("warning: ")
 
 
 def read_report(path: "str | os.PathLike[str]") -> Report:
@@ -59,7 +64,7 @@ def read_report(path: "str | os.PathLike[str]") -> Report:
     text, sealed, tables = _core.read_report(p)
     if not sealed:
         folder = os.path.dirname(p) if p.endswith(".json") else p
-        warnings.warn(f"{folder}: no {MANIFEST}, so its files cannot be checked to come from one run")
+        warnings.warn(_unsealed(folder))
     report: dict[str, Any] = json.loads(text)
     for name in ("episodes.csv", "groups.csv"):
         if name not in tables:

@@ -716,6 +716,25 @@ fn check_manifest(py: Python<'_>, folder: String) -> PyResult<bool> {
     ))
 }
 
+/// The physical action [v, ω] of `action` under the profile's limits: the one action check of
+/// the environments ([`mpcrl::gym::check_action`]): two finite numbers inside [−1, 1]² when
+/// `normalized` (then scaled), else inside the profile's box; the error names the action.
+#[pyfunction]
+#[pyo3(signature = (action, profile, normalized))]
+fn physical_action(action: Vec<f64>, profile: &str, normalized: bool) -> PyResult<[f64; 2]> {
+    let p: mpcrl::model::Profile = profile
+        .parse()
+        .map_err(|e: String| InputError::new_err(format!("profile: {e}")))?;
+    mpcrl::gym::check_action(ENV, &action, p, normalized).map_err(input)
+}
+
+/// The warning of a report folder with no manifest, as the CLI words it
+/// ([`mpcrl::report::manifest::unsealed_warning`]).
+#[pyfunction]
+fn unsealed_warning(folder: String) -> String {
+    mpcrl::report::manifest::unsealed_warning(Path::new(&folder))
+}
+
 /// The registered backends' names.
 #[pyfunction]
 fn backends() -> Vec<String> {
@@ -739,5 +758,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Replay>()?;
     m.add_function(wrap_pyfunction!(read_report, m)?)?;
     m.add_function(wrap_pyfunction!(check_manifest, m)?)?;
+    m.add_function(wrap_pyfunction!(physical_action, m)?)?;
+    m.add_function(wrap_pyfunction!(unsealed_warning, m)?)?;
     Ok(())
 }

@@ -153,3 +153,12 @@ def test_act_batch_equals_one_controller_per_observation() -> None:
         batch.act_batch(obs[:2])
     batch.reset()
     assert batch.act_batch(obs[:2]).shape == (2, 2)
+
+
+def test_physical_is_the_steps_own_action_check() -> None:
+    env = gymnasium.make("mpcrl/TurtleBot3-v0").unwrapped
+    assert np.array_equal(env.physical([1.0, -1.0]), [0.22, -2.48])
+    with pytest.raises(InputError, match=r"action\[0\]"):
+        env.physical([2.0, 0.0])
+    with pytest.raises(InputError, match=r"action\[1\]"):
+        env.physical([0.0, float("nan")])

@@ -91,29 +91,48 @@ impl Entry {
     }
 }
 
-/// The backends of this crate, in the order of reports and the command line.
-fn builtin() -> Vec<Entry> {
-    fn boxed<B: Backend + Send + 'static>(
-        b: Result<B, SolverError>,
-    ) -> Result<Box<dyn Backend + Send>, SolverError> {
-        Ok(Box::new(b?))
-    }
-    let rti = SqpSettings {
-        max_iter: 1,
-        ..SqpSettings::default()
+fn boxed<B: Backend + Send + 'static>(
+    b: Result<B, SolverError>,
+) -> Result<Box<dyn Backend + Send>, SolverError> {
+    Ok(Box::new(b?))
+}
+
+/// The built-in backends as one list: each line makes a [`BackendKind`] constant and its
+/// registry entry, so the constants' keys are the entries' positions by construction.
+macro_rules! builtin {
+    ($( $(#[$doc:meta])* $konst:ident => $entry:expr ),* $(,)?) => {
+        /// The built-in backends' positions, in the list's order.
+        #[allow(non_camel_case_types, clippy::upper_case_acronyms)]
+        #[repr(u16)]
+        enum Builtin { $($konst),* }
+
+        impl BackendKind {
+            $( $(#[$doc])* pub const $konst: BackendKind = BackendKind(Builtin::$konst as u16); )*
+        }
+
+        /// The backends of this crate, in the order of reports and the command line.
+        fn builtin() -> Vec<Entry> {
+            vec![$($entry),*]
+        }
     };
-    vec![
-        Entry::new("sqp", "sequential quadratic programming; box QPs by KKT-checked active-set steps, Clarabel when no guess passes (this crate)",
-            SqpSettings::default(), |s| boxed(Sqp::new(s)), SqpSettings::bounds_handling),
-        Entry::new("sqp-rti", "SQP's real-time iteration: one QP step per control step from the shifted solution (acados' SQP-RTI)",
-            rti, |s| boxed(Sqp::real_time_iteration(s)), SqpSettings::bounds_handling).single_iteration(),
-        Entry::new("lbfgs", "argmin's L-BFGS with a Moré–Thuente line search over a sine reparameterisation of the box",
-            LbfgsSettings::default(), |s| boxed(Lbfgs::new(s)), LbfgsSettings::bounds_handling).tolerance_setting("tol_stationary"),
-        Entry::new("nelder-mead", "argmin's Nelder–Mead simplex with restarts, projection and a penalty",
-            NelderMeadSettings::default(), |s| boxed(NelderMead::new(s)), NelderMeadSettings::bounds_handling),
-        Entry::new("panoc", "OpEn's PANOC (optimization_engine), the external peer",
-            PanocSettings::default(), |s| boxed(Panoc::new(s)), PanocSettings::bounds_handling).tolerance_setting("tolerance"),
-    ]
+}
+
+builtin! {
+    /// Sequential quadratic programming with Clarabel QP subproblems.
+    SQP => Entry::new("sqp", "sequential quadratic programming; box QPs by KKT-checked active-set steps, Clarabel when no guess passes (this crate)",
+        SqpSettings::default(), |s| boxed(Sqp::new(s)), SqpSettings::bounds_handling),
+    /// SQP's real-time iteration.
+    SQP_RTI => Entry::new("sqp-rti", "SQP's real-time iteration: one QP step per control step from the shifted solution (acados' SQP-RTI)",
+        SqpSettings { max_iter: 1, ..SqpSettings::default() }, |s| boxed(Sqp::real_time_iteration(s)), SqpSettings::bounds_handling).single_iteration(),
+    /// argmin L-BFGS.
+    LBFGS => Entry::new("lbfgs", "argmin's L-BFGS with a Moré–Thuente line search over a sine reparameterisation of the box",
+        LbfgsSettings::default(), |s| boxed(Lbfgs::new(s)), LbfgsSettings::bounds_handling).tolerance_setting("tol_stationary"),
+    /// argmin Nelder–Mead.
+    NELDER_MEAD => Entry::new("nelder-mead", "argmin's Nelder–Mead simplex with restarts, projection and a penalty",
+        NelderMeadSettings::default(), |s| boxed(NelderMead::new(s)), NelderMeadSettings::bounds_handling),
+    /// OpEn's PANOC.
+    PANOC => Entry::new("panoc", "OpEn's PANOC (optimization_engine), the external peer",
+        PanocSettings::default(), |s| boxed(Panoc::new(s)), PanocSettings::bounds_handling).tolerance_setting("tolerance"),
 }
 
 static REGISTRY: LazyLock<RwLock<Vec<&'static Entry>>> = LazyLock::new(|| {
@@ -152,17 +171,6 @@ pub fn register(entry: Entry) -> Result<BackendKind, String> {
 pub struct BackendKind(u16);
 
 impl BackendKind {
-    /// Sequential quadratic programming with Clarabel QP subproblems.
-    pub const SQP: BackendKind = BackendKind(0);
-    /// SQP's real-time iteration.
-    pub const SQP_RTI: BackendKind = BackendKind(1);
-    /// argmin L-BFGS.
-    pub const LBFGS: BackendKind = BackendKind(2);
-    /// argmin Nelder–Mead.
-    pub const NELDER_MEAD: BackendKind = BackendKind(3);
-    /// OpEn's PANOC.
-    pub const PANOC: BackendKind = BackendKind(4);
-
     fn entry(self) -> &'static Entry {
         let r = entries();
         // a BackendKind is only made by the registry, which never shrinks

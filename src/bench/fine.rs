@@ -1,4 +1,4 @@
-//! The fine prediction steps (issue 27): the 1.2 s horizon at N = 12 … 120 (h = 1.2/N), cold
+//! The fine prediction steps: the 1.2 s horizon at N = 12 … 120 (h = 1.2/N), cold
 //! solves of the fine-step oracle (`benches/peers/fine_cases.py`: IPOPT's optima and its cold
 //! times measured in the same run) and closed-loop MPC episodes at δ = h, with the growth
 //! exponents per backend.
@@ -17,7 +17,7 @@ use crate::stats::{median, Latency};
 use super::oracle::Cases;
 use super::CLOSED_LOOP_STARTS;
 
-/// The backends of the fine-step sweep: the three of the issue and the peer (cold only).
+/// The backends of the fine-step sweep: sqp, sqp-rti and lbfgs, and the peer panoc (cold only).
 pub const FINE_BACKENDS: [BackendKind; 4] = [
     BackendKind::SQP,
     BackendKind::SQP_RTI,

@@ -10,11 +10,11 @@ use super::{Bench, CaseTiming};
 use crate::report::markdown::fmt_verified;
 use crate::stats::median;
 
-/// Cold-solve speed-ups over IPOPT required of a backend (issue 10).
+/// Cold-solve speed-ups over IPOPT required of a backend at the long horizon (N = 12).
 pub(super) const COLD_VS_IPOPT: [(BackendKind, f64); 2] =
     [(BackendKind::SQP, 8.0), (BackendKind::LBFGS, 5.0)];
 
-/// Warm-step speed-ups over IPOPT's cold solve required of a backend (issue 10).
+/// Warm-step speed-ups over IPOPT's cold solve required of a backend at N = 12.
 const WARM_VS_IPOPT: [(BackendKind, f64); 3] = [
     (BackendKind::SQP, 20.0),
     (BackendKind::SQP_RTI, 60.0),
@@ -51,7 +51,7 @@ fn lh_row(
     );
 }
 
-/// The targets at N = 12 (issue 10): ratios to IPOPT's cold solves and to PANOC (defaults and
+/// The targets at N = 12: ratios to IPOPT's cold solves and to PANOC (defaults and
 /// matched tolerance), and sqp-rti's closed-loop cost against sqp's.
 pub(super) fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {
     use std::fmt::Write as _;

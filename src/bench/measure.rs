@@ -240,7 +240,7 @@ pub(super) fn replay_latency(
     replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)
 }
 
-/// The targets of issue 5, per backend.
+/// The speed targets of the oracle cases, per backend.
 pub(super) fn target_of(kind: BackendKind) -> Option<f64> {
     match kind {
         BackendKind::SQP => Some(500e-6),

@@ -3,9 +3,9 @@
 use std::net::IpAddr;
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
-use mpcrl::drive::{self, msg, CmdType, DriveOptions, LinkOptions, Network};
+use mpcrl::drive::{self, CmdType, DriveOptions, LinkOptions, Network};
 use mpcrl::episode::RawEpisode;
 
 use super::episode::EpisodeArgs;
@@ -79,49 +79,14 @@ pub fn exec(args: &DriveArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("reports/drive"));
-    let c = mpcrl::experiment::single::experiment_of(&cfg, "drive");
-    super::run::refuse_outputs_over_inputs(&out, e.config_path().map(PathBuf::as_path), &c)?;
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    // readers refuse the folder from here until the report set is sealed
-    mpcrl::report::manifest::begin(&out, "drive")
-        .with_context(|| format!("writing into {}", out.display()))?;
-    let bag_path = out.join("bag.mcap");
-    let mut bag_result = Ok(0);
-    let stamped = args.cmd_type == CmdType::TwistStamped;
-    let mut write_bag = |odom: &[drive::Logged<msg::Odometry>], cmd: &[drive::Logged<[f64; 2]>]| {
-        let odom: Vec<(i64, Vec<u8>)> = odom
-            .iter()
-            .filter_map(|l| msg::cdr_message(&l.msg).ok().map(|b| (l.t_ns, b)))
-            .collect();
-        // the commands as sent: stamped with their send time when they went out stamped
-        let cmd: Vec<(i64, Vec<u8>)> = cmd
-            .iter()
-            .filter_map(|l| {
-                let bytes = if stamped {
-                    msg::cdr_message(&drive::link::stamped(l.msg, l.t_ns))
-                } else {
-                    msg::cdr_message(&msg::Twist::of(l.msg))
-                };
-                bytes.ok().map(|b| (l.t_ns, b))
-            })
-            .collect();
-        bag_result = mpcrl::dataset::write_bag(&bag_path, &odom, &cmd, stamped);
+    let input = match e.config_path() {
+        Some(p) => Some(mpcrl::environment::digest_path(p)?),
+        None => None,
     };
-    let res = drive::drive(&cfg, &opts, &mut write_bag);
-    let written = bag_result?;
-    let res = res?;
-    let json = serde_json::to_string_pretty(&res)?;
-    let log = out.join("drive.json");
-    mpcrl::io::write_atomic(&log, json.as_bytes())
-        .with_context(|| format!("writing {}", log.display()))?;
-    super::episode::write_set(
-        &out,
-        "drive",
-        &res.episode,
-        Some(res.drive.clone()),
-        e.config_path().map(PathBuf::as_path),
-        &[log.clone(), bag_path.clone()],
-    )?;
+    let config = e.config_path().map(PathBuf::as_path);
+    let done = drive::drive_into(&cfg, &opts, &out, config, input)?;
+    let res = &done.result;
+    let json = serde_json::to_string_pretty(res)?;
     if e.json_output() {
         println!("{json}");
     } else {
@@ -142,10 +107,11 @@ pub fn exec(args: &DriveArgs) -> Result<()> {
             );
         }
         println!(
-            "written           {} (the report set), {} and {} ({written} messages)",
+            "written           {} (the report set), {} and {} ({} messages)",
             out.display(),
-            log.display(),
-            bag_path.display()
+            done.log.display(),
+            done.bag.display(),
+            done.messages
         );
     }
     Ok(())

@@ -175,7 +175,7 @@ pub fn exec(args: &EpisodeArgs) -> Result<()> {
             anyhow::bail!("--records and --out: the report set keeps the step records (steps.csv)");
         }
         let c = mpcrl::experiment::single::experiment_of(&cfg, "episode");
-        super::run::refuse_outputs_over_inputs(out, args.config.as_deref(), &c)?;
+        mpcrl::experiment::job::refuse_outputs_over_inputs(out, args.config.as_deref(), &c)?;
     }
     let pb = spinner("episode");
     let res = match &args.records {

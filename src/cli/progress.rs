@@ -24,6 +24,19 @@ impl Progress for Bar {
     fn end(&self) {
         self.0.finish_and_clear();
     }
+    fn note(&self, line: &str) {
+        self.0.suspend(|| eprintln!("{line}"));
+    }
+}
+
+/// No bar, the notes on stderr (`--quiet`).
+#[derive(Debug)]
+pub struct Notes;
+
+impl Progress for Notes {
+    fn note(&self, line: &str) {
+        eprintln!("{line}");
+    }
 }
 
 /// A bar over `n` recordings (the dataset commands: predict, identify, critic fit).
@@ -48,7 +61,7 @@ pub fn paths(written: &[std::path::PathBuf]) -> String {
 /// A bar, or nothing when `quiet`.
 pub fn bar(quiet: bool) -> Arc<dyn Progress> {
     if quiet {
-        return mpcrl::progress::silent();
+        return Arc::new(Notes);
     }
     let b = ProgressBar::new(0);
     b.set_style(

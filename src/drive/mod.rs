@@ -301,3 +301,81 @@ pub fn drive(
     let drive = plant.summary(cfg, misses);
     Ok(DriveResult { episode, drive })
 }
+
+/// What [`drive_into`] wrote.
+#[derive(Debug)]
+pub struct Driven {
+    /// The drive's result (also in `drive.json`).
+    pub result: DriveResult,
+    /// `drive.json`.
+    pub log: std::path::PathBuf,
+    /// `bag.mcap`.
+    pub bag: std::path::PathBuf,
+    /// Messages in the bag.
+    pub messages: usize,
+}
+
+/// Drives the episode `cfg` on the robot behind `opts` into the folder `out`: the report set of
+/// a one-episode run ([`crate::experiment::single::write_set`]) with `drive.json` and the bag
+/// `bag.mcap` (also written when the run fails: what went by is kept) in its manifest. `config`
+/// is the settings file read (its digest `input`), which the outputs must not overwrite.
+pub fn drive_into(
+    cfg: &EpisodeConfig,
+    opts: &DriveOptions,
+    out: &std::path::Path,
+    config: Option<&std::path::Path>,
+    input: Option<crate::environment::FileDigest>,
+) -> Result<Driven, HarnessError> {
+    let c = crate::experiment::single::experiment_of(cfg, "drive");
+    crate::experiment::job::refuse_outputs_over_inputs(out, config, &c)?;
+    std::fs::create_dir_all(out).map_err(|e| HarnessError::io(out.display(), e))?;
+    // readers refuse the folder from here until the report set is sealed
+    crate::report::manifest::begin(out, "drive").map_err(|e| HarnessError::io(out.display(), e))?;
+    let bag_path = out.join("bag.mcap");
+    let mut bag_result = Ok(0);
+    let stamped = opts.link.cmd_type == CmdType::TwistStamped;
+    let mut write_bag = |odom: &[Logged<msg::Odometry>], cmd: &[Logged<[f64; 2]>]| {
+        let odom: Vec<(i64, Vec<u8>)> = odom
+            .iter()
+            .filter_map(|l| msg::cdr_message(&l.msg).ok().map(|b| (l.t_ns, b)))
+            .collect();
+        // the commands as sent: stamped with their send time when they went out stamped
+        let cmd: Vec<(i64, Vec<u8>)> = cmd
+            .iter()
+            .filter_map(|l| {
+                let bytes = if stamped {
+                    msg::cdr_message(&link::stamped(l.msg, l.t_ns))
+                } else {
+                    msg::cdr_message(&msg::Twist::of(l.msg))
+                };
+                bytes.ok().map(|b| (l.t_ns, b))
+            })
+            .collect();
+        bag_result = crate::dataset::write_bag(&bag_path, &odom, &cmd, stamped);
+    };
+    let res = drive(cfg, opts, &mut write_bag);
+    let messages = bag_result?;
+    let result = res?;
+    let log = out.join("drive.json");
+    let json = serde_json::to_string_pretty(&result).map_err(|e| HarnessError::Internal {
+        what: log.display().to_string(),
+        msg: e.to_string(),
+    })?;
+    crate::io::write_atomic(&log, json.as_bytes())
+        .map_err(|e| HarnessError::io(log.display(), e))?;
+    crate::experiment::single::write_set(
+        out,
+        "drive",
+        "drive",
+        result.episode.clone(),
+        Some(result.drive.clone()),
+        input,
+        &[log.clone(), bag_path.clone()],
+    )?;
+    Ok(Driven {
+        result,
+        log,
+        bag: bag_path,
+        messages,
+    })
+}

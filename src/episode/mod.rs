@@ -28,7 +28,7 @@ pub use record::{simulate, write_dataset, Manifest};
 use crate::cost::{chi, running_cost, Features};
 use crate::critic::{EpisodeDiagnostics, QReturn, TdCritic};
 use crate::error::{HarnessError, InputError};
-use crate::model::{to_goal_frame, Pose};
+use crate::model::Pose;
 use crate::plant::{ModelPlant, Plant};
 use crate::runner::{SolveCounts, Status, Step, StepperOptions};
 use crate::stats::{Latency, LatencySketch};
@@ -230,19 +230,18 @@ fn run_inner(
 ) -> Result<EpisodeResult, HarnessError> {
     let mut actor = Actor::new(cfg)?;
     let mut tally = Tally::new(cfg, sink.is_some());
+    let mut env = crate::gym::Env::on(cfg.clone(), plant);
     for k in 0..cfg.steps {
         // a stop asked for by SIGINT/SIGTERM drops this episode (it is rerun on resume)
         HarnessError::check_interrupt()?;
-        let truth = to_goal_frame(plant.pose(), cfg.goal);
-        let acted = actor.act(to_goal_frame(plant.observe(), cfg.goal));
+        let truth = env.state();
+        let acted = actor.act(env.observe());
         let step = &acted.step;
         let j = &step.judged;
         let action = step.action;
         let stage_cost = tally.step(cfg, k, step, &truth);
-        plant.apply(action, cfg.dt);
-        if let Some(msg) = plant.fault() {
-            return Err(HarnessError::Plant { msg });
-        }
+        env.apply(action)
+            .map_err(|msg| HarnessError::Plant { msg })?;
         let record = StepRecord {
             t: k as f64 * cfg.dt,
             state: truth,
@@ -264,7 +263,7 @@ fn run_inner(
             None => tally.records.push(record),
         }
     }
-    let final_state = to_goal_frame(plant.pose(), cfg.goal);
+    let final_state = env.state();
     Ok(EpisodeResult {
         config: cfg.clone(),
         bounds_handling: actor.bounds_handling(),

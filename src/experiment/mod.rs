@@ -8,6 +8,7 @@
 //! every episode whose stored settings equal the planned ones and computes only the rest.
 
 mod execute;
+pub mod job;
 mod plan;
 mod probes;
 pub mod single;

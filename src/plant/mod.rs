@@ -26,6 +26,21 @@ pub trait Plant {
     }
 }
 
+impl<T: Plant + ?Sized> Plant for &mut T {
+    fn pose(&self) -> Pose {
+        (**self).pose()
+    }
+    fn observe(&mut self) -> Pose {
+        (**self).observe()
+    }
+    fn apply(&mut self, u: [f64; 2], dt: f64) {
+        (**self).apply(u, dt)
+    }
+    fn fault(&mut self) -> Option<String> {
+        (**self).fault()
+    }
+}
+
 /// How the commands reach the motion: a pure delay, then for v and ω each a gain and a
 /// first-order lag, `a' = (g·u(t − d) − a)/τ`. The default model plant has no delay, unit gains
 /// and one lag for both ([`Actuator::lag`]); `mpcrl dataset identify` fits all five to logged

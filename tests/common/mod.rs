@@ -2,6 +2,9 @@
 #![allow(dead_code)]
 
 pub mod bags;
+pub mod cli;
+pub mod hostile;
+pub mod run;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
