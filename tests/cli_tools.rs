@@ -85,28 +85,21 @@ fn a_deadline_from_the_flag_or_the_experiment_bounds_every_solve() {
     let cfg = write(
         dir.path(),
         "d.toml",
-        r#"
-name = "deadline"
-controllers = ["sql"]
-backends = ["lbfgs"]
-horizons_s = [2.4]
-pred_step = 0.2
-dt = 0.1
-duration = 1.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-2.0, -2.0, 0.0]]
-runs = 1
-seed = 0
-noise_std = [0.0, 0.0]
-actuator_lag = 0.0
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-deadline = 0.000001
-"#,
+        &common::experiment(
+            &[
+                ("name", "\"deadline\""),
+                ("controllers", "[\"sql\"]"),
+                ("backends", "[\"lbfgs\"]"),
+                ("horizons_s", "[2.4]"),
+                ("pred_step", "0.2"),
+                ("duration", "1.0"),
+                ("starts", "[[-2.0, -2.0, 0.0]]"),
+                ("noise_std", "[0.0, 0.0]"),
+                ("actuator_lag", "0.0"),
+                ("deadline", "0.000001"),
+            ],
+            "",
+        ),
     );
     let out_dir = dir.path().join("out");
     let o = mpcrl(&[
@@ -196,9 +189,20 @@ fn critic_fit_writes_a_critic_that_episodes_read() {
     // an experiment starts every RQL/SQL episode from the file (`critic_file`), and a prediction
     // step that is no whole number of control periods is refused
     let exp = |pred: f64, feat: &str| {
-        format!(
-            "name = \"fromfile\"\ncontrollers = [\"rql\"]\nbackends = [\"sqp\"]\nhorizons_s = [0.2]\npred_step = {pred}\ndt = 0.1\nduration = 1.0\ngoal = [0.0, 0.0, 0.0]\nstarts = [[-2.0, -2.0, 0.0]]\nruns = 1\nseed = 0\nnoise_std = [0.0, 0.0]\nactuator_lag = 0.0\nweights = [1.0, 10.0, 1.0, 0.0, 0.0]\ngamma = 1.0\nprofile = \"paper\"\ncritic_buffer = 10\ncritic_features = \"{feat}\"\ncritic_ridge = 100.0\ncritic_file = {:?}\npretrained_backends = []\nprobe_every = 1000\n",
-            critic.to_str().unwrap()
+        common::experiment(
+            &[
+                ("name", "\"fromfile\""),
+                ("controllers", "[\"rql\"]"),
+                ("pred_step", &pred.to_string()),
+                ("duration", "1.0"),
+                ("starts", "[[-2.0, -2.0, 0.0]]"),
+                ("noise_std", "[0.0, 0.0]"),
+                ("actuator_lag", "0.0"),
+                ("critic_features", &format!("\"{feat}\"")),
+                ("critic_file", &format!("{:?}", critic.to_str().unwrap())),
+                ("probe_every", "1000"),
+            ],
+            "",
         )
     };
     let cfg = dir.path().join("fromfile.toml");

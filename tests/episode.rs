@@ -159,7 +159,7 @@ fn the_critic_pairs_each_state_with_the_previous_or_the_applied_action() {
 }
 
 /// `mpcrl episode --out` writes the report set a one-episode `mpcrl run` writes: the run of an
-/// experiment file written here by hand with the same settings (noise on, so the seed counts)
+/// experiment file written here with the same settings (noise on, so the seed counts)
 /// has the same cost, statuses and stabilisation (`report compare` at a cost tolerance of
 /// 1e-12 finds no regression), and the set is sealed with its episode file listed.
 #[test]
@@ -168,26 +168,19 @@ fn an_episode_writes_the_report_set_of_a_one_episode_run() {
     let toml = dir.path().join("one.toml");
     std::fs::write(
         &toml,
-        r#"name = "one"
-controllers = ["rql"]
-backends = ["sqp"]
-horizons_s = [0.5]
-pred_step = 0.1
-dt = 0.1
-duration = 6.0
-goal = [0.5, 0.0, 0.0]
-starts = [[-1.0, -1.0, 0.5]]
-runs = 1
-seed = 7
-noise_std = [0.005, 0.01]
-actuator_lag = 0.05
-weights = [1.0, 10.0, 1.0, 0.1, 0.1]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-"#,
+        common::experiment(
+            &[
+                ("name", "\"one\""),
+                ("controllers", "[\"rql\"]"),
+                ("horizons_s", "[0.5]"),
+                ("duration", "6.0"),
+                ("goal", "[0.5, 0.0, 0.0]"),
+                ("starts", "[[-1.0, -1.0, 0.5]]"),
+                ("seed", "7"),
+                ("weights", "[1.0, 10.0, 1.0, 0.1, 0.1]"),
+            ],
+            "",
+        ),
     )
     .unwrap();
     let (run, ep) = (dir.path().join("run"), dir.path().join("episode"));

@@ -7,31 +7,10 @@ use std::path::Path;
 mod common;
 use common::mpcrl;
 
-const TINY: &str = r#"
-name = "NAME"
-controllers = ["mpc"]
-backends = ["sqp"]
-horizons_s = [0.2]
-pred_step = 0.1
-dt = 0.1
-duration = 2.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-1.0, -1.0, 0.0]]
-runs = 1
-seed = 0
-noise_std = [0.005, 0.01]
-actuator_lag = 0.05
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-pretrained_backends = []
-probe_every = 0
-[sources]
-gamma = "NOTE"
-"#;
+/// The tiny experiment named NAME with the source note NOTE of its gamma.
+fn tiny() -> String {
+    common::experiment(&[("name", "\"NAME\"")], "[sources]\ngamma = \"NOTE\"\n")
+}
 
 /// The forged row, tag and link the strings carry.
 const FORGED_ROW: &str = "| forged | row |";
@@ -43,7 +22,7 @@ fn a_name_and_a_note_with_line_breaks_pipes_and_html_stay_text_in_the_summary_an
     let name = r#"x\n| forged | row |\n<img src=x onerror=alert(1)>"#;
     let note =
         r#"chosen: a | b\n| forged | row |\n<script>alert(2)</script>[l](javascript:alert(3))"#;
-    let text = TINY.replace("NAME", name).replace("NOTE", note);
+    let text = tiny().replace("NAME", name).replace("NOTE", note);
     let cfg = d.path().join("e.toml");
     std::fs::write(&cfg, text).unwrap();
     let out = d.path().join("out");
@@ -60,7 +39,7 @@ fn a_name_and_a_note_with_line_breaks_pipes_and_html_stay_text_in_the_summary_an
         // a name the experiment refuses cannot forge anything; the note alone must still be
         // escaped, so the run is repeated with a plain name
         assert_eq!(o.status.code(), Some(1), "{err}");
-        let text = TINY.replace("NAME", "plain").replace("NOTE", note);
+        let text = tiny().replace("NAME", "plain").replace("NOTE", note);
         std::fs::write(&cfg, text).unwrap();
         let o = mpcrl(&[
             "run",

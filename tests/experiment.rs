@@ -14,7 +14,7 @@ use serde_json::Value;
 fn a_run_writes_a_report_that_matches_the_schema() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("small.toml");
-    std::fs::write(&cfg, SMALL).unwrap();
+    std::fs::write(&cfg, small()).unwrap();
     let out = dir.path().join("out");
     let o = mpcrl(&[
         "run",
@@ -153,7 +153,7 @@ fn a_run_writes_a_report_that_matches_the_schema() {
         "{text}"
     );
     // a bad experiment file names the field
-    std::fs::write(&cfg, SMALL.replace("runs = 2", "runs = 0")).unwrap();
+    std::fs::write(&cfg, small().replace("runs = 2", "runs = 0")).unwrap();
     let o = mpcrl(&[
         "run",
         "--config",
@@ -177,7 +177,7 @@ fn the_reference_report_matches_the_schema() {
 fn the_same_config_and_seed_give_the_same_report_but_for_timing() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("d.toml");
-    std::fs::write(&cfg, SMALL.replace("duration = 3.0", "duration = 2.0")).unwrap();
+    std::fs::write(&cfg, small().replace("duration = 3.0", "duration = 2.0")).unwrap();
     let mut texts = Vec::new();
     for (name, jobs) in [("a", "1"), ("b", "2")] {
         let out = dir.path().join(name);
@@ -231,7 +231,7 @@ fn the_same_config_and_seed_give_the_same_report_but_for_timing() {
 fn sqp_rtis_single_iteration_is_no_failure_in_report_compare() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("rti.toml");
-    let text = SMALL
+    let text = small()
         .replace(
             "backends = [\"sqp\", \"nelder-mead\"]",
             "backends = [\"sqp-rti\"]",
@@ -287,7 +287,7 @@ fn the_report_names_its_inputs_by_sha256() {
     let cfg = dir.path().join("p.toml");
     std::fs::write(
         &cfg,
-        SMALL
+        small()
             .replace("duration = 3.0", "duration = 0.5")
             .replace("runs = 2", "runs = 1"),
     )
@@ -372,7 +372,7 @@ fn every_setting_of_the_protocols_has_a_source_and_bad_sources_are_refused() {
         ),
         ("[sources]\ndt = \"paper:\"\n", "say what supports it"),
     ] {
-        std::fs::write(&cfg, format!("{SMALL}{extra}")).unwrap();
+        std::fs::write(&cfg, format!("{}{extra}", small())).unwrap();
         let o = mpcrl(&[
             "run",
             "--config",

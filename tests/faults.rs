@@ -1,6 +1,8 @@
 //! Faults injected into the backends never reach the plant; deadlines hold; a diverging critic
 //! is rejected; the report counts all of it.
 
+mod common;
+
 use mpcrl::actor::Controller;
 use mpcrl::episode::{run, EpisodeResult, RawEpisode};
 use mpcrl::runner::Status;
@@ -184,33 +186,18 @@ fn the_report_counts_fallbacks_rejections_and_deadline_misses() {
     let cfg = dir.path().join("f.toml");
     std::fs::write(
         &cfg,
-        r#"
-name = "faults"
-controllers = ["rql"]
-backends = ["sqp"]
-horizons_s = [0.4]
-pred_step = 0.1
-dt = 0.1
-duration = 2.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-2.0, -2.0, 0.0]]
-runs = 1
-seed = 0
-noise_std = [0.0, 0.0]
-actuator_lag = 0.0
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-critic_max_weight = 11.0
-[faults]
-fail_every = 4
-slow_every = 10
-slow_s = 0.5
-false_converged_every = 7
-"#,
+        common::experiment(
+            &[
+                ("name", "\"faults\""),
+                ("controllers", "[\"rql\"]"),
+                ("horizons_s", "[0.4]"),
+                ("starts", "[[-2.0, -2.0, 0.0]]"),
+                ("noise_std", "[0.0, 0.0]"),
+                ("actuator_lag", "0.0"),
+                ("critic_max_weight", "11.0"),
+            ],
+            "[faults]\nfail_every = 4\nslow_every = 10\nslow_s = 0.5\nfalse_converged_every = 7\n",
+        ),
     )
     .unwrap();
     let out = dir.path().join("out");

@@ -16,7 +16,7 @@ fn tune_sweeps_horizons_and_recommends_within_the_budget() {
     let cfg = dir.path().join("t.toml");
     std::fs::write(
         &cfg,
-        SMALL
+        small()
             .replace("duration = 3.0", "duration = 2.0")
             .replace(
                 "backends = [\"sqp\", \"nelder-mead\"]",
@@ -185,10 +185,10 @@ fn duplicates_plan_bombs_and_absurd_jobs_are_refused_before_any_work() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("bad.toml");
     let out = dir.path().join("out");
-    let starts = |v: &str| SMALL.replace("starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]", v);
+    let starts = |v: &str| small().replace("starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]", v);
     let cases: [(String, &str); 9] = [
         (
-            SMALL.replace(
+            small().replace(
                 "backends = [\"sqp\", \"nelder-mead\"]",
                 "backends = [\"sqp\", \"sqp\"]",
             ),
@@ -208,29 +208,29 @@ fn duplicates_plan_bombs_and_absurd_jobs_are_refused_before_any_work() {
             "`starts[1][0]`",
         ),
         (
-            SMALL.replace(
+            small().replace(
                 "controllers = [\"mpc\", \"sql\"]",
                 "controllers = [\"mpc\", \"mpc\"]",
             ),
             "`controllers`",
         ),
         (
-            SMALL.replace("horizons_s = [0.2, 1.2]", "horizons_s = [0.2, 0.2]"),
+            small().replace("horizons_s = [0.2, 1.2]", "horizons_s = [0.2, 0.2]"),
             "lists 0.2 s twice",
         ),
         (
-            SMALL.replace(
+            small().replace(
                 "starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]",
                 "starts = [[-2.0, -2.0, 0.0], [-2.0, -2.0, 0.0]]",
             ),
             "`starts[1]`",
         ),
         (
-            SMALL.replace("runs = 2", "runs = 1000000000"),
+            small().replace("runs = 2", "runs = 1000000000"),
             "above the limit of 1000000",
         ),
         (
-            SMALL.replace("runs = 2", "runs = 200000"),
+            small().replace("runs = 2", "runs = 200000"),
             "above the limit of 1000000",
         ),
     ];
@@ -259,7 +259,7 @@ fn duplicates_plan_bombs_and_absurd_jobs_are_refused_before_any_work() {
         );
         assert!(!out.join("episodes").exists());
     }
-    std::fs::write(&cfg, SMALL).unwrap();
+    std::fs::write(&cfg, small()).unwrap();
     for j in ["0", "100000"] {
         let o = mpcrl(&[
             "run",
@@ -416,29 +416,20 @@ fn learning_chains_carry_the_critic_from_episode_to_episode() {
     );
 }
 
-const TINY_BASE: &str = r#"
-name = "base"
-controllers = ["mpc", "rql"]
-backends = ["sqp"]
-horizons_s = [0.2, 1.2]
-pred_step = 0.1
-dt = 0.1
-duration = 2.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]
-runs = 2
-seed = 0
-noise_std = [0.005, 0.01]
-actuator_lag = 0.05
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-pretrained_backends = []
-probe_every = 1000
-"#;
+/// Two controllers, two horizons, two starts, two runs of 2 s.
+fn tiny_base() -> String {
+    common::experiment(
+        &[
+            ("name", "\"base\""),
+            ("controllers", "[\"mpc\", \"rql\"]"),
+            ("horizons_s", "[0.2, 1.2]"),
+            ("starts", "[[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]"),
+            ("runs", "2"),
+            ("probe_every", "1000"),
+        ],
+        "",
+    )
+}
 
 /// An experiment on a calibrated plant with a baseline: the baseline runs into `out/baseline`,
 /// the report sets the verdicts side by side (schema-valid) and names what differs; a report
@@ -447,8 +438,8 @@ probe_every = 1000
 fn a_baseline_sets_the_verdicts_side_by_side() {
     let dir = tempfile::tempdir().unwrap();
     let base = dir.path().join("base.toml");
-    std::fs::write(&base, TINY_BASE).unwrap();
-    let cal_text = TINY_BASE
+    std::fs::write(&base, tiny_base()).unwrap();
+    let cal_text = tiny_base()
         .replace(
             "name = \"base\"",
             "name = \"cal\"\nbaseline = \"base.toml\"",
@@ -521,7 +512,7 @@ fn a_baseline_sets_the_verdicts_side_by_side() {
     let nested = dir.path().join("nested.toml");
     std::fs::write(
         &nested,
-        TINY_BASE.replace(
+        tiny_base().replace(
             "name = \"base\"",
             "name = \"nested\"\nbaseline = \"cal.toml\"",
         ),
@@ -548,7 +539,7 @@ fn a_misspelt_baseline_is_refused_before_any_episode() {
         ),
     ] {
         let out = dir.path().join(format!("out-{spec}"));
-        std::fs::write(&cfg, format!("baseline = \"{spec}\"\n{SMALL}")).unwrap();
+        std::fs::write(&cfg, format!("baseline = \"{spec}\"\n{}", small())).unwrap();
         let o = mpcrl(&[
             "run",
             "--config",

@@ -17,7 +17,7 @@ fn a_killed_run_leaves_whole_files_and_resumes() {
     let cfg = dir.path().join("k.toml");
     // every 5th solve sleeps 10 ms (the fault injector): an episode of 100 steps takes at least
     // 0.2 s on any machine, so the kills below land mid-run however fast the solvers are
-    let text = SMALL
+    let text = small()
         .replace("duration = 3.0", "duration = 10.0")
         .replace(
             "backends = [\"sqp\", \"nelder-mead\"]",
@@ -141,7 +141,7 @@ fn two_concurrent_shards_share_one_folder() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("s.toml");
     // every 3rd solve sleeps 5 ms: the two processes overlap for the whole run
-    let text = SMALL.replace("duration = 3.0", "duration = 2.0").replace(
+    let text = small().replace("duration = 3.0", "duration = 2.0").replace(
         "[backend.nelder-mead]",
         "[faults]\nslow_every = 3\nslow_s = 0.005\n[backend.nelder-mead]",
     );
@@ -212,7 +212,7 @@ fn two_concurrent_shards_share_one_folder() {
 fn merged_shards_equal_the_unsharded_report_but_for_timing() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("s.toml");
-    std::fs::write(&cfg, SMALL.replace("duration = 3.0", "duration = 2.0")).unwrap();
+    std::fs::write(&cfg, small().replace("duration = 3.0", "duration = 2.0")).unwrap();
     let c = cfg.to_str().unwrap();
     let whole = dir.path().join("whole");
     assert!(mpcrl(&[
@@ -290,7 +290,7 @@ fn merged_shards_equal_the_unsharded_report_but_for_timing() {
 fn a_resume_removes_stale_temporaries_redoes_truncated_files_and_reuses_nothing_after_a_change() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("r.toml");
-    let text = SMALL.replace("duration = 3.0", "duration = 1.0");
+    let text = small().replace("duration = 3.0", "duration = 1.0");
     std::fs::write(&cfg, &text).unwrap();
     let out = dir.path().join("out");
     let run = || run_report(&cfg, &out, &["--jobs", "1"])["episodes"].clone();

@@ -32,51 +32,59 @@ pub struct Planned {
     pub cfg: EpisodeConfig,
 }
 
-/// The id of a planned episode (its file is `episodes/<id>.json`).
-pub(crate) fn episode_id(
-    controller: Controller,
-    backend: BackendKind,
-    h: f64,
-    start: usize,
-    run: usize,
-    mode: CriticMode,
-    episode: usize,
-) -> String {
-    match mode {
-        CriticMode::Warmup => format!(
-            "{}-{}-h{}ms-s{start}-warmup",
-            controller.name(),
-            backend.name(),
-            horizon_ms(h)
-        ),
-        _ => format!(
-            "{}-{}-h{}ms-s{start}-r{run}-{}{}",
-            controller.name(),
-            backend.name(),
-            horizon_ms(h),
-            mode.name(),
-            if episode > 0 {
-                format!("-e{episode}")
-            } else {
-                String::new()
-            }
-        ),
+/// Which episode of an experiment: its controller, backend, horizon, start, run, critic mode and
+/// index in its learning chain.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Slot {
+    pub controller: Controller,
+    pub backend: BackendKind,
+    pub h: f64,
+    pub start: usize,
+    pub run: usize,
+    pub mode: CriticMode,
+    pub episode: usize,
+}
+
+impl Slot {
+    /// The id of the episode (its file is `episodes/<id>.json`).
+    pub(crate) fn id(&self) -> String {
+        let (c, b, ms, start) = (
+            self.controller.name(),
+            self.backend.name(),
+            horizon_ms(self.h),
+            self.start,
+        );
+        match self.mode {
+            CriticMode::Warmup => format!("{c}-{b}-h{ms}ms-s{start}-warmup"),
+            mode => format!(
+                "{c}-{b}-h{ms}ms-s{start}-r{}-{}{}",
+                self.run,
+                mode.name(),
+                if self.episode > 0 {
+                    format!("-e{}", self.episode)
+                } else {
+                    String::new()
+                }
+            ),
+        }
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn plan_one(
     c: &ExperimentConfig,
     origin: &str,
-    controller: Controller,
-    backend: BackendKind,
-    h: f64,
-    start: usize,
-    run: usize,
-    mode: CriticMode,
-    episode: usize,
+    slot: Slot,
     draws: Option<&crate::plant::draws::Draws>,
 ) -> Result<Planned, InputError> {
+    let Slot {
+        controller,
+        backend,
+        h,
+        start,
+        run,
+        mode,
+        episode,
+    } = slot;
     let seed = match mode {
         CriticMode::Warmup => c.seed + 1_000_000 + start as u64 * 1000,
         // later episodes of a learning chain: other noise draws, the same for every controller
@@ -95,9 +103,8 @@ fn plan_one(
     }
     let mut cfg = raw.validate(origin)?;
     cfg.backend_settings = Some(c.backend_settings(backend)?);
-    let id = episode_id(controller, backend, h, start, run, mode, episode);
     Ok(Planned {
-        id,
+        id: slot.id(),
         controller,
         backend,
         horizon_s: h,
@@ -127,37 +134,31 @@ pub fn plan(
                     } else {
                         CriticMode::None
                     };
+                    let slot = Slot {
+                        controller,
+                        backend,
+                        h,
+                        start,
+                        run: 0,
+                        mode,
+                        episode: 0,
+                    };
                     for run in 0..c.runs {
-                        p1.push(plan_one(
-                            c, origin, controller, backend, h, start, run, mode, 0, draws,
-                        )?);
+                        p1.push(plan_one(c, origin, Slot { run, ..slot }, draws)?);
                     }
                     if controller.uses_critic() && c.pretrained_backends.contains(&backend) {
-                        p1.push(plan_one(
-                            c,
-                            origin,
-                            controller,
-                            backend,
-                            h,
-                            start,
-                            0,
-                            CriticMode::Warmup,
-                            0,
-                            draws,
-                        )?);
+                        let warmup = Slot {
+                            mode: CriticMode::Warmup,
+                            ..slot
+                        };
+                        p1.push(plan_one(c, origin, warmup, draws)?);
                         for run in 0..c.runs {
-                            p2.push(plan_one(
-                                c,
-                                origin,
-                                controller,
-                                backend,
-                                h,
-                                start,
+                            let pretrained = Slot {
                                 run,
-                                CriticMode::Pretrained,
-                                0,
-                                draws,
-                            )?);
+                                mode: CriticMode::Pretrained,
+                                ..slot
+                            };
+                            p2.push(plan_one(c, origin, pretrained, draws)?);
                         }
                     }
                 }
@@ -187,9 +188,16 @@ pub fn plan_learning(c: &ExperimentConfig, origin: &str) -> Result<Vec<Vec<Plann
                 for &h in &c.horizons_s {
                     for start in 0..c.starts.len() {
                         for run in 0..c.runs {
-                            list.push(plan_one(
-                                c, origin, controller, backend, h, start, run, mode, episode, draws,
-                            )?);
+                            let slot = Slot {
+                                controller,
+                                backend,
+                                h,
+                                start,
+                                run,
+                                mode,
+                                episode,
+                            };
+                            list.push(plan_one(c, origin, slot, draws)?);
                         }
                     }
                 }

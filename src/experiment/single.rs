@@ -100,15 +100,16 @@ pub fn write_set(
         CriticMode::None
     };
     let horizon_s = c.horizons_s[0];
-    let id = super::plan::episode_id(
-        result.config.controller,
-        result.config.backend,
-        horizon_s,
-        0,
-        0,
+    let id = super::plan::Slot {
+        controller: result.config.controller,
+        backend: result.config.backend,
+        h: horizon_s,
+        start: 0,
+        run: 0,
         mode,
-        0,
-    );
+        episode: 0,
+    }
+    .id();
     let mut file = EpisodeFile {
         id: id.clone(),
         start: 0,

@@ -36,6 +36,24 @@ pretrained_backends = []
 probe_every = 0
 "#;
 
+/// An experiment file's text: [`TINY`] with the keys of `set` given these TOML values
+/// (replaced, or added after TINY's keys), then `tables` (`[backend.x]`, `[replay]`, … or "").
+/// Every test experiment comes from it.
+pub fn experiment(set: &[(&str, &str)], tables: &str) -> String {
+    let mut lines: Vec<String> = TINY.trim().lines().map(str::to_string).collect();
+    for (k, v) in set {
+        let line = format!("{k} = {v}");
+        let at = lines
+            .iter()
+            .position(|l| l.split('=').next().map(str::trim) == Some(*k));
+        match at {
+            Some(i) => lines[i] = line,
+            None => lines.push(line),
+        }
+    }
+    format!("{}\n{tables}", lines.join("\n"))
+}
+
 /// Runs the `mpcrl` binary built for these tests with `args`; its output (any exit status).
 pub fn mpcrl(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_mpcrl"))

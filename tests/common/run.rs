@@ -325,33 +325,21 @@ pub fn check_tidy_tables(out: &Path, report: &Value) {
     }
 }
 
-pub const SMALL: &str = r#"
-name = "small"
-controllers = ["mpc", "sql"]
-backends = ["sqp", "nelder-mead"]
-horizons_s = [0.2, 1.2]
-pred_step = 0.1
-dt = 0.1
-duration = 3.0
-goal = [0.0, 0.0, 0.0]
-starts = [[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]
-runs = 2
-seed = 0
-noise_std = [0.005, 0.01]
-actuator_lag = 0.05
-weights = [1.0, 10.0, 1.0, 0.0, 0.0]
-gamma = 1.0
-profile = "paper"
-critic_buffer = 10
-critic_features = "quadratic"
-critic_ridge = 100.0
-pretrained_backends = ["sqp"]
-probe_every = 10
-[backend.nelder-mead]
-max_evals = 300
-[replay]
-dataset = "default"
-goal = [0.0, 0.0, 0.0]
-controllers = ["sql"]
-horizons_s = [0.2]
-"#;
+/// A small experiment: MPC and SQL × sqp and Nelder–Mead × 0.2 and 1.2 s × two starts × two
+/// runs, 3 s, a pre-trained critic on sqp, probes and a replay.
+pub fn small() -> String {
+    super::experiment(
+        &[
+            ("name", "\"small\""),
+            ("controllers", "[\"mpc\", \"sql\"]"),
+            ("backends", "[\"sqp\", \"nelder-mead\"]"),
+            ("horizons_s", "[0.2, 1.2]"),
+            ("duration", "3.0"),
+            ("starts", "[[-2.0, -2.0, 0.0], [2.0, 2.0, 3.14]]"),
+            ("runs", "2"),
+            ("pretrained_backends", "[\"sqp\"]"),
+            ("probe_every", "10"),
+        ],
+        "[backend.nelder-mead]\nmax_evals = 300\n[replay]\ndataset = \"default\"\ngoal = [0.0, 0.0, 0.0]\ncontrollers = [\"sql\"]\nhorizons_s = [0.2]\n",
+    )
+}
