@@ -185,32 +185,25 @@ pub fn exec(args: &EpisodeArgs) -> Result<()> {
     pb.finish_and_clear();
     let res = res?;
     if let Some(out) = &args.out {
-        write_set(out, "episode", &res, None, args.config.as_deref(), &[])?;
+        let input = match &args.config {
+            Some(p) => Some(mpcrl::environment::digest_path(p)?),
+            None => None,
+        };
+        mpcrl::experiment::single::write_set(
+            out,
+            "episode",
+            "episode",
+            res.clone(),
+            None,
+            input,
+            &[],
+        )?;
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&res)?);
     } else {
         print_summary(&res);
     }
-    Ok(())
-}
-
-/// Writes the report set of `res` into `out` for `command` ([`mpcrl::experiment::single`]),
-/// with a drive's `live` summary, the digest of the settings file `config` and the manifest
-/// listing `extra` too.
-pub fn write_set(
-    out: &std::path::Path,
-    command: &str,
-    res: &episode::EpisodeResult,
-    live: Option<mpcrl::results::LiveSummary>,
-    config: Option<&std::path::Path>,
-    extra: &[PathBuf],
-) -> Result<()> {
-    let input = match config {
-        Some(p) => Some(mpcrl::environment::digest_path(p)?),
-        None => None,
-    };
-    mpcrl::experiment::single::write_set(out, command, command, res.clone(), live, input, extra)?;
     Ok(())
 }
 
