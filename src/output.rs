@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 use crate::bench::Bench;
 use crate::episode::{self, EpisodeConfig, EpisodeResult, StepRecord};
 use crate::error::HarnessError;
-use crate::experiment::RunData;
 use crate::io::write_atomic;
 use crate::report::{self, manifest, Report};
+use crate::results::RunData;
 use crate::tune::Tune;
 
 /// `path: error` as an I/O error of the same kind.
@@ -47,7 +47,7 @@ pub struct CheckedShards(BTreeMap<std::ffi::OsString, (PathBuf, String)>);
 /// episode file, failing its digest or invariants ([`crate::results::EpisodeFile::check`]), or
 /// run for another experiment file than `experiment_sha256`.
 fn refusal(path: &Path, bytes: &str, experiment_sha256: Option<&str>) -> Option<String> {
-    let file = match serde_json::from_str::<crate::experiment::EpisodeFile>(bytes) {
+    let file = match serde_json::from_str::<crate::results::EpisodeFile>(bytes) {
         Ok(f) => f,
         Err(err) => return Some(format!("{}: not an episode file: {err}", path.display())),
     };
@@ -100,8 +100,7 @@ pub fn check_shards(
                 continue;
             }
             let path = e.path();
-            let bytes = match crate::io::read_text_input(&path, crate::experiment::MAX_EPISODE_FILE)
-            {
+            let bytes = match crate::io::read_text_input(&path, crate::results::MAX_EPISODE_FILE) {
                 Ok(t) => t,
                 Err(err) => {
                     unreadable.push(format!("{}: {err}", path.display()));
@@ -161,7 +160,7 @@ pub fn commit_shards(checked: &CheckedShards, out: &Path) -> Result<usize, Harne
     std::fs::create_dir_all(&dest).map_err(|e| HarnessError::io(dest.display(), e))?;
     for (name, (path, digest)) in &checked.0 {
         HarnessError::check_interrupt()?;
-        let bytes = crate::io::read_text_input(path, crate::experiment::MAX_EPISODE_FILE)
+        let bytes = crate::io::read_text_input(path, crate::results::MAX_EPISODE_FILE)
             .map_err(|e| HarnessError::io(path.display(), e))?;
         if content_digest(&bytes) != *digest {
             return Err(HarnessError::io(

@@ -7,8 +7,10 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
+use crate::config::ExperimentConfig;
 use crate::error::{HarnessError, InputError};
-use crate::experiment::{self, CriticMode, ExperimentConfig, RunOptions};
+use crate::experiment::{self, RunOptions};
+use crate::results::CriticMode;
 
 /// The default experiment of `mpcrl tune` (`experiments/tune.toml`), embedded.
 pub const TUNE_TOML: &str = include_str!("../experiments/tune.toml");
@@ -98,8 +100,8 @@ pub struct TuneOptions {
 fn point_folder(p: f64, h: f64) -> String {
     format!(
         "p{}ms-h{}ms",
-        experiment::horizon_ms(p),
-        experiment::horizon_ms(h)
+        crate::config::horizon_ms(p),
+        crate::config::horizon_ms(h)
     )
 }
 
@@ -117,7 +119,7 @@ pub struct Sweep {
 
 /// The sweep of `o` over `base`: refused when no horizon is a whole number of prediction steps,
 /// when a point is refused as an experiment, or when the sweep has more than [`MAX_POINTS`]
-/// points or plans more than [`experiment::MAX_EPISODES`] episodes.
+/// points or plans more than [`crate::config::MAX_EPISODES`] episodes.
 pub fn sweep(
     base: &ExperimentConfig,
     origin: &str,
@@ -177,13 +179,13 @@ pub fn sweep(
             (c.controllers.len() * c.backends.len() * c.starts.len()) as f64 * c.runs as f64 * 2.0
         })
         .sum();
-    if episodes > experiment::MAX_EPISODES as f64 {
+    if episodes > crate::config::MAX_EPISODES as f64 {
         return Err(field(
             "horizons",
             format!(
                 "the sweep of {} points plans {episodes:.0} episodes, above the limit of {}",
                 list.len(),
-                experiment::MAX_EPISODES
+                crate::config::MAX_EPISODES
             ),
         ));
     }

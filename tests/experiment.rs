@@ -330,7 +330,7 @@ fn every_setting_of_the_protocols_has_a_source_and_bad_sources_are_refused() {
         "experiments/learning.toml",
     ] {
         let text = std::fs::read_to_string(root.join(f)).unwrap();
-        let c = mpcrl::experiment::ExperimentConfig::parse(f, &text).unwrap();
+        let c = mpcrl::config::ExperimentConfig::parse(f, &text).unwrap();
         for k in keys_set(&text) {
             let s = c
                 .sources
@@ -339,12 +339,12 @@ fn every_setting_of_the_protocols_has_a_source_and_bad_sources_are_refused() {
             assert!(s.note.len() > 10, "{f}: `{k}`: {s}");
         }
     }
-    let paper = mpcrl::experiment::ExperimentConfig::parse(
+    let paper = mpcrl::config::ExperimentConfig::parse(
         "paper",
         &std::fs::read_to_string(root.join("experiments/paper.toml")).unwrap(),
     )
     .unwrap();
-    use mpcrl::experiment::sources::SourceKind;
+    use mpcrl::config::sources::SourceKind;
     let kind = |k: &str| paper.sources[k].kind;
     // what the paper fixes, and what it leaves open (issue 11's lists)
     for k in ["controllers", "profile", "runs", "critic_features"] {

@@ -401,10 +401,10 @@ fn the_calibrated_experiment_holds_the_identified_plant() {
     assert_eq!(exp["baseline"].as_str(), Some("paper.toml"));
     assert!(!exp.contains_key("actuator_lag"));
     // it parses and checks as an experiment; every other setting is the paper protocol's
-    let cfg = mpcrl::experiment::ExperimentConfig::load(&root.join("experiments/calibrated.toml"))
-        .unwrap();
+    let cfg =
+        mpcrl::config::ExperimentConfig::load(&root.join("experiments/calibrated.toml")).unwrap();
     let paper =
-        mpcrl::experiment::ExperimentConfig::load(&root.join("experiments/paper.toml")).unwrap();
+        mpcrl::config::ExperimentConfig::load(&root.join("experiments/paper.toml")).unwrap();
     let (mut x, mut y) = (
         serde_json::to_value(&cfg).unwrap(),
         serde_json::to_value(&paper).unwrap(),
@@ -430,15 +430,15 @@ fn an_experiment_takes_either_actuator_lag_or_a_plant() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join("experiments/calibrated.toml")).unwrap();
     let both = text.replace("[plant]", "actuator_lag = 0.05\n\n[plant]");
-    let e = mpcrl::experiment::ExperimentConfig::parse("both.toml", &both).unwrap_err();
+    let e = mpcrl::config::ExperimentConfig::parse("both.toml", &both).unwrap_err();
     assert!(e.to_string().contains("actuator_lag"), "{e}");
     let start = text.find("[plant]").unwrap();
     let end = start + text[start..].find("\n\n").unwrap();
     let neither = format!("{}{}", &text[..start], &text[end..]);
-    let e = mpcrl::experiment::ExperimentConfig::parse("neither.toml", &neither).unwrap_err();
+    let e = mpcrl::config::ExperimentConfig::parse("neither.toml", &neither).unwrap_err();
     assert!(e.to_string().contains("actuator_lag"), "{e}");
     let bad = text.replace("delay_s = 0.1", "delay_s = -0.1");
-    let e = mpcrl::experiment::ExperimentConfig::parse("bad.toml", &bad).unwrap_err();
+    let e = mpcrl::config::ExperimentConfig::parse("bad.toml", &bad).unwrap_err();
     assert!(e.to_string().contains("plant.delay_s"), "{e}");
 }
 

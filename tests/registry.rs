@@ -225,7 +225,7 @@ fn the_toy_runs_an_episode_and_an_experiment_table() {
     assert!(r.final_distance < 2f64.sqrt(), "{}", r.final_distance);
 
     // an experiment file sets the toy's settings by its table; a bad field is named
-    let text = mpcrl::experiment::PAPER_TOML
+    let text = mpcrl::config::PAPER_TOML
         .replace(
             "backends = [\"sqp\", \"sqp-rti\", \"lbfgs\", \"nelder-mead\", \"panoc\"]",
             "backends = [\"toy\"]",
@@ -236,11 +236,11 @@ fn the_toy_runs_an_episode_and_an_experiment_table() {
         );
     assert!(text.contains("[\"toy\"]"));
     let good = format!("{text}\n[backend.toy]\nmax_iter = 7\n");
-    let c = mpcrl::experiment::ExperimentConfig::parse("toy.toml", &good).unwrap();
+    let c = mpcrl::config::ExperimentConfig::parse("toy.toml", &good).unwrap();
     let s = c.backend_settings(k).unwrap();
     assert_eq!(s.get("max_iter"), Some(&7.into()));
     let bad = format!("{text}\n[backend.toy]\nmax_itr = 7\n");
-    let e = mpcrl::experiment::ExperimentConfig::parse("toy.toml", &bad).unwrap_err();
+    let e = mpcrl::config::ExperimentConfig::parse("toy.toml", &bad).unwrap_err();
     assert!(
         e.to_string().contains("backend.toy") && e.to_string().contains("max_itr"),
         "{e}"

@@ -1,5 +1,5 @@
 //! The environments' Rust side: the model plant (`Plant`), n of them stepped at once
-//! (`PlantBatch`) and a logged recording (`Replay`), each over [`mpcrl::gym`].
+//! (`PlantBatch`) and a logged recording (`Replay`), each over [`mpcrl::episode::env`].
 
 use std::path::Path;
 
@@ -15,18 +15,18 @@ type Transition = ([f64; 3], f64, bool, bool, [f64; 3], [f64; 2]);
 
 /// The model plant of an episode (exact unicycle step, seeded measurement noise, the actuator),
 /// in the goal frame, with the episode's running cost: the core of `TurtleBot3-v0`
-/// ([`mpcrl::gym::Env`]).
+/// ([`mpcrl::episode::env::Env`]).
 #[pyclass]
 pub(crate) struct Plant {
-    env: mpcrl::gym::Env,
+    env: mpcrl::episode::env::Env,
 }
 
 /// The settings of an environment's episode from JSON, checked against `bound` (the observation
-/// bound of an environment made earlier, [`mpcrl::gym::check_reach`]) when given.
+/// bound of an environment made earlier, [`mpcrl::episode::env::check_reach`]) when given.
 fn env_config(config: &str, bound: Option<f64>) -> PyResult<EpisodeConfig> {
     let cfg = episode_config(ENV, config)?;
     if let Some(b) = bound {
-        mpcrl::gym::check_reach(ENV, &cfg, b).map_err(input)?;
+        mpcrl::episode::env::check_reach(ENV, &cfg, b).map_err(input)?;
     }
     Ok(cfg)
 }
@@ -34,7 +34,7 @@ fn env_config(config: &str, bound: Option<f64>) -> PyResult<EpisodeConfig> {
 /// The name of the model plant's environment in errors.
 pub(crate) const ENV: &str = "TurtleBot3-v0";
 
-fn transition(t: mpcrl::gym::Transition) -> Transition {
+fn transition(t: mpcrl::episode::env::Transition) -> Transition {
     (
         t.obs,
         t.reward,
@@ -49,19 +49,19 @@ fn transition(t: mpcrl::gym::Transition) -> Transition {
 impl Plant {
     /// A plant at the start of an episode of the settings in `config` (JSON). With `bound`, the
     /// observation bound of an environment made earlier, an episode that could leave it (a
-    /// reset's start or goal farther apart) is refused ([`mpcrl::gym::check_reach`]).
+    /// reset's start or goal farther apart) is refused ([`mpcrl::episode::env::check_reach`]).
     #[new]
     #[pyo3(signature = (config, bound = None))]
     fn new(config: &str, bound: Option<f64>) -> PyResult<Self> {
         Ok(Plant {
-            env: mpcrl::gym::Env::new(env_config(config, bound)?),
+            env: mpcrl::episode::env::Env::new(env_config(config, bound)?),
         })
     }
 
     /// How far from the goal an episode of these settings can get [m]: the observation
-    /// space's bound ([`mpcrl::gym::reach`]).
+    /// space's bound ([`mpcrl::episode::env::reach`]).
     fn reach(&self) -> f64 {
-        mpcrl::gym::reach(self.env.config())
+        mpcrl::episode::env::reach(self.env.config())
     }
 
     /// The observed pose in the goal frame (noisy when the settings ask for noise), its heading
@@ -81,7 +81,7 @@ impl Plant {
     /// before it, whether the true state after it is within the stabilisation tolerances,
     /// whether the episode's duration is reached, the true state after it, the physical action).
     /// A non-finite action, or one outside its box, is refused by name and never reaches the plant
-    /// ([`mpcrl::gym::check_action`]).
+    /// ([`mpcrl::episode::env::check_action`]).
     #[pyo3(signature = (action, normalized = false))]
     fn step(&mut self, action: Vec<f64>, normalized: bool) -> PyResult<Transition> {
         self.env
@@ -112,7 +112,7 @@ type BatchTransition = (Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool>, Vec<f64>, Vec<
 /// steps those of a mask.
 #[pyclass]
 pub(crate) struct PlantBatch {
-    envs: Vec<Option<mpcrl::gym::Env>>,
+    envs: Vec<Option<mpcrl::episode::env::Env>>,
 }
 
 #[pymethods]
@@ -145,7 +145,7 @@ impl PlantBatch {
             .envs
             .get_mut(i)
             .ok_or_else(|| InputError::new_err(format!("reset: environment {i} of {n}")))?;
-        let mut env = mpcrl::gym::Env::new(env_config(config, bound)?);
+        let mut env = mpcrl::episode::env::Env::new(env_config(config, bound)?);
         let first = (env.observe(), env.state());
         *slot = Some(env);
         Ok(first)
@@ -181,7 +181,7 @@ impl PlantBatch {
             let Some(env) = env else {
                 return Err(InputError::new_err(format!("{name}: step before reset")));
             };
-            mpcrl::gym::check_action(
+            mpcrl::episode::env::check_action(
                 &name,
                 &actions[2 * i..2 * i + 2],
                 env.config().profile,
@@ -225,10 +225,10 @@ impl PlantBatch {
 
 /// A logged recording stepped as an environment (the core of `TurtleBot3Replay-v0`): the
 /// settings checked as an episode file's, the logged poses in the goal frame, the end of the
-/// log `truncated` and no step past it ([`mpcrl::gym::Replay`]).
+/// log `truncated` and no step past it ([`mpcrl::episode::env::Replay`]).
 #[pyclass]
 pub(crate) struct Replay {
-    replay: mpcrl::gym::Replay,
+    replay: mpcrl::episode::env::Replay,
 }
 
 /// What a replay step returns: (observation, reward, truncated, time [s], logged action).
@@ -247,7 +247,7 @@ impl Replay {
         weights: Vec<f64>,
         profile: &str,
     ) -> PyResult<Self> {
-        let set = mpcrl::gym::ReplaySettings::validate(
+        let set = mpcrl::episode::env::ReplaySettings::validate(
             "TurtleBot3Replay-v0",
             &goal,
             &weights,
@@ -256,7 +256,7 @@ impl Replay {
         )
         .map_err(input)?;
         let replay = py
-            .detach(|| mpcrl::gym::Replay::load(Path::new(&path), set))
+            .detach(|| mpcrl::episode::env::Replay::load(Path::new(&path), set))
             .map_err(input)?;
         Ok(Replay { replay })
     }

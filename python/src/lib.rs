@@ -340,7 +340,7 @@ type OfflineEpisode = (String, Vec<f64>, Vec<f64>, Vec<f64>, Vec<bool>, Vec<bool
 
 /// The offline-RL episodes of the recordings `paths` (`default`: the embedded one) or, with
 /// `run`, of a run's episode files, under the settings (goal, weights, dt, profile), as
-/// [`mpcrl::dataset::offline`] makes them: (episodes, the sources' (path, sha256, bytes), actions
+/// [`mpcrl::offline`] makes them: (episodes, the sources' (path, sha256, bytes), actions
 /// clipped into the box, samples skipped).
 #[pyfunction]
 #[pyo3(signature = (paths, run, dt, goal, weights, profile))]
@@ -359,14 +359,14 @@ fn offline_episodes(
     usize,
     usize,
 )> {
-    let set = mpcrl::gym::ReplaySettings::validate("export", &goal, &weights, dt, profile)
+    let set = mpcrl::episode::env::ReplaySettings::validate("export", &goal, &weights, dt, profile)
         .map_err(input)?;
     let off = py
         .detach(|| match &run {
-            Some(dir) => mpcrl::dataset::offline::from_run(Path::new(dir), &set),
+            Some(dir) => mpcrl::offline::from_run(Path::new(dir), &set),
             None => {
                 let ps: Vec<&Path> = paths.iter().map(Path::new).collect();
-                mpcrl::dataset::offline::from_recordings(&ps, &set)
+                mpcrl::offline::from_recordings(&ps, &set)
             }
         })
         .map_err(input)?;
@@ -426,7 +426,7 @@ fn check_manifest(py: Python<'_>, folder: String) -> PyResult<bool> {
 }
 
 /// The physical action [v, ω] of `action` under the profile's limits: the one action check of
-/// the environments ([`mpcrl::gym::check_action`]): two finite numbers inside [−1, 1]² when
+/// the environments ([`mpcrl::episode::env::check_action`]): two finite numbers inside [−1, 1]² when
 /// `normalized` (then scaled), else inside the profile's box; the error names the action.
 #[pyfunction]
 #[pyo3(signature = (action, profile, normalized))]
@@ -434,7 +434,7 @@ fn physical_action(action: Vec<f64>, profile: &str, normalized: bool) -> PyResul
     let p: mpcrl::model::Profile = profile
         .parse()
         .map_err(|e: String| InputError::new_err(format!("profile: {e}")))?;
-    mpcrl::gym::check_action(env::ENV, &action, p, normalized).map_err(input)
+    mpcrl::episode::env::check_action(env::ENV, &action, p, normalized).map_err(input)
 }
 
 /// The warning of a report folder with no manifest, as the CLI words it

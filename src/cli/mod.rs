@@ -22,8 +22,8 @@ use std::path::Path;
 use anyhow::Result;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
+use mpcrl::config::ExperimentConfig;
 use mpcrl::dataset::{Format, LoadOptions, PrepareOptions, QualityLimits};
-use mpcrl::experiment::ExperimentConfig;
 use mpcrl::solvers::BackendKind;
 
 #[derive(Parser)]

@@ -113,7 +113,7 @@ pub fn run(r: &Run<'_>) -> Result<()> {
             );
             // which settings are the paper's, and which are not
             for (kind, names) in
-                mpcrl::experiment::sources::by_kind(&w.report.settings.experiment.sources)
+                mpcrl::config::sources::by_kind(&w.report.settings.experiment.sources)
             {
                 if !names.is_empty() {
                     eprintln!("settings {}: {}", kind.phrase(), names.join(", "));

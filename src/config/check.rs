@@ -171,12 +171,12 @@ impl ExperimentConfig {
         if let Some(h) = self.horizons_s.iter().find(|h| !(**h > 0.0 && **h <= 1e6)) {
             return err("horizons_s", &format!("{h} s is outside (0, 10^6] s"));
         }
-        if let Some(h) = twice_sorted(&self.horizons_s, |&h| crate::results::horizon_ms(h)) {
+        if let Some(h) = twice_sorted(&self.horizons_s, |&h| super::horizon_ms(h)) {
             return err(
                 "horizons_s",
                 &format!(
                     "two horizons round to the same {} ms as {h} s (horizons are told apart by whole milliseconds)",
-                    crate::results::horizon_ms(h)
+                    super::horizon_ms(h)
                 ),
             );
         }

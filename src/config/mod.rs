@@ -29,6 +29,11 @@ pub const MAX_RUN_STEPS: usize = 10_000_000;
 /// The default experiment, compiled in (`experiments/paper.toml`).
 pub const PAPER_TOML: &str = include_str!("../../experiments/paper.toml");
 
+/// A horizon in whole milliseconds: the integer key of groups.
+pub fn horizon_ms(horizon_s: f64) -> u32 {
+    (horizon_s * 1000.0).round() as u32
+}
+
 /// The replay section of an experiment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

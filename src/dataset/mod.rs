@@ -12,7 +12,6 @@
 
 mod bag;
 mod inspect;
-pub mod offline;
 mod quality;
 mod readers;
 #[cfg(test)]

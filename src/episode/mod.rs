@@ -10,6 +10,7 @@
 mod actor;
 mod config;
 mod critic_fields;
+pub mod env;
 mod metrics;
 mod record;
 
@@ -230,7 +231,7 @@ fn run_inner(
 ) -> Result<EpisodeResult, HarnessError> {
     let mut actor = Actor::new(cfg)?;
     let mut tally = Tally::new(cfg, sink.is_some());
-    let mut env = crate::gym::Env::on(cfg.clone(), plant);
+    let mut env = crate::episode::env::Env::on(cfg.clone(), plant);
     for k in 0..cfg.steps {
         // a stop asked for by SIGINT/SIGTERM drops this episode (it is rerun on resume)
         HarnessError::check_interrupt()?;

@@ -9,9 +9,9 @@ use rayon::prelude::*;
 
 use super::plan::{plan, Planned};
 use super::probes::{learned_critic, probes};
-use super::ExperimentConfig;
 use crate::accuracy::EqualAccuracy;
 use crate::actor::Controller;
+use crate::config::ExperimentConfig;
 use crate::cost::Critic;
 use crate::environment::{FileDigest, Provenance};
 use crate::episode;
@@ -23,9 +23,6 @@ use crate::results::{CriticMode, EpisodeFile, RunCounts, RunData};
 fn episode_path(out: &Path, id: &str) -> PathBuf {
     out.join("episodes").join(format!("{id}.json"))
 }
-
-/// The largest episode file read back (10⁶ steps of JSON records, with room).
-pub const MAX_EPISODE_FILE: u64 = 1 << 30;
 
 /// Why an episode's file could not be reused.
 enum NotReused {
@@ -44,8 +41,8 @@ fn reuse(out: &Path, p: &Planned) -> Result<EpisodeFile, NotReused> {
         return Err(NotReused::Missing);
     }
     let bad = |m: String| NotReused::Unusable(format!("{}: {m}", path.display()));
-    let text =
-        crate::io::read_text_input(&path, MAX_EPISODE_FILE).map_err(|e| bad(e.to_string()))?;
+    let text = crate::io::read_text_input(&path, crate::results::MAX_EPISODE_FILE)
+        .map_err(|e| bad(e.to_string()))?;
     let f: EpisodeFile =
         serde_json::from_str(&text).map_err(|e| bad(format!("not an episode file: {e}")))?;
     if f.id != p.id {

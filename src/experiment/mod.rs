@@ -13,9 +13,5 @@ mod plan;
 mod probes;
 pub mod single;
 
-pub use crate::config::{
-    sources, ExperimentConfig, PlantSection, ReplaySection, MAX_EPISODES, MAX_RUN_STEPS, PAPER_TOML,
-};
-pub use crate::results::{horizon_ms, CriticMode, EpisodeFile, ProbeGaps, RunCounts, RunData};
-pub use execute::{run, RunOptions, MAX_EPISODE_FILE};
+pub use execute::{run, RunOptions};
 pub use plan::{plan, plan_learning, Planned};

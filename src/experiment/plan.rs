@@ -2,11 +2,12 @@
 
 use mpcrl_solvers::BackendKind;
 
-use super::ExperimentConfig;
 use crate::actor::Controller;
+use crate::config::horizon_ms;
+use crate::config::ExperimentConfig;
 use crate::episode::EpisodeConfig;
 use crate::input::InputError;
-use crate::results::{horizon_ms, CriticMode};
+use crate::results::CriticMode;
 
 /// One planned episode.
 #[derive(Clone, Debug, PartialEq)]

@@ -5,9 +5,9 @@ use std::collections::BTreeMap;
 
 use mpcrl_solvers::BackendKind;
 
-use super::ExperimentConfig;
 use crate::accuracy::{self, ColdSolve, EqualAccuracy};
 use crate::actor::Controller;
+use crate::config::ExperimentConfig;
 use crate::cost::Critic;
 use crate::error::HarnessError;
 use crate::results::{CriticMode, EpisodeFile, ProbeGaps, ProbeKey};

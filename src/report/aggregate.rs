@@ -140,7 +140,7 @@ fn group_of(c: &ExperimentConfig, eps: &[&EpisodeFile], gap: Option<ProbeGaps>) 
 fn findings(c: &ExperimentConfig, groups: &[Group]) -> Vec<FindingRow> {
     let mut finding = Vec::new();
     for &h in &c.horizons_s {
-        let ms = crate::results::horizon_ms(h);
+        let ms = crate::config::horizon_ms(h);
         for &b in &c.backends {
             for mode in [CriticMode::Online, CriticMode::Pretrained] {
                 let get = |ctl: Controller, m: CriticMode| {
@@ -184,7 +184,7 @@ fn per_start(c: &ExperimentConfig, data: &RunData) -> Vec<super::schema::StartRo
     let ctls = [Controller::Mpc, Controller::Rql, Controller::Sql];
     let mut rows = Vec::new();
     for &h in &c.horizons_s {
-        let ms = crate::results::horizon_ms(h);
+        let ms = crate::config::horizon_ms(h);
         for mode in [CriticMode::Online, CriticMode::Pretrained] {
             for start in 0..c.starts.len() {
                 let mut cost = [None; 3];
@@ -294,7 +294,7 @@ pub fn build(data: &RunData, jobs: usize) -> Result<Report, InputError> {
         .iter()
         .map(|(ctl, h, r)| ReplayGroup {
             controller: *ctl,
-            horizon_ms: crate::results::horizon_ms(*h),
+            horizon_ms: crate::config::horizon_ms(*h),
             horizon_s: *h,
             dataset: r.dataset.source.clone(),
             states: r.dataset.states,

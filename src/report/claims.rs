@@ -79,7 +79,7 @@ fn cells_of(
                 };
                 if r.config.backend != b
                     || e.mode != want
-                    || e.horizon_ms() != crate::results::horizon_ms(h)
+                    || e.horizon_ms() != crate::config::horizon_ms(h)
                 {
                     continue;
                 }

@@ -122,7 +122,7 @@ pub fn markdown(l: &Learning) -> String {
     let mut rows: BTreeMap<(u32, String, String), Vec<&LearningPoint>> = BTreeMap::new();
     for p in &l.points {
         rows.entry((
-            crate::results::horizon_ms(p.horizon_s),
+            crate::config::horizon_ms(p.horizon_s),
             p.backend.name().to_string(),
             p.controller.name().to_string(),
         ))

@@ -11,9 +11,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
 use crate::claims::{Cell, Metrics};
-use crate::experiment::{ExperimentConfig, RunData};
+use crate::config::ExperimentConfig;
 use crate::input::InputError;
 use crate::results::CriticMode;
+use crate::results::RunData;
 use crate::stats::{cluster_bootstrap, Interval};
 
 /// The baselines the primary analysis runs (`[baselines]` of experiments/claims.toml).

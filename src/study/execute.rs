@@ -7,8 +7,10 @@ use std::collections::BTreeMap;
 use super::run::{cell_of, SettingResult, StudyOptions};
 use super::Setting;
 use crate::claims::Cell;
+use crate::config::ExperimentConfig;
 use crate::error::HarnessError;
-use crate::experiment::{ExperimentConfig, RunData, RunOptions};
+use crate::experiment::RunOptions;
+use crate::results::RunData;
 
 /// Runs the experiment `exp` into `OUT/<id>/` and adds its episodes in groups to `csv_rows`
 /// (under `id`) and its counts to `counts`; None for a shard.
@@ -18,7 +20,7 @@ pub(super) fn run_experiment(
     id: &str,
     exp: &ExperimentConfig,
     base_digest: &crate::environment::FileDigest,
-    counts: &mut crate::experiment::RunCounts,
+    counts: &mut crate::results::RunCounts,
     csv_rows: &mut Vec<Vec<String>>,
     origin: &str,
 ) -> Result<Option<RunData>, HarnessError> {
@@ -56,7 +58,7 @@ pub(super) fn run_setting(
     (id, horizon): (&str, f64),
     exp: &ExperimentConfig,
     base_digest: &crate::environment::FileDigest,
-    counts: &mut crate::experiment::RunCounts,
+    counts: &mut crate::results::RunCounts,
     csv_rows: &mut Vec<Vec<String>>,
     origin: &str,
 ) -> Result<Option<(Cell, usize, f64)>, HarnessError> {

@@ -33,9 +33,9 @@ pub use run::{run, SettingResult, SettingStatus, Study, StudyOptions};
 pub use setting::{Extra, Setting};
 
 use crate::actor::Controller;
+use crate::config::ExperimentConfig;
 use crate::cost::Features;
 use crate::critic::CriticPairing;
-use crate::experiment::ExperimentConfig;
 use crate::input::InputError;
 
 /// How the TD problem of the critic is solved.

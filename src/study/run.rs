@@ -10,8 +10,9 @@ use super::execute::{episodes_csv, horizon_pairs, run_experiment, run_setting};
 use super::{degenerate_reason, Setting, StudyConfig};
 use crate::actor::Controller;
 use crate::claims::{self, Cell, ClaimOptions, Claims};
+use crate::config::ExperimentConfig;
 use crate::error::HarnessError;
-use crate::experiment::{ExperimentConfig, RunData};
+use crate::results::RunData;
 use crate::stats::{cluster_bootstrap, Interval};
 
 /// Whether a setting's verdicts count.
@@ -90,7 +91,7 @@ pub struct Study {
     pub wall_s: f64,
     /// Episodes computed in this invocation and reused from earlier episode files.
     #[serde(default)]
-    pub counts: crate::experiment::RunCounts,
+    pub counts: crate::results::RunCounts,
     /// `episodes.csv`: every episode of the study, the setting id in front (not in study.json).
     #[serde(skip)]
     pub episodes_csv: String,
@@ -278,7 +279,7 @@ pub(super) struct Gathered {
     /// Every episode's row of episodes.csv, the setting id in front.
     pub(super) csv_rows: Vec<Vec<String>>,
     /// Episodes computed and reused.
-    pub(super) counts: crate::experiment::RunCounts,
+    pub(super) counts: crate::results::RunCounts,
 }
 
 /// Why the setting `id` is in no verdict: only `share` of its solves verified.

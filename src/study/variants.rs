@@ -10,8 +10,8 @@ use super::run::{cell_of, unreliable, Gathered, StudyRun};
 use super::search::{self, Selection};
 use crate::actor::Controller;
 use crate::claims::Cell;
+use crate::config::ExperimentConfig;
 use crate::error::HarnessError;
-use crate::experiment::ExperimentConfig;
 
 /// A variant's two settings as run, to be analysed once every episode is in.
 pub(super) struct VariantRuns {

@@ -11,8 +11,8 @@ use std::path::Path;
 
 use crate::cost::{chi, running_cost};
 use crate::environment::FileDigest;
+use crate::episode::env::ReplaySettings;
 use crate::episode::within_tolerance;
-use crate::gym::ReplaySettings;
 use crate::input::InputError;
 use crate::model::{to_goal_frame, Pose, Profile};
 use crate::results::EpisodeFile;
@@ -167,7 +167,7 @@ pub fn from_run(dir: &Path, s: &ReplaySettings) -> Result<Offline, InputError> {
     }
     let mut out = Offline::default();
     for p in &files {
-        crate::io::check_input(p, crate::experiment::MAX_EPISODE_FILE)
+        crate::io::check_input(p, crate::results::MAX_EPISODE_FILE)
             .map_err(|e| err(p, e.to_string()))?;
         let f: EpisodeFile = crate::input::read_json(p)?;
         f.check().map_err(|m| err(p, m))?;

@@ -74,10 +74,8 @@ pub struct LiveSummary {
     pub max_odometry_age_s: f64,
 }
 
-/// A horizon in whole milliseconds: the integer key of groups.
-pub fn horizon_ms(horizon_s: f64) -> u32 {
-    (horizon_s * 1000.0).round() as u32
-}
+/// The largest episode file read back (10⁶ steps of JSON records, with room).
+pub const MAX_EPISODE_FILE: u64 = 1 << 30;
 
 /// A stored episode file.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -121,7 +119,7 @@ impl EpisodeFile {
 
     /// The horizon in whole milliseconds.
     pub fn horizon_ms(&self) -> u32 {
-        horizon_ms(self.horizon_s)
+        crate::config::horizon_ms(self.horizon_s)
     }
 
     /// The sha256 of the file's compact JSON with no [`Self::sha256`] (the experiment's digest

@@ -7,8 +7,8 @@
 
 use std::path::Path;
 
+use super::EpisodeConfig;
 use crate::cost::{chi, running_cost, CHI};
-use crate::episode::EpisodeConfig;
 use crate::input::InputError;
 use crate::model::{to_goal_frame, Pose, Profile};
 use crate::plant::{ModelPlant, Plant};
