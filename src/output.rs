@@ -13,7 +13,8 @@ use crate::bench::Bench;
 use crate::episode::{self, EpisodeConfig, EpisodeResult, StepRecord};
 use crate::error::HarnessError;
 use crate::io::write_atomic;
-use crate::report::{self, manifest, Report};
+use crate::report::{self, manifest};
+use crate::results::report::Report;
 use crate::results::RunData;
 use crate::tune::Tune;
 

@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::{color, lin_axis, save, Res};
-use crate::report::learning::Learning;
+use crate::results::report::Learning;
 
 /// Draws the learning curve of `l` for `horizons` to `path`.
 pub fn curve(l: &Learning, horizons: &[f64], path: &Path) -> Res<()> {

@@ -21,7 +21,7 @@ use plotters::prelude::*;
 
 use crate::actor::Controller;
 use crate::io::write_atomic;
-use crate::report::Report;
+use crate::results::report::Report;
 use crate::results::{CriticMode, EpisodeFile, RunData};
 
 pub(crate) type Res<T> = Result<T, Box<dyn std::error::Error>>;

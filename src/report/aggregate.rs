@@ -4,14 +4,14 @@ use std::collections::BTreeMap;
 
 use mpcrl_solvers::{BackendKind, BackendSettings};
 
-use super::schema::{
-    CriticDiagnostics, CriticStats, FindingRow, Group, ReplayGroup, Report, Settings,
-    SCHEMA_VERSION, STABLE_DISTANCE_M, STABLE_HEADING_RAD,
-};
 use crate::actor::Controller;
 use crate::config::ExperimentConfig;
 use crate::environment::environment;
 use crate::input::InputError;
+use crate::results::report::{
+    CriticDiagnostics, CriticStats, FindingRow, Group, ReplayGroup, Report, Settings,
+    SCHEMA_VERSION, STABLE_DISTANCE_M, STABLE_HEADING_RAD,
+};
 use crate::results::{CriticMode, EpisodeFile, ProbeGaps, RunData};
 use crate::runner::SolveCounts;
 use crate::stats::{Latency, Summary, SGM_SHIFT_S};
@@ -177,7 +177,7 @@ fn findings(c: &ExperimentConfig, groups: &[Group]) -> Vec<FindingRow> {
 }
 
 /// Costs and efforts averaged per start (over its runs), on the first backend.
-fn per_start(c: &ExperimentConfig, data: &RunData) -> Vec<super::schema::StartRow> {
+fn per_start(c: &ExperimentConfig, data: &RunData) -> Vec<crate::results::report::StartRow> {
     let Some(&backend) = c.backends.first() else {
         return Vec::new();
     };
@@ -219,7 +219,7 @@ fn per_start(c: &ExperimentConfig, data: &RunData) -> Vec<super::schema::StartRo
                 }
                 // a row where the critic mode ran (RQL or SQL present)
                 if cost[1].is_some() || cost[2].is_some() {
-                    rows.push(super::schema::StartRow {
+                    rows.push(crate::results::report::StartRow {
                         horizon_s: h,
                         backend,
                         critic: mode,

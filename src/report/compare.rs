@@ -5,8 +5,8 @@ use std::fmt::Write as _;
 
 use mpcrl_solvers::BackendKind;
 
-use super::schema::{Group, Report};
 use crate::actor::Controller;
+use crate::results::report::{Group, Report};
 use crate::results::CriticMode;
 
 /// What identifies a group in a report: horizon, controller, critic mode, backend.

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use super::manifest::SetState;
-use super::schema::{Report, SCHEMA_VERSION};
 use crate::input::InputError;
+use crate::results::report::{Report, SCHEMA_VERSION};
 
 /// reports/schema.json, the JSON Schema every report.json must meet.
 pub const SCHEMA: &str = include_str!("../../reports/schema.json");

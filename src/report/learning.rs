@@ -5,40 +5,12 @@
 use std::collections::BTreeMap;
 
 use mpcrl_solvers::BackendKind;
-use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
-use crate::claims::{ClaimOptions, Claims};
+use crate::claims::ClaimOptions;
+use crate::results::report::{Learning, LearningPoint};
 use crate::results::{CriticMode, RunData};
-use crate::stats::{cluster_bootstrap, Interval};
-
-/// The mean accumulated cost at one episode index.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct LearningPoint {
-    /// Controller.
-    pub controller: Controller,
-    /// Backend.
-    pub backend: BackendKind,
-    /// Horizon [s].
-    pub horizon_s: f64,
-    /// Index in the chain (0: the first episode).
-    pub episode: usize,
-    /// Mean accumulated cost over starts and runs, with its interval (starts as clusters).
-    pub cost: Interval,
-}
-
-/// The learning section.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Learning {
-    /// Episodes per chain, K.
-    pub episodes: usize,
-    /// The curve points.
-    pub points: Vec<LearningPoint>,
-    /// The claims at the first episode of every chain.
-    pub first: Option<Claims>,
-    /// The claims at the last episode.
-    pub last: Option<Claims>,
-}
+use crate::stats::cluster_bootstrap;
 
 /// The learning section of a run (None without `learning_episodes`).
 pub fn of(data: &RunData) -> Option<Learning> {

@@ -3,8 +3,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::schema::{Report, STABLE_DISTANCE_M, STABLE_HEADING_RAD};
 use crate::accuracy::EqualAccuracy;
+use crate::results::report::{Report, STABLE_DISTANCE_M, STABLE_HEADING_RAD};
 use crate::runner::{SolveCounts, Status};
 use crate::stats::SGM_SHIFT_S;
 
@@ -138,7 +138,7 @@ pub fn summarize(r: &Report) -> String {
 
 /// The critic diagnostics per group (groups with a critic).
 fn critic_diagnostics(s: &mut String, r: &Report) {
-    let diag: Vec<&crate::report::Group> = r
+    let diag: Vec<&crate::results::report::Group> = r
         .groups
         .iter()
         .filter(|g| {

@@ -10,14 +10,9 @@ pub mod io;
 pub mod learning;
 pub mod manifest;
 pub mod markdown;
-pub mod schema;
 pub mod tidy;
 
 pub use aggregate::{build, stabilisation_time, timing_note};
 pub use compare::{compare, compare_within};
 pub use io::load;
 pub use markdown::summarize;
-pub use schema::{
-    CriticDiagnostics, CriticStats, FindingRow, Group, ReplayGroup, Report, Settings, StartRow,
-    SCHEMA_VERSION, STABLE_DISTANCE_M, STABLE_HEADING_RAD,
-};

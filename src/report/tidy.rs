@@ -6,7 +6,8 @@
 //! `f64`); a missing or non-finite value is an empty cell, which pandas reads as NaN. Booleans
 //! are `true`/`false`.
 
-use crate::report::{stabilisation_time, Report};
+use crate::report::stabilisation_time;
+use crate::results::report::Report;
 use crate::results::{EpisodeFile, RunData};
 use crate::runner::Status;
 

@@ -8,12 +8,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::accuracy::EqualAccuracy;
 use crate::actor::Controller;
+use crate::claims::Claims;
 use crate::config::ExperimentConfig;
 use crate::environment::{Environment, Provenance};
 use crate::replay::BackendSummary;
 use crate::results::{CriticMode, ProbeGaps, RunCounts};
 use crate::runner::SolveCounts;
-use crate::stats::{Latency, Summary};
+use crate::stats::{Interval, Latency, Summary};
 
 /// Version of the report schema; bumped on any incompatible change.
 pub const SCHEMA_VERSION: u32 = 3;
@@ -224,11 +225,39 @@ pub struct Report {
     /// Learning across episodes (`learning_episodes`): cost against the episode index, claims
     /// at the first and the last episode.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub learning: Option<super::learning::Learning>,
+    pub learning: Option<Learning>,
     /// Costs and efforts averaged per start, as the paper averages.
     #[serde(default)]
     pub per_start: Vec<StartRow>,
     /// The live link and timings of a run on a robot (`mpcrl drive`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub live: Option<crate::results::LiveSummary>,
+}
+
+/// The mean accumulated cost at one episode index.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LearningPoint {
+    /// Controller.
+    pub controller: Controller,
+    /// Backend.
+    pub backend: BackendKind,
+    /// Horizon [s].
+    pub horizon_s: f64,
+    /// Index in the chain (0: the first episode).
+    pub episode: usize,
+    /// Mean accumulated cost over starts and runs, with its interval (starts as clusters).
+    pub cost: Interval,
+}
+
+/// The learning section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Learning {
+    /// Episodes per chain, K.
+    pub episodes: usize,
+    /// The curve points.
+    pub points: Vec<LearningPoint>,
+    /// The claims at the first episode of every chain.
+    pub first: Option<Claims>,
+    /// The claims at the last episode.
+    pub last: Option<Claims>,
 }
