@@ -9,11 +9,11 @@ use std::collections::BTreeMap;
 use std::io;
 use std::path::{Path, PathBuf};
 
-use crate::bench::Bench;
 use crate::episode::{self, EpisodeConfig, EpisodeResult, StepRecord};
 use crate::error::HarnessError;
 use crate::io::write_atomic;
 use crate::report::{self, manifest};
+use crate::results::bench::Bench;
 use crate::results::report::Report;
 use crate::results::RunData;
 use crate::tune::Tune;

@@ -15,7 +15,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use mpcrl::bench::peers::{load_fine, verify_cold, PEER_NAMES, RTI_PEER};
+use mpcrl::bench::peers::{load_fine, verify_cold, PEER_NAMES};
+use mpcrl::results::peers::RTI_PEER;
 
 const FINE: &str = "reports/reference/bench/fine_cases.json";
 const BENCH: &str = "reports/reference/bench/bench.json";

@@ -7,7 +7,6 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use mpcrl_solvers::{BackendKind, Nlp};
-use serde::{Deserialize, Serialize};
 
 use crate::actor::Controller;
 use crate::error::HarnessError;
@@ -16,6 +15,7 @@ use crate::stats::{median, Latency};
 
 use super::oracle::Cases;
 use super::CLOSED_LOOP_STARTS;
+use crate::results::bench::{FineCase, FineLoop, FineSweep, SlowSplit};
 
 /// The backends of the fine-step sweep: sqp, sqp-rti and lbfgs, and the peer panoc (cold only).
 pub const FINE_BACKENDS: [BackendKind; 4] = [
@@ -31,87 +31,6 @@ pub const FINE_LOOP_BACKENDS: [BackendKind; 3] =
 
 /// Duration of each fine-step closed-loop episode [s].
 pub const FINE_LOOP_DURATION_S: f64 = 20.0;
-
-/// Cold solves from zero of one fine-step case.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FineCase {
-    /// Case index in the fine-step file.
-    pub case: usize,
-    /// Controller.
-    pub controller: Controller,
-    /// N.
-    pub horizon_steps: usize,
-    /// IPOPT's cold solve from zero, median, measured by the peer script in the same run [s].
-    pub ipopt_s: f64,
-    /// Median cold solve per backend [s].
-    pub median_s: BTreeMap<BackendKind, f64>,
-    /// Relative gap to IPOPT's best objective per backend.
-    pub rel_error: BTreeMap<BackendKind, f64>,
-    /// The harness's verdict per backend.
-    pub verified: BTreeMap<BackendKind, bool>,
-    /// Iterations of the last cold solve per backend.
-    pub iterations: BTreeMap<BackendKind, u64>,
-}
-
-/// Closed-loop MPC episodes of one backend at one N (δ = h = 1.2 s / N).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FineLoop {
-    /// N.
-    pub horizon_steps: usize,
-    /// Backend.
-    pub backend: BackendKind,
-    /// The control period δ = h [s].
-    pub dt_s: f64,
-    /// Per-step latency over all episodes.
-    pub latency: Latency,
-    /// Steps whose solve took longer than δ.
-    pub deadline_misses: u64,
-    /// Accumulated cost per start.
-    pub costs: Vec<f64>,
-    /// Mean iterations per step.
-    pub iterations_mean: f64,
-    /// Claimed statuses and verdicts over all steps.
-    pub solves: SolveCounts,
-    /// The steps slower than [`MAX_TAIL`] × p50, by cause.
-    #[serde(default)]
-    pub slow: SlowSplit,
-}
-
-/// The slow steps of a closed loop (over [`MAX_TAIL`] × its p50), each counted under the first
-/// cause that applies: an episode's first step (cold), a step whose action the fallback replaced,
-/// a step of more than twice the mean iterations, and the rest (none of these: the machine).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct SlowSplit {
-    /// All slow steps.
-    pub total: u64,
-    /// First steps of an episode.
-    pub first: u64,
-    /// Fallback steps.
-    pub fallback: u64,
-    /// Steps of more than twice the mean iterations.
-    pub iterations: u64,
-    /// The rest.
-    pub other: u64,
-}
-
-/// The fine-step sweep.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct FineSweep {
-    /// The file's `about`.
-    pub about: String,
-    /// Cold solves per case.
-    pub cases: Vec<FineCase>,
-    /// Closed loops per (N, backend).
-    pub closed_loop: Vec<FineLoop>,
-    /// Fitted p of (median over the cases of each N of the cold solve) ∝ N^p, per backend and
-    /// for `ipopt`.
-    pub cold_exponents: BTreeMap<String, f64>,
-    /// Fitted p of the closed loops' p50 step ∝ N^p per backend.
-    pub warm_exponents: BTreeMap<String, f64>,
-    /// The peers at matched accuracy (with `--peers`).
-    #[serde(default)]
-    pub peers: Option<super::peers::PeerComparison>,
-}
 
 /// Least-squares slope of ln y against ln n.
 pub fn fit_exponent(points: &[(usize, f64)]) -> f64 {

@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use mpcrl_solvers::BackendKind;
 
 use super::markdown::fmt_t;
-use super::{Bench, CaseTiming};
 use crate::report::markdown::fmt_verified;
+use crate::results::bench::{Bench, CaseTiming};
 use crate::stats::median;
 
 /// Cold-solve speed-ups over IPOPT required of a backend at the long horizon (N = 12).
@@ -218,7 +218,7 @@ fn matched_note(b: &Bench) -> String {
 /// the peer at its own (equal verified accuracy).
 fn peer_rows(
     s: &mut String,
-    lh: &super::LongHorizon,
+    lh: &crate::results::bench::LongHorizon,
     compared: &[BackendKind],
     cold: &dyn Fn(BackendKind) -> Option<f64>,
     warm: &dyn Fn(BackendKind) -> Option<f64>,

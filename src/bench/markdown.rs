@@ -4,8 +4,8 @@ use std::collections::BTreeMap;
 
 use mpcrl_solvers::BackendKind;
 
-use super::{Bench, CaseTiming};
 use crate::report::markdown::{accuracy_tables, fmt_status, fmt_verified};
+use crate::results::bench::{Bench, CaseTiming};
 use crate::stats::median;
 
 pub(crate) fn fmt_t(t: f64) -> String {

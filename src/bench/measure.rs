@@ -18,6 +18,7 @@ use crate::runner::{gap, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONAR
 use crate::stats::median;
 
 use super::*;
+use crate::results::bench::*;
 
 /// Median warm-started step [s] of each configuration (a backend, with settings other than its
 /// defaults when given) and its verdicts in the first pass, pooled over `passes` passes over the

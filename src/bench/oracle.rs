@@ -14,7 +14,7 @@ use crate::problem::{ProblemFile, RawProblem};
 use crate::runner::{gap, SolveCounts, Stepper, StepperOptions};
 use crate::stats::median;
 
-use super::*;
+use crate::results::bench::*;
 
 #[derive(Deserialize)]
 pub(super) struct Case {

@@ -14,6 +14,7 @@ use crate::runner::{Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
 use super::measure::*;
 use super::oracle::*;
 use super::*;
+use crate::results::bench::*;
 
 /// What to benchmark.
 #[derive(Clone, Debug)]

@@ -160,7 +160,7 @@ fn page(dir: &std::path::Path) -> Result<()> {
     // the page is redrawn only from the stored results the set was written with
     mpcrl::report::manifest::verify_sources(dir, &["bench.json", "ipopt.json", "tune.json"])?;
     if bench.is_file() {
-        let b: mpcrl::bench::Bench = mpcrl::input::read_json(&bench)?;
+        let b: mpcrl::results::bench::Bench = mpcrl::input::read_json(&bench)?;
         b.check(&bench.display().to_string())?;
         let ip = dir.join("ipopt.json");
         let ipopt = ip

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 
 use super::{log_axis, save, Res, COLORS};
-use crate::bench::peers::{cold_time, per_n, series, warm_time, PeerComparison, RTI_PEER};
+use crate::results::peers::{cold_time, per_n, series, warm_time, PeerComparison, RTI_PEER};
 
 type Series = Vec<(String, Vec<(f64, f64)>, f64)>;
 
@@ -133,7 +133,7 @@ fn profile(c: &PeerComparison, path: &Path) -> Res<()> {
         .into_iter()
         .filter(|n| n.as_str() != RTI_PEER && n.as_str() != "sqp-rti")
         .collect();
-    let verified = |r: &crate::bench::peers::PeerCase, n: &str| -> bool {
+    let verified = |r: &crate::results::peers::PeerCase, n: &str| -> bool {
         r.peer_verified.get(n).copied().unwrap_or_else(|| {
             mpcrl_solvers::BackendKind::named(n)
                 .and_then(|k| r.backend_verified.get(&k).copied())

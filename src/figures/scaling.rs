@@ -7,7 +7,7 @@ use mpcrl_solvers::BackendKind;
 use plotters::prelude::*;
 
 use super::{log_axis, save, Res, COLORS};
-use crate::bench::Bench;
+use crate::results::bench::Bench;
 
 /// The scaling figure (latency against N per backend, log–log).
 pub fn scaling_figure(b: &Bench, path: &Path) -> Res<()> {

@@ -3,6 +3,8 @@
 //! everything a run hands to its report ([`RunData`]). [`crate::experiment`] makes them;
 //! [`crate::report`] and [`crate::figures`] read them.
 
+pub mod bench;
+pub mod peers;
 pub mod report;
 
 use std::collections::BTreeMap;

@@ -10,14 +10,16 @@ use super::file::{
     judge, load_fine, read_all, template, verified_run, warm_median, FineProblem, PeerRun,
     PeersFile, VerifiedCold,
 };
-use super::{
-    cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, PeerSummary,
-    PeerTarget, LOOP_BACKENDS, OPEN_PANOC, PEER_NAMES, RTI_PEER,
-};
+use super::{LOOP_BACKENDS, PEER_NAMES};
 use crate::actor::Controller;
-use crate::bench::fine::{fit_exponent, FineCase};
+use crate::bench::fine::fit_exponent;
 use crate::error::HarnessError;
 use crate::model::euler_step;
+use crate::results::bench::FineCase;
+use crate::results::peers::{
+    cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, PeerSummary,
+    PeerTarget, OPEN_PANOC, RTI_PEER,
+};
 use crate::runner::{Stepper, StepperOptions};
 
 /// Reads the peer script's answers, verifies them, runs the backends' closed loops over the same

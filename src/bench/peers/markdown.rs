@@ -4,7 +4,9 @@ use std::collections::BTreeMap;
 
 use mpcrl_solvers::{BackendKind, DEFAULT_STATIONARITY_TOL};
 
-use super::{cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, RTI_PEER};
+use crate::results::peers::{
+    cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, RTI_PEER,
+};
 use crate::stats::median;
 
 /// The comparison's Markdown in detail: the peers, the tolerances they are held at, cold and warm
