@@ -15,8 +15,8 @@ use crate::io::write_atomic;
 use crate::report::{self, manifest};
 use crate::results::bench::Bench;
 use crate::results::report::Report;
+use crate::results::tune::Tune;
 use crate::results::RunData;
-use crate::tune::Tune;
 
 /// `path: error` as an I/O error of the same kind.
 fn at(path: &Path, e: io::Error) -> io::Error {
@@ -324,7 +324,7 @@ pub fn write_report_set(
 /// Writes `out/tune.json`, `out/tune.md`, `out/tune.svg` and `out/report.html` of a sweep;
 /// returns the Markdown.
 pub fn write_tune(t: &Tune, out: &Path) -> io::Result<String> {
-    let md = crate::tune::markdown(t);
+    let md = crate::report::tune::markdown(t);
     let json = pretty(t)?;
     manifest::begin(out, "tune").map_err(|e| at(out, e))?;
     write_atomic(&out.join("tune.json"), json.as_bytes())?;

@@ -4,77 +4,15 @@
 
 use std::path::PathBuf;
 
-use serde::{Deserialize, Serialize};
-
 use crate::actor::Controller;
 use crate::config::ExperimentConfig;
 use crate::error::{HarnessError, InputError};
 use crate::experiment::{self, RunOptions};
+use crate::results::tune::{Tune, TunePoint};
 use crate::results::CriticMode;
 
 /// The default experiment of `mpcrl tune` (`experiments/tune.toml`), embedded.
 pub const TUNE_TOML: &str = include_str!("../experiments/tune.toml");
-
-/// One (controller, backend, horizon, prediction step).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TunePoint {
-    /// Controller.
-    pub controller: Controller,
-    /// Backend.
-    pub backend: mpcrl_solvers::BackendKind,
-    /// Horizon [s].
-    pub horizon_s: f64,
-    /// Prediction step [s].
-    pub pred_step: f64,
-    /// N.
-    pub horizon_steps: usize,
-    /// Mean accumulated cost.
-    pub cost_mean: f64,
-    /// Median per-step latency [s].
-    pub latency_p50_s: f64,
-    /// 95th-percentile per-step latency [s].
-    pub latency_p95_s: f64,
-    /// 99th-percentile per-step latency [s].
-    #[serde(default)]
-    pub latency_p99_s: f64,
-    /// Largest per-step latency [s].
-    #[serde(default)]
-    pub latency_max_s: f64,
-    /// The control period the latencies are held to [s].
-    #[serde(default)]
-    pub dt_s: f64,
-    /// Steps whose solve took longer than the control period.
-    #[serde(default)]
-    pub deadline_misses: usize,
-    /// Steps (solves) in all.
-    #[serde(default)]
-    pub steps: u64,
-    /// Episodes that stabilised ÷ episodes.
-    pub stabilised_fraction: f64,
-    /// Verified solves ÷ solves (the harness's check).
-    pub success_rate: f64,
-    /// On the Pareto front of (p95 latency, cost).
-    pub pareto: bool,
-}
-
-/// The tuning result.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Tune {
-    /// Latency budget on the p95 per-step latency [s].
-    pub latency_budget_s: f64,
-    /// Every point.
-    pub points: Vec<TunePoint>,
-    /// The lowest-cost point within the budget.
-    pub recommended: Option<TunePoint>,
-    /// The lowest-cost point within the budget per controller.
-    pub recommended_per_controller: Vec<TunePoint>,
-    /// Episodes run in all.
-    pub episodes: usize,
-    /// The machine and build.
-    pub environment: crate::environment::Environment,
-    /// The experiment file's digest.
-    pub provenance: crate::environment::Provenance,
-}
 
 /// Options.
 pub struct TuneOptions {
@@ -290,70 +228,4 @@ pub fn run(
             ..Default::default()
         },
     }))
-}
-
-/// Markdown of a tuning result.
-pub fn markdown(t: &Tune) -> String {
-    use std::fmt::Write as _;
-    let mut s = String::new();
-    let _ = writeln!(s, "| controller | backend | horizon [s] | h [s] | N | cost mean | p50 [ms] | p95 [ms] | p99 [ms] | max [ms] | misses of δ | stabilised | verified | Pareto |");
-    let _ = writeln!(
-        s,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-    );
-    for p in &t.points {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {:.1} | {:.2} | {} | {:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.2} | {:.1} % | {} |",
-            p.controller,
-            p.backend,
-            p.horizon_s,
-            p.pred_step,
-            p.horizon_steps,
-            p.cost_mean,
-            p.latency_p50_s * 1e3,
-            p.latency_p95_s * 1e3,
-            p.latency_p99_s * 1e3,
-            p.latency_max_s * 1e3,
-            if p.steps > 0 {
-                format!("{}/{} (δ = {} s)", p.deadline_misses, p.steps, p.dt_s)
-            } else {
-                "–".to_string()
-            },
-            p.stabilised_fraction,
-            100.0 * p.success_rate,
-            if p.pareto { "yes" } else { "" }
-        );
-    }
-    let _ = writeln!(s);
-    match &t.recommended {
-        Some(r) => {
-            let _ = writeln!(
-                s,
-                "Recommended under a p95 budget of {} ms: {} with {}, horizon {:.1} s (N = {}, h = {} s): cost {:.2}, p95 {:.3} ms.",
-                t.latency_budget_s * 1e3, r.controller, r.backend, r.horizon_s, r.horizon_steps, r.pred_step, r.cost_mean, r.latency_p95_s * 1e3
-            );
-        }
-        None => {
-            let _ = writeln!(
-                s,
-                "No point meets the p95 budget of {} ms.",
-                t.latency_budget_s * 1e3
-            );
-        }
-    }
-    for r in &t.recommended_per_controller {
-        let _ = writeln!(
-            s,
-            "- {}: {} at {:.1} s (N = {}): cost {:.2}, p95 {:.3} ms",
-            r.controller,
-            r.backend,
-            r.horizon_s,
-            r.horizon_steps,
-            r.cost_mean,
-            r.latency_p95_s * 1e3
-        );
-    }
-    let _ = writeln!(s, "\n{} episodes.", t.episodes);
-    s
 }

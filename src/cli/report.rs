@@ -169,7 +169,7 @@ fn page(dir: &std::path::Path) -> Result<()> {
             .transpose()?;
         mpcrl::output::write_bench(&b, ipopt.as_ref(), dir)?;
     } else if tune.is_file() {
-        let t: mpcrl::tune::Tune = mpcrl::input::read_json(&tune)?;
+        let t: mpcrl::results::tune::Tune = mpcrl::input::read_json(&tune)?;
         mpcrl::output::write_tune(&t, dir)?;
     } else {
         anyhow::bail!(

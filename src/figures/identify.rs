@@ -1,11 +1,11 @@
-//! identify.svg: the start step, one panel per robot ([`crate::identify::StepCurve`]): the mean
+//! identify.svg: the start step, one panel per robot ([`crate::results::identify::StepCurve`]): the mean
 //! observed speed after a start from rest beside the identified actuator's and the default
 //! model plant's.
 
 use plotters::prelude::*;
 
 use super::{lin_axis, Res, COLORS};
-use crate::identify::{Identification, StepCurve, SPAN_S};
+use crate::results::identify::{Identification, StepCurve, SPAN_S};
 
 const PANEL: (u32, u32) = (560, 380);
 

@@ -5,7 +5,8 @@
 use plotters::prelude::*;
 
 use super::{lin_axis, Res, COLORS};
-use crate::predict::{GroupKind, Prediction, Predictor, Row};
+use crate::results::predict::{Prediction, Predictor, Row};
+use crate::results::GroupKind;
 
 const PANEL: (u32, u32) = (560, 380);
 

@@ -6,7 +6,7 @@ use plotters::prelude::*;
 
 use super::{color, lin_axis, log_axis, save, Res};
 use crate::actor::Controller;
-use crate::tune::Tune;
+use crate::results::tune::Tune;
 
 /// Cost against p95 latency, one colour per controller, the Pareto front joined.
 pub fn tune(t: &Tune, path: &Path) -> Res<()> {

@@ -1,10 +1,9 @@
 //! The groups of an identification (each robot, robot × controller, each recording), their
 //! fits, and the result.
 
-use super::{
-    fit, group, GroupKind, Identification, IdentifyOptions, Loaded, Row, MODEL, OBSERVATIONS,
-    START_RULE, STEP_MIN,
-};
+use super::{fit, group, IdentifyOptions, Loaded, MODEL, OBSERVATIONS, START_RULE, STEP_MIN};
+use crate::results::identify::{Identification, Row};
+use crate::results::GroupKind;
 
 /// A group to fit: its kind, name, robot, controller and members.
 type Group = (GroupKind, String, String, Option<String>, Vec<usize>);

@@ -3,7 +3,8 @@
 //! at the estimate, and whether each parameter is identified.
 
 use super::fit::{residual_pairs, Grid, Sums};
-use super::{Estimate, IdentifyOptions, Loaded, STEP_MIN};
+use super::{IdentifyOptions, Loaded, STEP_MIN};
+use crate::results::identify::Estimate;
 
 /// The point fit of summed observations.
 #[derive(Clone, Copy, Debug)]

@@ -19,11 +19,10 @@
 //! A recording is cut into segments at every gap, time reversal and missing command (never
 //! bridged; counted); a segment of fewer than [`MIN_INTERVALS`] intervals is dropped (counted).
 
-use serde::{Deserialize, Serialize};
-
 use super::fit::{Channel, Obs, Segment};
 use crate::dataset::Trajectory;
 use crate::model::wrap_heading;
+use crate::results::identify::Left;
 
 /// The shortest chord whose direction is read as the heading [m].
 pub const CHORD_MIN_M: f64 = 0.005;
@@ -42,19 +41,6 @@ pub const START_RULE: &str = "a segment starts at rest (zero command before it) 
     speed (and below 0.01 m/s when that command is smaller); otherwise the robot is taken to \
     be moving steadily under the last command logged before the segment (its first command \
     when there is none)";
-
-/// Sample intervals left out, by reason.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Left {
-    /// Intervals longer than the gap threshold.
-    pub gap: usize,
-    /// Intervals whose time goes backwards.
-    pub time_reversal: usize,
-    /// Intervals without a command.
-    pub missing_command: usize,
-    /// Intervals of segments shorter than [`MIN_INTERVALS`].
-    pub short_segment: usize,
-}
 
 impl Left {
     /// Adds the counts of `o`.

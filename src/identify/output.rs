@@ -5,8 +5,9 @@
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
-use super::{Estimate, GroupKind, Identification, Row};
 use crate::predict::csv_cell;
+use crate::results::identify::{Estimate, Identification, Row};
+use crate::results::GroupKind;
 
 /// The default model plant's pose noise (`experiments/paper.toml`), kept in a fragment where the
 /// data do not identify it [m, rad].
@@ -30,14 +31,6 @@ fn num(v: f64) -> String {
         v.to_string()
     } else {
         String::new()
-    }
-}
-
-fn kind(k: GroupKind) -> &'static str {
-    match k {
-        GroupKind::Robot => "robot",
-        GroupKind::Controller => "controller",
-        GroupKind::Recording => "recording",
     }
 }
 
@@ -77,7 +70,7 @@ pub fn to_csv(id: &Identification) -> String {
     out.push('\n');
     for r in &id.rows {
         let mut v = vec![
-            kind(r.group_kind).to_string(),
+            r.group_kind.name().to_string(),
             csv_cell(&r.group),
             csv_cell(&r.robot),
             csv_cell(r.controller.as_deref().unwrap_or("")),

@@ -7,24 +7,10 @@
 use super::fit::responses;
 use super::group::Point;
 use super::{Loaded, DEFAULT_PLANT_LAG_S};
+use crate::results::identify::{StepCurve, SPAN_S};
 
-/// How long after a start the figure shows [s].
-pub const SPAN_S: f64 = 2.0;
 /// The most observations of a start the figure shows.
 const MAX_BINS: usize = 400;
-
-/// One robot's curves.
-#[derive(Clone, Debug)]
-pub struct StepCurve {
-    /// The robot group.
-    pub robot: String,
-    /// Segments behind it.
-    pub starts: usize,
-    /// Bin middles [s].
-    pub t: Vec<f64>,
-    /// Per bin: the observed, the fitted and the default plant's mean v [m/s].
-    pub curves: [Vec<f64>; 3],
-}
 
 /// The curves of the robot group `members`, at its fit `p`.
 pub(crate) fn step_curve(

@@ -3,10 +3,13 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 
-use super::windows::{derived_twist, errors, logged_at, Samples, Skipped, Target, Window};
-use super::{GroupKind, Input, PredictOptions, Predictor, RecordingInfo, Row, Stats};
+use super::windows::{derived_twist, errors, logged_at, Samples, Target, Window};
+use super::{Input, PredictOptions};
 use crate::dataset::{clean, derive_heading, findings, load, LoadOptions, Trajectory};
 use crate::input::InputError;
+use crate::results::predict::Skipped;
+use crate::results::predict::{Predictor, RecordingInfo, Row, Stats};
+use crate::results::GroupKind;
 
 /// A cell's key: the predictor and the horizon's index (`None`: one sample).
 pub(crate) type Key = (Predictor, Option<usize>);

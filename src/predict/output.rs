@@ -6,7 +6,8 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use super::eval::csv_cell;
-use super::{GroupKind, Prediction, Row, Stats};
+use crate::results::predict::{Prediction, Row, Stats};
+use crate::results::GroupKind;
 
 /// The columns of predict.csv.
 pub const CSV_COLUMNS: [&str; 26] = [
@@ -53,10 +54,7 @@ fn stats(s: Option<&Stats>) -> [String; 3] {
 }
 
 fn csv_row(r: &Row) -> Vec<String> {
-    let kind = match r.group_kind {
-        GroupKind::Robot => "robot",
-        GroupKind::Recording => "recording",
-    };
+    let kind = r.group_kind.name();
     let mut v = vec![
         kind.to_string(),
         csv_cell(&r.group),

@@ -6,10 +6,9 @@
 //! step, of a gap and of a missing command; the first fault met, in time order, is the reason
 //! it is skipped. A repeated time stamp (Δt = 0) is kept: its command holds for no time.
 
-use serde::{Deserialize, Serialize};
-
 use crate::dataset::Trajectory;
 use crate::model::{euler_step, wrap_heading, zoh_step, Pose};
+use crate::results::predict::Skipped;
 
 /// Why a window was not used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -22,19 +21,6 @@ pub enum Skip {
     Gap,
     /// A command (the twist, for the twist predictors) inside the window is missing.
     MissingCommand,
-}
-
-/// Skipped windows counted by reason.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Skipped {
-    /// A gap inside the window.
-    pub gap: usize,
-    /// A missing command (or twist) inside the window.
-    pub missing_command: usize,
-    /// The recording ends before the horizon.
-    pub end_of_recording: usize,
-    /// Time goes backwards inside the window.
-    pub time_reversal: usize,
 }
 
 impl Skipped {

@@ -11,6 +11,7 @@ pub mod learning;
 pub mod manifest;
 pub mod markdown;
 pub mod tidy;
+pub mod tune;
 
 pub use aggregate::{build, stabilisation_time, timing_note};
 pub use compare::{compare, compare_within};

@@ -4,8 +4,11 @@
 //! [`crate::report`] and [`crate::figures`] read them.
 
 pub mod bench;
+pub mod identify;
 pub mod peers;
+pub mod predict;
 pub mod report;
+pub mod tune;
 
 use std::collections::BTreeMap;
 
@@ -76,6 +79,29 @@ pub struct LiveSummary {
     pub odom_to_command_s: Option<[f64; 4]>,
     /// Largest age of the odometry used at a step [s].
     pub max_odometry_age_s: f64,
+}
+
+/// What a row of identify.csv or predict.csv groups.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GroupKind {
+    /// Every recording of one robot.
+    Robot,
+    /// Every recording of one robot under one controller (identify only).
+    Controller,
+    /// One recording.
+    Recording,
+}
+
+impl GroupKind {
+    /// The name in the CSV tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            GroupKind::Robot => "robot",
+            GroupKind::Controller => "controller",
+            GroupKind::Recording => "recording",
+        }
+    }
 }
 
 /// The largest episode file read back (10⁶ steps of JSON records, with room).
