@@ -53,9 +53,9 @@ fn strip(text: &str, test_children: &mut Vec<String>) -> String {
             .take_while(|c| c.is_alphanumeric() || *c == '_')
             .collect();
         let tail = m[name.len()..].trim_start();
-        if tail.starts_with(';') {
+        if let Some(after_decl) = tail.strip_prefix(';') {
             test_children.push(name);
-            rest = &tail[1..];
+            rest = after_decl;
         } else if tail.starts_with('{') {
             let mut depth = 0usize;
             let mut end = tail.len();
