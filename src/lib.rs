@@ -41,6 +41,7 @@ pub mod model;
 pub mod nonfinite;
 pub mod offline;
 pub mod output;
+pub mod page;
 pub mod plant;
 pub mod predict;
 pub mod problem;

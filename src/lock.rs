@@ -281,6 +281,26 @@ pub fn lock_folder(
     })
 }
 
+/// Locks `dir` for `command` as [`lock_folder`] does, for a job of the library: a folder in use
+/// is a refusal ([`crate::error::HarnessError::Refused`]), and a stale lock of a killed process
+/// that was taken over is said through `note`.
+pub fn take(
+    dir: &Path,
+    command: &str,
+    shard: Option<(usize, usize)>,
+    note: &dyn Fn(&str),
+) -> Result<FolderLock, crate::error::HarnessError> {
+    let l = lock_folder(dir, command, shard)
+        .map_err(|e| crate::error::HarnessError::Refused { msg: e.to_string() })?;
+    if let Some(old) = &l.stale {
+        note(&format!(
+            "note: {}: a stale lock ({old}) left by a process that did not end cleanly was taken over",
+            crate::escape::terminal(&dir.display().to_string())
+        ));
+    }
+    Ok(l)
+}
+
 fn at(path: &Path, e: std::io::Error) -> std::io::Error {
     std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }

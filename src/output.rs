@@ -13,18 +13,17 @@ use crate::episode::{self, EpisodeConfig, EpisodeResult, StepRecord};
 use crate::error::HarnessError;
 use crate::io::write_atomic;
 use crate::report::{self, manifest};
-use crate::results::bench::Bench;
 use crate::results::report::Report;
-use crate::results::tune::Tune;
 use crate::results::RunData;
 
 /// `path: error` as an I/O error of the same kind.
-fn at(path: &Path, e: io::Error) -> io::Error {
+/// `e` with `path` in front.
+pub(crate) fn at(path: &Path, e: io::Error) -> io::Error {
     io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }
 
 /// A JSON text of `value` (pretty).
-fn pretty<T: serde::Serialize>(value: &T) -> io::Result<String> {
+pub(crate) fn pretty<T: serde::Serialize>(value: &T) -> io::Result<String> {
     serde_json::to_string_pretty(value).map_err(io::Error::other)
 }
 
@@ -319,89 +318,6 @@ pub fn write_report_set(
         summary,
         figures,
     })
-}
-
-/// Writes `out/tune.json`, `out/tune.md`, `out/tune.svg` and `out/report.html` of a sweep;
-/// returns the Markdown.
-pub fn write_tune(t: &Tune, out: &Path) -> io::Result<String> {
-    let md = crate::report::tune::markdown(t);
-    let json = pretty(t)?;
-    manifest::begin(out, "tune").map_err(|e| at(out, e))?;
-    write_atomic(&out.join("tune.json"), json.as_bytes())?;
-    write_atomic(&out.join("tune.md"), md.as_bytes())?;
-    let svg = out.join("tune.svg");
-    crate::figures::tune::tune(t, &svg).map_err(|e| io::Error::other(e.to_string()))?;
-    let note = report::timing_note(t.environment.jobs);
-    let page = report::html::write(
-        out,
-        &report::html::Page {
-            title: "mpcrl tune: cost against latency per horizon".into(),
-            markdown: &md,
-            figures: vec![svg.clone()],
-            environment: &t.environment,
-            provenance: &t.provenance,
-            timing_note: &note,
-        },
-    )
-    .map_err(|e| at(out, e))?;
-    let files = [out.join("tune.json"), out.join("tune.md"), svg, page];
-    manifest::seal(out, "tune", &files).map_err(|e| at(out, e))?;
-    Ok(md)
-}
-
-/// How `mpcrl bench` measures, for its page.
-const BENCH_TIMING_NOTE: &str = "Every time is measured one solve (or one batch of kernel \
-     calls) at a time on one thread, with std::time::Instant around the call; the figures are \
-     medians over the repetitions. IPOPT's medians, when shown, were measured in the same run by \
-     benches/peers/run.sh on the same cases. A ratio of speeds counts only where both solvers' \
-     solves are verified by the harness at the same tolerance. The machine is shared: compare \
-     ratios from one run, not absolute times across runs.";
-
-/// Writes `out/bench.json`, `out/bench.md`, `out/report.html` and, with a growth sweep,
-/// `out/scaling.svg`; returns
-/// the Markdown (with IPOPT's medians per case beside mpcrl's when given).
-pub fn write_bench(
-    b: &Bench,
-    ipopt: Option<&BTreeMap<usize, f64>>,
-    out: &Path,
-) -> io::Result<String> {
-    let md = crate::bench::markdown(b, ipopt);
-    let json = pretty(b)?;
-    manifest::begin(out, "bench").map_err(|e| at(out, e))?;
-    write_atomic(&out.join("bench.json"), json.as_bytes())?;
-    write_atomic(&out.join("bench.md"), md.as_bytes())?;
-    if !b.scaling.is_empty() {
-        crate::figures::scaling::scaling_figure(b, &out.join("scaling.svg"))
-            .map_err(|e| io::Error::other(e.to_string()))?;
-    }
-    let mut figures =
-        crate::figures::accuracy::write(out, &b.accuracy).map_err(io::Error::other)?;
-    if !b.scaling.is_empty() {
-        figures.insert(0, out.join("scaling.svg"));
-    }
-    if let Some(p) = b.fine.as_ref().and_then(|f| f.peers.as_ref()) {
-        figures.extend(crate::figures::peers::write(out, p).map_err(io::Error::other)?);
-    }
-    let mut files = vec![out.join("bench.json"), out.join("bench.md")];
-    files.extend(figures.iter().cloned());
-    if ipopt.is_some() && out.join("ipopt.json").is_file() {
-        files.push(out.join("ipopt.json"));
-    }
-    let page = report::html::write(
-        out,
-        &report::html::Page {
-            title: "mpcrl bench: latency targets at verified accuracy".into(),
-            markdown: &md,
-            figures,
-            environment: &b.environment,
-            provenance: &b.provenance,
-            timing_note: BENCH_TIMING_NOTE,
-        },
-    )
-    .map_err(|e| at(out, e))?;
-    files.push(page);
-    manifest::seal(out, "bench", &files).map_err(|e| at(out, e))?;
-    Ok(md)
 }
 
 /// Runs an episode streaming its records to `path` as JSON Lines (see

@@ -2,12 +2,16 @@
 //! per-step latency per controller and backend, the Pareto front, and the horizon recommended
 //! under a latency budget.
 
-use std::path::PathBuf;
+use std::io;
+use std::path::{Path, PathBuf};
 
 use crate::actor::Controller;
 use crate::config::ExperimentConfig;
 use crate::error::{HarnessError, InputError};
 use crate::experiment::{self, RunOptions};
+use crate::io::write_atomic;
+use crate::output::{at, pretty};
+use crate::report::{self, manifest};
 use crate::results::tune::{Tune, TunePoint};
 use crate::results::CriticMode;
 
@@ -228,4 +232,57 @@ pub fn run(
             ..Default::default()
         },
     }))
+}
+
+/// Writes `out/tune.json`, `out/tune.md`, `out/tune.svg` and `out/report.html` of a sweep;
+/// returns the Markdown.
+pub fn write(t: &Tune, out: &Path) -> io::Result<String> {
+    let md = report::tune::markdown(t);
+    let json = pretty(t)?;
+    manifest::begin(out, "tune").map_err(|e| at(out, e))?;
+    write_atomic(&out.join("tune.json"), json.as_bytes())?;
+    write_atomic(&out.join("tune.md"), md.as_bytes())?;
+    let svg = out.join("tune.svg");
+    crate::figures::tune::tune(t, &svg).map_err(|e| io::Error::other(e.to_string()))?;
+    let note = report::timing_note(t.environment.jobs);
+    let page = report::html::write(
+        out,
+        &report::html::Page {
+            title: "mpcrl tune: cost against latency per horizon".into(),
+            markdown: &md,
+            figures: vec![svg.clone()],
+            environment: &t.environment,
+            provenance: &t.provenance,
+            timing_note: &note,
+        },
+    )
+    .map_err(|e| at(out, e))?;
+    let files = [out.join("tune.json"), out.join("tune.md"), svg, page];
+    manifest::seal(out, "tune", &files).map_err(|e| at(out, e))?;
+    Ok(md)
+}
+
+/// `mpcrl tune` as one call: locks `o.out` (shared between shards), runs [`run`] and, unless
+/// this is a shard, writes the set ([`write`]). Returns the result and its Markdown (None for
+/// a shard).
+pub fn run_into(
+    cfg: &ExperimentConfig,
+    origin: &str,
+    o: &TuneOptions,
+) -> Result<Option<(Tune, String)>, HarnessError> {
+    let what = match o.shard {
+        Some((i, n)) => format!("tune --shard {}/{n}", i + 1),
+        None => "tune".into(),
+    };
+    let note = |l: &str| {
+        if let Some(p) = o.progress {
+            p(l)
+        }
+    };
+    let _lock = crate::lock::take(&o.out, &what, o.shard, &note)?;
+    let Some(t) = run(cfg, origin, o)? else {
+        return Ok(None);
+    };
+    let md = write(&t, &o.out).map_err(|e| HarnessError::io(o.out.display(), e))?;
+    Ok(Some((t, md)))
 }

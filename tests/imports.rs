@@ -335,3 +335,28 @@ fn the_reader_finds_the_imports_it_must() {
     assert!(g["figures"].contains_key("results"), "{:?}", g["figures"]);
     assert!(g["experiment"].contains_key("episode"));
 }
+
+#[test]
+fn the_cli_takes_no_lock_and_writes_no_manifest() {
+    // the library's job calls own the folder locks and the manifests; the CLI parses and renders
+    let cli = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/cli");
+    let mut all = Vec::new();
+    files(&cli, &mut all);
+    assert!(all.len() > 10);
+    let mut bad = Vec::new();
+    for p in &all {
+        let text = strip(&std::fs::read_to_string(p).unwrap(), &mut Vec::new());
+        for needle in [
+            "lock_folder(",
+            "lock::take(",
+            "manifest::begin(",
+            "manifest::seal(",
+            "manifest::write(",
+        ] {
+            if text.contains(needle) {
+                bad.push(format!("{}: {needle}", p.display()));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "the CLI does a job's work itself: {bad:?}");
+}

@@ -24,6 +24,7 @@ mod measure;
 mod oracle;
 pub mod peers;
 mod run;
+mod write;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -33,6 +34,7 @@ use mpcrl_solvers::BackendKind;
 pub use markdown::markdown;
 pub use measure::{filled_critic, spec, SLOW_STEP_S, TOLERANCES};
 pub use run::{run, BenchOptions};
+pub use write::{run_into, write};
 
 use crate::accuracy::EqualAccuracy;
 use crate::input::InputError;

@@ -75,7 +75,6 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
         .as_deref()
         .map(mpcrl::bench::read_ipopt)
         .transpose()?;
-    let _lock = super::lock_out(&a.out, "bench", None)?;
     let pb = spinner("benchmarking");
     let mut opts = mpcrl::bench::BenchOptions {
         cases: cases.as_deref(),
@@ -89,9 +88,9 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
     if !a.backends.is_empty() {
         opts.backends = a.backends.clone();
     }
-    let b = mpcrl::bench::run(&opts);
+    let md = mpcrl::bench::run_into(&opts, ipopt.as_ref(), &a.out, &|l| eprintln!("{l}"));
     pb.finish_and_clear();
-    let md = mpcrl::output::write_bench(&b?, ipopt.as_ref(), &a.out)?;
+    let md = md?;
     print!("{md}");
     Ok(())
 }

@@ -287,24 +287,6 @@ pub fn spinner(msg: &str) -> indicatif::ProgressBar {
     pb
 }
 
-/// Locks the output folder `dir` for `command` ([`mpcrl::lock::lock_folder`]; shard `(i, n)`
-/// shares it with the other shards), saying so when a stale lock of a killed process was taken
-/// over.
-pub fn lock_out(
-    dir: &std::path::Path,
-    command: &str,
-    shard: Option<(usize, usize)>,
-) -> std::io::Result<mpcrl::lock::FolderLock> {
-    let l = mpcrl::lock::lock_folder(dir, command, shard)?;
-    if let Some(old) = &l.stale {
-        eprintln!(
-            "note: {}: a stale lock ({old}) left by a process that did not end cleanly was taken over",
-            mpcrl::escape::terminal(&dir.display().to_string())
-        );
-    }
-    Ok(l)
-}
-
 /// Warns on standard error when the report folder of `path` (a folder, or a file in it) has no
 /// manifest, so that its files cannot be checked to come from one run.
 pub fn warn_unsealed(path: &std::path::Path) {

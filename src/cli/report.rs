@@ -154,33 +154,8 @@ fn open(dir: &std::path::Path, launch: bool) -> Result<()> {
 }
 
 fn page(dir: &std::path::Path) -> Result<()> {
-    // the page and the manifest are rewritten: no other writer may hold the folder meanwhile
-    let _lock = super::lock_out(dir, "report page", None)?;
-    let (bench, tune) = (dir.join("bench.json"), dir.join("tune.json"));
-    // the page is redrawn only from the stored results the set was written with
-    mpcrl::report::manifest::verify_sources(dir, &["bench.json", "ipopt.json", "tune.json"])?;
-    if bench.is_file() {
-        let b: mpcrl::results::bench::Bench = mpcrl::input::read_json(&bench)?;
-        b.check(&bench.display().to_string())?;
-        let ip = dir.join("ipopt.json");
-        let ipopt = ip
-            .is_file()
-            .then(|| mpcrl::bench::read_ipopt(&ip))
-            .transpose()?;
-        mpcrl::output::write_bench(&b, ipopt.as_ref(), dir)?;
-    } else if tune.is_file() {
-        let t: mpcrl::results::tune::Tune = mpcrl::input::read_json(&tune)?;
-        mpcrl::output::write_tune(&t, dir)?;
-    } else {
-        anyhow::bail!(
-            "{}: neither bench.json nor tune.json (a run's page is written by `mpcrl run`)",
-            dir.display()
-        );
-    }
-    println!(
-        "{}",
-        std::path::absolute(dir.join("report.html"))?.display()
-    );
+    let page = mpcrl::page::rewrite(dir, &|l| eprintln!("{l}"))?;
+    println!("{}", std::path::absolute(page)?.display());
     Ok(())
 }
 

@@ -60,12 +60,7 @@ pub fn exec(a: &StudyArgs) -> Result<()> {
     let jobs = super::jobs_arg(a.jobs)?;
     let digest = mpcrl::environment::digest_bytes(&origin, text.as_bytes());
     let n = c.settings().len();
-    let what = match a.shard {
-        Some((i, n)) => format!("study --shard {}/{n}", i + 1),
-        None => "study".into(),
-    };
-    let _lock = super::lock_out(&a.out, &what, a.shard)?;
-    let st = mpcrl::study::run(
+    let st = mpcrl::study::run_into(
         &c,
         &StudyOptions {
             out: a.out.clone(),
@@ -76,14 +71,13 @@ pub fn exec(a: &StudyArgs) -> Result<()> {
             digest,
         },
     )?;
-    let Some(st) = st else {
+    let Some((st, md)) = st else {
         eprintln!(
             "study shard done ({n} settings) in {}: rerun without --shard on a folder holding every shard's episodes",
             a.out.display()
         );
         return Ok(());
     };
-    let md = mpcrl::study::write(&st, &a.out)?;
     eprintln!(
         "{n} settings in {:.0} s -> {}",
         st.wall_s,

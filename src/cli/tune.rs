@@ -51,20 +51,14 @@ pub fn exec(a: &TuneArgs) -> Result<()> {
         shard: a.shard,
         progress: Some(|m: &str| eprintln!("{m}")),
     };
-    let what = match a.shard {
-        Some((i, n)) => format!("tune --shard {}/{n}", i + 1),
-        None => "tune".into(),
-    };
-    let _lock = super::lock_out(&a.out, &what, a.shard)?;
     let t0 = Instant::now();
     let pb = spinner("tuning");
-    let res = mpcrl::tune::run(&cfg, &origin, &opts);
+    let res = mpcrl::tune::run_into(&cfg, &origin, &opts);
     pb.finish_and_clear();
-    let Some(t) = res? else {
+    let Some((t, md)) = res? else {
         eprintln!("shard done: run `mpcrl tune` without --shard on the folder the shards wrote to (it reuses every episode)");
         return Ok(());
     };
-    let md = mpcrl::output::write_tune(&t, &a.out)?;
     print!("{md}");
     eprintln!(
         "tuned {} points in {:.1} s -> {}",

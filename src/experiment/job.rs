@@ -109,21 +109,14 @@ fn refused(msg: String) -> HarnessError {
     HarnessError::Refused { msg }
 }
 
-/// Locks `dir` for `command`, noting a stale lock of a killed process that was taken over.
+/// Locks `dir` for `command` ([`crate::lock::take`]), notes through `progress`.
 fn lock(
     dir: &Path,
     command: &str,
     shard: Option<(usize, usize)>,
     progress: &dyn Progress,
 ) -> Result<crate::lock::FolderLock, HarnessError> {
-    let l = crate::lock::lock_folder(dir, command, shard).map_err(|e| refused(e.to_string()))?;
-    if let Some(old) = &l.stale {
-        progress.note(&format!(
-            "note: {}: a stale lock ({old}) left by a process that did not end cleanly was taken over",
-            crate::escape::terminal(&dir.display().to_string())
-        ));
-    }
-    Ok(l)
+    crate::lock::take(dir, command, shard, &|l| progress.note(l))
 }
 
 /// Runs the job: locks the output folder (and, for a merge, every shard folder), refuses to

@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::claims::degenerate_reason;
 pub use output::{markdown, write};
-pub use run::{run, SettingResult, SettingStatus, Study, StudyOptions};
+pub use run::{run, run_into, SettingResult, SettingStatus, Study, StudyOptions};
 pub use setting::{Extra, Setting};
 
 use crate::actor::Controller;

@@ -157,6 +157,30 @@ fn cost_means(cell: &Cell, o: &ClaimOptions, seed: u64) -> [Interval; 3] {
 /// The family of every claim in a study.
 pub const STUDY_FAMILY: &str = "one claim across every tested setting of the study (the horizon claims: across every pair of tested settings that differ only in the horizon, shortest against longest); degenerate and unreliable settings are in no family";
 
+/// `mpcrl study` as one call: locks `opts.out` (shared between shards), runs the study
+/// ([`run`]) and, unless this is a shard, writes its files ([`super::write`]). Returns the
+/// study and its Markdown (None for a shard).
+pub fn run_into(
+    c: &StudyConfig,
+    opts: &StudyOptions,
+) -> Result<Option<(Study, String)>, HarnessError> {
+    let what = match opts.shard {
+        Some((i, n)) => format!("study --shard {}/{n}", i + 1),
+        None => "study".into(),
+    };
+    let note = |l: &str| {
+        if let Some(p) = opts.progress {
+            p(l)
+        }
+    };
+    let _lock = crate::lock::take(&opts.out, &what, opts.shard, &note)?;
+    let Some(st) = run(c, opts)? else {
+        return Ok(None);
+    };
+    let md = super::write(&st, &opts.out).map_err(|e| HarnessError::io(opts.out.display(), e))?;
+    Ok(Some((st, md)))
+}
+
 /// Runs (or resumes) every setting; `None` for a shard (its episodes are written, nothing else).
 pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, HarnessError> {
     let t0 = std::time::Instant::now();
