@@ -62,10 +62,6 @@ fn project(nlp: &dyn Nlp, x: &mut [f64]) {
 }
 
 impl Backend for Toy {
-    fn bounds_handling(&self) -> String {
-        "projection onto the box (toy)".into()
-    }
-
     fn set_time_limit(&mut self, _limit: Option<std::time::Duration>) {}
 
     fn solve(

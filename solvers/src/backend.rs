@@ -187,9 +187,6 @@ pub enum SolverError {
 /// A solver for any [`Nlp`]. Implementations keep their workspace between calls, so solving a
 /// sequence of problems of one dimension allocates only on the first call.
 pub trait Backend {
-    /// How this backend honours the box bounds, in words written from its settings (for
-    /// reports).
-    fn bounds_handling(&self) -> String;
     /// Solves `nlp` from `x0`, writing the returned point into `x` (always within the bounds).
     ///
     /// `Err` only when the backend could not run (bad dimensions, bounds or start); a run that

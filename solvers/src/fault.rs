@@ -64,10 +64,6 @@ fn hits(every: u64, call: u64) -> bool {
 }
 
 impl Backend for FaultInjector {
-    fn bounds_handling(&self) -> String {
-        self.inner.bounds_handling()
-    }
-
     fn set_time_limit(&mut self, limit: Option<Duration>) {
         self.inner.set_time_limit(limit);
     }

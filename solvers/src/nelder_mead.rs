@@ -183,10 +183,6 @@ impl Backend for NelderMead {
         self.time_limit = limit;
     }
 
-    fn bounds_handling(&self) -> String {
-        self.settings.bounds_handling()
-    }
-
     fn solve(
         &mut self,
         nlp: &dyn Nlp,

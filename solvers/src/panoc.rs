@@ -87,10 +87,6 @@ impl Backend for Panoc {
         self.time_limit = limit;
     }
 
-    fn bounds_handling(&self) -> String {
-        self.settings.bounds_handling()
-    }
-
     fn solve(
         &mut self,
         nlp: &dyn Nlp,

@@ -172,9 +172,25 @@ pub struct BackendKind(u16);
 
 impl BackendKind {
     fn entry(self) -> &'static Entry {
-        let r = entries();
-        // a BackendKind is only made by the registry, which never shrinks
-        r[usize::from(self.0).min(r.len() - 1)]
+        // a BackendKind is made only here (the constants, `all`, `named`, `from_index`,
+        // `register`) and the registry never shrinks: every key names its own entry, and no
+        // index is ever taken for another backend's
+        entries()[usize::from(self.0)]
+    }
+
+    /// The backend at position `index` of the registry; an index past the last registered
+    /// backend is an error naming the count.
+    pub fn from_index(index: usize) -> Result<BackendKind, String> {
+        let n = entries().len();
+        if index >= n {
+            return Err(format!(
+                "no backend at index {index}: {n} are registered (0 ..= {})",
+                n - 1
+            ));
+        }
+        u16::try_from(index)
+            .map(BackendKind)
+            .map_err(|_| format!("no backend at index {index}"))
     }
 
     /// Every registered backend, in the order of reports and the command line.
@@ -322,8 +338,9 @@ impl BackendSettings {
         self.kind
     }
 
-    /// How the backend honours the box bounds, in words written from these settings (what its
-    /// [`Backend::bounds_handling`] says, without building it).
+    /// How the backend honours the box bounds, in words written from these settings: the one
+    /// source of this text (each entry's settings type writes it; reports and the runner read it
+    /// here).
     pub fn bounds_handling(&self) -> String {
         (self.kind.entry().bounds)(&self.values)
     }
@@ -379,6 +396,17 @@ mod tests {
         }
         assert!(!BackendKind::SQP_RTI.iterates_to_convergence());
         assert!(BackendKind::SQP.iterates_to_convergence());
+    }
+
+    #[test]
+    fn an_unknown_index_is_an_error() {
+        let all = BackendKind::all();
+        for k in &all {
+            assert_eq!(BackendKind::from_index(k.index()), Ok(*k));
+        }
+        let e = BackendKind::from_index(all.len() + 3).unwrap_err();
+        assert!(e.contains(&format!("no backend at index {}", all.len() + 3)), "{e}");
+        assert!(BackendKind::from_index(usize::MAX).is_err());
     }
 
     #[test]

@@ -320,34 +320,27 @@ fn backends_are_send() {
 
 #[test]
 fn bounds_handling_is_written_from_the_settings_in_use() {
-    use mpcrl_solvers::{
-        make_backend, BackendKind, BackendSettings, LbfgsSettings, NelderMeadSettings,
-    };
-    let l = make_backend(
-        &BackendSettings::of(
-            BackendKind::LBFGS,
-            &LbfgsSettings {
-                start_margin: 0.02,
-                ..LbfgsSettings::default()
-            },
-        )
-        .unwrap(),
+    use mpcrl_solvers::{BackendKind, BackendSettings, LbfgsSettings, NelderMeadSettings};
+    let l = BackendSettings::of(
+        BackendKind::LBFGS,
+        &LbfgsSettings {
+            start_margin: 0.02,
+            ..LbfgsSettings::default()
+        },
     )
     .unwrap();
+    assert!(l.build().is_ok());
     assert!(
         l.bounds_handling().contains("2e-2"),
         "{}",
         l.bounds_handling()
     );
-    let n = make_backend(
-        &BackendSettings::of(
-            BackendKind::NELDER_MEAD,
-            &NelderMeadSettings {
-                penalty: 50.0,
-                ..NelderMeadSettings::default()
-            },
-        )
-        .unwrap(),
+    let n = BackendSettings::of(
+        BackendKind::NELDER_MEAD,
+        &NelderMeadSettings {
+            penalty: 50.0,
+            ..NelderMeadSettings::default()
+        },
     )
     .unwrap();
     assert!(
@@ -355,7 +348,7 @@ fn bounds_handling_is_written_from_the_settings_in_use() {
         "{}",
         n.bounds_handling()
     );
-    let d = make_backend(&BackendSettings::default_for(BackendKind::NELDER_MEAD)).unwrap();
+    let d = BackendSettings::default_for(BackendKind::NELDER_MEAD);
     assert!(
         d.bounds_handling().contains("1e3"),
         "{}",
@@ -520,7 +513,7 @@ fn sqp_honours_its_time_limit() {
         let st = b.solve(&nlp, &[-1.0, 3.0], &mut x).unwrap();
         assert!(st.status.is_converged(), "{st:?}");
     }
-    let b = Sqp::new(SqpSettings::default()).unwrap();
+    let b = SqpSettings::default();
     assert!(
         b.bounds_handling().starts_with("native"),
         "{}",

@@ -192,9 +192,10 @@ fn settings_ranges_at_their_edges() {
     ] {
         assert_eq!(settings_field(s.validate().unwrap_err()), field, "{s:?}");
     }
-    let panoc = Panoc::new(p()).unwrap();
-    assert!(panoc.bounds_handling().contains("projection"));
-    assert_eq!(panoc.bounds_handling(), p().bounds_handling());
+    assert!(Panoc::new(p()).is_ok());
+    assert!(p().bounds_handling().contains("projection"));
+    let registry = mpcrl_solvers::BackendSettings::default_for(mpcrl_solvers::BackendKind::PANOC);
+    assert_eq!(registry.bounds_handling(), p().bounds_handling());
 }
 
 /// The labels and messages reports and logs print, exactly.

@@ -94,6 +94,8 @@ pub struct Step {
 pub struct Stepper {
     backend: Box<dyn Backend + Send>,
     kind: BackendKind,
+    /// How the backend honours the bounds, written from its settings by the registry.
+    bounds: String,
     problem: ActorProblem,
     tol: f64,
     deadline_fallback: bool,
@@ -137,6 +139,7 @@ impl Stepper {
         Ok(Stepper {
             backend,
             kind,
+            bounds: opts.settings.bounds_handling(),
             problem,
             tol: opts.tol,
             deadline_fallback: opts.deadline_fallback,
@@ -156,9 +159,9 @@ impl Stepper {
         self.kind
     }
 
-    /// How the backend honours the bounds, from its settings.
+    /// How the backend honours the bounds, from its settings (the registry's one text).
     pub fn bounds_handling(&self) -> String {
-        self.backend.bounds_handling().to_string()
+        self.bounds.clone()
     }
 
     /// The actor problem (to move it to a state or give it new critic weights).
@@ -315,15 +318,23 @@ mod tests {
         }
     }
 
-    /// The stepper reports its backend's own description of the bounds, for every backend.
+    /// The stepper reports the registry's description of its backend's bounds, one per backend
+    /// (the projecting, penalising and native backends say different things).
     #[test]
-    fn bounds_handling_is_the_backends() {
+    fn bounds_handling_is_the_registrys() {
+        let mut seen = std::collections::BTreeSet::new();
         for kind in BackendKind::all() {
             let opts = StepperOptions::defaults(kind);
             let st = Stepper::new(spec(4), &opts).unwrap();
-            let own = make_backend(&opts.settings).unwrap().bounds_handling();
-            assert_eq!(st.bounds_handling(), own, "{kind}");
+            assert_eq!(
+                st.bounds_handling(),
+                opts.settings.bounds_handling(),
+                "{kind}"
+            );
+            assert!(!st.bounds_handling().is_empty(), "{kind}");
+            seen.insert(st.bounds_handling());
         }
+        assert!(seen.len() >= 3, "{seen:?}");
     }
 
     /// A failed solve falls back to the saturated first action of the warm start: the previous

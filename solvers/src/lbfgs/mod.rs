@@ -160,10 +160,6 @@ impl Backend for Lbfgs {
         self.time_limit = limit;
     }
 
-    fn bounds_handling(&self) -> String {
-        self.settings.bounds_handling()
-    }
-
     fn solve(
         &mut self,
         nlp: &dyn Nlp,

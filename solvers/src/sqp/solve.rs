@@ -19,10 +19,6 @@ impl Backend for Sqp {
         self.initial = initial;
     }
 
-    fn bounds_handling(&self) -> String {
-        self.settings.bounds_handling()
-    }
-
     fn solve(
         &mut self,
         nlp: &dyn Nlp,
