@@ -118,12 +118,7 @@ impl Backend for Toy {
             cost_evals: evals,
             gradient_evals: iterations + 1,
             hessian_evals: 0,
-            qp_solves: 0,
-            qp_reduced: 0,
-            qp_stagewise: 0,
-            qp_sparse: 0,
-            qp_refined: 0,
-            descent_fallbacks: 0,
+            extra: Default::default(),
         })
     }
 }

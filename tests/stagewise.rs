@@ -150,7 +150,7 @@ fn the_stage_model_is_the_dense_hessian_and_gradient() {
 /// verified by the harness, for the three controllers over N = 2 … 120 at 1.2 s and four
 /// starts; the dense path never uses the recursion, and the stage-wise one solves at least three
 /// quarters of its QPs by it, with at most one case where it solves none (counted in
-/// `qp_stagewise`; the rest fall back to the dense path. Measured: 201 of 246, none in RQL's at
+/// the `qp_stagewise` counter; the rest fall back to the dense path. Measured: 201 of 246, none in RQL's at
 /// N = 120 from [0.3, 0.2, 3.0], near the goal facing away from it, whose QPs all fall back).
 #[test]
 fn riccati_and_dense_sqp_reach_the_same_verified_optima() {
@@ -180,7 +180,10 @@ fn riccati_and_dense_sqp_reach_the_same_verified_optima() {
                     let mut stepper = Stepper::with_problem(p, &opts).unwrap();
                     let j = stepper.solve_from(state, &x0);
                     let (riccati, all) = match &j.outcome {
-                        Outcome::Solved(s) => (s.qp_stagewise, s.qp_solves),
+                        Outcome::Solved(s) => (
+                            s.extra.get(mpcrl_solvers::QP_STAGEWISE),
+                            s.extra.get(mpcrl_solvers::QP_SOLVES),
+                        ),
                         Outcome::NotRun(e) => panic!("{controller} N={n}: {e}"),
                     };
                     out.push((j.objective(), j.verified(), riccati, all));

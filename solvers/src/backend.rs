@@ -79,6 +79,95 @@ impl fmt::Display for SolveStatus {
     }
 }
 
+/// Counters only some backends keep, by name: the backend declares its names once
+/// ([`Extra::of`], a static list) and counts into a fixed array, so that counting allocates
+/// nothing inside a solve. Written as a JSON object of its names.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Extra {
+    names: &'static [&'static str],
+    counts: [u64; Extra::CAPACITY],
+}
+
+impl Extra {
+    /// The most counters a backend may keep.
+    pub const CAPACITY: usize = 8;
+
+    /// The counters `names` (at most [`Extra::CAPACITY`]; more is a backend's bug: the debug
+    /// build fails and the release build keeps the first ones), all 0.
+    pub fn of(names: &'static [&'static str]) -> Extra {
+        debug_assert!(names.len() <= Extra::CAPACITY, "{names:?}");
+        Extra {
+            names: &names[..names.len().min(Extra::CAPACITY)],
+            counts: [0; Extra::CAPACITY],
+        }
+    }
+
+    /// Adds `n` to the counter `name`; a name not declared is a backend's bug (the debug build
+    /// fails, the release build drops the count).
+    pub fn add(&mut self, name: &str, n: u64) {
+        match self.names.iter().position(|k| *k == name) {
+            Some(i) => self.counts[i] += n,
+            None => debug_assert!(false, "counter {name} not declared in {:?}", self.names),
+        }
+    }
+
+    /// The counter `name` (0 when the backend keeps none of that name).
+    pub fn get(&self, name: &str) -> u64 {
+        self.names
+            .iter()
+            .position(|k| *k == name)
+            .map_or(0, |i| self.counts[i])
+    }
+
+    /// Every counter, in the order declared.
+    pub fn iter(&self) -> impl Iterator<Item = (&'static str, u64)> + '_ {
+        self.names.iter().copied().zip(self.counts.iter().copied())
+    }
+}
+
+impl Serialize for Extra {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(self.names.len()))?;
+        for (k, v) in self.iter() {
+            m.serialize_entry(k, &v)?;
+        }
+        m.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Extra {
+    /// Reads the counters the built-in backends keep ([`EXTRA_NAMES`], those absent at 0);
+    /// another name is an error naming it.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let m = std::collections::BTreeMap::<String, u64>::deserialize(d)?;
+        if m.is_empty() {
+            return Ok(Extra::default());
+        }
+        let mut e = Extra::of(&EXTRA_NAMES);
+        for (k, v) in m {
+            if !EXTRA_NAMES.contains(&k.as_str()) {
+                return Err(serde::de::Error::custom(format!(
+                    "unknown counter `{k}` (known: {})",
+                    EXTRA_NAMES.join(", ")
+                )));
+            }
+            e.add(&k, v);
+        }
+        Ok(e)
+    }
+}
+
+/// The names of the counters the built-in backends keep in [`Extra`].
+pub const EXTRA_NAMES: [&str; 6] = [
+    crate::sqp::QP_SOLVES,
+    crate::sqp::QP_REDUCED,
+    crate::sqp::QP_REFINED,
+    crate::sqp::QP_STAGEWISE,
+    crate::sqp::QP_SPARSE,
+    crate::sqp::DESCENT_FALLBACKS,
+];
+
 /// What a solve did: status, objective at the returned point and effort.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SolveStats {
@@ -96,29 +185,10 @@ pub struct SolveStats {
     pub gradient_evals: u64,
     /// Hessian evaluations.
     pub hessian_evals: u64,
-    /// QP subproblems solved (SQP only).
-    pub qp_solves: u64,
-    /// Of those, the QPs solved on the free variables of a guessed active set, verified by the
-    /// QP's KKT conditions, without calling the QP solver (SQP only).
+    /// The backend's own counters, by name (SQP: its QP subproblems and their kinds, its
+    /// descent fallbacks; see [`crate::sqp`]); a counter no backend reported reads 0.
     #[serde(default)]
-    pub qp_reduced: u64,
-    /// Of the QPs Clarabel solved, those with its iterative refinement on (read off Clarabel's
-    /// settings): from the first iterate within √tol of stationarity, and for good
-    /// once a step was cut back or lost descent (SQP only).
-    #[serde(default)]
-    pub qp_refined: u64,
-    /// Of the QPs, those of a stage-wise problem solved by the Riccati recursion on a guessed
-    /// active set, verified by the QP's KKT conditions (SQP only; `stagewise_min_stages`).
-    #[serde(default)]
-    pub qp_stagewise: u64,
-    /// Of the QPs, those of a stage-wise problem that no active-set guess solved, solved by
-    /// Clarabel in the sparse (multiple-shooting) form of the stage model (SQP only).
-    #[serde(default)]
-    pub qp_sparse: u64,
-    /// Iterations whose QP step lost descent (to round-off near a flat stretch) and took the
-    /// projected gradient step scaled by the model's diagonal instead (SQP only).
-    #[serde(default)]
-    pub descent_fallbacks: u64,
+    pub extra: Extra,
 }
 
 impl SolveStats {
@@ -131,12 +201,7 @@ impl SolveStats {
             cost_evals: 0,
             gradient_evals: 0,
             hessian_evals: 0,
-            qp_solves: 0,
-            qp_reduced: 0,
-            qp_stagewise: 0,
-            qp_sparse: 0,
-            qp_refined: 0,
-            descent_fallbacks: 0,
+            extra: Extra::default(),
         }
     }
 }
@@ -324,5 +389,27 @@ mod tests {
         assert_eq!(relative_tol(0.25, -3.0), 1.0);
         assert_eq!(relative_tol(0.25, f64::NAN), 0.25);
         assert_eq!(relative_tol(0.25, f64::INFINITY), 0.25);
+    }
+
+    #[test]
+    fn extra_counters_are_named_and_read_back() {
+        let mut e = Extra::of(&EXTRA_NAMES);
+        e.add(crate::QP_SOLVES, 3);
+        e.add(crate::QP_SOLVES, 2);
+        e.add(crate::QP_SPARSE, 1);
+        assert_eq!(e.get(crate::QP_SOLVES), 5);
+        assert_eq!(e.get(crate::QP_REDUCED), 0);
+        assert_eq!(Extra::default().get(crate::QP_SOLVES), 0);
+        let json = serde_json::to_value(e).unwrap();
+        assert_eq!(json["qp_solves"], 5);
+        assert_eq!(json["descent_fallbacks"], 0);
+        assert_eq!(json.as_object().unwrap().len(), EXTRA_NAMES.len());
+        let back: Extra = serde_json::from_value(json).unwrap();
+        assert_eq!(back, e);
+        assert_eq!(serde_json::to_string(&Extra::default()).unwrap(), "{}");
+        let bad = serde_json::from_str::<Extra>(r#"{"qp_solvez": 1}"#).unwrap_err();
+        assert!(bad.to_string().contains("unknown counter `qp_solvez`"), "{bad}");
+        // no allocation, and small enough to return by value every solve
+        assert!(std::mem::size_of::<Extra>() <= 96);
     }
 }

@@ -36,7 +36,8 @@ mod trace;
 mod verify;
 
 pub use backend::{
-    check_problem, Backend, FailReason, SolveStats, SolveStatus, SolverError, MAX_LBFGS_MEMORY,
+    check_problem, Backend, Extra, FailReason, SolveStats, SolveStatus, SolverError, EXTRA_NAMES,
+    MAX_LBFGS_MEMORY,
 };
 pub use boxqp::box_qp;
 pub use fault::{FaultInjector, Faults};
@@ -45,7 +46,10 @@ pub use nelder_mead::{NelderMead, NelderMeadSettings};
 pub use nlp::{projected_gradient_norm, Nlp, StageModel, Stagewise};
 pub use panoc::{Panoc, PanocSettings};
 pub use registry::{make_backend, register, BackendKind, BackendSettings, Entry};
-pub use sqp::{HessianMode, Sqp, SqpSettings};
+pub use sqp::{
+    HessianMode, Sqp, SqpSettings, DESCENT_FALLBACKS, QP_REDUCED, QP_REFINED, QP_SOLVES, QP_SPARSE,
+    QP_STAGEWISE,
+};
 pub use stationarity::gradient_scale;
 pub use trace::{relative_gap, time_to_reach, Traced};
 pub use verify::{verify, Verification, DEFAULT_STATIONARITY_TOL, OBJECTIVE_MATCH_TOL};

@@ -405,7 +405,10 @@ mod tests {
             assert_eq!(BackendKind::from_index(k.index()), Ok(*k));
         }
         let e = BackendKind::from_index(all.len() + 3).unwrap_err();
-        assert!(e.contains(&format!("no backend at index {}", all.len() + 3)), "{e}");
+        assert!(
+            e.contains(&format!("no backend at index {}", all.len() + 3)),
+            "{e}"
+        );
         assert!(BackendKind::from_index(usize::MAX).is_err());
     }
 

@@ -474,18 +474,24 @@ fn sqp_counts_are_the_evaluations_made() {
             // three at the gradient scale's reference points, one at the start and one per
             // accepted step
             assert_eq!(st.gradient_evals, st.iterations + 4, "{what}");
-            assert_eq!(st.qp_solves, st.iterations, "{what}");
+            assert_eq!(
+                st.extra.get(mpcrl_solvers::QP_SOLVES),
+                st.iterations,
+                "{what}"
+            );
             if exact_hessian {
                 assert_eq!(st.hessian_evals, st.iterations, "{what}");
             } else {
                 assert_eq!(st.hessian_evals, 0, "{what}");
             }
             if name == "clarabel" {
-                assert_eq!(st.qp_reduced, 0, "{what}");
+                assert_eq!(st.extra.get(mpcrl_solvers::QP_REDUCED), 0, "{what}");
             } else if problem == "quadratic" {
                 // a diagonal convex QP: the active-set guess from the iterate passes
                 assert!(
-                    st.qp_reduced >= 1 && st.qp_reduced <= st.qp_solves,
+                    st.extra.get(mpcrl_solvers::QP_REDUCED) >= 1
+                        && st.extra.get(mpcrl_solvers::QP_REDUCED)
+                            <= st.extra.get(mpcrl_solvers::QP_SOLVES),
                     "{what}"
                 );
             }
@@ -835,7 +841,11 @@ fn sqp_refines_its_qps_near_a_solution_and_after_a_cut_back_step() {
             let trials = nlp.trials.borrow();
             // the start, one point per iteration, and (at the solution) no QP
             assert_eq!(points.len() as u64, st.iterations + 1, "{what}");
-            assert_eq!(st.qp_solves, st.iterations, "{what}");
+            assert_eq!(
+                st.extra.get(mpcrl_solvers::QP_SOLVES),
+                st.iterations,
+                "{what}"
+            );
             let scale = nlp.scale();
             let near = |(x, _, g): &Point| {
                 stationarity(x, g, nlp.lower(), nlp.upper(), scale) <= set.tol.sqrt()
@@ -866,8 +876,8 @@ fn sqp_refines_its_qps_near_a_solution_and_after_a_cut_back_step() {
                     full += u32::from(!seen_near);
                 }
             }
-            if st.descent_fallbacks == 0 {
-                assert_eq!(st.qp_refined, want, "{what}");
+            if st.extra.get(mpcrl_solvers::DESCENT_FALLBACKS) == 0 {
+                assert_eq!(st.extra.get(mpcrl_solvers::QP_REFINED), want, "{what}");
                 full_before_near += full;
                 cut_before_near += cut;
                 cut_then_two_far += cut_far;
@@ -875,7 +885,9 @@ fn sqp_refines_its_qps_near_a_solution_and_after_a_cut_back_step() {
                 // a QP step that lost descent also turns refinement on, at an iteration the
                 // record does not show
                 assert!(
-                    st.qp_refined >= want && st.qp_refined <= st.qp_solves,
+                    st.extra.get(mpcrl_solvers::QP_REFINED) >= want
+                        && st.extra.get(mpcrl_solvers::QP_REFINED)
+                            <= st.extra.get(mpcrl_solvers::QP_SOLVES),
                     "{what}: {want} by the rule"
                 );
             }

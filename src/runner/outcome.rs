@@ -216,12 +216,7 @@ mod tests {
                 cost_evals: 1,
                 gradient_evals: 1,
                 hessian_evals: 0,
-                qp_solves: 1,
-                qp_reduced: 0,
-                qp_stagewise: 0,
-                qp_sparse: 0,
-                qp_refined: 0,
-                descent_fallbacks: 0,
+                extra: Default::default(),
             }),
             check: Some(Verification {
                 finite: true,

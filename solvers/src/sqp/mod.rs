@@ -30,7 +30,8 @@
 //! passes, Clarabel solves the QP in the stage model's sparse (multiple-shooting) form, each
 //! stage's Hessian block with its negative eigenvalues clipped (sparse.rs, O(N) per KKT
 //! factorisation); only when that fails too does the dense path (exact model, Clarabel) solve it.
-//! `SolveStats::qp_stagewise` and `qp_sparse` count the QPs of the two stage-wise steps.
+//! The counters [`QP_STAGEWISE`] and [`QP_SPARSE`] of `SolveStats::extra` count the QPs of the
+//! two stage-wise steps.
 //!
 //! The Hessian model is either the problem's exact Hessian made positive definite (active
 //! variables on their own diagonal, the free block shifted until its smallest eigenvalue is δ,
@@ -47,6 +48,24 @@ mod riccati;
 mod solve;
 mod sparse;
 mod workspace;
+
+/// Counter of `SolveStats::extra`: QP subproblems solved.
+pub const QP_SOLVES: &str = "qp_solves";
+/// Counter: of the QPs, those solved on the free variables of a guessed active set, verified
+/// by the QP's KKT conditions, without calling the QP solver.
+pub const QP_REDUCED: &str = "qp_reduced";
+/// Counter: of the QPs Clarabel solved, those with its iterative refinement on (from the first
+/// iterate within √tol of stationarity, and for good once a step was cut back or lost descent).
+pub const QP_REFINED: &str = "qp_refined";
+/// Counter: of the QPs, those of a stage-wise problem solved by the Riccati recursion on a
+/// guessed active set, verified by the QP's KKT conditions (`stagewise_min_stages`).
+pub const QP_STAGEWISE: &str = "qp_stagewise";
+/// Counter: of the QPs, those of a stage-wise problem that no active-set guess solved, solved
+/// by Clarabel in the sparse (multiple-shooting) form of the stage model.
+pub const QP_SPARSE: &str = "qp_sparse";
+/// Counter: iterations whose QP step lost descent (to round-off near a flat stretch) and took
+/// the projected gradient step scaled by the model's diagonal instead.
+pub const DESCENT_FALLBACKS: &str = "descent_fallbacks";
 
 use serde::{Deserialize, Serialize};
 

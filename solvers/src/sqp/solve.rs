@@ -39,6 +39,8 @@ impl Backend for Sqp {
         x.copy_from_slice(x0);
         clamp_into(nlp, x);
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
+        // every SQP solve reports all its counters, those it never counted at 0
+        stats.extra = crate::Extra::of(&crate::EXTRA_NAMES);
         // the problem's gradient scale, of the stopping test (the scratch buffers are free here)
         let scale = gradient_scale(nlp, &mut ws.trial, &mut ws.g_new);
         let mut f = nlp.cost_gradient(x, &mut ws.g);
@@ -152,7 +154,9 @@ impl Iteration<'_> {
             ))));
         };
         self.sticky_refine |= fell_back;
-        stats.descent_fallbacks += u64::from(fell_back);
+        stats
+            .extra
+            .add(super::DESCENT_FALLBACKS, u64::from(fell_back));
         let (accepted, alpha) = ws.backtrack(nlp, x, f, slope, set, stats);
         if alpha < 1.0 {
             self.sticky_refine = true;
