@@ -179,6 +179,18 @@ fn nesting(text: &str) -> usize {
 /// f64, so no cost, objective or report figure overflows to `inf`.
 pub const MAX_MAGNITUDE: f64 = 1e12;
 
+/// A number written on a command line or in a list (`1.5`, ` 2`); the error quotes it as given.
+pub fn number(text: &str) -> Result<f64, String> {
+    text.trim()
+        .parse::<f64>()
+        .map_err(|_| format!("`{text}` is not a number"))
+}
+
+/// Comma-separated numbers (`1, 2.5,3`), each read by [`number`].
+pub fn numbers(text: &str) -> Result<Vec<f64>, String> {
+    text.split(',').map(number).collect()
+}
+
 /// Whether `v` is a finite number within [`MAX_MAGNITUDE`].
 pub fn in_range(v: f64) -> bool {
     v.is_finite() && v.abs() <= MAX_MAGNITUDE

@@ -453,14 +453,7 @@ pub fn parse_goal(s: &str) -> Result<Goal, String> {
     if s == "final" {
         return Ok(Goal::Final);
     }
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("`{p}` is not a number"))
-        })
-        .collect::<Result<_, _>>()?;
+    let v = crate::input::numbers(s)?;
     let pose = problem::pose("command line", "goal", Some(&v)).map_err(|e| e.to_string())?;
     Ok(Goal::Pose(pose))
 }

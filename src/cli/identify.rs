@@ -97,16 +97,16 @@ pub fn exec(a: &IdentifyArgs) -> Result<()> {
         std::env::args().skip(1).collect::<Vec<_>>().join(" ")
     );
     let written = mpcrl::identify::write(&a.out, &out, &command).map_err(anyhow::Error::msg)?;
-    print!("{}", mpcrl::identify::summary(&out));
-    for f in &inputs.not_recordings {
-        eprintln!("not a recording, left out: {f}");
-    }
-    eprintln!(
-        "{} recording(s) fitted, {} row(s) in {:.1} s -> {}",
-        out.recordings.len(),
-        out.rows.len(),
-        started.elapsed().as_secs_f64(),
-        super::progress::paths(&written)
+    super::progress::finished(
+        &mpcrl::identify::summary(&out),
+        &inputs.not_recordings,
+        format_args!(
+            "{} recording(s) fitted, {} row(s)",
+            out.recordings.len(),
+            out.rows.len()
+        ),
+        started,
+        &written,
     );
     Ok(())
 }

@@ -163,14 +163,7 @@ pub struct Nums(pub Vec<f64>);
 
 /// Exactly `N` comma-separated numbers.
 pub fn list<const N: usize>(s: &str) -> Result<Nums, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("`{p}` is not a number"))
-        })
-        .collect::<Result<_, _>>()?;
+    let v = mpcrl::input::numbers(s)?;
     if v.len() != N {
         return Err(format!(
             "expected {N} comma-separated numbers, got {}",
@@ -182,11 +175,7 @@ pub fn list<const N: usize>(s: &str) -> Result<Nums, String> {
 
 /// A range `A:B:STEP` or a list `A,B,…`.
 pub fn range_or_list(s: &str) -> Result<Vec<f64>, String> {
-    let num = |p: &str| {
-        p.trim()
-            .parse::<f64>()
-            .map_err(|_| format!("`{p}` is not a number"))
-    };
+    let num = mpcrl::input::number;
     let v: Vec<f64> = if s.contains(':') {
         let parts: Vec<&str> = s.split(':').collect();
         if parts.len() != 3 {
@@ -201,7 +190,7 @@ pub fn range_or_list(s: &str) -> Result<Vec<f64>, String> {
             .map(|k| ((a + k as f64 * st) * 1e9).round() / 1e9)
             .collect()
     } else {
-        s.split(',').map(num).collect::<Result<_, _>>()?
+        mpcrl::input::numbers(s)?
     };
     if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
         return Err("values must be finite and > 0".into());

@@ -50,12 +50,8 @@ pub struct PredictArgs {
 fn horizons(s: &str) -> Result<Vec<f64>> {
     s.split(',')
         .map(|p| {
-            p.trim().parse::<f64>().map_err(|_| {
-                anyhow::anyhow!(
-                    "invalid value for --horizons: `{}` is not a number",
-                    p.trim()
-                )
-            })
+            mpcrl::input::number(p.trim())
+                .map_err(|e| anyhow::anyhow!("invalid value for --horizons: {e}"))
         })
         .collect()
 }
@@ -82,16 +78,16 @@ pub fn exec(a: &PredictArgs) -> Result<()> {
     pb.finish_and_clear();
     let out = out?;
     let written = mpcrl::predict::write(&a.out, &out).map_err(anyhow::Error::msg)?;
-    print!("{}", mpcrl::predict::summary(&out));
-    for f in &out.not_recordings {
-        eprintln!("not a recording, left out: {f}");
-    }
-    eprintln!(
-        "{} recording(s), {} row(s) in {:.1} s -> {}",
-        out.recordings.len(),
-        out.rows.len(),
-        started.elapsed().as_secs_f64(),
-        super::progress::paths(&written)
+    super::progress::finished(
+        &mpcrl::predict::summary(&out),
+        &out.not_recordings,
+        format_args!(
+            "{} recording(s), {} row(s)",
+            out.recordings.len(),
+            out.rows.len()
+        ),
+        started,
+        &written,
     );
     Ok(())
 }

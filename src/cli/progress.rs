@@ -71,3 +71,23 @@ pub fn bar(quiet: bool) -> Arc<dyn Progress> {
     );
     Arc::new(Bar(b))
 }
+
+/// The end of a dataset command (identify, predict): its summary on stdout, then the files
+/// that were not recordings and one line of counts, time and the files written on stderr.
+pub fn finished(
+    summary: &str,
+    not_recordings: &[String],
+    counts: std::fmt::Arguments<'_>,
+    started: std::time::Instant,
+    written: &[std::path::PathBuf],
+) {
+    print!("{summary}");
+    for f in not_recordings {
+        eprintln!("not a recording, left out: {f}");
+    }
+    eprintln!(
+        "{counts} in {:.1} s -> {}",
+        started.elapsed().as_secs_f64(),
+        paths(written)
+    );
+}

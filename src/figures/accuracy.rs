@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use mpcrl_solvers::BackendKind;
 use plotters::prelude::*;
 
-use super::{save, Res, COLORS};
+use super::{legend, line_key, save, Res, COLORS};
 use crate::accuracy::EqualAccuracy;
 
 fn backend_color(k: BackendKind) -> RGBColor {
@@ -65,16 +65,9 @@ fn profiles(a: &EqualAccuracy, path: &Path) -> Res<()> {
                 chart
                     .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
                     .label(format!("{k} ({}/{})", b.solved, a.problems))
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                    });
+                    .legend(line_key(c.stroke_width(2)));
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            legend(&mut chart, Some(SeriesLabelPosition::LowerRight), None)?;
         }
         root.present()?;
     }
@@ -128,16 +121,9 @@ fn curves(a: &EqualAccuracy, path: &Path) -> Res<()> {
                 chart
                     .draw_series(LineSeries::new(pts, col.stroke_width(2)))?
                     .label(c.backend.name())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
-                    });
+                    .legend(line_key(col.stroke_width(2)));
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerLeft)
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            legend(&mut chart, Some(SeriesLabelPosition::LowerLeft), None)?;
         }
         root.present()?;
     }

@@ -4,7 +4,7 @@
 
 use plotters::prelude::*;
 
-use super::{lin_axis, Res, COLORS};
+use super::{legend, lin_axis, line_key, Res, COLORS};
 use crate::results::identify::{Identification, StepCurve, SPAN_S};
 
 const PANEL: (u32, u32) = (560, 380);
@@ -86,13 +86,8 @@ fn panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, c: &StepCurve) 
         chart
             .draw_series(LineSeries::new(pts, style))?
             .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour));
+            .legend(line_key(colour));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::LowerRight)
-        .draw()?;
+    legend(&mut chart, Some(SeriesLabelPosition::LowerRight), None)?;
     Ok(())
 }

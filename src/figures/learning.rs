@@ -6,7 +6,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{color, lin_axis, save, Res};
+use super::{color, legend, lin_axis, line_key, save, Res};
 use crate::results::report::Learning;
 
 /// Draws the learning curve of `l` for `horizons` to `path`.
@@ -72,9 +72,7 @@ pub fn curve(l: &Learning, horizons: &[f64], path: &Path) -> Res<()> {
                         c.stroke_width(2),
                     ))?
                     .label(ctl.name())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                    });
+                    .legend(line_key(c.stroke_width(2)));
                 for p in line
                     .iter()
                     .filter(|p| p.cost.lo.is_finite() && p.cost.hi.is_finite())
@@ -86,11 +84,7 @@ pub fn curve(l: &Learning, horizons: &[f64], path: &Path) -> Res<()> {
                     ))?;
                 }
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            legend(&mut chart, None, None)?;
         }
         root.present()?;
     }

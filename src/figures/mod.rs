@@ -82,6 +82,39 @@ pub(crate) fn color(c: Controller) -> RGBColor {
     COLORS[c as usize % COLORS.len()]
 }
 
+/// The legend of every figure: on white at 80 % inside a black border, at `at` (plotters'
+/// default place when None), its labels in sans-serif of `font` px (the default when None).
+pub(crate) fn legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    at: Option<SeriesLabelPosition>,
+    font: Option<u32>,
+) -> Res<()>
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    CT: plotters::coord::CoordTranslate,
+{
+    let mut style = chart.configure_series_labels();
+    style.background_style(WHITE.mix(0.8)).border_style(BLACK);
+    if let Some(at) = at {
+        style.position(at);
+    }
+    if let Some(px) = font {
+        style.label_font(("sans-serif", px));
+    }
+    style.draw()?;
+    Ok(())
+}
+
+/// The legend's key of a line series: a short stroke in `style`.
+pub(crate) fn line_key<S: Into<ShapeStyle>>(
+    style: S,
+) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    let style: ShapeStyle = style.into();
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style)
+}
+
+/// Writes the SVG text of a figure to `path` (atomically).
 pub(crate) fn save(path: &Path, svg: String) -> Res<()> {
     write_atomic(path, svg.as_bytes())?;
     Ok(())
@@ -146,15 +179,9 @@ fn over_time(data: &RunData, path: &Path, what: &str, f: fn(&[f64; 3]) -> f64) -
                         c.stroke_width(2),
                     ))?
                     .label(e.result.config.controller.name())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                    });
+                    .legend(line_key(c.stroke_width(2)));
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            legend(&mut chart, None, None)?;
         }
         root.present()?;
     }
@@ -276,17 +303,11 @@ fn trajectories(data: &RunData, path: &Path) -> Res<()> {
                     c.stroke_width(2),
                 ))?;
                 if labelled.insert(ctl) {
-                    s.label(ctl.name()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                    });
+                    s.label(ctl.name()).legend(line_key(c.stroke_width(2)));
                 }
             }
             chart.draw_series(std::iter::once(Circle::new((0.0, 0.0), 4, BLACK.filled())))?;
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            legend(&mut chart, None, None)?;
         }
         root.present()?;
     }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use super::{log_axis, save, Res, COLORS};
+use super::{legend, line_key, log_axis, save, Res, COLORS};
 use crate::results::peers::{cold_time, per_n, series, warm_time, PeerComparison, RTI_PEER};
 
 type Series = Vec<(String, Vec<(f64, f64)>, f64)>;
@@ -62,16 +62,10 @@ where
         chart
             .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
             .label(format!("{label} (N^{p:.2})"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            .legend(line_key(c.stroke_width(2)));
         chart.draw_series(pts.iter().map(|q| Circle::new(*q, 3, c.filled())))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 11))
-        .draw()?;
+    legend(&mut chart, Some(SeriesLabelPosition::UpperLeft), Some(11))?;
     Ok(())
 }
 
@@ -200,17 +194,9 @@ fn profile(c: &PeerComparison, path: &Path) -> Res<()> {
             chart
                 .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
                 .label(format!("{n} ({}/{})", r.len(), c_len(cases)))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 11))
-            .draw()?;
+        legend(&mut chart, Some(SeriesLabelPosition::LowerRight), Some(11))?;
         root.present()?;
     }
     save(path, svg)

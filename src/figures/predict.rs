@@ -4,7 +4,7 @@
 
 use plotters::prelude::*;
 
-use super::{lin_axis, Res, COLORS};
+use super::{legend, lin_axis, line_key, Res, COLORS};
 use crate::results::predict::{Prediction, Predictor, Row};
 use crate::results::GroupKind;
 
@@ -123,7 +123,7 @@ fn panel(
                 c.stroke_width(2),
             ))?
             .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            .legend(line_key(c.stroke_width(2)));
         chart.draw_series(LineSeries::new(
             pts.iter().map(|r| (r.horizon_s, r.position_m.p95)),
             c.mix(0.6).stroke_width(1),
@@ -133,15 +133,14 @@ fn panel(
                 .map(|r| Circle::new((r.horizon_s, r.position_m.median), 3, c.filled())),
         )?;
     }
-    chart
-        .configure_series_labels()
-        .position(if curves {
+    legend(
+        &mut chart,
+        Some(if curves {
             SeriesLabelPosition::UpperLeft
         } else {
             SeriesLabelPosition::UpperRight
-        })
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
+        }),
+        None,
+    )?;
     Ok(())
 }

@@ -6,7 +6,7 @@ use mpcrl_solvers::BackendKind;
 
 use plotters::prelude::*;
 
-use super::{log_axis, save, Res, COLORS};
+use super::{legend, line_key, log_axis, save, Res, COLORS};
 use crate::results::bench::Bench;
 
 /// The scaling figure (latency against N per backend, log–log).
@@ -81,17 +81,10 @@ pub fn scaling_figure(b: &Bench, path: &Path) -> Res<()> {
             chart
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
                 .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c.stroke_width(2)));
             chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, Some(SeriesLabelPosition::UpperLeft), None)?;
         root.present()?;
     }
     save(path, svg)

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::{color, lin_axis, log_axis, save, Res};
+use super::{color, legend, lin_axis, line_key, log_axis, save, Res};
 use crate::actor::Controller;
 use crate::results::tune::Tune;
 
@@ -65,7 +65,7 @@ pub fn tune(t: &Tune, path: &Path) -> Res<()> {
         chart
             .draw_series(LineSeries::new(front, BLACK.stroke_width(1)))?
             .label("Pareto front")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+            .legend(line_key(BLACK));
         let b = t.latency_budget_s;
         if b > xl / 1.5 && b < xh * 1.5 {
             chart.draw_series(DashedLineSeries::new(
@@ -75,11 +75,7 @@ pub fn tune(t: &Tune, path: &Path) -> Res<()> {
                 BLACK.stroke_width(1),
             ))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        legend(&mut chart, None, None)?;
         root.present()?;
     }
     save(path, svg)
