@@ -9,8 +9,10 @@
 //!
 //! The `mpcrl` binary only parses arguments and prints: each command calls one entry point here
 //! ([`solve::solve_file`], [`episode::run`], [`dataset::inspect`], [`replay::run`], [`fit::fit`],
-//! [`experiment::run`] with [`output::write_report`], [`output::merge_shards`], [`bench::run`],
-//! [`tune::run`]).
+//! [`experiment::job::execute`] for a run, its shards and their merge, [`bench::run_into`],
+//! [`tune::run_into`], [`study::run_into`], [`page::rewrite`], [`drive::drive_into`]); the
+//! jobs take their folder's lock and write their manifests, and what they produce is typed in
+//! [`results`].
 #![warn(missing_docs)]
 // index loops mirror the formulas in numerical kernels
 #![allow(clippy::needless_range_loop)]
