@@ -103,18 +103,7 @@ pub fn compare(
     time_limit_s: f64,
     curve_problems: &[usize],
 ) -> EqualAccuracy {
-    let best: Vec<f64> = problems
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            p.values()
-                .filter(|s| s.judged.usable())
-                .map(|s| s.judged.objective())
-                .chain(best_known.and_then(|b| b.get(i).copied()))
-                .filter(|v| v.is_finite())
-                .fold(f64::INFINITY, f64::min)
-        })
-        .collect();
+    let best = best_objectives(problems, best_known);
     let kinds: Vec<BackendKind> = problems
         .iter()
         .flat_map(|p| p.keys().copied())
@@ -134,42 +123,86 @@ pub fn compare(
             .collect();
         let mut backends = BTreeMap::new();
         for &k in &kinds {
-            let mut ratios = Vec::new();
-            let mut charged = Vec::new();
-            let mut solved_times = Vec::new();
-            for t in &times {
-                let fastest = t.values().flatten().copied().fold(f64::INFINITY, f64::min);
-                match t.get(&k).copied().flatten() {
-                    Some(x) => {
-                        ratios.push(x.max(1e-9) / fastest.max(1e-9));
-                        charged.push(x.min(time_limit_s));
-                        solved_times.push(x);
-                    }
-                    None => charged.push(time_limit_s),
-                }
-            }
-            ratios.sort_by(f64::total_cmp);
-            let n = problems.len().max(1) as f64;
-            backends.insert(
-                k,
-                AtEpsilon {
-                    solved: solved_times.len(),
-                    sgm_s: shifted_geometric_mean(&charged, SGM_SHIFT_S).unwrap_or(f64::NAN),
-                    median_s: (!solved_times.is_empty())
-                        .then(|| crate::stats::median(&solved_times)),
-                    profile: ratios
-                        .iter()
-                        .enumerate()
-                        .map(|(i, r)| [*r, (i + 1) as f64 / n])
-                        .collect(),
-                },
-            );
+            backends.insert(k, at_epsilon(k, &times, problems.len(), time_limit_s));
         }
         epsilons.push(EpsilonRow {
             epsilon: eps,
             backends,
         });
     }
+    let curves = convergence_curves(problems, &best, curve_problems);
+    EqualAccuracy {
+        id,
+        source,
+        problems: problems.len(),
+        time_limit_s,
+        sgm_shift_s: SGM_SHIFT_S,
+        epsilons,
+        curves,
+    }
+}
+
+/// The best known objective per problem: the lowest of `best_known`'s and every usable
+/// returned objective.
+fn best_objectives(
+    problems: &[BTreeMap<BackendKind, ColdSolve>],
+    best_known: Option<&[f64]>,
+) -> Vec<f64> {
+    problems
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            p.values()
+                .filter(|s| s.judged.usable())
+                .map(|s| s.judged.objective())
+                .chain(best_known.and_then(|b| b.get(i).copied()))
+                .filter(|v| v.is_finite())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect()
+}
+
+/// Backend `k` at one ε, from every problem's times to ε (`problems` of them).
+fn at_epsilon(
+    k: BackendKind,
+    times: &[BTreeMap<BackendKind, Option<f64>>],
+    problems: usize,
+    time_limit_s: f64,
+) -> AtEpsilon {
+    let mut ratios = Vec::new();
+    let mut charged = Vec::new();
+    let mut solved_times = Vec::new();
+    for t in times {
+        let fastest = t.values().flatten().copied().fold(f64::INFINITY, f64::min);
+        match t.get(&k).copied().flatten() {
+            Some(x) => {
+                ratios.push(x.max(1e-9) / fastest.max(1e-9));
+                charged.push(x.min(time_limit_s));
+                solved_times.push(x);
+            }
+            None => charged.push(time_limit_s),
+        }
+    }
+    ratios.sort_by(f64::total_cmp);
+    let n = problems.max(1) as f64;
+    AtEpsilon {
+        solved: solved_times.len(),
+        sgm_s: shifted_geometric_mean(&charged, SGM_SHIFT_S).unwrap_or(f64::NAN),
+        median_s: (!solved_times.is_empty()).then(|| crate::stats::median(&solved_times)),
+        profile: ratios
+            .iter()
+            .enumerate()
+            .map(|(i, r)| [*r, (i + 1) as f64 / n])
+            .collect(),
+    }
+}
+
+/// The convergence curves of every backend on the problems at the indices `curve_problems`.
+fn convergence_curves(
+    problems: &[BTreeMap<BackendKind, ColdSolve>],
+    best: &[f64],
+    curve_problems: &[usize],
+) -> Vec<Curve> {
     let mut curves = Vec::new();
     for &i in curve_problems {
         let Some(p) = problems.get(i) else { continue };
@@ -185,15 +218,7 @@ pub fn compare(
             });
         }
     }
-    EqualAccuracy {
-        id,
-        source,
-        problems: problems.len(),
-        time_limit_s,
-        sgm_shift_s: SGM_SHIFT_S,
-        epsilons,
-        curves,
-    }
+    curves
 }
 
 /// Three representative problems of `n`: the first, the middle and the last.

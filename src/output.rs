@@ -125,11 +125,22 @@ pub fn check_shards(
             }
         }
     }
+    refuse_shard_problems(shards.len(), &mut unreadable, &mut conflicts)?;
+    Ok(CheckedShards(seen))
+}
+
+/// Refuses a merge of `shards` folders with unreadable or conflicting episode files, naming
+/// the first 40 of each (the unreadable ones first).
+fn refuse_shard_problems(
+    shards: usize,
+    unreadable: &mut Vec<String>,
+    conflicts: &mut Vec<String>,
+) -> Result<(), HarnessError> {
     for (what, list) in [
-        ("cannot be read (rerun their shards)", &mut unreadable),
+        ("cannot be read (rerun their shards)", unreadable),
         (
             "conflict (rerun one of the shards, or merge the one you trust)",
-            &mut conflicts,
+            conflicts,
         ),
     ] {
         if list.is_empty() {
@@ -138,7 +149,7 @@ pub fn check_shards(
         let n = list.len();
         list.truncate(40);
         return Err(HarnessError::Input(crate::input::InputError::File {
-            path: format!("{} shard folder(s)", shards.len()),
+            path: format!("{shards} shard folder(s)"),
             msg: format!(
                 "{n} episode file(s) {what}:\n  {}{}",
                 list.join("\n  "),
@@ -150,7 +161,7 @@ pub fn check_shards(
             ),
         }));
     }
-    Ok(CheckedShards(seen))
+    Ok(())
 }
 
 /// Copies the checked episode files into `out/episodes`, each read again and refused when its

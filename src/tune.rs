@@ -12,6 +12,7 @@ use crate::experiment::{self, RunOptions};
 use crate::io::write_atomic;
 use crate::output::{at, pretty};
 use crate::report::{self, manifest};
+use crate::results::report::Report;
 use crate::results::tune::{Tune, TunePoint};
 use crate::results::CriticMode;
 
@@ -172,42 +173,13 @@ pub fn run(
                 continue;
             }
             let report = crate::report::build(&data, o.jobs)?;
-            for g in report
-                .groups
-                .iter()
-                .filter(|g| matches!(g.critic, CriticMode::None | CriticMode::Online))
-            {
-                points.push(TunePoint {
-                    controller: g.controller,
-                    backend: g.backend,
-                    horizon_s: h,
-                    pred_step: p,
-                    horizon_steps: g.horizon_steps,
-                    cost_mean: g.accumulated_cost.mean,
-                    latency_p50_s: g.latency_s.p50,
-                    latency_p95_s: g.latency_s.p95,
-                    latency_p99_s: g.latency_s.p99,
-                    latency_max_s: g.latency_s.max,
-                    dt_s: g.deadline_s,
-                    deadline_misses: g.deadline_misses,
-                    steps: g.latency_s.n,
-                    stabilised_fraction: g.stabilised as f64 / g.episodes as f64,
-                    success_rate: g.success_rate,
-                    pareto: false,
-                });
-            }
+            push_points(&mut points, &report, p, h);
         }
     }
     if o.shard.is_some() {
         return Ok(None);
     }
-    for i in 0..points.len() {
-        let (a, b) = (&points[i].latency_p95_s, &points[i].cost_mean);
-        let dominated = points.iter().any(|q| {
-            q.latency_p95_s <= *a && q.cost_mean <= *b && (q.latency_p95_s < *a || q.cost_mean < *b)
-        });
-        points[i].pareto = !dominated;
-    }
+    mark_pareto(&mut points);
     let best = |f: &dyn Fn(&TunePoint) -> bool| {
         points
             .iter()
@@ -232,6 +204,46 @@ pub fn run(
             ..Default::default()
         },
     }))
+}
+
+/// Appends to `points` the point (prediction step `p`, horizon `h`) of each group of `report`
+/// without a critic or with an online one (none on the Pareto front yet).
+fn push_points(points: &mut Vec<TunePoint>, report: &Report, p: f64, h: f64) {
+    for g in report
+        .groups
+        .iter()
+        .filter(|g| matches!(g.critic, CriticMode::None | CriticMode::Online))
+    {
+        points.push(TunePoint {
+            controller: g.controller,
+            backend: g.backend,
+            horizon_s: h,
+            pred_step: p,
+            horizon_steps: g.horizon_steps,
+            cost_mean: g.accumulated_cost.mean,
+            latency_p50_s: g.latency_s.p50,
+            latency_p95_s: g.latency_s.p95,
+            latency_p99_s: g.latency_s.p99,
+            latency_max_s: g.latency_s.max,
+            dt_s: g.deadline_s,
+            deadline_misses: g.deadline_misses,
+            steps: g.latency_s.n,
+            stabilised_fraction: g.stabilised as f64 / g.episodes as f64,
+            success_rate: g.success_rate,
+            pareto: false,
+        });
+    }
+}
+
+/// Marks the points no other point dominates in (p95 latency, mean cost).
+fn mark_pareto(points: &mut [TunePoint]) {
+    for i in 0..points.len() {
+        let (a, b) = (&points[i].latency_p95_s, &points[i].cost_mean);
+        let dominated = points.iter().any(|q| {
+            q.latency_p95_s <= *a && q.cost_mean <= *b && (q.latency_p95_s < *a || q.cost_mean < *b)
+        });
+        points[i].pareto = !dominated;
+    }
 }
 
 /// Writes `out/tune.json`, `out/tune.md`, `out/tune.svg` and `out/report.html` of a sweep;

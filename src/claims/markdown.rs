@@ -51,6 +51,17 @@ pub fn markdown(
     label: &dyn Fn(&str) -> String,
 ) -> String {
     let mut s = String::new();
+    families_table(&mut s, c);
+    rows_section(&mut s, c, label);
+    agreement_table(&mut s, c, label);
+    curve_table(&mut s, c, label);
+    per_start_table(&mut s, c, per_start_of, label);
+    s
+}
+
+/// The introduction, the families table (raw and corrected counts) and the note on a family
+/// too large for the resamples.
+fn families_table(s: &mut String, c: &Claims) {
     let o = &c.options;
     let _ = writeln!(
         s,
@@ -100,6 +111,10 @@ pub fn markdown(
             f.tests
         );
     }
+}
+
+/// The table of every test, the cells not tested, and the notes on the critics' quality.
+fn rows_section(s: &mut String, c: &Claims, label: &dyn Fn(&str) -> String) {
     let _ = writeln!(s, "\n{ROW_HEADER}");
     for r in &c.rows {
         let _ = writeln!(s, "{}", row_line(r, label));
@@ -140,10 +155,6 @@ pub fn markdown(
             "\n\"critic not learning\": the critic's Q̂ correlates with the closed loop's Monte-Carlo return below {CRITIC_CORR_MIN} (mean over the RL controller's episodes): the verdict is about a critic that does not track the return."
         );
     }
-    agreement_table(&mut s, c, label);
-    curve_table(&mut s, c, label);
-    per_start_table(&mut s, c, per_start_of, label);
-    s
 }
 
 /// A run's other backends against its primary backend, test for test.

@@ -36,21 +36,20 @@ pub struct OfflineFit {
     pub td_rms: f64,
 }
 
-/// Fits the critic offline by fitted value iteration over logged transitions: each sweep solves
-/// the same least-squares problem as an online update, over all transitions at once, with the
-/// previous sweep's weights as ϑ⁻, until the weights settle. The normal matrix is factorised once.
-pub fn fit_offline(
-    transitions: &[Transition],
-    features: Features,
-    weights: &[f64; CHI],
-    gamma: f64,
-    ridge: f64,
-    max_sweeps: usize,
-) -> Option<OfflineFit> {
+/// The transitions' features and the normal matrix they give.
+struct FeatureRows {
+    /// φ(χⱼ) per transition.
+    phis: Vec<Vec<f64>>,
+    /// φ(χⱼ₊₁) per transition (None at a recording's end).
+    next_phis: Vec<Option<Vec<f64>>>,
+    /// Σ φφᵀ (no ridge yet).
+    ata: DMatrix<f64>,
+}
+
+/// Each transition's features φ(χ) and its next state's (None at a recording's end), and the
+/// normal matrix Σ φφᵀ (no ridge yet).
+fn feature_rows(transitions: &[Transition], features: Features) -> FeatureRows {
     let nf = features.len();
-    if transitions.is_empty() {
-        return None;
-    }
     let mut phi = vec![0.0; nf];
     let mut phis = Vec::with_capacity(transitions.len());
     let mut next_phis = Vec::with_capacity(transitions.len());
@@ -69,6 +68,50 @@ pub fn fit_offline(
             p
         }));
     }
+    FeatureRows {
+        phis,
+        next_phis,
+        ata,
+    }
+}
+
+/// The sum of squared TD residuals φᵀϑ − ρ − γ·φ'ᵀϑ over the transitions at weights `theta`.
+fn td_sq_sum(
+    phis: &[Vec<f64>],
+    next_phis: &[Option<Vec<f64>>],
+    rho: &[f64],
+    theta: &[f64],
+    gamma: f64,
+) -> f64 {
+    phis.iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let next = next_phis[j].as_ref().map_or(0.0, |q| dot(theta, q));
+            (dot(theta, p) - rho[j] - gamma * next).powi(2)
+        })
+        .sum()
+}
+
+/// Fits the critic offline by fitted value iteration over logged transitions: each sweep solves
+/// the same least-squares problem as an online update, over all transitions at once, with the
+/// previous sweep's weights as ϑ⁻, until the weights settle. The normal matrix is factorised once.
+pub fn fit_offline(
+    transitions: &[Transition],
+    features: Features,
+    weights: &[f64; CHI],
+    gamma: f64,
+    ridge: f64,
+    max_sweeps: usize,
+) -> Option<OfflineFit> {
+    let nf = features.len();
+    if transitions.is_empty() {
+        return None;
+    }
+    let FeatureRows {
+        phis,
+        next_phis,
+        mut ata,
+    } = feature_rows(transitions, features);
     let scale = (0..nf).map(|i| ata[(i, i)]).sum::<f64>() / nf as f64;
     let lambda = ridge * scale.max(1e-12);
     for i in 0..nf {
@@ -104,16 +147,7 @@ pub fn fit_offline(
             break;
         }
     }
-    let sq: f64 = phis
-        .iter()
-        .enumerate()
-        .map(|(j, p)| {
-            let next = next_phis[j]
-                .as_ref()
-                .map_or(0.0, |q| dot(theta.as_slice(), q));
-            (dot(theta.as_slice(), p) - rho[j] - gamma * next).powi(2)
-        })
-        .sum();
+    let sq = td_sq_sum(&phis, &next_phis, &rho, theta.as_slice(), gamma);
     Some(OfflineFit {
         features,
         theta: theta.as_slice().to_vec(),

@@ -158,11 +158,7 @@ impl RawEpisode {
         let backend = self
             .backend
             .ok_or_else(|| err("backend", "missing".into()))?;
-        let dt = crate::input::positive(origin, "dt", Some(self.dt.unwrap_or(0.1)))?;
-        let pred_step =
-            crate::input::positive(origin, "pred_step", Some(self.pred_step.unwrap_or(dt)))?;
-        let horizon_steps =
-            problem::horizon_steps(origin, self.horizon_steps, self.horizon, pred_step)?;
+        let (dt, pred_step, horizon_steps) = self.step_fields(origin)?;
         let weights = problem::weights(
             origin,
             "weights",
@@ -176,25 +172,7 @@ impl RawEpisode {
         if !(gamma.is_finite() && gamma > 0.0 && gamma <= 1.0) {
             return Err(err("gamma", format!("must lie in (0, 1], got {gamma}")));
         }
-        let start = problem::pose(
-            origin,
-            "start",
-            Some(self.start.as_deref().unwrap_or(&[-2.0, -2.0, 0.0])),
-        )?;
-        let goal = problem::pose(
-            origin,
-            "goal",
-            Some(self.goal.as_deref().unwrap_or(&[0.0; 3])),
-        )?;
-        let duration =
-            crate::input::positive(origin, "duration", Some(self.duration.unwrap_or(20.0)))?;
-        let steps = (duration / dt).round();
-        if !(1.0..=1e8).contains(&steps) {
-            return Err(err(
-                "duration",
-                format!("{duration} s at dt {dt} s gives {steps} steps (1 to 1e8 allowed)"),
-            ));
-        }
+        let (start, goal, duration, steps) = self.course_fields(origin, dt)?;
         let (noise, actuator_lag) = self.plant_fields(origin)?;
         let c = self.critic_fields(origin)?;
         let deadline_s = self.deadline_and_faults(origin)?;
@@ -243,6 +221,41 @@ impl RawEpisode {
             critic_pairing: self.critic_pairing.unwrap_or_default(),
             deadline_fallback: false,
         })
+    }
+
+    /// The step fields: the control period, the prediction step and the horizon in actions.
+    fn step_fields(&self, origin: &str) -> Result<(f64, f64, usize), InputError> {
+        let dt = crate::input::positive(origin, "dt", Some(self.dt.unwrap_or(0.1)))?;
+        let pred_step =
+            crate::input::positive(origin, "pred_step", Some(self.pred_step.unwrap_or(dt)))?;
+        let horizon_steps =
+            problem::horizon_steps(origin, self.horizon_steps, self.horizon, pred_step)?;
+        Ok((dt, pred_step, horizon_steps))
+    }
+
+    /// The course's fields: start, goal, duration, and its (rounded) steps at the period `dt`.
+    fn course_fields(&self, origin: &str, dt: f64) -> Result<(Pose, Pose, f64, f64), InputError> {
+        let err = |f: &str, m: String| InputError::field(origin, f, m);
+        let start = problem::pose(
+            origin,
+            "start",
+            Some(self.start.as_deref().unwrap_or(&[-2.0, -2.0, 0.0])),
+        )?;
+        let goal = problem::pose(
+            origin,
+            "goal",
+            Some(self.goal.as_deref().unwrap_or(&[0.0; 3])),
+        )?;
+        let duration =
+            crate::input::positive(origin, "duration", Some(self.duration.unwrap_or(20.0)))?;
+        let steps = (duration / dt).round();
+        if !(1.0..=1e8).contains(&steps) {
+            return Err(err(
+                "duration",
+                format!("{duration} s at dt {dt} s gives {steps} steps (1 to 1e8 allowed)"),
+            ));
+        }
+        Ok((start, goal, duration, steps))
     }
 
     /// The plant's fields: the measurement noise, and the default plant's lag or a `[plant]`.

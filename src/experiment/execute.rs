@@ -77,33 +77,7 @@ fn execute(
     let (out, jobs, reuse_only) = (opts.out.as_path(), opts.jobs, opts.reuse_only);
     let experiment_sha256 = opts.experiment_digest.as_ref().map(|d| d.sha256.as_str());
     if reuse_only {
-        // nothing is computed: every episode must come from its file, each failure named
-        let mut problems = Vec::new();
-        let mut files = Vec::with_capacity(list.len());
-        for p in list {
-            HarnessError::check_interrupt()?;
-            match reuse(out, p) {
-                Ok(f) => files.push(f),
-                Err(NotReused::Missing) => {
-                    problems.push(format!("{}: missing", episode_path(out, &p.id).display()))
-                }
-                Err(NotReused::Unusable(m) | NotReused::Forged(m)) => problems.push(m),
-            }
-            bar.advance(1);
-        }
-        if !problems.is_empty() {
-            let n = problems.len();
-            problems.truncate(40);
-            return Err(HarnessError::Input(crate::input::InputError::File {
-                path: out.join("episodes").display().to_string(),
-                msg: format!(
-                    "{n} of {} planned episodes cannot be reused (merge computes none; `--compute-missing` runs them):\n  {}{}",
-                    list.len(),
-                    problems.join("\n  "),
-                    if n > 40 { format!("\n  … and {} more", n - 40) } else { String::new() }
-                ),
-            }));
-        }
+        let files = reuse_all(list, out, bar)?;
         counts.reused += files.len();
         return Ok(files);
     }
@@ -117,51 +91,97 @@ fn execute(
         })?;
     let results: Vec<Result<EpisodeFile, HarnessError>> = pool.install(|| {
         list.par_iter()
-            .map(|p| {
-                match reuse(out, p) {
-                    Ok(f) => {
-                        bar.advance(1);
-                        return Ok(f);
-                    }
-                    Err(NotReused::Forged(m)) => {
-                        return Err(HarnessError::Input(crate::input::InputError::File {
-                            path: episode_path(out, &p.id).display().to_string(),
-                            msg: format!("refused for resume: {m}"),
-                        }))
-                    }
-                    Err(_) => {}
-                }
-                HarnessError::check_interrupt()?;
-                let result = episode::run(&p.cfg)?;
-                let mut f = EpisodeFile {
-                    id: p.id.clone(),
-                    start: p.start,
-                    run: p.run,
-                    horizon_s: p.horizon_s,
-                    mode: p.mode,
-                    episode: p.episode,
-                    result,
-                    experiment_sha256: None,
-                    sha256: None,
-                };
-                f.seal(experiment_sha256);
-                let path = episode_path(out, &p.id);
-                let text = serde_json::to_vec(&f).map_err(|e| HarnessError::Internal {
-                    what: path.display().to_string(),
-                    msg: e.to_string(),
-                })?;
-                crate::io::write_atomic(&path, &text)
-                    .map_err(|e| HarnessError::io(path.display(), e))?;
-                computed.fetch_add(1, Ordering::Relaxed);
-                bar.advance(1);
-                Ok(f)
-            })
+            .map(|p| reuse_or_compute(p, out, experiment_sha256, bar, &computed))
             .collect()
     });
     let c = computed.into_inner();
     counts.computed += c;
     counts.reused += list.len() - c;
     results.into_iter().collect()
+}
+
+/// Every episode of `list` read back from its file, none computed: an error naming each one
+/// that cannot be reused.
+fn reuse_all(
+    list: &[Planned],
+    out: &Path,
+    bar: &dyn Progress,
+) -> Result<Vec<EpisodeFile>, HarnessError> {
+    // nothing is computed: every episode must come from its file, each failure named
+    let mut problems = Vec::new();
+    let mut files = Vec::with_capacity(list.len());
+    for p in list {
+        HarnessError::check_interrupt()?;
+        match reuse(out, p) {
+            Ok(f) => files.push(f),
+            Err(NotReused::Missing) => {
+                problems.push(format!("{}: missing", episode_path(out, &p.id).display()))
+            }
+            Err(NotReused::Unusable(m) | NotReused::Forged(m)) => problems.push(m),
+        }
+        bar.advance(1);
+    }
+    if !problems.is_empty() {
+        let n = problems.len();
+        problems.truncate(40);
+        return Err(HarnessError::Input(crate::input::InputError::File {
+            path: out.join("episodes").display().to_string(),
+            msg: format!(
+                "{n} of {} planned episodes cannot be reused (merge computes none; `--compute-missing` runs them):\n  {}{}",
+                list.len(),
+                problems.join("\n  "),
+                if n > 40 { format!("\n  … and {} more", n - 40) } else { String::new() }
+            ),
+        }));
+    }
+    Ok(files)
+}
+
+/// The episode `p`: reused from its file when it can be, otherwise run and written (counted in
+/// `computed`); a forged file is refused.
+fn reuse_or_compute(
+    p: &Planned,
+    out: &Path,
+    experiment_sha256: Option<&str>,
+    bar: &dyn Progress,
+    computed: &AtomicUsize,
+) -> Result<EpisodeFile, HarnessError> {
+    match reuse(out, p) {
+        Ok(f) => {
+            bar.advance(1);
+            return Ok(f);
+        }
+        Err(NotReused::Forged(m)) => {
+            return Err(HarnessError::Input(crate::input::InputError::File {
+                path: episode_path(out, &p.id).display().to_string(),
+                msg: format!("refused for resume: {m}"),
+            }))
+        }
+        Err(_) => {}
+    }
+    HarnessError::check_interrupt()?;
+    let result = episode::run(&p.cfg)?;
+    let mut f = EpisodeFile {
+        id: p.id.clone(),
+        start: p.start,
+        run: p.run,
+        horizon_s: p.horizon_s,
+        mode: p.mode,
+        episode: p.episode,
+        result,
+        experiment_sha256: None,
+        sha256: None,
+    };
+    f.seal(experiment_sha256);
+    let path = episode_path(out, &p.id);
+    let text = serde_json::to_vec(&f).map_err(|e| HarnessError::Internal {
+        what: path.display().to_string(),
+        msg: e.to_string(),
+    })?;
+    crate::io::write_atomic(&path, &text).map_err(|e| HarnessError::io(path.display(), e))?;
+    computed.fetch_add(1, Ordering::Relaxed);
+    bar.advance(1);
+    Ok(f)
 }
 
 /// The final critic of the episode of `p`'s controller, backend, horizon and start that `pick`
@@ -239,20 +259,7 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         ..RunCounts::default()
     };
     let mut episodes = execute(&p1, opts, bar, &mut counts)?;
-    // learning chains: episode j starts from the critic episode j − 1 of its chain ended with
-    for list in chains.iter_mut() {
-        for p in list.iter_mut() {
-            if !p.controller.uses_critic() {
-                continue;
-            }
-            let prev = final_critic(&episodes, p, |e| {
-                e.episode + 1 == p.episode && e.mode == p.mode && e.run == p.run
-            });
-            p.cfg.critic_initial = prev;
-        }
-        let done = execute(list, opts, bar, &mut counts)?;
-        episodes.extend(done);
-    }
+    run_chains(&mut chains, &mut episodes, opts, bar, &mut counts)?;
     // pre-trained critics: the warm-up's final weights
     for p in p2.iter_mut() {
         let warm = final_critic(&episodes, p, |e| e.mode == CriticMode::Warmup);
@@ -290,6 +297,32 @@ pub fn run(c: &ExperimentConfig, opts: &RunOptions) -> Result<RunData, HarnessEr
         counts,
         live: None,
     })
+}
+
+/// Runs the learning chains after `episodes`, appending theirs: episode j of a chain starts
+/// from the critic episode j − 1 ended with.
+fn run_chains(
+    chains: &mut [Vec<Planned>],
+    episodes: &mut Vec<EpisodeFile>,
+    opts: &RunOptions,
+    bar: &dyn Progress,
+    counts: &mut RunCounts,
+) -> Result<(), HarnessError> {
+    // learning chains: episode j starts from the critic episode j − 1 of its chain ended with
+    for list in chains.iter_mut() {
+        for p in list.iter_mut() {
+            if !p.controller.uses_critic() {
+                continue;
+            }
+            let prev = final_critic(episodes, p, |e| {
+                e.episode + 1 == p.episode && e.mode == p.mode && e.run == p.run
+            });
+            p.cfg.critic_initial = prev;
+        }
+        let done = execute(list, opts, bar, counts)?;
+        episodes.extend(done);
+    }
+    Ok(())
 }
 
 /// The episodes of shard `i` of `n`: every n-th pre-trained episode, every n-th of the rest,

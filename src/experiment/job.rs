@@ -141,28 +141,12 @@ pub fn execute(o: &JobOptions) -> Result<Outcome, HarnessError> {
         Job::Run => "run".into(),
     };
     let _lock = lock(&out, &what, shard, o.progress.as_ref())?;
-    let mut _shard_locks = Vec::new();
-    if let Job::Merge { shards, .. } = &o.job {
-        // no shard is still being written: each shard folder is locked too (once per folder)
-        let same = |a: &Path, b: &Path| matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y);
-        for (k, s) in shards.iter().enumerate() {
-            if same(s, &out) || shards[..k].iter().any(|t| same(s, t)) || !s.is_dir() {
-                continue;
-            }
-            _shard_locks.push(lock(
-                s,
-                "report merge (reading)",
-                None,
-                o.progress.as_ref(),
-            )?);
+    let _shard_locks = match &o.job {
+        Job::Merge { shards, .. } => {
+            merge(shards, &out, &origin, &digest.sha256, o.progress.as_ref())?
         }
-        check_manifests(shards, &origin, &digest.sha256)?;
-        let copied = crate::output::merge_shards(shards, &out, Some(&digest.sha256))?;
-        o.progress.note(&format!(
-            "merged {copied} episode files from {} shard(s)",
-            shards.len()
-        ));
-    }
+        _ => Vec::new(),
+    };
     // the baseline is resolved before the first episode: a misspelt file is refused now, naming
     // the field, not after every episode has run
     if let Some(spec) = &cfg.baseline {
@@ -208,6 +192,34 @@ pub fn execute(o: &JobOptions) -> Result<Outcome, HarnessError> {
         written: Box::new(written),
         out,
     })
+}
+
+/// Locks every shard folder (once per folder, not `out` itself), checks their manifests
+/// against `sha256` and merges their episode files into `out`; returns the shard locks, to be
+/// held to the end.
+fn merge(
+    shards: &[PathBuf],
+    out: &Path,
+    origin: &str,
+    sha256: &str,
+    progress: &dyn Progress,
+) -> Result<Vec<crate::lock::FolderLock>, HarnessError> {
+    let mut shard_locks = Vec::new();
+    // no shard is still being written: each shard folder is locked too (once per folder)
+    let same = |a: &Path, b: &Path| matches!((std::fs::canonicalize(a), std::fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y);
+    for (k, s) in shards.iter().enumerate() {
+        if same(s, out) || shards[..k].iter().any(|t| same(s, t)) || !s.is_dir() {
+            continue;
+        }
+        shard_locks.push(lock(s, "report merge (reading)", None, progress)?);
+    }
+    check_manifests(shards, origin, sha256)?;
+    let copied = crate::output::merge_shards(shards, out, Some(sha256))?;
+    progress.note(&format!(
+        "merged {copied} episode files from {} shard(s)",
+        shards.len()
+    ));
+    Ok(shard_locks)
 }
 
 fn write_shard_manifest(

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use mpcrl_solvers::BackendKind;
 
 use crate::accuracy::{self, ColdSolve, EqualAccuracy};
-use crate::actor::Controller;
+use crate::actor::{ActorSpec, Controller};
 use crate::config::ExperimentConfig;
 use crate::cost::Critic;
 use crate::error::HarnessError;
@@ -35,20 +35,7 @@ pub(crate) fn probes(
             theta: s.theta.clone(),
         });
         let spec = cfg.actor_spec(critic);
-        let mut steppers = c
-            .backends
-            .iter()
-            .map(|&k| {
-                let opts = StepperOptions {
-                    settings: c.backend_settings(k)?,
-                    faults: None,
-                    deadline: None,
-                    tol: cfg.stationarity_tol,
-                    deadline_fallback: false,
-                };
-                Stepper::new(spec.clone(), &opts)
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let mut steppers = probe_steppers(c, &spec, cfg.stationarity_tol)?;
         for r in e.result.records.iter().step_by(c.probe_every) {
             HarnessError::check_interrupt()?;
             let solves: BTreeMap<BackendKind, ColdSolve> = steppers
@@ -74,26 +61,7 @@ pub(crate) fn probes(
         }
     }
     for (key, (g, verified)) in gaps {
-        let finite: Vec<f64> = g.iter().copied().filter(|v| v.is_finite()).collect();
-        out.insert(
-            key,
-            ProbeGaps {
-                probes: g.len(),
-                mean: g.iter().sum::<f64>() / g.len() as f64,
-                median: crate::stats::median(&g),
-                max: finite
-                    .iter()
-                    .copied()
-                    .fold(0.0, f64::max)
-                    .max(if finite.len() < g.len() {
-                        f64::INFINITY
-                    } else {
-                        0.0
-                    }),
-                best: g.iter().filter(|v| **v <= 1e-9).count(),
-                verified,
-            },
-        );
+        out.insert(key, probe_gaps(&g, verified));
     }
     let comparisons = sets
         .into_iter()
@@ -110,6 +78,48 @@ pub(crate) fn probes(
         })
         .collect();
     Ok((out, comparisons))
+}
+
+/// One stepper per backend of the run, solving `spec`'s problems to the tolerance `tol`.
+fn probe_steppers(
+    c: &ExperimentConfig,
+    spec: &ActorSpec,
+    tol: f64,
+) -> Result<Vec<Stepper>, HarnessError> {
+    c.backends
+        .iter()
+        .map(|&k| {
+            let opts = StepperOptions {
+                settings: c.backend_settings(k)?,
+                faults: None,
+                deadline: None,
+                tol,
+                deadline_fallback: false,
+            };
+            Stepper::new(spec.clone(), &opts)
+        })
+        .collect::<Result<Vec<_>, _>>()
+}
+
+/// The summary of one group's gaps `g`, `verified` of them verified.
+fn probe_gaps(g: &[f64], verified: usize) -> ProbeGaps {
+    let finite: Vec<f64> = g.iter().copied().filter(|v| v.is_finite()).collect();
+    ProbeGaps {
+        probes: g.len(),
+        mean: g.iter().sum::<f64>() / g.len() as f64,
+        median: crate::stats::median(g),
+        max: finite
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+            .max(if finite.len() < g.len() {
+                f64::INFINITY
+            } else {
+                0.0
+            }),
+        best: g.iter().filter(|v| **v <= 1e-9).count(),
+        verified,
+    }
 }
 
 /// The mean final critic of the online episodes of `controller` at horizon `h` on `backend` (the

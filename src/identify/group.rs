@@ -122,28 +122,20 @@ fn nearest(grid: &Grid, d: f64, tau: f64) -> usize {
     near(&grid.delays, d) * grid.lags.len() + near(&grid.lags, tau)
 }
 
-/// Fits the group of `members` (indices into `recs`).
-pub(crate) fn fit_group(
-    recs: &[Loaded],
-    members: &[usize],
-    grid: &Grid,
-    opts: &IdentifyOptions,
-) -> Option<GroupResult> {
-    let cells = grid.cells();
+/// The sums of v and ω over every unit of every member.
+fn pooled_sums(recs: &[Loaded], members: &[usize], cells: usize) -> (Sums, Sums) {
     let (mut sv, mut sw) = (Sums::new(cells), Sums::new(cells));
-    let clusters = clusters_of(recs, members);
     for &r in members {
         for s in &recs[r].sums {
             sv.add(&s[0], 1.0);
             sw.add(&s[1], 1.0);
         }
     }
-    let p = point(&sv, &sw, grid)?;
-    let noise = noise_pairs(recs, members, &p);
-    let noise_of = |r: usize, u: usize| {
-        let i = members.iter().position(|&m| m == r).unwrap_or(0);
-        noise[i][u]
-    };
+    (sv, sw)
+}
+
+/// The noise pairs' sums and counts of v and of ω over every unit.
+fn noise_total(noise: &[Vec<[(f64, usize); 2]>]) -> [(f64, f64); 2] {
     let mut total = [(0.0, 0.0); 2];
     for n in noise.iter().flatten() {
         for (t, x) in total.iter_mut().zip(n) {
@@ -151,13 +143,24 @@ pub(crate) fn fit_group(
             t.1 += x.1 as f64;
         }
     }
-    let values = values_of(&p, total);
-    // the bootstrap: clusters drawn with replacement, the fit redone on each resample
+    total
+}
+
+/// The bootstrap: clusters drawn with replacement, the fit redone on each resample; per
+/// estimate, its values over the resamples (none with fewer than two clusters).
+fn bootstrap(
+    recs: &[Loaded],
+    clusters: &[Cluster],
+    noise_of: &dyn Fn(usize, usize) -> [(f64, usize); 2],
+    grid: &Grid,
+    opts: &IdentifyOptions,
+) -> [Vec<f64>; 7] {
+    let cells = grid.cells();
     let mut samples: [Vec<f64>; 7] = Default::default();
     if clusters.len() >= 2 && opts.resamples > 0 {
         let rows: Vec<Vec<f64>> = clusters
             .iter()
-            .map(|cl| row(recs, cl, &noise_of, cells))
+            .map(|cl| row(recs, cl, noise_of, cells))
             .collect();
         crate::stats::resampled_sums(&rows, opts.resamples, opts.seed, |r| {
             let (bv, bw, nz) = sums_of(r, cells);
@@ -168,6 +171,12 @@ pub(crate) fn fit_group(
             }
         });
     }
+    samples
+}
+
+/// The estimates at `values` with the bootstrap's percentile intervals over `samples`, each
+/// identified until found otherwise.
+fn estimates_of(values: &[f64; 7], samples: &mut [Vec<f64>; 7]) -> [Estimate; 7] {
     let mut estimates: [Estimate; 7] = Default::default();
     for (i, e) in estimates.iter_mut().enumerate() {
         let (lo, hi) = crate::stats::percentile_interval(&mut samples[i], 0.05);
@@ -179,6 +188,27 @@ pub(crate) fn fit_group(
             note: String::new(),
         };
     }
+    estimates
+}
+
+/// Fits the group of `members` (indices into `recs`).
+pub(crate) fn fit_group(
+    recs: &[Loaded],
+    members: &[usize],
+    grid: &Grid,
+    opts: &IdentifyOptions,
+) -> Option<GroupResult> {
+    let (sv, sw) = pooled_sums(recs, members, grid.cells());
+    let clusters = clusters_of(recs, members);
+    let p = point(&sv, &sw, grid)?;
+    let noise = noise_pairs(recs, members, &p);
+    let noise_of = |r: usize, u: usize| {
+        let i = members.iter().position(|&m| m == r).unwrap_or(0);
+        noise[i][u]
+    };
+    let values = values_of(&p, noise_total(&noise));
+    let mut samples = bootstrap(recs, &clusters, &noise_of, grid, opts);
+    let mut estimates = estimates_of(&values, &mut samples);
     not_identified(&mut estimates, recs, members, grid);
     if clusters.len() < 2 {
         for e in &mut estimates {

@@ -27,7 +27,7 @@ use rayon::prelude::*;
 pub use observe::{CHORD_MIN_M, MIN_INTERVALS, START_RULE};
 pub use output::{fragment, summary, to_csv, write};
 
-use crate::dataset::{clean, derive_heading, load, Format, LoadOptions, QualityLimits};
+use crate::dataset::{clean, derive_heading, load, Format, LoadOptions, QualityLimits, Trajectory};
 use crate::input::InputError;
 use crate::predict::{Input, Inputs};
 use crate::results::identify::{Estimate, Identification, RecordingInfo};
@@ -156,6 +156,57 @@ pub(crate) struct Loaded {
     pub heading_logged: bool,
 }
 
+/// Reads the recording `input`, its isolated outliers removed (and the heading derived again)
+/// when `opts` says so.
+fn read_recording(input: &Input, opts: &IdentifyOptions) -> Result<Trajectory, InputError> {
+    let load_opts = LoadOptions {
+        format: opts.format,
+        member: input.member.clone(),
+    };
+    let (_, raw) = load(&input.path, &load_opts)?;
+    Ok(if opts.drop_outliers {
+        let limits = QualityLimits {
+            gap_s: opts.gap_s,
+            ..QualityLimits::default()
+        };
+        let (mut segs, _) = clean(&raw, &limits, true, false);
+        let mut tr = segs.swap_remove(0);
+        if tr.heading_derived {
+            tr.yaw = derive_heading(&tr.x, &tr.y);
+        }
+        tr
+    } else {
+        raw
+    })
+}
+
+/// What the report lists of recording `input` (read as `tr`, prepared as `p`; `twist`: its
+/// logged twist observed).
+fn recording_info(
+    input: &Input,
+    tr: &Trajectory,
+    p: &observe::Prepared,
+    twist: bool,
+) -> RecordingInfo {
+    RecordingInfo {
+        path: input.path.display().to_string(),
+        source: tr.source.clone(),
+        robot: input.robot.clone(),
+        controller: input.controller.clone(),
+        samples: tr.len(),
+        heading: if tr.heading_derived {
+            "derived"
+        } else {
+            "logged"
+        }
+        .into(),
+        observed: if twist { "twist" } else { "poses" }.into(),
+        segments: p.segments.len(),
+        starts: p.starts,
+        left: p.left,
+    }
+}
+
 /// Runs the identification over `inputs`; `before_each` is called before each recording is
 /// read.
 pub fn run(
@@ -174,25 +225,7 @@ pub fn run(
     let mut not_used = Vec::new();
     for input in &inputs.recordings {
         before_each(input);
-        let load_opts = LoadOptions {
-            format: opts.format,
-            member: input.member.clone(),
-        };
-        let (_, raw) = load(&input.path, &load_opts)?;
-        let tr = if opts.drop_outliers {
-            let limits = QualityLimits {
-                gap_s: opts.gap_s,
-                ..QualityLimits::default()
-            };
-            let (mut segs, _) = clean(&raw, &limits, true, false);
-            let mut tr = segs.swap_remove(0);
-            if tr.heading_derived {
-                tr.yaw = derive_heading(&tr.x, &tr.y);
-            }
-            tr
-        } else {
-            raw
-        };
+        let tr = read_recording(input, opts)?;
         let Some(cmd) = tr.cmd.clone() else {
             not_used.push((tr.source.clone(), "no commands".to_string()));
             continue;
@@ -210,23 +243,7 @@ pub fn run(
             opts.span_s,
             twist,
         );
-        let info = RecordingInfo {
-            path: input.path.display().to_string(),
-            source: tr.source.clone(),
-            robot: input.robot.clone(),
-            controller: input.controller.clone(),
-            samples: tr.len(),
-            heading: if tr.heading_derived {
-                "derived"
-            } else {
-                "logged"
-            }
-            .into(),
-            observed: if twist { "twist" } else { "poses" }.into(),
-            segments: p.segments.len(),
-            starts: p.starts,
-            left: p.left,
-        };
+        let info = recording_info(input, &tr, &p, twist);
         prepared.push((info, p, !tr.heading_derived));
     }
     let loaded: Vec<Loaded> = prepared

@@ -118,17 +118,88 @@ fn digest_rows(p: &Provenance) -> Vec<&FileDigest> {
         .collect()
 }
 
-/// The page's HTML text. A figure that cannot be read or holds no SVG is an error naming it.
-pub fn render(page: &Page) -> std::io::Result<String> {
+/// The Markdown summary rendered to HTML, raw HTML in it shown as text.
+fn summary_html(markdown: &str) -> String {
     use pulldown_cmark::{html, Event, Options, Parser};
     let mut body = String::new();
     // raw HTML in the Markdown (an experiment name or a dataset path is the user's text) is
     // shown as text, never passed through as markup
-    let events = Parser::new_ext(page.markdown, Options::ENABLE_TABLES).map(|e| match e {
+    let events = Parser::new_ext(markdown, Options::ENABLE_TABLES).map(|e| match e {
         Event::Html(t) | Event::InlineHtml(t) => Event::Text(t),
         e => e,
     });
     html::push_html(&mut body, events);
+    body
+}
+
+/// Appends every figure inline as a `<figure>`; one that cannot be read or holds no SVG is an error.
+fn push_figures(o: &mut String, figures: &[PathBuf]) -> std::io::Result<()> {
+    for f in figures {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("figure {}: {e}", f.display())))?;
+        let svg = inline_svg(&text).ok_or_else(|| {
+            std::io::Error::other(format!("figure {}: no <svg> element", f.display()))
+        })?;
+        let name = f
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().to_string());
+        o.push_str(&format!(
+            "<figure id=\"{}\">{svg}<figcaption>{}</figcaption></figure>\n",
+            figure_id(f),
+            esc(&name)
+        ));
+    }
+    Ok(())
+}
+
+/// Appends the environment table's rows (machine, build, solver crates, peers).
+fn push_environment_rows(o: &mut String, env: &Environment) {
+    let mut row = |k: &str, v: &str| {
+        o.push_str(&format!(
+            "<tr><th>{}</th><td>{}</td></tr>\n",
+            esc(k),
+            esc(v)
+        ));
+    };
+    row("mpcrl", &env.mpcrl_version);
+    row("git commit", &env.git_commit);
+    row("CPU", &env.cpu_model);
+    row("cores", &env.cores.to_string());
+    row("OS", &env.os);
+    row("parallel jobs", &env.jobs.to_string());
+    row("created", &env.created);
+    for (k, v) in &env.solver_crates {
+        row(k, v);
+    }
+    for (k, v) in &env.peers {
+        row(&format!("peer: {k}"), v);
+    }
+}
+
+/// Appends the inputs' digests as a table, or a note when there are none.
+fn push_inputs(o: &mut String, provenance: &Provenance) {
+    let digests = digest_rows(provenance);
+    if digests.is_empty() {
+        o.push_str("<p>No input files (everything embedded in the binary).</p>\n");
+    } else {
+        o.push_str(
+            "<table><thead><tr><th>file</th><th>bytes</th><th>sha256</th></tr></thead><tbody>\n",
+        );
+        for d in digests {
+            o.push_str(&format!(
+                "<tr><td>{}</td><td>{}</td><td class=\"mono\">{}</td></tr>\n",
+                esc(&d.path),
+                d.bytes,
+                esc(&d.sha256)
+            ));
+        }
+        o.push_str("</tbody></table>\n");
+    }
+}
+
+/// The page's HTML text. A figure that cannot be read or holds no SVG is an error naming it.
+pub fn render(page: &Page) -> std::io::Result<String> {
+    let body = summary_html(page.markdown);
     let env = page.environment;
     let mut o = String::with_capacity(body.len() + 64 * 1024);
     o.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
@@ -150,60 +221,11 @@ pub fn render(page: &Page) -> std::io::Result<String> {
     o.push_str("<section id=\"summary\">\n");
     o.push_str(&body);
     o.push_str("</section>\n<section id=\"figures\">\n<h2>Figures</h2>\n");
-    for f in &page.figures {
-        let text = std::fs::read_to_string(f)
-            .map_err(|e| std::io::Error::new(e.kind(), format!("figure {}: {e}", f.display())))?;
-        let svg = inline_svg(&text).ok_or_else(|| {
-            std::io::Error::other(format!("figure {}: no <svg> element", f.display()))
-        })?;
-        let name = f
-            .file_name()
-            .map_or(String::new(), |n| n.to_string_lossy().to_string());
-        o.push_str(&format!(
-            "<figure id=\"{}\">{svg}<figcaption>{}</figcaption></figure>\n",
-            figure_id(f),
-            esc(&name)
-        ));
-    }
+    push_figures(&mut o, &page.figures)?;
     o.push_str("</section>\n<section id=\"environment\">\n<h2>Environment</h2>\n<table><tbody>\n");
-    let mut row = |k: &str, v: &str| {
-        o.push_str(&format!(
-            "<tr><th>{}</th><td>{}</td></tr>\n",
-            esc(k),
-            esc(v)
-        ));
-    };
-    row("mpcrl", &env.mpcrl_version);
-    row("git commit", &env.git_commit);
-    row("CPU", &env.cpu_model);
-    row("cores", &env.cores.to_string());
-    row("OS", &env.os);
-    row("parallel jobs", &env.jobs.to_string());
-    row("created", &env.created);
-    for (k, v) in &env.solver_crates {
-        row(k, v);
-    }
-    for (k, v) in &env.peers {
-        row(&format!("peer: {k}"), v);
-    }
+    push_environment_rows(&mut o, env);
     o.push_str("</tbody></table>\n</section>\n<section id=\"inputs\">\n<h2>Inputs (sha256)</h2>\n");
-    let digests = digest_rows(page.provenance);
-    if digests.is_empty() {
-        o.push_str("<p>No input files (everything embedded in the binary).</p>\n");
-    } else {
-        o.push_str(
-            "<table><thead><tr><th>file</th><th>bytes</th><th>sha256</th></tr></thead><tbody>\n",
-        );
-        for d in digests {
-            o.push_str(&format!(
-                "<tr><td>{}</td><td>{}</td><td class=\"mono\">{}</td></tr>\n",
-                esc(&d.path),
-                d.bytes,
-                esc(&d.sha256)
-            ));
-        }
-        o.push_str("</tbody></table>\n");
-    }
+    push_inputs(&mut o, page.provenance);
     o.push_str(&format!(
         "</section>\n<section id=\"timing\">\n<h2>Timing note</h2>\n<p>{}</p>\n</section>\n</main>\n",
         esc(page.timing_note)

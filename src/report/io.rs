@@ -42,6 +42,94 @@ pub struct ReportSet {
     pub tables: BTreeMap<String, PathBuf>,
 }
 
+/// Refuses a report whose `schema_version` is missing or not [`SCHEMA_VERSION`].
+fn check_version(origin: &str, json: &serde_json::Value) -> Result<(), InputError> {
+    let version = json.get("schema_version");
+    if version.and_then(serde_json::Value::as_u64) != Some(SCHEMA_VERSION.into()) {
+        let got = match version {
+            None if !json.is_object() => format!("missing (the file holds {})", kind(json)),
+            None => "missing".to_string(),
+            Some(v) => crate::escape::terminal(&v.to_string()),
+        };
+        return Err(InputError::field(
+            origin,
+            "schema_version",
+            format!(
+                "{got} is not the supported {SCHEMA_VERSION} (rerun `mpcrl run` to rewrite it)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Refuses a report that does not meet reports/schema.json, listing the first violations.
+fn check_schema(origin: &str, json: &serde_json::Value) -> Result<(), InputError> {
+    let errors: Vec<String> = validator()
+        .iter_errors(json)
+        .take(MAX_LISTED + 1)
+        .map(|e| {
+            let at = e.instance_path.to_string();
+            let at = if at.is_empty() { "/".to_string() } else { at };
+            crate::escape::terminal(&format!("at {at}: {e}"))
+        })
+        .collect();
+    if !errors.is_empty() {
+        let more = if errors.len() > MAX_LISTED {
+            "; …"
+        } else {
+            ""
+        };
+        return Err(InputError::File {
+            path: origin.to_string(),
+            msg: format!(
+                "does not meet reports/schema.json: {}{more}",
+                errors[..errors.len().min(MAX_LISTED)].join("; ")
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Refuses a report that holds a group more than once.
+fn check_unique_groups(origin: &str, report: &Report) -> Result<(), InputError> {
+    let mut seen = BTreeSet::new();
+    for (k, g) in report.groups.iter().enumerate() {
+        if !seen.insert(super::compare::key(g)) {
+            return Err(InputError::field(
+                origin,
+                format!("groups[{k}]"),
+                format!(
+                    "repeats the group {} {} {} ms critic {}: a report has each group once",
+                    g.controller,
+                    g.backend,
+                    g.horizon_ms,
+                    g.critic.name()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The tidy tables of [`TABLES`] present in `folder`, each checked a regular file within the
+/// size limit.
+fn read_tables(folder: &Path) -> Result<BTreeMap<String, PathBuf>, InputError> {
+    let mut tables = BTreeMap::new();
+    for name in TABLES {
+        let p = folder.join(name);
+        match std::fs::symlink_metadata(&p) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            _ => {}
+        }
+        crate::io::check_input(&p, crate::io::MAX_RECORDING).map_err(|cause| InputError::Io {
+            path: p.display().to_string(),
+            cause,
+        })?;
+        tables.insert(name.to_string(), p);
+    }
+    Ok(tables)
+}
+
 /// Reads `DIR/report.json` (or a report file) with every check a reader makes: the folder's
 /// report set against its manifest ([`super::manifest::verify`]: an incomplete set, or a file
 /// that differs from the one listed, is refused; a folder with no manifest is read, and the
@@ -60,78 +148,15 @@ pub fn read_set(path: &Path) -> Result<ReportSet, InputError> {
     let named = file.file_name().is_some_and(|n| n == "report.json");
     let sealed = named && matches!(super::manifest::verify(&folder)?, SetState::Sealed(_));
     let json: serde_json::Value = crate::input::read_json(&file)?;
-    let version = json.get("schema_version");
-    if version.and_then(serde_json::Value::as_u64) != Some(SCHEMA_VERSION.into()) {
-        let got = match version {
-            None if !json.is_object() => format!("missing (the file holds {})", kind(&json)),
-            None => "missing".to_string(),
-            Some(v) => crate::escape::terminal(&v.to_string()),
-        };
-        return Err(InputError::field(
-            &origin,
-            "schema_version",
-            format!(
-                "{got} is not the supported {SCHEMA_VERSION} (rerun `mpcrl run` to rewrite it)"
-            ),
-        ));
-    }
-    let errors: Vec<String> = validator()
-        .iter_errors(&json)
-        .take(MAX_LISTED + 1)
-        .map(|e| {
-            let at = e.instance_path.to_string();
-            let at = if at.is_empty() { "/".to_string() } else { at };
-            crate::escape::terminal(&format!("at {at}: {e}"))
-        })
-        .collect();
-    if !errors.is_empty() {
-        let more = if errors.len() > MAX_LISTED {
-            "; …"
-        } else {
-            ""
-        };
-        return Err(InputError::File {
-            path: origin,
-            msg: format!(
-                "does not meet reports/schema.json: {}{more}",
-                errors[..errors.len().min(MAX_LISTED)].join("; ")
-            ),
-        });
-    }
+    check_version(&origin, &json)?;
+    check_schema(&origin, &json)?;
     let report: Report = crate::input::parse_json(&origin, &json.to_string())?;
-    let mut seen = BTreeSet::new();
-    for (k, g) in report.groups.iter().enumerate() {
-        if !seen.insert(super::compare::key(g)) {
-            return Err(InputError::field(
-                &origin,
-                format!("groups[{k}]"),
-                format!(
-                    "repeats the group {} {} {} ms critic {}: a report has each group once",
-                    g.controller,
-                    g.backend,
-                    g.horizon_ms,
-                    g.critic.name()
-                ),
-            ));
-        }
-    }
-    let mut tables = BTreeMap::new();
-    if named {
-        for name in TABLES {
-            let p = folder.join(name);
-            match std::fs::symlink_metadata(&p) {
-                Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
-                _ => {}
-            }
-            crate::io::check_input(&p, crate::io::MAX_RECORDING).map_err(|cause| {
-                InputError::Io {
-                    path: p.display().to_string(),
-                    cause,
-                }
-            })?;
-            tables.insert(name.to_string(), p);
-        }
-    }
+    check_unique_groups(&origin, &report)?;
+    let tables = if named {
+        read_tables(&folder)?
+    } else {
+        BTreeMap::new()
+    };
     Ok(ReportSet {
         file,
         sealed,

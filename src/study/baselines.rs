@@ -189,6 +189,84 @@ fn stabilised(m: &BTreeMap<(usize, u64), Metrics>) -> [usize; 2] {
     [m.values().filter(|e| e.stabilised == 1.0).count(), m.len()]
 }
 
+/// Each (start, seed)'s metrics of one controller.
+type PerEpisode = BTreeMap<(usize, u64), Metrics>;
+
+/// A row to compute: what it is, its episodes and those of the learner it stands beside.
+struct Entry<'a> {
+    /// What the row is, in words.
+    label: String,
+    /// The baseline (None for the setting's own controllers).
+    kind: Option<Kind>,
+    /// The controller whose episodes these are.
+    controller: Controller,
+    /// Its metrics.
+    m: &'a PerEpisode,
+    /// The learner's metrics, for a baseline.
+    learner: Option<&'a PerEpisode>,
+}
+
+/// The row of `e` (the `k`-th of its setting, 1-based, which picks its bootstrap seeds)
+/// against `mpc` and its learner.
+fn row(cell: &Cell, mpc: &PerEpisode, e: Entry, k: u64, boot: (usize, u64, f64)) -> Row {
+    let (cost, vs_mpc) = intervals(e.m, Some(mpc), (boot.0, boot.1 + 10 * k, boot.2));
+    let vs_learner = e.learner.map(|l| {
+        intervals(e.m, Some(l), (boot.0, boot.1 + 10 * k + 5, boot.2))
+            .1
+            .unwrap()
+    });
+    Row {
+        horizon_s: cell.horizon_s,
+        label: e.label,
+        kind: e.kind,
+        controller: e.controller,
+        cost,
+        stabilised: stabilised(e.m),
+        vs_mpc: vs_mpc.unwrap(),
+        vs_learner,
+    }
+}
+
+/// The entries of the baselines' `runs`, in order, each beside its learner (`own`).
+fn baseline_entries<'a>(
+    runs: &'a [(Kind, ByController)],
+    own: &dyn Fn(Controller) -> &'a PerEpisode,
+) -> Vec<Entry<'a>> {
+    let mut out = Vec::new();
+    for (kind, m) in runs {
+        match kind {
+            Kind::Terminal { kappa } => {
+                if let Some(r) = m.get(&Controller::Rql) {
+                    out.push(Entry {
+                        label: format!("MPC + terminal cost κ·ρ, κ = {kappa} (vs RQL)"),
+                        kind: Some(*kind),
+                        controller: Controller::Rql,
+                        m: r,
+                        learner: Some(own(Controller::Rql)),
+                    });
+                }
+            }
+            Kind::Frozen => {
+                for c in [Controller::Rql, Controller::Sql] {
+                    if let Some(r) = m.get(&c) {
+                        out.push(Entry {
+                            label: format!(
+                                "{}, critic frozen at a warm-up's final weights (vs online)",
+                                c.name().to_uppercase()
+                            ),
+                            kind: Some(*kind),
+                            controller: c,
+                            m: r,
+                            learner: Some(own(c)),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
 /// The rows at one primary setting: its MPC, RQL and SQL (`cell`), then each baseline
 /// (`runs`: kind and metrics), each against MPC and its learner.
 pub(crate) fn rows(
@@ -199,78 +277,24 @@ pub(crate) fn rows(
     let empty = BTreeMap::new();
     let own = |c: Controller| cell.episodes.get(&c).unwrap_or(&empty);
     let mpc = own(Controller::Mpc);
-    let mut out = Vec::new();
-    let mut k = 0u64;
-    let mut push = |label: String,
-                    kind: Option<Kind>,
-                    controller: Controller,
-                    m: &BTreeMap<(usize, u64), Metrics>,
-                    learner: Option<&BTreeMap<(usize, u64), Metrics>>| {
-        k += 1;
-        let (cost, vs_mpc) = intervals(m, Some(mpc), (boot.0, boot.1 + 10 * k, boot.2));
-        let vs_learner = learner.map(|l| {
-            intervals(m, Some(l), (boot.0, boot.1 + 10 * k + 5, boot.2))
-                .1
-                .unwrap()
-        });
-        out.push(Row {
-            horizon_s: cell.horizon_s,
-            label,
-            kind,
-            controller,
-            cost,
-            stabilised: stabilised(m),
-            vs_mpc: vs_mpc.unwrap(),
-            vs_learner,
-        });
+    let online = |label: &str, controller: Controller| Entry {
+        label: label.into(),
+        kind: None,
+        controller,
+        m: own(controller),
+        learner: None,
     };
-    push("MPC".into(), None, Controller::Mpc, mpc, None);
-    push(
-        "RQL, critic learning online".into(),
-        None,
-        Controller::Rql,
-        own(Controller::Rql),
-        None,
-    );
-    push(
-        "SQL, critic learning online".into(),
-        None,
-        Controller::Sql,
-        own(Controller::Sql),
-        None,
-    );
-    for (kind, m) in runs {
-        match kind {
-            Kind::Terminal { kappa } => {
-                if let Some(r) = m.get(&Controller::Rql) {
-                    push(
-                        format!("MPC + terminal cost κ·ρ, κ = {kappa} (vs RQL)"),
-                        Some(*kind),
-                        Controller::Rql,
-                        r,
-                        Some(own(Controller::Rql)),
-                    );
-                }
-            }
-            Kind::Frozen => {
-                for c in [Controller::Rql, Controller::Sql] {
-                    if let Some(r) = m.get(&c) {
-                        push(
-                            format!(
-                                "{}, critic frozen at a warm-up's final weights (vs online)",
-                                c.name().to_uppercase()
-                            ),
-                            Some(*kind),
-                            c,
-                            r,
-                            Some(own(c)),
-                        );
-                    }
-                }
-            }
-        }
-    }
-    out
+    let mut entries = vec![
+        online("MPC", Controller::Mpc),
+        online("RQL, critic learning online", Controller::Rql),
+        online("SQL, critic learning online", Controller::Sql),
+    ];
+    entries.extend(baseline_entries(runs, &own));
+    entries
+        .into_iter()
+        .zip(1u64..)
+        .map(|(e, k)| row(cell, mpc, e, k, boot))
+        .collect()
 }
 
 #[cfg(test)]

@@ -138,7 +138,16 @@ impl PrimaryConfig {
         if let Some(d) = &c.robot_runs {
             d.load()?;
         }
-        for (i, t) in c.tests.iter().enumerate() {
+        c.check_tests(origin)?;
+        Ok(c)
+    }
+
+    /// Checks each test: a horizon given exactly when its hypothesis needs one, one of the
+    /// setting's (the long one for a long-horizon claim), and no test twice.
+    fn check_tests(&self, origin: &str) -> Result<(), InputError> {
+        let err = |f: String, m: String| Err(InputError::field(origin, f, m));
+        let [short, long] = self.setting.horizons;
+        for (i, t) in self.tests.iter().enumerate() {
             let pair = t.hypothesis.scope() == Scope::Pair;
             match t.horizon {
                 Some(_) if pair => {
@@ -175,14 +184,14 @@ impl PrimaryConfig {
                     ),
                 );
             }
-            if c.tests[..i]
+            if self.tests[..i]
                 .iter()
                 .any(|u| u.hypothesis == t.hypothesis && u.horizon == t.horizon)
             {
                 return err(format!("test[{i}]"), "repeats an earlier test".into());
             }
         }
-        Ok(c)
+        Ok(())
     }
 
     /// The two study settings of the primary analysis (short, long).

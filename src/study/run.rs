@@ -154,6 +154,22 @@ fn cost_means(cell: &Cell, o: &ClaimOptions, seed: u64) -> [Interval; 3] {
     ]
 }
 
+/// Episodes of MPC, RQL and SQL in `cell` that stabilised, out of their episodes (zero for a
+/// controller with none).
+fn stabilised_counts(cell: &Cell) -> [[usize; 2]; 3] {
+    let mut out = [[0; 2]; 3];
+    for (k, ctl) in [Controller::Mpc, Controller::Rql, Controller::Sql]
+        .iter()
+        .enumerate()
+    {
+        if let Some(m) = cell.episodes.get(ctl) {
+            let won = m.values().filter(|e| e.stabilised == 1.0).count();
+            out[k] = [won, m.len()];
+        }
+    }
+    out
+}
+
 /// The family of every claim in a study.
 pub const STUDY_FAMILY: &str = "one claim across every tested setting of the study (the horizon claims: across every pair of tested settings that differ only in the horizon, shortest against longest); degenerate and unreliable settings are in no family";
 
@@ -184,11 +200,7 @@ pub fn run_into(
 /// Runs (or resumes) every setting; `None` for a shard (its episodes are written, nothing else).
 pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, HarnessError> {
     let t0 = std::time::Instant::now();
-    let (base, base_origin, base_digest) = if c.base == "paper" {
-        ExperimentConfig::source(None)?
-    } else {
-        ExperimentConfig::source(Some(std::path::Path::new(&c.base)))?
-    };
+    let (base, base_origin, base_digest) = base_experiment(c)?;
     c.check_size(&opts.origin)?;
     let primary = c.primary_config()?;
     let settings = c.settings_with(&primary);
@@ -235,24 +247,12 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
         .collect();
     primary.critic_selection = selection;
     primary.robot_draws = robot_draws;
-    for (id, runs) in &baseline_runs {
-        if let Some((_, cell)) = g
-            .results
-            .iter()
-            .position(|r| &r.id == id)
-            .and_then(|k| g.cells.iter().find(|(r, _)| *r == k))
-        {
-            primary.baselines.extend(super::baselines::rows(
-                cell,
-                runs,
-                (
-                    primary_config.bootstrap,
-                    c.bootstrap_seed + 77,
-                    primary_config.alpha,
-                ),
-            ));
-        }
-    }
+    primary.baselines.extend(baseline_rows(
+        &g,
+        &baseline_runs,
+        &primary_config,
+        c.bootstrap_seed,
+    ));
     let claims = ctx.claims(g.cells, &g.results);
     let episodes_csv = episodes_csv(g.csv_rows)?;
     Ok(Some(Study {
@@ -276,6 +276,46 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
 
 /// A baseline's metrics per controller, per (start, seed).
 type BaselineMetrics = super::baselines::ByController;
+
+/// Per setting id, each baseline's kind and metrics.
+type BaselineRuns = Vec<(String, Vec<(super::baselines::Kind, BaselineMetrics)>)>;
+
+/// The study's base experiment (the paper's, or the file it names), its origin and digest.
+fn base_experiment(
+    c: &StudyConfig,
+) -> Result<(ExperimentConfig, String, crate::environment::FileDigest), HarnessError> {
+    Ok(if c.base == "paper" {
+        ExperimentConfig::source(None)?
+    } else {
+        ExperimentConfig::source(Some(std::path::Path::new(&c.base)))?
+    })
+}
+
+/// The baselines' rows at every setting of `baseline_runs` that has a cell in `g`, in order
+/// (bootstrap of `primary`, seeds from `bootstrap_seed`).
+fn baseline_rows(
+    g: &Gathered,
+    baseline_runs: &BaselineRuns,
+    primary: &super::primary::PrimaryConfig,
+    bootstrap_seed: u64,
+) -> Vec<super::baselines::Row> {
+    let mut out = Vec::new();
+    for (id, runs) in baseline_runs {
+        if let Some((_, cell)) = g
+            .results
+            .iter()
+            .position(|r| &r.id == id)
+            .and_then(|k| g.cells.iter().find(|(r, _)| *r == k))
+        {
+            out.extend(super::baselines::rows(
+                cell,
+                runs,
+                (primary.bootstrap, bootstrap_seed + 77, primary.alpha),
+            ));
+        }
+    }
+    out
+}
 
 /// What every setting's run shares: the study, its options, the base and the claims' options.
 pub(super) struct StudyRun<'a> {
@@ -366,6 +406,22 @@ impl StudyRun<'_> {
         Ok(planned)
     }
 
+    /// Setting `s`'s result before it runs (experiment `exp`, N `n`): tested, nothing measured.
+    fn new_result(&self, s: &Setting, exp: &ExperimentConfig, n: usize) -> SettingResult {
+        SettingResult {
+            id: s.id(),
+            change: s.change_from(&self.base_setting),
+            setting: *s,
+            horizon_steps: n,
+            status: SettingStatus::Tested,
+            cost: [Interval::empty(); 3],
+            verified_share: f64::NAN,
+            episodes: 0,
+            starts: exp.starts.len(),
+            stabilised: [[0; 2]; 3],
+        }
+    }
+
     /// Lists setting `s` (number `k` of `total`, experiment `exp`, N `n`) as degenerate or runs
     /// it, adding what it gives to `g` (a shard's setting adds its counts only).
     fn run_one(
@@ -377,18 +433,7 @@ impl StudyRun<'_> {
         n: usize,
     ) -> Result<(), HarnessError> {
         let c = self.c;
-        let mut result = SettingResult {
-            id: s.id(),
-            change: s.change_from(&self.base_setting),
-            setting: *s,
-            horizon_steps: n,
-            status: SettingStatus::Tested,
-            cost: [Interval::empty(); 3],
-            verified_share: f64::NAN,
-            episodes: 0,
-            starts: exp.starts.len(),
-            stabilised: [[0; 2]; 3],
-        };
+        let mut result = self.new_result(s, exp, n);
         if let Some(reason) = degenerate_reason(n, &exp.weights) {
             if let Some(say) = self.opts.progress {
                 say(&format!(
@@ -430,15 +475,7 @@ impl StudyRun<'_> {
         );
         result.verified_share = share;
         result.episodes = episodes;
-        for (k, ctl) in [Controller::Mpc, Controller::Rql, Controller::Sql]
-            .iter()
-            .enumerate()
-        {
-            if let Some(m) = cell.episodes.get(ctl) {
-                let won = m.values().filter(|e| e.stabilised == 1.0).count();
-                result.stabilised[k] = [won, m.len()];
-            }
-        }
+        result.stabilised = stabilised_counts(&cell);
         if share
             .partial_cmp(&c.thresholds.min_verified)
             .is_none_or(|o| o.is_lt())
@@ -456,13 +493,12 @@ impl StudyRun<'_> {
 
     /// Runs the primary analysis's baselines at each of its tested settings (listed apart from
     /// the settings, in no claim); per setting id, each baseline's metrics (none for a shard).
-    #[allow(clippy::type_complexity)]
     fn run_baselines(
         &self,
         g: &mut Gathered,
         base: &ExperimentConfig,
         primary: &super::primary::PrimaryConfig,
-    ) -> Result<Vec<(String, Vec<(super::baselines::Kind, BaselineMetrics)>)>, HarnessError> {
+    ) -> Result<BaselineRuns, HarnessError> {
         let mut out = Vec::new();
         let Some(b) = &primary.baselines else {
             return Ok(out);
