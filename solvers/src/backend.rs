@@ -408,7 +408,10 @@ mod tests {
         assert_eq!(back, e);
         assert_eq!(serde_json::to_string(&Extra::default()).unwrap(), "{}");
         let bad = serde_json::from_str::<Extra>(r#"{"qp_solvez": 1}"#).unwrap_err();
-        assert!(bad.to_string().contains("unknown counter `qp_solvez`"), "{bad}");
+        assert!(
+            bad.to_string().contains("unknown counter `qp_solvez`"),
+            "{bad}"
+        );
         // no allocation, and small enough to return by value every solve
         assert!(std::mem::size_of::<Extra>() <= 96);
     }

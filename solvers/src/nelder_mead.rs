@@ -99,6 +99,33 @@ struct Penalised<'a> {
     capped: Cell<bool>,
 }
 
+impl<'a> Penalised<'a> {
+    /// The penalised problem of `nlp` with the settings' penalty and evaluation cap, its best
+    /// point so far the (clamped) `start`, not yet evaluated.
+    fn new(nlp: &'a dyn Nlp, set: &NelderMeadSettings, start: &[f64]) -> Self {
+        Penalised {
+            nlp,
+            penalty: set.penalty,
+            cap: set.max_evals,
+            u: RefCell::new(vec![0.0; nlp.dim()]),
+            best_u: RefCell::new(start.to_vec()),
+            best_f: Cell::new(f64::INFINITY),
+            evals: Cell::new(0),
+            capped: Cell::new(false),
+        }
+    }
+
+    /// The status of a round argmin ended with the error `e`: the evaluation limit when the
+    /// cap stopped it, else a library failure.
+    fn error_status(&self, e: &Error) -> SolveStatus {
+        if self.capped.get() {
+            SolveStatus::EvaluationLimit
+        } else {
+            SolveStatus::Failed(FailReason::Library(e.to_string()))
+        }
+    }
+}
+
 impl CostFunction for &Penalised<'_> {
     type Param = Vec<f64>;
     type Output = f64;
@@ -178,6 +205,16 @@ fn another_round(status: &SolveStatus, round: u32, best: f64, last_best: f64, sd
     *status != SolveStatus::Deadline && (round == 0 || best < last_best - sd_tol)
 }
 
+/// The status of a round argmin ended normally, from its termination reason.
+fn round_status<S: State>(state: &S) -> SolveStatus {
+    match state.get_termination_reason() {
+        Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
+        Some(TerminationReason::Timeout) => SolveStatus::Deadline,
+        Some(other) => SolveStatus::Failed(FailReason::Library(other.text().to_string())),
+        None => SolveStatus::Failed(FailReason::Library("no termination reason".into())),
+    }
+}
+
 impl Backend for NelderMead {
     fn set_time_limit(&mut self, limit: Option<std::time::Duration>) {
         self.time_limit = limit;
@@ -195,16 +232,7 @@ impl Backend for NelderMead {
         self.grad.resize(n, 0.0);
         let mut start = x0.to_vec();
         clamp_into(nlp, &mut start);
-        let problem = Penalised {
-            nlp,
-            penalty: set.penalty,
-            cap: set.max_evals,
-            u: RefCell::new(vec![0.0; n]),
-            best_u: RefCell::new(start.clone()),
-            best_f: Cell::new(f64::INFINITY),
-            evals: Cell::new(0),
-            capped: Cell::new(false),
-        };
+        let problem = Penalised::new(nlp, set, &start);
         let f0 = nlp.cost(&start);
         let sd_tol = relative_tol(set.sd_tol, f0);
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
@@ -239,23 +267,10 @@ impl Backend for NelderMead {
             match outcome {
                 Ok(res) => {
                     stats.iterations += res.state().get_iter();
-                    stats.status = match res.state().get_termination_reason() {
-                        Some(TerminationReason::SolverConverged) => SolveStatus::Converged,
-                        Some(TerminationReason::Timeout) => SolveStatus::Deadline,
-                        Some(other) => {
-                            SolveStatus::Failed(FailReason::Library(other.text().to_string()))
-                        }
-                        None => {
-                            SolveStatus::Failed(FailReason::Library("no termination reason".into()))
-                        }
-                    };
+                    stats.status = round_status(res.state());
                 }
                 Err(e) => {
-                    stats.status = if problem.capped.get() {
-                        SolveStatus::EvaluationLimit
-                    } else {
-                        SolveStatus::Failed(FailReason::Library(e.to_string()))
-                    };
+                    stats.status = problem.error_status(&e);
                     break;
                 }
             }

@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use optimization_engine::constraints::Rectangle;
 use optimization_engine::core::panoc::{PANOCCache, PANOCOptimizer};
-use optimization_engine::core::{ExitStatus, Problem};
+use optimization_engine::core::{ExitStatus, Problem, SolverStatus};
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{
@@ -143,23 +143,7 @@ impl Backend for Panoc {
         self.start.clear();
         self.start.extend_from_slice(x);
         let mut stats = SolveStats::new(SolveStatus::IterationLimit);
-        match opt.solve(x) {
-            Ok(s) => {
-                stats.iterations = s.iterations() as u64;
-                stats.status = match s.exit_status() {
-                    ExitStatus::Converged => SolveStatus::Converged,
-                    ExitStatus::NotConvergedIterations => SolveStatus::IterationLimit,
-                    ExitStatus::NotConvergedOutOfTime => SolveStatus::Deadline,
-                };
-            }
-            Err(e) => {
-                stats.status = if non_finite.get() {
-                    SolveStatus::Failed(FailReason::NonFinite)
-                } else {
-                    SolveStatus::Failed(FailReason::Library(format!("{e:?}")))
-                };
-            }
-        }
+        record_run(opt.solve(x), non_finite.get(), &mut stats);
         if x.iter().any(|v| !v.is_finite()) {
             x.copy_from_slice(&self.start);
         }
@@ -169,5 +153,31 @@ impl Backend for Panoc {
         stats.gradient_evals = grads.get();
         finish(nlp, x, &mut self.grad, &mut stats);
         Ok(stats)
+    }
+}
+
+/// The iterations and status of PANOC's run into `stats`; `non_finite`: whether a callback met
+/// a non-finite objective or gradient.
+fn record_run(
+    run: Result<SolverStatus<f64>, optimization_engine::SolverError>,
+    non_finite: bool,
+    stats: &mut SolveStats,
+) {
+    match run {
+        Ok(s) => {
+            stats.iterations = s.iterations() as u64;
+            stats.status = match s.exit_status() {
+                ExitStatus::Converged => SolveStatus::Converged,
+                ExitStatus::NotConvergedIterations => SolveStatus::IterationLimit,
+                ExitStatus::NotConvergedOutOfTime => SolveStatus::Deadline,
+            };
+        }
+        Err(e) => {
+            stats.status = if non_finite {
+                SolveStatus::Failed(FailReason::NonFinite)
+            } else {
+                SolveStatus::Failed(FailReason::Library(format!("{e:?}")))
+            };
+        }
     }
 }

@@ -193,6 +193,37 @@ impl Backend for Lbfgs {
         // first cost and gradient read it from the cache; the start itself is a candidate too
         // when the pull moved it
         let f0 = problem.start_value(&z0, &start);
+        let outcome = self.run_argmin(&problem, z0, f0)?;
+
+        let mut stats = SolveStats::new(SolveStatus::IterationLimit);
+        (stats.iterations, stats.status) = status_of(outcome, &problem);
+        // + 3: the gradient scale's reference points
+        stats.cost_evals = problem.cost_evals.get() + pre_grads + 3;
+        stats.gradient_evals = problem.grad_evals.get() + pre_grads + 3;
+        stats.hessian_evals = pre_hessians;
+        returned_point(
+            nlp,
+            &problem,
+            x,
+            &mut self.grad,
+            set.stationarity_tol,
+            &mut stats,
+        );
+        Ok(stats)
+    }
+}
+
+impl Lbfgs {
+    /// Runs argmin's L-BFGS (stopped early when stationary) on `problem` from `z0`, its
+    /// gradient tolerance relative to the start's objective `f0`: its iterations and
+    /// termination reason, or the error it stopped with.
+    fn run_argmin(
+        &self,
+        problem: &Reparam,
+        z0: Vec<f64>,
+        f0: f64,
+    ) -> Result<Result<(u64, Option<TerminationReason>), argmin::core::Error>, SolverError> {
+        let set = &self.settings;
         let tol_grad = relative_tol(set.tol_grad, f0);
 
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), set.memory)
@@ -204,54 +235,19 @@ impl Backend for Lbfgs {
             })?;
         let solver = StopWhenStationary {
             inner: solver,
-            problem: &problem,
+            problem,
             tol: set.tol_stationary,
         };
-        let mut exec = Executor::new(&problem, solver)
+        let mut exec = Executor::new(problem, solver)
             .configure(|state| state.param(z0).max_iters(set.max_iter))
             .timer(false);
         if let Some(l) = self.time_limit {
             exec = exec.timeout(l);
         }
-        let outcome = exec.run().map(|res| {
+        Ok(exec.run().map(|res| {
             let state = res.state();
             (state.get_iter(), state.get_termination_reason().cloned())
-        });
-
-        let mut stats = SolveStats::new(SolveStatus::IterationLimit);
-        (stats.iterations, stats.status) = status_of(outcome, &problem);
-        // + 3: the gradient scale's reference points
-        stats.cost_evals = problem.cost_evals.get() + pre_grads + 3;
-        stats.gradient_evals = problem.grad_evals.get() + pre_grads + 3;
-        stats.hessian_evals = pre_hessians;
-        // the stationary iterate when the stopping test found one, else the best point evaluated
-        match problem.stationary.borrow().as_deref() {
-            Some(u) => x.copy_from_slice(u),
-            None => x.copy_from_slice(&problem.best_u.borrow()),
-        }
-        clamp_into(nlp, x);
-        let library_error = matches!(stats.status, SolveStatus::Failed(FailReason::Library(_)));
-        // the returned point is usually the last one evaluated: its objective and gradient are
-        // at hand (the harness still re-evaluates it independently)
-        if problem.last_valid.get() && problem.u.borrow().as_slice() == &*x {
-            self.grad.copy_from_slice(&problem.g.borrow());
-            finish_at(nlp, x, problem.last_f.get(), &self.grad, &mut stats);
-        } else {
-            finish(nlp, x, &mut self.grad, &mut stats);
-        }
-        // argmin stops with an error when its line search can make no more progress; if the best
-        // point passes the stationarity check that is convergence, verified independently.
-        let measure = crate::stationarity::stationarity(
-            x,
-            &self.grad,
-            nlp.lower(),
-            nlp.upper(),
-            problem.gradient_scale,
-        );
-        if library_error && crate::stationarity::within(measure, set.stationarity_tol) {
-            stats.status = SolveStatus::Converged;
-        }
-        Ok(stats)
+        }))
     }
 }
 
@@ -335,6 +331,47 @@ impl Lbfgs {
             self.hess[i] = self.hess[i * n + i];
         }
         true
+    }
+}
+
+/// The returned point into `x`: the stationary iterate when the stopping test found one, else
+/// the best point evaluated, clamped into the box, with its objective and gradient (into
+/// `grad`) in `stats`; a library error at a point stationary within `stationarity_tol` counts
+/// as converged.
+fn returned_point(
+    nlp: &dyn Nlp,
+    problem: &Reparam,
+    x: &mut [f64],
+    grad: &mut [f64],
+    stationarity_tol: f64,
+    stats: &mut SolveStats,
+) {
+    // the stationary iterate when the stopping test found one, else the best point evaluated
+    match problem.stationary.borrow().as_deref() {
+        Some(u) => x.copy_from_slice(u),
+        None => x.copy_from_slice(&problem.best_u.borrow()),
+    }
+    clamp_into(nlp, x);
+    let library_error = matches!(stats.status, SolveStatus::Failed(FailReason::Library(_)));
+    // the returned point is usually the last one evaluated: its objective and gradient are
+    // at hand (the harness still re-evaluates it independently)
+    if problem.last_valid.get() && problem.u.borrow().as_slice() == &*x {
+        grad.copy_from_slice(&problem.g.borrow());
+        finish_at(nlp, x, problem.last_f.get(), grad, stats);
+    } else {
+        finish(nlp, x, grad, stats);
+    }
+    // argmin stops with an error when its line search can make no more progress; if the best
+    // point passes the stationarity check that is convergence, verified independently.
+    let measure = crate::stationarity::stationarity(
+        x,
+        grad,
+        nlp.lower(),
+        nlp.upper(),
+        problem.gradient_scale,
+    );
+    if library_error && crate::stationarity::within(measure, stationarity_tol) {
+        stats.status = SolveStatus::Converged;
     }
 }
 

@@ -85,54 +85,10 @@ pub(super) fn regularise(
         // δ relative to the Frobenius norm (an upper bound on max |λ|, at least 1)
         scale = block.iter().map(|v| v * v).sum::<f64>().sqrt().max(1.0);
         let floor = rel_floor * scale;
-        let test = &mut reg.test[..nf * nf];
-        // H + (σ − δ)I positive definite ⇔ λ_min(H + σI) > δ
-        let mut factors = |sigma: f64| {
-            test.copy_from_slice(block);
-            for a in 0..nf {
-                test[a * nf + a] += sigma - floor;
-            }
-            cholesky(nf, test)
+        let Some(shift) = free_shift(reg, nf, scale, floor) else {
+            return false;
         };
-        let shift = if factors(0.0) {
-            0.0
-        } else {
-            let cap = 2.0 * scale + floor;
-            let (mut sigma, grow) = if reg.last_shift > 0.0 {
-                ((reg.last_shift / 3.0).max(floor), 8.0)
-            } else {
-                ((1e-4 * scale).max(floor), 100.0)
-            };
-            let mut below = None;
-            loop {
-                if sigma >= cap {
-                    sigma = cap;
-                    if !factors(sigma) {
-                        return false;
-                    }
-                    break;
-                }
-                if factors(sigma) {
-                    break;
-                }
-                below = Some(sigma);
-                sigma *= grow;
-            }
-            // a growth step overshoots by up to its factor: four geometric bisections between
-            // the last failed and the first successful shift bring that to its 16-th root
-            if let Some(mut lo_s) = below {
-                for _ in 0..4 {
-                    let mid = (lo_s * sigma).sqrt();
-                    if factors(mid) {
-                        sigma = mid;
-                    } else {
-                        lo_s = mid;
-                    }
-                }
-            }
-            reg.last_shift = sigma;
-            sigma
-        };
+        let block = &reg.block[..nf * nf];
         for a in 0..nf {
             for b in 0..=a {
                 let (i, j) = (free[a], free[b]);
@@ -147,6 +103,60 @@ pub(super) fn regularise(
         out[i * n + i] = h[i * n + i].abs().max(floor);
     }
     true
+}
+
+/// The shift σ of the free block (in `reg.block`, `nf` × `nf`, Frobenius norm `scale`) that
+/// lifts its smallest eigenvalue to at least `floor` by IPOPT's inertia correction (see
+/// [`regularise`]), kept in `reg.last_shift` when nonzero; `None` when even the cap fails.
+fn free_shift(reg: &mut Regularisation, nf: usize, scale: f64, floor: f64) -> Option<f64> {
+    let block = &reg.block[..nf * nf];
+    let test = &mut reg.test[..nf * nf];
+    // H + (σ − δ)I positive definite ⇔ λ_min(H + σI) > δ
+    let mut factors = |sigma: f64| {
+        test.copy_from_slice(block);
+        for a in 0..nf {
+            test[a * nf + a] += sigma - floor;
+        }
+        cholesky(nf, test)
+    };
+    if factors(0.0) {
+        return Some(0.0);
+    }
+    let cap = 2.0 * scale + floor;
+    let (mut sigma, grow) = if reg.last_shift > 0.0 {
+        ((reg.last_shift / 3.0).max(floor), 8.0)
+    } else {
+        ((1e-4 * scale).max(floor), 100.0)
+    };
+    let mut below = None;
+    loop {
+        if sigma >= cap {
+            sigma = cap;
+            if !factors(sigma) {
+                return None;
+            }
+            break;
+        }
+        if factors(sigma) {
+            break;
+        }
+        below = Some(sigma);
+        sigma *= grow;
+    }
+    // a growth step overshoots by up to its factor: four geometric bisections between
+    // the last failed and the first successful shift bring that to its 16-th root
+    if let Some(mut lo_s) = below {
+        for _ in 0..4 {
+            let mid = (lo_s * sigma).sqrt();
+            if factors(mid) {
+                sigma = mid;
+            } else {
+                lo_s = mid;
+            }
+        }
+    }
+    reg.last_shift = sigma;
+    Some(sigma)
 }
 
 /// Damped BFGS update of the row-major `b` with step `s` and gradient change `y` (Powell 1978).

@@ -287,6 +287,17 @@ fn backward_stage(
     shift: f64,
     floor: f64,
 ) -> bool {
+    stage_q(ws, k);
+    if !stage_policy(ws, k, (dl, du), guess, shift, floor) {
+        return false;
+    }
+    stage_value(ws, k);
+    true
+}
+
+/// The stage's Q function from the value function (P, p) of stage k + 1: Qxx into `ws.qxx`
+/// and the stage's Quu, Qux and qu (with P·A and P·B as scratch).
+fn stage_q(ws: &mut RiccatiWorkspace, k: usize) {
     let (_, nx, nu) = ws.shape();
     let m = &ws.model;
     let a = &m.a[k * nx * nx..][..nx * nx];
@@ -330,7 +341,21 @@ fn backward_stage(
         }
         qu[r] = m.lu[k * nu + r] + (0..nx).map(|j| b[j * nu + r] * pv[j]).sum::<f64>();
     }
-    // the policy: held components at their bounds, free ones from the free block
+}
+
+/// The stage's affine policy (kk, KK) for the guess: held components at their bounds, free
+/// ones from the free block of Quu shifted by σ. `false` when that block has a pivot at or
+/// below `floor`.
+fn stage_policy(
+    ws: &mut RiccatiWorkspace,
+    k: usize,
+    (dl, du): (&[f64], &[f64]),
+    guess: &[Side],
+    shift: f64,
+    floor: f64,
+) -> bool {
+    let (_, nx, nu) = ws.shape();
+    let quu = &mut ws.quu[k * nu * nu..][..nu * nu];
     let kk = &mut ws.kk[k * nu..][..nu];
     let gain = &mut ws.gain[k * nu * nx..][..nu * nx];
     ws.free.clear();
@@ -349,35 +374,57 @@ fn backward_stage(
         };
     }
     let f = ws.free.len();
-    if f > 0 {
-        let fac = &mut ws.fac[..f * f];
-        for (x, &i) in ws.free.iter().enumerate() {
-            for (y, &j) in ws.free.iter().enumerate() {
-                fac[x * f + y] = quu[i * nu + j];
-            }
+    if f == 0 {
+        return true;
+    }
+    let (quu, qux, qu) = (
+        &ws.quu[k * nu * nu..][..nu * nu],
+        &ws.qux[k * nu * nx..][..nu * nx],
+        &ws.qu[k * nu..][..nu],
+    );
+    let fac = &mut ws.fac[..f * f];
+    for (x, &i) in ws.free.iter().enumerate() {
+        for (y, &j) in ws.free.iter().enumerate() {
+            fac[x * f + y] = quu[i * nu + j];
         }
-        if !cholesky_above(f, fac, floor) {
-            return false;
-        }
-        // kk_F = −Q_FF⁻¹ (qu_F + Q_FA kk_A), KK_F = −Q_FF⁻¹ Qux_F, column by column
-        let rhs = &mut ws.rhs[..f];
+    }
+    if !cholesky_above(f, fac, floor) {
+        return false;
+    }
+    // kk_F = −Q_FF⁻¹ (qu_F + Q_FA kk_A), KK_F = −Q_FF⁻¹ Qux_F, column by column
+    let rhs = &mut ws.rhs[..f];
+    for (x, &i) in ws.free.iter().enumerate() {
+        rhs[x] = -qu[i] - (0..nu).map(|j| quu[i * nu + j] * kk[j]).sum::<f64>();
+    }
+    super::dense::cholesky_solve(f, fac, rhs);
+    for (x, &i) in ws.free.iter().enumerate() {
+        kk[i] = rhs[x];
+    }
+    for c in 0..nx {
         for (x, &i) in ws.free.iter().enumerate() {
-            rhs[x] = -qu[i] - (0..nu).map(|j| quu[i * nu + j] * kk[j]).sum::<f64>();
+            rhs[x] = -qux[i * nx + c];
         }
         super::dense::cholesky_solve(f, fac, rhs);
         for (x, &i) in ws.free.iter().enumerate() {
-            kk[i] = rhs[x];
-        }
-        for c in 0..nx {
-            for (x, &i) in ws.free.iter().enumerate() {
-                rhs[x] = -qux[i * nx + c];
-            }
-            super::dense::cholesky_solve(f, fac, rhs);
-            for (x, &i) in ws.free.iter().enumerate() {
-                gain[i * nx + c] = rhs[x];
-            }
+            gain[i * nx + c] = rhs[x];
         }
     }
+    true
+}
+
+/// The value function (P, p) of stage k from its Q function and policy, into `ws.p_mat` and
+/// `ws.p_vec` (the old p swapped out into `ws.dx_next`).
+fn stage_value(ws: &mut RiccatiWorkspace, k: usize) {
+    let (_, nx, nu) = ws.shape();
+    let m = &ws.model;
+    let a = &m.a[k * nx * nx..][..nx * nx];
+    let pv = &ws.p_vec;
+    let (quu, qux, qu) = (
+        &ws.quu[k * nu * nu..][..nu * nu],
+        &ws.qux[k * nu * nx..][..nu * nx],
+        &ws.qu[k * nu..][..nu],
+    );
+    let (kk, gain) = (&ws.kk[k * nu..][..nu], &ws.gain[k * nu * nx..][..nu * nx]);
     // P = Qxx + KKᵀQuu KK + KKᵀQux + QuxᵀKK, p = qx + KKᵀ(Quu kk + qu) + Quxᵀkk
     let lx = &m.lx[k * nx..][..nx];
     let wk = &mut ws.rhs[..nu];
@@ -411,5 +458,4 @@ fn backward_stage(
         }
     }
     std::mem::swap(&mut ws.p_vec, &mut ws.dx_next);
-    true
 }

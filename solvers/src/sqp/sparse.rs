@@ -48,37 +48,49 @@ pub(super) fn sparse_step(
     let (n, nx, nu) = (m.n, m.nx, m.nu);
     let nv_u = n * nu;
     let nvar = nv_u + n.saturating_sub(1) * nx;
+    let (p, q) = convex_cost(m, nvar, diag)?;
+    let n_eq = n.saturating_sub(1) * nx;
+    let (a, b) = box_and_dynamics(m, (dl, du), n_eq);
+    let cones = [
+        SupportedConeT::NonnegativeConeT(2 * nv_u),
+        SupportedConeT::ZeroConeT(n_eq),
+    ];
+    let p = p.csc(nvar, nvar);
+    let a = a.csc(2 * nv_u + n_eq, nvar);
+    let mut qp = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
+    qp.solve();
+    let st = qp.solution.status;
+    if !matches!(st, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return Err(format!("{st:?}"));
+    }
+    let sol = &qp.solution;
+    if sol.x[..nv_u].iter().any(|v| !v.is_finite()) {
+        return Err("non-finite step".into());
+    }
+    d.copy_from_slice(&sol.x[..nv_u]);
+    active_set_from_duals(&sol.z[..2 * nv_u], &sol.s[..2 * nv_u], guess);
+    Ok(st)
+}
+
+/// The convexified cost of the `nvar` variables: the upper triangle of its Hessian (each
+/// stage's block with its negative eigenvalues set to zero) and its linear term, with the
+/// controls' diagonal into `diag`. Err on a non-finite stage model.
+fn convex_cost(
+    m: &StageModel,
+    nvar: usize,
+    diag: &mut [f64],
+) -> Result<(Triplets, Vec<f64>), String> {
+    let (n, nx, nu) = (m.n, m.nx, m.nu);
+    let nv_u = n * nu;
     let iu = |k: usize, i: usize| k * nu + i;
     let ix = |k: usize, j: usize| nv_u + (k - 1) * nx + j;
     let mut p = Triplets::default();
     let mut q = vec![0.0; nvar];
     for k in 0..n {
         // the stage's local variables: δxₖ (k ≥ 1) then δuₖ
-        let with_x = k >= 1;
-        let lx = if with_x { nx } else { 0 };
+        let lx = if k >= 1 { nx } else { 0 };
         let nl = lx + nu;
-        let mut h = DMatrix::<f64>::zeros(nl, nl);
-        let (hxx, hxu, huu) = (
-            &m.hxx[k * nx * nx..][..nx * nx],
-            &m.hxu[k * nx * nu..][..nx * nu],
-            &m.huu[k * nu * nu..][..nu * nu],
-        );
-        if with_x {
-            for a in 0..nx {
-                for b in 0..nx {
-                    h[(a, b)] = 0.5 * (hxx[a * nx + b] + hxx[b * nx + a]);
-                }
-                for b in 0..nu {
-                    h[(a, lx + b)] = hxu[a * nu + b];
-                    h[(lx + b, a)] = hxu[a * nu + b];
-                }
-            }
-        }
-        for a in 0..nu {
-            for b in 0..nu {
-                h[(lx + a, lx + b)] = 0.5 * (huu[a * nu + b] + huu[b * nu + a]);
-            }
-        }
+        let h = stage_hessian(m, k, lx);
         if h.iter().any(|v| !v.is_finite()) {
             return Err("non-finite stage model".into());
         }
@@ -102,8 +114,50 @@ pub(super) fn sparse_step(
             q[ix(k, j)] = m.lx[k * nx + j];
         }
     }
-    // rows: the box (δu ≤ du, −δu ≤ −dl), then the dynamics δxₖ₊₁ − Aₖδxₖ − Bₖδuₖ = 0
-    let n_eq = n.saturating_sub(1) * nx;
+    Ok((p, q))
+}
+
+/// Stage `k`'s symmetrised Hessian block over its local variables: δxₖ (`lx` of them, 0 at
+/// stage 0) then δuₖ.
+fn stage_hessian(m: &StageModel, k: usize, lx: usize) -> DMatrix<f64> {
+    let (nx, nu) = (m.nx, m.nu);
+    let nl = lx + nu;
+    let mut h = DMatrix::<f64>::zeros(nl, nl);
+    let (hxx, hxu, huu) = (
+        &m.hxx[k * nx * nx..][..nx * nx],
+        &m.hxu[k * nx * nu..][..nx * nu],
+        &m.huu[k * nu * nu..][..nu * nu],
+    );
+    if lx > 0 {
+        for a in 0..nx {
+            for b in 0..nx {
+                h[(a, b)] = 0.5 * (hxx[a * nx + b] + hxx[b * nx + a]);
+            }
+            for b in 0..nu {
+                h[(a, lx + b)] = hxu[a * nu + b];
+                h[(lx + b, a)] = hxu[a * nu + b];
+            }
+        }
+    }
+    for a in 0..nu {
+        for b in 0..nu {
+            h[(lx + a, lx + b)] = 0.5 * (huu[a * nu + b] + huu[b * nu + a]);
+        }
+    }
+    h
+}
+
+/// The constraint rows and right-hand side: the box (δu ≤ du, −δu ≤ −dl), then the `n_eq`
+/// dynamics rows δxₖ₊₁ − Aₖδxₖ − Bₖδuₖ = 0.
+fn box_and_dynamics(
+    m: &StageModel,
+    (dl, du): (&[f64], &[f64]),
+    n_eq: usize,
+) -> (Triplets, Vec<f64>) {
+    let (n, nx, nu) = (m.n, m.nx, m.nu);
+    let nv_u = n * nu;
+    let iu = |k: usize, i: usize| k * nu + i;
+    let ix = |k: usize, j: usize| nv_u + (k - 1) * nx + j;
     let mut a = Triplets::default();
     let mut b = vec![0.0; 2 * nv_u + n_eq];
     for i in 0..nv_u {
@@ -130,25 +184,7 @@ pub(super) fn sparse_step(
             }
         }
     }
-    let cones = [
-        SupportedConeT::NonnegativeConeT(2 * nv_u),
-        SupportedConeT::ZeroConeT(n_eq),
-    ];
-    let p = p.csc(nvar, nvar);
-    let a = a.csc(2 * nv_u + n_eq, nvar);
-    let mut qp = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| e.to_string())?;
-    qp.solve();
-    let st = qp.solution.status;
-    if !matches!(st, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-        return Err(format!("{st:?}"));
-    }
-    let sol = &qp.solution;
-    if sol.x[..nv_u].iter().any(|v| !v.is_finite()) {
-        return Err("non-finite step".into());
-    }
-    d.copy_from_slice(&sol.x[..nv_u]);
-    active_set_from_duals(&sol.z[..2 * nv_u], &sol.s[..2 * nv_u], guess);
-    Ok(st)
+    (a, b)
 }
 
 #[cfg(test)]

@@ -59,45 +59,58 @@ pub(super) fn read(p: &str, db: &Path, b: &Bounds) -> Result<Messages, InputErro
         .map(|(_, n, t)| (n.as_str(), t.as_str()))
         .collect();
     let pick = |ty: &str, pref: &str| pick_topic(&names, ty, pref).map(|i| topics[i].0);
-    let fetch = |topic: Option<i64>| -> Result<Vec<Msg>, InputError> {
-        let Some(id) = topic else {
-            return Ok(Vec::new());
-        };
-        // counted first: the rows are kept, so their number and size are bounded before reading
-        let (n, bytes): (i64, i64) = conn
-            .query_row(
-                "SELECT COUNT(*), COALESCE(SUM(LENGTH(data)), 0) FROM messages WHERE topic_id = ?1",
-                [id],
-                |r| Ok((r.get(0)?, r.get(1)?)),
-            )
-            .map_err(sq)?;
-        if n as u64 > b.messages as u64 || bytes as u64 + n as u64 * super::PER_MESSAGE > b.kept {
-            return Err(file_err(
-                p,
-                format!(
-                    "{n} messages of {bytes} bytes on one topic: more than {} messages or {} bytes, refused",
-                    b.messages, b.kept
-                ),
-            ));
-        }
-        let mut st = conn.prepare("SELECT id, timestamp, data FROM messages WHERE topic_id = ?1 ORDER BY timestamp, id").map_err(sq)?;
-        let rows = st
-            .query_map([id], |r| {
-                Ok(Msg {
-                    record: r.get::<_, i64>(0)? as u64,
-                    recv: r.get(1)?,
-                    data: r.get(2)?,
-                })
-            })
-            .map_err(sq)?
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(sq)?;
-        Ok(rows)
-    };
     Ok(Messages {
-        odom: fetch(pick(ODOMETRY, "/odom"))?,
-        cmd: fetch(pick(TWIST, "/cmd_vel"))?,
+        odom: fetch(&conn, pick(ODOMETRY, "/odom"), (p, b), &sq)?,
+        cmd: fetch(&conn, pick(TWIST, "/cmd_vel"), (p, b), &sq)?,
     })
+}
+
+/// The messages of `topic` (none when absent) in the order of their timestamps, then ids,
+/// after checking that their number and size are within the bounds `b` of the bag `p`; `sq`
+/// names the file in an SQLite error.
+fn fetch(
+    conn: &Connection,
+    topic: Option<i64>,
+    (p, b): (&str, &Bounds),
+    sq: &dyn Fn(rusqlite::Error) -> InputError,
+) -> Result<Vec<Msg>, InputError> {
+    let Some(id) = topic else {
+        return Ok(Vec::new());
+    };
+    // counted first: the rows are kept, so their number and size are bounded before reading
+    let (n, bytes): (i64, i64) = conn
+        .query_row(
+            "SELECT COUNT(*), COALESCE(SUM(LENGTH(data)), 0) FROM messages WHERE topic_id = ?1",
+            [id],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .map_err(sq)?;
+    if n as u64 > b.messages as u64 || bytes as u64 + n as u64 * super::PER_MESSAGE > b.kept {
+        return Err(file_err(
+            p,
+            format!(
+                "{n} messages of {bytes} bytes on one topic: more than {} messages or {} bytes, refused",
+                b.messages, b.kept
+            ),
+        ));
+    }
+    let mut st = conn
+        .prepare(
+            "SELECT id, timestamp, data FROM messages WHERE topic_id = ?1 ORDER BY timestamp, id",
+        )
+        .map_err(sq)?;
+    let rows = st
+        .query_map([id], |r| {
+            Ok(Msg {
+                record: r.get::<_, i64>(0)? as u64,
+                recv: r.get(1)?,
+                data: r.get(2)?,
+            })
+        })
+        .map_err(sq)?
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(sq)?;
+    Ok(rows)
 }
 
 /// Opens `db`: read-only and immutable in place, or, when a log a killed recorder left beside it

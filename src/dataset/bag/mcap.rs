@@ -132,7 +132,18 @@ pub(super) fn read(p: &str, file: &Path, b: &Bounds) -> Result<Messages, InputEr
         .with_check_finishes_after_end_magic(true)
         .with_record_length_limit(MAX_RECORD);
     let reader = mcap::io::MessageReader::new_with_options(BufReader::new(f), options);
-    // messages by (topic, type): several channels of one topic are one stream
+    let topics = collect_topics(reader, b, &err)?;
+    chosen_streams(p, topics)
+}
+
+/// The messages of the odometry and command channels `reader` reads, by (topic, type) (several
+/// channels of one topic are one stream), within the bounds `b`; `err` names the file in an
+/// error.
+fn collect_topics(
+    reader: mcap::io::MessageReader<BufReader<std::fs::File>>,
+    b: &Bounds,
+    err: &dyn Fn(String) -> InputError,
+) -> Result<BTreeMap<(String, String), Vec<Msg>>, InputError> {
     let mut topics: BTreeMap<(String, String), Vec<Msg>> = BTreeMap::new();
     let (mut kept, mut count) = (0u64, 0usize);
     for (k, m) in reader.enumerate() {
@@ -181,6 +192,15 @@ pub(super) fn read(p: &str, file: &Path, b: &Bounds) -> Result<Messages, InputEr
                 data: m.data.into_owned(),
             });
     }
+    Ok(topics)
+}
+
+/// The odometry and command streams chosen among `topics` (of the bag `p`), each in the order
+/// the sqlite storage reads in, a stamped command reduced to its twist.
+fn chosen_streams(
+    p: &str,
+    mut topics: BTreeMap<(String, String), Vec<Msg>>,
+) -> Result<Messages, InputError> {
     let keys: Vec<(String, String)> = topics.keys().cloned().collect();
     let names: Vec<(&str, &str)> = keys.iter().map(|(t, s)| (t.as_str(), s.as_str())).collect();
     let odom = pick_topic(&names, ODOMETRY, "/odom").map(|i| keys[i].clone());
