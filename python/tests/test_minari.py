@@ -33,21 +33,14 @@ import mpcrl.gym
 import mpcrl.minari
 from mpcrl import InputError
 
+from cli_binary import cli
+
 
 @pytest.fixture(autouse=True)
 def datasets(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     root = tmp_path / "minari"
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
     return root
-
-
-def cli() -> str:
-    b = os.environ.get("MPCRL_BIN") or str(ROOT / "target" / "release" / "mpcrl")
-    if not os.path.exists(b):
-        if os.environ.get("CI"):
-            pytest.fail(f"CI must have the CLI at {b}")
-        pytest.skip(f"the CLI is not built at {b}")
-    return b
 
 
 def test_the_embedded_recording_exports_as_its_csv_says(datasets: Path) -> None:

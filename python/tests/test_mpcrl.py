@@ -21,18 +21,10 @@ import mpcrl
 import mpcrl.gym
 from mpcrl import InputError
 
+from cli_binary import cli
+
 ROOT = Path(__file__).resolve().parents[2]
 PROBLEM = ROOT / "examples" / "problems" / "mpc_n12.json"
-
-
-def cli() -> str:
-    """The CLI binary: $MPCRL_BIN, else the release build of this checkout (required in CI)."""
-    b = os.environ.get("MPCRL_BIN") or str(ROOT / "target" / "release" / "mpcrl")
-    if not os.path.exists(b):
-        if os.environ.get("CI"):
-            pytest.fail(f"CI must have the CLI at {b} (cargo build --release)")
-        pytest.skip(f"the CLI is not built at {b}: cargo build --release")
-    return b
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
