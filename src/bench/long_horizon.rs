@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 
 use mpcrl_solvers::BackendKind;
 
-use super::markdown::fmt_t;
+use super::markdown::{fmt_t, target_row};
 use crate::report::markdown::fmt_verified;
 use crate::results::bench::{Bench, CaseTiming};
 use crate::stats::median;
@@ -21,7 +21,8 @@ const WARM_VS_IPOPT: [(BackendKind, f64); 3] = [
     (BackendKind::LBFGS, 10.0),
 ];
 
-/// One row of the long-horizon table: what, measured, required, met.
+/// One row of the long-horizon table: the requirement (at least or at most) and whether it is
+/// met, written by [`target_row`].
 fn lh_row(
     s: &mut String,
     what: &str,
@@ -30,25 +31,12 @@ fn lh_row(
     at_least: Option<f64>,
     at_most: Option<f64>,
 ) {
-    use std::fmt::Write as _;
     let (req, met) = match (at_least, at_most) {
         (Some(x), _) => (format!("≥ {x}"), value >= x),
         (_, Some(x)) => (format!("≤ {x}"), value <= x),
         _ => ("–".into(), true),
     };
-    let _ = writeln!(
-        s,
-        "| {what} | {measured} | {value:.2} | {req} | {} |",
-        if value.is_finite() {
-            if met {
-                "yes"
-            } else {
-                "no"
-            }
-        } else {
-            "–"
-        }
-    );
+    target_row(s, what, &measured, value, &req, met);
 }
 
 /// The targets at N = 12: ratios to IPOPT's cold solves and to PANOC (defaults and

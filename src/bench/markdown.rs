@@ -18,6 +18,32 @@ pub(crate) fn fmt_t(t: f64) -> String {
     }
 }
 
+/// One row of a target table: what, what was measured, the value, the requirement, and whether
+/// it is met ("–" when the value is not finite).
+pub(super) fn target_row(
+    s: &mut String,
+    what: &str,
+    measured: &str,
+    value: f64,
+    required: &str,
+    met: bool,
+) {
+    use std::fmt::Write as _;
+    let _ = writeln!(
+        s,
+        "| {what} | {measured} | {value:.2} | {required} | {} |",
+        if value.is_finite() {
+            if met {
+                "yes"
+            } else {
+                "no"
+            }
+        } else {
+            "–"
+        }
+    );
+}
+
 /// Markdown tables of a benchmark; `ipopt` holds IPOPT's measured median per case when the peer
 /// script supplies it.
 pub fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> String {

@@ -71,52 +71,119 @@ pub(super) fn oracle_cases(
 > {
     let text = crate::input::read_text(path)?;
     let all: Cases = parse_json(&path.display().to_string(), &text)?;
-    let mut rows = Vec::new();
-    let mut counts: BTreeMap<BackendKind, SolveCounts> = BTreeMap::new();
-    let mut sets: BTreeMap<usize, (Vec<BTreeMap<BackendKind, ColdSolve>>, Vec<f64>)> =
-        BTreeMap::new();
-    let mut matched_medians: Vec<Vec<f64>> = vec![Vec::new(); matched.len()];
-    let mut matched_counts: Vec<SolveCounts> = vec![SolveCounts::default(); matched.len()];
+    let mut tally = Tally::new(matched.len());
     for (i, c) in all.cases.into_iter().enumerate() {
         let file = ProblemFile::validate(&format!("{} case {i}", path.display()), c.problem)?;
         let twelve = file.spec.horizon_steps == 12;
         let extra = if twelve { matched } else { &[] };
         let solved = solve_case(&file, repeat, kinds, extra)?;
+        let case = Solved {
+            index: i,
+            file: &file,
+            best_objective: c.best_objective,
+            ipopt_s: c.ipopt_wall_median_s,
+            twelve,
+        };
+        tally.add(&case, kinds, solved);
+    }
+    let Tally {
+        rows,
+        counts,
+        sets,
+        matched_medians,
+        matched_counts,
+    } = tally;
+    let matched = matched_cold(&matched_medians, matched_counts);
+    Ok((rows, counts, equal_accuracy(sets), matched))
+}
+
+/// Per N: each case's traced cold solve per backend, and the oracle's optima.
+type AccuracySets = BTreeMap<usize, (Vec<BTreeMap<BackendKind, ColdSolve>>, Vec<f64>)>;
+
+/// The cold solves of the oracle cases gathered case by case.
+struct Tally {
+    /// One timing row per case.
+    rows: Vec<CaseTiming>,
+    /// The verdicts per backend at its defaults.
+    counts: BTreeMap<BackendKind, SolveCounts>,
+    /// Per N: each case's traced cold solve per backend, and the oracle's optima.
+    sets: AccuracySets,
+    /// Per matched configuration: the per-case medians over the N = 12 cases.
+    matched_medians: Vec<Vec<f64>>,
+    /// Per matched configuration: the verdicts over the N = 12 cases.
+    matched_counts: Vec<SolveCounts>,
+}
+
+/// One oracle case and what the tally needs of it beside its solves.
+struct Solved<'a> {
+    /// Its index in the file.
+    index: usize,
+    /// The validated problem.
+    file: &'a ProblemFile,
+    /// The oracle's optimum.
+    best_objective: f64,
+    /// IPOPT's median wall time from the file [s].
+    ipopt_s: f64,
+    /// Whether N = 12 (the matched configurations were solved too).
+    twelve: bool,
+}
+
+impl Tally {
+    /// An empty tally for `matched` matched configurations.
+    fn new(matched: usize) -> Self {
+        Tally {
+            rows: Vec::new(),
+            counts: BTreeMap::new(),
+            sets: BTreeMap::new(),
+            matched_medians: vec![Vec::new(); matched],
+            matched_counts: vec![SolveCounts::default(); matched],
+        }
+    }
+
+    /// Adds `case` solved by the `kinds` (then the matched configurations when N = 12).
+    fn add(&mut self, case: &Solved, kinds: &[BackendKind], solved: CaseSolves) {
         let (mut med, mut err, mut ver) = (BTreeMap::new(), BTreeMap::new(), BTreeMap::new());
         let mut cold = BTreeMap::new();
         for (idx, (&k, traced)) in kinds.iter().zip(solved.cold).enumerate() {
             let j = &solved.last[idx];
-            counts.entry(k).or_default().add(j);
+            self.counts.entry(k).or_default().add(j);
             med.insert(k, median(&solved.times[idx]));
-            err.insert(k, gap(j.objective(), c.best_objective));
+            err.insert(k, gap(j.objective(), case.best_objective));
             ver.insert(k, j.verified());
             cold.insert(k, traced);
         }
-        for (m, (meds, cnt)) in matched_medians
+        for (m, (meds, cnt)) in self
+            .matched_medians
             .iter_mut()
-            .zip(&mut matched_counts)
+            .zip(&mut self.matched_counts)
             .enumerate()
-            .filter(|_| twelve)
+            .filter(|_| case.twelve)
         {
             cnt.add(&solved.last[kinds.len() + m]);
             meds.push(median(&solved.times[kinds.len() + m]));
         }
-        let set = sets.entry(file.spec.horizon_steps).or_default();
+        let spec = &case.file.spec;
+        let set = self.sets.entry(spec.horizon_steps).or_default();
         set.0.push(cold);
-        set.1.push(c.best_objective);
-        rows.push(CaseTiming {
-            case: i,
-            controller: file.spec.controller,
-            horizon_steps: file.spec.horizon_steps,
-            ipopt_file_median_s: c.ipopt_wall_median_s,
+        set.1.push(case.best_objective);
+        self.rows.push(CaseTiming {
+            case: case.index,
+            controller: spec.controller,
+            horizon_steps: spec.horizon_steps,
+            ipopt_file_median_s: case.ipopt_s,
             median_s: med,
             rel_error: err,
             verified: ver,
         });
     }
-    let matched = matched_medians
+}
+
+/// Per matched configuration: the median over the N = 12 cases of its per-case `medians` (NaN:
+/// none) and its verdicts `counts`.
+fn matched_cold(medians: &[Vec<f64>], counts: Vec<SolveCounts>) -> Vec<MatchedCold> {
+    medians
         .iter()
-        .zip(matched_counts)
+        .zip(counts)
         .map(|(meds, solves)| MatchedCold {
             median_s: if meds.is_empty() {
                 f64::NAN
@@ -125,9 +192,12 @@ pub(super) fn oracle_cases(
             },
             solves,
         })
-        .collect();
-    let acc = sets
-        .into_iter()
+        .collect()
+}
+
+/// The comparison at equal accuracy per N, the oracle's optimum the best known.
+fn equal_accuracy(sets: AccuracySets) -> Vec<EqualAccuracy> {
+    sets.into_iter()
         .map(|(n, (problems, best))| {
             let reps = accuracy::representative(problems.len());
             accuracy::compare(
@@ -139,8 +209,7 @@ pub(super) fn oracle_cases(
                 &reps,
             )
         })
-        .collect();
-    Ok((rows, counts, acc, matched))
+        .collect()
 }
 
 /// One case's solves: per configuration the timed solves' times and the last judged solve, and

@@ -62,86 +62,16 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
     let res = replay_latency(backends, 12, None, 10)?;
     replay_targets(backends, &res, &mut targets);
     // the backends fast enough for the passes, the cold oracle solves and the sweep
-    let fast: Vec<BackendKind> = backends
-        .iter()
-        .copied()
-        .filter(|k| res.summary[k].latency_s.p50 <= SLOW_STEP_S)
-        .collect();
-    let converging: Vec<BackendKind> = fast
-        .iter()
-        .copied()
-        .filter(|k| k.iterates_to_convergence())
-        .collect();
-    // critic update, M = 10
-    let mut critic = filled_critic();
-    let t = time_per_call(51, 200, || {
-        black_box(critic.update());
-    });
-    targets.push(row(
-        "critic update, M = 10, 15 features".into(),
-        Some(20e-6),
-        t,
-    ));
-
-    let mut long_horizon = LongHorizon {
-        tolerances: TOLERANCES.to_vec(),
-        matched: BTreeMap::new(),
-        closed_loop: BTreeMap::new(),
-    };
-    if let Some(path) = o.cases {
-        let all = load_cases(path)?;
-        for &k in converging
-            .iter()
-            .filter(|k| k.tolerance_setting().is_some())
-        {
-            long_horizon.matched.insert(k, loosest_matched(&all, k)?);
-        }
-    }
-    warm_targets(&fast, &mut targets, &mut long_horizon)?;
-    let variants = [BackendKind::SQP, BackendKind::SQP_RTI];
-    if o.closed_loop && variants.iter().all(|k| backends.contains(k)) {
-        for k in variants {
-            long_horizon.closed_loop.insert(k, closed_loop(k)?);
-        }
-    }
+    let (fast, converging) = fast_and_converging(backends, &res);
+    targets.push(critic_target());
+    let mut long_horizon = long_horizon_section(o, &fast, &converging, &mut targets)?;
 
     let (case_rows, case_solves, cases_file, mut accuracy) =
         oracle_section(o, &converging, &mut long_horizon)?;
     accuracy.extend(res.accuracy.clone());
     let (scaling, exponents) = scaling_section(&fast, o.scaling_ns)?;
-    let mut fine = o
-        .fine
-        .map(|p| fine::run(p, o.repeat.min(FINE_REPEAT), o.closed_loop))
-        .transpose()?;
-    if let (Some(f), Some(fine_path), Some(peers_path)) = (fine.as_mut(), o.fine, o.peers.first()) {
-        let tail = f
-            .closed_loop
-            .iter()
-            .find(|l| l.backend == BackendKind::SQP && l.horizon_steps == 120)
-            .map(|l| l.latency.p99 / l.latency.p50);
-        let cmp = super::peers::compare(o.peers, fine_path, &f.cases, tail)?;
-        let missing = cmp.missing();
-        if o.require_peers && !missing.is_empty() {
-            let list: Vec<String> = missing.iter().map(|(n, m)| format!("{n} ({m})")).collect();
-            return Err(crate::input::InputError::field(
-                &peers_path.display().to_string(),
-                "peers",
-                format!(
-                    "peers missing from this machine (required under CI): {}",
-                    list.join(", ")
-                ),
-            )
-            .into());
-        }
-        f.peers = Some(cmp);
-    }
-    let mut problems: Vec<_> = cases_file.into_iter().collect();
-    if let Some(p) = o.fine {
-        problems.push(digest_path(p)?);
-    }
-    for p in o.peers.iter().filter(|_| o.fine.is_some()) {
-        problems.push(digest_path(p)?);
-    }
+    let fine = fine_section(o)?;
+    let problems = problem_digests(o, cases_file)?;
     let mut environment = crate::environment::environment(1);
     if let Some(p) = fine.as_ref().and_then(|f| f.peers.as_ref()) {
         environment.peers = p.versions.clone();
@@ -163,6 +93,126 @@ pub fn run(o: &BenchOptions) -> Result<Bench, HarnessError> {
         long_horizon,
         fine,
     })
+}
+
+/// The `backends` whose replayed median step in `res` is at most [`SLOW_STEP_S`], and those of
+/// them that iterate to convergence.
+fn fast_and_converging(
+    backends: &[BackendKind],
+    res: &crate::replay::ReplayResult,
+) -> (Vec<BackendKind>, Vec<BackendKind>) {
+    let fast: Vec<BackendKind> = backends
+        .iter()
+        .copied()
+        .filter(|k| res.summary[k].latency_s.p50 <= SLOW_STEP_S)
+        .collect();
+    let converging: Vec<BackendKind> = fast
+        .iter()
+        .copied()
+        .filter(|k| k.iterates_to_convergence())
+        .collect();
+    (fast, converging)
+}
+
+/// The row of one critic update (M = 10, 15 features).
+fn critic_target() -> Target {
+    // critic update, M = 10
+    let mut critic = filled_critic();
+    let t = time_per_call(51, 200, || {
+        black_box(critic.update());
+    });
+    row("critic update, M = 10, 15 features".into(), Some(20e-6), t)
+}
+
+/// The long horizon at N = 12: the `converging` backends' matched tolerances (with the oracle
+/// cases), the warm-step medians of the `fast` backends (into `targets`) and at the matched
+/// tolerances, and the SQP variants' closed loops when both are benchmarked.
+fn long_horizon_section(
+    o: &BenchOptions,
+    fast: &[BackendKind],
+    converging: &[BackendKind],
+    targets: &mut [Target],
+) -> Result<LongHorizon, HarnessError> {
+    let mut long_horizon = LongHorizon {
+        tolerances: TOLERANCES.to_vec(),
+        matched: BTreeMap::new(),
+        closed_loop: BTreeMap::new(),
+    };
+    if let Some(path) = o.cases {
+        let all = load_cases(path)?;
+        for &k in converging
+            .iter()
+            .filter(|k| k.tolerance_setting().is_some())
+        {
+            long_horizon.matched.insert(k, loosest_matched(&all, k)?);
+        }
+    }
+    warm_targets(fast, targets, &mut long_horizon)?;
+    let variants = [BackendKind::SQP, BackendKind::SQP_RTI];
+    if o.closed_loop && variants.iter().all(|k| o.backends.contains(k)) {
+        for k in variants {
+            long_horizon.closed_loop.insert(k, closed_loop(k)?);
+        }
+    }
+    Ok(long_horizon)
+}
+
+/// The fine-step sweep (when `o.fine` is given) and, with the peers' answers, the comparison
+/// against the peers.
+fn fine_section(o: &BenchOptions) -> Result<Option<FineSweep>, HarnessError> {
+    let mut fine = o
+        .fine
+        .map(|p| fine::run(p, o.repeat.min(FINE_REPEAT), o.closed_loop))
+        .transpose()?;
+    if let (Some(f), Some(fine_path), Some(peers_path)) = (fine.as_mut(), o.fine, o.peers.first()) {
+        let tail = f
+            .closed_loop
+            .iter()
+            .find(|l| l.backend == BackendKind::SQP && l.horizon_steps == 120)
+            .map(|l| l.latency.p99 / l.latency.p50);
+        let cmp = super::peers::compare(o.peers, fine_path, &f.cases, tail)?;
+        check_peers(o, peers_path, &cmp)?;
+        f.peers = Some(cmp);
+    }
+    Ok(fine)
+}
+
+/// Fails when peers are missing from `cmp` and `o` requires them (under CI).
+fn check_peers(
+    o: &BenchOptions,
+    peers_path: &Path,
+    cmp: &crate::results::peers::PeerComparison,
+) -> Result<(), HarnessError> {
+    let missing = cmp.missing();
+    if o.require_peers && !missing.is_empty() {
+        let list: Vec<String> = missing.iter().map(|(n, m)| format!("{n} ({m})")).collect();
+        return Err(crate::input::InputError::field(
+            &peers_path.display().to_string(),
+            "peers",
+            format!(
+                "peers missing from this machine (required under CI): {}",
+                list.join(", ")
+            ),
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// The digests of the problem files: the oracle cases' (`cases_file`), the fine-step oracle's
+/// and, with it, the peers' answers.
+fn problem_digests(
+    o: &BenchOptions,
+    cases_file: Option<crate::environment::FileDigest>,
+) -> Result<Vec<crate::environment::FileDigest>, HarnessError> {
+    let mut problems: Vec<_> = cases_file.into_iter().collect();
+    if let Some(p) = o.fine {
+        problems.push(digest_path(p)?);
+    }
+    for p in o.peers.iter().filter(|_| o.fine.is_some()) {
+        problems.push(digest_path(p)?);
+    }
+    Ok(problems)
 }
 
 /// The most timed cold solves per fine-step case and backend (N up to 120).

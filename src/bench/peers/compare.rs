@@ -8,7 +8,7 @@ use mpcrl_solvers::BackendKind;
 
 use super::file::{
     judge, load_fine, read_all, template, verified_run, warm_median, FineProblem, PeerRun,
-    PeersFile, VerifiedCold,
+    PeersFile, VerifiedCold, WarmLoopFile,
 };
 use super::{LOOP_BACKENDS, PEER_NAMES};
 use crate::actor::Controller;
@@ -21,6 +21,13 @@ use crate::results::peers::{
     PeerTarget, OPEN_PANOC, RTI_PEER,
 };
 use crate::runner::{Stepper, StepperOptions};
+
+/// A peer that ran, held at one of its runs: its name, that run and the run's verified cold
+/// answers.
+type Held<'a> = (&'a str, &'a PeerRun, VerifiedCold);
+
+/// A closed loop of the peer script: (controller, N, start index).
+type LoopKey = (Controller, usize, usize);
 
 /// Reads the peer script's answers, verifies them, runs the backends' closed loops over the same
 /// loops and sets everything side by side. `sweep` holds the backends' cold solves of the same
@@ -35,128 +42,11 @@ pub fn compare(
     let file = read_all(paths, &fine)?;
     let (peers, held) = hold(&file, &fine);
     // cold: per case
-    let mut cold = Vec::new();
-    for c in sweep {
-        let mut row = PeerCase {
-            case: c.case,
-            controller: c.controller,
-            horizon_steps: c.horizon_steps,
-            peer_s: BTreeMap::new(),
-            peer_verified: BTreeMap::new(),
-            peer_gap: BTreeMap::new(),
-            peer_iterations: BTreeMap::new(),
-            best_peer: None,
-            best_peer_s: None,
-            backend_s: c.median_s.clone(),
-            backend_verified: c.verified.clone(),
-        };
-        for (name, _, v) in &held {
-            if let Some(&(ok, gap, t)) = v.cases.get(&c.case) {
-                row.peer_s.insert(name.to_string(), t);
-                row.peer_verified.insert(name.to_string(), ok);
-                row.peer_gap.insert(name.to_string(), gap);
-                row.peer_iterations.insert(
-                    name.to_string(),
-                    v.iterations.get(&c.case).copied().unwrap_or(-1),
-                );
-            }
-        }
-        if let (Some(&t), Some(&ok)) = (
-            c.median_s.get(&BackendKind::PANOC),
-            c.verified.get(&BackendKind::PANOC),
-        ) {
-            row.peer_s.insert(OPEN_PANOC.into(), t);
-            row.peer_verified.insert(OPEN_PANOC.into(), ok);
-            row.peer_gap
-                .insert(OPEN_PANOC.into(), c.rel_error[&BackendKind::PANOC]);
-            row.peer_iterations.insert(
-                OPEN_PANOC.into(),
-                c.iterations
-                    .get(&BackendKind::PANOC)
-                    .map_or(-1, |&i| i as i64),
-            );
-        }
-        if let Some((n, t)) = fastest(&row.peer_s, &row.peer_verified, |_| true) {
-            row.best_peer = Some(n);
-            row.best_peer_s = Some(t);
-        }
-        cold.push(row);
-    }
+    let cold = sweep.iter().map(|c| cold_row(c, &held)).collect();
     // warm: the loops of the script, the backends over the same loops
     let mut warm: Vec<PeerLoop> = Vec::new();
-    let mut keys: Vec<(Controller, usize, usize)> = held
-        .iter()
-        .flat_map(|(_, r, _)| {
-            r.warm
-                .iter()
-                .map(|l| (l.controller, l.horizon_steps, l.start))
-        })
-        .collect();
-    keys.sort_by_key(|k| (k.1, k.0, k.2));
-    keys.dedup();
-    for (controller, n, start) in keys {
-        let tpl = template(&fine, controller, n).expect("checked in read_peers");
-        let mut row = PeerLoop {
-            controller,
-            horizon_steps: n,
-            start,
-            peer_s: BTreeMap::new(),
-            peer_verified: BTreeMap::new(),
-            best_peer: None,
-            best_peer_s: None,
-            backend_s: BTreeMap::new(),
-            backend_verified: BTreeMap::new(),
-        };
-        for (name, r, _) in &held {
-            let Some(l) = r
-                .warm
-                .iter()
-                .find(|l| l.controller == controller && l.horizon_steps == n && l.start == start)
-            else {
-                continue;
-            };
-            let times: Vec<f64> = l
-                .steps
-                .iter()
-                .map(|s| s.time_s.unwrap_or(f64::NAN))
-                .collect();
-            let mut problem = tpl.file.problem();
-            let (mut ok, mut seen) = (0usize, 0usize);
-            for s in l.steps.iter().filter(|s| s.actions.is_some()) {
-                problem.set_state(s.state);
-                seen += 1;
-                ok += usize::from(judge(&problem, s.actions.as_deref(), s.objective).0);
-            }
-            row.peer_s.insert(name.to_string(), warm_median(&times));
-            row.peer_verified.insert(
-                name.to_string(),
-                if seen == 0 {
-                    f64::NAN
-                } else {
-                    ok as f64 / seen as f64
-                },
-            );
-        }
-        let s0 = file.warm_starts[start];
-        for k in LOOP_BACKENDS {
-            let (t, share) = backend_loop(k, tpl, s0, n)?;
-            row.backend_s.insert(k, t);
-            row.backend_verified.insert(k, share);
-        }
-        row.peer_s
-            .insert(OPEN_PANOC.into(), row.backend_s[&BackendKind::PANOC]);
-        row.peer_verified
-            .insert(OPEN_PANOC.into(), row.backend_verified[&BackendKind::PANOC]);
-        let all_ok: BTreeMap<String, bool> = row
-            .peer_verified
-            .iter()
-            .map(|(k, v)| (k.clone(), *v >= 1.0))
-            .collect();
-        if let Some((name, t)) = fastest(&row.peer_s, &all_ok, |n| n != RTI_PEER) {
-            row.best_peer = Some(name);
-            row.best_peer_s = Some(t);
-        }
-        warm.push(row);
+    for key in loop_keys(&held) {
+        warm.push(warm_row(&held, &fine, &file.warm_starts, key)?);
     }
     let mut cmp = PeerComparison {
         about: file.about,
@@ -174,16 +64,153 @@ pub fn compare(
     Ok(cmp)
 }
 
+/// One case of the sweep, cold: every held peer's answer, OpEn's PANOC as the sweep timed it,
+/// and the fastest verified of them.
+fn cold_row(c: &FineCase, held: &[Held]) -> PeerCase {
+    let mut row = PeerCase {
+        case: c.case,
+        controller: c.controller,
+        horizon_steps: c.horizon_steps,
+        peer_s: BTreeMap::new(),
+        peer_verified: BTreeMap::new(),
+        peer_gap: BTreeMap::new(),
+        peer_iterations: BTreeMap::new(),
+        best_peer: None,
+        best_peer_s: None,
+        backend_s: c.median_s.clone(),
+        backend_verified: c.verified.clone(),
+    };
+    for (name, _, v) in held {
+        if let Some(&(ok, gap, t)) = v.cases.get(&c.case) {
+            row.peer_s.insert(name.to_string(), t);
+            row.peer_verified.insert(name.to_string(), ok);
+            row.peer_gap.insert(name.to_string(), gap);
+            row.peer_iterations.insert(
+                name.to_string(),
+                v.iterations.get(&c.case).copied().unwrap_or(-1),
+            );
+        }
+    }
+    if let (Some(&t), Some(&ok)) = (
+        c.median_s.get(&BackendKind::PANOC),
+        c.verified.get(&BackendKind::PANOC),
+    ) {
+        row.peer_s.insert(OPEN_PANOC.into(), t);
+        row.peer_verified.insert(OPEN_PANOC.into(), ok);
+        row.peer_gap
+            .insert(OPEN_PANOC.into(), c.rel_error[&BackendKind::PANOC]);
+        row.peer_iterations.insert(
+            OPEN_PANOC.into(),
+            c.iterations
+                .get(&BackendKind::PANOC)
+                .map_or(-1, |&i| i as i64),
+        );
+    }
+    if let Some((n, t)) = fastest(&row.peer_s, &row.peer_verified, |_| true) {
+        row.best_peer = Some(n);
+        row.best_peer_s = Some(t);
+    }
+    row
+}
+
+/// The closed loops of the held runs, each once, ordered by N, controller and start.
+fn loop_keys(held: &[Held]) -> Vec<LoopKey> {
+    let mut keys: Vec<LoopKey> = held
+        .iter()
+        .flat_map(|(_, r, _)| {
+            r.warm
+                .iter()
+                .map(|l| (l.controller, l.horizon_steps, l.start))
+        })
+        .collect();
+    keys.sort_by_key(|k| (k.1, k.0, k.2));
+    keys.dedup();
+    keys
+}
+
+/// One closed loop: every held peer's steps judged, the backends over the same loop from
+/// `starts[start]`, and the fastest fully verified peer (the real-time iteration left out).
+fn warm_row(
+    held: &[Held],
+    fine: &[FineProblem],
+    starts: &[[f64; 3]],
+    (controller, n, start): LoopKey,
+) -> Result<PeerLoop, HarnessError> {
+    let tpl = template(fine, controller, n).expect("checked in read_peers");
+    let mut row = PeerLoop {
+        controller,
+        horizon_steps: n,
+        start,
+        peer_s: BTreeMap::new(),
+        peer_verified: BTreeMap::new(),
+        best_peer: None,
+        best_peer_s: None,
+        backend_s: BTreeMap::new(),
+        backend_verified: BTreeMap::new(),
+    };
+    for (name, r, _) in held {
+        let Some(l) = r
+            .warm
+            .iter()
+            .find(|l| l.controller == controller && l.horizon_steps == n && l.start == start)
+        else {
+            continue;
+        };
+        let (t, share) = peer_loop(tpl, l);
+        row.peer_s.insert(name.to_string(), t);
+        row.peer_verified.insert(name.to_string(), share);
+    }
+    let s0 = starts[start];
+    for k in LOOP_BACKENDS {
+        let (t, share) = backend_loop(k, tpl, s0, n)?;
+        row.backend_s.insert(k, t);
+        row.backend_verified.insert(k, share);
+    }
+    row.peer_s
+        .insert(OPEN_PANOC.into(), row.backend_s[&BackendKind::PANOC]);
+    row.peer_verified
+        .insert(OPEN_PANOC.into(), row.backend_verified[&BackendKind::PANOC]);
+    let all_ok: BTreeMap<String, bool> = row
+        .peer_verified
+        .iter()
+        .map(|(k, v)| (k.clone(), *v >= 1.0))
+        .collect();
+    if let Some((name, t)) = fastest(&row.peer_s, &all_ok, |n| n != RTI_PEER) {
+        row.best_peer = Some(name);
+        row.best_peer_s = Some(t);
+    }
+    Ok(row)
+}
+
+/// A peer's loop `l` judged on the problem of `tpl` moved to each step's state: (median warm
+/// step, share of the steps with actions verified; NaN when there are none).
+fn peer_loop(tpl: &FineProblem, l: &WarmLoopFile) -> (f64, f64) {
+    let times: Vec<f64> = l
+        .steps
+        .iter()
+        .map(|s| s.time_s.unwrap_or(f64::NAN))
+        .collect();
+    let mut problem = tpl.file.problem();
+    let (mut ok, mut seen) = (0usize, 0usize);
+    for s in l.steps.iter().filter(|s| s.actions.is_some()) {
+        problem.set_state(s.state);
+        seen += 1;
+        ok += usize::from(judge(&problem, s.actions.as_deref(), s.objective).0);
+    }
+    let share = if seen == 0 {
+        f64::NAN
+    } else {
+        ok as f64 / seen as f64
+    };
+    (warm_median(&times), share)
+}
+
 /// Each peer of `file` summarised and held at the loosest tolerance whose cold answers all
 /// verify (else the tightest tried): the summaries and, per peer that ran, its held run.
-#[allow(clippy::type_complexity)]
-fn hold<'a>(
-    file: &'a PeersFile,
-    fine: &[FineProblem],
-) -> (Vec<PeerSummary>, Vec<(&'a str, &'a PeerRun, VerifiedCold)>) {
+fn hold<'a>(file: &'a PeersFile, fine: &[FineProblem]) -> (Vec<PeerSummary>, Vec<Held<'a>>) {
     let mut peers = Vec::new();
     // per peer: the run it is held at
-    let mut held: Vec<(&str, &PeerRun, VerifiedCold)> = Vec::new();
+    let mut held: Vec<Held> = Vec::new();
     for name in PEER_NAMES {
         if !file.peers.iter().any(|p| p.name == name) {
             peers.push(PeerSummary {
@@ -331,81 +358,29 @@ pub const LBFGS_MAX_EXPONENT: f64 = 1.2;
 /// sqp's closed-loop p99 / p50 at N = 120 at most this.
 pub const SQP_MAX_TAIL: f64 = 4.0;
 
+/// The targets against the best verified peer: sqp's cold and warm ratios and sqp-rti's against
+/// one `sqpmethod` + HPIPM iteration at every N, then lbfgs's and sqp's tail.
 fn targets(c: &PeerComparison, tail_n120: Option<f64>) -> Vec<PeerTarget> {
-    let ns = c.ns();
-    let ratio_cold = |k: BackendKind| -> BTreeMap<usize, f64> {
-        per_n(
-            &c.cold,
-            |r| r.horizon_steps,
-            |r| {
-                let t = *r.backend_s.get(&k)?;
-                Some(r.best_peer_s? / t)
-            },
-        )
-        .into_iter()
-        .collect()
-    };
-    let ratio_warm =
-        |k: BackendKind, reference: &dyn Fn(&PeerLoop) -> Option<f64>| -> BTreeMap<usize, f64> {
-            per_n(
-                &c.warm,
-                |r| r.horizon_steps,
-                |r| {
-                    let t = *r.backend_s.get(&k)?;
-                    Some(reference(r)? / t)
-                },
-            )
-            .into_iter()
-            .collect()
-        };
-    let at_least = |what: &str, req: f64, values: BTreeMap<usize, f64>| PeerTarget {
-        what: what.into(),
-        required: format!("≥ {req}× at every N"),
-        met: (!values.is_empty() && values.values().any(|v| v.is_finite()))
-            .then(|| values.values().all(|v| *v >= req)),
-        values,
-    };
     let mut out = vec![
         at_least(
             "sqp cold / best verified peer's cold (median of per-case ratios)",
             COLD_VS_BEST,
-            ratio_cold(BackendKind::SQP),
+            ratio_cold(c, BackendKind::SQP),
         ),
         at_least(
             "sqp warm step / best verified peer's warm step (median of per-loop ratios)",
             WARM_VS_BEST,
-            ratio_warm(BackendKind::SQP, &|r| r.best_peer_s),
+            ratio_warm(c, BackendKind::SQP, &|r| r.best_peer_s),
         ),
         at_least(
             "sqp-rti step / one warm sqpmethod + HPIPM iteration (median of per-loop ratios)",
             RTI_VS_HPIPM,
-            ratio_warm(BackendKind::SQP_RTI, &|r| r.peer_s.get(RTI_PEER).copied()),
+            ratio_warm(c, BackendKind::SQP_RTI, &|r| {
+                r.peer_s.get(RTI_PEER).copied()
+            }),
         ),
     ];
-    let lb = ratio_warm(BackendKind::LBFGS, &|r| r.best_peer_s);
-    let n120: BTreeMap<usize, f64> = lb
-        .iter()
-        .filter(|(n, _)| **n == 120)
-        .map(|(n, v)| (*n, *v))
-        .collect();
-    out.push(PeerTarget {
-        what: "lbfgs warm step / best verified peer's warm step, N = 120".into(),
-        required: format!("≥ {LBFGS_WARM_VS_BEST}×"),
-        met: n120.get(&120).map(|v| *v >= LBFGS_WARM_VS_BEST),
-        values: n120,
-    });
-    let p = c
-        .warm_exponents
-        .get(BackendKind::LBFGS.name())
-        .copied()
-        .unwrap_or(f64::NAN);
-    let span: BTreeMap<usize, f64> = ns.last().map(|&n| (n, p)).into_iter().collect();
-    out.push(PeerTarget {
-        what: format!("lbfgs warm step growth exponent over N = {ns:?}"),
-        required: format!("≤ {LBFGS_MAX_EXPONENT}"),
-        met: p.is_finite().then_some(p <= LBFGS_MAX_EXPONENT),
-        values: span,
-    });
+    out.extend(lbfgs_targets(c));
     let tail: BTreeMap<usize, f64> = tail_n120.map(|t| (120, t)).into_iter().collect();
     out.push(PeerTarget {
         what: "sqp closed-loop p99 / p50 (MPC, 20 s episodes, the fine-step closed loop)".into(),
@@ -414,4 +389,79 @@ fn targets(c: &PeerComparison, tail_n120: Option<f64>) -> Vec<PeerTarget> {
         values: tail,
     });
     out
+}
+
+/// Per N: the median over the cases of the best verified peer's cold solve ÷ backend `k`'s.
+fn ratio_cold(c: &PeerComparison, k: BackendKind) -> BTreeMap<usize, f64> {
+    per_n(
+        &c.cold,
+        |r| r.horizon_steps,
+        |r| {
+            let t = *r.backend_s.get(&k)?;
+            Some(r.best_peer_s? / t)
+        },
+    )
+    .into_iter()
+    .collect()
+}
+
+/// Per N: the median over the loops of the `reference` warm step ÷ backend `k`'s.
+fn ratio_warm(
+    c: &PeerComparison,
+    k: BackendKind,
+    reference: &dyn Fn(&PeerLoop) -> Option<f64>,
+) -> BTreeMap<usize, f64> {
+    per_n(
+        &c.warm,
+        |r| r.horizon_steps,
+        |r| {
+            let t = *r.backend_s.get(&k)?;
+            Some(reference(r)? / t)
+        },
+    )
+    .into_iter()
+    .collect()
+}
+
+/// A target of ratios at least `req` at every N (unjudged when no ratio is finite).
+fn at_least(what: &str, req: f64, values: BTreeMap<usize, f64>) -> PeerTarget {
+    PeerTarget {
+        what: what.into(),
+        required: format!("≥ {req}× at every N"),
+        met: (!values.is_empty() && values.values().any(|v| v.is_finite()))
+            .then(|| values.values().all(|v| *v >= req)),
+        values,
+    }
+}
+
+/// lbfgs's targets: its warm step against the best verified peer's at N = 120, and its warm
+/// growth exponent over the horizons.
+fn lbfgs_targets(c: &PeerComparison) -> [PeerTarget; 2] {
+    let ns = c.ns();
+    let lb = ratio_warm(c, BackendKind::LBFGS, &|r| r.best_peer_s);
+    let n120: BTreeMap<usize, f64> = lb
+        .iter()
+        .filter(|(n, _)| **n == 120)
+        .map(|(n, v)| (*n, *v))
+        .collect();
+    let p = c
+        .warm_exponents
+        .get(BackendKind::LBFGS.name())
+        .copied()
+        .unwrap_or(f64::NAN);
+    let span: BTreeMap<usize, f64> = ns.last().map(|&n| (n, p)).into_iter().collect();
+    [
+        PeerTarget {
+            what: "lbfgs warm step / best verified peer's warm step, N = 120".into(),
+            required: format!("≥ {LBFGS_WARM_VS_BEST}×"),
+            met: n120.get(&120).map(|v| *v >= LBFGS_WARM_VS_BEST),
+            values: n120,
+        },
+        PeerTarget {
+            what: format!("lbfgs warm step growth exponent over N = {ns:?}"),
+            required: format!("≤ {LBFGS_MAX_EXPONENT}"),
+            met: p.is_finite().then_some(p <= LBFGS_MAX_EXPONENT),
+            values: span,
+        },
+    ]
 }
