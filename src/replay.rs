@@ -19,7 +19,7 @@ use crate::input::{read_json, InputError};
 use crate::model::{to_goal_frame, Pose, Profile};
 use crate::plant::{Plant, ReplayPlant};
 use crate::problem;
-use crate::runner::{actor_spec, gap, SolveCounts, Status, Stepper, StepperOptions};
+use crate::runner::{actor_spec, gap, SolveCounts, SolveRecord, Stepper, StepperOptions};
 use crate::stats::{median, Latency};
 
 #[cfg(test)]
@@ -76,17 +76,9 @@ pub struct ReplayConfig {
 /// One backend at one state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BackendStep {
-    /// Objective at the returned actions, evaluated by the harness (NaN when unusable).
-    #[serde(with = "crate::nonfinite")]
-    pub objective: f64,
-    /// Wall time [s].
-    pub solve_time_s: f64,
-    /// The backend's claimed status.
-    pub status: Status,
-    /// Whether the harness verified the solve.
-    pub verified: bool,
-    /// Iterations.
-    pub iterations: u64,
+    /// The solve (its fields written beside the others).
+    #[serde(flatten)]
+    pub solve: SolveRecord,
     /// First action [v, ω].
     pub action: [f64; 2],
     /// (J − J_best) / max(1, |J_best|) over the backends at this state.
@@ -382,11 +374,7 @@ fn replay_backend(
         step.backends.insert(
             kind,
             BackendStep {
-                objective: j.objective(),
-                solve_time_s: j.time_s,
-                status: j.status(),
-                verified: j.verified(),
-                iterations: j.iterations(),
+                solve: SolveRecord::of(j),
                 action: st.action,
                 gap: f64::NAN,
             },
@@ -406,11 +394,11 @@ fn set_gaps(steps: &mut [ReplayStep]) {
         let best = step
             .backends
             .values()
-            .map(|b| b.objective)
+            .map(|b| b.solve.objective)
             .filter(|v| v.is_finite())
             .fold(f64::INFINITY, f64::min);
         for b in step.backends.values_mut() {
-            b.gap = gap(b.objective, best);
+            b.gap = gap(b.solve.objective, best);
         }
     }
 }
@@ -424,11 +412,11 @@ fn summarise(
     let mut summary = BTreeMap::new();
     for (name, h) in handling {
         let col: Vec<&BackendStep> = steps.iter().map(|s| &s.backends[&name]).collect();
-        let times: Vec<f64> = col.iter().map(|b| b.solve_time_s).collect();
+        let times: Vec<f64> = col.iter().map(|b| b.solve.solve_time_s).collect();
         let gaps: Vec<f64> = col.iter().map(|b| b.gap).collect();
         let finite: Vec<f64> = col
             .iter()
-            .map(|b| b.objective)
+            .map(|b| b.solve.objective)
             .filter(|v| v.is_finite())
             .collect();
         summary.insert(

@@ -99,9 +99,9 @@ fn the_real_time_iteration_takes_one_step_per_control_step() {
     // the first step has no previous solution to shift: RTI's initialisation converges it
     // (verified by the harness), every later step is one QP step
     let first = &rti.records[0];
-    assert!(first.iterations > 1, "{}", first.iterations);
-    assert!(first.verified, "{first:?}");
-    assert!(rti.records[1..].iter().all(|r| r.iterations <= 1));
+    assert!(first.solve.iterations > 1, "{}", first.solve.iterations);
+    assert!(first.solve.verified, "{first:?}");
+    assert!(rti.records[1..].iter().all(|r| r.solve.iterations <= 1));
     assert_eq!(rti.fallbacks, 0);
     // one QP step per control step still stabilises, at a cost within the 1 % docs/performance.md
     // states

@@ -81,11 +81,11 @@ fn injected_faults_fall_back_and_are_counted() {
                 );
                 if rec.fallback {
                     assert!(
-                        !rec.verified,
+                        !rec.solve.verified,
                         "step {k}: a corrupted solve is never verified"
                     );
                     if let Some(st) = status {
-                        assert_eq!(rec.status, *st);
+                        assert_eq!(rec.solve.status, *st);
                     }
                 }
             }
@@ -159,9 +159,9 @@ fn deadlines_bound_every_backend() {
         // each solve the deadline stopped ended at its first check, where the clean one went on
         let mut stopped = 0;
         for (k, rec) in res.records.iter().enumerate() {
-            if rec.status == Status::Deadline {
-                assert!(rec.iterations <= 1, "{backend} step {k}: {rec:?}");
-                stopped += u64::from(clean.records[k].iterations > 1);
+            if rec.solve.status == Status::Deadline {
+                assert!(rec.solve.iterations <= 1, "{backend} step {k}: {rec:?}");
+                stopped += u64::from(clean.records[k].solve.iterations > 1);
             }
         }
         assert!(stopped > 0, "{backend}: no solve was cut short");
@@ -252,8 +252,8 @@ fn a_false_convergence_claim_is_counted_as_claimed_not_verified() {
         assert!((s.success_rate - 20.0 / 30.0).abs() < 1e-12);
         for (k, rec) in res.records.iter().enumerate() {
             let faulty = (k + 1) % 3 == 0;
-            assert_eq!(rec.status, Status::Converged, "step {k}");
-            assert_eq!(rec.verified, !faulty, "{backend} step {k}");
+            assert_eq!(rec.solve.status, Status::Converged, "step {k}");
+            assert_eq!(rec.solve.verified, !faulty, "{backend} step {k}");
         }
     }
 }
@@ -293,17 +293,17 @@ fn replays_and_reports_count_false_claims_too() {
             .filter(|(i, _)| (i + 1) % 4 == 0)
             .map(|(_, st)| &st.backends[k])
             .collect();
-        assert!(faulty.iter().all(|b| !b.verified), "{k}");
+        assert!(faulty.iter().all(|b| !b.solve.verified), "{k}");
         let lies = res
             .steps
             .iter()
             .map(|st| &st.backends[k])
-            .filter(|b| b.status == mpcrl::runner::Status::Converged && !b.verified)
+            .filter(|b| b.solve.status == mpcrl::runner::Status::Converged && !b.solve.verified)
             .count() as u64;
         assert_eq!(s.solves.claimed_not_verified, lies, "{k}: {:?}", s.solves);
         let faulty_converged = faulty
             .iter()
-            .filter(|b| b.status == mpcrl::runner::Status::Converged)
+            .filter(|b| b.solve.status == mpcrl::runner::Status::Converged)
             .count() as u64;
         assert!(lies >= faulty_converged && faulty_converged > 0, "{k}");
         assert!(s.solves.failures >= 10, "{k}: {:?}", s.solves);

@@ -43,7 +43,7 @@ fn check(path: &std::path::Path, profile: Profile, expect_cmd: bool) {
                 "logged command beside the action"
             );
             for b in s.backends.values() {
-                assert!(b.objective.is_finite());
+                assert!(b.solve.objective.is_finite());
                 assert!(b.action[0].abs() <= lim.v_max && b.action[1].abs() <= lim.omega_max);
             }
         }

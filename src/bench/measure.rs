@@ -37,7 +37,7 @@ pub(super) fn warm_medians(
             let mut cfg = replay_config(&[*kind], n, max_steps, 0);
             cfg.settings = settings.iter().cloned().collect();
             let r = replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)?;
-            t.extend(r.steps.iter().map(|s| s.backends[kind].solve_time_s));
+            t.extend(r.steps.iter().map(|s| s.backends[kind].solve.solve_time_s));
             v.get_or_insert_with(|| r.summary[kind].solves.clone());
         }
     }
@@ -113,7 +113,7 @@ pub(super) fn closed_loop(kind: BackendKind) -> Result<ClosedLoop, HarnessError>
         let cfg = raw.validate("bench closed loop")?;
         let r = crate::episode::run(&cfg)?;
         costs.push(r.accumulated_cost);
-        times.extend(r.records.iter().map(|s| s.solve_time_s));
+        times.extend(r.records.iter().map(|s| s.solve.solve_time_s));
         solves.merge(&r.solves);
     }
     Ok(ClosedLoop {

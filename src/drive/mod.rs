@@ -295,7 +295,8 @@ pub fn drive(
         .records
         .iter()
         .filter(|r| {
-            r.status == Status::Deadline || r.solve_time_s > cfg.deadline_s.unwrap_or(f64::INFINITY)
+            r.solve.status == Status::Deadline
+                || r.solve.solve_time_s > cfg.deadline_s.unwrap_or(f64::INFINITY)
         })
         .count();
     let drive = plant.summary(cfg, misses);

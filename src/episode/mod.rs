@@ -31,7 +31,7 @@ use crate::critic::{EpisodeDiagnostics, QReturn, TdCritic};
 use crate::error::{HarnessError, InputError};
 use crate::model::Pose;
 use crate::plant::{ModelPlant, Plant};
-use crate::runner::{SolveCounts, Status, Step, StepperOptions};
+use crate::runner::{SolveCounts, SolveRecord, Step, StepperOptions};
 use crate::stats::{Latency, LatencySketch};
 
 /// One control step.
@@ -45,17 +45,9 @@ pub struct StepRecord {
     pub action: [f64; 2],
     /// ρ(state, action).
     pub stage_cost: f64,
-    /// Actor objective at the returned actions, as the harness evaluated it (NaN when unusable).
-    #[serde(with = "crate::nonfinite")]
-    pub objective: f64,
-    /// Wall time of the actor solve [s].
-    pub solve_time_s: f64,
-    /// The backend's claimed status.
-    pub status: Status,
-    /// Whether the harness verified the solve (finite, in bounds, objective, stationarity).
-    pub verified: bool,
-    /// Solver iterations.
-    pub iterations: u64,
+    /// The actor's solve (its fields written beside the others).
+    #[serde(flatten)]
+    pub solve: SolveRecord,
     /// Whether the solver's action was replaced by the fallback.
     pub fallback: bool,
     /// RMS TD residual of the critic update at this step (RQL/SQL, when one was accepted).
@@ -248,11 +240,7 @@ fn run_inner(
             state: truth,
             action,
             stage_cost,
-            objective: j.objective(),
-            solve_time_s: j.time_s,
-            status: j.status(),
-            verified: j.verified(),
-            iterations: j.iterations(),
+            solve: SolveRecord::of(j),
             fallback: step.fallback,
             td_rms: acted.td_rms,
             critic_weight_change: acted.weight_change.filter(|v| v.is_finite()),

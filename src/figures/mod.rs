@@ -332,7 +332,7 @@ fn latency_histogram(data: &RunData, path: &Path) -> Res<()> {
                 .filter(|e| e.result.config.backend == *b)
             {
                 for r in &e.result.records {
-                    let l = r.solve_time_s.max(1e-9).log10();
+                    let l = r.solve.solve_time_s.max(1e-9).log10();
                     let k = (((l - lo) / (hi - lo)) * bins as f64)
                         .floor()
                         .clamp(0.0, (bins - 1) as f64) as usize;

@@ -12,11 +12,13 @@ fn step(objectives: &[(BackendKind, f64, f64)]) -> ReplayStep {
             .iter()
             .map(|&(kind, objective, time)| {
                 let b = BackendStep {
-                    objective,
-                    solve_time_s: time,
-                    status: Status::Converged,
-                    verified: true,
-                    iterations: 1,
+                    solve: crate::runner::SolveRecord {
+                        objective,
+                        solve_time_s: time,
+                        status: crate::runner::Status::Converged,
+                        verified: true,
+                        iterations: 1,
+                    },
                     action: [0.0; 2],
                     gap: f64::NAN,
                 };
@@ -239,7 +241,7 @@ fn settings_given_for_one_backend_reach_it_alone() {
     let its = |k: BackendKind| -> Vec<u64> {
         res.steps
             .iter()
-            .map(|s| s.backends[&k].iterations)
+            .map(|s| s.backends[&k].solve.iterations)
             .collect()
     };
     assert!(

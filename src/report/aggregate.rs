@@ -100,7 +100,7 @@ fn group_of(c: &ExperimentConfig, eps: &[&EpisodeFile], gap: Option<ProbeGaps>) 
         .collect();
     let times: Vec<f64> = eps
         .iter()
-        .flat_map(|e| e.result.records.iter().map(|r| r.solve_time_s))
+        .flat_map(|e| e.result.records.iter().map(|r| r.solve.solve_time_s))
         .collect();
     let mut solves = SolveCounts::default();
     for e in eps {
@@ -108,7 +108,7 @@ fn group_of(c: &ExperimentConfig, eps: &[&EpisodeFile], gap: Option<ProbeGaps>) 
     }
     let its: Vec<u64> = eps
         .iter()
-        .flat_map(|e| e.result.records.iter().map(|r| r.iterations))
+        .flat_map(|e| e.result.records.iter().map(|r| r.solve.iterations))
         .collect();
     Group {
         controller: cfg.controller,

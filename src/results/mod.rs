@@ -229,7 +229,7 @@ pub fn check_result(r: &EpisodeResult) -> Result<(), String> {
     }
     let cfg = &r.config;
     let lim = cfg.profile.limits();
-    let verified = r.records.iter().filter(|k| k.verified).count() as u64;
+    let verified = r.records.iter().filter(|k| k.solve.verified).count() as u64;
     if verified != c.verified {
         return Err(format!(
             "solves.verified is {} but {verified} records are verified",

@@ -19,7 +19,7 @@ mod outcome;
 
 pub use mpcrl_solvers::relative_gap as gap;
 pub use mpcrl_solvers::DEFAULT_STATIONARITY_TOL;
-pub use outcome::{Judged, Outcome, SolveCounts, Status};
+pub use outcome::{Judged, Outcome, SolveCounts, SolveRecord, Status};
 
 /// The one constructor of an actor specification from the settings. RQL and SQL without a
 /// critic get Q̂ = ρ written in quadratic features; MPC never carries one.

@@ -139,6 +139,36 @@ impl Judged {
     }
 }
 
+/// One judged solve as the outputs keep it (an episode's step records, a replay's steps): the
+/// harness's objective, the wall time, the claimed status, the verdict and the iterations.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolveRecord {
+    /// Objective at the returned actions, as the harness evaluated it (NaN when unusable).
+    #[serde(with = "crate::nonfinite")]
+    pub objective: f64,
+    /// Wall time of the solve [s].
+    pub solve_time_s: f64,
+    /// The backend's claimed status.
+    pub status: Status,
+    /// Whether the harness verified the solve (finite, in bounds, objective, stationarity).
+    pub verified: bool,
+    /// Solver iterations.
+    pub iterations: u64,
+}
+
+impl SolveRecord {
+    /// The record of `j`.
+    pub fn of(j: &Judged) -> SolveRecord {
+        SolveRecord {
+            objective: j.objective(),
+            solve_time_s: j.time_s,
+            status: j.status(),
+            verified: j.verified(),
+            iterations: j.iterations(),
+        }
+    }
+}
+
 /// Counts over a set of solves: claimed statuses, verified, claimed-but-not-verified, failures.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SolveCounts {

@@ -177,8 +177,8 @@ fn fine_loop(kind: BackendKind, n: usize) -> Result<FineLoop, HarnessError> {
         let cfg = raw.validate("bench fine-step closed loop")?;
         let r = crate::episode::run(&cfg)?;
         costs.push(r.accumulated_cost);
-        times.extend(r.records.iter().map(|s| s.solve_time_s));
-        iterations += r.records.iter().map(|s| s.iterations).sum::<u64>();
+        times.extend(r.records.iter().map(|s| s.solve.solve_time_s));
+        iterations += r.records.iter().map(|s| s.solve.iterations).sum::<u64>();
         solves.merge(&r.solves);
         records.push(r.records);
     }
@@ -186,7 +186,7 @@ fn fine_loop(kind: BackendKind, n: usize) -> Result<FineLoop, HarnessError> {
     let iterations_mean = iterations as f64 / times.len().max(1) as f64;
     let mut slow = SlowSplit::default();
     for (i, st) in records.iter().flat_map(|r| r.iter().enumerate()) {
-        if st.solve_time_s <= MAX_TAIL * latency.p50 {
+        if st.solve.solve_time_s <= MAX_TAIL * latency.p50 {
             continue;
         }
         slow.total += 1;
@@ -194,7 +194,7 @@ fn fine_loop(kind: BackendKind, n: usize) -> Result<FineLoop, HarnessError> {
             slow.first += 1;
         } else if st.fallback {
             slow.fallback += 1;
-        } else if st.iterations as f64 > 2.0 * iterations_mean {
+        } else if st.solve.iterations as f64 > 2.0 * iterations_mean {
             slow.iterations += 1;
         } else {
             slow.other += 1;

@@ -143,8 +143,11 @@ fn groups_count_deadlines_and_iterations_and_findings_compare_their_costs() {
         r.records = times
             .iter()
             .map(|&(solve_time_s, iterations)| crate::episode::StepRecord {
-                solve_time_s,
-                iterations,
+                solve: crate::runner::SolveRecord {
+                    solve_time_s,
+                    iterations,
+                    ..proto.solve
+                },
                 ..proto.clone()
             })
             .collect();
