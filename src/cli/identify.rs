@@ -6,7 +6,6 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
-use mpcrl::dataset::Format;
 use mpcrl::identify::IdentifyOptions;
 
 #[derive(Args)]
@@ -40,15 +39,8 @@ pub struct IdentifyArgs {
     /// A time step longer than this is a gap: no fit bridges one [s].
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.5)]
     gap: f64,
-    /// Force a format instead of detecting it.
-    #[arg(long, value_enum)]
-    format: Option<Format>,
-    /// For zips holding several bags: the bag's folder name (default: every bag).
-    #[arg(long)]
-    member: Option<String>,
-    /// Remove isolated outlier samples first.
-    #[arg(long)]
-    drop_outliers: bool,
+    #[command(flatten)]
+    read: super::RecordingsArgs,
     /// The shortest window the poses are read over [s] (each from a sample to the first
     /// sample at least this much later).
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.2)]
@@ -62,8 +54,8 @@ pub struct IdentifyArgs {
 pub fn exec(a: &IdentifyArgs) -> Result<()> {
     let started = Instant::now();
     let opts = IdentifyOptions {
-        format: a.format,
-        drop_outliers: a.drop_outliers,
+        format: a.read.format,
+        drop_outliers: a.read.drop_outliers,
         gap_s: a.gap,
         max_delay_s: a.max_delay,
         max_lag_s: a.max_lag,
@@ -75,7 +67,7 @@ pub fn exec(a: &IdentifyArgs) -> Result<()> {
         span_s: a.span,
     };
     opts.check().map_err(anyhow::Error::msg)?;
-    let inputs = mpcrl::predict::expand(&a.paths, a.member.as_deref())?;
+    let inputs = mpcrl::predict::expand(&a.paths, a.read.member.as_deref())?;
     let pb = super::progress::recordings(inputs.recordings.len());
     let out = mpcrl::identify::run(&inputs, &opts, |_| pb.inc(1));
     pb.finish_and_clear();

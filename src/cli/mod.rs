@@ -71,6 +71,20 @@ pub enum Command {
     Study(study::StudyArgs),
 }
 
+/// How the recordings of `dataset identify` and `dataset predict` are read.
+#[derive(Args, Clone, Debug)]
+pub struct RecordingsArgs {
+    /// Force a format instead of detecting it.
+    #[arg(long, value_enum)]
+    pub format: Option<Format>,
+    /// For zips holding several bags: the bag's folder name (default: every bag).
+    #[arg(long)]
+    pub member: Option<String>,
+    /// Remove isolated outlier samples first.
+    #[arg(long)]
+    pub drop_outliers: bool,
+}
+
 /// Reading options of a recording (`dataset inspect`, `replay`, `critic fit`).
 #[derive(Args, Clone)]
 pub struct ReadArgs {

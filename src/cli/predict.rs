@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
-use mpcrl::dataset::{Format, QualityLimits};
+use mpcrl::dataset::QualityLimits;
 use mpcrl::predict::PredictOptions;
 
 use super::positive_arg;
@@ -29,15 +29,8 @@ pub struct PredictArgs {
     /// Output folder (predict.json, predict.csv, predict.md, predict.svg).
     #[arg(long, default_value = "reports/predict")]
     out: PathBuf,
-    /// Force a format instead of detecting it.
-    #[arg(long, value_enum)]
-    format: Option<Format>,
-    /// For zips holding several bags: the bag's folder name (default: every bag).
-    #[arg(long)]
-    member: Option<String>,
-    /// Remove isolated outlier samples first.
-    #[arg(long)]
-    drop_outliers: bool,
+    #[command(flatten)]
+    read: super::RecordingsArgs,
     /// A time step longer than this is a gap: no window crosses one [s].
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.5)]
     gap: f64,
@@ -64,15 +57,15 @@ pub fn exec(a: &PredictArgs) -> Result<()> {
     let opts = PredictOptions {
         horizons_s: hs,
         pred_step_s: a.pred_step,
-        format: a.format,
-        drop_outliers: a.drop_outliers,
+        format: a.read.format,
+        drop_outliers: a.read.drop_outliers,
         limits: QualityLimits {
             gap_s: positive_arg("gap", a.gap)?,
             ..QualityLimits::default()
         },
         windows: a.windows,
     };
-    let inputs = mpcrl::predict::expand(&a.paths, a.member.as_deref())?;
+    let inputs = mpcrl::predict::expand(&a.paths, a.read.member.as_deref())?;
     let pb = super::progress::recordings(inputs.recordings.len());
     let out = mpcrl::predict::run(&inputs, &opts, |_| pb.inc(1));
     pb.finish_and_clear();
