@@ -358,37 +358,159 @@ pub const LBFGS_MAX_EXPONENT: f64 = 1.2;
 /// sqp's closed-loop p99 / p50 at N = 120 at most this.
 pub const SQP_MAX_TAIL: f64 = 4.0;
 
-/// The targets against the best verified peer: sqp's cold and warm ratios and sqp-rti's against
-/// one `sqpmethod` + HPIPM iteration at every N, then lbfgs's and sqp's tail.
+/// What a target of the peers' comparison measures, per N.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Metric {
+    /// The best verified peer's cold solve ÷ the backend's (median of per-case ratios).
+    ColdVsBestPeer,
+    /// The best verified peer's warm step ÷ the backend's (median of per-loop ratios).
+    WarmVsBestPeer,
+    /// One warm `sqpmethod` + HPIPM iteration ÷ the backend's warm step.
+    WarmVsRtiPeer,
+    /// The exponent p of the backend's warm step ∝ N^p over every N (at the largest N).
+    WarmGrowthExponent,
+    /// The backend's closed-loop p99 ÷ p50 step (MPC, the fine-step closed loop).
+    ClosedLoopTail,
+}
+
+/// A bound on a metric.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Bound {
+    /// The metric at least this.
+    AtLeast(f64),
+    /// The metric at most this.
+    AtMost(f64),
+}
+
+/// One target: the backend, what is measured, at which N (None: at every N), the bound, and
+/// the target's text as the bench writes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TargetSpec {
+    /// The backend measured.
+    pub backend: BackendKind,
+    /// What is measured.
+    pub metric: Metric,
+    /// The one N it is judged at (None: every N measured).
+    pub n: Option<usize>,
+    /// The bound.
+    pub bound: Bound,
+    /// Its text.
+    pub what: &'static str,
+}
+
+/// The targets against the peers, in the order of bench.json and bench.md.
+pub const PEER_TARGETS: [TargetSpec; 6] = [
+    TargetSpec {
+        backend: BackendKind::SQP,
+        metric: Metric::ColdVsBestPeer,
+        n: None,
+        bound: Bound::AtLeast(COLD_VS_BEST),
+        what: "sqp cold / best verified peer's cold (median of per-case ratios)",
+    },
+    TargetSpec {
+        backend: BackendKind::SQP,
+        metric: Metric::WarmVsBestPeer,
+        n: None,
+        bound: Bound::AtLeast(WARM_VS_BEST),
+        what: "sqp warm step / best verified peer's warm step (median of per-loop ratios)",
+    },
+    TargetSpec {
+        backend: BackendKind::SQP_RTI,
+        metric: Metric::WarmVsRtiPeer,
+        n: None,
+        bound: Bound::AtLeast(RTI_VS_HPIPM),
+        what: "sqp-rti step / one warm sqpmethod + HPIPM iteration (median of per-loop ratios)",
+    },
+    TargetSpec {
+        backend: BackendKind::LBFGS,
+        metric: Metric::WarmVsBestPeer,
+        n: Some(120),
+        bound: Bound::AtLeast(LBFGS_WARM_VS_BEST),
+        what: "lbfgs warm step / best verified peer's warm step, N = 120",
+    },
+    TargetSpec {
+        backend: BackendKind::LBFGS,
+        metric: Metric::WarmGrowthExponent,
+        n: None,
+        bound: Bound::AtMost(LBFGS_MAX_EXPONENT),
+        what: "lbfgs warm step growth exponent over N = ",
+    },
+    TargetSpec {
+        backend: BackendKind::SQP,
+        metric: Metric::ClosedLoopTail,
+        n: Some(120),
+        bound: Bound::AtMost(SQP_MAX_TAIL),
+        what: "sqp closed-loop p99 / p50 (MPC, 20 s episodes, the fine-step closed loop)",
+    },
+];
+
+/// The targets of [`PEER_TARGETS`] judged on the comparison; `tail_n120` is sqp's closed-loop
+/// p99 / p50 at N = 120 (None without the closed loops).
 fn targets(c: &PeerComparison, tail_n120: Option<f64>) -> Vec<PeerTarget> {
-    let mut out = vec![
-        at_least(
-            "sqp cold / best verified peer's cold (median of per-case ratios)",
-            COLD_VS_BEST,
-            ratio_cold(c, BackendKind::SQP),
-        ),
-        at_least(
-            "sqp warm step / best verified peer's warm step (median of per-loop ratios)",
-            WARM_VS_BEST,
-            ratio_warm(c, BackendKind::SQP, &|r| r.best_peer_s),
-        ),
-        at_least(
-            "sqp-rti step / one warm sqpmethod + HPIPM iteration (median of per-loop ratios)",
-            RTI_VS_HPIPM,
-            ratio_warm(c, BackendKind::SQP_RTI, &|r| {
-                r.peer_s.get(RTI_PEER).copied()
-            }),
-        ),
-    ];
-    out.extend(lbfgs_targets(c));
-    let tail: BTreeMap<usize, f64> = tail_n120.map(|t| (120, t)).into_iter().collect();
-    out.push(PeerTarget {
-        what: "sqp closed-loop p99 / p50 (MPC, 20 s episodes, the fine-step closed loop)".into(),
-        required: format!("≤ {SQP_MAX_TAIL}"),
-        met: tail_n120.map(|t| t <= SQP_MAX_TAIL),
-        values: tail,
-    });
-    out
+    PEER_TARGETS
+        .iter()
+        .map(|t| judge_target(t, measure_target(c, t, tail_n120), &c.ns()))
+        .collect()
+}
+
+/// The values of a target's metric per N.
+fn measure_target(
+    c: &PeerComparison,
+    t: &TargetSpec,
+    tail_n120: Option<f64>,
+) -> BTreeMap<usize, f64> {
+    let mut values = match t.metric {
+        Metric::ColdVsBestPeer => ratio_cold(c, t.backend),
+        Metric::WarmVsBestPeer => ratio_warm(c, t.backend, &|r| r.best_peer_s),
+        Metric::WarmVsRtiPeer => ratio_warm(c, t.backend, &|r| r.peer_s.get(RTI_PEER).copied()),
+        Metric::WarmGrowthExponent => {
+            let p = c
+                .warm_exponents
+                .get(t.backend.name())
+                .copied()
+                .unwrap_or(f64::NAN);
+            c.ns().last().map(|&n| (n, p)).into_iter().collect()
+        }
+        Metric::ClosedLoopTail => tail_n120.map(|v| (120, v)).into_iter().collect(),
+    };
+    if let Some(n) = t.n {
+        values.retain(|k, _| *k == n);
+    }
+    values
+}
+
+/// A target's row: its text, the bound in words and whether the values meet it (None: not
+/// judged). At every N, the ratios must all meet it (unjudged when none is finite); at one N,
+/// that N's value; an exponent, when it is finite.
+fn judge_target(t: &TargetSpec, values: BTreeMap<usize, f64>, ns: &[usize]) -> PeerTarget {
+    let meets = |v: f64| match t.bound {
+        Bound::AtLeast(r) => v >= r,
+        Bound::AtMost(r) => v <= r,
+    };
+    let required = match (t.bound, t.n) {
+        (Bound::AtLeast(r), None) => format!("≥ {r}× at every N"),
+        (Bound::AtLeast(r), Some(_)) => format!("≥ {r}×"),
+        (Bound::AtMost(r), _) => format!("≤ {r}"),
+    };
+    let met = match (t.n, t.metric) {
+        (Some(n), _) => values.get(&n).map(|v| meets(*v)),
+        (None, Metric::WarmGrowthExponent) => values
+            .values()
+            .next()
+            .and_then(|v| v.is_finite().then(|| meets(*v))),
+        (None, _) => (!values.is_empty() && values.values().any(|v| v.is_finite()))
+            .then(|| values.values().all(|v| meets(*v))),
+    };
+    let what = match t.metric {
+        Metric::WarmGrowthExponent => format!("{}{ns:?}", t.what),
+        _ => t.what.to_string(),
+    };
+    PeerTarget {
+        what,
+        required,
+        met,
+        values,
+    }
 }
 
 /// Per N: the median over the cases of the best verified peer's cold solve ÷ backend `k`'s.
@@ -423,45 +545,42 @@ fn ratio_warm(
     .collect()
 }
 
-/// A target of ratios at least `req` at every N (unjudged when no ratio is finite).
-fn at_least(what: &str, req: f64, values: BTreeMap<usize, f64>) -> PeerTarget {
-    PeerTarget {
-        what: what.into(),
-        required: format!("≥ {req}× at every N"),
-        met: (!values.is_empty() && values.values().any(|v| v.is_finite()))
-            .then(|| values.values().all(|v| *v >= req)),
-        values,
-    }
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// lbfgs's targets: its warm step against the best verified peer's at N = 120, and its warm
-/// growth exponent over the horizons.
-fn lbfgs_targets(c: &PeerComparison) -> [PeerTarget; 2] {
-    let ns = c.ns();
-    let lb = ratio_warm(c, BackendKind::LBFGS, &|r| r.best_peer_s);
-    let n120: BTreeMap<usize, f64> = lb
-        .iter()
-        .filter(|(n, _)| **n == 120)
-        .map(|(n, v)| (*n, *v))
-        .collect();
-    let p = c
-        .warm_exponents
-        .get(BackendKind::LBFGS.name())
-        .copied()
-        .unwrap_or(f64::NAN);
-    let span: BTreeMap<usize, f64> = ns.last().map(|&n| (n, p)).into_iter().collect();
-    [
-        PeerTarget {
-            what: "lbfgs warm step / best verified peer's warm step, N = 120".into(),
-            required: format!("≥ {LBFGS_WARM_VS_BEST}×"),
-            met: n120.get(&120).map(|v| *v >= LBFGS_WARM_VS_BEST),
-            values: n120,
-        },
-        PeerTarget {
-            what: format!("lbfgs warm step growth exponent over N = {ns:?}"),
-            required: format!("≤ {LBFGS_MAX_EXPONENT}"),
-            met: p.is_finite().then_some(p <= LBFGS_MAX_EXPONENT),
-            values: span,
-        },
-    ]
+    /// The table's targets judged on the reference bench's stored comparison are the targets it
+    /// stored (texts, bounds, values and verdicts), and a value moved past a bound flips it.
+    #[test]
+    fn the_target_table_reproduces_the_reference_bench() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/reports/reference/bench/bench.json"
+        );
+        let b: crate::results::bench::Bench = crate::input::read_json(Path::new(path)).unwrap();
+        let stored = b
+            .fine
+            .and_then(|f| f.peers)
+            .expect("the reference bench has peers");
+        let tail = stored.targets[5].values.get(&120).copied();
+        let mut c = stored.clone();
+        c.targets.clear();
+        let again = targets(&c, tail);
+        assert_eq!(again.len(), PEER_TARGETS.len());
+        for (a, s) in again.iter().zip(&stored.targets) {
+            assert_eq!((&a.what, &a.required, a.met), (&s.what, &s.required, s.met));
+            assert_eq!(a.values.len(), s.values.len(), "{}", a.what);
+            for ((n, v), (m, w)) in a.values.iter().zip(&s.values) {
+                assert_eq!(n, m);
+                assert!(
+                    v == w || (v.is_nan() && w.is_nan()),
+                    "{}: {v} vs {w}",
+                    a.what
+                );
+            }
+        }
+        let far = targets(&c, Some(SQP_MAX_TAIL * 2.0));
+        assert_eq!(far[5].met, Some(false));
+        assert_eq!(targets(&c, None)[5].met, None);
+    }
 }
