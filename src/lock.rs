@@ -301,6 +301,26 @@ pub fn take(
     Ok(l)
 }
 
+/// Locks `dir` for the job `command` ([`take`]): a shard `(i, n)` is held as
+/// `command --shard i+1/n`, shared with the other shards; a stale lock taken over is said
+/// through `progress` (nowhere when None).
+pub fn take_job(
+    dir: &Path,
+    command: &str,
+    shard: Option<(usize, usize)>,
+    progress: Option<fn(&str)>,
+) -> Result<FolderLock, crate::error::HarnessError> {
+    let what = match shard {
+        Some((i, n)) => format!("{command} --shard {}/{n}", i + 1),
+        None => command.to_string(),
+    };
+    take(dir, &what, shard, &|l| {
+        if let Some(p) = progress {
+            p(l)
+        }
+    })
+}
+
 fn at(path: &Path, e: std::io::Error) -> std::io::Error {
     std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
 }

@@ -282,16 +282,7 @@ pub fn run_into(
     origin: &str,
     o: &TuneOptions,
 ) -> Result<Option<(Tune, String)>, HarnessError> {
-    let what = match o.shard {
-        Some((i, n)) => format!("tune --shard {}/{n}", i + 1),
-        None => "tune".into(),
-    };
-    let note = |l: &str| {
-        if let Some(p) = o.progress {
-            p(l)
-        }
-    };
-    let _lock = crate::lock::take(&o.out, &what, o.shard, &note)?;
+    let _lock = crate::lock::take_job(&o.out, "tune", o.shard, o.progress)?;
     let Some(t) = run(cfg, origin, o)? else {
         return Ok(None);
     };

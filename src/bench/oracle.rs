@@ -240,16 +240,7 @@ fn solve_case(
         steppers.push(Stepper::with_problem(file.problem(), opts)?);
     }
     let x0 = vec![0.0; file.problem().dim()];
-    let mut times = vec![Vec::with_capacity(repeat); steppers.len()];
-    let mut last = Vec::new();
-    for _ in 0..repeat.max(1) {
-        last.clear();
-        for (st, t) in steppers.iter_mut().zip(times.iter_mut()) {
-            let j = st.solve_from(state, &x0);
-            t.push(j.time_s);
-            last.push(j);
-        }
-    }
+    let (times, last) = round_robin(&mut steppers, state, &x0, repeat);
     let cold = steppers
         .iter_mut()
         .take(kinds.len())
@@ -259,4 +250,26 @@ fn solve_case(
         })
         .collect();
     Ok(CaseSolves { times, last, cold })
+}
+
+/// `repeat` (at least one) timed solves from `x0` at `state` per stepper, taking turns so that
+/// a burst of load cannot fall on one configuration alone: per stepper the solves' times, and
+/// every stepper's last judged solve.
+pub(super) fn round_robin(
+    steppers: &mut [Stepper],
+    state: crate::model::Pose,
+    x0: &[f64],
+    repeat: usize,
+) -> (Vec<Vec<f64>>, Vec<crate::runner::Judged>) {
+    let mut times = vec![Vec::with_capacity(repeat); steppers.len()];
+    let mut last = Vec::new();
+    for _ in 0..repeat.max(1) {
+        last.clear();
+        for (st, t) in steppers.iter_mut().zip(times.iter_mut()) {
+            let j = st.solve_from(state, x0);
+            t.push(j.time_s);
+            last.push(j);
+        }
+    }
+    (times, last)
 }

@@ -180,16 +180,7 @@ pub fn run_into(
     c: &StudyConfig,
     opts: &StudyOptions,
 ) -> Result<Option<(Study, String)>, HarnessError> {
-    let what = match opts.shard {
-        Some((i, n)) => format!("study --shard {}/{n}", i + 1),
-        None => "study".into(),
-    };
-    let note = |l: &str| {
-        if let Some(p) = opts.progress {
-            p(l)
-        }
-    };
-    let _lock = crate::lock::take(&opts.out, &what, opts.shard, &note)?;
+    let _lock = crate::lock::take_job(&opts.out, "study", opts.shard, opts.progress)?;
     let Some(st) = run(c, opts)? else {
         return Ok(None);
     };

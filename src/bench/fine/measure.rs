@@ -83,16 +83,7 @@ fn cold_case(path: &Path, i: usize, c: Case, repeat: usize) -> Result<FineCase, 
         .iter()
         .map(|&k| Stepper::with_problem(file.problem(), &StepperOptions::defaults(k)))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut times = vec![Vec::new(); steppers.len()];
-    let mut last = Vec::new();
-    for _ in 0..repeat.max(1) {
-        last.clear();
-        for (st, t) in steppers.iter_mut().zip(times.iter_mut()) {
-            let j = st.solve_from(state, &x0);
-            t.push(j.time_s);
-            last.push(j);
-        }
-    }
+    let (times, last) = super::super::oracle::round_robin(&mut steppers, state, &x0, repeat);
     let mut row = FineCase {
         case: i,
         controller: file.spec.controller,
