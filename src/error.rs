@@ -23,9 +23,9 @@ pub enum HarnessError {
         cause: SolverError,
     },
     /// Writing an output (a report, step records, an episode file) failed.
-    #[error("{}: {cause}", crate::escape::terminal(path))]
+    #[error("{}{cause}", path_prefix(path))]
     Io {
-        /// What was being written.
+        /// What was being written (empty when the I/O error names its file itself).
         path: String,
         /// The I/O error (in the message, not a separate source: printed once).
         cause: std::io::Error,
@@ -77,6 +77,23 @@ impl HarnessError {
             path: path.to_string(),
             cause: source,
         }
+    }
+
+    /// An output I/O error whose message names its file already (a writer's error).
+    pub fn written(source: std::io::Error) -> Self {
+        HarnessError::Io {
+            path: String::new(),
+            cause: source,
+        }
+    }
+}
+
+/// `path: ` for an I/O error's message (nothing when the error names its file itself).
+fn path_prefix(path: &str) -> String {
+    if path.is_empty() {
+        String::new()
+    } else {
+        format!("{}: ", crate::escape::terminal(path))
     }
 }
 

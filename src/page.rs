@@ -34,6 +34,6 @@ pub fn rewrite(dir: &Path, note: &dyn Fn(&str)) -> Result<PathBuf, HarnessError>
             ),
         });
     };
-    written.map_err(|e| HarnessError::io(dir.display(), e))?;
+    written.map_err(HarnessError::written)?;
     Ok(dir.join("report.html"))
 }

@@ -52,12 +52,15 @@ pub struct SolveOutput {
     pub cost_evals: u64,
     /// Gradient evaluations of the last solve.
     pub gradient_evals: u64,
-    /// The backend's own counters of the last solve, written beside the others (SQP:
-    /// `qp_solves`, and of those `qp_stagewise` by the stage-wise Riccati recursion, `qp_sparse`
-    /// by Clarabel in the stage model's sparse form, `qp_reduced` by the dense active-set step;
-    /// `qp_refined`, `descent_fallbacks`).
-    #[serde(flatten)]
-    pub extra: mpcrl_solvers::Extra,
+    /// QP subproblems of the last solve (SQP backends; 0 otherwise).
+    pub qp_solves: u64,
+    /// Of those, solved by the stage-wise Riccati recursion (N ≥ `stagewise_min_stages`).
+    pub qp_stagewise: u64,
+    /// Of those, solved by Clarabel in the stage model's sparse form (when no active-set guess
+    /// of the recursion passed).
+    pub qp_sparse: u64,
+    /// Of those, solved by the dense active-set step (the condensed Hessian).
+    pub qp_reduced: u64,
     /// Projected-gradient norm at the returned actions (the harness's, unscaled: for reference).
     pub projected_gradient: f64,
     /// The harness's scale-invariant stationarity measure at the returned actions (the test).
@@ -195,7 +198,10 @@ fn solve_problem(
         iterations: st.iterations,
         cost_evals: st.cost_evals,
         gradient_evals: st.gradient_evals,
-        extra: st.extra,
+        qp_solves: st.extra.get(mpcrl_solvers::QP_SOLVES),
+        qp_stagewise: st.extra.get(mpcrl_solvers::QP_STAGEWISE),
+        qp_sparse: st.extra.get(mpcrl_solvers::QP_SPARSE),
+        qp_reduced: st.extra.get(mpcrl_solvers::QP_REDUCED),
         projected_gradient: j.check.map_or(f64::NAN, |c| c.projected_gradient),
         stationarity: j.check.map_or(f64::NAN, |c| c.stationarity),
         solve_time_s: median(&times),

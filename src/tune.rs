@@ -286,6 +286,6 @@ pub fn run_into(
     let Some(t) = run(cfg, origin, o)? else {
         return Ok(None);
     };
-    let md = write(&t, &o.out).map_err(|e| HarnessError::io(o.out.display(), e))?;
+    let md = write(&t, &o.out).map_err(HarnessError::written)?;
     Ok(Some((t, md)))
 }

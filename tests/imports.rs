@@ -348,7 +348,7 @@ fn the_cli_takes_no_lock_and_writes_no_manifest() {
         let text = strip(&std::fs::read_to_string(p).unwrap(), &mut Vec::new());
         for needle in [
             "lock_folder(",
-            "lock::take(",
+            "lock::take",
             "manifest::begin(",
             "manifest::seal(",
             "manifest::write(",

@@ -73,5 +73,5 @@ pub fn run_into(
 ) -> Result<String, HarnessError> {
     let _lock = crate::lock::take(out, "bench", None, note)?;
     let b = run(opts)?;
-    write(&b, ipopt, out).map_err(|e| HarnessError::io(out.display(), e))
+    write(&b, ipopt, out).map_err(HarnessError::written)
 }

@@ -88,7 +88,9 @@ pub fn exec(a: &BenchArgs) -> Result<()> {
     if !a.backends.is_empty() {
         opts.backends = a.backends.clone();
     }
-    let md = mpcrl::bench::run_into(&opts, ipopt.as_ref(), &a.out, &|l| eprintln!("{l}"));
+    let md = mpcrl::bench::run_into(&opts, ipopt.as_ref(), &a.out, &|l| {
+        pb.suspend(|| eprintln!("{l}"))
+    });
     pb.finish_and_clear();
     let md = md?;
     print!("{md}");

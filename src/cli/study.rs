@@ -66,6 +66,7 @@ pub fn exec(a: &StudyArgs) -> Result<()> {
             out: a.out.clone(),
             jobs,
             progress: (!a.quiet).then_some((|m: &str| eprintln!("{m}")) as fn(&str)),
+            notes: Some(|m: &str| eprintln!("{m}")),
             shard: a.shard,
             origin,
             digest,

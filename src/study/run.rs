@@ -106,6 +106,9 @@ pub struct StudyOptions {
     pub jobs: usize,
     /// Where progress lines go (the library prints nothing itself; None: nowhere).
     pub progress: Option<fn(&str)>,
+    /// Where what the user should read now goes even without progress lines (a stale lock
+    /// taken over; None: nowhere).
+    pub notes: Option<fn(&str)>,
     /// Shard `i` of `n` (0-based): episodes only, no aggregation.
     pub shard: Option<(usize, usize)>,
     /// Where the study file came from.
@@ -180,11 +183,11 @@ pub fn run_into(
     c: &StudyConfig,
     opts: &StudyOptions,
 ) -> Result<Option<(Study, String)>, HarnessError> {
-    let _lock = crate::lock::take_job(&opts.out, "study", opts.shard, opts.progress)?;
+    let _lock = crate::lock::take_job(&opts.out, "study", opts.shard, opts.notes)?;
     let Some(st) = run(c, opts)? else {
         return Ok(None);
     };
-    let md = super::write(&st, &opts.out).map_err(|e| HarnessError::io(opts.out.display(), e))?;
+    let md = super::write(&st, &opts.out).map_err(HarnessError::written)?;
     Ok(Some((st, md)))
 }
 
