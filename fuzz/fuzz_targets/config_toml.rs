@@ -2,7 +2,7 @@
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 use mpcrl::episode::RawEpisode;
-use mpcrl::experiment::ExperimentConfig;
+use mpcrl::config::ExperimentConfig;
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };

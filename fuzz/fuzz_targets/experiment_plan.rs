@@ -5,7 +5,8 @@
 use std::time::{Duration, Instant};
 
 use libfuzzer_sys::fuzz_target;
-use mpcrl::experiment::{plan, ExperimentConfig};
+use mpcrl::config::ExperimentConfig;
+use mpcrl::experiment::plan;
 use mpcrl::tune::{sweep, TuneOptions};
 
 /// Time a valid input may take to be planned (the limits keep any plan far below it).
@@ -16,7 +17,7 @@ fuzz_target!(|data: &[u8]| {
     let t0 = Instant::now();
     let Ok(c) = ExperimentConfig::parse("fuzz", text) else { return };
     if let Ok((p1, p2)) = plan(&c, "fuzz") {
-        assert!(p1.len() + p2.len() <= mpcrl::experiment::MAX_EPISODES);
+        assert!(p1.len() + p2.len() <= mpcrl::config::MAX_EPISODES);
     }
     let o = TuneOptions {
         horizons: c.horizons_s.clone(),
