@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use mpcrl::study::{Design, StudyConfig, StudyOptions};
+use mpcrl::config::study::{Design, StudyConfig};
+use mpcrl::study::StudyOptions;
 
 use super::parse_shard;
 

@@ -1,10 +1,12 @@
 //! The experiment file: its form ([`ExperimentConfig`], with its `[replay]` and `[plant]`
 //! tables), its checks, the sources of its settings ([`sources`]) and the default experiment
-//! compiled in. Running one is [`crate::experiment`]'s.
+//! compiled in. Running one is [`crate::experiment`]'s. The study file's form, with its primary
+//! analysis's, is [`study`].
 
 mod check;
 pub(crate) use check::pose_key;
 pub mod sources;
+pub mod study;
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -8,6 +8,7 @@ pub mod identify;
 pub mod peers;
 pub mod predict;
 pub mod report;
+pub mod study;
 pub mod tune;
 
 use std::collections::BTreeMap;

@@ -4,46 +4,19 @@
 //! frozen at the final weights of a warm-up episode (another seed from the same start) show
 //! whether learning during the episode matters. Each baseline is compared with MPC and with
 //! the learner it stands beside, paired by start and seed, with two-level intervals over starts.
+//! Here are their experiments and rows; their form is [`crate::config::study::baselines`], a row
+//! [`crate::results::study::Row`].
 
 use std::collections::BTreeMap;
 
-use serde::{Deserialize, Serialize};
-
 use crate::actor::Controller;
 use crate::claims::{Cell, Metrics};
+use crate::config::study::baselines::Baselines;
 use crate::config::ExperimentConfig;
-use crate::input::InputError;
+use crate::results::study::{Kind, Row};
 use crate::results::CriticMode;
 use crate::results::RunData;
 use crate::stats::{cluster_bootstrap, Interval};
-
-/// The baselines the primary analysis runs (`[baselines]` of experiments/claims.toml).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Baselines {
-    /// κ of MPC with a terminal cost κ·ρ.
-    pub terminal_kappa: Vec<f64>,
-    /// RQL and SQL with their critic frozen at a warm-up episode's final weights.
-    pub frozen: bool,
-}
-
-impl Baselines {
-    /// Checks κ (1 to 10 values, each finite in (0, 1e6], none twice).
-    pub fn check(&self, origin: &str) -> Result<(), InputError> {
-        let k = &self.terminal_kappa;
-        let bad = k.len() > 10
-            || k.iter().any(|x| !(x.is_finite() && *x > 0.0 && *x <= 1e6))
-            || k.iter().enumerate().any(|(i, x)| k[..i].contains(x));
-        if bad {
-            return Err(InputError::field(
-                origin,
-                "baselines.terminal_kappa",
-                format!("must list at most 10 distinct numbers in (0, 1e6], got {k:?}"),
-            ));
-        }
-        Ok(())
-    }
-}
 
 /// Each controller's metrics per (start, seed).
 pub type ByController = BTreeMap<Controller, BTreeMap<(usize, u64), Metrics>>;
@@ -56,19 +29,6 @@ pub(crate) struct Planned {
     pub kind: Kind,
     /// Its experiment.
     pub experiment: ExperimentConfig,
-}
-
-/// A baseline.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Kind {
-    /// MPC with a terminal cost κ·ρ.
-    Terminal {
-        /// κ.
-        kappa: f64,
-    },
-    /// RQL and SQL with a frozen pre-trained critic.
-    Frozen,
 }
 
 /// The baselines' experiments at a setting of id `id` whose experiment is `e`.
@@ -124,32 +84,6 @@ pub(crate) fn metrics(kind: Kind, data: &RunData) -> ByController {
         );
     }
     out
-}
-
-/// One row of the baselines' table.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Row {
-    /// Horizon [s].
-    pub horizon_s: f64,
-    /// What the row is, in words.
-    pub label: String,
-    /// The baseline (None for the primary setting's own MPC, RQL and SQL).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub kind: Option<Kind>,
-    /// The controller whose episodes these are.
-    pub controller: Controller,
-    /// Mean accumulated cost [two-level interval over starts].
-    pub cost: Interval,
-    /// Episodes stabilised, out of its episodes.
-    pub stabilised: [usize; 2],
-    /// Mean paired difference from MPC (this − MPC; negative: cheaper), over the (start,
-    /// seed) pairs both ran.
-    pub vs_mpc: Interval,
-    /// For a baseline, the mean paired difference from the learner it stands beside (this −
-    /// the online critic's controller: RQL for a terminal cost, the same controller for a
-    /// frozen critic).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub vs_learner: Option<Interval>,
 }
 
 /// The mean of `a`'s costs, its paired difference from `b` over the pairs both have, as

@@ -4,12 +4,12 @@
 
 use std::collections::BTreeMap;
 
-use super::run::{cell_of, SettingResult, StudyOptions};
-use super::Setting;
+use super::run::{cell_of, StudyOptions};
 use crate::claims::Cell;
 use crate::config::ExperimentConfig;
 use crate::error::HarnessError;
 use crate::experiment::RunOptions;
+use crate::results::study::{Setting, SettingResult};
 use crate::results::RunData;
 
 /// Runs the experiment `exp` into `OUT/<id>/` and adds its episodes in groups to `csv_rows`

@@ -3,9 +3,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::run::{SettingStatus, Study};
-use super::Design;
 use crate::claims::{fmt_num, Hypothesis};
+use crate::config::study::Design;
+use crate::results::study::{Primary, PrimaryRow, Setting, SettingStatus, Study};
 
 /// The study's Markdown: the claims (families, every test, per start), the settings kept out of
 /// the verdicts, and every setting's mean costs.
@@ -136,7 +136,7 @@ fn primary_section(s: &mut String, st: &Study) {
 }
 
 /// A table of primary tests: the claim in front of each test's row.
-fn primary_rows(s: &mut String, rows: &[super::primary::PrimaryRow]) {
+fn primary_rows(s: &mut String, rows: &[PrimaryRow]) {
     let header = crate::claims::ROW_HEADER.replacen("|---|", "|---|---|", 1);
     let _ = writeln!(s, "| claim {header}");
     for r in rows {
@@ -150,7 +150,7 @@ fn primary_rows(s: &mut String, rows: &[super::primary::PrimaryRow]) {
 }
 
 /// The critic search: every candidate as scored on its own episodes, the chosen one marked.
-fn search_table(s: &mut String, p: &super::primary::Primary) {
+fn search_table(s: &mut String, p: &Primary) {
     let Some(sel) = &p.critic_selection else {
         return;
     };
@@ -204,7 +204,7 @@ fn search_table(s: &mut String, p: &super::primary::Primary) {
 }
 
 /// The primary tests made again: under the chosen critic, and in robot-like runs.
-fn variants_tables(s: &mut String, p: &super::primary::Primary) {
+fn variants_tables(s: &mut String, p: &Primary) {
     for v in &p.variants {
         let title = match v.name.as_str() {
             "best-critic" => "The primary tests under the critic the search chose",
@@ -282,7 +282,7 @@ fn ci(m: &crate::stats::Interval) -> String {
 }
 
 /// The baselines of the primary run: learning against structure.
-fn baselines_table(s: &mut String, p: &super::primary::Primary) {
+fn baselines_table(s: &mut String, p: &Primary) {
     if p.baselines.is_empty() {
         return;
     }
@@ -321,7 +321,7 @@ fn claims_section(s: &mut String, st: &Study) {
         .settings
         .iter()
         .filter(|r| {
-            super::Setting {
+            Setting {
                 horizon: base.horizon,
                 ..r.setting
             } == *base

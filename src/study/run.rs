@@ -4,98 +4,17 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use serde::{Deserialize, Serialize};
-
+use super::degenerate_reason;
 use super::execute::{episodes_csv, horizon_pairs, run_experiment, run_setting};
-use super::{degenerate_reason, Setting, StudyConfig};
 use crate::actor::Controller;
 use crate::claims::{self, Cell, ClaimOptions, Claims};
+use crate::config::study::primary::PrimaryConfig;
+use crate::config::study::StudyConfig;
 use crate::config::ExperimentConfig;
 use crate::error::HarnessError;
+use crate::results::study::{Kind, Row, Setting, SettingResult, SettingStatus, Study};
 use crate::results::RunData;
 use crate::stats::{cluster_bootstrap, Interval};
-
-/// Whether a setting's verdicts count.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case", tag = "kind")]
-pub enum SettingStatus {
-    /// Run and tested on every claim.
-    Tested,
-    /// Not run: its actions cannot reach a costed state.
-    Degenerate {
-        /// Why.
-        reason: String,
-    },
-    /// Run, but below the study's verified-share threshold: in no verdict.
-    Unreliable {
-        /// Share of its solves the harness verified.
-        verified: f64,
-        /// The threshold.
-        min_verified: f64,
-    },
-}
-
-/// The result of one setting.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct SettingResult {
-    /// Its id (its folder under the study's output).
-    pub id: String,
-    /// What differs from the base.
-    pub change: String,
-    /// The setting.
-    pub setting: Setting,
-    /// N of the actor.
-    pub horizon_steps: usize,
-    /// Tested, degenerate or unreliable.
-    pub status: SettingStatus,
-    /// Mean accumulated cost of MPC, RQL and SQL with two-level bootstrap intervals (empty for
-    /// a degenerate setting).
-    pub cost: [Interval; 3],
-    /// Solves the harness verified ÷ solves, over the setting's episodes (NaN when not run).
-    #[serde(with = "crate::nonfinite")]
-    pub verified_share: f64,
-    /// Episodes behind it.
-    pub episodes: usize,
-    /// Starts behind it.
-    pub starts: usize,
-    /// Episodes of MPC, RQL and SQL that stabilised (within the tolerances for the hold time
-    /// up to the end), out of their episodes.
-    #[serde(default)]
-    pub stabilised: [[usize; 2]; 3],
-}
-
-/// The study.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Study {
-    /// The study file as read.
-    pub config: StudyConfig,
-    /// Machine and build.
-    pub environment: crate::environment::Environment,
-    /// The inputs' digests.
-    pub provenance: crate::environment::Provenance,
-    /// The starts every setting ran from.
-    pub starts: Vec<Vec<f64>>,
-    /// The base experiment's control period [s] (a setting's own when it gives one).
-    #[serde(default, with = "crate::nonfinite")]
-    pub base_dt: f64,
-    /// Per setting, the base first.
-    pub settings: Vec<SettingResult>,
-    /// The pre-registered primary analysis (experiments/claims.toml): one test per claim at one
-    /// setting, one family (absent in files written before it).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub primary: Option<super::primary::Primary>,
-    /// The exploratory sensitivity analysis: the paper's claims across every tested setting.
-    #[serde(alias = "claims")]
-    pub exploratory: Claims,
-    /// Wall time of the run [s] (episodes reused from an earlier run take none).
-    pub wall_s: f64,
-    /// Episodes computed in this invocation and reused from earlier episode files.
-    #[serde(default)]
-    pub counts: crate::results::RunCounts,
-    /// `episodes.csv`: every episode of the study, the setting id in front (not in study.json).
-    #[serde(skip)]
-    pub episodes_csv: String,
-}
 
 /// Options of a study run.
 #[derive(Clone, Debug)]
@@ -272,7 +191,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
 type BaselineMetrics = super::baselines::ByController;
 
 /// Per setting id, each baseline's kind and metrics.
-type BaselineRuns = Vec<(String, Vec<(super::baselines::Kind, BaselineMetrics)>)>;
+type BaselineRuns = Vec<(String, Vec<(Kind, BaselineMetrics)>)>;
 
 /// The study's base experiment (the paper's, or the file it names), its origin and digest.
 fn base_experiment(
@@ -290,9 +209,9 @@ fn base_experiment(
 fn baseline_rows(
     g: &Gathered,
     baseline_runs: &BaselineRuns,
-    primary: &super::primary::PrimaryConfig,
+    primary: &PrimaryConfig,
     bootstrap_seed: u64,
-) -> Vec<super::baselines::Row> {
+) -> Vec<Row> {
     let mut out = Vec::new();
     for (id, runs) in baseline_runs {
         if let Some((_, cell)) = g
@@ -491,7 +410,7 @@ impl StudyRun<'_> {
         &self,
         g: &mut Gathered,
         base: &ExperimentConfig,
-        primary: &super::primary::PrimaryConfig,
+        primary: &PrimaryConfig,
     ) -> Result<BaselineRuns, HarnessError> {
         let mut out = Vec::new();
         let Some(b) = &primary.baselines else {

@@ -5,13 +5,14 @@
 //! per-recording identification ("runs like repeated robot runs").
 
 use super::execute::{run_experiment, run_setting};
-use super::primary::{PrimaryConfig, Variant};
 use super::run::{cell_of, unreliable, Gathered, StudyRun};
-use super::search::{self, Selection};
+use super::search;
 use crate::actor::Controller;
 use crate::claims::Cell;
+use crate::config::study::primary::PrimaryConfig;
 use crate::config::ExperimentConfig;
 use crate::error::HarnessError;
+use crate::results::study::{Selection, Variant};
 
 /// A variant's two settings as run, to be analysed once every episode is in.
 pub(super) struct VariantRuns {
