@@ -357,7 +357,7 @@ fn bench_writes_verdicts_profiles_and_curves() {
         // (a replay median within SLOW_STEP_S, 5 ms: a loaded machine may leave one out)
         for k in ["sqp", "lbfgs", "panoc"] {
             let row = rows.iter().find(|t| t["backend"] == k).unwrap();
-            if row["measured_s"].as_f64().unwrap() <= mpcrl::bench::SLOW_STEP_S {
+            if row["value"].as_f64().unwrap() <= mpcrl::bench::SLOW_STEP_S {
                 assert_eq!(b["case_solves"][k]["verified"], 50, "{k}");
             } else {
                 assert!(b["case_solves"][k].is_null(), "{k}: {row}");

@@ -258,13 +258,10 @@ fn the_toy_runs_through_the_bench() {
     })
     .unwrap();
     let row = b.targets.iter().find(|t| t.backend == Some(k)).unwrap();
-    assert!(row.measured_s > 0.0 && row.solves.as_ref().unwrap().solves > 0);
+    let measured = row.value.unwrap();
+    assert!(measured > 0.0 && row.solves.as_ref().unwrap().solves > 0);
     // at most 200 iterations of about a microsecond: fast enough for the passes and the sweep
-    assert!(
-        row.measured_s <= mpcrl::bench::SLOW_STEP_S,
-        "{}",
-        row.measured_s
-    );
+    assert!(measured <= mpcrl::bench::SLOW_STEP_S, "{measured}");
     assert!(b.scaling.iter().all(|p| p.latency_s.contains_key(&k)));
     assert!(b.exponents.contains_key("toy"));
     if cases.is_some() {

@@ -6,37 +6,24 @@ use std::collections::BTreeMap;
 use mpcrl_solvers::BackendKind;
 
 use super::markdown::{fmt_t, target_row};
+use super::targets::{find, judge, of, Metric, Section};
 use crate::report::markdown::fmt_verified;
 use crate::results::bench::{Bench, CaseTiming};
 use crate::stats::median;
 
-/// Cold-solve speed-ups over IPOPT required of a backend at the long horizon (N = 12).
-pub(super) const COLD_VS_IPOPT: [(BackendKind, f64); 2] =
-    [(BackendKind::SQP, 8.0), (BackendKind::LBFGS, 5.0)];
-
-/// Warm-step speed-ups over IPOPT's cold solve required of a backend at N = 12.
-const WARM_VS_IPOPT: [(BackendKind, f64); 3] = [
-    (BackendKind::SQP, 20.0),
-    (BackendKind::SQP_RTI, 60.0),
-    (BackendKind::LBFGS, 10.0),
-];
-
-/// One row of the long-horizon table: the requirement (at least or at most) and whether it is
-/// met, written by [`target_row`].
+/// The long horizon's row of target `metric` for backend `k`, when the table has one: its text
+/// filled with `vars`, the measurements behind it and the value judged.
 fn lh_row(
     s: &mut String,
-    what: &str,
+    metric: Metric,
+    k: BackendKind,
+    vars: &[(&str, &str)],
     measured: String,
     value: f64,
-    at_least: Option<f64>,
-    at_most: Option<f64>,
 ) {
-    let (req, met) = match (at_least, at_most) {
-        (Some(x), _) => (format!("≥ {x}"), value >= x),
-        (_, Some(x)) => (format!("≤ {x}"), value <= x),
-        _ => ("–".into(), true),
-    };
-    target_row(s, what, &measured, value, &req, met);
+    if let Some(t) = find(Section::LongHorizon, metric, Some(k)) {
+        target_row(s, &judge(t, Some(k), None, Some(value), vars), &measured);
+    }
 }
 
 /// The targets at N = 12: ratios to IPOPT's cold solves and to PANOC (defaults and
@@ -49,7 +36,7 @@ pub(super) fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> Strin
         b.targets
             .iter()
             .find(|t| t.backend == Some(k))
-            .map(|t| t.measured_s)
+            .and_then(|t| t.value)
     };
     let n12: Vec<&CaseTiming> = b.cases.iter().filter(|c| c.horizon_steps == 12).collect();
     let cold = |k: BackendKind| -> Option<f64> {
@@ -69,11 +56,11 @@ pub(super) fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> Strin
     if let (Some(w), Some(c)) = (warm(BackendKind::LBFGS), cold(BackendKind::LBFGS)) {
         lh_row(
             &mut s,
-            &format!("{} warm step / its own cold solve", BackendKind::LBFGS),
+            Metric::WarmVsOwnCold,
+            BackendKind::LBFGS,
+            &[],
             format!("{} vs {}", fmt_t(w), fmt_t(c)),
             w / c,
-            None,
-            Some(1.0),
         );
     }
     if let (Some(a), Some(r)) = (
@@ -82,14 +69,11 @@ pub(super) fn markdown(b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>) -> Strin
     ) {
         lh_row(
             &mut s,
-            &format!(
-                "sqp-rti closed-loop cost / sqp's ({} MPC episodes of 20 s)",
-                a.costs.len()
-            ),
+            Metric::ClosedLoopCostVsSqp,
+            BackendKind::SQP_RTI,
+            &[("episodes", &a.costs.len().to_string())],
             format!("{:.3} vs {:.3}", r.total_cost, a.total_cost),
             r.total_cost / a.total_cost,
-            None,
-            Some(1.02),
         );
     }
     let compared: Vec<BackendKind> = b
@@ -136,28 +120,18 @@ fn ipopt_rows(
             median(&r)
         }
     };
-    for (k, req) in COLD_VS_IPOPT {
-        if let Some(c) = cold(k) {
-            lh_row(
-                s,
-                &format!("{k} cold vs IPOPT cold (median of per-case ratios)"),
-                format!("{} vs {}", fmt_t(c), fmt_t(ipm)),
-                cold_ratio(k),
-                Some(req),
-                None,
-            );
-        }
-    }
-    for (k, req) in WARM_VS_IPOPT {
-        if let Some(w) = warm(k) {
-            lh_row(
-                s,
-                &format!("{k} warm step vs IPOPT cold"),
-                format!("{} vs {}", fmt_t(w), fmt_t(ipm)),
-                ipm / w,
-                Some(req),
-                None,
-            );
+    for t in of(Section::LongHorizon) {
+        let Some(k) = t.backend else {
+            continue;
+        };
+        let row = match t.metric {
+            Metric::ColdVsIpopt => cold(k).map(|c| (c, cold_ratio(k))),
+            Metric::WarmVsIpopt => warm(k).map(|w| (w, ipm / w)),
+            _ => None,
+        };
+        if let Some((this, value)) = row {
+            let measured = format!("{} vs {}", fmt_t(this), fmt_t(ipm));
+            target_row(s, &judge(t, None, None, Some(value), &[]), &measured);
         }
     }
 }
@@ -233,11 +207,11 @@ fn peer_rows(
             if let (Some(c), Some(p)) = (this, other) {
                 lh_row(
                     s,
-                    &format!("{k} {how} vs {peer} {how}, {at}"),
+                    Metric::VsPeer,
+                    k,
+                    &[("how", how), ("peer", peer.name()), ("at", &at)],
                     format!("{} vs {}", fmt_t(c), fmt_t(p)),
                     p / c,
-                    Some(1.0),
-                    None,
                 );
             }
         }
@@ -250,11 +224,16 @@ fn peer_rows(
             if let (Some(c), Some(p)) = (this, other) {
                 lh_row(
                     s,
-                    &format!("{k} {how} at its matched tolerance {tl:e} vs {peer} {how} at its matched tolerance {tp:e}"),
+                    Metric::MatchedVsPeer,
+                    *k,
+                    &[
+                        ("how", how),
+                        ("peer", peer.name()),
+                        ("tol", &format!("{tl:e}")),
+                        ("peer_tol", &format!("{tp:e}")),
+                    ],
                     format!("{} vs {}", fmt_t(c), fmt_t(p)),
                     p / c,
-                    Some(1.0),
-                    None,
                 );
             }
         }

@@ -4,8 +4,9 @@ use std::collections::BTreeMap;
 
 use mpcrl_solvers::BackendKind;
 
+use super::targets::{find, required, Metric, Section, TargetSpec};
 use crate::report::markdown::{accuracy_tables, fmt_status, fmt_verified};
-use crate::results::bench::{Bench, CaseTiming};
+use crate::results::bench::{Bench, CaseTiming, Target, Unit};
 use crate::stats::median;
 
 pub(crate) fn fmt_t(t: f64) -> String {
@@ -19,29 +20,26 @@ pub(crate) fn fmt_t(t: f64) -> String {
 }
 
 /// One row of a target table: what, what was measured, the value, the requirement, and whether
-/// it is met ("–" when the value is not finite).
-pub(super) fn target_row(
-    s: &mut String,
-    what: &str,
-    measured: &str,
-    value: f64,
-    required: &str,
-    met: bool,
-) {
+/// it is met ("–" when the value is not measurable).
+pub(super) fn target_row(s: &mut String, t: &Target, measured: &str) {
     use std::fmt::Write as _;
     let _ = writeln!(
         s,
-        "| {what} | {measured} | {value:.2} | {required} | {} |",
-        if value.is_finite() {
-            if met {
-                "yes"
-            } else {
-                "no"
-            }
-        } else {
-            "–"
-        }
+        "| {} | {measured} | {} | {} | {} |",
+        t.what,
+        t.value.map_or("–".into(), |v| format!("{v:.2}")),
+        t.required,
+        fmt_met(t.met)
     );
+}
+
+/// Whether a target is met: "yes", "no", or "–" (not judged).
+pub(super) fn fmt_met(met: Option<bool>) -> &'static str {
+    match met {
+        Some(true) => "yes",
+        Some(false) => "no",
+        None => "–",
+    }
 }
 
 /// Markdown tables of a benchmark; `ipopt` holds IPOPT's measured median per case when the peer
@@ -98,19 +96,19 @@ fn targets_table(s: &mut String, b: &Bench) {
         .targets
         .iter()
         .find(|t| t.backend == Some(super::PEER))
-        .map(|t| t.measured_s);
+        .and_then(|t| t.value);
     for t in &b.targets {
-        let ratio = match (t.backend.as_ref(), panoc) {
-            (Some(_), Some(p)) => format!("{:.2}×", p / t.measured_s),
+        let ratio = match (t.backend.as_ref(), panoc, t.value) {
+            (Some(_), Some(p), Some(v)) => format!("{:.2}×", p / v),
             _ => "–".into(),
         };
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} | {} |",
             t.what,
-            t.target_s.map_or("–".into(), |x| format!("≤ {}", fmt_t(x))),
-            fmt_t(t.measured_s),
-            t.met.map_or("–", |m| if m { "yes" } else { "no" }),
+            t.required,
+            t.value.map_or("–".into(), fmt_t),
+            fmt_met(t.met),
             t.within_1e6
                 .map_or("–".into(), |w| format!("{:.1} %", 100.0 * w)),
             t.solves.as_ref().map_or("–".into(), fmt_verified),
@@ -131,7 +129,7 @@ fn slow_names(b: &Bench) -> String {
     let slow: Vec<String> = b
         .targets
         .iter()
-        .filter(|t| t.backend.is_some() && t.measured_s > super::SLOW_STEP_S)
+        .filter(|t| t.backend.is_some() && t.value.is_some_and(|v| v > super::SLOW_STEP_S))
         .filter_map(|t| t.backend.map(|k| k.to_string()))
         .collect();
     if slow.is_empty() {
@@ -167,10 +165,8 @@ fn ipopt_summary(s: &mut String, b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>
                     .iter()
                     .filter_map(|c| c.median_s.get(&super::PEER).map(|p| p / c.median_s[name]))
                     .collect();
-                let target = super::long_horizon::COLD_VS_IPOPT
-                    .iter()
-                    .find(|(k, _)| k == name)
-                    .map(|t| t.1);
+                // the long horizon's bound against IPOPT, written as a speed-up
+                let target = find(Section::LongHorizon, Metric::ColdVsIpopt, Some(*name));
                 let m = median(&r_ip);
                 let _ = writeln!(
                     s,
@@ -179,8 +175,11 @@ fn ipopt_summary(s: &mut String, b: &Bench, ipopt: Option<&BTreeMap<usize, f64>>
                     fmt_t(median(&t)),
                     m,
                     median(&r_pa),
-                    target.map_or("–".into(), |x| format!("≥ {x}×")),
-                    target.map_or("–", |x| if m >= x { "yes" } else { "no" })
+                    target.map_or("–".into(), |t| required(&TargetSpec {
+                        unit: Unit::Factor,
+                        ..*t
+                    })),
+                    fmt_met(target.and_then(|t| t.bound).map(|b| b.meets(m)))
                 );
             }
         }

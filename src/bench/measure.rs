@@ -17,6 +17,7 @@ use crate::replay::{self, Goal, ReplayConfig};
 use crate::runner::{gap, SolveCounts, Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
 use crate::stats::median;
 
+use super::targets::{find, judge, Metric, Section, TargetSpec};
 use super::*;
 use crate::results::bench::*;
 
@@ -241,23 +242,24 @@ pub(super) fn replay_latency(
     replay::run(Path::new(crate::dataset::EMBEDDED_NAME), &cfg)
 }
 
-/// The speed targets of the oracle cases, per backend.
-pub(super) fn target_of(kind: BackendKind) -> Option<f64> {
-    match kind {
-        BackendKind::SQP => Some(500e-6),
-        BackendKind::LBFGS => Some(150e-6),
-        _ => None,
-    }
-}
-
-pub(super) fn row(what: String, target_s: Option<f64>, measured_s: f64) -> Target {
-    Target {
-        what,
-        target_s,
-        measured_s,
-        met: target_s.map(|t| measured_s <= t),
-        within_1e6: None,
-        backend: None,
-        solves: None,
-    }
+/// The row of latency target `metric` (backend `k`, when a backend's) measured at `seconds`,
+/// its text filled with `vars`.
+pub(super) fn row(
+    metric: Metric,
+    k: Option<BackendKind>,
+    seconds: f64,
+    vars: &[(&str, &str)],
+) -> Target {
+    // a metric without a row of the table is reported without a bound
+    let unbounded = TargetSpec {
+        section: Section::Latency,
+        backend: k,
+        metric,
+        n: None,
+        bound: None,
+        unit: Unit::Seconds,
+        what: "{k}",
+    };
+    let t = find(Section::Latency, metric, k).unwrap_or(&unbounded);
+    judge(t, k, None, Some(seconds), vars)
 }

@@ -24,6 +24,7 @@ mod measure;
 mod oracle;
 pub mod peers;
 mod run;
+pub mod targets;
 mod write;
 
 use std::collections::BTreeMap;

@@ -13,6 +13,7 @@ use crate::runner::{Stepper, StepperOptions, DEFAULT_STATIONARITY_TOL};
 
 use super::measure::*;
 use super::oracle::*;
+use super::targets::Metric;
 use super::*;
 use crate::results::bench::*;
 
@@ -121,7 +122,7 @@ fn critic_target() -> Target {
     let t = time_per_call(51, 200, || {
         black_box(critic.update());
     });
-    row("critic update, M = 10, 15 features".into(), Some(20e-6), t)
+    row(Metric::CriticUpdate, None, t, &[])
 }
 
 /// The long horizon at N = 12: the `converging` backends' matched tolerances (with the oracle
@@ -224,7 +225,7 @@ fn kernel_targets() -> Result<Vec<Target>, HarnessError> {
     let mut targets = Vec::new();
     for c in Controller::ALL {
         let t = cost_gradient_time(c, 12);
-        targets.push(row(format!("cost+gradient, {c}, N = 12"), Some(1e-6), t));
+        targets.push(row(Metric::CostGradient(c), None, t, &[]));
     }
     {
         let p = ActorProblem::new(spec(Controller::Mpc, 12), [-2.0, -2.0, 0.0]);
@@ -235,21 +236,13 @@ fn kernel_targets() -> Result<Vec<Target>, HarnessError> {
         let t = time_per_call(31, 200, || {
             black_box(p.hessian(black_box(&u), &mut h));
         });
-        targets.push(row(
-            "exact Hessian (dual numbers over the adjoint), MPC, N = 12".into(),
-            None,
-            t,
-        ));
+        targets.push(row(Metric::Hessian, None, t, &[]));
         let state = p.state();
         let mut rti = Stepper::with_problem(p, &StepperOptions::defaults(BackendKind::SQP_RTI))?;
         let t = time_per_call(31, 50, || {
             black_box(rti.solve_from(state, &u));
         });
-        targets.push(row(
-            "one SQP iteration (Hessian, regularisation, Clarabel QP, line search), N = 12".into(),
-            None,
-            t,
-        ));
+        targets.push(row(Metric::SqpIteration, None, t, &[]));
     }
     Ok(targets)
 }
@@ -268,17 +261,14 @@ fn replay_targets(
             .filter(|st| st.backends[&k].gap <= 1e-6)
             .count() as f64
             / res.steps.len() as f64;
+        let states = res.steps.len().to_string();
         let mut r = row(
-            format!(
-                "{} per step, MPC N = 12, warm-started, {} replayed states",
-                k.name(),
-                res.steps.len()
-            ),
-            target_of(k),
+            Metric::WarmStep,
+            Some(k),
             s.latency_s.p50,
+            &[("states", &states)],
         );
         r.within_1e6 = Some(within);
-        r.backend = Some(k);
         r.solves = Some(s.solves.clone());
         targets.push(r);
     }
@@ -309,8 +299,7 @@ fn warm_targets(
             continue;
         }
         for r in targets.iter_mut().filter(|r| r.backend == Some(*kind)) {
-            r.measured_s = m;
-            r.met = r.target_s.map(|t| m <= t);
+            r.set_value(Some(m));
         }
     }
     Ok(())

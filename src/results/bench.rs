@@ -14,25 +14,77 @@ use crate::input::InputError;
 use crate::runner::SolveCounts;
 use crate::stats::Latency;
 
-/// A measured figure against its target.
+/// A bound on a target's value.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Bound {
+    /// The value at least this.
+    AtLeast(f64),
+    /// The value at most this.
+    AtMost(f64),
+}
+
+impl Bound {
+    /// Whether `v` meets the bound.
+    pub fn meets(self, v: f64) -> bool {
+        match self {
+            Bound::AtLeast(r) => v >= r,
+            Bound::AtMost(r) => v <= r,
+        }
+    }
+}
+
+/// What a target's value is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Unit {
+    /// A time [s].
+    Seconds,
+    /// A speed-up: how many times faster the measured backend is than its reference.
+    Factor,
+    /// A plain number: a ratio of costs or latencies, an exponent.
+    Number,
+}
+
+/// A measured figure against its bound: one row of the bench's targets (a kernel, a backend's
+/// warm step, a ratio against a peer at one N).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Target {
-    /// What.
+    /// What is measured, in words.
     pub what: String,
-    /// Target [s] (None: no target, reported for comparison).
-    pub target_s: Option<f64>,
-    /// Measured median [s].
-    pub measured_s: f64,
-    /// Whether the target is met.
-    pub met: Option<bool>,
-    /// Share of solves within 1e-6 relative of the best objective (solver rows).
-    pub within_1e6: Option<f64>,
-    /// The backend of a solver row.
+    /// The backend measured (None: a kernel).
     #[serde(default)]
     pub backend: Option<BackendKind>,
-    /// Claimed statuses and the harness's verdicts over the solves of a solver row.
+    /// The horizon N it is measured at (None: no horizon, or a figure over every N).
+    #[serde(default)]
+    pub n: Option<usize>,
+    /// What the value is.
+    pub unit: Unit,
+    /// The bound (None: no target, reported for comparison).
+    pub bound: Option<Bound>,
+    /// The bound in words ("–" without one).
+    pub required: String,
+    /// The measured value (None: not measurable).
+    pub value: Option<f64>,
+    /// Whether the value meets the bound (None: no bound, or no value).
+    pub met: Option<bool>,
+    /// Share of solves within 1e-6 relative of the best objective (a backend's warm step).
+    #[serde(default)]
+    pub within_1e6: Option<f64>,
+    /// Claimed statuses and the harness's verdicts over the solves of a backend's row.
     #[serde(default)]
     pub solves: Option<SolveCounts>,
+}
+
+impl Target {
+    /// Sets the measured value and judges it against the bound.
+    pub fn set_value(&mut self, value: Option<f64>) {
+        self.value = value.filter(|v| v.is_finite());
+        self.met = match (self.bound, self.value) {
+            (Some(b), Some(v)) => Some(b.meets(v)),
+            _ => None,
+        };
+    }
 }
 
 /// Cold solves of one oracle case.
@@ -222,12 +274,12 @@ pub struct FineLoop {
     pub iterations_mean: f64,
     /// Claimed statuses and verdicts over all steps.
     pub solves: SolveCounts,
-    /// The steps slower than [`MAX_TAIL`] × p50, by cause.
+    /// The steps slower than [`MAX_TAIL`](crate::bench::targets::MAX_TAIL) × p50, by cause.
     #[serde(default)]
     pub slow: SlowSplit,
 }
 
-/// The slow steps of a closed loop (over [`MAX_TAIL`] × its p50), each counted under the first
+/// The slow steps of a closed loop (over [`MAX_TAIL`](crate::bench::targets::MAX_TAIL) × its p50), each counted under the first
 /// cause that applies: an episode's first step (cold), a step whose action the fallback replaced,
 /// a step of more than twice the mean iterations, and the rest (none of these: the machine).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

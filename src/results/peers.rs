@@ -95,19 +95,6 @@ pub struct PeerLoop {
     pub backend_verified: BTreeMap<BackendKind, f64>,
 }
 
-/// A target of the comparison at one N.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct PeerTarget {
-    /// What.
-    pub what: String,
-    /// The bound.
-    pub required: String,
-    /// The measured value per N (NaN: not measurable).
-    pub values: BTreeMap<usize, f64>,
-    /// Whether every N meets it (None: nothing measured).
-    pub met: Option<bool>,
-}
-
 /// The peers against the backends, at matched accuracy.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PeerComparison {
@@ -128,8 +115,8 @@ pub struct PeerComparison {
     pub cold_exponents: BTreeMap<String, f64>,
     /// See [`PeerComparison::cold_exponents`].
     pub warm_exponents: BTreeMap<String, f64>,
-    /// The targets at every N.
-    pub targets: Vec<PeerTarget>,
+    /// The targets against the peers, a row per N measured.
+    pub targets: Vec<super::bench::Target>,
 }
 
 impl PeerComparison {

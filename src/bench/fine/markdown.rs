@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 use super::super::markdown::{fmt_t, target_row};
 use super::measure::horizons;
 use super::verdict::verdicts;
-use super::{FINE_BACKENDS, FINE_LOOP_DURATION_S, MAX_TAIL};
+use super::{FINE_BACKENDS, FINE_LOOP_DURATION_S};
+use crate::bench::targets::MAX_TAIL;
 use crate::bench::CLOSED_LOOP_STARTS;
 use crate::results::bench::{FineCase, FineSweep};
 use crate::stats::median;
@@ -134,8 +135,8 @@ fn targets(f: &FineSweep) -> String {
     );
     let _ = writeln!(s, "| target | measured | value | required | met |");
     let _ = writeln!(s, "|---|---|---|---|---|");
-    for v in verdicts(f) {
-        target_row(&mut s, &v.what, &v.measured, v.value, &v.required, v.met);
+    for (t, measured) in verdicts(f) {
+        target_row(&mut s, &t, &measured);
     }
     s
 }

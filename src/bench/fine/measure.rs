@@ -13,7 +13,8 @@ use crate::stats::{median, Latency};
 
 use super::super::oracle::{Case, Cases};
 use super::super::CLOSED_LOOP_STARTS;
-use super::{FINE_BACKENDS, FINE_LOOP_BACKENDS, FINE_LOOP_DURATION_S, MAX_TAIL};
+use super::{FINE_BACKENDS, FINE_LOOP_BACKENDS, FINE_LOOP_DURATION_S};
+use crate::bench::targets::MAX_TAIL;
 use crate::results::bench::{FineCase, FineLoop, FineSweep, SlowSplit};
 
 /// Least-squares slope of ln y against ln n.

@@ -30,8 +30,3 @@ pub const FINE_LOOP_BACKENDS: [BackendKind; 3] =
 
 /// Duration of each fine-step closed-loop episode [s].
 pub const FINE_LOOP_DURATION_S: f64 = 20.0;
-
-/// The largest growth exponent of the warm p50 from N = 12 to 120.
-const MAX_WARM_EXPONENT: f64 = 1.2;
-/// The largest p99 / p50 of sqp's closed loop.
-const MAX_TAIL: f64 = 4.0;

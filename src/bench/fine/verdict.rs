@@ -4,26 +4,13 @@ use mpcrl_solvers::BackendKind;
 
 use super::super::markdown::fmt_t;
 use super::measure::fit_exponent;
-use super::{FINE_LOOP_BACKENDS, MAX_TAIL, MAX_WARM_EXPONENT};
-use crate::results::bench::{FineLoop, FineSweep};
-
-/// One target judged from the sweep: what, what was measured, the value, the requirement, met.
-pub(super) struct Verdict {
-    /// What is judged.
-    pub(super) what: String,
-    /// The measurements behind the value.
-    pub(super) measured: String,
-    /// The value judged.
-    pub(super) value: f64,
-    /// The requirement on the value.
-    pub(super) required: String,
-    /// Whether the value meets the requirement.
-    pub(super) met: bool,
-}
+use super::FINE_LOOP_BACKENDS;
+use crate::bench::targets::{self, judge, Metric, Section};
+use crate::results::bench::{FineLoop, FineSweep, Target};
 
 /// The closed loops' growth from N = 12 to 120 per backend, then sqp's tails at N = 12 and 120
-/// (each when its loops were run).
-pub(super) fn verdicts(f: &FineSweep) -> Vec<Verdict> {
+/// (each when its loops were run), each with the measurements behind its value.
+pub(super) fn verdicts(f: &FineSweep) -> Vec<(Target, String)> {
     let lp = |k: BackendKind, n: usize| -> Option<&FineLoop> {
         f.closed_loop
             .iter()
@@ -31,27 +18,23 @@ pub(super) fn verdicts(f: &FineSweep) -> Vec<Verdict> {
     };
     let mut out = Vec::new();
     for k in FINE_LOOP_BACKENDS {
+        let Some(t) = targets::find(Section::Fine, Metric::WarmGrowth, Some(k)) else {
+            continue;
+        };
         if let (Some(a), Some(b)) = (lp(k, 12), lp(k, 120)) {
             let p = fit_exponent(&[(12, a.latency.p50), (120, b.latency.p50)]);
-            out.push(Verdict {
-                what: format!("{k}: growth of the warm p50 from N = 12 to N = 120 (exponent)"),
-                measured: format!("{} → {}", fmt_t(a.latency.p50), fmt_t(b.latency.p50)),
-                value: p,
-                required: format!("≤ {MAX_WARM_EXPONENT}"),
-                met: p <= MAX_WARM_EXPONENT,
-            });
+            let measured = format!("{} → {}", fmt_t(a.latency.p50), fmt_t(b.latency.p50));
+            out.push((judge(t, Some(k), None, Some(p), &[]), measured));
         }
     }
-    for n in [12, 120] {
-        if let Some(l) = lp(BackendKind::SQP, n) {
-            let t = l.latency.p99 / l.latency.p50;
-            out.push(Verdict {
-                what: format!("sqp closed-loop tail p99 / p50, N = {n}"),
-                measured: format!("{} / {}", fmt_t(l.latency.p99), fmt_t(l.latency.p50)),
-                value: t,
-                required: format!("≤ {MAX_TAIL}"),
-                met: t <= MAX_TAIL,
-            });
+    for t in targets::of(Section::Fine).filter(|t| t.metric == Metric::ClosedLoopTail) {
+        let (Some(k), Some(n)) = (t.backend, t.n) else {
+            continue;
+        };
+        if let Some(l) = lp(k, n) {
+            let measured = format!("{} / {}", fmt_t(l.latency.p99), fmt_t(l.latency.p50));
+            let v = l.latency.p99 / l.latency.p50;
+            out.push((judge(t, None, None, Some(v), &[]), measured));
         }
     }
     out

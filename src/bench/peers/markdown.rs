@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 
 use mpcrl_solvers::{BackendKind, DEFAULT_STATIONARITY_TOL};
 
-use crate::bench::markdown::fmt_t;
+use crate::bench::markdown::{fmt_met, fmt_t};
+use crate::bench::targets::grouped;
 use crate::results::peers::{
     cold_time, per_n, series, warm_time, PeerCase, PeerComparison, PeerLoop, PeerSummary, RTI_PEER,
 };
@@ -236,26 +237,16 @@ fn targets_table(s: &mut String, c: &PeerComparison, ns: &[usize]) {
         let _ = write!(s, "---|");
     }
     let _ = writeln!(s, "---|");
-    for t in &c.targets {
-        let _ = write!(s, "| {} | {} |", t.what, t.required);
+    for (what, rows, met) in grouped(&c.targets) {
+        let _ = write!(s, "| {what} | {} |", rows[0].required);
         for n in ns {
-            let v = t.values.get(n).copied().unwrap_or(f64::NAN);
-            let _ = write!(
-                s,
-                " {} |",
-                if v.is_finite() {
-                    format!("{v:.2}")
-                } else {
-                    "–".into()
-                }
-            );
+            let v = rows
+                .iter()
+                .find(|r| r.n == Some(*n) || (r.n.is_none() && ns.last() == Some(n)))
+                .and_then(|r| r.value);
+            let _ = write!(s, " {} |", v.map_or("–".into(), |v| format!("{v:.2}")));
         }
-        let met = match t.met {
-            Some(true) => "yes",
-            Some(false) => "no",
-            None => "–",
-        };
-        let _ = writeln!(s, " {met} |");
+        let _ = writeln!(s, " {} |", fmt_met(met));
     }
 }
 

@@ -12,13 +12,11 @@
 mod compare;
 mod file;
 mod markdown;
+mod targets;
 
 use mpcrl_solvers::BackendKind;
 
-pub use compare::{
-    compare, held_tolerances, COLD_VS_BEST, LBFGS_MAX_EXPONENT, LBFGS_WARM_VS_BEST, RTI_VS_HPIPM,
-    SQP_MAX_TAIL, WARM_VS_BEST,
-};
+pub use compare::{compare, held_tolerances};
 pub use file::{judge, load_fine, verify_cold, FineProblem, VerifiedCold};
 pub use markdown::{lead, markdown};
 
