@@ -23,10 +23,16 @@ pub enum HarnessError {
         cause: SolverError,
     },
     /// Writing an output (a report, step records, an episode file) failed.
-    #[error("{}{cause}", path_prefix(path))]
+    #[error("{}: {cause}", crate::escape::terminal(path))]
     Io {
-        /// What was being written (empty when the I/O error names its file itself).
+        /// What was being written.
         path: String,
+        /// The I/O error (in the message, not a separate source: printed once).
+        cause: std::io::Error,
+    },
+    /// Writing an output failed with an I/O error that names its file itself (a writer's).
+    #[error("{cause}")]
+    Written {
         /// The I/O error (in the message, not a separate source: printed once).
         cause: std::io::Error,
     },
@@ -81,19 +87,7 @@ impl HarnessError {
 
     /// An output I/O error whose message names its file already (a writer's error).
     pub fn written(source: std::io::Error) -> Self {
-        HarnessError::Io {
-            path: String::new(),
-            cause: source,
-        }
-    }
-}
-
-/// `path: ` for an I/O error's message (nothing when the error names its file itself).
-fn path_prefix(path: &str) -> String {
-    if path.is_empty() {
-        String::new()
-    } else {
-        format!("{}: ", crate::escape::terminal(path))
+        HarnessError::Written { cause: source }
     }
 }
 

@@ -205,6 +205,45 @@ pub fn load_critic(path: &Path) -> Result<Critic, InputError> {
     Ok(Critic { features, theta })
 }
 
+/// The comparison at equal accuracy of the cold solves of every `cold_every`-th state (None
+/// without any).
+fn cold_accuracy(
+    cfg: &ReplayConfig,
+    cold: &[BTreeMap<BackendKind, ColdSolve>],
+) -> Option<EqualAccuracy> {
+    (!cold.is_empty()).then(|| {
+        let reps = accuracy::representative(cold.len());
+        accuracy::compare(
+            format!("replay_{}_n{}", cfg.controller, cfg.horizon_steps),
+            format!(
+                "replay {} N = {} (cold solves of every {}-th state)",
+                cfg.controller, cfg.horizon_steps, cfg.cold_every
+            ),
+            cold,
+            None,
+            cfg.dt,
+            &reps,
+        )
+    })
+}
+
+/// One step per replayed pose, its state in the goal frame, no backend solved yet.
+fn initial_steps(
+    poses: &[[f64; 3]],
+    times: &[f64],
+    cmds: &[Option<[f64; 2]>],
+    goal: [f64; 3],
+) -> Vec<ReplayStep> {
+    (0..poses.len())
+        .map(|k| ReplayStep {
+            t: times[k],
+            state: to_goal_frame(poses[k], goal),
+            logged_cmd: cmds[k],
+            backends: BTreeMap::new(),
+        })
+        .collect()
+}
+
 /// Replays the recording at `path`.
 pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError> {
     let digest = crate::dataset::digest(path)?;
@@ -234,14 +273,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
         cfg.profile,
         cfg.critic.clone(),
     );
-    let mut steps: Vec<ReplayStep> = (0..poses.len())
-        .map(|k| ReplayStep {
-            t: times[k],
-            state: to_goal_frame(poses[k], goal),
-            logged_cmd: cmds[k],
-            backends: BTreeMap::new(),
-        })
-        .collect();
+    let mut steps = initial_steps(&poses, &times, &cmds, goal);
     let mut handling = BTreeMap::new();
     let mut counts: BTreeMap<BackendKind, SolveCounts> = BTreeMap::new();
     let cold_states: Vec<usize> = if cfg.cold_every == 0 {
@@ -265,20 +297,7 @@ pub fn run(path: &Path, cfg: &ReplayConfig) -> Result<ReplayResult, HarnessError
         handling.insert(kind, h);
         counts.insert(kind, c);
     }
-    let accuracy = (!cold.is_empty()).then(|| {
-        let reps = accuracy::representative(cold.len());
-        accuracy::compare(
-            format!("replay_{}_n{}", cfg.controller, cfg.horizon_steps),
-            format!(
-                "replay {} N = {} (cold solves of every {}-th state)",
-                cfg.controller, cfg.horizon_steps, cfg.cold_every
-            ),
-            &cold,
-            None,
-            cfg.dt,
-            &reps,
-        )
-    });
+    let accuracy = cold_accuracy(cfg, &cold);
     set_gaps(&mut steps);
     let summary = summarise(&steps, handling, counts);
     Ok(ReplayResult {
@@ -360,7 +379,7 @@ fn replay_backend(
         deadline_fallback: false,
     };
     let mut stepper = Stepper::new(spec.clone(), &opts)?;
-    let handling = stepper.bounds_handling();
+    let handling = stepper.bounds_handling().to_string();
     let mut plant = ReplayPlant::new(poses.to_vec());
     let mut c = SolveCounts::default();
     for (k, step) in steps.iter_mut().enumerate() {

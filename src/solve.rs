@@ -184,7 +184,7 @@ fn solve_problem(
         problem_digest,
         controller: file.spec.controller,
         backend,
-        bounds_handling: stepper.bounds_handling(),
+        bounds_handling: stepper.bounds_handling().to_string(),
         horizon_steps: n,
         objective: j.objective(),
         actions: stepper.solution().chunks(2).map(|c| [c[0], c[1]]).collect(),

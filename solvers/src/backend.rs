@@ -80,8 +80,9 @@ impl fmt::Display for SolveStatus {
 }
 
 /// Counters only some backends keep, by name: the backend declares its names once
-/// ([`Extra::of`], a static list) and counts into a fixed array, so that counting allocates
-/// nothing inside a solve. Written as a JSON object of its names.
+/// ([`Extra::of`], a static list) and counts into a fixed array by position ([`Extra::add_at`])
+/// or by name ([`Extra::add`]), so that counting allocates nothing inside a solve. Written as a
+/// JSON object of its names.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Extra {
     names: &'static [&'static str],
@@ -108,6 +109,17 @@ impl Extra {
         match self.names.iter().position(|k| *k == name) {
             Some(i) => self.counts[i] += n,
             None => debug_assert!(false, "counter {name} not declared in {:?}", self.names),
+        }
+    }
+
+    /// Adds `n` to the counter at position `i` of the names declared ([`Extra::of`]), without
+    /// looking the name up; a position past them is a backend's bug (the debug build fails, the
+    /// release build drops the count).
+    pub fn add_at(&mut self, i: usize, n: u64) {
+        if i < self.names.len() {
+            self.counts[i] += n;
+        } else {
+            debug_assert!(false, "counter {i} not declared in {:?}", self.names);
         }
     }
 
@@ -412,6 +424,21 @@ mod tests {
             bad.to_string().contains("unknown counter `qp_solvez`"),
             "{bad}"
         );
+        // the SQP's positions name its counters
+        use crate::sqp::counter;
+        for (i, name) in [
+            (counter::QP_SOLVES, crate::QP_SOLVES),
+            (counter::QP_REDUCED, crate::QP_REDUCED),
+            (counter::QP_REFINED, crate::QP_REFINED),
+            (counter::QP_STAGEWISE, crate::QP_STAGEWISE),
+            (counter::QP_SPARSE, crate::QP_SPARSE),
+            (counter::DESCENT_FALLBACKS, crate::DESCENT_FALLBACKS),
+        ] {
+            assert_eq!(EXTRA_NAMES[i], name);
+            let mut at = Extra::of(&EXTRA_NAMES);
+            at.add_at(i, 4);
+            assert_eq!(at.get(name), 4, "{name}");
+        }
         // no allocation, and small enough to return by value every solve
         assert!(std::mem::size_of::<Extra>() <= 96);
     }

@@ -8,7 +8,7 @@
 
 use std::fmt;
 use std::str::FromStr;
-use std::sync::{LazyLock, RwLock};
+use std::sync::{LazyLock, PoisonError, RwLock, RwLockReadGuard};
 
 use serde::de::{DeserializeOwned, Error as _};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -140,11 +140,11 @@ static REGISTRY: LazyLock<RwLock<Vec<&'static Entry>>> = LazyLock::new(|| {
     RwLock::new(entries.collect())
 });
 
-fn entries() -> Vec<&'static Entry> {
-    match REGISTRY.read() {
-        Ok(r) => r.clone(),
-        Err(poisoned) => poisoned.into_inner().clone(),
-    }
+/// The registry's entries, read in place (no copy of the list): the guard is held only as long
+/// as the caller's expression; a registration that panicked leaves the list whole (entries are
+/// only pushed), so a poisoned lock is read as it is.
+fn entries() -> RwLockReadGuard<'static, Vec<&'static Entry>> {
+    REGISTRY.read().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// Adds a backend to the registry (after the built-in ones) and returns its key. Refused when

@@ -92,7 +92,7 @@ impl Actor {
     }
 
     /// How the backend honours the bounds.
-    pub fn bounds_handling(&self) -> String {
+    pub fn bounds_handling(&self) -> &str {
         self.stepper.bounds_handling()
     }
 

@@ -255,7 +255,7 @@ fn run_inner(
     let final_state = env.state();
     Ok(EpisodeResult {
         config: cfg.clone(),
-        bounds_handling: actor.bounds_handling(),
+        bounds_handling: actor.bounds_handling().to_string(),
         accumulated_cost: tally.acc,
         final_state,
         final_distance: final_state[0].hypot(final_state[1]),

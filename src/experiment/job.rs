@@ -109,16 +109,6 @@ fn refused(msg: String) -> HarnessError {
     HarnessError::Refused { msg }
 }
 
-/// Locks `dir` for `command` ([`crate::lock::take`]), notes through `progress`.
-fn lock(
-    dir: &Path,
-    command: &str,
-    shard: Option<(usize, usize)>,
-    progress: &dyn Progress,
-) -> Result<crate::lock::FolderLock, HarnessError> {
-    crate::lock::take(dir, command, shard, &|l| progress.note(l))
-}
-
 /// Runs the job: locks the output folder (and, for a merge, every shard folder), refuses to
 /// write over an input, checks and merges the shards, resolves the baseline before the first
 /// episode, runs the experiment, and writes a shard's manifest or the report.
@@ -140,7 +130,7 @@ pub fn execute(o: &JobOptions) -> Result<Outcome, HarnessError> {
         Job::Merge { .. } => "report merge".into(),
         Job::Run => "run".into(),
     };
-    let _lock = lock(&out, &what, shard, o.progress.as_ref())?;
+    let _lock = crate::lock::take(&out, &what, shard, &|l| o.progress.note(l))?;
     let _shard_locks = match &o.job {
         Job::Merge { shards, .. } => {
             merge(shards, &out, &origin, &digest.sha256, o.progress.as_ref())?
@@ -211,7 +201,12 @@ fn merge(
         if same(s, out) || shards[..k].iter().any(|t| same(s, t)) || !s.is_dir() {
             continue;
         }
-        shard_locks.push(lock(s, "report merge (reading)", None, progress)?);
+        shard_locks.push(crate::lock::take(
+            s,
+            "report merge (reading)",
+            None,
+            &|l| progress.note(l),
+        )?);
     }
     check_manifests(shards, origin, sha256)?;
     let copied = crate::output::merge_shards(shards, out, Some(sha256))?;

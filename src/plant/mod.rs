@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::model::{zoh_step, Pose};
 
 pub mod draws;
+mod identify_csv;
 
 /// Something that holds a robot pose, can be observed and driven.
 pub trait Plant {

@@ -160,8 +160,8 @@ impl Stepper {
     }
 
     /// How the backend honours the bounds, from its settings (the registry's one text).
-    pub fn bounds_handling(&self) -> String {
-        self.bounds.clone()
+    pub fn bounds_handling(&self) -> &str {
+        &self.bounds
     }
 
     /// The actor problem (to move it to a state or give it new critic weights).
@@ -332,7 +332,7 @@ mod tests {
                 "{kind}"
             );
             assert!(!st.bounds_handling().is_empty(), "{kind}");
-            seen.insert(st.bounds_handling());
+            seen.insert(st.bounds_handling().to_string());
         }
         assert!(seen.len() >= 3, "{seen:?}");
     }

@@ -67,6 +67,23 @@ pub const QP_SPARSE: &str = "qp_sparse";
 /// the projected gradient step scaled by the model's diagonal instead.
 pub const DESCENT_FALLBACKS: &str = "descent_fallbacks";
 
+/// The positions of the SQP's counters in the names it declares ([`crate::EXTRA_NAMES`]), for
+/// [`crate::Extra::add_at`]: counting inside a solve looks no name up.
+pub(crate) mod counter {
+    /// [`super::QP_SOLVES`].
+    pub(crate) const QP_SOLVES: usize = 0;
+    /// [`super::QP_REDUCED`].
+    pub(crate) const QP_REDUCED: usize = 1;
+    /// [`super::QP_REFINED`].
+    pub(crate) const QP_REFINED: usize = 2;
+    /// [`super::QP_STAGEWISE`].
+    pub(crate) const QP_STAGEWISE: usize = 3;
+    /// [`super::QP_SPARSE`].
+    pub(crate) const QP_SPARSE: usize = 4;
+    /// [`super::DESCENT_FALLBACKS`].
+    pub(crate) const DESCENT_FALLBACKS: usize = 5;
+}
+
 use serde::{Deserialize, Serialize};
 
 use crate::backend::{at_least_one, positive, SolverError};

@@ -156,7 +156,7 @@ impl Iteration<'_> {
         self.sticky_refine |= fell_back;
         stats
             .extra
-            .add(super::DESCENT_FALLBACKS, u64::from(fell_back));
+            .add_at(super::counter::DESCENT_FALLBACKS, u64::from(fell_back));
         let (accepted, alpha) = ws.backtrack(nlp, x, f, slope, set, stats);
         if alpha < 1.0 {
             self.sticky_refine = true;

@@ -146,8 +146,8 @@ impl Workspace {
         ) {
             return Ok(false);
         }
-        stats.extra.add(super::QP_SOLVES, 1);
-        stats.extra.add(super::QP_STAGEWISE, 1);
+        stats.extra.add_at(super::counter::QP_SOLVES, 1);
+        stats.extra.add_at(super::counter::QP_STAGEWISE, 1);
         let nu = rws.model.nu;
         for i in 0..self.n {
             let (k, c) = (i / nu, i % nu);
@@ -182,8 +182,8 @@ impl Workspace {
         )
         .is_ok();
         if solved {
-            stats.extra.add(super::QP_SOLVES, 1);
-            stats.extra.add(super::QP_SPARSE, 1);
+            stats.extra.add_at(super::counter::QP_SOLVES, 1);
+            stats.extra.add_at(super::counter::QP_SPARSE, 1);
         }
         solved
     }
@@ -260,13 +260,15 @@ impl Workspace {
                 &mut self.d,
             );
         }
-        stats.extra.add(super::QP_SOLVES, 1);
+        stats.extra.add_at(super::counter::QP_SOLVES, 1);
         if reduced {
-            stats.extra.add(super::QP_REDUCED, 1);
+            stats.extra.add_at(super::counter::QP_REDUCED, 1);
             return Ok(SolverStatus::Solved);
         }
         let (status, refined) = self.clarabel_step(set, refine, left)?;
-        stats.extra.add(super::QP_REFINED, u64::from(refined));
+        stats
+            .extra
+            .add_at(super::counter::QP_REFINED, u64::from(refined));
         Ok(status)
     }
 
