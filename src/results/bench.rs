@@ -279,9 +279,10 @@ pub struct FineLoop {
     pub slow: SlowSplit,
 }
 
-/// The slow steps of a closed loop (over [`MAX_TAIL`](crate::bench::targets::MAX_TAIL) × its p50), each counted under the first
-/// cause that applies: an episode's first step (cold), a step whose action the fallback replaced,
-/// a step of more than twice the mean iterations, and the rest (none of these: the machine).
+/// The slow steps of a closed loop (over [`MAX_TAIL`](crate::bench::targets::MAX_TAIL) × its
+/// p50), each counted under the first cause that applies: an episode's first step (cold), a step
+/// whose action the fallback replaced, a step of more than twice the mean iterations, and the
+/// rest (none of these: the machine).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SlowSplit {
     /// All slow steps.
