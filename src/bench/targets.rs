@@ -73,7 +73,7 @@ pub struct TargetSpec {
     pub backend: Option<BackendKind>,
     /// What is measured.
     pub metric: Metric,
-    /// The one N it is judged at.
+    /// The one N it is judged at (None: no horizon, or every N measured).
     pub n: Option<usize>,
     /// The bound.
     pub bound: Option<Bound>,
@@ -110,7 +110,9 @@ use Bound::{AtLeast, AtMost};
 use Section::{Fine, LongHorizon, Peers};
 use Unit::{Factor, Number, Seconds};
 
-/// Every target of the bench, in the order each section writes them.
+/// Every target of the bench, by section; the long-horizon, fine and peers sections write their
+/// rows in this order, the latency section in its order of measurement (kernels, the backends in
+/// registry order, the critic).
 #[rustfmt::skip]
 pub const TARGETS: [TargetSpec; 27] = [
     spec(Section::Latency, None, Metric::CostGradient(Controller::Mpc), Some(12), Some(AtMost(1e-6)), Seconds, "cost+gradient, mpc, N = 12"),
@@ -218,7 +220,7 @@ pub fn judge(
 }
 
 /// Rows of one target judged at several N, taken together (consecutive rows of one text): the
-/// text, the rows, and whether every N meets it (None: none was judged; a row not measurable
+/// text, the rows, and whether every N meets it (None: no row was judged; a row not measurable
 /// beside judged ones fails it).
 pub fn grouped(rows: &[Target]) -> Vec<(&str, Vec<&Target>, Option<bool>)> {
     let mut out: Vec<(&str, Vec<&Target>, Option<bool>)> = Vec::new();
@@ -268,6 +270,21 @@ mod tests {
             Some(None)
         );
         assert!(find(LongHorizon, Metric::ColdVsIpopt, Some(BackendKind::SQP_RTI)).is_none());
+        // every latency row the bench measures has its row of the table
+        let kernels = Controller::ALL.map(Metric::CostGradient);
+        for m in kernels
+            .iter()
+            .chain(&[Metric::Hessian, Metric::SqpIteration])
+        {
+            assert!(find(Section::Latency, *m, None).is_some(), "{m:?}");
+        }
+        assert!(find(Section::Latency, Metric::CriticUpdate, None).is_some());
+        for k in BackendKind::all() {
+            assert!(
+                find(Section::Latency, Metric::WarmStep, Some(k)).is_some(),
+                "{k}"
+            );
+        }
         let t = find(Peers, Metric::ColdVsBestPeer, Some(BackendKind::SQP)).unwrap();
         assert_eq!(required(t), "≥ 3× at every N");
         let row = judge(t, None, Some(12), Some(2.9), &[]);

@@ -115,7 +115,8 @@ pub struct PeerComparison {
     pub cold_exponents: BTreeMap<String, f64>,
     /// See [`PeerComparison::cold_exponents`].
     pub warm_exponents: BTreeMap<String, f64>,
-    /// The targets against the peers, a row per N measured.
+    /// The targets against the peers: a row per N measured (one row for a figure over every N,
+    /// such as a growth exponent; a row without a value for a target nothing measured).
     pub targets: Vec<super::bench::Target>,
 }
 

@@ -9,15 +9,20 @@ use crate::bench::targets::{self, judge, Metric, Section, TargetSpec};
 use crate::results::bench::Target;
 use crate::results::peers::{per_n, PeerComparison, PeerLoop, RTI_PEER};
 
-/// The targets of [`Section::Peers`] judged on the comparison, a row per N measured;
-/// `tail_n120` is sqp's closed-loop p99 / p50 at N = 120 (None without the closed loops).
+/// The targets of [`Section::Peers`] judged on the comparison, a row per N measured (a target
+/// nothing measured: one row without a value, not judged); `tail_n120` is sqp's closed-loop p99 /
+/// p50 at N = 120 (None without the closed loops).
 pub(super) fn targets(c: &PeerComparison, tail_n120: Option<f64>) -> Vec<Target> {
     let ns = c.ns();
     let list = format!("{ns:?}");
     let mut out = Vec::new();
     for t in targets::of(Section::Peers) {
         let Some(k) = t.backend else { continue };
-        for (n, v) in measure(c, t, k, tail_n120) {
+        let values = measure(c, t, k, tail_n120);
+        if values.is_empty() {
+            out.push(judge(t, None, None, None, &[("ns", &list)]));
+        }
+        for (n, v) in values {
             out.push(judge(t, None, n, Some(v), &[("ns", &list)]));
         }
     }
@@ -124,8 +129,8 @@ mod tests {
             Some(tail_bound.meets(tail.unwrap() * 1e3))
         );
         assert_eq!(far[tail_row(&far)].met, Some(false));
-        assert!(targets(&c, None)
-            .iter()
-            .all(|t| !t.what.starts_with("sqp closed-loop p99")));
+        let none = targets(&c, None);
+        let row = &none[tail_row(&none)];
+        assert_eq!((row.n, row.value, row.met), (Some(120), None, None));
     }
 }

@@ -24,6 +24,7 @@ pub enum CriticSolve {
 }
 
 impl CriticSolve {
+    /// The solve's name in a setting's label (its change from the base setting).
     pub(crate) fn label(self) -> String {
         match self {
             CriticSolve::Ridge(l) => format!("ridge {l}"),
