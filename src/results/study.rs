@@ -196,7 +196,7 @@ pub struct Primary {
     pub bootstrap_used: usize,
     /// The baselines at each primary setting, the setting's own MPC, RQL and SQL first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub baselines: Vec<Row>,
+    pub baselines: Vec<BaselineRow>,
     /// The critic search's candidates as scored on their separate episodes, and the one chosen.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub critic_selection: Option<Selection>,
@@ -289,7 +289,7 @@ pub struct Selection {
 /// A baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Kind {
+pub enum BaselineKind {
     /// MPC with a terminal cost κ·ρ.
     Terminal {
         /// κ.
@@ -301,14 +301,14 @@ pub enum Kind {
 
 /// One row of the baselines' table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Row {
+pub struct BaselineRow {
     /// Horizon [s].
     pub horizon_s: f64,
     /// What the row is, in words.
     pub label: String,
     /// The baseline (None for the primary setting's own MPC, RQL and SQL).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub kind: Option<Kind>,
+    pub kind: Option<BaselineKind>,
     /// The controller whose episodes these are.
     pub controller: Controller,
     /// Mean accumulated cost [two-level interval over starts].

@@ -5,7 +5,7 @@
 //! whether learning during the episode matters. Each baseline is compared with MPC and with
 //! the learner it stands beside, paired by start and seed, with two-level intervals over starts.
 //! Here are their experiments and rows; their form is [`crate::config::study::baselines`], a row
-//! [`crate::results::study::Row`].
+//! [`crate::results::study::BaselineRow`].
 
 use std::collections::BTreeMap;
 
@@ -13,7 +13,7 @@ use crate::actor::Controller;
 use crate::claims::{Cell, Metrics};
 use crate::config::study::baselines::Baselines;
 use crate::config::ExperimentConfig;
-use crate::results::study::{Kind, Row};
+use crate::results::study::{BaselineKind, BaselineRow};
 use crate::results::CriticMode;
 use crate::results::RunData;
 use crate::stats::{cluster_bootstrap, Interval};
@@ -26,7 +26,7 @@ pub(crate) struct Planned {
     /// The folder and setting id (the setting's id with the baseline's).
     pub id: String,
     /// What it is.
-    pub kind: Kind,
+    pub kind: BaselineKind,
     /// Its experiment.
     pub experiment: ExperimentConfig,
 }
@@ -44,7 +44,7 @@ pub(crate) fn plan(b: &Baselines, id: &str, e: &ExperimentConfig) -> Vec<Planned
         x.critic_init_scale = Some(kappa);
         out.push(Planned {
             id: x.name.clone(),
-            kind: Kind::Terminal { kappa },
+            kind: BaselineKind::Terminal { kappa },
             experiment: x,
         });
     }
@@ -56,7 +56,7 @@ pub(crate) fn plan(b: &Baselines, id: &str, e: &ExperimentConfig) -> Vec<Planned
         x.critic_frozen = Some(true);
         out.push(Planned {
             id: x.name.clone(),
-            kind: Kind::Frozen,
+            kind: BaselineKind::Frozen,
             experiment: x,
         });
     }
@@ -66,10 +66,10 @@ pub(crate) fn plan(b: &Baselines, id: &str, e: &ExperimentConfig) -> Vec<Planned
 /// The metrics of a baseline's run: for a terminal cost its RQL episodes (frozen at κ·ρ), for
 /// the frozen critics the pre-trained episodes of RQL and SQL; keyed by controller, then by
 /// (start, seed).
-pub(crate) fn metrics(kind: Kind, data: &RunData) -> ByController {
+pub(crate) fn metrics(kind: BaselineKind, data: &RunData) -> ByController {
     let mode = match kind {
-        Kind::Terminal { .. } => CriticMode::Online,
-        Kind::Frozen => CriticMode::Pretrained,
+        BaselineKind::Terminal { .. } => CriticMode::Online,
+        BaselineKind::Frozen => CriticMode::Pretrained,
     };
     let mut out = ByController::new();
     for e in data
@@ -131,7 +131,7 @@ struct Entry<'a> {
     /// What the row is, in words.
     label: String,
     /// The baseline (None for the setting's own controllers).
-    kind: Option<Kind>,
+    kind: Option<BaselineKind>,
     /// The controller whose episodes these are.
     controller: Controller,
     /// Its metrics.
@@ -142,14 +142,14 @@ struct Entry<'a> {
 
 /// The row of `e` (the `k`-th of its setting, 1-based, which picks its bootstrap seeds)
 /// against `mpc` and its learner.
-fn row(cell: &Cell, mpc: &PerEpisode, e: Entry, k: u64, boot: (usize, u64, f64)) -> Row {
+fn row(cell: &Cell, mpc: &PerEpisode, e: Entry, k: u64, boot: (usize, u64, f64)) -> BaselineRow {
     let (cost, vs_mpc) = intervals(e.m, Some(mpc), (boot.0, boot.1 + 10 * k, boot.2));
     let vs_learner = e.learner.map(|l| {
         intervals(e.m, Some(l), (boot.0, boot.1 + 10 * k + 5, boot.2))
             .1
             .unwrap()
     });
-    Row {
+    BaselineRow {
         horizon_s: cell.horizon_s,
         label: e.label,
         kind: e.kind,
@@ -163,13 +163,13 @@ fn row(cell: &Cell, mpc: &PerEpisode, e: Entry, k: u64, boot: (usize, u64, f64))
 
 /// The entries of the baselines' `runs`, in order, each beside its learner (`own`).
 fn baseline_entries<'a>(
-    runs: &'a [(Kind, ByController)],
+    runs: &'a [(BaselineKind, ByController)],
     own: &dyn Fn(Controller) -> &'a PerEpisode,
 ) -> Vec<Entry<'a>> {
     let mut out = Vec::new();
     for (kind, m) in runs {
         match kind {
-            Kind::Terminal { kappa } => {
+            BaselineKind::Terminal { kappa } => {
                 if let Some(r) = m.get(&Controller::Rql) {
                     out.push(Entry {
                         label: format!("MPC + terminal cost κ·ρ, κ = {kappa} (vs RQL)"),
@@ -180,7 +180,7 @@ fn baseline_entries<'a>(
                     });
                 }
             }
-            Kind::Frozen => {
+            BaselineKind::Frozen => {
                 for c in [Controller::Rql, Controller::Sql] {
                     if let Some(r) = m.get(&c) {
                         out.push(Entry {
@@ -205,9 +205,9 @@ fn baseline_entries<'a>(
 /// (`runs`: kind and metrics), each against MPC and its learner.
 pub(crate) fn rows(
     cell: &Cell,
-    runs: &[(Kind, ByController)],
+    runs: &[(BaselineKind, ByController)],
     boot: (usize, u64, f64),
-) -> Vec<Row> {
+) -> Vec<BaselineRow> {
     let empty = BTreeMap::new();
     let own = |c: Controller| cell.episodes.get(&c).unwrap_or(&empty);
     let mpc = own(Controller::Mpc);

@@ -12,7 +12,9 @@ use crate::config::study::primary::PrimaryConfig;
 use crate::config::study::StudyConfig;
 use crate::config::ExperimentConfig;
 use crate::error::HarnessError;
-use crate::results::study::{Kind, Row, Setting, SettingResult, SettingStatus, Study};
+use crate::results::study::{
+    BaselineKind, BaselineRow, Setting, SettingResult, SettingStatus, Study,
+};
 use crate::results::RunData;
 use crate::stats::{cluster_bootstrap, Interval};
 
@@ -191,7 +193,7 @@ pub fn run(c: &StudyConfig, opts: &StudyOptions) -> Result<Option<Study>, Harnes
 type BaselineMetrics = super::baselines::ByController;
 
 /// Per setting id, each baseline's kind and metrics.
-type BaselineRuns = Vec<(String, Vec<(Kind, BaselineMetrics)>)>;
+type BaselineRuns = Vec<(String, Vec<(BaselineKind, BaselineMetrics)>)>;
 
 /// The study's base experiment (the paper's, or the file it names), its origin and digest.
 fn base_experiment(
@@ -211,7 +213,7 @@ fn baseline_rows(
     baseline_runs: &BaselineRuns,
     primary: &PrimaryConfig,
     bootstrap_seed: u64,
-) -> Vec<Row> {
+) -> Vec<BaselineRow> {
     let mut out = Vec::new();
     for (id, runs) in baseline_runs {
         if let Some((_, cell)) = g
